@@ -1,0 +1,496 @@
+"""Numba CPU drivers.
+
+``numba-serial``
+    The thesis's CPU version, made faithful: single-threaded loops in the
+    thesis's kernel order (keys, sort, cell-start table, density, pressure,
+    pressure force, viscosity, integrate, collisions), particle indices sorted
+    by cell key with a comparison sort (``np.argsort``, the thesis's
+    ``Array.Sort``), particle data left in its original order.
+
+``numba-parallel``
+    The optimised CPU version the thesis did not have: ``prange`` over particles
+    on all cores; the grid built by a counting sort (count per key, prefix sum,
+    stable scatter) instead of a comparison sort; particle data reordered by
+    key every step so neighbours are close in memory; the neighbour list found
+    in the density pass is reused by the force pass.  With the locality-
+    preserving ``linear`` key and a table at least as large as the container's
+    grid, the three x-adjacent cells of a row are one contiguous range, so a
+    particle reads 9 ranges instead of 27 cells.
+
+Both compile the formulas of :mod:`sph_core.physics` and :mod:`sph_core.grid`
+with ``numba.njit``; nothing here retypes a formula.
+
+Distinct cells that share a key are visited once per particle: a per-key stamp
+(``stamp[key] == tick``) skips a key already seen among the 27, so hash
+collisions can cost time but never double-count a neighbour.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from .. import grid as _grid
+from .. import physics as _phys
+from .base import Driver, State
+
+_opts = dict(cache=True, nogil=True)
+poly6 = njit(**_opts)(_phys.poly6)
+spiky_gradient_factor = njit(**_opts)(_phys.spiky_gradient_factor)
+viscosity_laplacian = njit(**_opts)(_phys.viscosity_laplacian)
+pressure = njit(**_opts)(_phys.pressure)
+pressure_acceleration_factor = njit(**_opts)(_phys.pressure_acceleration_factor)
+viscosity_acceleration_factor = njit(**_opts)(_phys.viscosity_acceleration_factor)
+collide_axis = njit(**_opts)(_phys.collide_axis)
+cell_coordinate = njit(**_opts)(_grid.cell_coordinate)
+prime_key = njit(**_opts)(_grid.prime_key)
+linear_key = njit(**_opts)(_grid.linear_key)
+
+PRIME, LINEAR = 0, 1
+
+
+@njit(**_opts)
+def _key(cx, cy, cz, hash_id, layout, mask):
+    if hash_id == LINEAR:
+        return linear_key(cx, cy, cz, layout[0], layout[1], layout[2], layout[3], layout[4], mask)
+    return prime_key(cx, cy, cz, mask)
+
+
+@njit(**_opts)
+def _cells(x, i, h):
+    return cell_coordinate(x[i, 0], h), cell_coordinate(x[i, 1], h), cell_coordinate(x[i, 2], h)
+
+
+@njit(**_opts)
+def _integrate_one(x, v, acc, i, P):
+    """Symplectic Euler (v += dt a; x += dt v), then box collisions, for particle i."""
+    lo = (P.lo_x, P.lo_y, P.lo_z)
+    hi = (P.hi_x, P.hi_y, P.hi_z)
+    vb = (P.vb_x, P.vb_y, P.vb_z)
+    for d in range(3):
+        vd = v[i, d] + P.dt * acc[i, d]
+        xd = x[i, d] + P.dt * vd
+        xd, vd = collide_axis(xd, vd, lo[d], hi[d], vb[d], P.damping, P.offset)
+        x[i, d] = xd
+        v[i, d] = vd
+
+
+# ============================================================================
+# numba-serial: the thesis's sequence, one thread
+# ============================================================================
+
+
+@njit(**_opts)
+def serial_grid(x, P, hash_id, layout, mask, keys, cell_start, cell_end):
+    """Keys per particle, indices sorted by key (comparison sort), cell start/end table."""
+    n = x.shape[0]
+    for i in range(n):
+        cx, cy, cz = _cells(x, i, P.h)
+        keys[i] = _key(cx, cy, cz, hash_id, layout, mask)
+    order = np.argsort(keys)
+    cell_start[:] = -1
+    for s in range(n):
+        k = keys[order[s]]
+        if cell_start[k] < 0:
+            cell_start[k] = s
+        cell_end[k] = s + 1
+    return order
+
+
+@njit(**_opts)
+def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, keys_stamp, tick,
+                 order, cell_start, cell_end, i, what, out):
+    """Visit every neighbour of particle i once; accumulate ``what`` into ``out``.
+
+    what: 0 density (out[0]), 1 pressure acceleration, 2 viscosity acceleration
+    (out[0:3]).  Returns the neighbour count (0 < r < h).
+    """
+    cx, cy, cz = _cells(x, i, P.h)
+    count = 0
+    for dz in range(-1, 2):
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                key = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
+                if keys_stamp[key] == tick:
+                    continue  # a colliding cell already visited for this particle
+                keys_stamp[key] = tick
+                s = cell_start[key]
+                if s < 0:
+                    continue
+                for jj in range(s, cell_end[key]):
+                    j = order[jj]
+                    rx = x[i, 0] - x[j, 0]
+                    ry = x[i, 1] - x[j, 1]
+                    rz = x[i, 2] - x[j, 2]
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= P.h2:
+                        continue
+                    if what == 0:
+                        out[0] += P.mass * poly6(r2, P.h2, P.poly6_c)
+                        if j != i:
+                            count += 1
+                        continue
+                    if j == i or r2 == 0:
+                        continue
+                    r = np.sqrt(r2)
+                    if what == 1:
+                        f = pressure_acceleration_factor(
+                            P.mass, p[i], rho[i], p[j], rho[j],
+                            spiky_gradient_factor(r, P.h, P.spiky_c))
+                        out[0] += f * rx
+                        out[1] += f * ry
+                        out[2] += f * rz
+                    else:
+                        f = viscosity_acceleration_factor(
+                            P.mu, rho[i], P.mass, rho[j], viscosity_laplacian(r, P.h, P.visc_c))
+                        out[0] += f * (v[j, 0] - v[i, 0])
+                        out[1] += f * (v[j, 1] - v[i, 1])
+                        out[2] += f * (v[j, 2] - v[i, 2])
+    return count
+
+
+@njit(**_opts)
+def serial_density(x, v, rho, p, P, hash_id, layout, mask, stamp, tick0,
+                   order, cell_start, cell_end, counts):
+    """Density (Poly6, self term included) then pressure (EOS), particle by particle."""
+    out = np.zeros(3, dtype=x.dtype)
+    for i in range(x.shape[0]):
+        out[0] = 0
+        counts[i] = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, stamp, tick0 + i,
+                                 order, cell_start, cell_end, i, 0, out)
+        rho[i] = out[0]
+    for i in range(x.shape[0]):
+        p[i] = pressure(rho[i], P.rho0, P.k)
+
+
+@njit(**_opts)
+def serial_forces(x, v, rho, p, acc, P, hash_id, layout, mask, stamp, tick0,
+                  order, cell_start, cell_end):
+    """Accelerations: clear to gravity, then the pressure walk, then the viscosity walk."""
+    n = x.shape[0]
+    out = np.zeros(3, dtype=x.dtype)
+    for i in range(n):
+        acc[i, 0] = P.gx
+        acc[i, 1] = P.gy
+        acc[i, 2] = P.gz
+    for what in (1, 2):
+        for i in range(n):
+            out[:] = 0
+            _serial_walk(x, v, rho, p, P, hash_id, layout, mask, stamp, tick0 + what * n + i,
+                         order, cell_start, cell_end, i, what, out)
+            acc[i, 0] += out[0]
+            acc[i, 1] += out[1]
+            acc[i, 2] += out[2]
+
+
+@njit(**_opts)
+def serial_integrate(x, v, acc, P):
+    for i in range(x.shape[0]):
+        _integrate_one(x, v, acc, i, P)
+
+
+# ============================================================================
+# numba-parallel: counting sort, reordered data, neighbour list, prange
+# ============================================================================
+
+
+@njit(parallel=True, **_opts)
+def parallel_keys(x, P, hash_id, layout, mask, keys):
+    for i in prange(x.shape[0]):
+        cx, cy, cz = _cells(x, i, P.h)
+        keys[i] = _key(cx, cy, cz, hash_id, layout, mask)
+
+
+@njit(**_opts)
+def counting_sort(keys, start, perm):
+    """Stable counting sort by key: start[k] .. start[k+1] is the range of key k.
+
+    ``start`` has table_size + 1 entries (exclusive prefix sum of the counts).
+    """
+    start[:] = 0
+    for i in range(keys.shape[0]):
+        start[keys[i] + 1] += 1
+    for k in range(1, start.shape[0]):
+        start[k] += start[k - 1]
+    fill = start[:-1].copy()
+    for i in range(keys.shape[0]):
+        k = keys[i]
+        perm[fill[k]] = i
+        fill[k] += 1
+
+
+@njit(parallel=True, **_opts)
+def parallel_gather(perm, x, v, ids, x_out, v_out, ids_out):
+    for s in prange(perm.shape[0]):
+        i = perm[s]
+        for d in range(3):
+            x_out[s, d] = x[i, d]
+            v_out[s, d] = v[i, d]
+        ids_out[s] = ids[i]
+
+
+@njit(**_opts)
+def _collect(x, P, i, j0, j1, nbr, count, rho_acc):
+    """Scan sorted particles j0..j1-1 for neighbours of i; returns (count, rho)."""
+    xi0 = x[i, 0]
+    xi1 = x[i, 1]
+    xi2 = x[i, 2]
+    cap = nbr.shape[1]
+    for j in range(j0, j1):
+        rx = xi0 - x[j, 0]
+        ry = xi1 - x[j, 1]
+        rz = xi2 - x[j, 2]
+        r2 = rx * rx + ry * ry + rz * rz
+        if r2 < P.h2:
+            rho_acc += P.mass * poly6(r2, P.h2, P.poly6_c)
+            if j != i:
+                if count < cap:
+                    nbr[i, count] = j
+                count += 1
+    return count, rho_acc
+
+
+@njit(parallel=True, **_opts)
+def parallel_density(x, rho, p, P, hash_id, layout, mask, contiguous_rows, start,
+                     stamps, tick, nbr, nbr_count):
+    """Density + pressure with a neighbour list; x is sorted by key.
+
+    ``contiguous_rows``: the linear key with a collision-free table, where each
+    row of 3 x-adjacent cells is one range ``start[k(cx-1)] .. start[k(cx-1)+3]``.
+    Otherwise the 27 keys are visited with the per-thread stamp dedupe.
+    """
+    n = x.shape[0]
+    nchunks = stamps.shape[0]
+    for c in prange(nchunks):
+        stamp = stamps[c]
+        for i in range(c * n // nchunks, (c + 1) * n // nchunks):
+            cx, cy, cz = _cells(x, i, P.h)
+            count = 0
+            rho_i = P.h2 - P.h2  # zero in the driver's precision
+            if contiguous_rows:
+                for dz in range(-1, 2):
+                    for dy in range(-1, 2):
+                        k0 = _key(cx - 1, cy + dy, cz + dz, hash_id, layout, mask)
+                        count, rho_i = _collect(x, P, i, start[k0], start[k0 + 3], nbr, count, rho_i)
+            else:
+                t = tick + i
+                for dz in range(-1, 2):
+                    for dy in range(-1, 2):
+                        for dx in range(-1, 2):
+                            k = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
+                            if stamp[k] == t:
+                                continue
+                            stamp[k] = t
+                            count, rho_i = _collect(x, P, i, start[k], start[k + 1], nbr, count, rho_i)
+            nbr_count[i] = count
+            rho[i] = rho_i
+            p[i] = pressure(rho_i, P.rho0, P.k)
+
+
+@njit(parallel=True, **_opts)
+def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
+    """Gravity + symmetric pressure + viscosity accelerations over the neighbour list."""
+    for i in prange(x.shape[0]):
+        ax = P.gx
+        ay = P.gy
+        az = P.gz
+        for q in range(nbr_count[i]):
+            j = nbr[i, q]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            rz = x[i, 2] - x[j, 2]
+            r2 = rx * rx + ry * ry + rz * rz
+            if r2 == 0:
+                continue
+            r = np.sqrt(r2)
+            fp = pressure_acceleration_factor(P.mass, p[i], rho[i], p[j], rho[j],
+                                              spiky_gradient_factor(r, P.h, P.spiky_c))
+            fv = viscosity_acceleration_factor(P.mu, rho[i], P.mass, rho[j],
+                                               viscosity_laplacian(r, P.h, P.visc_c))
+            ax += fp * rx + fv * (v[j, 0] - v[i, 0])
+            ay += fp * ry + fv * (v[j, 1] - v[i, 1])
+            az += fp * rz + fv * (v[j, 2] - v[i, 2])
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+        acc[i, 2] = az
+
+
+@njit(parallel=True, **_opts)
+def parallel_integrate(x, v, acc, P):
+    for i in prange(x.shape[0]):
+        _integrate_one(x, v, acc, i, P)
+
+
+# ============================================================================
+# Driver classes
+# ============================================================================
+
+
+class _NumbaDriver(Driver):
+    def __init__(self, scene):
+        super().__init__(scene)
+        self.dtype = np.dtype(scene.dtype)
+        self.P = _phys.step_params(scene)
+        self.hash_id = LINEAR if scene.hash == "linear" else PRIME
+        ox, oy, oz, nx, ny, nz = _grid.grid_layout(scene.box_min, scene.box_max, scene.h)
+        # pad by one cell on every side so that every neighbour cell of an
+        # in-box particle has a distinct linear index in [0, ncells)
+        self.layout = np.array([ox - 1, oy - 1, oz - 1, nx + 2, ny + 2], dtype=np.int64)
+        self.padded_cells = (nx + 2) * (ny + 2) * (nz + 2)
+        self.table_size = scene.table_size
+        self.mask = np.int64(scene.table_size - 1)
+        n = scene.n
+        self.acc = np.zeros((n, 3), self.dtype)
+        self.rho = np.zeros(n, self.dtype)
+        self.p = np.zeros(n, self.dtype)
+        self.keys = np.zeros(n, np.int64)
+        x, v = scene.initial_state()
+        self.set_state(x, v)
+
+    def info(self) -> dict:
+        d = super().info()
+        d.update(backend="numba", arch="cpu", numba_version=numba.__version__,
+                 threads=self.threads(), table_size=self.table_size)
+        try:
+            d["threading_layer"] = numba.threading_layer()
+        except ValueError:  # no parallel function has run yet
+            d["threading_layer"] = None
+        return d
+
+    def threads(self) -> int:
+        return 1
+
+
+class NumbaSerial(_NumbaDriver):
+    """Thesis-faithful CPU baseline: one thread, comparison sort, 3 neighbour walks."""
+
+    name = "numba-serial"
+    description = "single-threaded Numba, thesis kernel order, argsort of cell keys"
+
+    def __init__(self, scene):
+        super().__init__(scene)
+        t = self.table_size
+        self.cell_start = np.full(t, -1, np.int64)
+        self.cell_end = np.zeros(t, np.int64)
+        self.stamp = np.full(t, -1, np.int64)
+        self.tick = 0
+        self.counts = np.zeros(scene.n, np.int64)
+        self.order = np.arange(scene.n)
+
+    def set_state(self, x, v):
+        self.x = np.ascontiguousarray(x, dtype=self.dtype).copy()
+        self.v = np.ascontiguousarray(v, dtype=self.dtype).copy()
+
+    def _grid(self):
+        self.order = serial_grid(self.x, self.P, self.hash_id, self.layout, self.mask,
+                                 self.keys, self.cell_start, self.cell_end)
+
+    def _next_tick(self, passes):
+        t = self.tick
+        self.tick += passes * self.scene.n
+        return t
+
+    def _density(self):
+        serial_density(self.x, self.v, self.rho, self.p, self.P, self.hash_id, self.layout,
+                       self.mask, self.stamp, self._next_tick(1), self.order, self.cell_start,
+                       self.cell_end, self.counts)
+
+    def _forces(self):
+        # ticks: pass 1 uses tick0+n.., pass 2 tick0+2n..; reserve 3n
+        serial_forces(self.x, self.v, self.rho, self.p, self.acc, self.P, self.hash_id,
+                      self.layout, self.mask, self.stamp, self._next_tick(3), self.order,
+                      self.cell_start, self.cell_end)
+
+    def _integrate(self):
+        serial_integrate(self.x, self.v, self.acc, self.P)
+
+    def stages(self):
+        return [("grid", self._grid), ("density", self._density),
+                ("forces", self._forces), ("integrate", self._integrate)]
+
+    def state(self) -> State:
+        self._grid()
+        self._density()
+        return State(self.x.copy(), self.v.copy(), self.rho.copy(), self.p.copy())
+
+    def neighbours_mean(self) -> float:
+        return float(self.counts.mean())
+
+
+class NumbaParallel(_NumbaDriver):
+    """Optimised CPU: prange, counting sort, key-ordered data, neighbour list."""
+
+    name = "numba-parallel"
+    description = "multi-threaded Numba (prange), counting sort, reordered data, neighbour list"
+
+    def __init__(self, scene):
+        n = scene.n
+        self.ids = np.arange(n, dtype=np.int64)
+        super().__init__(scene)
+        self.start = np.zeros(self.table_size + 1, np.int64)
+        self.perm = np.zeros(n, np.int64)
+        self.contiguous_rows = bool(self.hash_id == LINEAR and self.table_size >= self.padded_cells)
+        # one chunk of particles per thread, each with its own stamp table
+        # (the contiguous-row path needs no dedupe and no stamp table)
+        self.nchunks = numba.get_num_threads()
+        self.stamps = np.full((self.nchunks, 1 if self.contiguous_rows else self.table_size),
+                              -1, np.int64)
+        self.tick = 0
+        self.nbr = np.zeros((n, 32), np.int32)
+        self.nbr_count = np.zeros(n, np.int64)
+        self._x2 = np.empty_like(self.x)
+        self._v2 = np.empty_like(self.v)
+        self._ids2 = np.empty_like(self.ids)
+
+    def threads(self) -> int:
+        return numba.get_num_threads()
+
+    def set_state(self, x, v):
+        # keep sorted order internally; ids[s] is the particle at sorted slot s
+        self.x = np.ascontiguousarray(x, dtype=self.dtype).copy()
+        self.v = np.ascontiguousarray(v, dtype=self.dtype).copy()
+        self.ids = np.arange(self.scene.n, dtype=np.int64)
+
+    def _grid(self):
+        parallel_keys(self.x, self.P, self.hash_id, self.layout, self.mask, self.keys)
+        counting_sort(self.keys, self.start, self.perm)
+        parallel_gather(self.perm, self.x, self.v, self.ids, self._x2, self._v2, self._ids2)
+        self.x, self._x2 = self._x2, self.x
+        self.v, self._v2 = self._v2, self.v
+        self.ids, self._ids2 = self._ids2, self.ids
+
+    def _density(self):
+        while True:
+            parallel_density(self.x, self.rho, self.p, self.P, self.hash_id, self.layout,
+                             self.mask, self.contiguous_rows, self.start, self.stamps,
+                             self.tick, self.nbr, self.nbr_count)
+            self.tick += self.scene.n
+            most = int(self.nbr_count.max())
+            if most <= self.nbr.shape[1]:
+                return
+            # the list overflowed: grow it and redo the pass (rare; sizes only grow)
+            self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
+
+    def _forces(self):
+        parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.P, self.nbr,
+                        self.nbr_count)
+
+    def _integrate(self):
+        parallel_integrate(self.x, self.v, self.acc, self.P)
+
+    def stages(self):
+        return [("grid", self._grid), ("density", self._density),
+                ("forces", self._forces), ("integrate", self._integrate)]
+
+    def _unsorted(self, a):
+        out = np.empty_like(a)
+        out[self.ids] = a
+        return out
+
+    def state(self) -> State:
+        self._grid()
+        self._density()
+        return State(*(self._unsorted(a) for a in (self.x, self.v, self.rho, self.p)))
+
+    def neighbours_mean(self) -> float:
+        return float(self.nbr_count.mean())

@@ -1,0 +1,212 @@
+"""The SPH physics of sphbench: every formula written once.
+
+The step is the one of Müller, Charypar & Gross (2003), "Particle-based fluid
+simulation for interactive applications" (SCA 2003), with the adjustments of the
+Moraitou (2026) thesis: a symmetric (momentum-conserving) WCSPH pressure force
+and a linear equation of state.  ``h`` is Müller's *support radius*: every kernel
+is zero for ``r >= h``.
+
+The pair functions below are written in plain arithmetic on scalars, without
+NumPy calls, so that the same source is compiled three ways:
+
+* by Numba (``numba.njit``) in :mod:`sph_core.drivers.numba_cpu`,
+* by Taichi (``ti.func``) in :mod:`sph_core.drivers.taichi_gpu`,
+* and called elementwise on NumPy arrays by the brute-force oracle
+  :mod:`sph_core.reference`.
+
+Callers do the neighbour test (``r2 < h2``) and guard ``r = 0`` for the
+gradient terms: a coincident pair contributes no pressure force (never NaN).
+Each function returns the *scalar factor* of a pair term; vector terms are that
+factor times ``r_ab = x_a - x_b`` (pressure) or ``v_b - v_a`` (viscosity).
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+# --------------------------------------------------------------------------
+# Kernel normalisation constants (Müller et al. 2003, Eqs. 20-22)
+# --------------------------------------------------------------------------
+
+
+def poly6_coefficient(h: float) -> float:
+    """315 / (64 pi h^9): normalisation of W_poly6 (Müller 2003, Eq. 20)."""
+    return 315.0 / (64.0 * math.pi * h**9)
+
+
+def spiky_gradient_coefficient(h: float) -> float:
+    """-45 / (pi h^6): factor of grad W_spiky (Müller 2003, Eq. 21, differentiated)."""
+    return -45.0 / (math.pi * h**6)
+
+
+def viscosity_laplacian_coefficient(h: float) -> float:
+    """45 / (pi h^6): factor of lap W_viscosity (Müller 2003, Eq. 22)."""
+    return 45.0 / (math.pi * h**6)
+
+
+# --------------------------------------------------------------------------
+# Pair terms (scalar arithmetic only: compiled by Numba and Taichi)
+# --------------------------------------------------------------------------
+
+
+def poly6(r2, h2, coef):
+    """W_poly6(r, h) = 315/(64 pi h^9) (h^2 - r^2)^3 for 0 <= r <= h (Müller Eq. 20).
+
+    ``r2`` is the squared distance, ``h2 = h*h``, ``coef = poly6_coefficient(h)``.
+    Valid for ``r2 <= h2``; the caller masks pairs outside the support.
+    """
+    d = h2 - r2
+    return coef * d * d * d
+
+
+def spiky_gradient_factor(r, h, coef):
+    """grad W_spiky(r_ab, h) = -45/(pi h^6) (h - r)^2 r_ab / |r_ab| (Müller Eq. 21).
+
+    Returns the factor ``g`` with ``grad W = g * r_ab``, i.e.
+    ``coef * (h - r)^2 / r`` with ``coef = spiky_gradient_coefficient(h)``.
+    Requires ``0 < r <= h``: the caller skips coincident pairs.
+    """
+    d = h - r
+    return coef * d * d / r
+
+
+def viscosity_laplacian(r, h, coef):
+    """lap W_viscosity(r, h) = 45/(pi h^6) (h - r) for 0 <= r <= h (Müller Eq. 22).
+
+    Non-negative on [0, h], which makes the viscosity term dissipative.
+    """
+    return coef * (h - r)
+
+
+def pressure(rho, rho0, k):
+    """Linear equation of state p = k (rho - rho0) (thesis Eq. 7; Müller Eq. 12).
+
+    ``k`` is in m^2/s^2 (Pa per kg/m^3); the speed of sound is c = sqrt(k).
+    """
+    return k * (rho - rho0)
+
+
+def pressure_acceleration_factor(m_b, p_a, rho_a, p_b, rho_b, grad_factor):
+    """Symmetric WCSPH pressure term (thesis Eq. 8), per pair.
+
+    a_pressure,a = -sum_b m_b (p_a/rho_a^2 + p_b/rho_b^2) grad W_spiky(r_ab, h).
+    Returns the scalar that multiplies ``r_ab = x_a - x_b``;
+    ``grad_factor = spiky_gradient_factor(r, h, coef)``.  The bracket is
+    symmetric in a and b and grad W is antisymmetric, so pair forces cancel
+    exactly and linear momentum is conserved.
+    """
+    return -m_b * (p_a / (rho_a * rho_a) + p_b / (rho_b * rho_b)) * grad_factor
+
+
+def viscosity_acceleration_factor(mu, rho_a, m_b, rho_b, laplacian):
+    """Viscosity term (Müller Eq. 14, divided by rho_a; thesis Eq. 9), per pair.
+
+    a_viscosity,a = (mu / rho_a) sum_b m_b (v_b - v_a) / rho_b lap W_visc(r_ab, h).
+    Returns the scalar that multiplies ``v_b - v_a``.  The thesis prints
+    ``p_b - p_a`` in its Eq. 9; the intended (Müller) form, used here, takes
+    the velocity difference.
+    """
+    return mu / rho_a * m_b / rho_b * laplacian
+
+
+def collide_axis(x, v, lo, hi, v_box, damping, offset):
+    """Box collision along one axis, after integration (thesis 4.1).
+
+    Below ``lo``: x = lo + offset and the velocity is reflected and damped
+    relative to the container, v = (v - v_box) (-damping) + v_box; above ``hi``
+    the mirror image.  Returns ``(x, v)``.
+    """
+    xn = x
+    vn = v
+    if x < lo:
+        xn = lo + offset
+        vn = (v - v_box) * (-damping) + v_box
+    elif x > hi:
+        xn = hi - offset
+        vn = (v - v_box) * (-damping) + v_box
+    return xn, vn
+
+
+# --------------------------------------------------------------------------
+# Bundled step parameters, in the driver's precision
+# --------------------------------------------------------------------------
+
+
+class StepParams(NamedTuple):
+    """Every number the step needs, already cast to the driver's float type.
+
+    A NamedTuple so that Numba receives it as one typed tuple argument.
+    """
+
+    h: float
+    h2: float
+    poly6_c: float
+    spiky_c: float
+    visc_c: float
+    mass: float
+    rho0: float
+    k: float
+    mu: float
+    dt: float
+    gx: float
+    gy: float
+    gz: float
+    lo_x: float
+    lo_y: float
+    lo_z: float
+    hi_x: float
+    hi_y: float
+    hi_z: float
+    vb_x: float
+    vb_y: float
+    vb_z: float
+    damping: float
+    offset: float
+
+
+def step_params(scene, dtype=None) -> StepParams:
+    """The :class:`StepParams` of a :class:`~sph_core.scene.Scene` in ``dtype``.
+
+    ``dtype`` defaults to the scene's precision (float32 for ``"f32"``).
+    """
+    dt = np.dtype(dtype if dtype is not None else scene.dtype).type
+    h = scene.h
+    values = dict(
+        h=h, h2=h * h,
+        poly6_c=poly6_coefficient(h),
+        spiky_c=spiky_gradient_coefficient(h),
+        visc_c=viscosity_laplacian_coefficient(h),
+        mass=scene.mass, rho0=scene.rho0, k=scene.k, mu=scene.mu, dt=scene.dt,
+        gx=scene.gravity[0], gy=scene.gravity[1], gz=scene.gravity[2],
+        lo_x=scene.box_min[0], lo_y=scene.box_min[1], lo_z=scene.box_min[2],
+        hi_x=scene.box_max[0], hi_y=scene.box_max[1], hi_z=scene.box_max[2],
+        vb_x=scene.box_velocity[0], vb_y=scene.box_velocity[1], vb_z=scene.box_velocity[2],
+        damping=scene.damping, offset=scene.offset,
+    )
+    return StepParams(**{k_: dt(v_) for k_, v_ in values.items()})
+
+
+# --------------------------------------------------------------------------
+# Scene-level helpers (NumPy, not compiled)
+# --------------------------------------------------------------------------
+
+
+def lattice_density_sum(h: float, spacing: float) -> float:
+    """sum_b W_poly6(|x_a - x_b|, h) over a full cubic lattice around one site.
+
+    Used to calibrate the particle mass so that the initial lattice has density
+    rho0: ``mass = rho0 / lattice_density_sum(h, spacing)`` (self term included).
+    """
+    reach = int(math.ceil(h / spacing))
+    offsets = np.arange(-reach, reach + 1) * spacing
+    gx, gy, gz = np.meshgrid(offsets, offsets, offsets, indexing="ij")
+    r2 = (gx**2 + gy**2 + gz**2).ravel()
+    r2 = r2[r2 < h * h]
+    return float(np.sum(poly6(r2, h * h, poly6_coefficient(h))))
+
+
+def sound_speed(k: float) -> float:
+    """c = sqrt(k) for the linear EOS p = k (rho - rho0)."""
+    return math.sqrt(k)

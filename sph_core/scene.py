@@ -1,0 +1,211 @@
+"""`Scene`: every parameter of a run, in SI units, validated and JSON-serialisable."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .grid import HASHES, default_table_size
+
+PRECISIONS = {"f32": np.float32, "f64": np.float64}
+
+Vec3 = tuple[float, float, float]
+
+
+def _vec3(name: str, value: Any) -> Vec3:
+    try:
+        vec = tuple(float(c) for c in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a 3-vector of numbers, got {value!r}") from None
+    if len(vec) != 3:
+        raise ValueError(f"{name} must have 3 components, got {value!r}")
+    if not all(math.isfinite(c) for c in vec):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return vec  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A complete, validated description of one simulation.
+
+    Units are SI: metres, kilograms, seconds; ``k`` in m^2/s^2 (p = k (rho - rho0)
+    in Pa), ``mu`` in Pa s.  The initial state is a cubic lattice of ``n``
+    particles with ``spacing_factor * h`` between sites, filled x first, then z,
+    then y (bottom layer first), starting at ``block_min``, with ``block_counts``
+    sites per axis and a seeded uniform jitter of ``jitter * spacing`` per
+    coordinate.  Particles start at rest.
+
+    Construction validates every field and raises ``ValueError`` naming the
+    field and the offending value.
+    """
+
+    name: str
+    n: int
+    h: float
+    mass: float
+    rho0: float
+    k: float
+    mu: float
+    dt: float
+    gravity: Vec3
+    box_min: Vec3
+    box_max: Vec3
+    box_velocity: Vec3
+    damping: float
+    offset: float
+    spacing_factor: float
+    jitter: float
+    seed: int
+    block_min: Vec3
+    block_counts: tuple[int, int, int]
+    precision: str = "f32"
+    hash: str = "prime"
+    table_size: int = 0  # 0: default_table_size(n), resolved on construction
+    extra: dict = field(default_factory=dict)  # scene-specific metadata (e.g. dam-break column)
+
+    # ------------------------------------------------------------------ checks
+    def __post_init__(self) -> None:
+        def put(name, value):
+            object.__setattr__(self, name, value)
+
+        for name in ("gravity", "box_min", "box_max", "box_velocity", "block_min"):
+            put(name, _vec3(name, getattr(self, name)))
+        for name in ("h", "mass", "rho0", "k", "mu", "dt", "damping", "offset",
+                     "spacing_factor", "jitter"):
+            value = getattr(self, name)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a number, got {value!r}") from None
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+            put(name, value)
+        for name in ("n", "seed", "table_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise ValueError(f"{name} must be an integer, got {value!r}")
+            put(name, int(value))
+        counts = self.block_counts
+        if (not isinstance(counts, (tuple, list)) or len(counts) != 3
+                or not all(isinstance(c, (int, np.integer)) and c >= 1 for c in counts)):
+            raise ValueError(f"block_counts must be 3 positive integers, got {counts!r}")
+        put("block_counts", tuple(int(c) for c in counts))
+
+        if self.n < 1:
+            raise ValueError(f"n must be >= 1, got {self.n}")
+        for name in ("h", "mass", "rho0", "dt", "spacing_factor"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("k", "mu", "offset"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not 0.0 <= self.damping <= 1.0:
+            raise ValueError(f"damping must be in [0, 1], got {self.damping}")
+        if not 0.0 <= self.jitter < 0.5:
+            raise ValueError(f"jitter must be in [0, 0.5) (fraction of the spacing), got {self.jitter}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {sorted(PRECISIONS)}, got {self.precision!r}")
+        if self.hash not in HASHES:
+            raise ValueError(f"hash must be one of {list(HASHES)}, got {self.hash!r}")
+        if self.table_size == 0:
+            put("table_size", default_table_size(self.n))
+        ts = self.table_size
+        if ts < 1 or ts & (ts - 1):
+            raise ValueError(f"table_size must be a power of two >= 1 (or 0 for the default), got {ts}")
+        for axis in range(3):
+            lo, hi = self.box_min[axis], self.box_max[axis]
+            if hi <= lo:
+                raise ValueError(f"box_max[{axis}] must exceed box_min[{axis}], got {hi} <= {lo}")
+            if 2 * self.offset >= hi - lo:
+                raise ValueError(f"offset {self.offset} does not fit the box (extent {hi - lo} on axis {axis})")
+        if math.prod(self.block_counts) < self.n:
+            raise ValueError(
+                f"block_counts {self.block_counts} hold {math.prod(self.block_counts)} sites, fewer than n={self.n}")
+        lo, hi = self.block_extent()
+        for axis in range(3):
+            if lo[axis] < self.box_min[axis] or hi[axis] > self.box_max[axis]:
+                raise ValueError(
+                    f"the initial block [{lo[axis]:.6g}, {hi[axis]:.6g}] does not fit the box "
+                    f"[{self.box_min[axis]:.6g}, {self.box_max[axis]:.6g}] on axis {axis}")
+
+    # --------------------------------------------------------------- derived
+    @property
+    def spacing(self) -> float:
+        """Initial lattice spacing in metres (``spacing_factor * h``)."""
+        return self.spacing_factor * self.h
+
+    @property
+    def dtype(self):
+        """NumPy float type of the precision (``np.float32`` or ``np.float64``)."""
+        return PRECISIONS[self.precision]
+
+    def block_extent(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lowest and highest coordinate any initial particle can have (jitter included)."""
+        lo = np.array(self.block_min)
+        used = self._used_counts()
+        hi = lo + (np.array(used) - 1) * self.spacing
+        pad = self.jitter * self.spacing
+        return lo - pad, hi + pad
+
+    def _used_counts(self) -> tuple[int, int, int]:
+        """Lattice sites used per axis (x, y, z) by the fill order x, then z, then y."""
+        nx, _, nz = self.block_counts
+        return (min(nx, self.n), -(-self.n // (nx * nz)), min(nz, -(-self.n // nx)))
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Initial positions and velocities, float64 arrays of shape (n, 3).
+
+        Deterministic: the same scene (including ``seed``) gives the same state.
+        """
+        nx, _, nz = self.block_counts
+        i = np.arange(self.n)
+        ix = i % nx
+        iz = (i // nx) % nz
+        iy = i // (nx * nz)
+        lattice = np.stack([ix, iy, iz], axis=1).astype(np.float64) * self.spacing
+        x = np.asarray(self.block_min) + lattice
+        if self.jitter > 0:
+            rng = np.random.default_rng(self.seed)
+            x = x + rng.uniform(-1.0, 1.0, size=x.shape) * (self.jitter * self.spacing)
+        return x, np.zeros_like(x)
+
+    # ------------------------------------------------------------------ I/O
+    def replace(self, **changes) -> "Scene":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        for key, value in d.items():
+            if isinstance(value, tuple):
+                d[key] = list(value)
+        return d
+
+    def to_json(self, **kwargs) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True, **kwargs)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Scene":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown scene keys: {unknown}")
+        missing = sorted(f.name for f in dataclasses.fields(cls)
+                         if f.name not in d and f.default is dataclasses.MISSING
+                         and f.default_factory is dataclasses.MISSING)
+        if missing:
+            raise ValueError(f"missing scene keys: {missing}")
+        d = dict(d)
+        if "block_counts" in d and isinstance(d["block_counts"], list):
+            d["block_counts"] = tuple(d["block_counts"])
+        return cls(**d)
+
+    @classmethod
+    def from_json(cls, text: str) -> "Scene":
+        return cls.from_dict(json.loads(text))
