@@ -19,15 +19,21 @@ Two key functions (``Scene.hash``):
 
 The table size is a power of two (``Scene.table_size``; by default the smallest
 >= 2 N), so ``key & (table_size - 1)`` is a non-negative modulo for negative
-hashes too.  Distinct cells that share a key are rejected by the distance test:
-they cost time, never correctness.
+hashes too.  Distinct cells that share a key cost time, never correctness:
+every particle carries the unique index of its cell in the container's grid
+(:func:`cell_id`), and a candidate found through a key is accepted only if it
+lies in the cell being visited, so colliding cells are neither mixed up nor
+counted twice when both are among the 27 neighbours; the distance test then
+keeps the pairs with r < h.
 
 Like :mod:`sph_core.physics`, the functions are plain integer arithmetic so the
-same source is compiled by Numba and by Taichi.  Cell coordinates use floor
-division (``x // h``), which rounds towards minus infinity, so negative
-positions hash correctly.
+same source is compiled by Numba and by Taichi.  Cell coordinates use
+``floor(x / h)``, which rounds towards minus infinity, so negative positions
+hash correctly.
 """
 from __future__ import annotations
+
+from math import floor  # the Taichi driver compiles these functions with ti.floor instead
 
 PRIME_X = 73856093
 PRIME_Y = 19349663
@@ -38,7 +44,7 @@ HASHES = ("prime", "linear")
 
 def cell_coordinate(x, h):
     """floor(x / h) as an integer (floor, not truncation: negative x is fine)."""
-    return int(x // h)
+    return int(floor(x / h))
 
 
 def prime_key(cx, cy, cz, mask):
@@ -46,9 +52,19 @@ def prime_key(cx, cy, cz, mask):
     return ((cx * PRIME_X) ^ (cy * PRIME_Y) ^ (cz * PRIME_Z)) & mask
 
 
+def cell_id(cx, cy, cz, ox, oy, oz, nx, ny):
+    """Row-major index of a cell in the container's (padded) grid with origin cell (ox, oy, oz).
+
+    Unique for every cell of the grid: drivers store it per particle so that a
+    particle found through a shared key is accepted only if it really lies in
+    the cell being visited (no double counting when two of the 27 cells collide).
+    """
+    return (cx - ox) + nx * ((cy - oy) + ny * (cz - oz))
+
+
 def linear_key(cx, cy, cz, ox, oy, oz, nx, ny, mask):
-    """Row-major cell index relative to the grid origin cell (ox, oy, oz), masked to the table."""
-    return ((cx - ox) + nx * ((cy - oy) + ny * (cz - oz))) & mask
+    """Locality-preserving key: the cell's row-major index, masked to the table."""
+    return cell_id(cx, cy, cz, ox, oy, oz, nx, ny) & mask
 
 
 def default_table_size(n: int) -> int:
@@ -60,11 +76,13 @@ def default_table_size(n: int) -> int:
 
 
 def grid_layout(box_min, box_max, h):
-    """Origin cell and cell counts of the container's grid, for :func:`linear_key`.
+    """Origin cell and cell counts of the container's grid, padded by one cell per side.
 
-    Returns ``(ox, oy, oz, nx, ny, nz)`` with ``o = floor(box_min / h)`` and
-    ``n = floor(box_max / h) - o + 1`` per axis.
+    Returns ``(ox, oy, oz, nx, ny, nz)`` with ``o = floor(box_min / h) - 1`` and
+    ``n = floor(box_max / h) + 1 - o + 1`` per axis, so every cell of the
+    3 x 3 x 3 neighbourhood of an in-box particle has a distinct
+    :func:`cell_id` in ``[0, nx ny nz)``.
     """
-    o = [cell_coordinate(lo, h) for lo in box_min]
-    n = [cell_coordinate(hi, h) - o_ + 1 for hi, o_ in zip(box_max, o)]
+    o = [cell_coordinate(lo, h) - 1 for lo in box_min]
+    n = [cell_coordinate(hi, h) + 1 - o_ + 1 for hi, o_ in zip(box_max, o)]
     return (*o, *n)

@@ -9,10 +9,10 @@ from .scene import Scene
 
 # Defaults of the thesis cube (thesis 4.1.1 leaves them open; reasons in the README table)
 THESIS_CUBE_DEFAULTS = dict(
-    h=0.1,              # m: support radius; sets the length scale
+    h=1.0,              # m: support radius; sets the length scale
     rho0=1000.0,        # kg/m^3: water
-    k=20.0,             # m^2/s^2: soft EOS (c = 4.5 m/s) so dt = 0.005 s stays stable
-    mu=2.0,             # Pa s: SPH-scale viscosity that damps the collapse
+    k=10000.0,          # m^2/s^2: c = 100 m/s, c dt / h = 0.5 at dt = 0.005 s
+    mu=1000.0,          # Pa s: nu = 1 m^2/s, damps the collapse; viscous dt bound 0.03 s
     dt=0.005,           # s: the thesis's fixed time step
     gravity=(0.0, -9.81, 0.0),
     box_velocity=(0.0, 0.0, 0.0),

@@ -5,7 +5,8 @@
     thesis's kernel order (keys, sort, cell-start table, density, pressure,
     pressure force, viscosity, integrate, collisions), particle indices sorted
     by cell key with a comparison sort (``np.argsort``, the thesis's
-    ``Array.Sort``), particle data left in its original order.
+    ``Array.Sort``), particle data left in its original order, every
+    neighbour pass walking the 27 cells again.
 
 ``numba-parallel``
     The optimised CPU version the thesis did not have: ``prange`` over particles
@@ -13,16 +14,14 @@
     stable scatter) instead of a comparison sort; particle data reordered by
     key every step so neighbours are close in memory; the neighbour list found
     in the density pass is reused by the force pass.  With the locality-
-    preserving ``linear`` key and a table at least as large as the container's
-    grid, the three x-adjacent cells of a row are one contiguous range, so a
-    particle reads 9 ranges instead of 27 cells.
+    preserving ``linear`` key, the three x-adjacent cells of a row have
+    consecutive keys and are read as one contiguous range: 9 ranges per
+    particle instead of 27 cells.
 
 Both compile the formulas of :mod:`sph_core.physics` and :mod:`sph_core.grid`
-with ``numba.njit``; nothing here retypes a formula.
-
-Distinct cells that share a key are visited once per particle: a per-key stamp
-(``stamp[key] == tick``) skips a key already seen among the 27, so hash
-collisions can cost time but never double-count a neighbour.
+with ``numba.njit``; nothing here retypes a formula.  A candidate found
+through a key is accepted only if its stored cell id is the visited cell's
+(see :mod:`sph_core.grid`), so hash collisions never produce wrong neighbours.
 """
 from __future__ import annotations
 
@@ -34,7 +33,12 @@ from .. import grid as _grid
 from .. import physics as _phys
 from .base import Driver, State
 
-_opts = dict(cache=True, nogil=True)
+# error_model="numpy": no zero-division checks in the hot loops (a zero density
+# would give inf/NaN, which the divergence guard reports, instead of raising)
+_opts = dict(cache=True, nogil=True, error_model="numpy")
+# the optimised driver also lets LLVM reassociate float sums (fastmath); the
+# serial one keeps strict IEEE order as the faithful baseline
+_fast = dict(_opts, fastmath=True)
 poly6 = njit(**_opts)(_phys.poly6)
 spiky_gradient_factor = njit(**_opts)(_phys.spiky_gradient_factor)
 viscosity_laplacian = njit(**_opts)(_phys.viscosity_laplacian)
@@ -43,22 +47,34 @@ pressure_acceleration_factor = njit(**_opts)(_phys.pressure_acceleration_factor)
 viscosity_acceleration_factor = njit(**_opts)(_phys.viscosity_acceleration_factor)
 collide_axis = njit(**_opts)(_phys.collide_axis)
 cell_coordinate = njit(**_opts)(_grid.cell_coordinate)
+cell_id = njit(**_opts)(_grid.cell_id)
 prime_key = njit(**_opts)(_grid.prime_key)
-linear_key = njit(**_opts)(_grid.linear_key)
 
 PRIME, LINEAR = 0, 1
 
 
 @njit(**_opts)
+def _cell(x, i, h):
+    return cell_coordinate(x[i, 0], h), cell_coordinate(x[i, 1], h), cell_coordinate(x[i, 2], h)
+
+
+@njit(**_opts)
+def _id(cx, cy, cz, layout):
+    return cell_id(cx, cy, cz, layout[0], layout[1], layout[2], layout[3], layout[4])
+
+
+@njit(**_opts)
 def _key(cx, cy, cz, hash_id, layout, mask):
+    """The cell's key: grid.linear_key or grid.prime_key, masked to the table."""
     if hash_id == LINEAR:
-        return linear_key(cx, cy, cz, layout[0], layout[1], layout[2], layout[3], layout[4], mask)
+        return _id(cx, cy, cz, layout) & mask
     return prime_key(cx, cy, cz, mask)
 
 
 @njit(**_opts)
-def _cells(x, i, h):
-    return cell_coordinate(x[i, 0], h), cell_coordinate(x[i, 1], h), cell_coordinate(x[i, 2], h)
+def _cells_and_keys(x, i, P, hash_id, layout, mask):
+    cx, cy, cz = _cell(x, i, P.h)
+    return _id(cx, cy, cz, layout), _key(cx, cy, cz, hash_id, layout, mask)
 
 
 @njit(**_opts)
@@ -81,12 +97,11 @@ def _integrate_one(x, v, acc, i, P):
 
 
 @njit(**_opts)
-def serial_grid(x, P, hash_id, layout, mask, keys, cell_start, cell_end):
+def serial_grid(x, P, hash_id, layout, mask, keys, cells, cell_start, cell_end):
     """Keys per particle, indices sorted by key (comparison sort), cell start/end table."""
     n = x.shape[0]
     for i in range(n):
-        cx, cy, cz = _cells(x, i, P.h)
-        keys[i] = _key(cx, cy, cz, hash_id, layout, mask)
+        cells[i], keys[i] = _cells_and_keys(x, i, P, hash_id, layout, mask)
     order = np.argsort(keys)
     cell_start[:] = -1
     for s in range(n):
@@ -98,27 +113,27 @@ def serial_grid(x, P, hash_id, layout, mask, keys, cell_start, cell_end):
 
 
 @njit(**_opts)
-def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, keys_stamp, tick,
-                 order, cell_start, cell_end, i, what, out):
-    """Visit every neighbour of particle i once; accumulate ``what`` into ``out``.
+def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
+                 i, what, out):
+    """Visit every neighbour b of particle i (27 cells); accumulate ``what`` into ``out``.
 
     what: 0 density (out[0]), 1 pressure acceleration, 2 viscosity acceleration
-    (out[0:3]).  Returns the neighbour count (0 < r < h).
+    (out[0:3]).  Returns the neighbour count (b != i, r < h).
     """
-    cx, cy, cz = _cells(x, i, P.h)
+    cx, cy, cz = _cell(x, i, P.h)
     count = 0
     for dz in range(-1, 2):
         for dy in range(-1, 2):
             for dx in range(-1, 2):
                 key = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
-                if keys_stamp[key] == tick:
-                    continue  # a colliding cell already visited for this particle
-                keys_stamp[key] = tick
                 s = cell_start[key]
                 if s < 0:
                     continue
+                target = _id(cx + dx, cy + dy, cz + dz, layout)
                 for jj in range(s, cell_end[key]):
                     j = order[jj]
+                    if cells[j] != target:
+                        continue  # another cell sharing this key
                     rx = x[i, 0] - x[j, 0]
                     ry = x[i, 1] - x[j, 1]
                     rz = x[i, 2] - x[j, 2]
@@ -131,7 +146,7 @@ def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, keys_stamp, tick,
                             count += 1
                         continue
                     if j == i or r2 == 0:
-                        continue
+                        continue  # no self term; a coincident pair exerts no force
                     r = np.sqrt(r2)
                     if what == 1:
                         f = pressure_acceleration_factor(
@@ -150,23 +165,23 @@ def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, keys_stamp, tick,
 
 
 @njit(**_opts)
-def serial_density(x, v, rho, p, P, hash_id, layout, mask, stamp, tick0,
-                   order, cell_start, cell_end, counts):
-    """Density (Poly6, self term included) then pressure (EOS), particle by particle."""
+def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
+                   counts):
+    """Density (Poly6, self term included), then pressure (EOS), particle by particle."""
     out = np.zeros(3, dtype=x.dtype)
     for i in range(x.shape[0]):
         out[0] = 0
-        counts[i] = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, stamp, tick0 + i,
-                                 order, cell_start, cell_end, i, 0, out)
+        counts[i] = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order,
+                                 cell_start, cell_end, i, 0, out)
         rho[i] = out[0]
     for i in range(x.shape[0]):
         p[i] = pressure(rho[i], P.rho0, P.k)
 
 
 @njit(**_opts)
-def serial_forces(x, v, rho, p, acc, P, hash_id, layout, mask, stamp, tick0,
-                  order, cell_start, cell_end):
-    """Accelerations: clear to gravity, then the pressure walk, then the viscosity walk."""
+def serial_forces(x, v, rho, p, acc, P, hash_id, layout, mask, cells, order, cell_start,
+                  cell_end):
+    """Accelerations: cleared to gravity, then the pressure walk, then the viscosity walk."""
     n = x.shape[0]
     out = np.zeros(3, dtype=x.dtype)
     for i in range(n):
@@ -176,8 +191,8 @@ def serial_forces(x, v, rho, p, acc, P, hash_id, layout, mask, stamp, tick0,
     for what in (1, 2):
         for i in range(n):
             out[:] = 0
-            _serial_walk(x, v, rho, p, P, hash_id, layout, mask, stamp, tick0 + what * n + i,
-                         order, cell_start, cell_end, i, what, out)
+            _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start,
+                         cell_end, i, what, out)
             acc[i, 0] += out[0]
             acc[i, 1] += out[1]
             acc[i, 2] += out[2]
@@ -194,18 +209,18 @@ def serial_integrate(x, v, acc, P):
 # ============================================================================
 
 
-@njit(parallel=True, **_opts)
-def parallel_keys(x, P, hash_id, layout, mask, keys):
+@njit(parallel=True, **_fast)
+def parallel_keys(x, P, hash_id, layout, mask, keys, cells):
     for i in prange(x.shape[0]):
-        cx, cy, cz = _cells(x, i, P.h)
-        keys[i] = _key(cx, cy, cz, hash_id, layout, mask)
+        cells[i], keys[i] = _cells_and_keys(x, i, P, hash_id, layout, mask)
 
 
 @njit(**_opts)
 def counting_sort(keys, start, perm):
-    """Stable counting sort by key: start[k] .. start[k+1] is the range of key k.
+    """Stable counting sort by key: sorted slots start[k] .. start[k+1] hold key k.
 
-    ``start`` has table_size + 1 entries (exclusive prefix sum of the counts).
+    ``start`` has table_size + 1 entries (exclusive prefix sum of the counts),
+    so an empty key has an empty range and consecutive keys are adjacent ranges.
     """
     start[:] = 0
     for i in range(keys.shape[0]):
@@ -219,75 +234,70 @@ def counting_sort(keys, start, perm):
         fill[k] += 1
 
 
-@njit(parallel=True, **_opts)
-def parallel_gather(perm, x, v, ids, x_out, v_out, ids_out):
+@njit(parallel=True, **_fast)
+def parallel_gather(perm, x, v, ids, cells, x_out, v_out, ids_out, cells_out):
     for s in prange(perm.shape[0]):
         i = perm[s]
         for d in range(3):
             x_out[s, d] = x[i, d]
             v_out[s, d] = v[i, d]
         ids_out[s] = ids[i]
+        cells_out[s] = cells[i]
 
 
-@njit(**_opts)
-def _collect(x, P, i, j0, j1, nbr, count, rho_acc):
-    """Scan sorted particles j0..j1-1 for neighbours of i; returns (count, rho)."""
+@njit(**_fast)
+def _scan(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count, rho_i):
+    """Sorted particles j0..j1-1 whose cell id is in [id_lo, id_hi]: add to rho_i and the list.
+
+    Branch-free in the common case: the candidate is written to the list slot
+    unconditionally and the count advances only for a neighbour; Poly6 is
+    evaluated at min(r^2, h^2), which is exactly zero outside the support.
+    """
     xi0 = x[i, 0]
     xi1 = x[i, 1]
     xi2 = x[i, 2]
-    cap = nbr.shape[1]
+    last = nbr.shape[1] - 1
     for j in range(j0, j1):
+        c = cells[j]
+        if c < id_lo or c > id_hi:
+            continue
         rx = xi0 - x[j, 0]
         ry = xi1 - x[j, 1]
         rz = xi2 - x[j, 2]
-        r2 = rx * rx + ry * ry + rz * rz
-        if r2 < P.h2:
-            rho_acc += P.mass * poly6(r2, P.h2, P.poly6_c)
-            if j != i:
-                if count < cap:
-                    nbr[i, count] = j
-                count += 1
-    return count, rho_acc
+        r2 = min(rx * rx + ry * ry + rz * rz, P.h2)
+        rho_i += P.mass * poly6(r2, P.h2, P.poly6_c)
+        nbr[i, min(count, last)] = j
+        count += (r2 < P.h2) & (j != i)
+    return count, rho_i
 
 
-@njit(parallel=True, **_opts)
-def parallel_density(x, rho, p, P, hash_id, layout, mask, contiguous_rows, start,
-                     stamps, tick, nbr, nbr_count):
-    """Density + pressure with a neighbour list; x is sorted by key.
-
-    ``contiguous_rows``: the linear key with a collision-free table, where each
-    row of 3 x-adjacent cells is one range ``start[k(cx-1)] .. start[k(cx-1)+3]``.
-    Otherwise the 27 keys are visited with the per-thread stamp dedupe.
-    """
-    n = x.shape[0]
-    nchunks = stamps.shape[0]
-    for c in prange(nchunks):
-        stamp = stamps[c]
-        for i in range(c * n // nchunks, (c + 1) * n // nchunks):
-            cx, cy, cz = _cells(x, i, P.h)
-            count = 0
-            rho_i = P.h2 - P.h2  # zero in the driver's precision
-            if contiguous_rows:
-                for dz in range(-1, 2):
-                    for dy in range(-1, 2):
-                        k0 = _key(cx - 1, cy + dy, cz + dz, hash_id, layout, mask)
-                        count, rho_i = _collect(x, P, i, start[k0], start[k0 + 3], nbr, count, rho_i)
-            else:
-                t = tick + i
-                for dz in range(-1, 2):
-                    for dy in range(-1, 2):
-                        for dx in range(-1, 2):
-                            k = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
-                            if stamp[k] == t:
-                                continue
-                            stamp[k] = t
-                            count, rho_i = _collect(x, P, i, start[k], start[k + 1], nbr, count, rho_i)
-            nbr_count[i] = count
-            rho[i] = rho_i
-            p[i] = pressure(rho_i, P.rho0, P.k)
+@njit(parallel=True, **_fast)
+def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr_count):
+    """Density + pressure, recording the neighbour list; x is sorted by key."""
+    for i in prange(x.shape[0]):
+        cx, cy, cz = _cell(x, i, P.h)
+        count = 0
+        rho_i = P.h2 - P.h2  # zero in the driver's precision
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                row = _id(cx - 1, cy + dy, cz + dz, layout)  # leftmost cell of the row
+                k0 = row & mask
+                if hash_id == LINEAR and k0 + 2 <= mask:
+                    # keys k0, k0+1, k0+2 are the row's three cells: one range
+                    count, rho_i = _scan(x, P, cells, i, start[k0], start[k0 + 3],
+                                         row, row + 2, nbr, count, rho_i)
+                else:
+                    for dx in range(-1, 2):
+                        k = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
+                        target = row + dx + 1
+                        count, rho_i = _scan(x, P, cells, i, start[k], start[k + 1],
+                                             target, target, nbr, count, rho_i)
+        nbr_count[i] = count
+        rho[i] = rho_i
+        p[i] = pressure(rho_i, P.rho0, P.k)
 
 
-@njit(parallel=True, **_opts)
+@njit(parallel=True, **_fast)
 def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
     """Gravity + symmetric pressure + viscosity accelerations over the neighbour list."""
     for i in prange(x.shape[0]):
@@ -301,7 +311,7 @@ def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
             rz = x[i, 2] - x[j, 2]
             r2 = rx * rx + ry * ry + rz * rz
             if r2 == 0:
-                continue
+                continue  # a coincident pair exerts no force
             r = np.sqrt(r2)
             fp = pressure_acceleration_factor(P.mass, p[i], rho[i], p[j], rho[j],
                                               spiky_gradient_factor(r, P.h, P.spiky_c))
@@ -315,7 +325,7 @@ def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
         acc[i, 2] = az
 
 
-@njit(parallel=True, **_opts)
+@njit(parallel=True, **_fast)
 def parallel_integrate(x, v, acc, P):
     for i in prange(x.shape[0]):
         _integrate_one(x, v, acc, i, P)
@@ -332,11 +342,8 @@ class _NumbaDriver(Driver):
         self.dtype = np.dtype(scene.dtype)
         self.P = _phys.step_params(scene)
         self.hash_id = LINEAR if scene.hash == "linear" else PRIME
-        ox, oy, oz, nx, ny, nz = _grid.grid_layout(scene.box_min, scene.box_max, scene.h)
-        # pad by one cell on every side so that every neighbour cell of an
-        # in-box particle has a distinct linear index in [0, ncells)
-        self.layout = np.array([ox - 1, oy - 1, oz - 1, nx + 2, ny + 2], dtype=np.int64)
-        self.padded_cells = (nx + 2) * (ny + 2) * (nz + 2)
+        ox, oy, oz, nx, ny, _nz = _grid.grid_layout(scene.box_min, scene.box_max, scene.h)
+        self.layout = np.array([ox, oy, oz, nx, ny], dtype=np.int64)
         self.table_size = scene.table_size
         self.mask = np.int64(scene.table_size - 1)
         n = scene.n
@@ -344,6 +351,7 @@ class _NumbaDriver(Driver):
         self.rho = np.zeros(n, self.dtype)
         self.p = np.zeros(n, self.dtype)
         self.keys = np.zeros(n, np.int64)
+        self.cells = np.zeros(n, np.int64)
         x, v = scene.initial_state()
         self.set_state(x, v)
 
@@ -353,7 +361,7 @@ class _NumbaDriver(Driver):
                  threads=self.threads(), table_size=self.table_size)
         try:
             d["threading_layer"] = numba.threading_layer()
-        except ValueError:  # no parallel function has run yet
+        except ValueError:  # no parallel function has run in this process
             d["threading_layer"] = None
         return d
 
@@ -362,44 +370,35 @@ class _NumbaDriver(Driver):
 
 
 class NumbaSerial(_NumbaDriver):
-    """Thesis-faithful CPU baseline: one thread, comparison sort, 3 neighbour walks."""
+    """Thesis-faithful CPU baseline: one thread, comparison sort, three neighbour walks."""
 
     name = "numba-serial"
     description = "single-threaded Numba, thesis kernel order, argsort of cell keys"
 
     def __init__(self, scene):
         super().__init__(scene)
-        t = self.table_size
-        self.cell_start = np.full(t, -1, np.int64)
-        self.cell_end = np.zeros(t, np.int64)
-        self.stamp = np.full(t, -1, np.int64)
-        self.tick = 0
+        self.cell_start = np.full(self.table_size, -1, np.int64)
+        self.cell_end = np.zeros(self.table_size, np.int64)
         self.counts = np.zeros(scene.n, np.int64)
         self.order = np.arange(scene.n)
 
     def set_state(self, x, v):
-        self.x = np.ascontiguousarray(x, dtype=self.dtype).copy()
-        self.v = np.ascontiguousarray(v, dtype=self.dtype).copy()
+        self.x = np.array(x, dtype=self.dtype, order="C")
+        self.v = np.array(v, dtype=self.dtype, order="C")
 
     def _grid(self):
         self.order = serial_grid(self.x, self.P, self.hash_id, self.layout, self.mask,
-                                 self.keys, self.cell_start, self.cell_end)
+                                 self.keys, self.cells, self.cell_start, self.cell_end)
 
-    def _next_tick(self, passes):
-        t = self.tick
-        self.tick += passes * self.scene.n
-        return t
+    def _walk_args(self):
+        return (self.P, self.hash_id, self.layout, self.mask, self.cells, self.order,
+                self.cell_start, self.cell_end)
 
     def _density(self):
-        serial_density(self.x, self.v, self.rho, self.p, self.P, self.hash_id, self.layout,
-                       self.mask, self.stamp, self._next_tick(1), self.order, self.cell_start,
-                       self.cell_end, self.counts)
+        serial_density(self.x, self.v, self.rho, self.p, *self._walk_args(), self.counts)
 
     def _forces(self):
-        # ticks: pass 1 uses tick0+n.., pass 2 tick0+2n..; reserve 3n
-        serial_forces(self.x, self.v, self.rho, self.p, self.acc, self.P, self.hash_id,
-                      self.layout, self.mask, self.stamp, self._next_tick(3), self.order,
-                      self.cell_start, self.cell_end)
+        serial_forces(self.x, self.v, self.rho, self.p, self.acc, *self._walk_args())
 
     def _integrate(self):
         serial_integrate(self.x, self.v, self.acc, self.P)
@@ -424,51 +423,40 @@ class NumbaParallel(_NumbaDriver):
     description = "multi-threaded Numba (prange), counting sort, reordered data, neighbour list"
 
     def __init__(self, scene):
-        n = scene.n
-        self.ids = np.arange(n, dtype=np.int64)
         super().__init__(scene)
+        n = scene.n
         self.start = np.zeros(self.table_size + 1, np.int64)
         self.perm = np.zeros(n, np.int64)
-        self.contiguous_rows = bool(self.hash_id == LINEAR and self.table_size >= self.padded_cells)
-        # one chunk of particles per thread, each with its own stamp table
-        # (the contiguous-row path needs no dedupe and no stamp table)
-        self.nchunks = numba.get_num_threads()
-        self.stamps = np.full((self.nchunks, 1 if self.contiguous_rows else self.table_size),
-                              -1, np.int64)
-        self.tick = 0
-        self.nbr = np.zeros((n, 32), np.int32)
+        self.nbr = np.zeros((n, 32), np.int32)  # grows if a particle has more neighbours
         self.nbr_count = np.zeros(n, np.int64)
-        self._x2 = np.empty_like(self.x)
-        self._v2 = np.empty_like(self.v)
-        self._ids2 = np.empty_like(self.ids)
+        self._spare = (np.empty_like(self.x), np.empty_like(self.v),
+                       np.empty_like(self.ids), np.empty_like(self.cells))
 
     def threads(self) -> int:
         return numba.get_num_threads()
 
     def set_state(self, x, v):
-        # keep sorted order internally; ids[s] is the particle at sorted slot s
-        self.x = np.ascontiguousarray(x, dtype=self.dtype).copy()
-        self.v = np.ascontiguousarray(v, dtype=self.dtype).copy()
+        # data is kept in key order internally; ids[s] is the particle in sorted slot s
+        self.x = np.array(x, dtype=self.dtype, order="C")
+        self.v = np.array(v, dtype=self.dtype, order="C")
         self.ids = np.arange(self.scene.n, dtype=np.int64)
 
     def _grid(self):
-        parallel_keys(self.x, self.P, self.hash_id, self.layout, self.mask, self.keys)
+        parallel_keys(self.x, self.P, self.hash_id, self.layout, self.mask, self.keys, self.cells)
         counting_sort(self.keys, self.start, self.perm)
-        parallel_gather(self.perm, self.x, self.v, self.ids, self._x2, self._v2, self._ids2)
-        self.x, self._x2 = self._x2, self.x
-        self.v, self._v2 = self._v2, self.v
-        self.ids, self._ids2 = self._ids2, self.ids
+        x2, v2, ids2, cells2 = self._spare
+        parallel_gather(self.perm, self.x, self.v, self.ids, self.cells, x2, v2, ids2, cells2)
+        self._spare = (self.x, self.v, self.ids, self.cells)
+        self.x, self.v, self.ids, self.cells = x2, v2, ids2, cells2
 
     def _density(self):
         while True:
             parallel_density(self.x, self.rho, self.p, self.P, self.hash_id, self.layout,
-                             self.mask, self.contiguous_rows, self.start, self.stamps,
-                             self.tick, self.nbr, self.nbr_count)
-            self.tick += self.scene.n
+                             self.mask, self.start, self.cells, self.nbr, self.nbr_count)
             most = int(self.nbr_count.max())
-            if most <= self.nbr.shape[1]:
+            if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
                 return
-            # the list overflowed: grow it and redo the pass (rare; sizes only grow)
+            # the list overflowed: grow it and redo the pass (rare: it only grows)
             self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
 
     def _forces(self):
