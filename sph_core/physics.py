@@ -36,6 +36,11 @@ def poly6_coefficient(h: float) -> float:
     return 315.0 / (64.0 * math.pi * h**9)
 
 
+def spiky_coefficient(h: float) -> float:
+    """15 / (pi h^6): normalisation of W_spiky (Müller 2003, Eq. 21)."""
+    return 15.0 / (math.pi * h**6)
+
+
 def spiky_gradient_coefficient(h: float) -> float:
     """-45 / (pi h^6): factor of grad W_spiky (Müller 2003, Eq. 21, differentiated)."""
     return -45.0 / (math.pi * h**6)
@@ -58,6 +63,16 @@ def poly6(r2, h2, coef):
     Valid for ``r2 <= h2``; the caller masks pairs outside the support.
     """
     d = h2 - r2
+    return coef * d * d * d
+
+
+def spiky(r, h, coef):
+    """W_spiky(r, h) = 15/(pi h^6) (h - r)^3 for 0 <= r <= h (Müller Eq. 21).
+
+    Only its gradient enters the step; the kernel itself is here so that the
+    gradient can be checked against it.
+    """
+    d = h - r
     return coef * d * d * d
 
 

@@ -415,6 +415,10 @@ class NumbaSerial(_NumbaDriver):
     def neighbours_mean(self) -> float:
         return float(self.counts.mean())
 
+    def neighbour_counts(self) -> np.ndarray:
+        """Neighbours (0 < r < h) per particle from the last density pass, particle order."""
+        return self.counts.copy()
+
 
 class NumbaParallel(_NumbaDriver):
     """Optimised CPU: prange, counting sort, key-ordered data, neighbour list."""
@@ -482,3 +486,10 @@ class NumbaParallel(_NumbaDriver):
 
     def neighbours_mean(self) -> float:
         return float(self.nbr_count.mean())
+
+    def neighbour_lists(self) -> list[np.ndarray]:
+        """Neighbours (0 < r < h) of every particle from the last density pass, particle order."""
+        lists = [None] * self.scene.n
+        for s in range(self.scene.n):
+            lists[self.ids[s]] = np.sort(self.ids[self.nbr[s, :self.nbr_count[s]]])
+        return lists

@@ -1,0 +1,82 @@
+"""What ran: CPU, cores, RAM, OS, GPU, versions, Numba threading - recorded with every result."""
+from __future__ import annotations
+
+import functools
+import os
+import platform
+import shutil
+import subprocess
+import sys
+from importlib import metadata
+
+PACKAGES = ("numpy", "numba", "llvmlite", "taichi", "scipy", "pandas", "asv", "asv_runner")
+
+
+def _version(pkg: str) -> str | None:
+    try:
+        return metadata.version(pkg)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+@functools.lru_cache(maxsize=1)
+def cpu_model() -> str:
+    try:
+        import cpuinfo
+
+        info = cpuinfo.get_cpu_info()
+        return info.get("brand_raw") or platform.processor() or "unknown"
+    except Exception:  # py-cpuinfo can fail on exotic platforms: fall back
+        return platform.processor() or "unknown"
+
+
+@functools.lru_cache(maxsize=1)
+def gpus() -> list[dict]:
+    """NVIDIA GPUs from ``nvidia-smi`` (name, memory, driver), or [] where there is none."""
+    exe = shutil.which("nvidia-smi")
+    if not exe:
+        return []
+    try:
+        out = subprocess.run(
+            [exe, "--query-gpu=name,memory.total,driver_version", "--format=csv,noheader"],
+            capture_output=True, text=True, timeout=20, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return []
+    rows = []
+    for line in out.strip().splitlines():
+        parts = [p.strip() for p in line.split(",")]
+        if len(parts) == 3:
+            rows.append({"name": parts[0], "memory": parts[1], "driver_version": parts[2]})
+    return rows
+
+
+def numba_threads() -> dict:
+    import numba
+
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # decided on first parallel call
+        layer = None
+    return {"threads": numba.get_num_threads(), "threading_layer": layer,
+            "NUMBA_NUM_THREADS": numba.config.NUMBA_NUM_THREADS}
+
+
+def record() -> dict:
+    """The hardware and software record (JSON-serialisable)."""
+    import psutil
+
+    return {
+        "cpu": cpu_model(),
+        "cores_physical": psutil.cpu_count(logical=False),
+        "cores_logical": psutil.cpu_count(logical=True),
+        "ram_gib": round(psutil.virtual_memory().total / 2**30, 2),
+        "os": platform.platform(),
+        "machine": platform.machine(),
+        "hostname": platform.node(),
+        "python": sys.version.split()[0],
+        "packages": {p: _version(p) for p in PACKAGES},
+        "numba": numba_threads(),
+        "gpus": gpus(),
+        "env": {k: os.environ[k] for k in sorted(os.environ)
+                if k.startswith(("NUMBA_", "OMP_", "TI_", "SPHBENCH_"))},
+    }

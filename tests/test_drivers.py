@@ -1,0 +1,111 @@
+"""Every driver step equals the brute-force reference; the drivers agree; physics invariants."""
+import numpy as np
+import pytest
+
+from sph_core import reference
+from sph_core.diagnostics import divergence
+from sph_core.drivers import make_driver
+from sph_core.scenes import thesis_cube
+
+from conftest import cloud_scene, random_state, rel_err
+
+CPU_DRIVERS = ["numba-serial", "numba-parallel"]
+# float64: the only differences are summation order (~1e-15); 1e-9 leaves room
+# for cancellation in p = k (rho - rho0).  float32: eps = 6e-8, a few hundred ulps.
+TOL = {"f64": 1e-9, "f32": 1e-4}
+
+
+def one_step(name, scene, x, v):
+    d = make_driver(name, scene)
+    d.set_state(x, v)
+    d.step(1)
+    return d.state()
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+@pytest.mark.parametrize("hash", ["prime", "linear"])
+@pytest.mark.parametrize("name", CPU_DRIVERS)
+def test_one_step_matches_reference(name, hash, precision):
+    scene = thesis_cube(1000, precision=precision, hash=hash, spacing_factor=0.6)
+    x, _ = scene.initial_state()
+    v = np.random.default_rng(7).normal(scale=0.5, size=x.shape)
+    xr, vr, _, _ = reference.step(x, v, scene)
+    rho_r, p_r = reference.density(xr, scene)
+    s = one_step(name, scene, x, v)
+    tol = TOL[precision]
+    assert rel_err(s.x, xr) < tol
+    assert rel_err(s.v, vr) < tol
+    assert rel_err(s.rho, rho_r) < tol
+    assert rel_err(s.p, p_r) < tol
+    assert s.x.dtype == scene.dtype
+
+
+def test_one_step_matches_reference_with_collisions():
+    # particles moving fast towards the walls: the collision branch is exercised
+    scene = cloud_scene(n=600, box=(-2.0, 2.0))
+    x, v = random_state(scene, seed=5, speed=20.0, margin=0.01)
+    xr, vr, _, _ = reference.step(x, v, scene)
+    for name in CPU_DRIVERS:
+        s = one_step(name, scene, x, v)
+        assert rel_err(s.x, xr) < 1e-9 and rel_err(s.v, vr) < 1e-9
+
+
+def test_drivers_agree_after_many_steps():
+    scene = thesis_cube(1000, precision="f64", spacing_factor=0.6)
+    states = []
+    for name in CPU_DRIVERS:
+        d = make_driver(name, scene)
+        d.step(20)
+        states.append(d.state())
+    # 20 steps amplify round-off a little (chaotic, but not yet at this horizon)
+    assert rel_err(states[0].x, states[1].x) < 1e-9
+    assert rel_err(states[0].rho, states[1].rho) < 1e-9
+
+
+@pytest.mark.parametrize("name", CPU_DRIVERS)
+def test_internal_forces_conserve_linear_momentum(name):
+    # no gravity, no wall contact: sum_a m a_a = 0 for the symmetric pressure
+    # and the viscosity terms, so total momentum is unchanged by a step
+    scene = cloud_scene(n=1000, gravity=(0.0, 0.0, 0.0), box=(-20.0, 20.0))
+    x, v = random_state(scene, seed=11, speed=0.5)
+    x = x * 0.12  # a dense blob near the origin, far from the walls
+    s = one_step(name, scene, x, v)
+    a_ref = reference.accelerations(x, v, *reference.density(x, scene), scene)
+    scale = scene.dt * np.abs(a_ref).sum(axis=0)  # what one step could change
+    dp = np.abs(s.v.sum(axis=0) - v.sum(axis=0))
+    assert np.all(scale > 0)
+    assert np.all(dp < 1e-10 * scale)
+
+
+@pytest.mark.parametrize("name", CPU_DRIVERS)
+def test_same_seed_same_result(name):
+    runs = []
+    for seed in (4, 4, 5):
+        d = make_driver(name, thesis_cube(800, seed=seed))
+        d.step(30)
+        runs.append(d.state())
+    np.testing.assert_array_equal(runs[0].x, runs[1].x)
+    np.testing.assert_array_equal(runs[0].v, runs[1].v)
+    assert not np.array_equal(runs[0].x, runs[2].x)
+
+
+def test_coincident_particles_give_finite_forces():
+    scene = cloud_scene(n=50, precision="f64")
+    x, v = random_state(scene, seed=2)
+    x[1] = x[0]  # a coincident pair: r = 0 must contribute nothing, not NaN
+    for name in CPU_DRIVERS:
+        s = one_step(name, scene, x, v)
+        assert np.all(np.isfinite(s.x)) and np.all(np.isfinite(s.v))
+
+
+def test_default_thesis_scene_is_stable_for_500_steps():
+    scene = thesis_cube(5000)
+    d = make_driver("numba-parallel", scene)
+    x0, _ = scene.initial_state()
+    for _ in range(10):
+        d.step(50)
+        s = d.state()
+        assert divergence(s, scene) is None, f"step {d.steps_done}: {divergence(s, scene)}"
+    # no explosive start and no collapse: densities stay in a band around rho0
+    assert 0.9 < s.rho.mean() / scene.rho0 < 1.2
+    assert s.rho.max() / scene.rho0 < 2.0

@@ -1,0 +1,94 @@
+"""Scene validation, JSON round trip, and the thesis cube's layout."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sph_core.scene import Scene
+from sph_core.scenes import make_scene, thesis_cube
+
+
+def test_json_round_trip_is_exact():
+    scene = thesis_cube(1234, seed=9, precision="f64", hash="linear")
+    again = Scene.from_json(scene.to_json())
+    assert again == scene
+    keys = json.loads(scene.to_json())
+    for k in ("n", "h", "mass", "rho0", "k", "mu", "dt", "gravity", "box_min", "box_max",
+              "box_velocity", "damping", "offset", "spacing_factor", "jitter", "seed",
+              "precision"):
+        assert k in keys
+    assert len(keys["gravity"]) == 3
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("n", 0, "n must be >= 1, got 0"),
+    ("h", 0.0, "h must be > 0, got 0.0"),
+    ("h", -1.0, "h must be > 0, got -1.0"),
+    ("dt", 0.0, "dt must be > 0, got 0.0"),
+    ("dt", float("nan"), "dt must be finite, got nan"),
+    ("k", float("inf"), "k must be finite, got inf"),
+    ("mass", -2.0, "mass must be > 0"),
+    ("mu", -1.0, "mu must be >= 0"),
+    ("damping", 1.5, "damping must be in"),
+    ("precision", "f16", "precision must be one of"),
+    ("hash", "xor", "hash must be one of"),
+    ("table_size", 3, "table_size must be a power of two"),
+    ("gravity", (0.0, 1.0), "gravity must have 3 components"),
+    ("box_min", (0.0, float("nan"), 0.0), "box_min must be finite"),
+    ("jitter", 0.6, "jitter must be in"),
+    ("seed", -1, "seed must be >= 0"),
+])
+def test_bad_fields_raise_value_error_naming_them(field, value, match):
+    base = thesis_cube(100).to_dict()
+    base[field] = value
+    with pytest.raises(ValueError, match=match.replace("(", r"\(").replace("[", r"\[")):
+        Scene.from_dict(base)
+
+
+def test_block_that_does_not_fit_the_box_is_rejected():
+    d = thesis_cube(1000).to_dict()
+    d["box_max"] = [d["box_max"][0], 2.0, d["box_max"][2]]
+    with pytest.raises(ValueError, match="does not fit the box"):
+        Scene.from_dict(d)
+
+
+def test_unknown_and_missing_keys_are_reported():
+    d = thesis_cube(10).to_dict()
+    with pytest.raises(ValueError, match="unknown scene keys"):
+        Scene.from_dict({**d, "colour": "blue"})
+    d.pop("h")
+    with pytest.raises(ValueError, match="missing scene keys"):
+        Scene.from_dict(d)
+
+
+def test_unknown_scene_name():
+    with pytest.raises(ValueError, match="unknown scene 'pond'"):
+        make_scene("pond", 10)
+
+
+@pytest.mark.parametrize("n", [1, 7, 1000, 1001, 75000])
+def test_thesis_cube_layout(n):
+    scene = thesis_cube(n)
+    m = math.ceil(n ** (1 / 3) - 1e-9)
+    assert scene.block_counts == (m, m, m)
+    x, v = scene.initial_state()
+    assert x.shape == (n, 3) and np.all(v == 0)
+    assert np.all(x >= scene.box_min) and np.all(x <= scene.box_max)
+    # centred in x and z, resting on the floor
+    centre = 0.5 * (np.array(scene.box_min) + np.array(scene.box_max))
+    if n >= m * m:
+        assert abs(x[:, 0].min() + x[:, 0].max() - 2 * centre[0]) < 0.1 * scene.spacing
+    assert x[:, 1].min() < scene.box_min[1] + scene.spacing
+    # nearest-neighbour spacing 0.95 h (jitter 1%)
+    if n > 1:
+        from scipy.spatial import cKDTree
+        d, _ = cKDTree(x).query(x, k=2)
+        assert np.median(d[:, 1]) == pytest.approx(0.95 * scene.h, rel=0.03)
+
+
+def test_initial_state_is_seeded():
+    a, _ = thesis_cube(500, seed=1).initial_state()
+    b, _ = thesis_cube(500, seed=1).initial_state()
+    c, _ = thesis_cube(500, seed=2).initial_state()
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
