@@ -20,6 +20,8 @@ class _Entry:
 DRIVERS: dict[str, _Entry] = {
     "numba-serial": _Entry("sph_core.drivers.numba_cpu", "NumbaSerial", "cpu"),
     "numba-parallel": _Entry("sph_core.drivers.numba_cpu", "NumbaParallel", "cpu"),
+    "taichi-hostsort": _Entry("sph_core.drivers.taichi_gpu", "TaichiHostSort", "gpu"),
+    "taichi": _Entry("sph_core.drivers.taichi_gpu", "TaichiDevice", "gpu"),
 }
 
 
