@@ -70,6 +70,8 @@ def _add_scene_args(p):
     p.add_argument("--precision", choices=("f32", "f64"), help="float precision (default f32)")
     p.add_argument("--hash", choices=("prime", "linear"),
                    help="cell key: prime (thesis, default) or linear (locality-preserving)")
+    p.add_argument("--arch", choices=("auto", "cuda", "vulkan", "metal", "cpu"),
+                   help="Taichi drivers: backend (default auto: best GPU, else Taichi's CPU)")
 
 
 def _scene_from(args):
@@ -78,6 +80,16 @@ def _scene_from(args):
     overrides = {k: getattr(args, k) for k in ("dt", "seed", "precision", "hash")
                  if getattr(args, k) is not None}
     return make_scene(args.scene, args.n, **overrides)
+
+
+def _driver_options(args) -> dict:
+    from .drivers import DRIVERS
+
+    if DRIVERS[args.driver].module.endswith("taichi_gpu"):
+        return {"arch": args.arch or "auto"}
+    if args.arch not in (None, "auto", "cpu"):
+        raise UsageError(f"--arch {args.arch} applies to the Taichi drivers only, not {args.driver}")
+    return {}
 
 
 def _check_writable(path: str) -> str:
@@ -114,7 +126,7 @@ def cmd_run(args) -> int:
 
     out = _check_writable(args.out)
     scene = _scene_from(args)
-    driver = make_driver(args.driver, scene)
+    driver = make_driver(args.driver, scene, **_driver_options(args))
     update, bar = _progress(args.steps, f"{args.driver} n={scene.n}")
     reason = None
     done = 0
@@ -159,10 +171,11 @@ def cmd_bench(args) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     scene = _scene_from(args)
+    options = _driver_options(args)
     update, bar = _progress(args.steps, f"bench {args.driver} n={scene.n}")
     try:
         result = run_protocol(args.driver, scene, steps=args.steps, warmup=args.warmup,
-                              progress=update)
+                              progress=update, options=options)
     finally:
         bar.close()
     d = result.to_dict()
@@ -203,7 +216,7 @@ def cmd_drivers(args) -> int:
 def cmd_info(args) -> int:
     from . import hardware
 
-    print(json.dumps(hardware.record(), indent=2))
+    print(json.dumps(hardware.record(probe_taichi=True), indent=2))
     return 0
 
 

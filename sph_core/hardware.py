@@ -61,11 +61,21 @@ def numba_threads() -> dict:
             "NUMBA_NUM_THREADS": numba.config.NUMBA_NUM_THREADS}
 
 
-def record() -> dict:
-    """The hardware and software record (JSON-serialisable)."""
+def taichi_backends() -> dict:
+    """Which Taichi GPU backends start here (each probed in a subprocess, ~1-2 s)."""
+    from .drivers.taichi_gpu import probe_arch
+
+    return {arch: probe_arch(arch)[1] for arch in ("cuda", "vulkan", "metal")}
+
+
+def record(probe_taichi: bool = False) -> dict:
+    """The hardware and software record (JSON-serialisable).
+
+    ``probe_taichi`` adds which Taichi GPU backends start here (slow: subprocesses).
+    """
     import psutil
 
-    return {
+    rec = {
         "cpu": cpu_model(),
         "cores_physical": psutil.cpu_count(logical=False),
         "cores_logical": psutil.cpu_count(logical=True),
@@ -80,3 +90,6 @@ def record() -> dict:
         "env": {k: os.environ[k] for k in sorted(os.environ)
                 if k.startswith(("NUMBA_", "OMP_", "TI_", "SPHBENCH_"))},
     }
+    if probe_taichi:
+        rec["taichi_backends"] = taichi_backends()
+    return rec

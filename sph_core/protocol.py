@@ -68,10 +68,12 @@ def validate_counts(steps: int, warmup: int) -> None:
 
 def run_protocol(driver_name: str, scene: Scene, steps: int = DEFAULT_STEPS,
                  warmup: int = DEFAULT_WARMUP, check_every: int = 50,
-                 stage_repeats: int = 5, progress=None, driver=None) -> BenchResult:
+                 stage_repeats: int = 5, progress=None, driver=None,
+                 options: dict | None = None) -> BenchResult:
     """Run the protocol for one driver on one scene.
 
     ``progress``: optional callable ``progress(done_steps)`` for a progress bar.
+    ``options``: driver options (e.g. ``{"arch": "cpu"}`` for Taichi drivers).
     ``stage_repeats``: after the timed run, this many extra steps are timed
     stage by stage (sync after each stage) for the breakdown; they are not in
     the samples.
@@ -79,7 +81,7 @@ def run_protocol(driver_name: str, scene: Scene, steps: int = DEFAULT_STEPS,
     validate_counts(steps, warmup)
     if check_every < 1:
         raise ValueError(f"check_every must be >= 1, got {check_every}")
-    drv = driver if driver is not None else make_driver(driver_name, scene)
+    drv = driver if driver is not None else make_driver(driver_name, scene, **(options or {}))
     drv.warm_up()  # JIT / kernel compilation outside the clock
     samples = []
     reason, at = None, None

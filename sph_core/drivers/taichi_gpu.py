@@ -27,6 +27,7 @@ Compilation happens in ``warm_up`` (outside any clock); ``sync`` is ``ti.sync()`
 """
 # no "from __future__ import annotations": Taichi reads kernel annotations as objects
 
+import contextlib
 import functools
 import json
 import os
@@ -35,7 +36,10 @@ import sys
 import types
 
 import numpy as np
-import taichi as ti
+
+# keep stdout clean for --json: no import banner
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+import taichi as ti  # noqa: E402
 
 from .. import grid as _grid
 from .. import physics as _phys
@@ -118,9 +122,10 @@ def ensure_runtime(arch: str, precision: str) -> int:
     if _Runtime.key != key:
         if _Runtime.key is not None:
             ti.reset()
-        ti.init(arch=getattr(ti, arch), default_fp=ti.f32 if precision == "f32" else ti.f64,
-                default_ip=ti.i32, enable_fallback=False, log_level=ti.WARN,
-                random_seed=0)
+        with contextlib.redirect_stdout(sys.stderr):  # its "Starting on arch" line
+            ti.init(arch=getattr(ti, arch), default_fp=ti.f32 if precision == "f32" else ti.f64,
+                    default_ip=ti.i32, enable_fallback=False, log_level=ti.WARN,
+                    random_seed=0)
         _Runtime.key = key
         _Runtime.generation += 1
     return _Runtime.generation

@@ -1,0 +1,105 @@
+"""Taichi drivers cross-checked against numba-serial (the thesis's numerical verification, 3.2).
+
+Run on Taichi's CPU backend here; on a GPU machine ``SPHBENCH_TAICHI_ARCH=cuda``
+runs the same checks on the device.
+"""
+import os
+
+import numpy as np
+import pytest
+
+from sph_core.diagnostics import divergence
+from sph_core.drivers import DriverUnavailable, make_driver
+from sph_core.drivers import taichi_gpu
+from sph_core.scenes import thesis_cube
+
+ARCH = os.environ.get("SPHBENCH_TAICHI_ARCH", "cpu")
+TAICHI = ["taichi-hostsort", "taichi"]
+
+
+def dense_scene(n=2000, precision="f32", **kw):
+    # spacing 0.6 h: ~16 neighbours per particle, unlike the sparse 0.95 h thesis lattice
+    return thesis_cube(n, precision=precision, spacing_factor=0.6, **kw)
+
+
+def stepped(name, scene, steps, x=None, v=None):
+    opts = {"arch": ARCH} if name in TAICHI else {}
+    d = make_driver(name, scene, **opts)
+    if x is not None:
+        d.set_state(x, v)
+    d.step(steps)
+    d.sync()
+    return d, d.state()
+
+
+@pytest.mark.parametrize("precision", ["f32", "f64"])
+@pytest.mark.parametrize("name", TAICHI)
+def test_one_step_agrees_with_numba_serial(name, precision):
+    scene = dense_scene(precision=precision)
+    x, _ = scene.initial_state()
+    v = np.random.default_rng(3).normal(scale=0.5, size=x.shape)
+    _, ref = stepped("numba-serial", scene, 1, x, v)
+    _, got = stepped(name, scene, 1, x, v)
+    bound = 1e-4 if precision == "f32" else 1e-9  # the thesis's 0.01 %; f64 round-off
+    # density: every particle within 0.01 % relative
+    assert np.max(np.abs(got.rho - ref.rho) / ref.rho) < bound
+    # pressure is affine in rho (p = k (rho - rho0)) and crosses zero, where a
+    # relative error is undefined: the same bound relative to k rho per particle
+    assert np.max(np.abs(got.p - ref.p) / (scene.k * ref.rho)) < bound
+    # positions: a few roundings of one step: 8 ulps of the largest coordinate
+    ulp = np.spacing(np.abs(ref.x).max().astype(scene.dtype))
+    assert np.max(np.abs(got.x - ref.x)) <= 8 * ulp
+    assert got.x.dtype == scene.dtype
+
+
+@pytest.mark.parametrize("name", TAICHI)
+def test_statistics_agree_after_100_steps(name):
+    # trajectories decorrelate (f32 round-off grows chaotically), the flow does not:
+    # mean density within 0.5 %, max density within 5 %, kinetic energy within 10 %
+    scene = dense_scene(n=2000)
+    _, ref = stepped("numba-serial", scene, 100)
+    _, got = stepped(name, scene, 100)
+    assert divergence(got, scene) is None
+    assert got.rho.mean() == pytest.approx(ref.rho.mean(), rel=5e-3)
+    assert got.rho.max() == pytest.approx(ref.rho.max(), rel=5e-2)
+    ke = lambda s: float(np.sum(s.v.astype(np.float64) ** 2))  # noqa: E731
+    assert ke(got) == pytest.approx(ke(ref), rel=0.1)
+
+
+def test_same_seed_same_result_on_device_driver():
+    runs = [stepped("taichi", thesis_cube(1000, seed=s), 20)[1] for s in (2, 2)]
+    np.testing.assert_array_equal(runs[0].x, runs[1].x)
+
+
+def test_several_particle_counts_in_one_process():
+    for n in (300, 1200, 500):
+        d, s = stepped("taichi", thesis_cube(n), 5)
+        assert s.x.shape == (n, 3) and divergence(s, d.scene) is None
+
+
+def test_reinitialising_for_another_precision_invalidates_old_drivers():
+    d32, _ = stepped("taichi", thesis_cube(200, precision="f32"), 1)
+    d64, s64 = stepped("taichi", thesis_cube(200, precision="f64"), 1)
+    assert s64.x.dtype == np.float64
+    with pytest.raises(RuntimeError, match="re-initialised"):
+        d32.step(1)
+
+
+def test_info_records_the_arch_really_used():
+    d, _ = stepped("taichi-hostsort", thesis_cube(100), 1)
+    info = d.info()
+    assert info["arch"].startswith("taichi/") and info["taichi_version"]
+    if ARCH == "cpu":
+        assert info["arch"] == "taichi/x64" and info["is_gpu"] is False
+
+
+@pytest.mark.skipif(taichi_gpu.probe_arch("cuda")[0], reason="a CUDA device is present")
+def test_missing_gpu_is_unavailable_not_a_crash():
+    with pytest.raises(DriverUnavailable, match="unavailable: no CUDA device"):
+        make_driver("taichi", thesis_cube(100), arch="cuda")
+    assert taichi_gpu.resolve_arch("auto") in ("vulkan", "metal", "cpu")
+
+
+def test_unknown_arch_is_a_value_error():
+    with pytest.raises(ValueError, match="arch must be one of"):
+        make_driver("taichi", thesis_cube(100), arch="tpu")
