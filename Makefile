@@ -3,11 +3,12 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
-BENCH_N       ?= 1000 5000 10000 25000 50000 75000
-BENCH_DRIVERS ?= numba-serial numba-parallel
-BENCH_OUT     ?= results/bench
+MACHINE ?= $(shell hostname)
+ASV     := $(BIN)/asv
+# the quick protocol: small N, few steps (recorded as such in every result)
+QUICK   := SPHBENCH_STEPS=60 SPHBENCH_WARMUP=10 SPHBENCH_N=1000,5000
 
-.PHONY: venv test bench clean
+.PHONY: venv test bench bench-quick bench-machine clean
 
 venv: $(STAMP)
 
@@ -21,16 +22,21 @@ $(STAMP): pyproject.toml
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
-# The thesis protocol (500 steps, first 50 dropped) for each available driver and N;
-# one JSON result per run under $(BENCH_OUT)/.
-bench: $(STAMP)
-	mkdir -p $(BENCH_OUT)
-	for d in $(BENCH_DRIVERS); do for n in $(BENCH_N); do \
-	  echo "== $$d n=$$n"; \
-	  $(BIN)/sphbench bench --driver $$d --n $$n --json --samples > $(BENCH_OUT)/$$d-$$n.json.tmp \
-	    && mv $(BENCH_OUT)/$$d-$$n.json.tmp $(BENCH_OUT)/$$d-$$n.json \
-	    || { rm -f $(BENCH_OUT)/$$d-$$n.json.tmp; echo "   failed or diverged"; }; \
-	done; done
+# Register this machine with asv, plus what asv does not record (GPU, its driver,
+# Taichi arch, Numba threading layer) as machine extras.
+bench-machine: $(STAMP)
+	$(BIN)/python -m sph_core.asvsupport $(MACHINE)
+
+# The full thesis protocol (500 steps, first 50 dropped, N = 1k ... 75k, every driver
+# that runs here) on the current commit, per-step samples recorded.
+bench: bench-machine
+	SPHBENCH_MACHINE=$(MACHINE) $(ASV) run --machine $(MACHINE) --record-samples \
+	  --show-stderr HEAD^!
+
+# The same, shortened, for smoke runs.
+bench-quick: bench-machine
+	$(QUICK) SPHBENCH_MACHINE=$(MACHINE) $(ASV) run --machine $(MACHINE) --record-samples \
+	  --show-stderr HEAD^!
 
 clean:
-	rm -rf $(VENV) .pytest_cache build *.egg-info
+	rm -rf $(VENV) .pytest_cache build *.egg-info .asv/env .asv/html

@@ -60,3 +60,19 @@ def divergence(state, scene: Scene, criteria: Criteria = Criteria()) -> str | No
     if self_term < criteria.rho_mean_min and ratio.mean() < criteria.rho_mean_min:
         return f"mean rho/rho0 = {ratio.mean():.3g} below {criteria.rho_mean_min} (a gas)"
     return None
+
+
+def metrics(state, scene: Scene) -> dict:
+    """Accuracy-side observables of a state (tracked next to the timings)."""
+    finite = np.isfinite(state.x).all(axis=1) & np.isfinite(state.v).all(axis=1)
+    ratio = state.rho.astype(np.float64) / scene.rho0
+    v = state.v.astype(np.float64)
+    return {
+        "nan_count": int(np.count_nonzero(~finite) + np.count_nonzero(~np.isfinite(state.rho))),
+        "rho_mean_ratio": float(np.nanmean(ratio)),
+        "rho_max_ratio": float(np.nanmax(ratio)),
+        "rho_max_deviation": float(np.nanmax(np.abs(ratio - 1.0))),
+        "speed_max": float(np.sqrt(np.nanmax(np.sum(v * v, axis=1)))),
+        "kinetic_energy_j": float(0.5 * scene.mass * np.nansum(v * v)),
+        "momentum_kg_m_s": [float(c) for c in scene.mass * np.nansum(v, axis=0)],
+    }

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import hardware
-from .diagnostics import divergence
+from .diagnostics import divergence, metrics
 from .drivers import make_driver
 from .scene import Scene
 
@@ -38,6 +38,7 @@ class BenchResult:
     scene: dict = field(repr=False)
     driver_info: dict = field(repr=False)
     stages_ms: dict = field(default_factory=dict)
+    final: dict = field(default_factory=dict)  # diagnostics.metrics of the last state
 
     def stats_ms(self) -> dict:
         if not self.samples_s:
@@ -52,7 +53,7 @@ class BenchResult:
                     dict(mean_ms=None, min_ms=None, max_ms=None, median_ms=None, std_ms=None)),
                  neighbours_mean=self.neighbours_mean, diverged=self.diverged,
                  divergence=self.divergence, diverged_at_step=self.diverged_at_step,
-                 stages_ms=self.stages_ms, samples_ms=[s * 1e3 for s in self.samples_s],
+                 stages_ms=self.stages_ms, final=self.final, samples_ms=[s * 1e3 for s in self.samples_s],
                  scene=self.scene, driver_info=self.driver_info)
         if with_hardware:
             d["hardware"] = hardware.record()
@@ -107,7 +108,9 @@ def run_protocol(driver_name: str, scene: Scene, steps: int = DEFAULT_STEPS,
         if reason is not None:
             at = steps + stage_repeats
     nb = drv.neighbours_mean()
+    final = metrics(drv.state(), scene)
     return BenchResult(driver=driver_name, n=scene.n, steps=steps, warmup=warmup,
                        samples_s=samples[warmup:], neighbours_mean=nb,
                        diverged=reason is not None, divergence=reason, diverged_at_step=at,
-                       scene=scene.to_dict(), driver_info=drv.info(), stages_ms=stages)
+                       scene=scene.to_dict(), driver_info=drv.info(), stages_ms=stages,
+                       final=final)

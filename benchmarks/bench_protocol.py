@@ -1,0 +1,85 @@
+"""The thesis protocol per (driver, N), as asv benchmarks.
+
+One protocol run per (driver, N) per asv run (``sph_core.asvsupport.protocol_run``,
+the same ``run_protocol`` as ``sphbench bench``); every benchmark below reads a
+number from that run:
+
+* ``track_step_time``: the per-step wall times (s) as a timing result
+  (``{"samples", "number"}``), so asv stores median, CI and quartiles and, with
+  ``--record-samples``, every sample; ``asv compare`` works on it;
+* ``track_stage_*_ms``: one step timed stage by stage (median of 5);
+* accuracy: density deviation, NaN count, divergence, so that a commit that
+  gets faster by getting wrong shows in the same history;
+* ``track_protocol_steps`` / ``_warmup``: the settings, so a shortened run
+  (``make bench-quick``) is never mistaken for the full protocol.
+
+A driver that cannot run here is skipped (``NotImplementedError`` in setup) with
+its reason; a Taichi driver on Taichi's CPU backend runs and its record says
+``taichi/x64``.
+"""
+from sph_core.asvsupport import Settings, protocol_run
+
+SETTINGS = Settings.from_env()
+
+
+class Protocol:
+    params = (list(SETTINGS.drivers), list(SETTINGS.n))
+    param_names = ["driver", "n"]
+    timeout = 3600  # the first benchmark of a (driver, N) runs the whole protocol
+
+    def setup(self, driver, n):
+        self.run = protocol_run(driver, n, SETTINGS)
+        if "unavailable" in self.run:
+            raise NotImplementedError(self.run["unavailable"])
+
+    def _value(self, value):
+        # a diverged run has no timings: stored as failed (None), never as a number
+        return None if self.run["diverged"] else value
+
+    def track_step_time(self, driver, n):
+        return self._value({"samples": [s / 1e3 for s in self.run["samples_ms"]], "number": 1})
+    track_step_time.unit = "seconds"
+
+    def track_stage_grid_ms(self, driver, n):
+        return self._value(self.run["stages_ms"].get("grid"))
+    track_stage_grid_ms.unit = "ms"
+
+    def track_stage_density_ms(self, driver, n):
+        return self._value(self.run["stages_ms"].get("density"))
+    track_stage_density_ms.unit = "ms"
+
+    def track_stage_forces_ms(self, driver, n):
+        return self._value(self.run["stages_ms"].get("forces"))
+    track_stage_forces_ms.unit = "ms"
+
+    def track_stage_integrate_ms(self, driver, n):
+        return self._value(self.run["stages_ms"].get("integrate"))
+    track_stage_integrate_ms.unit = "ms"
+
+    def track_neighbours_mean(self, driver, n):
+        return self.run["neighbours_mean"]
+    track_neighbours_mean.unit = "neighbours"
+
+    def track_rho_max_deviation(self, driver, n):
+        return self.run["final"]["rho_max_deviation"]
+    track_rho_max_deviation.unit = "max |rho/rho0 - 1|"
+
+    def track_rho_mean_ratio(self, driver, n):
+        return self.run["final"]["rho_mean_ratio"]
+    track_rho_mean_ratio.unit = "mean rho/rho0"
+
+    def track_nan_count(self, driver, n):
+        return self.run["final"]["nan_count"]
+    track_nan_count.unit = "values"
+
+    def track_diverged(self, driver, n):
+        return int(self.run["diverged"])
+    track_diverged.unit = "1 = diverged"
+
+    def track_protocol_steps(self, driver, n):
+        return self.run["settings"]["steps"]
+    track_protocol_steps.unit = "steps"
+
+    def track_protocol_warmup(self, driver, n):
+        return self.run["settings"]["warmup"]
+    track_protocol_warmup.unit = "steps"

@@ -1,0 +1,199 @@
+"""What the asv suite needs from sph_core: protocol settings, one protocol run per
+(driver, N), its full record next to the asv results, and the machine extras.
+
+The benchmarks in ``benchmarks/`` are thin wrappers over this module and
+:func:`sph_core.protocol.run_protocol` (the same protocol as ``sphbench bench``).
+
+Settings come from environment variables so that ``make bench-quick`` can shorten
+the protocol; every setting is returned by a ``track_protocol_*`` benchmark and
+written into the record, so a shortened run can never pass for the full one:
+
+==========================  =====================================  =========
+variable                    meaning                                default
+==========================  =====================================  =========
+``SPHBENCH_STEPS``          steps per protocol run                 500
+``SPHBENCH_WARMUP``         first steps dropped                    50
+``SPHBENCH_N``              particle counts, comma-separated       1000,...,75000
+``SPHBENCH_DRIVERS``        drivers, comma-separated               all
+``SPHBENCH_HASH``           cell key (prime or linear)             prime
+``SPHBENCH_TAICHI_ARCH``    Taichi arch                            auto
+``SPHBENCH_MACHINE``        asv machine name (for the record path) hostname
+==========================  =====================================  =========
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+from dataclasses import asdict, dataclass
+
+from . import hardware
+from .drivers import DRIVERS, DriverUnavailable, availability
+from .protocol import DEFAULT_STEPS, DEFAULT_WARMUP, PROTOCOL_N, run_protocol
+from .scenes import thesis_cube
+
+RECORD_DIR = "sphbench-records"
+RECORD_SUFFIX = ".record"  # JSON, but not *.json: asv would try to load it as a result
+
+
+@dataclass(frozen=True)
+class Settings:
+    steps: int = DEFAULT_STEPS
+    warmup: int = DEFAULT_WARMUP
+    n: tuple = PROTOCOL_N
+    drivers: tuple = tuple(DRIVERS)
+    hash: str = "prime"
+    taichi_arch: str = "auto"
+
+    @property
+    def full_protocol(self) -> bool:
+        return self.steps == DEFAULT_STEPS and self.warmup == DEFAULT_WARMUP
+
+    @classmethod
+    def from_env(cls, env=None) -> "Settings":
+        env = os.environ if env is None else env
+        d = cls()
+
+        def ints(name, default):
+            raw = env.get(name)
+            if not raw:
+                return default
+            try:
+                return tuple(int(v) for v in raw.split(",") if v.strip())
+            except ValueError:
+                raise ValueError(f"{name} must be comma-separated integers, got {raw!r}") from None
+
+        drivers = tuple(v.strip() for v in env.get("SPHBENCH_DRIVERS", "").split(",") if v.strip())
+        unknown = [v for v in drivers if v not in DRIVERS]
+        if unknown:
+            raise ValueError(f"SPHBENCH_DRIVERS: unknown driver(s) {unknown}")
+        return cls(steps=ints("SPHBENCH_STEPS", (d.steps,))[0],
+                   warmup=ints("SPHBENCH_WARMUP", (d.warmup,))[0],
+                   n=ints("SPHBENCH_N", d.n), drivers=drivers or d.drivers,
+                   hash=env.get("SPHBENCH_HASH", d.hash),
+                   taichi_arch=env.get("SPHBENCH_TAICHI_ARCH", d.taichi_arch))
+
+
+def driver_options(name: str, settings: Settings) -> dict:
+    return {"arch": settings.taichi_arch} if name.startswith("taichi") else {}
+
+
+def record_path(driver: str, n: int, env=None) -> str | None:
+    """Where the full record of one protocol run goes, inside asv's results folder."""
+    env = os.environ if env is None else env
+    conf_dir, commit = env.get("ASV_CONF_DIR"), env.get("ASV_COMMIT")
+    if not conf_dir or not commit:
+        return None
+    machine = env.get("SPHBENCH_MACHINE") or platform.node()
+    name = f"{commit[:8]}-{env.get('ASV_ENV_NAME', 'env')}-{driver}-{n}{RECORD_SUFFIX}"
+    return os.path.join(conf_dir, ".asv", "results", machine, RECORD_DIR, name)
+
+
+def run_id() -> str:
+    """Identifies one ``asv run``: asv starts every benchmark process from the same
+    parent, so (parent pid, parent start time) is shared by the benchmarks of one
+    run and differs between runs."""
+    import psutil
+
+    ppid = os.getppid()
+    try:
+        started = psutil.Process(ppid).create_time()
+    except psutil.Error:
+        started = 0.0
+    return f"{ppid}-{started:.3f}"
+
+
+def protocol_run(driver: str, n: int, settings: Settings | None = None) -> dict:
+    """One protocol run per (driver, N) per asv run, as a plain dict.
+
+    The first benchmark of an (asv run, driver, N) runs the protocol and stores
+    its full record (samples, stages, accuracy metrics, scene, driver info,
+    hardware, settings) under asv's results folder (:func:`record_path`); the
+    other benchmarks of the same run read that record instead of simulating
+    again.  ``{"unavailable": reason}`` where the driver cannot run here.
+    """
+    settings = settings or Settings.from_env()
+    path = record_path(driver, n)
+    rid = run_id()
+    if path and os.path.exists(path):
+        try:
+            with open(path) as f:
+                cached = json.load(f)
+            if cached.get("run_id") == rid and cached.get("settings", {}).get("steps") == settings.steps:
+                return cached
+        except (OSError, ValueError):
+            pass  # unreadable: measure again
+    ok, why = availability(driver, **driver_options(driver, settings))
+    if not ok:
+        return {"unavailable": why}
+    scene = thesis_cube(n, hash=settings.hash)
+    try:
+        result = run_protocol(driver, scene, steps=settings.steps, warmup=settings.warmup,
+                              options=driver_options(driver, settings))
+    except DriverUnavailable as exc:
+        return {"unavailable": str(exc)}
+    out = result.to_dict()
+    out["settings"] = {**asdict(settings), "full_protocol": settings.full_protocol}
+    out["run_id"] = rid
+    out["commit"] = os.environ.get("ASV_COMMIT")
+    out["env_name"] = os.environ.get("ASV_ENV_NAME")
+    if path:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        with open(path + ".tmp", "w") as f:
+            json.dump(out, f)
+        os.replace(path + ".tmp", path)
+    return out
+
+
+def machine_extras() -> dict:
+    """What asv's machine.json lacks: GPU, its driver, Taichi arch, Numba threading."""
+    rec = hardware.record(probe_taichi=True)
+    gpus = rec["gpus"]
+    from .drivers.taichi_gpu import resolve_arch
+
+    try:
+        arch = resolve_arch(os.environ.get("SPHBENCH_TAICHI_ARCH", "auto"))
+    except DriverUnavailable as exc:
+        arch = f"unavailable ({exc})"
+    import numba
+
+    @numba.njit(parallel=True)
+    def _touch(a):  # the threading layer is chosen on the first parallel call
+        for i in numba.prange(a.shape[0]):
+            a[i] = i
+
+    import numpy as np
+
+    _touch(np.zeros(4))
+    return {
+        "gpu": "; ".join(g["name"] for g in gpus) or "none",
+        "gpu_memory": "; ".join(g["memory"] for g in gpus) or "none",
+        "gpu_driver": "; ".join(g["driver_version"] for g in gpus) or "none",
+        "taichi_arch": arch if arch != "cpu" else "x64 (Taichi CPU backend, no GPU)",
+        "numba_threading_layer": str(numba.threading_layer()),
+        "numba_threads": str(numba.get_num_threads()),
+        "cpu_model": rec["cpu"],
+    }
+
+
+def register_machine(machine: str | None = None, asv: str = "asv") -> dict:
+    """``asv machine --yes`` plus :func:`machine_extras` merged into ~/.asv-machine.json."""
+    cmd = [asv, "machine", "--yes"] + (["--machine", machine] if machine else [])
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    path = os.path.expanduser("~/.asv-machine.json")
+    with open(path) as f:
+        data = json.load(f)
+    name = machine or platform.node()
+    extras = machine_extras()
+    data.setdefault(name, {}).update(extras)
+    with open(path + ".tmp", "w") as f:
+        json.dump(data, f, indent=4)
+    os.replace(path + ".tmp", path)
+    return {name: data[name]}
+
+
+if __name__ == "__main__":  # python -m sph_core.asvsupport [MACHINE]
+    import sys
+
+    print(json.dumps(register_machine(sys.argv[1] if len(sys.argv) > 1 else None), indent=2))
