@@ -7,6 +7,8 @@ MACHINE ?= $(shell hostname)
 ASV     := $(BIN)/asv
 # the quick protocol: small N, few steps (recorded as such in every result)
 QUICK   := SPHBENCH_STEPS=60 SPHBENCH_WARMUP=10 SPHBENCH_N=1000,5000
+ASVRUN  := SPHBENCH_MACHINE=$(MACHINE) SPHBENCH_RESULTS_DIR=$(CURDIR)/.asv/results \
+           $(ASV) run --machine $(MACHINE) --record-samples --show-stderr
 
 .PHONY: venv test bench bench-quick bench-machine clean
 
@@ -30,13 +32,11 @@ bench-machine: $(STAMP)
 # The full thesis protocol (500 steps, first 50 dropped, N = 1k ... 75k, every driver
 # that runs here) on the current commit, per-step samples recorded.
 bench: bench-machine
-	SPHBENCH_MACHINE=$(MACHINE) $(ASV) run --machine $(MACHINE) --record-samples \
-	  --show-stderr HEAD^!
+	$(ASVRUN) HEAD^!
 
 # The same, shortened, for smoke runs.
 bench-quick: bench-machine
-	$(QUICK) SPHBENCH_MACHINE=$(MACHINE) $(ASV) run --machine $(MACHINE) --record-samples \
-	  --show-stderr HEAD^!
+	$(QUICK) $(ASVRUN) HEAD^!
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info .asv/env .asv/html

@@ -18,6 +18,8 @@ variable                    meaning                                default
 ``SPHBENCH_HASH``           cell key (prime or linear)             prime
 ``SPHBENCH_TAICHI_ARCH``    Taichi arch                            auto
 ``SPHBENCH_MACHINE``        asv machine name (for the record path) hostname
+``SPHBENCH_COMMIT``         commit, for asv ``existing`` envs      (ASV_COMMIT)
+``SPHBENCH_RESULTS_DIR``    asv results folder                     (from asv.conf.json)
 ==========================  =====================================  =========
 """
 from __future__ import annotations
@@ -79,15 +81,32 @@ def driver_options(name: str, settings: Settings) -> dict:
     return {"arch": settings.taichi_arch} if name.startswith("taichi") else {}
 
 
+def results_dir(conf_dir: str) -> str:
+    """``results_dir`` of the asv.conf.json in ``conf_dir`` (asv allows // comments)."""
+    path = os.path.join(conf_dir, "asv.conf.json")
+    try:
+        with open(path) as f:
+            text = "\n".join(line for line in f if not line.lstrip().startswith("//"))
+        value = json.loads(text).get("results_dir", "results")
+    except (OSError, ValueError):
+        value = "results"
+    return os.path.join(conf_dir, value)
+
+
 def record_path(driver: str, n: int, env=None) -> str | None:
-    """Where the full record of one protocol run goes, inside asv's results folder."""
+    """Where the full record of one protocol run goes: ``<results>/<machine>/sphbench-records/``."""
     env = os.environ if env is None else env
-    conf_dir, commit = env.get("ASV_CONF_DIR"), env.get("ASV_COMMIT")
-    if not conf_dir or not commit:
+    # asv sets ASV_COMMIT for the environments it builds, not for `existing` ones,
+    # where SPHBENCH_COMMIT (the --set-commit-hash value) stands in
+    # (and does not pass ASV_CONF_DIR there either: SPHBENCH_RESULTS_DIR does)
+    commit = env.get("ASV_COMMIT") or env.get("SPHBENCH_COMMIT")
+    results = env.get("SPHBENCH_RESULTS_DIR") or (
+        results_dir(env["ASV_CONF_DIR"]) if env.get("ASV_CONF_DIR") else None)
+    if not results or not commit:
         return None
     machine = env.get("SPHBENCH_MACHINE") or platform.node()
     name = f"{commit[:8]}-{env.get('ASV_ENV_NAME', 'env')}-{driver}-{n}{RECORD_SUFFIX}"
-    return os.path.join(conf_dir, ".asv", "results", machine, RECORD_DIR, name)
+    return os.path.join(results, machine, RECORD_DIR, name)
 
 
 def run_id() -> str:
@@ -136,7 +155,7 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None) -> dict:
     out = result.to_dict()
     out["settings"] = {**asdict(settings), "full_protocol": settings.full_protocol}
     out["run_id"] = rid
-    out["commit"] = os.environ.get("ASV_COMMIT")
+    out["commit"] = os.environ.get("ASV_COMMIT") or os.environ.get("SPHBENCH_COMMIT")
     out["env_name"] = os.environ.get("ASV_ENV_NAME")
     if path:
         os.makedirs(os.path.dirname(path), exist_ok=True)

@@ -40,7 +40,8 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
     (tmp_path / "asv.conf.json").write_text(json.dumps(conf))
     env = {**os.environ, "HOME": str(tmp_path), "SPHBENCH_N": "300", "SPHBENCH_STEPS": "12",
            "SPHBENCH_WARMUP": "2", "SPHBENCH_DRIVERS": "numba-parallel,numba-serial",
-           "SPHBENCH_MACHINE": "ci-machine"}
+           "SPHBENCH_MACHINE": "ci-machine", "SPHBENCH_COMMIT": head,
+           "SPHBENCH_RESULTS_DIR": str(tmp_path / "results")}
     env.pop("PYTHONPATH", None)
     subprocess.run([sys.executable, "-m", "sph_core.asvsupport", "ci-machine"], cwd=tmp_path,
                    env={**env, "PATH": os.path.dirname(ASV) + os.pathsep + env["PATH"]},
