@@ -196,8 +196,12 @@ def machine_extras() -> dict:
     }
 
 
-def register_machine(machine: str | None = None, asv: str = "asv") -> dict:
+def register_machine(machine: str | None = None, asv: str | None = None) -> dict:
     """``asv machine --yes`` plus :func:`machine_extras` merged into ~/.asv-machine.json."""
+    import shutil
+    import sys
+
+    asv = asv or shutil.which("asv", path=os.path.dirname(sys.executable)) or "asv"
     cmd = [asv, "machine", "--yes"] + (["--machine", machine] if machine else [])
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     path = os.path.expanduser("~/.asv-machine.json")
