@@ -1,0 +1,1 @@
+"""asv results -> one tidy pandas frame -> the thesis's tables, figures and comparisons."""

@@ -1,0 +1,162 @@
+"""One loader: every asv results file under a results folder into one tidy frame.
+
+Rows are (machine, commit, env, driver, n) protocol runs with the per-step
+samples, their statistics, the stage timings, the accuracy tracks, and what the
+protocol record next to the results says (arch really used, precision, hash,
+settings, divergence).  Files that are corrupt, from another asv results
+version, or shortened are reported by name in ``problems``; shortened runs are
+kept but flagged (``full_protocol`` False) so the full-protocol tables leave
+them out.  Nothing is ever deleted.
+"""
+from __future__ import annotations
+
+import ast
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from sph_core.drivers import DRIVERS
+from sph_core.protocol import DEFAULT_STEPS, DEFAULT_WARMUP
+
+ASV_RESULTS_VERSION = 2
+PREFIX = "bench_protocol.Protocol."
+RECORD_DIR = "sphbench-records"
+
+
+@dataclass
+class Loaded:
+    frame: pd.DataFrame
+    machines: dict = field(default_factory=dict)  # machine name -> machine.json (+ record hardware)
+    problems: list = field(default_factory=list)  # "path: what is wrong"
+
+
+def _combos(params):
+    """asv flattens parameter combinations in itertools.product order."""
+    import itertools
+
+    values = [[ast.literal_eval(v) for v in p] for p in params]
+    return list(itertools.product(*values))
+
+
+def _records(machine_dir: Path, problems: list) -> dict:
+    out = {}
+    for path in sorted((machine_dir / RECORD_DIR).glob("*.record")):
+        try:
+            rec = json.loads(path.read_text())
+            key = (rec.get("commit") or "")[:8], rec.get("env_name"), rec["driver"], int(rec["n"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            problems.append(f"{path}: unreadable protocol record ({exc})")
+            continue
+        out[key] = rec
+    return out
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v))
+
+
+def load_results(results_dir) -> Loaded:
+    results_dir = Path(results_dir)
+    rows, machines, problems = [], {}, []
+    if not results_dir.is_dir():
+        return Loaded(pd.DataFrame(), machines, [f"{results_dir}: no results folder"])
+    for machine_json in sorted(results_dir.glob("*/machine.json")):
+        mdir = machine_json.parent
+        try:
+            machine = json.loads(machine_json.read_text())
+        except (OSError, ValueError) as exc:
+            problems.append(f"{machine_json}: corrupt machine file ({exc}); its results skipped")
+            continue
+        name = machine.get("machine", mdir.name)
+        machines[name] = machine
+        records = _records(mdir, problems)
+        for path in sorted(mdir.glob("*.json")):
+            if path.name == "machine.json":
+                continue
+            try:
+                data = json.loads(path.read_text())
+            except (OSError, ValueError) as exc:
+                problems.append(f"{path}: corrupt results file ({exc})")
+                continue
+            if not isinstance(data, dict) or data.get("version") != ASV_RESULTS_VERSION:
+                problems.append(f"{path}: asv results version {data.get('version') if isinstance(data, dict) else '?'}"
+                                f", expected {ASV_RESULTS_VERSION}; skipped")
+                continue
+            try:
+                rows.extend(_rows(name, data, records))
+            except (KeyError, TypeError, ValueError, IndexError) as exc:
+                problems.append(f"{path}: unexpected layout ({exc}); skipped")
+    frame = pd.DataFrame(rows)
+    if not frame.empty:
+        short = frame[~frame["full_protocol"] & frame["status"].eq("ok")]
+        for (m, c), g in short.groupby(["machine", "commit"]):
+            problems.append(f"{m}/{c[:8]}: shortened protocol (steps {sorted(set(g['steps']))}, "
+                            f"warmup {sorted(set(g['warmup']))}); kept out of the full-protocol tables")
+    return Loaded(frame, machines, problems)
+
+
+def _rows(machine: str, data: dict, records: dict) -> list[dict]:
+    cols = data["result_columns"]
+    results = {k[len(PREFIX):]: dict(zip(cols, v)) for k, v in data["results"].items()
+               if k.startswith(PREFIX)}
+    if "track_step_time" not in results:
+        return []
+    commit = data["commit_hash"]
+    env = data.get("env_name")
+    base = results["track_step_time"]
+    combos = _combos(base["params"])
+
+    def value(bench, i):
+        r = results.get(bench)
+        if r is None or r.get("result") is None:
+            return None
+        v = r["result"][i]
+        return v if _is_number(v) else None
+
+    out = []
+    for i, (driver, n) in enumerate(combos):
+        rec = records.get((commit[:8], env, driver, int(n)), {})
+        info = rec.get("driver_info", {})
+        samples = None
+        if base.get("samples") and i < len(base["samples"]) and base["samples"][i]:
+            samples = np.asarray(base["samples"][i], dtype=float) * 1e3
+        steps, warmup = value("track_protocol_steps", i), value("track_protocol_warmup", i)
+        diverged = value("track_diverged", i)
+        if samples is not None:
+            status = "ok"
+        elif diverged:
+            status = "diverged"
+        elif base["result"][i] is None or (isinstance(base["result"][i], float)
+                                           and math.isnan(base["result"][i])):
+            status = "skipped" if rec == {} else "failed"
+        else:
+            status = "no samples (run without --record-samples)"
+        row = dict(
+            machine=machine, commit=commit, date=pd.to_datetime(data.get("date"), unit="ms"),
+            env=env, driver=driver, n=int(n), kind=DRIVERS[driver].kind if driver in DRIVERS else "?",
+            arch=info.get("arch") or ("cpu" if driver.startswith("numba") else None),
+            is_gpu=bool(info.get("is_gpu", False)), device=info.get("device"),
+            precision=info.get("precision"), hash=info.get("hash"), threads=info.get("threads"),
+            steps=int(steps) if steps is not None else None,
+            warmup=int(warmup) if warmup is not None else None,
+            status=status, samples_ms=samples,
+            neighbours_mean=value("track_neighbours_mean", i),
+            rho_max_deviation=value("track_rho_max_deviation", i),
+            rho_mean_ratio=value("track_rho_mean_ratio", i),
+            nan_count=value("track_nan_count", i),
+            divergence=rec.get("divergence"),
+        )
+        for stage in ("grid", "density", "forces", "integrate"):
+            row[f"stage_{stage}_ms"] = value(f"track_stage_{stage}_ms", i)
+        if samples is not None:
+            row.update(mean_ms=samples.mean(), min_ms=samples.min(), max_ms=samples.max(),
+                       median_ms=float(np.median(samples)), std_ms=samples.std(),
+                       n_samples=samples.size)
+        row["full_protocol"] = (row["steps"] == DEFAULT_STEPS and row["warmup"] == DEFAULT_WARMUP)
+        row["hardware"] = rec.get("hardware")
+        out.append(row)
+    return out

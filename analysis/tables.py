@@ -1,0 +1,195 @@
+"""Every table of the report: small pure functions of the tidy frame."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy import optimize, stats
+
+from sph_core.protocol import PROTOCOL_N
+
+from . import published
+
+
+def label(driver: str, arch) -> str:
+    """A driver with the arch it really used; a Taichi-CPU run says so."""
+    if not arch or arch == "cpu":
+        return driver
+    if arch in ("taichi/x64", "taichi/arm64"):
+        return f"{driver} [{arch}, CPU backend]"
+    return f"{driver} [{arch}]"
+
+
+def ok_rows(frame: pd.DataFrame, full: bool = True) -> pd.DataFrame:
+    if frame.empty:
+        return frame
+    sel = frame[frame["status"].eq("ok")]
+    return sel[sel["full_protocol"]] if full else sel
+
+
+def latest(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per machine, the rows of its most recent commit (by commit date)."""
+    if frame.empty:
+        return frame
+    keep = []
+    for _, g in frame.groupby("machine"):
+        last = g.sort_values("date")["commit"].iloc[-1]
+        keep.append(g[g["commit"] == last])
+    return pd.concat(keep)
+
+
+def _driver_table(sel: pd.DataFrame, kind: str, thesis_impl: str) -> pd.DataFrame:
+    thesis = published.thesis_tables()
+    thesis = thesis[thesis["implementation"] == thesis_impl].set_index("particles")
+    sub = sel[sel["kind"] == kind]
+    table = pd.DataFrame(index=pd.Index(sorted(set(PROTOCOL_N) | set(sub["n"])), name="particles"))
+    for (driver, arch), g in sub.groupby(["driver", "arch"], dropna=False):
+        g = g.set_index("n")
+        name = label(driver, arch)
+        for stat in ("mean", "min", "max"):
+            table[f"{name} {stat} ms"] = g[f"{stat}_ms"]
+    for stat in ("mean", "min", "max"):
+        table[f"thesis {thesis_impl.upper()} {stat} ms"] = thesis[f"{stat}_ms"]
+    return table
+
+
+def table_cpu(sel: pd.DataFrame) -> pd.DataFrame:
+    """Thesis Table 1 layout: CPU drivers, mean/min/max ms per step, beside the thesis's CPU."""
+    return _driver_table(sel, "cpu", "cpu")
+
+
+def table_gpu(sel: pd.DataFrame) -> pd.DataFrame:
+    """Thesis Table 2 layout: GPU drivers (with the arch they ran on), beside the thesis's GPU."""
+    return _driver_table(sel, "gpu", "gpu")
+
+
+def speedup(sel: pd.DataFrame) -> pd.DataFrame:
+    """CPU mean / GPU mean per N: the thesis-faithful pair and the best pair."""
+    thesis = published.thesis_speedup().set_index("particles")["speedup"]
+    rows = []
+    for n, g in sel.groupby("n"):
+        by = g.set_index("driver")
+        row = {"particles": n, "thesis speedup": thesis.get(n)}
+        if {"numba-serial", "taichi-hostsort"} <= set(by.index):
+            row["faithful: numba-serial / taichi-hostsort"] = (
+                by.loc["numba-serial", "mean_ms"] / by.loc["taichi-hostsort", "mean_ms"])
+            row["faithful GPU arch"] = by.loc["taichi-hostsort", "arch"]
+        cpu, gpu = g[g["kind"] == "cpu"], g[g["kind"] == "gpu"]
+        if len(cpu) and len(gpu):
+            c = cpu.loc[cpu["mean_ms"].idxmin()]
+            q = gpu.loc[gpu["mean_ms"].idxmin()]
+            row["best: fastest CPU / fastest GPU"] = c["mean_ms"] / q["mean_ms"]
+            row["best pair"] = f"{c['driver']} / {label(q['driver'], q['arch'])}"
+        rows.append(row)
+    return pd.DataFrame(rows).set_index("particles") if rows else pd.DataFrame()
+
+
+def comparison(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
+    """Our times and speedups at 75,000 particles beside the 2023 paper and the thesis."""
+    pub = published.published_figures()
+    g = sel[sel["n"] == n].set_index("driver")
+    if g.empty:
+        return pd.DataFrame()
+
+    def ms(driver):
+        return float(g.loc[driver, "mean_ms"]) if driver in g.index else np.nan
+
+    cpu = g[g["kind"] == "cpu"]
+    gpu = g[g["kind"] == "gpu"]
+    ours = {
+        "ours, faithful (numba-serial vs taichi-hostsort)": (ms("numba-serial"), ms("taichi-hostsort"),
+                                                            g.loc["taichi-hostsort", "arch"] if "taichi-hostsort" in g.index else None),
+        "ours, best (fastest CPU vs fastest GPU driver)": (
+            float(cpu["mean_ms"].min()) if len(cpu) else np.nan,
+            float(gpu["mean_ms"].min()) if len(gpu) else np.nan,
+            gpu.loc[gpu["mean_ms"].idxmin(), "arch"] if len(gpu) else None),
+    }
+    theirs = {}
+    for source, sub in pub[pub["particles"] == n].groupby("source"):
+        s = sub.set_index("implementation")["ms_per_step"]
+        theirs[source] = (float(s["cpu"]), float(s["gpu"]))
+    rows = []
+    for name, (c, q, arch) in ours.items():
+        row = {"": name, "CPU ms": c, "GPU ms": q, "GPU arch": arch, "speedup": c / q}
+        for source, (tc, tg) in theirs.items():
+            row[f"CPU / {source}"] = c / tc
+            row[f"GPU / {source}"] = q / tg
+        rows.append(row)
+    for source, (tc, tg) in theirs.items():
+        rows.append({"": source, "CPU ms": tc, "GPU ms": tg, "GPU arch": "undocumented" if
+                     source.startswith("hrytsyshyn") else "Intel UHD (integrated)", "speedup": tc / tg})
+    return pd.DataFrame(rows).set_index("")
+
+
+def statistics(sel: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
+    """Per run: mean with a 95% bootstrap CI, median, std, stage times, accuracy tracks."""
+    rows = []
+    for _, r in sel.sort_values(["machine", "driver", "n"]).iterrows():
+        s = r["samples_ms"]
+        ci = stats.bootstrap((s,), np.mean, n_resamples=999, confidence_level=0.95,
+                             random_state=np.random.default_rng(seed)).confidence_interval
+        rows.append({
+            "machine": r["machine"], "commit": r["commit"][:8], "driver": label(r["driver"], r["arch"]),
+            "precision": r["precision"], "hash": r["hash"], "particles": r["n"],
+            "steps": r["steps"], "warmup": r["warmup"], "mean ms": r["mean_ms"],
+            "mean 95% CI low": ci.low, "mean 95% CI high": ci.high, "median ms": r["median_ms"],
+            "std ms": r["std_ms"], "min ms": r["min_ms"], "max ms": r["max_ms"],
+            "grid ms": r["stage_grid_ms"], "density ms": r["stage_density_ms"],
+            "forces ms": r["stage_forces_ms"], "integrate ms": r["stage_integrate_ms"],
+            "neighbours": r["neighbours_mean"], "max |rho/rho0-1|": r["rho_max_deviation"],
+            "NaN": r["nan_count"],
+        })
+    return pd.DataFrame(rows)
+
+
+def scaling(sel: pd.DataFrame, n_min: int = 10000) -> pd.DataFrame:
+    """Fitted exponent b of mean_ms = a N^b for N >= n_min, per driver (scipy curve_fit)."""
+    rows = []
+    for (driver, arch), g in sel[sel["n"] >= n_min].groupby(["driver", "arch"], dropna=False):
+        if len(g) < 3:
+            continue
+        x, y = g["n"].to_numpy(float), g["mean_ms"].to_numpy(float)
+        (loga, b), cov = optimize.curve_fit(lambda lx, la, b: la + b * lx, np.log(x), np.log(y))
+        per_particle = y / x * 1e6
+        rows.append({"driver": label(driver, arch), "exponent b": b, "b std": float(np.sqrt(cov[1, 1])),
+                     f"ns/particle/step at {int(x.min())}": per_particle[np.argmin(x)],
+                     f"ns/particle/step at {int(x.max())}": per_particle[np.argmax(x)]})
+    return pd.DataFrame(rows)
+
+
+def hardware(frame: pd.DataFrame, machines: dict) -> pd.DataFrame:
+    """Hardware and software of every machine in the results, as recorded."""
+    rows = []
+    for name, m in sorted(machines.items()):
+        hw = next((h for h in frame[frame["machine"] == name]["hardware"] if isinstance(h, dict)), {}) \
+            if not frame.empty else {}
+        pk = hw.get("packages", {})
+        rows.append({
+            "machine": name, "cpu": m.get("cpu_model") or m.get("cpu"), "cores": m.get("num_cpu"),
+            "ram": m.get("ram"), "os": m.get("os"), "gpu": m.get("gpu"), "gpu memory": m.get("gpu_memory"),
+            "gpu driver": m.get("gpu_driver"), "taichi arch": m.get("taichi_arch"),
+            "numba threading": m.get("numba_threading_layer"), "numba threads": m.get("numba_threads"),
+            "python": hw.get("python"), "numba": pk.get("numba"), "taichi": pk.get("taichi"),
+            "numpy": pk.get("numpy"),
+        })
+    return pd.DataFrame(rows).set_index("machine") if rows else pd.DataFrame()
+
+
+def across_commits(frame: pd.DataFrame, ns=(75000, 1000)) -> pd.DataFrame:
+    """Mean ms per step of every driver at the given N for every commit (full protocol only)."""
+    sel = ok_rows(frame)
+    sel = sel[sel["n"].isin(ns)]
+    if sel.empty:
+        return pd.DataFrame()
+    out = sel.assign(commit8=sel["commit"].str[:8],
+                     driver_arch=[label(d, a) for d, a in zip(sel["driver"], sel["arch"])])
+    return out[["machine", "date", "commit8", "driver_arch", "n", "mean_ms", "median_ms"]] \
+        .sort_values(["machine", "n", "driver_arch", "date"]).reset_index(drop=True)
+
+
+def across_machines(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
+    """One row per (machine, driver) at N: the combined comparison keyed by hardware."""
+    g = sel[sel["n"] == n]
+    if g.empty:
+        return pd.DataFrame()
+    return (g.assign(driver_arch=[label(d, a) for d, a in zip(g["driver"], g["arch"])])
+             .pivot_table(index="driver_arch", columns="machine", values="mean_ms"))
