@@ -10,7 +10,9 @@ QUICK   := SPHBENCH_STEPS=60 SPHBENCH_WARMUP=10 SPHBENCH_N=1000,5000
 ASVRUN  := SPHBENCH_MACHINE=$(MACHINE) SPHBENCH_RESULTS_DIR=$(CURDIR)/.asv/results \
            $(ASV) run --machine $(MACHINE) --record-samples --show-stderr
 
-.PHONY: venv test bench bench-quick bench-machine clean
+RESULTS := .asv/results
+
+.PHONY: venv test bench bench-quick bench-machine report clean
 
 venv: $(STAMP)
 
@@ -37,6 +39,15 @@ bench: bench-machine
 # The same, shortened, for smoke runs.
 bench-quick: bench-machine
 	$(QUICK) $(ASVRUN) HEAD^!
+
+# The main job: asv results -> reports/ (README.md, PNG, CSV). From stored results only;
+# with no results at all it first runs the quick benchmark, and says so.
+report: $(STAMP)
+	@if ! ls $(RESULTS)/*/*.json 2>/dev/null | grep -qv '/machine.json$$'; then \
+	  echo "make report: no benchmark results in $(RESULTS): running 'make bench-quick' first"; \
+	  $(MAKE) bench-quick; \
+	fi
+	$(BIN)/python -m analysis.report --results $(RESULTS) --out reports
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info .asv/env .asv/html

@@ -165,7 +165,7 @@ def hardware(frame: pd.DataFrame, machines: dict) -> pd.DataFrame:
         pk = hw.get("packages", {})
         rows.append({
             "machine": name, "cpu": m.get("cpu_model") or m.get("cpu"), "cores": m.get("num_cpu"),
-            "ram": m.get("ram"), "os": m.get("os"), "gpu": m.get("gpu"), "gpu memory": m.get("gpu_memory"),
+            "ram GiB": round(int(m["ram"]) / 2**30, 1) if str(m.get("ram", "")).isdigit() else m.get("ram"), "os": m.get("os"), "gpu": m.get("gpu"), "gpu memory": m.get("gpu_memory"),
             "gpu driver": m.get("gpu_driver"), "taichi arch": m.get("taichi_arch"),
             "numba threading": m.get("numba_threading_layer"), "numba threads": m.get("numba_threads"),
             "python": hw.get("python"), "numba": pk.get("numba"), "taichi": pk.get("taichi"),

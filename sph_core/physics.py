@@ -126,6 +126,49 @@ def viscosity_acceleration_factor(mu, rho_a, m_b, rho_b, laplacian):
     return mu / rho_a * m_b / rho_b * laplacian
 
 
+def poly6_gradient_coefficient(h: float) -> float:
+    """-945 / (32 pi h^9): factor of grad W_poly6 (Müller 2003, Eq. 20, differentiated)."""
+    return -945.0 / (32.0 * math.pi * h**9)
+
+
+def poly6_gradient_factor(r2, h2, coef):
+    """grad W_poly6 = -945/(32 pi h^9) (h^2 - r^2)^2 r_ab: returns the factor of r_ab.
+
+    It vanishes as r -> 0, which is why Müller et al. use the Spiky kernel for
+    pressure; used here only to reproduce that failure (``pressure_form``).
+    """
+    d = h2 - r2
+    return coef * d * d
+
+
+# pressure_form: how the pressure acceleration is formed (Scene.pressure_form)
+PRESSURE_SYMMETRIC, PRESSURE_MULLER_EQ10, PRESSURE_POLY6_GRADIENT = 0, 1, 2
+PRESSURE_FORMS = {"symmetric": PRESSURE_SYMMETRIC, "muller-eq10": PRESSURE_MULLER_EQ10,
+                  "poly6-gradient": PRESSURE_POLY6_GRADIENT}
+
+
+def pressure_pair_factor(form, m_b, p_a, rho_a, p_b, rho_b, r, r2, h, h2, spiky_c, poly6_grad_c):
+    """The factor of r_ab in the pressure acceleration of a from b, for each ``form``.
+
+    * symmetric (default, thesis Eq. 8): :func:`pressure_acceleration_factor` with grad W_spiky;
+    * muller-eq10: Müller's first, non-symmetric form (his Eq. 10),
+      a = -(1/rho_a) sum_b m_b p_b / rho_b grad W_spiky: pair forces do not cancel;
+    * poly6-gradient: the symmetric form with grad W_poly6, whose gradient vanishes
+      at r -> 0 so nothing keeps particles apart (clustering).
+    Requires 0 < r < h.
+    """
+    out = r - r  # a zero of r's type (float32 stays float32 under Numba)
+    if form == PRESSURE_MULLER_EQ10:
+        out = -m_b * p_b / (rho_b * rho_a) * spiky_gradient_factor(r, h, spiky_c)
+    elif form == PRESSURE_POLY6_GRADIENT:
+        out = pressure_acceleration_factor(m_b, p_a, rho_a, p_b, rho_b,
+                                           poly6_gradient_factor(r2, h2, poly6_grad_c))
+    else:
+        out = pressure_acceleration_factor(m_b, p_a, rho_a, p_b, rho_b,
+                                           spiky_gradient_factor(r, h, spiky_c))
+    return out
+
+
 def collide_axis(x, v, lo, hi, v_box, damping, offset):
     """Box collision along one axis, after integration (thesis 4.1).
 
@@ -225,3 +268,28 @@ def lattice_density_sum(h: float, spacing: float) -> float:
 def sound_speed(k: float) -> float:
     """c = sqrt(k) for the linear EOS p = k (rho - rho0)."""
     return math.sqrt(k)
+
+
+def smoothing_length(h: float) -> float:
+    """h' of Monaghan (1992) / Morris et al. (1997), whose kernels have support 2 h':
+    Müller's support radius h maps to h' = h / 2."""
+    return 0.5 * h
+
+
+def time_step_bounds(h: float, k: float, mu: float, rho0: float, v_max: float,
+                     a_max: float) -> dict:
+    """The three explicit time-step bounds, with h' = h/2 (see :func:`smoothing_length`).
+
+    CFL (Monaghan 1992): dt <= 0.25 h' / (c + v_max);
+    viscous (Morris et al. 1997): dt <= 0.125 h'^2 / nu, nu = mu / rho0;
+    force (Monaghan 1992): dt <= 0.25 sqrt(h' / a_max).
+    An infinite bound means the term does not limit (mu = 0, a_max = 0).
+    """
+    hp = smoothing_length(h)
+    c = sound_speed(k)
+    nu = mu / rho0
+    return {
+        "cfl": 0.25 * hp / (c + v_max) if c + v_max > 0 else math.inf,
+        "viscous": 0.125 * hp * hp / nu if nu > 0 else math.inf,
+        "force": 0.25 * math.sqrt(hp / a_max) if a_max > 0 else math.inf,
+    }

@@ -1,0 +1,101 @@
+"""The analysis package on results from a real asv run (tests/fixtures/make_results.sh)."""
+import ast
+import itertools
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis import published, report, tables
+from analysis.load import load_results
+
+FIXTURE = Path(__file__).parent / "fixtures" / "results"
+
+
+def raw_samples():
+    """Per-step samples (ms) straight from the asv result files, without the loader."""
+    out = {}
+    for path in FIXTURE.glob("*/*.json"):
+        if path.name == "machine.json":
+            continue
+        data = json.loads(path.read_text())
+        row = dict(zip(data["result_columns"],
+                       data["results"]["bench_protocol.Protocol.track_step_time"]))
+        combos = itertools.product(*[[ast.literal_eval(v) for v in p] for p in row["params"]])
+        for (driver, n), s in zip(combos, row["samples"]):
+            out[(data["commit_hash"], driver, n)] = np.array(s) * 1e3
+    return out
+
+
+@pytest.fixture(scope="module")
+def loaded():
+    return load_results(FIXTURE)
+
+
+def test_loader_reads_every_run_and_flags_the_shortened_one(loaded):
+    f = loaded.frame
+    raw = raw_samples()
+    assert len(f) == len(raw)
+    full = f[f["full_protocol"]]
+    assert set(full["driver"]) == {"numba-serial", "numba-parallel", "taichi-hostsort", "taichi"}
+    assert set(full["steps"]) == {500} and set(full["warmup"]) == {50}
+    assert all(len(s) == 450 for s in full["samples_ms"])
+    short = f[~f["full_protocol"]]
+    assert len(short) == 1 and short["steps"].iloc[0] == 40
+    assert any("shortened protocol" in p for p in loaded.problems)
+    # a Taichi run here is recorded with the arch it used, never as a GPU
+    taichi = full[full["driver"].str.startswith("taichi")]
+    assert set(taichi["arch"]) == {"taichi/x64"} and not taichi["is_gpu"].any()
+
+
+def test_tables_hold_the_measured_values(loaded):
+    sel = tables.latest(tables.ok_rows(loaded.frame))
+    raw = raw_samples()
+    commit = sel["commit"].iloc[0]
+    t1 = tables.table_cpu(sel)
+    s = raw[(commit, "numba-serial", 1000)]
+    assert t1.loc[1000, "numba-serial mean ms"] == pytest.approx(s.mean())
+    assert t1.loc[1000, "numba-serial min ms"] == pytest.approx(s.min())
+    assert t1.loc[1000, "numba-serial max ms"] == pytest.approx(s.max())
+    thesis = published.thesis_tables()
+    assert t1.loc[75000, "thesis CPU mean ms"] == pytest.approx(
+        thesis.query("implementation == 'cpu' and particles == 75000")["mean_ms"].iloc[0])
+    assert list(t1.index) == [1000, 5000, 10000, 25000, 50000, 75000]
+    t2 = tables.table_gpu(sel)
+    assert "taichi-hostsort [taichi/x64, CPU backend] mean ms" in t2.columns
+    sp = tables.speedup(sel)
+    expected = s.mean() / raw[(commit, "taichi-hostsort", 1000)].mean()
+    assert sp.loc[1000, "faithful: numba-serial / taichi-hostsort"] == pytest.approx(expected)
+    assert sp.loc[1000, "thesis speedup"] == pytest.approx(0.80)
+
+
+def test_report_writes_readme_tables_and_figures(tmp_path):
+    problems = report.build(FIXTURE, tmp_path)
+    text = (tmp_path / "README.md").read_text()
+    assert "Table 1" in text and "Table 2" in text and "No GPU ran here" in text
+    assert "taichi/x64, CPU backend" in text
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert len(pngs) >= 4 and all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
+    assert (tmp_path / next(p.name for p in tmp_path.glob("table1_cpu-*.csv"))).exists()
+    assert any("shortened" in p for p in problems)
+
+
+def test_bad_results_are_reported_not_fatal(tmp_path):
+    results = tmp_path / "results"
+    shutil.copytree(FIXTURE, results)
+    mdir = next(p.parent for p in results.glob("*/machine.json"))
+    (mdir / "deadbeef-broken.json").write_text("{not json")
+    (mdir / "cafef00d-old.json").write_text(json.dumps({"version": 1, "results": {}}))
+    loaded = load_results(results)
+    assert any("deadbeef-broken.json" in p and "corrupt" in p for p in loaded.problems)
+    assert any("cafef00d-old.json" in p and "version 1" in p for p in loaded.problems)
+    report.build(results, tmp_path / "out")
+    assert (mdir / "deadbeef-broken.json").exists()  # never deleted
+
+
+def test_missing_results_give_a_clear_message(tmp_path, capsys):
+    assert report.main(["--results", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "no benchmark results" in err and "no results folder" in err
