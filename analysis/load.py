@@ -43,16 +43,26 @@ def _combos(params):
 
 
 def _records(machine_dir: Path, problems: list) -> dict:
-    out = {}
+    """Protocol records by (commit[:8], driver, n) -> {env_name: record}."""
+    out: dict = {}
     for path in sorted((machine_dir / RECORD_DIR).glob("*.record")):
         try:
             rec = json.loads(path.read_text())
-            key = (rec.get("commit") or "")[:8], rec.get("env_name"), rec["driver"], int(rec["n"])
+            key = (rec.get("commit") or "")[:8], rec["driver"], int(rec["n"])
         except (OSError, ValueError, KeyError, TypeError) as exc:
             problems.append(f"{path}: unreadable protocol record ({exc})")
             continue
-        out[key] = rec
+        out.setdefault(key, {})[rec.get("env_name")] = rec
     return out
+
+
+def _record_for(records: dict, commit: str, env: str, driver: str, n: int) -> dict:
+    """The record of one run: same env where asv told the benchmark its env name
+    (it does not in `existing` environments), else the only record of that run."""
+    by_env = records.get((commit[:8], driver, int(n)), {})
+    if env in by_env:
+        return by_env[env]
+    return next(iter(by_env.values())) if len(by_env) == 1 else {}
 
 
 def _is_number(v) -> bool:
@@ -119,7 +129,7 @@ def _rows(machine: str, data: dict, records: dict) -> list[dict]:
 
     out = []
     for i, (driver, n) in enumerate(combos):
-        rec = records.get((commit[:8], env, driver, int(n)), {})
+        rec = _record_for(records, commit, env, driver, n)
         info = rec.get("driver_info", {})
         samples = None
         if base.get("samples") and i < len(base["samples"]) and base["samples"][i]:

@@ -83,14 +83,21 @@ def speedup(table: pd.DataFrame, title: str, path):
 
 
 def commits(table: pd.DataFrame, title: str, path):
+    """Mean ms per step per commit (x: commits in date order, labelled hash and date)."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots()
+        order = table.sort_values("date").drop_duplicates("commit8")
+        pos = {c: i for i, c in enumerate(order["commit8"])}
         for (machine, n, name), g in table.groupby(["machine", "n", "driver_arch"]):
-            ax.plot(g["date"], g["mean_ms"], marker="o", label=f"{name}, N={n:,} ({machine})")
+            g = g.sort_values("date")
+            ax.plot([pos[c] for c in g["commit8"]], g["mean_ms"], marker="o",
+                    label=f"{name}, N={n:,} ({machine})")
+        ax.set_xticks(range(len(pos)), [f"{c}\n{d:%Y-%m-%d %H:%M}" for c, d in
+                                        zip(order["commit8"], order["date"])])
+        ax.set_xlim(-0.5, max(len(pos) - 0.5, 0.5))
         ax.set_yscale("log")
-        ax.set_xlabel("commit date")
+        ax.set_xlabel("commit (date)")
         ax.set_ylabel("mean time per step [ms]")
         ax.set_title(title)
-        ax.legend(fontsize=7.5)
-        fig.autofmt_xdate()
+        ax.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(1.01, 0.5))
         return _save(fig, path)

@@ -54,16 +54,21 @@ def test_one_step_agrees_with_numba_serial(name, precision):
 
 @pytest.mark.parametrize("name", TAICHI)
 def test_statistics_agree_after_100_steps(name):
-    # trajectories decorrelate (f32 round-off grows chaotically), the flow does not:
-    # mean density within 0.5 %, max density within 5 %, kinetic energy within 10 %
-    scene = dense_scene(n=2000)
+    # The thesis scene (N = 2000, float32) after 100 steps.  Measured on this
+    # machine: the drivers' kinetic energy agrees with numba-serial to ~1e-6 relative
+    # and the mean density to ~1e-7, while another seed (an equally valid flow)
+    # differs by 3.5e-3 in kinetic energy and 1.5e-4 in mean density.  The bounds
+    # sit between the two: round-off passes, a different flow fails.
+    # (The dense 0.6 h lattice is no use here: with the default k it blows up within
+    # 100 steps, and f64 trajectories of any two drivers then differ by O(h).)
+    scene = thesis_cube(2000)
     _, ref = stepped("numba-serial", scene, 100)
     _, got = stepped(name, scene, 100)
     assert divergence(got, scene) is None
-    assert got.rho.mean() == pytest.approx(ref.rho.mean(), rel=5e-3)
-    assert got.rho.max() == pytest.approx(ref.rho.max(), rel=5e-2)
+    assert got.rho.mean() == pytest.approx(ref.rho.mean(), rel=2e-5)
+    assert got.rho.max() == pytest.approx(ref.rho.max(), rel=1e-4)
     ke = lambda s: float(np.sum(s.v.astype(np.float64) ** 2))  # noqa: E731
-    assert ke(got) == pytest.approx(ke(ref), rel=0.1)
+    assert ke(got) == pytest.approx(ke(ref), rel=1e-4)
 
 
 def test_same_seed_same_result_on_device_driver():

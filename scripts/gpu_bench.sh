@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# GPU check (issue 3): the thesis protocol for the Taichi drivers on a CUDA GPU at
+# 1k, 10k, 75k and 1M particles, numba-parallel at 75k beside them, and the hardware
+# record. One JSON line per run in $OUT/gpu_bench.jsonl (default ./gpu-bench), a summary
+# on stdout. About 3-4 minutes on an H100 (mostly compilation, once per process).
+# Usage: scripts/gpu_bench.sh [ARCH]   (ARCH: cuda (default), vulkan, auto)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+arch=${1:-cuda}
+out=${OUT:-gpu-bench}
+mkdir -p "$out"
+py=${PYTHON:-.venv/bin/python}
+[ -x "$py" ] || py=python3
+"$py" -m sph_core info > "$out/hardware.json"
+echo "== hardware"; cat "$out/hardware.json"
+: > "$out/gpu_bench.jsonl"
+run() {
+  if "$py" -m sph_core bench "$@" --json --compact >> "$out/gpu_bench.jsonl"; then :; else
+    echo "{\"failed\": \"$*\"}" >> "$out/gpu_bench.jsonl"; fi
+}
+for n in 1000 10000 75000 1000000; do
+  for d in taichi taichi-hostsort; do
+    echo "== $d n=$n arch=$arch" >&2
+    run --driver "$d" --arch "$arch" --n "$n"
+  done
+done
+for h in prime linear; do run --driver numba-parallel --n 75000 --hash "$h"; done
+"$py" - "$out/gpu_bench.jsonl" <<'PY'
+import json, sys
+print(f"{'driver':18s} {'arch':12s} {'hash':7s} {'n':>8s} {'mean ms':>9s} {'median':>9s} {'min':>9s} {'max':>9s}")
+for line in open(sys.argv[1]):
+    d = json.loads(line)
+    if "failed" in d:
+        print("FAILED:", d["failed"]); continue
+    arch = d["driver_info"].get("arch")
+    if d["diverged"]:
+        print(f"{d['driver']:18s} {arch:12s} DIVERGED: {d['divergence']}"); continue
+    print(f"{d['driver']:18s} {arch:12s} {d['scene']['hash']:7s} {d['n']:8d} {d['mean_ms']:9.3f} "
+          f"{d['median_ms']:9.3f} {d['min_ms']:9.3f} {d['max_ms']:9.3f}")
+PY
