@@ -22,9 +22,23 @@ factor times ``r_ab = x_a - x_b`` (pressure) or ``v_b - v_a`` (viscosity).
 from __future__ import annotations
 
 import math
+import types
 from typing import NamedTuple
 
 import numpy as np
+
+def with_globals(f, **names):
+    """A copy of function ``f`` whose global ``names`` are rebound.
+
+    The backends compile each formula with their own decorator (``numba.njit``,
+    ``ti.func``); a formula that calls another one must see the compiled
+    version, and the grid's ``floor`` must be ``ti.floor`` under Taichi.
+    """
+    if not names:
+        return f
+    return types.FunctionType(f.__code__, {**f.__globals__, **names}, f.__name__,
+                              f.__defaults__, f.__closure__)
+
 
 # --------------------------------------------------------------------------
 # Kernel normalisation constants (Müller et al. 2003, Eqs. 20-22)
@@ -222,6 +236,8 @@ class StepParams(NamedTuple):
     vb_z: float
     damping: float
     offset: float
+    poly6_grad_c: float
+    form: int  # PRESSURE_FORMS[scene.pressure_form]
 
 
 def step_params(scene, dtype=None) -> StepParams:
@@ -242,8 +258,10 @@ def step_params(scene, dtype=None) -> StepParams:
         hi_x=scene.box_max[0], hi_y=scene.box_max[1], hi_z=scene.box_max[2],
         vb_x=scene.box_velocity[0], vb_y=scene.box_velocity[1], vb_z=scene.box_velocity[2],
         damping=scene.damping, offset=scene.offset,
+        poly6_grad_c=poly6_gradient_coefficient(h),
     )
-    return StepParams(**{k_: dt(v_) for k_, v_ in values.items()})
+    return StepParams(**{k_: dt(v_) for k_, v_ in values.items()},
+                      form=PRESSURE_FORMS[scene.pressure_form])
 
 
 # --------------------------------------------------------------------------
@@ -293,3 +311,19 @@ def time_step_bounds(h: float, k: float, mu: float, rho0: float, v_max: float,
         "viscous": 0.125 * hp * hp / nu if nu > 0 else math.inf,
         "force": 0.25 * math.sqrt(hp / a_max) if a_max > 0 else math.inf,
     }
+
+
+def gravity_at(scene, t: float) -> tuple:
+    """Gravity at time t: ramped linearly from 0 over ``scene.gravity_ramp_s`` (if > 0)."""
+    ramp = scene.gravity_ramp_s
+    scale = 1.0 if ramp <= 0 else min(1.0, t / ramp)
+    return tuple(g * scale for g in scene.gravity)
+
+
+def step_dt(scene, v_max: float, a_max: float) -> float:
+    """The step's dt: ``scene.dt`` when fixed; adaptive: the smallest of ``scene.dt`` and
+    ``scene.cfl`` times each of :func:`time_step_bounds` (v_max, a_max at this step)."""
+    if scene.dt_mode == "fixed":
+        return scene.dt
+    bounds = time_step_bounds(scene.h, scene.k, scene.mu, scene.rho0, v_max, a_max)
+    return min(scene.dt, scene.cfl * min(bounds.values()))

@@ -32,37 +32,41 @@ def density(x: np.ndarray, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     return rho, physics.pressure(rho, scene.rho0, scene.k)
 
 
-def accelerations(x, v, rho, p, scene: Scene) -> np.ndarray:
-    """Pressure + viscosity + gravity accelerations (thesis Eqs. 8-9)."""
+def accelerations(x, v, rho, p, scene: Scene, t: float = 0.0) -> np.ndarray:
+    """Pressure + viscosity + gravity (at time t) accelerations (thesis Eqs. 8-9)."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     h = scene.h
     d, r2, inside = _pairs(x, h)
     pair = inside & (r2 > 0)  # coincident pairs (and the self pair) contribute nothing
     r = np.sqrt(np.where(pair, r2, 1.0))
-    grad = np.where(pair, physics.spiky_gradient_factor(r, h, physics.spiky_gradient_coefficient(h)), 0.0)
-    fp = physics.pressure_acceleration_factor(scene.mass, p[:, None], rho[:, None],
-                                              p[None, :], rho[None, :], grad)
+    fp = np.where(pair, physics.pressure_pair_factor(
+        physics.PRESSURE_FORMS[scene.pressure_form], scene.mass, p[:, None], rho[:, None],
+        p[None, :], rho[None, :], r, r2, h, h * h, physics.spiky_gradient_coefficient(h),
+        physics.poly6_gradient_coefficient(h)), 0.0)
     lap = np.where(pair, physics.viscosity_laplacian(r, h, physics.viscosity_laplacian_coefficient(h)), 0.0)
     fv = physics.viscosity_acceleration_factor(scene.mu, rho[:, None], scene.mass, rho[None, :], lap)
     a_pressure = np.einsum("ab,abk->ak", fp, d)
     a_viscosity = np.einsum("ab,abk->ak", fv, v[None, :, :] - v[:, None, :])
-    return a_pressure + a_viscosity + np.asarray(scene.gravity)
+    return a_pressure + a_viscosity + np.asarray(physics.gravity_at(scene, t))
 
 
 _collide = np.vectorize(physics.collide_axis, otypes=[np.float64, np.float64])
 
 
-def step(x, v, scene: Scene):
-    """One full step from (x, v): returns (x_new, v_new, rho, p), rho and p at the old x."""
+def step(x, v, scene: Scene, t: float = 0.0):
+    """One full step from (x, v) at time t: returns (x_new, v_new, rho, p, dt), rho and p
+    at the old x, dt the step taken (the scene's, or adaptive)."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     rho, p = density(x, scene)
-    a = accelerations(x, v, rho, p, scene)
-    v_new = v + scene.dt * a           # symplectic Euler: velocity first,
-    x_new = x + scene.dt * v_new       # then position with the new velocity
+    a = accelerations(x, v, rho, p, scene, t)
+    dt = physics.step_dt(scene, float(np.sqrt((v * v).sum(axis=1).max())),
+                         float(np.sqrt((a * a).sum(axis=1).max())))
+    v_new = v + dt * a                 # symplectic Euler: velocity first,
+    x_new = x + dt * v_new             # then position with the new velocity
     for axis in range(3):
         x_new[:, axis], v_new[:, axis] = _collide(
             x_new[:, axis], v_new[:, axis], scene.box_min[axis], scene.box_max[axis],
             scene.box_velocity[axis], scene.damping, scene.offset)
-    return x_new, v_new, rho, p
+    return x_new, v_new, rho, p, dt

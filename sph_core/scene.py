@@ -10,8 +10,13 @@ from typing import Any
 import numpy as np
 
 from .grid import HASHES, default_table_size
+from .physics import PRESSURE_FORMS
 
 PRECISIONS = {"f32": np.float32, "f64": np.float64}
+DT_MODES = ("fixed", "adaptive")
+# scene-specific metadata, stored at the top level of the JSON (e.g. the dam-break column)
+EXTRA_KEYS = {"a": "column width (m)", "wall_x": "x of the wall the column rests on (m)",
+              "depth": "initial water depth (m)", "resolution": "particles across the column"}
 
 Vec3 = tuple[float, float, float]
 
@@ -65,7 +70,11 @@ class Scene:
     precision: str = "f32"
     hash: str = "prime"
     table_size: int = 0  # 0: default_table_size(n), resolved on construction
-    extra: dict = field(default_factory=dict)  # scene-specific metadata (e.g. dam-break column)
+    gravity_ramp_s: float = 0.0  # gravity grows linearly from 0 over this time (0: at once)
+    dt_mode: str = "fixed"  # "adaptive": min(dt, CFL, viscous, force bounds) every step
+    cfl: float = 1.0  # multiplies the three time-step bounds in adaptive mode
+    pressure_form: str = "symmetric"  # physics.PRESSURE_FORMS; the others reproduce failures
+    extra: dict = field(default_factory=dict)  # EXTRA_KEYS, flattened into the JSON
 
     # ------------------------------------------------------------------ checks
     def __post_init__(self) -> None:
@@ -75,7 +84,7 @@ class Scene:
         for name in ("gravity", "box_min", "box_max", "box_velocity", "block_min"):
             put(name, _vec3(name, getattr(self, name)))
         for name in ("h", "mass", "rho0", "k", "mu", "dt", "damping", "offset",
-                     "spacing_factor", "jitter"):
+                     "spacing_factor", "jitter", "gravity_ramp_s", "cfl"):
             value = getattr(self, name)
             try:
                 value = float(value)
@@ -100,7 +109,7 @@ class Scene:
         for name in ("h", "mass", "rho0", "dt", "spacing_factor"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("k", "mu", "offset"):
+        for name in ("k", "mu", "offset", "gravity_ramp_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.damping <= 1.0:
@@ -111,6 +120,16 @@ class Scene:
             raise ValueError(f"seed must be >= 0, got {self.seed}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {sorted(PRECISIONS)}, got {self.precision!r}")
+        if self.dt_mode not in DT_MODES:
+            raise ValueError(f"dt_mode must be one of {list(DT_MODES)}, got {self.dt_mode!r}")
+        if self.cfl <= 0:
+            raise ValueError(f"cfl must be > 0, got {self.cfl}")
+        if self.pressure_form not in PRESSURE_FORMS:
+            raise ValueError(f"pressure_form must be one of {list(PRESSURE_FORMS)}, "
+                             f"got {self.pressure_form!r}")
+        unknown = sorted(set(self.extra) - set(EXTRA_KEYS))
+        if unknown:
+            raise ValueError(f"unknown scene metadata {unknown}; known: {sorted(EXTRA_KEYS)}")
         if self.hash not in HASHES:
             raise ValueError(f"hash must be one of {list(HASHES)}, got {self.hash!r}")
         if self.table_size == 0:
@@ -185,6 +204,7 @@ class Scene:
         for key, value in d.items():
             if isinstance(value, tuple):
                 d[key] = list(value)
+        d.update(d.pop("extra"))  # metadata at the top level (e.g. "a", "wall_x")
         return d
 
     def to_json(self, **kwargs) -> str:
@@ -193,15 +213,18 @@ class Scene:
     @classmethod
     def from_dict(cls, d: dict) -> "Scene":
         names = {f.name for f in dataclasses.fields(cls)}
+        d = dict(d)
+        extra = {k: d.pop(k) for k in list(d) if k in EXTRA_KEYS}
+        extra.update(d.pop("extra", {}) or {})
         unknown = sorted(set(d) - names)
         if unknown:
             raise ValueError(f"unknown scene keys: {unknown}")
+        d["extra"] = extra
         missing = sorted(f.name for f in dataclasses.fields(cls)
                          if f.name not in d and f.default is dataclasses.MISSING
                          and f.default_factory is dataclasses.MISSING)
         if missing:
             raise ValueError(f"missing scene keys: {missing}")
-        d = dict(d)
         if "block_counts" in d and isinstance(d["block_counts"], list):
             d["block_counts"] = tuple(d["block_counts"])
         return cls(**d)

@@ -32,6 +32,10 @@ def lattice_mass(rho0: float, h: float, spacing: float) -> float:
     return rho0 / physics.lattice_density_sum(h, spacing)
 
 
+# Scene fields a factory passes through unchanged (the rest it derives: box, block, ...)
+TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", "pressure_form"}
+
+
 def thesis_cube(n: int = 5000, **overrides) -> Scene:
     """The thesis's timing scene (4.1.1): a cube of fluid resting on the container floor.
 
@@ -44,7 +48,7 @@ def thesis_cube(n: int = 5000, **overrides) -> Scene:
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"n must be a positive integer, got {n!r}")
     p = dict(THESIS_CUBE_DEFAULTS)
-    unknown = sorted(set(overrides) - set(p) - {"mass", "table_size"})
+    unknown = sorted(set(overrides) - set(p) - TUNABLE)
     if unknown:
         raise ValueError(f"unknown thesis-cube parameter(s): {unknown}")
     p.update(overrides)

@@ -29,7 +29,7 @@ def test_one_step_matches_reference(name, hash, precision):
     scene = thesis_cube(1000, precision=precision, hash=hash, spacing_factor=0.6)
     x, _ = scene.initial_state()
     v = np.random.default_rng(7).normal(scale=0.5, size=x.shape)
-    xr, vr, _, _ = reference.step(x, v, scene)
+    xr, vr, _, _, _ = reference.step(x, v, scene)
     rho_r, p_r = reference.density(xr, scene)
     s = one_step(name, scene, x, v)
     tol = TOL[precision]
@@ -44,7 +44,7 @@ def test_one_step_matches_reference_with_collisions():
     # particles moving fast towards the walls: the collision branch is exercised
     scene = cloud_scene(n=600, box=(-2.0, 2.0))
     x, v = random_state(scene, seed=5, speed=20.0, margin=0.01)
-    xr, vr, _, _ = reference.step(x, v, scene)
+    xr, vr, _, _, _ = reference.step(x, v, scene)
     for name in CPU_DRIVERS:
         s = one_step(name, scene, x, v)
         assert rel_err(s.x, xr) < 1e-9 and rel_err(s.v, vr) < 1e-9
@@ -109,3 +109,26 @@ def test_default_thesis_scene_is_stable_for_500_steps():
     # no explosive start and no collapse: densities stay in a band around rho0
     assert 0.9 < s.rho.mean() / scene.rho0 < 1.2
     assert s.rho.max() / scene.rho0 < 2.0
+
+
+@pytest.mark.parametrize("name", CPU_DRIVERS)
+@pytest.mark.parametrize("variant", [
+    dict(pressure_form="muller-eq10"), dict(pressure_form="poly6-gradient"),
+    dict(dt_mode="adaptive", dt=0.005), dict(gravity_ramp_s=0.5),
+])
+def test_model_variants_match_reference(name, variant):
+    # the failure-study pressure forms, the adaptive time step and the gravity ramp
+    # take the same path through every driver as through the reference
+    scene = thesis_cube(1000, precision="f64", spacing_factor=0.6, **variant)
+    x, _ = scene.initial_state()
+    v = np.random.default_rng(9).normal(scale=0.5, size=x.shape)
+    d = make_driver(name, scene)
+    d.set_state(x, v)
+    d.time = 0.2
+    d.step(1)
+    s = d.state()
+    xr, vr, _, _, dt = reference.step(x, v, scene, t=0.2)
+    assert d.last_dt == pytest.approx(dt, rel=1e-12)
+    if variant.get("dt_mode") == "adaptive":
+        assert dt < scene.dt  # the bounds bite at this stiffness
+    assert rel_err(s.x, xr) < 1e-9 and rel_err(s.v, vr) < 1e-9

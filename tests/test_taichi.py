@@ -108,3 +108,18 @@ def test_missing_gpu_is_unavailable_not_a_crash():
 def test_unknown_arch_is_a_value_error():
     with pytest.raises(ValueError, match="arch must be one of"):
         make_driver("taichi", thesis_cube(100), arch="tpu")
+
+
+@pytest.mark.parametrize("name", TAICHI)
+@pytest.mark.parametrize("variant", [
+    dict(pressure_form="muller-eq10"), dict(pressure_form="poly6-gradient"),
+    dict(dt_mode="adaptive"), dict(gravity_ramp_s=0.5),
+])
+def test_model_variants_agree_with_numba_serial(name, variant):
+    scene = dense_scene(n=1000, precision="f64", **variant)
+    x, _ = scene.initial_state()
+    v = np.random.default_rng(5).normal(scale=0.5, size=x.shape)
+    ref, got = (stepped(d, scene, 3, x, v) for d in ("numba-serial", name))
+    assert got[0].last_dt == pytest.approx(ref[0].last_dt, rel=1e-12)
+    assert got[0].time == pytest.approx(ref[0].time, rel=1e-12)
+    assert np.max(np.abs(got[1].x - ref[1].x)) < 1e-9 * np.abs(ref[1].x).max()

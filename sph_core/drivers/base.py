@@ -8,6 +8,7 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
+from .. import physics
 from ..scene import Scene
 
 
@@ -47,6 +48,21 @@ class Driver(abc.ABC):
             raise ValueError(f"scene must be a Scene, got {type(scene).__name__}")
         self.scene = scene
         self.steps_done = 0
+        self.time = 0.0       # simulated seconds
+        self.last_dt = scene.dt
+
+    # ---------------------------------------------- time-dependent parameters
+    def gravity_now(self) -> tuple[float, float, float]:
+        """Gravity at the current simulated time (physics.gravity_at)."""
+        return physics.gravity_at(self.scene, self.time)
+
+    def dt_now(self, v_max: float, a_max: float) -> float:
+        """This step's dt (physics.step_dt)."""
+        return physics.step_dt(self.scene, v_max, a_max)
+
+    def _advance_clock(self, dt: float) -> None:
+        self.time += dt
+        self.last_dt = dt
 
     # ------------------------------------------------------------ interface
     @abc.abstractmethod
@@ -85,6 +101,8 @@ class Driver(abc.ABC):
         self.sync()
         self.set_state(saved.x, saved.v)
         self.steps_done = 0
+        self.time = 0.0
+        self.last_dt = self.scene.dt
 
     @abc.abstractmethod
     def set_state(self, x: np.ndarray, v: np.ndarray) -> None:

@@ -44,6 +44,11 @@ spiky_gradient_factor = njit(**_opts)(_phys.spiky_gradient_factor)
 viscosity_laplacian = njit(**_opts)(_phys.viscosity_laplacian)
 pressure = njit(**_opts)(_phys.pressure)
 pressure_acceleration_factor = njit(**_opts)(_phys.pressure_acceleration_factor)
+poly6_gradient_factor = njit(**_opts)(_phys.poly6_gradient_factor)
+pressure_pair_factor = njit(**_opts)(_phys.with_globals(
+    _phys.pressure_pair_factor, spiky_gradient_factor=spiky_gradient_factor,
+    pressure_acceleration_factor=pressure_acceleration_factor,
+    poly6_gradient_factor=poly6_gradient_factor))
 viscosity_acceleration_factor = njit(**_opts)(_phys.viscosity_acceleration_factor)
 collide_axis = njit(**_opts)(_phys.collide_axis)
 cell_coordinate = njit(**_opts)(_grid.cell_coordinate)
@@ -149,9 +154,8 @@ def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_star
                         continue  # no self term; a coincident pair exerts no force
                     r = np.sqrt(r2)
                     if what == 1:
-                        f = pressure_acceleration_factor(
-                            P.mass, p[i], rho[i], p[j], rho[j],
-                            spiky_gradient_factor(r, P.h, P.spiky_c))
+                        f = pressure_pair_factor(P.form, P.mass, p[i], rho[i], p[j], rho[j],
+                                                 r, r2, P.h, P.h2, P.spiky_c, P.poly6_grad_c)
                         out[0] += f * rx
                         out[1] += f * ry
                         out[2] += f * rz
@@ -313,8 +317,8 @@ def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
             if r2 == 0:
                 continue  # a coincident pair exerts no force
             r = np.sqrt(r2)
-            fp = pressure_acceleration_factor(P.mass, p[i], rho[i], p[j], rho[j],
-                                              spiky_gradient_factor(r, P.h, P.spiky_c))
+            fp = pressure_pair_factor(P.form, P.mass, p[i], rho[i], p[j], rho[j],
+                                      r, r2, P.h, P.h2, P.spiky_c, P.poly6_grad_c)
             fv = viscosity_acceleration_factor(P.mu, rho[i], P.mass, rho[j],
                                                viscosity_laplacian(r, P.h, P.visc_c))
             ax += fp * rx + fv * (v[j, 0] - v[i, 0])
@@ -329,6 +333,18 @@ def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
 def parallel_integrate(x, v, acc, P):
     for i in prange(x.shape[0]):
         _integrate_one(x, v, acc, i, P)
+
+
+@njit(parallel=True, **_fast)
+def max_norms(v, acc):
+    """(max |v|, max |a|) over all particles, for the adaptive time step."""
+    n = v.shape[0]
+    vm = np.zeros(n, np.float64)
+    am = np.zeros(n, np.float64)
+    for i in prange(n):
+        vm[i] = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+        am[i] = acc[i, 0] * acc[i, 0] + acc[i, 1] * acc[i, 1] + acc[i, 2] * acc[i, 2]
+    return np.sqrt(vm.max()), np.sqrt(am.max())
 
 
 # ============================================================================
@@ -368,6 +384,23 @@ class _NumbaDriver(Driver):
     def threads(self) -> int:
         return 1
 
+    def _forces_params(self):
+        """Step parameters with the gravity of the current time (ramp)."""
+        if self.scene.gravity_ramp_s <= 0:
+            return self.P
+        t = self.dtype.type
+        gx, gy, gz = self.gravity_now()
+        return self.P._replace(gx=t(gx), gy=t(gy), gz=t(gz))
+
+    def _integrate_params(self):
+        """Step parameters with this step's dt (adaptive mode); advances the clock."""
+        P = self.P
+        if self.scene.dt_mode == "adaptive":
+            v_max, a_max = max_norms(self.v, self.acc)
+            P = P._replace(dt=self.dtype.type(self.dt_now(float(v_max), float(a_max))))
+        self._advance_clock(float(P.dt))
+        return P
+
 
 class NumbaSerial(_NumbaDriver):
     """Thesis-faithful CPU baseline: one thread, comparison sort, three neighbour walks."""
@@ -390,18 +423,19 @@ class NumbaSerial(_NumbaDriver):
         self.order = serial_grid(self.x, self.P, self.hash_id, self.layout, self.mask,
                                  self.keys, self.cells, self.cell_start, self.cell_end)
 
-    def _walk_args(self):
-        return (self.P, self.hash_id, self.layout, self.mask, self.cells, self.order,
+    def _walk_args(self, P=None):
+        return (P or self.P, self.hash_id, self.layout, self.mask, self.cells, self.order,
                 self.cell_start, self.cell_end)
 
     def _density(self):
         serial_density(self.x, self.v, self.rho, self.p, *self._walk_args(), self.counts)
 
     def _forces(self):
-        serial_forces(self.x, self.v, self.rho, self.p, self.acc, *self._walk_args())
+        serial_forces(self.x, self.v, self.rho, self.p, self.acc,
+                      *self._walk_args(self._forces_params()))
 
     def _integrate(self):
-        serial_integrate(self.x, self.v, self.acc, self.P)
+        serial_integrate(self.x, self.v, self.acc, self._integrate_params())
 
     def stages(self):
         return [("grid", self._grid), ("density", self._density),
@@ -464,11 +498,11 @@ class NumbaParallel(_NumbaDriver):
             self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
 
     def _forces(self):
-        parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.P, self.nbr,
-                        self.nbr_count)
+        parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self._forces_params(),
+                        self.nbr, self.nbr_count)
 
     def _integrate(self):
-        parallel_integrate(self.x, self.v, self.acc, self.P)
+        parallel_integrate(self.x, self.v, self.acc, self._integrate_params())
 
     def stages(self):
         return [("grid", self._grid), ("density", self._density),

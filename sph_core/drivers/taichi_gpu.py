@@ -29,11 +29,9 @@ Compilation happens in ``warm_up`` (outside any clock); ``sync`` is ``ti.sync()`
 
 import contextlib
 import functools
-import json
 import os
 import subprocess
 import sys
-import types
 
 import numpy as np
 
@@ -54,10 +52,7 @@ _GPU_ORDER = ("cuda", "vulkan", "metal")
 # ----------------------------------------------------------------------------
 def _tifunc(f, **globals_):
     """ti.func of a physics/grid function, with some of its globals rebound."""
-    if globals_:
-        f = types.FunctionType(f.__code__, {**f.__globals__, **globals_}, f.__name__,
-                               f.__defaults__, f.__closure__)
-    return ti.func(f)
+    return ti.func(_phys.with_globals(f, **globals_))
 
 
 poly6 = _tifunc(_phys.poly6)
@@ -67,6 +62,11 @@ pressure = _tifunc(_phys.pressure)
 pressure_acceleration_factor = _tifunc(_phys.pressure_acceleration_factor)
 viscosity_acceleration_factor = _tifunc(_phys.viscosity_acceleration_factor)
 collide_axis = _tifunc(_phys.collide_axis)
+poly6_gradient_factor = _tifunc(_phys.poly6_gradient_factor)
+pressure_pair_factor = _tifunc(
+    _phys.pressure_pair_factor, spiky_gradient_factor=spiky_gradient_factor,
+    pressure_acceleration_factor=pressure_acceleration_factor,
+    poly6_gradient_factor=poly6_gradient_factor)
 cell_coordinate = _tifunc(_grid.cell_coordinate, floor=ti.floor)
 cell_id = _tifunc(_grid.cell_id)
 prime_key = _tifunc(_grid.prime_key)
@@ -188,6 +188,12 @@ def k_build_cell_start(order: ti.types.ndarray(), keys: ti.types.ndarray(),
 
 @ti.kernel
 def k_fill(a: ti.types.ndarray(), value: ti.i32):
+    for k in a:
+        a[k] = value
+
+
+@ti.kernel
+def k_fill_float(a: ti.types.ndarray(), value: float):
     for k in a:
         a[k] = value
 
@@ -323,8 +329,8 @@ def k_clear_forces(acc: ti.types.ndarray(), gx: float, gy: float, gz: float):
 def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(),
              p: ti.types.ndarray(), acc: ti.types.ndarray(), order: ti.types.ndarray(),
              cells: ti.types.ndarray(), start: ti.types.ndarray(), end: ti.types.ndarray(),
-             g: ti.types.ndarray(), h: float, h2: float, cs: float, cv: float, mass: float,
-             mu: float, hash_id: ti.template(), counting: ti.template(),
+             g: ti.types.ndarray(), h: float, h2: float, cs: float, cv: float, c6g: float,
+             form: ti.i32, mass: float, mu: float, hash_id: ti.template(), counting: ti.template(),
              with_pressure: ti.template(), with_viscosity: ti.template()):
     """Adds the pressure and/or viscosity accelerations (thesis Eqs. 8-9) to acc."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
@@ -347,13 +353,20 @@ def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray
                     if 0 < r2 < h2:
                         rl = ti.sqrt(r2)
                         if ti.static(with_pressure):
-                            a += pressure_acceleration_factor(
-                                mass, p[i], rho[i], p[j], rho[j],
-                                spiky_gradient_factor(rl, h, cs)) * r
+                            a += pressure_pair_factor(form, mass, p[i], rho[i], p[j], rho[j],
+                                                      rl, r2, h, h2, cs, c6g) * r
                         if ti.static(with_viscosity):
                             a += viscosity_acceleration_factor(
                                 mu, rho[i], mass, rho[j], viscosity_laplacian(rl, h, cv)) * (v[j] - vi)
         acc[i] += a
+
+
+@ti.kernel
+def k_max_norms(v: ti.types.ndarray(), acc: ti.types.ndarray(), out: ti.types.ndarray()):
+    """out[0] = max |v|^2, out[1] = max |a|^2 (out zeroed by the caller)."""
+    for i in v:
+        ti.atomic_max(out[0], v[i].norm_sqr())
+        ti.atomic_max(out[1], acc[i].norm_sqr())
 
 
 @ti.kernel
@@ -419,6 +432,7 @@ class _TaichiDriver(Driver):
         t = scene.table_size
         self.start = ti.ndarray(ti.i32, t + 1 if self.counting else t)
         self.end = ti.ndarray(ti.i32, t if not self.counting else 1)
+        self.norms = ti.ndarray(fp, 2)
         self.box = []
         for values in (scene.box_min, scene.box_max, scene.box_velocity):
             a = ti.ndarray(fp, 3)
@@ -453,14 +467,24 @@ class _TaichiDriver(Driver):
 
     def _integrate(self):
         P = self.P
-        k_integrate(self.x, self.v, self.acc, P.dt)
+        dt = self.scene.dt
+        if self.scene.dt_mode == "adaptive":
+            k_fill_float(self.norms, 0.0)
+            k_max_norms(self.v, self.acc, self.norms)
+            v2, a2 = self.norms.to_numpy()  # a device -> host copy: adaptive mode only
+            dt = self.dt_now(float(np.sqrt(v2)), float(np.sqrt(a2)))
+        k_integrate(self.x, self.v, self.acc, dt)
         k_collide(self.x, self.v, *self.box, P.damping, P.offset)
+        self._advance_clock(dt)
+
+    def _clear_forces(self):
+        k_clear_forces(self.acc, *self.gravity_now())
 
     def _forces_args(self):
         P = self.P
         return (self.x, self.v, self.rho, self.p, self.acc, self.order, self.cells, self.start,
-                self.end, self.g, P.h, P.h2, P.spiky_c, P.visc_c, P.mass, P.mu, self.hash_id,
-                self.counting)
+                self.end, self.g, P.h, P.h2, P.spiky_c, P.visc_c, P.poly6_grad_c, P.form, P.mass,
+                P.mu, self.hash_id, self.counting)
 
     def step(self, n: int = 1) -> None:
         self._check_runtime()
@@ -518,8 +542,7 @@ class TaichiHostSort(_TaichiDriver):
         k_build_cell_start(self.order, self.keys, self.start, self.end)
 
     def _forces(self):
-        P = self.P
-        k_clear_forces(self.acc, P.gx, P.gy, P.gz)
+        self._clear_forces()
         k_forces(*self._forces_args(), True, False)   # pressure force kernel
         k_forces(*self._forces_args(), False, True)   # viscosity kernel
 
@@ -571,8 +594,7 @@ class TaichiDevice(_TaichiDriver):
         self.cells, self.cells2 = self.cells2, self.cells
 
     def _forces(self):
-        P = self.P
-        k_clear_forces(self.acc, P.gx, P.gy, P.gz)
+        self._clear_forces()
         k_forces(*self._forces_args(), True, True)
 
     def stages(self):
