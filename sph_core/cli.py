@@ -64,12 +64,21 @@ def _add_scene_args(p):
                    help=f"one of: {', '.join(DRIVERS)}")
     p.add_argument("--scene", default="thesis-cube", choices=list(SCENES), metavar="NAME",
                    help=f"one of: {', '.join(SCENES)} (default thesis-cube)")
-    p.add_argument("--n", type=_positive_int, default=5000, help="particle count (default 5000)")
+    p.add_argument("--n", type=_positive_int, help="particle count (default 5000; dam-break: "
+                   "follows from --resolution)")
+    p.add_argument("--resolution", type=_positive_int,
+                   help="dam-break: particles across the column width (default 20)")
     p.add_argument("--dt", type=_positive_float, help="time step in s (default: the scene's, 0.005)")
     p.add_argument("--seed", type=_nonneg_int, help="jitter seed (default 0)")
     p.add_argument("--precision", choices=("f32", "f64"), help="float precision (default f32)")
     p.add_argument("--hash", choices=("prime", "linear"),
                    help="cell key: prime (thesis, default) or linear (locality-preserving)")
+    p.add_argument("--spacing-factor", type=_positive_float,
+                   help="initial spacing / h (thesis 0.95; 0.5 gives ~30 neighbours)")
+    p.add_argument("--k", type=_positive_float, help="EOS stiffness k in m^2/s^2 (c = sqrt(k))")
+    p.add_argument("--eos", choices=("linear", "clamped"), help="clamped: p >= 0")
+    p.add_argument("--dt-mode", choices=("fixed", "adaptive"),
+                   help="adaptive: min(dt, CFL, viscous, force bounds) per step")
     p.add_argument("--arch", choices=("auto", "cuda", "vulkan", "metal", "cpu"),
                    help="Taichi drivers: backend (default auto: best GPU, else Taichi's CPU)")
 
@@ -77,9 +86,16 @@ def _add_scene_args(p):
 def _scene_from(args):
     from .scenes import make_scene
 
-    overrides = {k: getattr(args, k) for k in ("dt", "seed", "precision", "hash")
+    overrides = {k: getattr(args, k) for k in ("dt", "seed", "precision", "hash", "k", "eos",
+                                                "dt_mode", "spacing_factor")
                  if getattr(args, k) is not None}
-    return make_scene(args.scene, args.n, **overrides)
+    if args.scene == "dam-break":
+        if args.n is not None:
+            raise UsageError("--n: dam-break takes --resolution (the count follows from it)")
+        return make_scene(args.scene, resolution=args.resolution or 20, **overrides)
+    if args.resolution is not None:
+        raise UsageError(f"--resolution applies to dam-break only, not {args.scene}")
+    return make_scene(args.scene, args.n or 5000, **overrides)
 
 
 def _driver_options(args) -> dict:
@@ -106,13 +122,13 @@ def _check_writable(path: str) -> str:
     return path
 
 
-def _progress(total, desc):
+def _progress(total, desc, unit="step"):
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, disable=None, leave=False)
+    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=None, leave=False)
 
     def update(done):
-        bar.n = done
+        bar.n = min(done, total)
         bar.refresh()
         if done >= total:
             bar.close()
@@ -124,42 +140,68 @@ def cmd_run(args) -> int:
     from .diagnostics import divergence
     from .drivers import make_driver
 
+    if (args.steps is None) == (args.t_end is None):
+        raise UsageError("give exactly one of --steps and --t-end")
     out = _check_writable(args.out)
     scene = _scene_from(args)
     driver = make_driver(args.driver, scene, **_driver_options(args))
-    update, bar = _progress(args.steps, f"{args.driver} n={scene.n}")
+    by_time = args.t_end is not None
+    update, bar = (_progress(args.t_end, f"{args.driver} n={scene.n}", unit="s") if by_time
+                   else _progress(args.steps, f"{args.driver} n={scene.n}"))
+
+    def more():
+        return driver.time < args.t_end * (1 - 1e-12) if by_time else driver.steps_done < args.steps
+
+    frames = []
+    state = driver.state()
+
+    def keep(state):
+        frames.append((driver.time, state))
+
+    if args.save_every:
+        keep(state)
     reason = None
-    done = 0
-    chunk = 50
     try:
-        while done < args.steps:
-            k = min(chunk, args.steps - done)
-            driver.step(k)
+        while more():
+            k = args.save_every or 50
+            if not by_time:
+                k = min(k, args.steps - driver.steps_done)
+            for _ in range(k):
+                if not more():
+                    break
+                driver.step(1)
             driver.sync()
-            done += k
-            update(done)
+            update(driver.time if by_time else driver.steps_done)
             state = driver.state()
             reason = divergence(state, scene)
             if reason is not None:
                 break
+            if args.save_every:
+                keep(state)
     finally:
         bar.close()
-    if args.steps == 0:
-        state = driver.state()
+    done = driver.steps_done
     if reason is not None:
         print(f"sphbench: diverged at step {done}: {reason}; nothing written", file=sys.stderr)
         return EXIT_DIVERGED
+    if args.save_every and frames[-1][0] != driver.time:
+        keep(state)
+    if args.save_every:
+        arrays = dict(t=np.array([t for t, _ in frames]),
+                      **{k: np.stack([getattr(s, k) for _, s in frames]) for k in ("x", "v", "rho", "p")})
+    else:
+        arrays = dict(x=state.x, v=state.v, rho=state.rho, p=state.p, t=np.array(driver.time))
     fd, tmp = tempfile.mkstemp(suffix=".npz", dir=os.path.dirname(out))
     os.close(fd)
     try:
-        np.savez(tmp, x=state.x, v=state.v, rho=state.rho, p=state.p,
-                 scene=np.array(scene.to_json()), driver=np.array(json.dumps(driver.info())),
-                 steps=np.array(done))
+        np.savez(tmp, **arrays, scene=np.array(scene.to_json()),
+                 driver=np.array(json.dumps(driver.info())), steps=np.array(done))
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-    print(f"wrote {out} ({scene.n} particles, {done} steps, t = {done * scene.dt:.4g} s)")
+    print(f"wrote {out} ({scene.n} particles, {done} steps, t = {driver.time:.4g} s"
+          + (f", {len(frames)} frames" if args.save_every else "") + ")")
     return 0
 
 
@@ -228,7 +270,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="simulate and save the final state (.npz)")
     _add_scene_args(p)
-    p.add_argument("--steps", type=_nonneg_int, required=True, help="number of steps")
+    p.add_argument("--steps", type=_nonneg_int, help="number of steps")
+    p.add_argument("--t-end", type=_positive_float,
+                   help="simulated seconds instead of --steps (the scene's dt decides the steps)")
+    p.add_argument("--save-every", type=_positive_int,
+                   help="save a time series: every K steps (arrays t, x, v, rho, p with a time axis)")
     p.add_argument("--out", required=True, help="output file (.npz)")
     p.set_defaults(func=cmd_run)
 

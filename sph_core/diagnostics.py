@@ -29,6 +29,8 @@ class Criteria:
     speed_factor: float = 5.0
     rho_max: float = 3.0
     rho_mean_min: float = 0.5
+    min_distance: float = 0.1  # clustering: nearest-neighbour distance below this x spacing
+    cluster_fraction: float = 0.01  # ... for more than this fraction of the particles
 
 
 def speed_limit(scene: Scene, criteria: Criteria = Criteria()) -> float:
@@ -60,6 +62,51 @@ def divergence(state, scene: Scene, criteria: Criteria = Criteria()) -> str | No
     if self_term < criteria.rho_mean_min and ratio.mean() < criteria.rho_mean_min:
         return f"mean rho/rho0 = {ratio.mean():.3g} below {criteria.rho_mean_min} (a gas)"
     return None
+
+
+def clustering(state, scene: Scene, criteria: Criteria = Criteria()) -> str | None:
+    """Particle clustering: too many particles closer than ``min_distance`` spacings to
+    their nearest neighbour (the pairing of a pressure gradient that vanishes at
+    r -> 0, or tension).  O(N log N) with a k-d tree: for checks, not every step."""
+    from scipy.spatial import cKDTree
+
+    if scene.n < 2:
+        return None
+    d, _ = cKDTree(state.x.astype(np.float64)).query(state.x.astype(np.float64), k=2)
+    close = d[:, 1] < criteria.min_distance * scene.spacing
+    if close.mean() > criteria.cluster_fraction:
+        return (f"clustering: {close.mean():.1%} of particles within "
+                f"{criteria.min_distance} spacing of a neighbour (min {d[:, 1].min():.3g} m)")
+    return None
+
+
+class Monitor:
+    """Watches a run for every failure the suite knows: :func:`divergence` at each
+    check, :func:`clustering`, and kinetic-energy growth in a scene that should come
+    to rest (``still=True``: energy more than ``ke_growth`` times its minimum after
+    ``settle_s``)."""
+
+    def __init__(self, scene: Scene, still: bool = False, settle_s: float = 1.0,
+                 ke_growth: float = 10.0, criteria: Criteria = Criteria()):
+        self.scene, self.still, self.settle_s, self.ke_growth = scene, still, settle_s, ke_growth
+        self.criteria = criteria
+        self.ke_min = math.inf
+        self.history: list[tuple[float, float]] = []  # (t, kinetic energy J)
+
+    def check(self, state, t: float) -> str | None:
+        reason = divergence(state, self.scene, self.criteria) or clustering(
+            state, self.scene, self.criteria)
+        if reason:
+            return reason
+        v = state.v.astype(np.float64)
+        ke = 0.5 * self.scene.mass * float(np.sum(v * v))
+        self.history.append((t, ke))
+        if self.still and t >= self.settle_s:
+            if ke > self.ke_growth * max(self.ke_min, 1e-12) and self.ke_min < math.inf:
+                return (f"kinetic energy grew from {self.ke_min:.3g} J to {ke:.3g} J "
+                        "in a scene that should be at rest")
+            self.ke_min = min(self.ke_min, ke)
+        return None
 
 
 def metrics(state, scene: Scene) -> dict:

@@ -109,12 +109,21 @@ def viscosity_laplacian(r, h, coef):
     return coef * (h - r)
 
 
-def pressure(rho, rho0, k):
-    """Linear equation of state p = k (rho - rho0) (thesis Eq. 7; Müller Eq. 12).
+NO_PRESSURE_FLOOR = -1.0e30  # Pa: "no floor" (finite, so 0 * (floor - p) stays 0)
+
+
+def pressure(rho, rho0, k, p_min):
+    """Linear equation of state p = k (rho - rho0) (thesis Eq. 7; Müller Eq. 12),
+    not below ``p_min``.
 
     ``k`` is in m^2/s^2 (Pa per kg/m^3); the speed of sound is c = sqrt(k).
+    The thesis has no floor (``p_min = NO_PRESSURE_FLOOR``); ``eos="clamped"``
+    sets p_min = 0, the usual cure for the tension a density deficit at free
+    surfaces and walls causes.  Written without branches so that it also
+    runs elementwise on arrays.
     """
-    return k * (rho - rho0)
+    q = k * (rho - rho0)
+    return q + (p_min - q) * (q < p_min)
 
 
 def pressure_acceleration_factor(m_b, p_a, rho_a, p_b, rho_b, grad_factor):
@@ -237,7 +246,15 @@ class StepParams(NamedTuple):
     damping: float
     offset: float
     poly6_grad_c: float
+    p_min: float  # pressure floor (NO_PRESSURE_FLOOR, or 0 for eos="clamped")
     form: int  # PRESSURE_FORMS[scene.pressure_form]
+
+
+EOS_FORMS = ("linear", "clamped")
+
+
+def pressure_floor(scene) -> float:
+    return 0.0 if scene.eos == "clamped" else NO_PRESSURE_FLOOR
 
 
 def step_params(scene, dtype=None) -> StepParams:
@@ -259,6 +276,7 @@ def step_params(scene, dtype=None) -> StepParams:
         vb_x=scene.box_velocity[0], vb_y=scene.box_velocity[1], vb_z=scene.box_velocity[2],
         damping=scene.damping, offset=scene.offset,
         poly6_grad_c=poly6_gradient_coefficient(h),
+        p_min=pressure_floor(scene),
     )
     return StepParams(**{k_: dt(v_) for k_, v_ in values.items()},
                       form=PRESSURE_FORMS[scene.pressure_form])

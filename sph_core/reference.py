@@ -29,7 +29,7 @@ def density(x: np.ndarray, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     _, r2, inside = _pairs(x, h)
     w = np.where(inside, physics.poly6(r2, h * h, physics.poly6_coefficient(h)), 0.0)
     rho = scene.mass * w.sum(axis=1)
-    return rho, physics.pressure(rho, scene.rho0, scene.k)
+    return rho, physics.pressure(rho, scene.rho0, scene.k, physics.pressure_floor(scene))
 
 
 def accelerations(x, v, rho, p, scene: Scene, t: float = 0.0) -> np.ndarray:

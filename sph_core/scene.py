@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .grid import HASHES, default_table_size
-from .physics import PRESSURE_FORMS
+from .physics import EOS_FORMS, PRESSURE_FORMS
 
 PRECISIONS = {"f32": np.float32, "f64": np.float64}
 DT_MODES = ("fixed", "adaptive")
@@ -74,6 +74,7 @@ class Scene:
     dt_mode: str = "fixed"  # "adaptive": min(dt, CFL, viscous, force bounds) every step
     cfl: float = 1.0  # multiplies the three time-step bounds in adaptive mode
     pressure_form: str = "symmetric"  # physics.PRESSURE_FORMS; the others reproduce failures
+    eos: str = "linear"  # "clamped": p = max(k (rho - rho0), 0)
     extra: dict = field(default_factory=dict)  # EXTRA_KEYS, flattened into the JSON
 
     # ------------------------------------------------------------------ checks
@@ -127,6 +128,8 @@ class Scene:
         if self.pressure_form not in PRESSURE_FORMS:
             raise ValueError(f"pressure_form must be one of {list(PRESSURE_FORMS)}, "
                              f"got {self.pressure_form!r}")
+        if self.eos not in EOS_FORMS:
+            raise ValueError(f"eos must be one of {list(EOS_FORMS)}, got {self.eos!r}")
         unknown = sorted(set(self.extra) - set(EXTRA_KEYS))
         if unknown:
             raise ValueError(f"unknown scene metadata {unknown}; known: {sorted(EXTRA_KEYS)}")

@@ -33,7 +33,7 @@ def lattice_mass(rho0: float, h: float, spacing: float) -> float:
 
 
 # Scene fields a factory passes through unchanged (the rest it derives: box, block, ...)
-TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", "pressure_form"}
+TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", "pressure_form", "eos"}
 
 
 def thesis_cube(n: int = 5000, **overrides) -> Scene:
@@ -73,13 +73,94 @@ def thesis_cube(n: int = 5000, **overrides) -> Scene:
                  box_max=(side, height, side), block_min=block_lo, block_counts=(m, m, m), **p)
 
 
+def _lattice_counts(n: int, nx: int, nz: int) -> int:
+    """Layers needed to hold n particles at nx * nz per layer."""
+    return -(-n // (nx * nz))
+
+
+def hydrostatic(n: int = 1000, **overrides) -> Scene:
+    """Water at rest in a tank (validation: analytic pressure p = rho0 g depth).
+
+    A cubic lattice of ``m = ceil(n^(1/3))`` sites per side fills the tank's
+    floor from wall to wall (x and z walls half a spacing from the outer
+    particles), so the water cannot spread; the tank is twice as high as the
+    water.  Gravity is ramped in over ``gravity_ramp_s`` (default 0.5 s) so the
+    column settles instead of dropping.  Other parameters as the thesis cube.
+    """
+    overrides.setdefault("gravity_ramp_s", 0.5)
+    cube = thesis_cube(n, **overrides)
+    spacing = cube.spacing
+    m = cube.block_counts[0]
+    width = m * spacing
+    depth = _lattice_counts(n, m, m) * spacing
+    return cube.replace(name="hydrostatic", box_max=(width, 2.0 * depth + spacing, width),
+                        block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),
+                        extra={"depth": depth})
+
+
+MARTIN_MOYCE_A = 0.05715  # m: column width of Martin & Moyce (1952)
+
+
+def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
+    """The Martin & Moyce (1952) collapse of a water column a wide and 2a high.
+
+    ``resolution`` particles across the width a = 0.05715 m, 2 x resolution up,
+    ``slab`` (default 8) layers in z between two walls: a thick slab with walls
+    standing in for the 2D experiment.  The column rests against the wall at
+    x = 0 (``wall_x``); the flow runs towards +x, y is up with the bed at y = 0;
+    the tank is 6a long and 3a high.  Spacing a / resolution, h = spacing /
+    spacing_factor.  Defaults differ from the thesis cube where the scene needs it:
+    spacing_factor 0.5 (h = 2 spacings, ~30 neighbours); ``eos="clamped"``
+    (with the linear EOS the kernel deficit at the walls and the free surface
+    gives tensions of up to 7e4 m/s^2 at the column's corners in the first step,
+    and the column bursts); k such that c = 10 sqrt(2 g 2a) (~1 % compression at
+    the collapse speed); mu = 0.1 Pa s; adaptive time step (the fixed 0.005 s is
+    ~100 times the CFL bound at this h).  ``n`` follows from the resolution
+    (resolution * 2 resolution * slab) and may not be given.
+    """
+    if n is not None:
+        raise ValueError("dam-break: the particle count follows from --resolution; do not give n")
+    if isinstance(resolution, bool) or not isinstance(resolution, int) or resolution < 2:
+        raise ValueError(f"resolution must be an integer >= 2, got {resolution!r}")
+    slab = overrides.pop("slab", 8)
+    if not isinstance(slab, int) or slab < 1:
+        raise ValueError(f"slab must be a positive integer, got {slab!r}")
+    a = MARTIN_MOYCE_A
+    g = 9.81
+    p = dict(THESIS_CUBE_DEFAULTS)
+    p.pop("box_factor")
+    p.update(k=(10.0 * math.sqrt(2.0 * g * 2.0 * a)) ** 2, mu=0.1, dt_mode="adaptive",
+             spacing_factor=0.5, eos="clamped")
+    unknown = sorted(set(overrides) - set(p) - TUNABLE - {"h"})
+    if unknown:
+        raise ValueError(f"unknown dam-break parameter(s): {unknown}")
+    p.update(overrides)
+    spacing = a / resolution
+    h = spacing / float(p["spacing_factor"])
+    p["h"] = h
+    counts = (resolution, 2 * resolution, slab)
+    n = counts[0] * counts[1] * counts[2]
+    mass = p.pop("mass", None)
+    if mass is None:
+        mass = lattice_mass(float(p["rho0"]), h, spacing)
+    return Scene(name="dam-break", n=n, mass=mass, box_min=(0.0, 0.0, 0.0),
+                 box_max=(6.0 * a, 3.0 * a, slab * spacing),
+                 block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),
+                 block_counts=counts,
+                 extra={"a": a, "wall_x": 0.0, "resolution": resolution}, **p)
+
+
 SCENES: dict[str, Callable[..., Scene]] = {
     "thesis-cube": thesis_cube,
+    "hydrostatic": hydrostatic,
+    "dam-break": dam_break,
 }
 
 
-def make_scene(name: str, n: int, **overrides) -> Scene:
-    """Build scene ``name`` with ``n`` particles; ``ValueError`` for an unknown name."""
+def make_scene(name: str, n: int | None = None, **overrides) -> Scene:
+    """Build scene ``name``; ``ValueError`` for an unknown name or parameter."""
     if name not in SCENES:
         raise ValueError(f"unknown scene {name!r}; choose from {', '.join(SCENES)}")
+    if n is None:
+        return SCENES[name](**overrides)
     return SCENES[name](n, **overrides)

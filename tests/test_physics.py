@@ -50,8 +50,11 @@ def test_viscosity_laplacian_is_non_negative_on_support():
 
 
 def test_pressure_is_linear_eos():
-    assert physics.pressure(1010.0, 1000.0, 50.0) == pytest.approx(500.0)
-    assert physics.pressure(990.0, 1000.0, 50.0) == pytest.approx(-500.0)
+    free = physics.NO_PRESSURE_FLOOR
+    assert physics.pressure(1010.0, 1000.0, 50.0, free) == pytest.approx(500.0)
+    assert physics.pressure(990.0, 1000.0, 50.0, free) == pytest.approx(-500.0)
+    assert physics.pressure(990.0, 1000.0, 50.0, 0.0) == 0.0  # clamped EOS
+    assert physics.pressure(1010.0, 1000.0, 50.0, 0.0) == pytest.approx(500.0)
 
 
 def test_pressure_pair_term_is_antisymmetric():

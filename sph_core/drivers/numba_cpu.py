@@ -179,7 +179,7 @@ def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_st
                                  cell_start, cell_end, i, 0, out)
         rho[i] = out[0]
     for i in range(x.shape[0]):
-        p[i] = pressure(rho[i], P.rho0, P.k)
+        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min)
 
 
 @njit(**_opts)
@@ -298,7 +298,7 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
                                              target, target, nbr, count, rho_i)
         nbr_count[i] = count
         rho[i] = rho_i
-        p[i] = pressure(rho_i, P.rho0, P.k)
+        p[i] = pressure(rho_i, P.rho0, P.k, P.p_min)
 
 
 @njit(parallel=True, **_fast)

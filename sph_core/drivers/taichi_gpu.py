@@ -291,7 +291,7 @@ def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarra
               nb: ti.types.ndarray(), order: ti.types.ndarray(), cells: ti.types.ndarray(),
               start: ti.types.ndarray(), end: ti.types.ndarray(), g: ti.types.ndarray(),
               h: float, h2: float, c6: float, mass: float, rho0: float, k_eos: float,
-              hash_id: ti.template(), counting: ti.template()):
+              p_min: float, hash_id: ti.template(), counting: ti.template()):
     """Density (Poly6, self term included) and pressure (EOS) over the 27 cells."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
     for i in x:
@@ -315,7 +315,7 @@ def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarra
                         if j != i:
                             count += 1
         rho[i] = acc
-        p[i] = pressure(acc, rho0, k_eos)
+        p[i] = pressure(acc, rho0, k_eos, p_min)
         nb[i] = count
 
 
@@ -463,7 +463,8 @@ class _TaichiDriver(Driver):
     def _density(self):
         P = self.P
         k_density(self.x, self.rho, self.p, self.nb, self.order, self.cells, self.start, self.end,
-                  self.g, P.h, P.h2, P.poly6_c, P.mass, P.rho0, P.k, self.hash_id, self.counting)
+                  self.g, P.h, P.h2, P.poly6_c, P.mass, P.rho0, P.k, P.p_min, self.hash_id,
+                  self.counting)
 
     def _integrate(self):
         P = self.P
