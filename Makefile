@@ -12,7 +12,9 @@ ASVRUN  := SPHBENCH_MACHINE=$(MACHINE) SPHBENCH_RESULTS_DIR=$(CURDIR)/.asv/resul
 
 RESULTS := .asv/results
 
-.PHONY: venv test bench bench-quick bench-machine report clean
+SWEEPS  := results/sweeps
+
+.PHONY: venv test bench bench-quick bench-machine report sweep sweep-quick clean
 
 venv: $(STAMP)
 
@@ -40,6 +42,16 @@ bench: bench-machine
 bench-quick: bench-machine
 	$(QUICK) $(ASVRUN) HEAD^!
 
+# The accuracy and stability study: resumable sweeps, one record per case in $(SWEEPS)
+# (a rerun skips finished cases; delete a record to run it again).
+sweep: $(STAMP)
+	$(BIN)/python -m sph_core.sweep stability --out $(SWEEPS)
+	$(BIN)/python -m sph_core.sweep accuracy --out $(SWEEPS)
+
+sweep-quick: $(STAMP)
+	$(BIN)/python -m sph_core.sweep stability --quick --out $(SWEEPS)-quick
+	$(BIN)/python -m sph_core.sweep accuracy --quick --out $(SWEEPS)-quick
+
 # The main job: asv results -> reports/ (README.md, PNG, CSV). From stored results only;
 # with no results at all it first runs the quick benchmark, and says so.
 report: $(STAMP)
@@ -47,7 +59,7 @@ report: $(STAMP)
 	  echo "make report: no benchmark results in $(RESULTS): running 'make bench-quick' first"; \
 	  $(MAKE) bench-quick; \
 	fi
-	$(BIN)/python -m analysis.report --results $(RESULTS) --out reports
+	$(BIN)/python -m analysis.report --results $(RESULTS) --sweeps $(SWEEPS) --out reports
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info .asv/env .asv/html

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import plots, published, tables
+from . import accuracy, plots, published, tables
 from .load import load_results
 
 
@@ -46,7 +46,45 @@ def _arch_note(sel: pd.DataFrame) -> str:
     return ""
 
 
-def build(results: Path, out: Path) -> list[str]:
+def accuracy_section(sweeps: Path, out: Path, problems: list) -> list[str]:
+    """The accuracy and stability study, from the sweep records (``python -m sph_core.sweep``)."""
+    df, bad = accuracy.load_sweeps(sweeps)
+    problems.extend(bad)
+    lines = ["## Accuracy and stability", ""]
+    if df.empty:
+        return lines + [f"No sweep records in `{sweeps}` yet: run `make sweep`.", ""]
+    machine = ", ".join(sorted(set(df["machine"].dropna())))
+    lines += [f"From {len(df)} sweep cases in `{sweeps}` (machine {machine}, CPU {df['cpu'].iloc[0]}, "
+              f"driver {', '.join(sorted(set(df['driver'])))}). Each case is one run with its own "
+              "record (scene, driver, hardware, status). Unstable = a detector fired: non-finite "
+              "values, a particle outside the box, speed above 5 max(c, sqrt(2 g H_box)), "
+              "max rho/rho0 > 3, more than 20 % of particles within 0.25 spacing of a neighbour, "
+              "or (still water) kinetic energy growing 10x after settling.", ""]
+    st = accuracy.stability_table(df)
+    figs = accuracy.plot_stability(df, out) + accuracy.plot_speed_accuracy(df, out)
+    st.to_csv(out / "stability.csv", index=False)
+    lines += ["### Stability boundary: found against predicted", "",
+              "Predicted: the smallest of the CFL (0.25 h'/(c + v_max)), viscous (0.125 h'^2/nu) "
+              "and force (0.25 sqrt(h'/a_max), a_max = g) bounds of Monaghan (1992) and Morris et al. "
+              "(1997), with Müller's support radius h mapped to their smoothing length h' = h/2.", "",
+              _md(st, ".3g"), ""]
+    ch = accuracy.cheapest(df)
+    ch.to_csv(out / "cheapest.csv", index=False)
+    lines += ["### The cheapest configuration that meets the tolerance", "", _md(ch, ".3g"), ""]
+    acc = df[df["sweep"] == "accuracy"].copy()
+    if not acc.empty:
+        acc["config"] = [accuracy.config_label(r) for _, r in acc.iterrows()]
+        acc["pareto"] = accuracy.pareto(acc.where(acc["status"] == "ok"))
+        cols = ["scene", "config", "eos", "status", "error", "cost_ms_per_sim_s", "steps", "dt_mean",
+                "pareto", "reason"]
+        acc[cols].to_csv(out / "speed_accuracy.csv", index=False)
+        lines += ["### Speed against accuracy (every case)", "",
+                  _md(acc[cols].sort_values(["scene", "cost_ms_per_sim_s"]).reset_index(drop=True), ".3g"), ""]
+    lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
+    return lines
+
+
+def build(results: Path, out: Path, sweeps: Path | None = None) -> list[str]:
     """Write the report; returns the problems found in the results (also in the report)."""
     loaded = load_results(results)
     frame, problems = loaded.frame, loaded.problems
@@ -126,6 +164,8 @@ def build(results: Path, out: Path) -> list[str]:
         am = tables.across_machines(tables.latest(full))
         am.to_csv(out / "across_machines.csv")
         lines += [_md(am), ""]
+    if sweeps is not None and Path(sweeps).is_dir():
+        lines += accuracy_section(Path(sweeps), out, problems)
     lines += ["## Problems found in the results", ""]
     lines += [f"- {p}" for p in problems] or ["- none"]
     lines += ["", "Thesis figures: " + published.citation("thesis_tables.csv"), ""]
@@ -137,9 +177,11 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="analysis.report", description=__doc__.splitlines()[0])
     p.add_argument("--results", default=".asv/results", type=Path)
     p.add_argument("--out", default="reports", type=Path)
+    p.add_argument("--sweeps", default="results/sweeps", type=Path,
+                   help="accuracy/stability sweep records (python -m sph_core.sweep)")
     args = p.parse_args(argv)
     try:
-        problems = build(args.results, args.out)
+        problems = build(args.results, args.out, args.sweeps)
     except SystemExit as exc:
         print(exc, file=sys.stderr)
         return 2

@@ -24,13 +24,17 @@ class Criteria:
     rho_max: max rho / rho0 above this is a collapse.
     rho_mean_min: mean rho / rho0 below this is a gas (only tested where the
         self term alone stays below it, i.e. where a gas can be seen).
+    min_distance, cluster_fraction: clustering (see :func:`clustering`).
     """
 
     speed_factor: float = 5.0
     rho_max: float = 3.0
     rho_mean_min: float = 0.5
-    min_distance: float = 0.1  # clustering: nearest-neighbour distance below this x spacing
-    cluster_fraction: float = 0.01  # ... for more than this fraction of the particles
+    min_distance: float = 0.25  # clustering: nearest-neighbour distance below this x spacing
+    # ... for more than this fraction of the particles.  Measured on the dam break at
+    # resolution 12 up to T = 3: the default (Spiky, clamped EOS) reaches ~5 % (surface
+    # clumping), the Poly6-gradient pressure ~10 %: 20 % flags only a collapse.
+    cluster_fraction: float = 0.20
 
 
 def speed_limit(scene: Scene, criteria: Criteria = Criteria()) -> float:

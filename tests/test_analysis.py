@@ -99,3 +99,23 @@ def test_missing_results_give_a_clear_message(tmp_path, capsys):
     assert report.main(["--results", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "no benchmark results" in err and "no results folder" in err
+
+
+def test_accuracy_section_from_a_real_quick_sweep(tmp_path):
+    from analysis import accuracy
+    from sph_core import sweep
+
+    sweeps = tmp_path / "sweeps"
+    for name in ("stability", "accuracy"):
+        sweep.run_sweep(name, str(sweeps), quick=True, progress=False)
+    df, problems = accuracy.load_sweeps(sweeps)
+    assert problems == [] and len(df) == 3
+    st = accuracy.stability_table(df)
+    row = st[st["scene"] == "hydrostatic"].iloc[0]
+    assert row["largest stable dt"] == 0.005 and row["smallest unstable dt"] == 0.02
+    assert row["predicted dt (min of CFL, viscous, force)"] == pytest.approx(0.25 * 0.5 / 100.0)
+    ch = accuracy.cheapest(df)
+    assert list(ch["scene"]) == ["dam-break"] and ch["best error"].iloc[0] > 0
+    report.build(FIXTURE, tmp_path / "out", sweeps)
+    text = (tmp_path / "out" / "README.md").read_text()
+    assert "Stability boundary" in text and (tmp_path / "out" / "fig_stability_hydrostatic.png").exists()

@@ -116,3 +116,4 @@ def test_divergence_reports_nan_escape_and_gas():
     assert "left the box" in divergence(State(x_out, v, rho, rho * 0), sc)
     assert "max rho/rho0" in divergence(State(x, v, rho * 4, rho * 0), sc)
     assert divergence(State(x, v, rho, rho * 0), sc) is None
+

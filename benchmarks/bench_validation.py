@@ -1,0 +1,37 @@
+"""Accuracy as tracked values: a commit that gets faster by getting wrong shows in the
+history beside the timings.  Two small validation cases (the sweep's own ``run_case``),
+run once per asv run in ``setup_cache``."""
+import tempfile
+
+from sph_core.sweep import run_case
+
+CASES = {
+    "dam-break": {"sweep": "asv", "scene": "dam-break", "driver": "numba-parallel",
+                  "t_end": 0.17, "params": {"resolution": 8}},
+    "hydrostatic": {"sweep": "asv", "scene": "hydrostatic", "driver": "numba-parallel",
+                    "t_end": 2.5, "params": {"n": 1000, "eos": "clamped", "spacing_factor": 0.5}},
+}
+
+
+class Validation:
+    timeout = 900
+
+    def setup_cache(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            return {name: run_case(case, tmp) for name, case in CASES.items()}
+
+    def _error(self, cache, name):
+        rec = cache[name]
+        return rec.get("error") if rec["status"] == "ok" else None
+
+    def track_dam_break_front_rms(self, cache):
+        return self._error(cache, "dam-break")
+    track_dam_break_front_rms.unit = "RMS of Z over T <= 3 (units of a)"
+
+    def track_hydrostatic_pressure_error(self, cache):
+        return self._error(cache, "hydrostatic")
+    track_hydrostatic_pressure_error.unit = "pressure RMS / (rho0 g H)"
+
+    def track_dam_break_cost(self, cache):
+        return cache["dam-break"].get("cost_ms_per_sim_s")
+    track_dam_break_cost.unit = "ms wall per simulated s"
