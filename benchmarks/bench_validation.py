@@ -22,7 +22,9 @@ class Validation:
 
     def _error(self, cache, name):
         rec = cache[name]
-        return rec.get("error") if rec["status"] == "ok" else None
+        if rec["status"] != "ok":  # stored as failed, with the reason in asv's output
+            raise RuntimeError(f"{name}: {rec['status']}: {rec.get('reason') or rec.get('error_message')}")
+        return rec["error"]
 
     def track_dam_break_front_rms(self, cache):
         return self._error(cache, "dam-break")

@@ -44,6 +44,12 @@ class Scene:
     sites per axis and a seeded uniform jitter of ``jitter * spacing`` per
     coordinate.  Particles start at rest.
 
+    Model options (defaults = the thesis's algorithm): ``hash`` (cell key),
+    ``table_size``, ``gravity_ramp_s``, ``dt_mode``/``cfl`` (adaptive time
+    step), ``pressure_form`` (failure studies) and ``eos`` (``clamped``: p >= 0).
+    ``extra`` holds scene metadata (``a``, ``wall_x``, ...) stored at the top
+    level of the JSON.
+
     Construction validates every field and raises ``ValueError`` naming the
     field and the offending value.
     """

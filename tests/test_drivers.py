@@ -132,3 +132,16 @@ def test_model_variants_match_reference(name, variant):
     if variant.get("dt_mode") == "adaptive":
         assert dt < scene.dt  # the bounds bite at this stiffness
     assert rel_err(s.x, xr) < 1e-9 and rel_err(s.v, vr) < 1e-9
+
+
+def test_numba_cache_folder_follows_the_physics_source():
+    # Numba keys its cache on a function's own file; ours adds physics.py and grid.py,
+    # so an edited formula can never be served from a stale compiled kernel
+    import numba
+
+    from sph_core.drivers import numba_cpu
+
+    folder = numba_cpu._cache_dir()
+    assert "numba-" in folder
+    assert numba_cpu.serial_density._cache._cache_path.startswith(folder)
+    assert numba.config.CACHE_DIR != folder  # the user's setting is left as it was

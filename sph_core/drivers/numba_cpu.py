@@ -33,6 +33,35 @@ from .. import grid as _grid
 from .. import physics as _phys
 from .base import Driver, State
 
+def _cache_dir() -> str:
+    """A Numba cache folder per version of the code the kernels are built from.
+
+    Numba keys a cached function on its own source file only: a kernel here that
+    inlined ``physics.poly6`` would be reused unchanged after physics.py changed
+    (and it was, while this project was being written).  The folder name is a
+    hash of every module the compiled code comes from, so any change there
+    compiles afresh.  Under $NUMBA_CACHE_DIR if set, else ~/.cache/sphbench.
+    """
+    import hashlib
+    import os
+
+    h = hashlib.sha1()
+    for mod in (_phys, _grid):
+        with open(mod.__file__, "rb") as f:
+            h.update(f.read())
+    with open(__file__, "rb") as f:
+        h.update(f.read())
+    h.update(numba.__version__.encode())
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "sphbench")
+    return os.path.join(base, "numba-" + h.hexdigest()[:16])
+
+
+# Numba picks a function's cache folder when it is decorated: point it at ours for
+# the decorations of this module only, then restore the user's setting.
+_saved_cache_dir = numba.config.CACHE_DIR
+numba.config.CACHE_DIR = _cache_dir()
+
 # error_model="numpy": no zero-division checks in the hot loops (a zero density
 # would give inf/NaN, which the divergence guard reports, instead of raising)
 _opts = dict(cache=True, nogil=True, error_model="numpy")
@@ -527,3 +556,6 @@ class NumbaParallel(_NumbaDriver):
         for s in range(self.scene.n):
             lists[self.ids[s]] = np.sort(self.ids[self.nbr[s, :self.nbr_count[s]]])
         return lists
+
+
+numba.config.CACHE_DIR = _saved_cache_dir
