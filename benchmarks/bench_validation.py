@@ -9,7 +9,8 @@ CASES = {
     "dam-break": {"sweep": "asv", "scene": "dam-break", "driver": "numba-parallel",
                   "t_end": 0.17, "params": {"resolution": 8}},
     "hydrostatic": {"sweep": "asv", "scene": "hydrostatic", "driver": "numba-parallel",
-                    "t_end": 2.5, "params": {"n": 1000, "eos": "clamped", "spacing_factor": 0.5}},
+                    "t_end": 2.5, "params": {"n": 1000, "eos": "clamped", "spacing_factor": 0.5,
+                                             "dt_mode": "adaptive"}},
 }
 
 
