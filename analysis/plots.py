@@ -42,7 +42,6 @@ def bars(sel: pd.DataFrame, kinds, title: str, path, log: bool = False, thesis: 
             for impl in ("cpu", "gpu"):
                 if impl in kinds:
                     t = ref[ref["implementation"] == impl].set_index("particles")
-                    t = t.rename(columns={"mean_ms": "mean_ms", "min_ms": "min_ms", "max_ms": "max_ms"})
                     series.append((f"thesis {impl.upper()} (Moraitou 2026)", t))
         ns = sorted(set().union(*[set(s.index) for _, s in series])) if series else []
         width = 0.8 / max(len(series), 1)

@@ -96,8 +96,9 @@ def comparison(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
     cpu = g[g["kind"] == "cpu"]
     gpu = g[g["kind"] == "gpu"]
     ours = {
-        "ours, faithful (numba-serial vs taichi-hostsort)": (ms("numba-serial"), ms("taichi-hostsort"),
-                                                            g.loc["taichi-hostsort", "arch"] if "taichi-hostsort" in g.index else None),
+        "ours, faithful (numba-serial vs taichi-hostsort)": (
+            ms("numba-serial"), ms("taichi-hostsort"),
+            g.loc["taichi-hostsort", "arch"] if "taichi-hostsort" in g.index else None),
         "ours, best (fastest CPU vs fastest GPU driver)": (
             float(cpu["mean_ms"].min()) if len(cpu) else np.nan,
             float(gpu["mean_ms"].min()) if len(gpu) else np.nan,
@@ -165,7 +166,8 @@ def hardware(frame: pd.DataFrame, machines: dict) -> pd.DataFrame:
         pk = hw.get("packages", {})
         rows.append({
             "machine": name, "cpu": m.get("cpu_model") or m.get("cpu"), "cores": m.get("num_cpu"),
-            "ram GiB": round(int(m["ram"]) / 2**30, 1) if str(m.get("ram", "")).isdigit() else m.get("ram"), "os": m.get("os"), "gpu": m.get("gpu"), "gpu memory": m.get("gpu_memory"),
+            "ram GiB": round(int(m["ram"]) / 2**30, 1) if str(m.get("ram", "")).isdigit() else m.get("ram"),
+            "os": m.get("os"), "gpu": m.get("gpu"), "gpu memory": m.get("gpu_memory"),
             "gpu driver": m.get("gpu_driver"), "taichi arch": m.get("taichi_arch"),
             "numba threading": m.get("numba_threading_layer"), "numba threads": m.get("numba_threads"),
             "python": hw.get("python"), "numba": pk.get("numba"), "taichi": pk.get("taichi"),

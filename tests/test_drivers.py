@@ -145,3 +145,28 @@ def test_numba_cache_folder_follows_the_physics_source():
     assert "numba-" in folder
     assert numba_cpu.serial_density._cache._cache_path.startswith(folder)
     assert numba.config.CACHE_DIR != folder  # the user's setting is left as it was
+
+
+def test_compiled_kernels_do_not_depend_on_what_the_cache_holds(tmp_path):
+    # Formulas are inlined at Numba's IR level.  Without that, a kernel compiled while
+    # its callees came from the cache (filled by another driver in another process)
+    # was different machine code from one compiled with them, and the trajectories
+    # differed in the last bit and then chaotically.
+    import os
+    import subprocess
+    import sys
+
+    def run(driver, cache):
+        code = ("from sph_core.scenes import thesis_cube\n"
+                "from sph_core.drivers import make_driver\n"
+                f"d = make_driver('{driver}', thesis_cube(800)); d.step(200)\n"
+                "print(repr(float(d.state().v.astype(float).sum())))\n")
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                              text=True, check=True).stdout
+
+    run("numba-serial", tmp_path / "a")           # fills cache a with the shared formulas
+    after_other = run("numba-parallel", tmp_path / "a")
+    fresh = run("numba-parallel", tmp_path / "b")
+    warm = run("numba-parallel", tmp_path / "b")
+    assert after_other == fresh == warm

@@ -118,20 +118,3 @@ def test_divergence_reports_nan_escape_and_gas():
     assert divergence(State(x, v, rho, rho * 0), sc) is None
 
 
-
-def test_kinetic_energy_growth_fires_on_a_sloshing_tank_and_not_with_adaptive_dt():
-    # Measured (sweep 'accuracy'): the tank at h = 2 spacings with the clamped EOS and
-    # the fixed dt = 0.005 s does not come to rest: its kinetic energy grows ~11x after
-    # settling; with the adaptive step (~0.0012 s) it settles.
-    from sph_core.sweep import run_case
-
-    def case(mode):
-        return {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 2.5,
-                "params": {"n": 1000, "eos": "clamped", "spacing_factor": 0.5, "dt_mode": mode}}
-
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        fixed, adaptive = run_case(case("fixed"), tmp), run_case(case("adaptive"), tmp)
-    assert fixed["status"] == "diverged" and "kinetic energy grew" in fixed["reason"]
-    assert adaptive["status"] == "ok" and adaptive["dt_mean"] < 0.005

@@ -68,36 +68,41 @@ _opts = dict(cache=True, nogil=True, error_model="numpy")
 # the optimised driver also lets LLVM reassociate float sums (fastmath); the
 # serial one keeps strict IEEE order as the faithful baseline
 _fast = dict(_opts, fastmath=True)
-poly6 = njit(**_opts)(_phys.poly6)
-spiky_gradient_factor = njit(**_opts)(_phys.spiky_gradient_factor)
-viscosity_laplacian = njit(**_opts)(_phys.viscosity_laplacian)
-pressure = njit(**_opts)(_phys.pressure)
-pressure_acceleration_factor = njit(**_opts)(_phys.pressure_acceleration_factor)
-poly6_gradient_factor = njit(**_opts)(_phys.poly6_gradient_factor)
-pressure_pair_factor = njit(**_opts)(_phys.with_globals(
+# Formulas and helpers are inlined into each kernel at Numba's IR level, so the kernel's
+# own flags apply to them and the machine code does not depend on whether a callee
+# was compiled in this process or loaded from the cache: without this, cold and warm
+# caches gave trajectories that differ in the last bit and then chaotically.
+_inline = dict(_opts, inline="always")
+poly6 = njit(**_inline)(_phys.poly6)
+spiky_gradient_factor = njit(**_inline)(_phys.spiky_gradient_factor)
+viscosity_laplacian = njit(**_inline)(_phys.viscosity_laplacian)
+pressure = njit(**_inline)(_phys.pressure)
+pressure_acceleration_factor = njit(**_inline)(_phys.pressure_acceleration_factor)
+poly6_gradient_factor = njit(**_inline)(_phys.poly6_gradient_factor)
+pressure_pair_factor = njit(**_inline)(_phys.with_globals(
     _phys.pressure_pair_factor, spiky_gradient_factor=spiky_gradient_factor,
     pressure_acceleration_factor=pressure_acceleration_factor,
     poly6_gradient_factor=poly6_gradient_factor))
-viscosity_acceleration_factor = njit(**_opts)(_phys.viscosity_acceleration_factor)
-collide_axis = njit(**_opts)(_phys.collide_axis)
-cell_coordinate = njit(**_opts)(_grid.cell_coordinate)
-cell_id = njit(**_opts)(_grid.cell_id)
-prime_key = njit(**_opts)(_grid.prime_key)
+viscosity_acceleration_factor = njit(**_inline)(_phys.viscosity_acceleration_factor)
+collide_axis = njit(**_inline)(_phys.collide_axis)
+cell_coordinate = njit(**_inline)(_grid.cell_coordinate)
+cell_id = njit(**_inline)(_grid.cell_id)
+prime_key = njit(**_inline)(_grid.prime_key)
 
 PRIME, LINEAR = 0, 1
 
 
-@njit(**_opts)
+@njit(**_inline)
 def _cell(x, i, h):
     return cell_coordinate(x[i, 0], h), cell_coordinate(x[i, 1], h), cell_coordinate(x[i, 2], h)
 
 
-@njit(**_opts)
+@njit(**_inline)
 def _id(cx, cy, cz, layout):
     return cell_id(cx, cy, cz, layout[0], layout[1], layout[2], layout[3], layout[4])
 
 
-@njit(**_opts)
+@njit(**_inline)
 def _key(cx, cy, cz, hash_id, layout, mask):
     """The cell's key: grid.linear_key or grid.prime_key, masked to the table."""
     if hash_id == LINEAR:
@@ -105,13 +110,13 @@ def _key(cx, cy, cz, hash_id, layout, mask):
     return prime_key(cx, cy, cz, mask)
 
 
-@njit(**_opts)
+@njit(**_inline)
 def _cells_and_keys(x, i, P, hash_id, layout, mask):
     cx, cy, cz = _cell(x, i, P.h)
     return _id(cx, cy, cz, layout), _key(cx, cy, cz, hash_id, layout, mask)
 
 
-@njit(**_opts)
+@njit(**_inline)
 def _integrate_one(x, v, acc, i, P):
     """Symplectic Euler (v += dt a; x += dt v), then box collisions, for particle i."""
     lo = (P.lo_x, P.lo_y, P.lo_z)
@@ -146,7 +151,7 @@ def serial_grid(x, P, hash_id, layout, mask, keys, cells, cell_start, cell_end):
     return order
 
 
-@njit(**_opts)
+@njit(**_inline)
 def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
                  i, what, out):
     """Visit every neighbour b of particle i (27 cells); accumulate ``what`` into ``out``.
@@ -278,7 +283,7 @@ def parallel_gather(perm, x, v, ids, cells, x_out, v_out, ids_out, cells_out):
         cells_out[s] = cells[i]
 
 
-@njit(**_fast)
+@njit(**_inline)
 def _scan(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count, rho_i):
     """Sorted particles j0..j1-1 whose cell id is in [id_lo, id_hi]: add to rho_i and the list.
 
