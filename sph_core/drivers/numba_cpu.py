@@ -40,7 +40,8 @@ def _cache_dir() -> str:
     inlined ``physics.poly6`` would be reused unchanged after physics.py changed
     (and it was, while this project was being written).  The folder name is a
     hash of every module the compiled code comes from, so any change there
-    compiles afresh.  Under $NUMBA_CACHE_DIR if set, else ~/.cache/sphbench.
+    compiles afresh.  Under $NUMBA_CACHE_DIR if set, else ~/.cache/sphbench (the temp
+    folder where that is not writable).
     """
     import hashlib
     import os
@@ -52,9 +53,19 @@ def _cache_dir() -> str:
     with open(__file__, "rb") as f:
         h.update(f.read())
     h.update(numba.__version__.encode())
+    import tempfile
+
+    name = "numba-" + h.hexdigest()[:16]
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "sphbench")
-    return os.path.join(base, "numba-" + h.hexdigest()[:16])
+    for folder in (os.path.join(base, name), os.path.join(tempfile.gettempdir(), "sphbench-" + name)):
+        try:  # a read-only home must not stop the drivers: fall back to the temp folder
+            os.makedirs(folder, exist_ok=True)
+            if os.access(folder, os.W_OK):
+                return folder
+        except OSError:
+            pass
+    return os.path.join(base, name)
 
 
 # Numba picks a function's cache folder when it is decorated: point it at ours for
