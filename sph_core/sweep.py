@@ -32,9 +32,8 @@ def case_id(case: dict) -> str:
     return f"{case['sweep']}-{hashlib.sha1(text.encode()).hexdigest()[:12]}"
 
 
-def _metric(scene, driver, series):
-    """The scene's validation metric (lower is better) and extras."""
-    state = driver.state()
+def _metric(scene, state, series):
+    """The scene's validation metric (lower is better) and extras, for the final state."""
     if scene.name == "dam-break":
         T, Z = zip(*series)
         try:
@@ -87,7 +86,7 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
         if reason:
             rec.update(status="diverged", reason=reason, diverged_at_step=driver.steps_done)
         else:
-            err, extra = _metric(scene, driver, series)
+            err, extra = _metric(scene, state, series)
             rec.update(status="ok", error=err, metrics=extra)
         bounds = physics.time_step_bounds(scene.h, scene.k, scene.mu, scene.rho0,
                                           v_max=math.sqrt(2 * 9.81 * (scene.box_max[1] - scene.box_min[1])),

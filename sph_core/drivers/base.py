@@ -23,6 +23,16 @@ class State:
     p: np.ndarray
 
 
+def in_particle_order(ids: np.ndarray, *arrays: np.ndarray) -> list[np.ndarray]:
+    """Arrays stored in sorted slots (``ids[s]`` = particle in slot s) back in particle order."""
+    out = []
+    for a in arrays:
+        b = np.empty_like(a)
+        b[ids] = a
+        out.append(b)
+    return out
+
+
 class DriverUnavailable(RuntimeError):
     """This driver (or the requested backend) cannot run on this machine."""
 
@@ -65,9 +75,26 @@ class Driver(abc.ABC):
         self.last_dt = dt
 
     # ------------------------------------------------------------ interface
-    @abc.abstractmethod
     def stages(self) -> list[tuple[str, Callable[[], None]]]:
         """The stages of one step, in order, as (name, callable) pairs."""
+        return [("grid", self._grid), ("density", self._density),
+                ("forces", self._forces), ("integrate", self._integrate)]
+
+    @abc.abstractmethod
+    def _grid(self) -> None:
+        """Cell keys, sort, cell table."""
+
+    @abc.abstractmethod
+    def _density(self) -> None:
+        """Density and pressure."""
+
+    @abc.abstractmethod
+    def _forces(self) -> None:
+        """Accelerations (gravity, pressure, viscosity)."""
+
+    @abc.abstractmethod
+    def _integrate(self) -> None:
+        """Symplectic Euler, box collisions, the clock."""
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` time steps (asynchronous on a device: call :meth:`sync`)."""

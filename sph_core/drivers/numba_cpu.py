@@ -31,7 +31,7 @@ from numba import njit, prange
 
 from .. import grid as _grid
 from .. import physics as _phys
-from .base import Driver, State
+from .base import Driver, State, in_particle_order
 
 def _cache_dir() -> str:
     """A Numba cache folder per version of the code the kernels are built from.
@@ -45,6 +45,7 @@ def _cache_dir() -> str:
     """
     import hashlib
     import os
+    import tempfile
 
     h = hashlib.sha1()
     for mod in (_phys, _grid):
@@ -53,8 +54,6 @@ def _cache_dir() -> str:
     with open(__file__, "rb") as f:
         h.update(f.read())
     h.update(numba.__version__.encode())
-    import tempfile
-
     name = "numba-" + h.hexdigest()[:16]
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "sphbench")
@@ -99,6 +98,7 @@ collide_axis = njit(**_inline)(_phys.collide_axis)
 cell_coordinate = njit(**_inline)(_grid.cell_coordinate)
 cell_id = njit(**_inline)(_grid.cell_id)
 prime_key = njit(**_inline)(_grid.prime_key)
+linear_key = njit(**_inline)(_phys.with_globals(_grid.linear_key, cell_id=cell_id))
 
 PRIME, LINEAR = 0, 1
 
@@ -117,7 +117,7 @@ def _id(cx, cy, cz, layout):
 def _key(cx, cy, cz, hash_id, layout, mask):
     """The cell's key: grid.linear_key or grid.prime_key, masked to the table."""
     if hash_id == LINEAR:
-        return _id(cx, cy, cz, layout) & mask
+        return linear_key(cx, cy, cz, layout[0], layout[1], layout[2], layout[3], layout[4], mask)
     return prime_key(cx, cy, cz, mask)
 
 
@@ -482,10 +482,6 @@ class NumbaSerial(_NumbaDriver):
     def _integrate(self):
         serial_integrate(self.x, self.v, self.acc, self._integrate_params())
 
-    def stages(self):
-        return [("grid", self._grid), ("density", self._density),
-                ("forces", self._forces), ("integrate", self._integrate)]
-
     def state(self) -> State:
         self._grid()
         self._density()
@@ -549,19 +545,10 @@ class NumbaParallel(_NumbaDriver):
     def _integrate(self):
         parallel_integrate(self.x, self.v, self.acc, self._integrate_params())
 
-    def stages(self):
-        return [("grid", self._grid), ("density", self._density),
-                ("forces", self._forces), ("integrate", self._integrate)]
-
-    def _unsorted(self, a):
-        out = np.empty_like(a)
-        out[self.ids] = a
-        return out
-
     def state(self) -> State:
         self._grid()
         self._density()
-        return State(*(self._unsorted(a) for a in (self.x, self.v, self.rho, self.p)))
+        return State(*in_particle_order(self.ids, self.x, self.v, self.rho, self.p))
 
     def neighbours_mean(self) -> float:
         return float(self.nbr_count.mean())

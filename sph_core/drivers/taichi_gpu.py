@@ -41,7 +41,7 @@ import taichi as ti  # noqa: E402
 
 from .. import grid as _grid
 from .. import physics as _phys
-from .base import Driver, DriverUnavailable, State
+from .base import Driver, DriverUnavailable, State, in_particle_order
 
 ARCHES = ("auto", "cuda", "vulkan", "metal", "cpu")
 _GPU_ORDER = ("cuda", "vulkan", "metal")
@@ -70,6 +70,7 @@ pressure_pair_factor = _tifunc(
 cell_coordinate = _tifunc(_grid.cell_coordinate, floor=ti.floor)
 cell_id = _tifunc(_grid.cell_id)
 prime_key = _tifunc(_grid.prime_key)
+linear_key = _tifunc(_grid.linear_key, cell_id=cell_id)
 
 PRIME, LINEAR = 0, 1
 
@@ -152,7 +153,7 @@ def _id(c, g: ti.template()):
 def _key(c, g: ti.template(), hash_id: ti.template()):
     k = 0
     if ti.static(hash_id == LINEAR):
-        k = _id(c, g) & g[5]
+        k = linear_key(c[0], c[1], c[2], g[0], g[1], g[2], g[3], g[4], g[5])
     else:
         k = prime_key(c[0], c[1], c[2], g[5])
     return k
@@ -499,14 +500,8 @@ class _TaichiDriver(Driver):
         self._grid()
         self._density()
         ti.sync()
-        arrays = [a.to_numpy() for a in (self.x, self.v, self.rho, self.p)]
-        ids = self._ids()
-        out = []
-        for a in arrays:
-            b = np.empty_like(a)
-            b[ids] = a
-            out.append(b)
-        return State(*out)
+        return State(*in_particle_order(self._ids(), *(a.to_numpy() for a in
+                                                       (self.x, self.v, self.rho, self.p))))
 
     def neighbours_mean(self) -> float:
         return float(self.nb.to_numpy().mean())
@@ -546,10 +541,6 @@ class TaichiHostSort(_TaichiDriver):
         self._clear_forces()
         k_forces(*self._forces_args(), True, False)   # pressure force kernel
         k_forces(*self._forces_args(), False, True)   # viscosity kernel
-
-    def stages(self):
-        return [("grid", self._grid), ("density", self._density), ("forces", self._forces),
-                ("integrate", self._integrate)]
 
 
 class TaichiDevice(_TaichiDriver):
@@ -597,10 +588,6 @@ class TaichiDevice(_TaichiDriver):
     def _forces(self):
         self._clear_forces()
         k_forces(*self._forces_args(), True, True)
-
-    def stages(self):
-        return [("grid", self._grid), ("density", self._density), ("forces", self._forces),
-                ("integrate", self._integrate)]
 
     def _ids(self):
         return self.ids_dev.to_numpy()
