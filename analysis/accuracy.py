@@ -37,6 +37,7 @@ def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
             "spacing_factor": sc.get("spacing_factor"), "precision": sc.get("precision"),
             "eos": sc.get("eos"), "box_height": (sc.get("box_max") or [0, 0])[1] - (sc.get("box_min") or [0, 0])[1],
             "a": sc.get("a"), "machine": (r.get("hardware") or {}).get("hostname"),
+            "predicted_dt": min((r.get("predicted_dt_bounds") or {"": math.nan}).values()),
             "cpu": (r.get("hardware") or {}).get("cpu"),
         })
     return pd.DataFrame(rows), problems
@@ -46,15 +47,6 @@ def config_label(r) -> str:
     parts = [f"N={r['n']}", f"h/dx={1 / r['spacing_factor']:.3g}", r["precision"],
              "adaptive dt" if r["dt_mode"] == "adaptive" else f"dt={r['dt']:g}"]
     return ", ".join(parts)
-
-
-def predicted_dt(row, v_max=None) -> float:
-    """The smallest of the three bounds for a case (h' = h/2), with v_max from free
-    fall over the water height unless given (still water: 0)."""
-    if v_max is None:
-        v_max = math.sqrt(2 * 9.81 * 2 * row["a"]) if row.get("a") else 0.0
-    b = physics.time_step_bounds(row["h"], row["k"], row["mu"], row["rho0"], v_max, 9.81)
-    return min(b.values())
 
 
 def stability_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -71,8 +63,7 @@ def stability_table(df: pd.DataFrame) -> pd.DataFrame:
                          "value": val,
                          "largest stable dt": ok.max() if len(ok) else np.nan,
                          "smallest unstable dt": bad.min() if len(bad) else np.nan,
-                         "predicted dt (min of CFL, viscous, force)": predicted_dt(
-                             r0, v_max=0.0 if scene == "hydrostatic" else None),
+                         "predicted dt (min of CFL, viscous, force)": r0["predicted_dt"],
                          "detector that fired": "; ".join(sorted(set(
                              re.sub(r"(?<![\w/])[-+]?\d[\d.e+-]*", "#", str(x)) for x in
                              gg.loc[gg["status"] == "diverged", "reason"])))})
@@ -145,8 +136,7 @@ def plot_stability(df: pd.DataFrame, out: Path) -> list[Path]:
                 ax.set_xscale("log")
             else:
                 by = g.groupby(axis).first()
-                pred = [predicted_dt(r) for _, r in by.iterrows()]
-                ax.plot(by.index, pred, "k--", marker=".", label="min(CFL, viscous, force), v = sqrt(2 g 2a)")
+                ax.plot(by.index, by["predicted_dt"], "k--", marker=".", label="min(CFL, viscous, force), v = sqrt(2 g 2a)")
             ax.set_yscale("log")
             ax.set_xlabel(xlabel)
             ax.set_ylabel("time step dt [s]")

@@ -174,9 +174,7 @@ def cmd_run(args) -> int:
     if reason is not None:
         print(f"sphbench: diverged at step {done}: {reason}; nothing written", file=sys.stderr)
         return EXIT_DIVERGED
-    if args.save_every and frames[-1][0] != driver.time:
-        keep(state)
-    if args.save_every:
+    if args.save_every:  # frames: t = 0, then every K steps, the last at the final state
         arrays = dict(t=np.array([t for t, _ in frames]),
                       **{k: np.stack([getattr(s, k) for _, s in frames]) for k in ("x", "v", "rho", "p")})
     else:

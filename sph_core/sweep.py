@@ -47,6 +47,20 @@ def _metric(scene, state, series):
     return float(np.abs(ratio - 1).max()), {"rho_mean_ratio": float(ratio.mean())}
 
 
+def predicted_bounds(scene) -> dict:
+    """The CFL, viscous and force bounds of a case (physics.time_step_bounds, h' = h/2),
+    with a_max = g and the scene's speed scale: 0 for still water, the collapse speed
+    sqrt(2 g 2a) for the dam break, free fall over the box otherwise."""
+    g = float(np.linalg.norm(scene.gravity))
+    if scene.name == "hydrostatic":
+        v_max = 0.0
+    elif "a" in scene.extra:
+        v_max = math.sqrt(2 * g * 2 * scene.extra["a"])
+    else:
+        v_max = math.sqrt(2 * g * (scene.box_max[1] - scene.box_min[1]))
+    return physics.time_step_bounds(scene.h, scene.k, scene.mu, scene.rho0, v_max, g)
+
+
 def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
     """Run one case unless its file exists; returns its record."""
     path = os.path.join(out_dir, case_id(case) + ".json")
@@ -88,10 +102,7 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
         else:
             err, extra = _metric(scene, state, series)
             rec.update(status="ok", error=err, metrics=extra)
-        bounds = physics.time_step_bounds(scene.h, scene.k, scene.mu, scene.rho0,
-                                          v_max=math.sqrt(2 * 9.81 * (scene.box_max[1] - scene.box_min[1])),
-                                          a_max=9.81)
-        rec["predicted_dt_bounds"] = bounds
+        rec["predicted_dt_bounds"] = predicted_bounds(scene)
     except Exception as exc:  # a crashed case is recorded and the sweep goes on
         rec.update(status="crashed", error_message=f"{type(exc).__name__}: {exc}",
                    traceback=traceback.format_exc(limit=5))
