@@ -76,13 +76,14 @@ def default_table_size(n: int) -> int:
 
 
 def grid_layout(box_min, box_max, h):
-    """Origin cell and cell counts of the container's grid, padded by one cell per side.
+    """Origin cell and cell counts of the container's grid, padded by two cells per side.
 
-    Returns ``(ox, oy, oz, nx, ny, nz)`` with ``o = floor(box_min / h) - 1`` and
-    ``n = floor(box_max / h) + 1 - o + 1`` per axis, so every cell of the
-    3 x 3 x 3 neighbourhood of an in-box particle has a distinct
-    :func:`cell_id` in ``[0, nx ny nz)``.
+    Returns ``(ox, oy, oz, nx, ny, nz)`` with ``o = floor(box_min / h) - 2`` and
+    ``n = floor(box_max / h) + 2 - o + 1`` per axis, so every cell of the
+    3 x 3 x 3 neighbourhood of an in-box particle, and of its mirror images up to
+    h beyond a wall (``boundary="mirror"``), has a distinct :func:`cell_id` in
+    ``[0, nx ny nz)``.
     """
-    o = [cell_coordinate(lo, h) - 1 for lo in box_min]
-    n = [cell_coordinate(hi, h) + 1 - o_ + 1 for hi, o_ in zip(box_max, o)]
+    o = [cell_coordinate(lo, h) - 2 for lo in box_min]
+    n = [cell_coordinate(hi, h) + 2 - o_ + 1 for hi, o_ in zip(box_max, o)]
     return (*o, *n)

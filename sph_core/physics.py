@@ -192,6 +192,43 @@ def pressure_pair_factor(form, m_b, p_a, rho_a, p_b, rho_b, r, r2, h, h2, spiky_
     return out
 
 
+# --------------------------------------------------------------------------
+# Mirror walls (Scene.boundary = "mirror"): ghost particles as images in the walls
+# --------------------------------------------------------------------------
+# Every particle b within h of a wall has a ghost, its mirror image in that wall,
+# with b's density and pressure and the velocity mirrored (normal component
+# reversed: a free-slip wall); near an edge or a corner also the images in two and
+# three walls.  A fluid lattice whose outer layers lie half a spacing from the walls
+# continues into its ghosts exactly, so it starts in balance at the walls.
+# Drivers need no ghost arrays: the ghost of b seen from a is at the distance of b
+# from a's own image T(x_a) (x_a - T x_b = R (T x_a - x_b), R the reflection), so a
+# driver walks the neighbours of each image point of a (up to 7) and reflects the
+# pair vectors back with R.  Box collisions stay on as the last line of defence.
+BOUNDARIES = ("collide", "mirror")
+MIRROR_IMAGES = 7  # images of a particle: bits 1..7 = which of x, y, z are mirrored
+
+
+def mirror_axis(x, lo, hi, h, flip):
+    """One axis of an image point: returns ``(coordinate, sign, exists)``.
+
+    ``flip = 0``: the coordinate itself (sign 1).  ``flip = 1``: the image in the
+    wall of this axis that lies within h of x (lo first; a box at least 2 h wide has
+    at most one), sign -1; ``exists = 0`` where neither wall is within h.
+    """
+    c = x
+    s = 1.0
+    ok = 1
+    if flip != 0:
+        s = -1.0
+        if x - lo < h:
+            c = 2.0 * lo - x
+        elif hi - x < h:
+            c = 2.0 * hi - x
+        else:
+            ok = 0
+    return c, s, ok
+
+
 def collide_axis(x, v, lo, hi, v_box, damping, offset):
     """Box collision along one axis, after integration (thesis 4.1).
 
@@ -248,6 +285,7 @@ class StepParams(NamedTuple):
     poly6_grad_c: float
     p_min: float  # pressure floor (NO_PRESSURE_FLOOR, or 0 for eos="clamped")
     form: int  # PRESSURE_FORMS[scene.pressure_form]
+    mirror: int  # 1 where scene.boundary == "mirror"
 
 
 EOS_FORMS = ("linear", "clamped")
@@ -279,7 +317,8 @@ def step_params(scene, dtype=None) -> StepParams:
         p_min=pressure_floor(scene),
     )
     return StepParams(**{k_: dt(v_) for k_, v_ in values.items()},
-                      form=PRESSURE_FORMS[scene.pressure_form])
+                      form=PRESSURE_FORMS[scene.pressure_form],
+                      mirror=int(scene.boundary == "mirror"))
 
 
 # --------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .grid import HASHES, default_table_size
-from .physics import EOS_FORMS, PRESSURE_FORMS
+from .physics import BOUNDARIES, EOS_FORMS, PRESSURE_FORMS
 
 PRECISIONS = {"f32": np.float32, "f64": np.float64}
 DT_MODES = ("fixed", "adaptive")
@@ -46,7 +46,10 @@ class Scene:
 
     Model options (defaults = the thesis's algorithm): ``hash`` (cell key),
     ``table_size``, ``gravity_ramp_s``, ``dt_mode``/``cfl`` (adaptive time
-    step), ``pressure_form`` (failure studies) and ``eos`` (``clamped``: p >= 0).
+    step), ``pressure_form`` (failure studies), ``eos`` (``clamped``: p >= 0) and
+    ``boundary`` (``mirror``: the walls also act as mirrored fluid in the density
+    and pressure sums: ghost particles; ``collide``, the thesis's, only reflects
+    particles).
     ``extra`` holds scene metadata (``a``, ``wall_x``, ...) stored at the top
     level of the JSON.
 
@@ -81,6 +84,7 @@ class Scene:
     cfl: float = 1.0  # multiplies the three time-step bounds in adaptive mode
     pressure_form: str = "symmetric"  # physics.PRESSURE_FORMS; the others reproduce failures
     eos: str = "linear"  # "clamped": p = max(k (rho - rho0), 0)
+    boundary: str = "collide"  # "mirror": walls as mirrored fluid too (physics.BOUNDARIES)
     extra: dict = field(default_factory=dict)  # EXTRA_KEYS, flattened into the JSON
 
     # ------------------------------------------------------------------ checks
@@ -136,6 +140,13 @@ class Scene:
                              f"got {self.pressure_form!r}")
         if self.eos not in EOS_FORMS:
             raise ValueError(f"eos must be one of {list(EOS_FORMS)}, got {self.eos!r}")
+        if self.boundary not in BOUNDARIES:
+            raise ValueError(f"boundary must be one of {list(BOUNDARIES)}, got {self.boundary!r}")
+        if self.boundary == "mirror":
+            extent = min(hi - lo for lo, hi in zip(self.box_min, self.box_max))
+            if extent < 2 * self.h:
+                raise ValueError(f"boundary='mirror' needs a box at least 2 h = {2 * self.h:g} m "
+                                 f"wide on every axis, got {extent:g} m")
         unknown = sorted(set(self.extra) - set(EXTRA_KEYS))
         if unknown:
             raise ValueError(f"unknown scene metadata {unknown}; known: {sorted(EXTRA_KEYS)}")

@@ -33,7 +33,8 @@ def lattice_mass(rho0: float, h: float, spacing: float) -> float:
 
 
 # Scene fields a factory passes through unchanged (the rest it derives: box, block, ...)
-TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", "pressure_form", "eos"}
+TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", "pressure_form", "eos",
+           "boundary"}
 
 
 def thesis_cube(n: int = 5000, **overrides) -> Scene:

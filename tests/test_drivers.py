@@ -114,10 +114,12 @@ def test_default_thesis_scene_is_stable_for_500_steps():
 @pytest.mark.parametrize("name", CPU_DRIVERS)
 @pytest.mark.parametrize("variant", [
     dict(pressure_form="muller-eq10"), dict(pressure_form="poly6-gradient"),
-    dict(dt_mode="adaptive", dt=0.005), dict(gravity_ramp_s=0.5),
+    dict(dt_mode="adaptive", dt=0.005), dict(gravity_ramp_s=0.5), dict(eos="clamped"),
+    dict(boundary="mirror"), dict(boundary="mirror", eos="clamped"),
 ])
 def test_model_variants_match_reference(name, variant):
-    # the failure-study pressure forms, the adaptive time step and the gravity ramp
+    # the failure-study pressure forms, the adaptive time step, the gravity ramp, the
+    # clamped EOS and the mirror walls (the floor is within h of the lowest layer)
     # take the same path through every driver as through the reference
     scene = thesis_cube(1000, precision="f64", spacing_factor=0.6, **variant)
     x, _ = scene.initial_state()
@@ -170,3 +172,23 @@ def test_compiled_kernels_do_not_depend_on_what_the_cache_holds(tmp_path):
     fresh = run("numba-parallel", tmp_path / "b")
     warm = run("numba-parallel", tmp_path / "b")
     assert after_other == fresh == warm
+
+
+@pytest.mark.parametrize("name", CPU_DRIVERS)
+def test_mirror_walls_continue_the_lattice_into_the_walls(name):
+    # The tank's lattice lies half a spacing from the walls, so its mirror images are
+    # the lattice continued: every particle away from the free surface then has the
+    # infinite-lattice density rho0 (the mass is calibrated on it), corners included.
+    # With collisions only, the layer at a wall misses a fifth of its kernel.
+    from sph_core.scenes import hydrostatic
+
+    for boundary, wall_ratio in (("mirror", 1.0), ("collide", None)):
+        scene = hydrostatic(1000, spacing_factor=0.5, jitter=0.0, precision="f64",
+                            boundary=boundary)
+        s = make_driver(name, scene).state()
+        below = s.x[:, 1] < s.x[:, 1].max() - scene.h  # farther than h from the surface
+        ratio = s.rho[below] / scene.rho0
+        if wall_ratio:
+            np.testing.assert_allclose(ratio, wall_ratio, rtol=1e-12)
+        else:
+            assert ratio.min() < 0.6  # the corners: three walls cut the kernel

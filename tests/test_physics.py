@@ -85,3 +85,12 @@ def test_lattice_mass_gives_rest_density():
         rho, _ = reference.density(x, scene)
         centre = np.argmin(np.linalg.norm(x - x.mean(axis=0), axis=1))
         assert rho[centre] == pytest.approx(scene.rho0, rel=1e-12)
+
+
+
+def test_mirror_axis_images_in_the_wall_within_h():
+    h, lo, hi = 1.0, 0.0, 5.0
+    assert physics.mirror_axis(0.3, lo, hi, h, 0) == (0.3, 1.0, 1)   # no flip: itself
+    assert physics.mirror_axis(0.3, lo, hi, h, 1) == (-0.3, -1.0, 1)  # image in the wall at lo
+    assert physics.mirror_axis(4.6, lo, hi, h, 1) == pytest.approx((5.4, -1.0, 1))
+    assert physics.mirror_axis(2.0, lo, hi, h, 1)[2] == 0  # no wall within h: no image

@@ -113,7 +113,8 @@ def test_unknown_arch_is_a_value_error():
 @pytest.mark.parametrize("name", TAICHI)
 @pytest.mark.parametrize("variant", [
     dict(pressure_form="muller-eq10"), dict(pressure_form="poly6-gradient"),
-    dict(dt_mode="adaptive"), dict(gravity_ramp_s=0.5),
+    dict(dt_mode="adaptive"), dict(gravity_ramp_s=0.5), dict(eos="clamped"),
+    dict(boundary="mirror", eos="clamped"),
 ])
 def test_model_variants_agree_with_numba_serial(name, variant):
     scene = dense_scene(n=1000, precision="f64", **variant)

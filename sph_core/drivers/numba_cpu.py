@@ -95,12 +95,14 @@ pressure_pair_factor = njit(**_inline)(_phys.with_globals(
     poly6_gradient_factor=poly6_gradient_factor))
 viscosity_acceleration_factor = njit(**_inline)(_phys.viscosity_acceleration_factor)
 collide_axis = njit(**_inline)(_phys.collide_axis)
+mirror_axis = njit(**_inline)(_phys.mirror_axis)
 cell_coordinate = njit(**_inline)(_grid.cell_coordinate)
 cell_id = njit(**_inline)(_grid.cell_id)
 prime_key = njit(**_inline)(_grid.prime_key)
 linear_key = njit(**_inline)(_phys.with_globals(_grid.linear_key, cell_id=cell_id))
 
 PRIME, LINEAR = 0, 1
+MIRROR_IMAGES = _phys.MIRROR_IMAGES
 
 
 @njit(**_inline)
@@ -163,66 +165,120 @@ def serial_grid(x, P, hash_id, layout, mask, keys, cells, cell_start, cell_end):
 
 
 @njit(**_inline)
-def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
-                 i, what, out):
-    """Visit every neighbour b of particle i (27 cells); accumulate ``what`` into ``out``.
+def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of, hi_off,
+          i, q, u, self_j, what):
+    """Visit every particle b within h of the point q (27 cells); sum ``what`` for a = i.
 
-    what: 0 density (out[0]), 1 pressure acceleration, 2 viscosity acceleration
-    (out[0:3]).  Returns the neighbour count (b != i, r < h).
+    q, u: the query point and velocity, x[i] and v[i] for the particle itself (then
+    ``self_j = i``), or an image of them in the walls (``self_j = -1``: the particle's
+    own ghost counts).  Cell buckets: ``lo_of[key] .. hi_of[key + hi_off]``, slots
+    mapped through ``order`` where ``indirect`` (numba-serial's argsort), the slot
+    itself otherwise (numba-parallel's sorted data).
+    what: 0 density, 1 pressure acceleration, 2 viscosity acceleration.
+    Returns (s0, s1, s2, neighbours): the density in s0 or the acceleration vector.
     """
-    cx, cy, cz = _cell(x, i, P.h)
+    cx = cell_coordinate(q[0], P.h)
+    cy = cell_coordinate(q[1], P.h)
+    cz = cell_coordinate(q[2], P.h)
+    s0 = P.h2 - P.h2  # zeros in the driver's precision
+    s1 = s0
+    s2 = s0
     count = 0
     for dz in range(-1, 2):
         for dy in range(-1, 2):
             for dx in range(-1, 2):
                 key = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
-                s = cell_start[key]
+                s = lo_of[key]
                 if s < 0:
                     continue
                 target = _id(cx + dx, cy + dy, cz + dz, layout)
-                for jj in range(s, cell_end[key]):
-                    j = order[jj]
+                for jj in range(s, hi_of[key + hi_off]):
+                    j = jj
+                    if indirect:
+                        j = order[jj]
                     if cells[j] != target:
                         continue  # another cell sharing this key
-                    rx = x[i, 0] - x[j, 0]
-                    ry = x[i, 1] - x[j, 1]
-                    rz = x[i, 2] - x[j, 2]
+                    rx = q[0] - x[j, 0]
+                    ry = q[1] - x[j, 1]
+                    rz = q[2] - x[j, 2]
                     r2 = rx * rx + ry * ry + rz * rz
                     if r2 >= P.h2:
                         continue
                     if what == 0:
-                        out[0] += P.mass * poly6(r2, P.h2, P.poly6_c)
-                        if j != i:
+                        s0 += P.mass * poly6(r2, P.h2, P.poly6_c)
+                        if j != self_j:
                             count += 1
                         continue
-                    if j == i or r2 == 0:
+                    if j == self_j or r2 == 0:
                         continue  # no self term; a coincident pair exerts no force
                     r = np.sqrt(r2)
                     if what == 1:
                         f = pressure_pair_factor(P.form, P.mass, p[i], rho[i], p[j], rho[j],
                                                  r, r2, P.h, P.h2, P.spiky_c, P.poly6_grad_c)
-                        out[0] += f * rx
-                        out[1] += f * ry
-                        out[2] += f * rz
+                        s0 += f * rx
+                        s1 += f * ry
+                        s2 += f * rz
                     else:
                         f = viscosity_acceleration_factor(
                             P.mu, rho[i], P.mass, rho[j], viscosity_laplacian(r, P.h, P.visc_c))
-                        out[0] += f * (v[j, 0] - v[i, 0])
-                        out[1] += f * (v[j, 1] - v[i, 1])
-                        out[2] += f * (v[j, 2] - v[i, 2])
-    return count
+                        s0 += f * (v[j, 0] - u[0])
+                        s1 += f * (v[j, 1] - u[1])
+                        s2 += f * (v[j, 2] - u[2])
+    return s0, s1, s2, count
+
+
+@njit(**_inline)
+def _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of,
+                hi_off, i, what):
+    """The mirror ghosts' share of ``what`` for particle i (boundary="mirror").
+
+    Walks the neighbours of each of i's images T(x_i) in the walls (physics.mirror_axis)
+    with the mirrored velocity, and reflects the vectors back: x_i - T x_b = R (T x_i - x_b).
+    """
+    t0 = P.h2 - P.h2
+    t1 = t0
+    t2 = t0
+    for img in range(1, MIRROR_IMAGES + 1):
+        qx, sx, okx = mirror_axis(x[i, 0], P.lo_x, P.hi_x, P.h, img & 1)
+        qy, sy, oky = mirror_axis(x[i, 1], P.lo_y, P.hi_y, P.h, (img >> 1) & 1)
+        qz, sz, okz = mirror_axis(x[i, 2], P.lo_z, P.hi_z, P.h, (img >> 2) & 1)
+        if okx == 0 or oky == 0 or okz == 0:
+            continue
+        s0, s1, s2, _ = _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect,
+                              lo_of, hi_of, hi_off, i, (qx, qy, qz),
+                              (sx * v[i, 0], sy * v[i, 1], sz * v[i, 2]), -1, what)
+        if what == 0:
+            t0 += s0
+        else:
+            t0 += sx * s0
+            t1 += sy * s1
+            t2 += sz * s2
+    return t0, t1, t2
+
+
+@njit(**_inline)
+def _serial_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
+                 i, what):
+    """numba-serial: ``what`` for particle i from its neighbours and (mirror walls) ghosts."""
+    s0, s1, s2, count = _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, True,
+                              cell_start, cell_end, 0, i, (x[i, 0], x[i, 1], x[i, 2]),
+                              (v[i, 0], v[i, 1], v[i, 2]), i, what)
+    if P.mirror:
+        t0, t1, t2 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, True,
+                                 cell_start, cell_end, 0, i, what)
+        s0 += t0
+        s1 += t1
+        s2 += t2
+    return s0, s1, s2, count
 
 
 @njit(**_opts)
 def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
                    counts):
     """Density (Poly6, self term included), then pressure (EOS), particle by particle."""
-    out = np.zeros(3, dtype=x.dtype)
     for i in range(x.shape[0]):
-        out[0] = 0
-        counts[i] = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order,
-                                 cell_start, cell_end, i, 0, out)
-        rho[i] = out[0]
+        rho[i], _, _, counts[i] = _serial_sums(x, v, rho, p, P, hash_id, layout, mask, cells,
+                                               order, cell_start, cell_end, i, 0)
     for i in range(x.shape[0]):
         p[i] = pressure(rho[i], P.rho0, P.k, P.p_min)
 
@@ -232,19 +288,17 @@ def serial_forces(x, v, rho, p, acc, P, hash_id, layout, mask, cells, order, cel
                   cell_end):
     """Accelerations: cleared to gravity, then the pressure walk, then the viscosity walk."""
     n = x.shape[0]
-    out = np.zeros(3, dtype=x.dtype)
     for i in range(n):
         acc[i, 0] = P.gx
         acc[i, 1] = P.gy
         acc[i, 2] = P.gz
     for what in (1, 2):
         for i in range(n):
-            out[:] = 0
-            _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start,
-                         cell_end, i, what, out)
-            acc[i, 0] += out[0]
-            acc[i, 1] += out[1]
-            acc[i, 2] += out[2]
+            s0, s1, s2, _ = _serial_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order,
+                                         cell_start, cell_end, i, what)
+            acc[i, 0] += s0
+            acc[i, 1] += s1
+            acc[i, 2] += s2
 
 
 @njit(**_opts)
@@ -342,12 +396,15 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
                         count, rho_i = _scan(x, P, cells, i, start[k], start[k + 1],
                                              target, target, nbr, count, rho_i)
         nbr_count[i] = count
+        if P.mirror:
+            rho_i += _ghost_sums(x, x, rho, p, P, hash_id, layout, mask, cells, cells, False,
+                                 start, start, 1, i, 0)[0]
         rho[i] = rho_i
         p[i] = pressure(rho_i, P.rho0, P.k, P.p_min)
 
 
 @njit(parallel=True, **_fast)
-def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
+def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count, hash_id, layout, mask, start, cells):
     """Gravity + symmetric pressure + viscosity accelerations over the neighbour list."""
     for i in prange(x.shape[0]):
         ax = P.gx
@@ -369,6 +426,13 @@ def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
             ax += fp * rx + fv * (v[j, 0] - v[i, 0])
             ay += fp * ry + fv * (v[j, 1] - v[i, 1])
             az += fp * rz + fv * (v[j, 2] - v[i, 2])
+        if P.mirror:
+            for what in (1, 2):
+                t0, t1, t2 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells,
+                                         False, start, start, 1, i, what)
+                ax += t0
+                ay += t1
+                az += t2
         acc[i, 0] = ax
         acc[i, 1] = ay
         acc[i, 2] = az
@@ -540,7 +604,8 @@ class NumbaParallel(_NumbaDriver):
 
     def _forces(self):
         parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self._forces_params(),
-                        self.nbr, self.nbr_count)
+                        self.nbr, self.nbr_count, self.hash_id, self.layout, self.mask,
+                        self.start, self.cells)
 
     def _integrate(self):
         parallel_integrate(self.x, self.v, self.acc, self._integrate_params())

@@ -62,6 +62,7 @@ pressure = _tifunc(_phys.pressure)
 pressure_acceleration_factor = _tifunc(_phys.pressure_acceleration_factor)
 viscosity_acceleration_factor = _tifunc(_phys.viscosity_acceleration_factor)
 collide_axis = _tifunc(_phys.collide_axis)
+mirror_axis = _tifunc(_phys.mirror_axis)
 poly6_gradient_factor = _tifunc(_phys.poly6_gradient_factor)
 pressure_pair_factor = _tifunc(
     _phys.pressure_pair_factor, spiky_gradient_factor=spiky_gradient_factor,
@@ -287,34 +288,56 @@ def _bucket(k, start: ti.template(), end: ti.template(), counting: ti.template()
     return lo, hi
 
 
+@ti.func
+def _image(xi, vi, img, lo: ti.template(), hi: ti.template(), h):
+    """Image ``img`` of a particle in the walls (physics.mirror_axis per axis; img = 0:
+    the particle itself): returns (point, velocity, reflection, exists)."""
+    q = xi
+    u = vi
+    s = ti.Vector([1.0, 1.0, 1.0])
+    ok = 1
+    for d in ti.static(range(3)):
+        c, sd, okd = mirror_axis(xi[d], lo[d], hi[d], h, (img >> d) & 1)
+        q[d] = c
+        s[d] = sd
+        u[d] = sd * vi[d]
+        ok = ok & okd
+    return q, u, s, ok
+
+
 @ti.kernel
 def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarray(),
               nb: ti.types.ndarray(), order: ti.types.ndarray(), cells: ti.types.ndarray(),
               start: ti.types.ndarray(), end: ti.types.ndarray(), g: ti.types.ndarray(),
+              lo: ti.types.ndarray(), hi: ti.types.ndarray(), images: ti.i32,
               h: float, h2: float, c6: float, mass: float, rho0: float, k_eos: float,
               p_min: float, hash_id: ti.template(), counting: ti.template()):
-    """Density (Poly6, self term included) and pressure (EOS) over the 27 cells."""
+    """Density (Poly6, self term included) and pressure (EOS) over the 27 cells around
+    the particle and, for mirror walls (``images`` = 1 + 7), around its images."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
     for i in x:
-        xi = x[i]
-        c = _cell_of(xi, h)
         acc = 0.0
         count = 0
-        for dz, dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
-            cc = c + ti.Vector([dx, dy, dz])
-            target = _id(cc, gg)
-            lo, hi = _bucket(_key(cc, gg, hash_id), start, end, counting)
-            for s in range(lo, hi):
-                j = s
-                if ti.static(not counting):
-                    j = order[s]
-                if cells[j] == target:
-                    r = xi - x[j]
-                    r2 = r.dot(r)
-                    if r2 < h2:
-                        acc += mass * poly6(r2, h2, c6)
-                        if j != i:
-                            count += 1
+        for img in range(images):
+            q, _u, _s, ok = _image(x[i], x[i], img, lo, hi, h)
+            self_j = i if img == 0 else -1  # a particle's own ghost counts
+            if ok:
+                c = _cell_of(q, h)
+                for dz, dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
+                    cc = c + ti.Vector([dx, dy, dz])
+                    target = _id(cc, gg)
+                    b0, b1 = _bucket(_key(cc, gg, hash_id), start, end, counting)
+                    for s in range(b0, b1):
+                        j = s
+                        if ti.static(not counting):
+                            j = order[s]
+                        if cells[j] == target:
+                            r = q - x[j]
+                            r2 = r.dot(r)
+                            if r2 < h2:
+                                acc += mass * poly6(r2, h2, c6)
+                                if img == 0 and j != self_j:
+                                    count += 1
         rho[i] = acc
         p[i] = pressure(acc, rho0, k_eos, p_min)
         nb[i] = count
@@ -330,35 +353,42 @@ def k_clear_forces(acc: ti.types.ndarray(), gx: float, gy: float, gz: float):
 def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(),
              p: ti.types.ndarray(), acc: ti.types.ndarray(), order: ti.types.ndarray(),
              cells: ti.types.ndarray(), start: ti.types.ndarray(), end: ti.types.ndarray(),
-             g: ti.types.ndarray(), h: float, h2: float, cs: float, cv: float, c6g: float,
+             g: ti.types.ndarray(), lo: ti.types.ndarray(), hi: ti.types.ndarray(),
+             images: ti.i32, h: float, h2: float, cs: float, cv: float, c6g: float,
              form: ti.i32, mass: float, mu: float, hash_id: ti.template(), counting: ti.template(),
              with_pressure: ti.template(), with_viscosity: ti.template()):
-    """Adds the pressure and/or viscosity accelerations (thesis Eqs. 8-9) to acc."""
+    """Adds the pressure and/or viscosity accelerations (thesis Eqs. 8-9) to acc; for
+    mirror walls also those of the ghosts, walked around the images and reflected back."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
     for i in x:
-        xi = x[i]
-        vi = v[i]
-        c = _cell_of(xi, h)
         a = ti.Vector([0.0, 0.0, 0.0])
-        for dz, dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
-            cc = c + ti.Vector([dx, dy, dz])
-            target = _id(cc, gg)
-            lo, hi = _bucket(_key(cc, gg, hash_id), start, end, counting)
-            for s in range(lo, hi):
-                j = s
-                if ti.static(not counting):
-                    j = order[s]
-                if cells[j] == target and j != i:
-                    r = xi - x[j]
-                    r2 = r.dot(r)
-                    if 0 < r2 < h2:
-                        rl = ti.sqrt(r2)
-                        if ti.static(with_pressure):
-                            a += pressure_pair_factor(form, mass, p[i], rho[i], p[j], rho[j],
-                                                      rl, r2, h, h2, cs, c6g) * r
-                        if ti.static(with_viscosity):
-                            a += viscosity_acceleration_factor(
-                                mu, rho[i], mass, rho[j], viscosity_laplacian(rl, h, cv)) * (v[j] - vi)
+        for img in range(images):
+            q, u, sgn, ok = _image(x[i], v[i], img, lo, hi, h)
+            self_j = i if img == 0 else -1
+            if ok:
+                c = _cell_of(q, h)
+                b = ti.Vector([0.0, 0.0, 0.0])
+                for dz, dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
+                    cc = c + ti.Vector([dx, dy, dz])
+                    target = _id(cc, gg)
+                    b0, b1 = _bucket(_key(cc, gg, hash_id), start, end, counting)
+                    for s in range(b0, b1):
+                        j = s
+                        if ti.static(not counting):
+                            j = order[s]
+                        if cells[j] == target and j != self_j:
+                            r = q - x[j]
+                            r2 = r.dot(r)
+                            if 0 < r2 < h2:
+                                rl = ti.sqrt(r2)
+                                if ti.static(with_pressure):
+                                    b += pressure_pair_factor(form, mass, p[i], rho[i], p[j],
+                                                              rho[j], rl, r2, h, h2, cs, c6g) * r
+                                if ti.static(with_viscosity):
+                                    b += viscosity_acceleration_factor(
+                                        mu, rho[i], mass, rho[j],
+                                        viscosity_laplacian(rl, h, cv)) * (v[j] - u)
+                a += sgn * b  # x_i - T x_b = R (T x_i - x_b)
         acc[i] += a
 
 
@@ -416,6 +446,7 @@ class _TaichiDriver(Driver):
         n = scene.n
         P = _phys.step_params(scene)
         self.P = P
+        self.images = 1 + _phys.MIRROR_IMAGES * P.mirror  # walks per particle: itself + images
         self.hash_id = LINEAR if scene.hash == "linear" else PRIME
         ox, oy, oz, nx, ny, _nz = _grid.grid_layout(scene.box_min, scene.box_max, scene.h)
         self.g = ti.ndarray(ti.i32, 6)
@@ -464,7 +495,7 @@ class _TaichiDriver(Driver):
     def _density(self):
         P = self.P
         k_density(self.x, self.rho, self.p, self.nb, self.order, self.cells, self.start, self.end,
-                  self.g, P.h, P.h2, P.poly6_c, P.mass, P.rho0, P.k, P.p_min, self.hash_id,
+                  self.g, self.box[0], self.box[1], self.images, P.h, P.h2, P.poly6_c, P.mass, P.rho0, P.k, P.p_min, self.hash_id,
                   self.counting)
 
     def _integrate(self):
@@ -485,7 +516,8 @@ class _TaichiDriver(Driver):
     def _forces_args(self):
         P = self.P
         return (self.x, self.v, self.rho, self.p, self.acc, self.order, self.cells, self.start,
-                self.end, self.g, P.h, P.h2, P.spiky_c, P.visc_c, P.poly6_grad_c, P.form, P.mass,
+                self.end, self.g, self.box[0], self.box[1], self.images, P.h, P.h2, P.spiky_c,
+                P.visc_c, P.poly6_grad_c, P.form, P.mass,
                 P.mu, self.hash_id, self.counting)
 
     def step(self, n: int = 1) -> None:
