@@ -46,10 +46,12 @@ bench-quick: bench-machine
 # (a rerun skips finished cases; delete a record to run it again).
 sweep: $(STAMP)
 	$(BIN)/python -m sph_core.sweep stability --out $(SWEEPS)
+	$(BIN)/python -m sph_core.sweep stiffness --out $(SWEEPS)
 	$(BIN)/python -m sph_core.sweep accuracy --out $(SWEEPS)
 
 sweep-quick: $(STAMP)
 	$(BIN)/python -m sph_core.sweep stability --quick --out $(SWEEPS)-quick
+	$(BIN)/python -m sph_core.sweep stiffness --quick --out $(SWEEPS)-quick
 	$(BIN)/python -m sph_core.sweep accuracy --quick --out $(SWEEPS)-quick
 
 # The main job: asv results -> reports/ (README.md, PNG, CSV). From stored results only;

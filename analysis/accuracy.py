@@ -11,13 +11,16 @@ import pandas as pd
 
 from sph_core import physics
 
-TOLERANCE = {"dam-break": 0.1, "hydrostatic": 0.05}  # front RMS (in a); pressure / (rho0 g H)
+# front RMS (in a); pressure / (rho0 g H); mean |rho/rho0 - 1|
+TOLERANCE = {"dam-break": 0.1, "hydrostatic": 0.05, "thesis-cube": 0.01}
 METRIC = {"dam-break": "surge-front RMS over T <= 3 (units of a)",
-          "hydrostatic": "bulk pressure RMS / (rho0 g H)"}
+          "hydrostatic": "bulk pressure RMS / (rho0 g H), layer and time averaged",
+          "thesis-cube": "mean |rho/rho0 - 1| of the settled pool"}
 
 
 def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
-    """Every case record under ``folder`` as one row; unreadable files are reported."""
+    """Every case record under ``folder`` as one row; unreadable files are reported, and
+    only the records of the newest code version are kept (the others are counted)."""
     rows, problems = [], []
     for path in sorted(Path(folder).glob("*.json")):
         try:
@@ -30,6 +33,8 @@ def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
             "id": r["id"], "sweep": case["sweep"], "scene": case["scene"], "driver": case["driver"],
             "arch": (r.get("driver_info") or {}).get("arch"), **{f"p_{k}": v for k, v in case["params"].items()},
             "status": r["status"], "reason": r.get("reason") or r.get("error_message"),
+            "code_version": r.get("code_version"), "finished_utc": r.get("finished_utc"),
+            "boundary": sc.get("boundary", "collide"), "metrics": r.get("metrics") or {},
             "error": r.get("error"), "cost_ms_per_sim_s": r.get("cost_ms_per_sim_s"),
             "steps": r.get("steps"), "t_sim": r.get("t_sim"), "dt_mean": r.get("dt_mean"),
             "n": sc.get("n"), "h": sc.get("h"), "k": sc.get("k"), "mu": sc.get("mu"),
@@ -40,12 +45,21 @@ def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
             "predicted_dt": min((r.get("predicted_dt_bounds") or {"": math.nan}).values()),
             "cpu": (r.get("hardware") or {}).get("cpu"),
         })
-    return pd.DataFrame(rows), problems
+    df = pd.DataFrame(rows)
+    if not df.empty and df["code_version"].nunique(dropna=False) > 1:
+        newest = df.sort_values("finished_utc", na_position="first")["code_version"].iloc[-1]
+        old = df[df["code_version"] != newest]
+        problems.append(f"{folder}: {len(old)} sweep record(s) of older code left out "
+                        f"(versions {', '.join(sorted(map(str, set(old['code_version']))))}); "
+                        "delete them or rerun `make sweep`")
+        df = df[df["code_version"] == newest].reset_index(drop=True)
+    return df, problems
 
 
 def config_label(r) -> str:
-    parts = [f"N={r['n']}", f"h/dx={1 / r['spacing_factor']:.3g}", r["precision"],
-             "adaptive dt" if r["dt_mode"] == "adaptive" else f"dt={r['dt']:g}"]
+    parts = [r["driver"], f"N={r['n']}", f"h/dx={1 / r['spacing_factor']:.3g}", r["precision"],
+             "adaptive dt" if r["dt_mode"] == "adaptive" else f"dt={r['dt']:g}",
+             f"{r['eos']} EOS", f"{r['boundary']} walls"]
     return ", ".join(parts)
 
 
@@ -157,9 +171,11 @@ def plot_speed_accuracy(df: pd.DataFrame, out: Path) -> list[Path]:
         front = pareto(g)
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
-            for (sf, prec), s in g.groupby(["spacing_factor", "precision"]):
+            for (sf, prec, wall, drv), s in g.groupby(["spacing_factor", "precision", "boundary",
+                                                        "driver"]):
                 ax.scatter(s["cost_ms_per_sim_s"], s["error"], s=45,
-                           label=f"h/dx = {1 / sf:.3g}, {prec}")
+                           marker="o" if wall == "mirror" else "s",
+                           label=f"h/dx = {1 / sf:.3g}, {prec}, {wall} walls, {drv}")
             pf = g[front].sort_values("cost_ms_per_sim_s")
             ax.plot(pf["cost_ms_per_sim_s"], pf["error"], "k-", lw=1, label="Pareto front")
             ax.axhline(TOLERANCE[scene], color="0.4", ls="--", label=f"tolerance {TOLERANCE[scene]}")
@@ -168,7 +184,157 @@ def plot_speed_accuracy(df: pd.DataFrame, out: Path) -> list[Path]:
             ax.set_yscale("log")
             ax.set_xlabel("cost [ms of wall time per simulated second]")
             ax.set_ylabel(f"error: {METRIC[scene]}")
-            ax.set_title(f"Speed vs accuracy: {scene} ({g.iloc[0]['machine']}, {g.iloc[0]['driver']})")
-            ax.legend(fontsize=8, loc="lower left")
+            ax.set_title(f"Speed vs accuracy: {scene} ({g.iloc[0]['machine']})")
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
             paths.append(_save(fig, out / f"fig_speed_accuracy_{scene}.png"))
+    return paths
+
+
+def _compression(r) -> float:
+    """Mean |rho/rho0 - 1| of a case (the hydrostatic metric's extra, or the cube's error)."""
+    m = r["metrics"] if isinstance(r["metrics"], dict) else {}
+    return m.get("rho_dev_mean", r["error"] if r["scene"] == "thesis-cube" else np.nan)
+
+
+def stiffness_table(df: pd.DataFrame) -> pd.DataFrame:
+    """The stiffness sweep: per scene and k at the fixed dt, compression and stability
+    beside the predicted bound (is dt within min(CFL, viscous, force) at this k?)."""
+    st = df[df["sweep"] == "stiffness"]
+    rows = []
+    for _, r in st.sort_values(["scene", "k"]).iterrows():
+        rows.append({"scene": r["scene"], "k [m^2/s^2]": r["k"], "c [m/s]": math.sqrt(r["k"]),
+                     "dt [s]": r["dt"], "predicted dt bound [s]": r["predicted_dt"],
+                     "predicted stable": bool(r["dt"] <= r["predicted_dt"]),
+                     "measured": r["status"],
+                     "mean |rho/rho0 - 1|": _compression(r) if r["status"] == "ok" else np.nan,
+                     "detector": r["reason"] if r["status"] != "ok" else ""})
+    return pd.DataFrame(rows)
+
+
+def plot_stiffness(df: pd.DataFrame, out: Path) -> list[Path]:
+    """Compression against k at the thesis's fixed dt: stiffer is more accurate until the
+    run fails; the region the time-step bounds predict unstable is shaded."""
+    import matplotlib.pyplot as plt
+
+    from .plots import STYLE, _save
+
+    tab = stiffness_table(df)
+    if tab.empty:
+        return []
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots()
+        for (scene, g), color in zip(tab.groupby("scene"), ("tab:blue", "tab:orange")):
+            ok = g[g["measured"] == "ok"]
+            ax.plot(ok["k [m^2/s^2]"], ok["mean |rho/rho0 - 1|"], "o-", color=color,
+                    label=f"{scene}: stable")
+            bad = g[g["measured"] != "ok"]
+            ymax = np.nanmax(tab["mean |rho/rho0 - 1|"]) if ok.size else 1.0
+            ax.scatter(bad["k [m^2/s^2]"], np.full(len(bad), ymax * 2), marker="x", s=70,
+                       color=color, label=f"{scene}: unstable (detector fired)")
+            pred_bad = g[~g["predicted stable"]]["k [m^2/s^2]"]
+            if len(pred_bad):
+                ax.axvspan(pred_bad.min(), g["k [m^2/s^2]"].max() * 1.5, color=color, alpha=0.08)
+                ax.axvline(pred_bad.min(), color=color, ls=":", lw=1,
+                           label=f"{scene}: dt above the predicted bound from here")
+        ax.axhline(0.01, color="0.3", ls="--", label="1 % compression")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("stiffness k [m^2/s^2] (c = sqrt(k))")
+        ax.set_ylabel("mean |rho/rho0 - 1|")
+        r0 = df[df["sweep"] == "stiffness"].iloc[0]
+        ax.set_title(f"Stiffness at the fixed dt = {r0['dt']:g} s ({r0['machine']}, {r0['driver']})")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        return [_save(fig, out / "fig_stiffness.png")]
+
+
+def _series(df, scene):
+    """The default-configuration resolution series of a scene in the accuracy sweep."""
+    acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene) & (df["status"] == "ok")
+             & (df["driver"] == "numba-parallel") & (df["precision"] == "f32")
+             & (df["boundary"] == "mirror")]
+    return acc
+
+
+def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
+    """Front RMS against the experiment, and against the finest run (the discretisation
+    error left), for the default dam break at each resolution."""
+    from sph_core import validation
+
+    acc = _series(df, "dam-break")
+    acc = acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()]
+    if acc.empty:
+        return pd.DataFrame()
+    acc = acc.sort_values("p_resolution")
+    finest = acc.iloc[-1]
+    Tf, Zf = np.array(finest["metrics"]["front"]).T
+    ref = validation.martin_moyce()
+    ref = ref[ref["T"] <= 3.0]["T"].to_numpy()
+    rows = []
+    for _, r in acc.iterrows():
+        T, Z = np.array(r["metrics"]["front"]).T
+        diff = np.interp(ref, T, Z) - np.interp(ref, Tf, Zf)
+        rows.append({"resolution": int(r["p_resolution"]), "N": r["n"],
+                     "front RMS vs experiment": r["error"],
+                     f"RMS vs resolution {int(finest['p_resolution'])}": float(np.sqrt(np.mean(diff**2))),
+                     "cost ms/sim s": r["cost_ms_per_sim_s"]})
+    return pd.DataFrame(rows)
+
+
+def hydrostatic_convergence(df: pd.DataFrame) -> pd.DataFrame:
+    """Pressure errors of the still tank against h/dx (N = 8000), beside the lattice's
+    prediction of the gradient error, 1/S - 1 (physics.lattice_gradient_sum)."""
+    acc = _series(df, "hydrostatic")
+    acc = acc[(acc["eos"] == "clamped") & (acc["dt_mode"] == "fixed")]
+    rows = []
+    for _, r in acc.sort_values(["n", "spacing_factor"], ascending=[True, False]).iterrows():
+        m = r["metrics"]
+        rows.append({"N": r["n"], "h/dx": 1 / r["spacing_factor"],
+                     "pressure RMS / rho0 g H": r["error"], "bias": m.get("pressure_bias"),
+                     "gradient error": m.get("gradient_error"),
+                     "predicted gradient error 1/S - 1": m.get("predicted_gradient_error"),
+                     "mean |rho/rho0 - 1|": m.get("rho_dev_mean"), "H [m]": m.get("height_m"),
+                     "cost ms/sim s": r["cost_ms_per_sim_s"]})
+    return pd.DataFrame(rows)
+
+
+def plot_convergence(df: pd.DataFrame, out: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    from sph_core import validation
+
+    from .plots import STYLE, _save
+
+    paths = []
+    acc = _series(df, "dam-break")
+    acc = acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()]
+    if not acc.empty:
+        with plt.rc_context(STYLE):
+            fig, ax = plt.subplots()
+            for _, r in acc.sort_values("p_resolution").iterrows():
+                T, Z = np.array(r["metrics"]["front"]).T
+                ax.plot(T, Z, label=f"resolution {int(r['p_resolution'])} (N = {r['n']})")
+            ref = validation.martin_moyce()
+            ax.plot(ref["T"], ref["Z"], "ks", label="Martin & Moyce (1952), Table 2")
+            ax.set_xlim(0, 3.3)
+            ax.set_xlabel("T = t sqrt(2 g / a)")
+            ax.set_ylabel("surge front Z = x / a")
+            ax.set_title(f"Dam break: front against the experiment ({acc.iloc[0]['machine']})")
+            ax.legend(fontsize=8)
+            paths.append(_save(fig, out / "fig_dam_break_fronts.png"))
+    tab = hydrostatic_convergence(df)
+    tab = tab[tab["N"] == 8000] if not tab.empty else tab
+    if len(tab) > 1:
+        with plt.rc_context(STYLE):
+            fig, ax = plt.subplots()
+            ax.plot(tab["h/dx"], tab["pressure RMS / rho0 g H"], "o-", label="pressure RMS / rho0 g H")
+            ax.plot(tab["h/dx"], tab["gradient error"].abs(), "s-", label="|gradient error| (measured)")
+            ax.plot(tab["h/dx"], tab["predicted gradient error 1/S - 1"], "k--",
+                    label="1/S - 1 (lattice prediction)")
+            ax.axhline(TOLERANCE["hydrostatic"], color="0.4", ls=":", label="tolerance 5 %")
+            ax.set_yscale("log")
+            ax.set_xlabel("h / dx (kernel radius over particle spacing)")
+            ax.set_ylabel("error")
+            ax.set_title("Still tank (N = 8000): errors against h/dx")
+            ax.legend(fontsize=8)
+            paths.append(_save(fig, out / "fig_hydrostatic_convergence.png"))
     return paths

@@ -62,12 +62,37 @@ def accuracy_section(sweeps: Path, out: Path, problems: list) -> list[str]:
               "or (still water) kinetic energy growing 10x after settling.", ""]
     st = accuracy.stability_table(df)
     figs = accuracy.plot_stability(df, out) + accuracy.plot_speed_accuracy(df, out)
+    stiff_figs = accuracy.plot_stiffness(df, out)
+    conv_figs = accuracy.plot_convergence(df, out)
     st.to_csv(out / "stability.csv", index=False)
     lines += ["### Stability boundary: found against predicted", "",
               "Predicted: the smallest of the CFL (0.25 h'/(c + v_max)), viscous (0.125 h'^2/nu) "
               "and force (0.25 sqrt(h'/a_max), a_max = g) bounds of Monaghan (1992) and Morris et al. "
               "(1997), with Müller's support radius h mapped to their smoothing length h' = h/2.", "",
               _md(st, ".3g"), ""]
+    stiff = accuracy.stiffness_table(df)
+    if not stiff.empty:
+        stiff.to_csv(out / "stiffness.csv", index=False)
+        lines += ["### Stiffness at the thesis's fixed time step", "",
+                  "With p = k (rho - rho0) the sound speed is c = sqrt(k): compression falls as "
+                  "g H / k (still water) or (v/c)^2 (flow), so 1 % needs k ~ 100 g H or 100 v^2, "
+                  "while the CFL bound at a fixed dt caps c. Measured at dt = 0.005 s:", "",
+                  _md(stiff, ".3g"), ""]
+        lines += [f"![{f.stem}]({f.name})" for f in stiff_figs] + [""]
+    db = accuracy.dam_break_convergence(df)
+    hs = accuracy.hydrostatic_convergence(df)
+    if not db.empty or not hs.empty:
+        lines += ["### Convergence", "",
+                  "Dam break (default configuration: h/dx = 2, clamped EOS, mirror walls, adaptive "
+                  "dt, f32): the error against the experiment beside the distance to the finest "
+                  "run, i.e. the discretisation error that resolution still removes.", "",
+                  _md(db, ".3g"), "",
+                  "Still tank: the pressure errors against h/dx and N. The symmetric SPH pressure "
+                  "term sees a fraction S of a linear pressure field's gradient on the lattice "
+                  "(`physics.lattice_gradient_sum`), so still water settles with a gradient "
+                  "rho0 g / S: a gradient error 1/S - 1 that more particles (N) do not change and "
+                  "a wider kernel (h/dx) does.", "", _md(hs, ".3g"), ""]
+        lines += [f"![{f.stem}]({f.name})" for f in conv_figs] + [""]
     ch = accuracy.cheapest(df)
     ch.to_csv(out / "cheapest.csv", index=False)
     lines += ["### The cheapest configuration that meets the tolerance", "", _md(ch, ".3g"), ""]

@@ -22,6 +22,9 @@ class Criteria:
     speed_factor: a particle faster than speed_factor * max(c, sqrt(2 |g| H_box))
         has diverged (c = sqrt(k); the second term is free fall over the box).
     rho_max: max rho / rho0 above this is a collapse.
+    rho_mean_max: mean rho / rho0 above this is no liquid: e.g. a lattice at spacing
+        >= h with the volume mass rho0 dx^3, whose density is the self term alone,
+        1.57 rho0 (the thesis's "explosive start" configuration).
     rho_mean_min: mean rho / rho0 below this is a gas (only tested where the
         self term alone stays below it, i.e. where a gas can be seen).
     min_distance, cluster_fraction: clustering (see :func:`clustering`).
@@ -29,6 +32,7 @@ class Criteria:
 
     speed_factor: float = 5.0
     rho_max: float = 3.0
+    rho_mean_max: float = 1.5
     rho_mean_min: float = 0.5
     min_distance: float = 0.25  # clustering: nearest-neighbour distance below this x spacing
     # ... for more than this fraction of the particles.  Measured on the dam break at
@@ -62,6 +66,9 @@ def divergence(state, scene: Scene, criteria: Criteria = Criteria()) -> str | No
     ratio = state.rho.astype(np.float64) / scene.rho0
     if ratio.max() > criteria.rho_max:
         return f"max rho/rho0 = {ratio.max():.3g} exceeds {criteria.rho_max}"
+    if ratio.mean() > criteria.rho_mean_max:
+        return (f"mean rho/rho0 = {ratio.mean():.3g} exceeds {criteria.rho_mean_max} "
+                "(no liquid: compressed throughout)")
     self_term = scene.mass * 315.0 / (64.0 * math.pi * scene.h**3) / scene.rho0
     if self_term < criteria.rho_mean_min and ratio.mean() < criteria.rho_mean_min:
         return f"mean rho/rho0 = {ratio.mean():.3g} below {criteria.rho_mean_min} (a gas)"
@@ -86,15 +93,32 @@ def clustering(state, scene: Scene, criteria: Criteria = Criteria()) -> str | No
 
 class Monitor:
     """Watches a run for every failure the suite knows: :func:`divergence` at each
-    check, :func:`clustering`, and kinetic-energy growth in a scene that should come
-    to rest (``still=True``: energy more than ``ke_growth`` times its minimum after
-    ``settle_s``)."""
+    check, :func:`clustering`, kinetic-energy growth in a scene that should come to
+    rest (``still=True``), and, in zero gravity away from the walls, a change of the
+    total momentum, which internal forces must conserve.
+
+    Still water has failed when, after ``settle_s``, its kinetic energy exceeds
+    ``ke_growth`` times its smallest value since then *and* ``ke_fraction`` of the
+    column's potential energy (N m g times the mean height above the floor): the
+    second condition keeps a tank that has settled to almost nothing from tripping
+    on a ratio of two tiny energies.  Momentum: ``|P - P0|`` above ``momentum_tol``
+    times N m c (c = sqrt(k)), P0 that of ``initial`` (default the scene's initial
+    state).
+    """
 
     def __init__(self, scene: Scene, still: bool = False, settle_s: float = 1.0,
-                 ke_growth: float = 10.0, criteria: Criteria = Criteria()):
+                 ke_growth: float = 10.0, ke_fraction: float = 1e-3,
+                 momentum_tol: float = 1e-6, initial=None, criteria: Criteria = Criteria()):
         self.scene, self.still, self.settle_s, self.ke_growth = scene, still, settle_s, ke_growth
         self.criteria = criteria
         self.ke_min = math.inf
+        x0, v0 = (initial.x, initial.v) if initial is not None else scene.initial_state()
+        g = float(np.linalg.norm(scene.gravity))
+        self.ke_floor = ke_fraction * scene.n * scene.mass * g * float(
+            np.mean(np.asarray(x0, np.float64)[:, 1] - scene.box_min[1]))
+        self.zero_g = g == 0.0
+        self.p0 = scene.mass * np.asarray(v0, np.float64).sum(axis=0)
+        self.momentum_limit = momentum_tol * scene.n * scene.mass * max(math.sqrt(scene.k), 1e-12)
         self.history: list[tuple[float, float]] = []  # (t, kinetic energy J)
 
     def check(self, state, t: float) -> str | None:
@@ -106,11 +130,23 @@ class Monitor:
         ke = 0.5 * self.scene.mass * float(np.sum(v * v))
         self.history.append((t, ke))
         if self.still and t >= self.settle_s:
-            if ke > self.ke_growth * max(self.ke_min, 1e-12) and self.ke_min < math.inf:
+            if (ke > self.ke_growth * max(self.ke_min, 1e-12) and ke > self.ke_floor
+                    and self.ke_min < math.inf):
                 return (f"kinetic energy grew from {self.ke_min:.3g} J to {ke:.3g} J "
                         "in a scene that should be at rest")
             self.ke_min = min(self.ke_min, ke)
+        if self.zero_g and not _near_walls(state.x, self.scene):
+            drift = float(np.linalg.norm(self.scene.mass * v.sum(axis=0) - self.p0))
+            if drift > self.momentum_limit:
+                return (f"total momentum changed by {drift:.3g} kg m/s with no gravity and no "
+                        "wall contact: the internal forces do not conserve momentum")
         return None
+
+
+def _near_walls(x, scene: Scene) -> bool:
+    x = np.asarray(x, np.float64)
+    return bool(np.any(x < np.asarray(scene.box_min) + scene.h)
+                or np.any(x > np.asarray(scene.box_max) - scene.h))
 
 
 def metrics(state, scene: Scene) -> dict:

@@ -340,6 +340,25 @@ def lattice_density_sum(h: float, spacing: float) -> float:
     return float(np.sum(poly6(r2, h * h, poly6_coefficient(h))))
 
 
+def lattice_gradient_sum(h: float, spacing: float) -> float:
+    """S = -(m/rho0) sum_b F(r_ab) y_ab^2 over the cubic lattice (F: the Spiky gradient
+    factor, m the calibrated mass): how much of a linear pressure field's gradient the
+    symmetric SPH pressure term sees (1 for the continuum).
+
+    In still water the pressure term must balance gravity, so the pressure gradient
+    settles at rho0 g / S: a relative error 1/S - 1 of the hydrostatic pressure,
+    +5.6 % at h = 2 spacings, x23 at the thesis's h = spacing / 0.95.
+    """
+    reach = int(math.ceil(h / spacing))
+    offsets = np.arange(-reach, reach + 1) * spacing
+    gx, gy, gz = np.meshgrid(offsets, offsets, offsets, indexing="ij")
+    r = np.sqrt(gx**2 + gy**2 + gz**2).ravel()
+    y = gy.ravel()
+    inside = (r > 0) & (r < h)
+    f = spiky_gradient_factor(r[inside], h, spiky_gradient_coefficient(h))
+    return float(-np.sum(f * y[inside] ** 2) / lattice_density_sum(h, spacing))
+
+
 def sound_speed(k: float) -> float:
     """c = sqrt(k) for the linear EOS p = k (rho - rho0)."""
     return math.sqrt(k)

@@ -86,9 +86,13 @@ def hydrostatic(n: int = 1000, **overrides) -> Scene:
     floor from wall to wall (x and z walls half a spacing from the outer
     particles), so the water cannot spread; the tank is twice as high as the
     water.  Gravity is ramped in over ``gravity_ramp_s`` (default 0.5 s) so the
-    column settles instead of dropping.  Other parameters as the thesis cube.
+    column settles instead of dropping; the walls are mirror walls
+    (``boundary="mirror"``: with collisions only, the wall layers miss a fifth of
+    their kernel and the tank settles 35 % below its height at h = 2 spacings).
+    Other parameters as the thesis cube.
     """
     overrides.setdefault("gravity_ramp_s", 0.5)
+    overrides.setdefault("boundary", "mirror")
     cube = thesis_cube(n, **overrides)
     spacing = cube.spacing
     m = cube.block_counts[0]
@@ -116,7 +120,8 @@ def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
     gives tensions of up to 7e4 m/s^2 at the column's corners in the first step,
     and the column bursts); k such that c = 10 sqrt(2 g 2a) (~1 % compression at
     the collapse speed); mu = 0.1 Pa s; adaptive time step (the fixed 0.005 s is
-    ~100 times the CFL bound at this h).  ``n`` follows from the resolution
+    ~100 times the CFL bound at this h); mirror walls (with collisions only, the
+    under-dense bed layer spurts ahead and the front error grows with resolution).  ``n`` follows from the resolution
     (resolution * 2 resolution * slab) and may not be given.
     """
     if n is not None:
@@ -131,7 +136,7 @@ def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
     p = dict(THESIS_CUBE_DEFAULTS)
     p.pop("box_factor")
     p.update(k=(10.0 * math.sqrt(2.0 * g * 2.0 * a)) ** 2, mu=0.1, dt_mode="adaptive",
-             spacing_factor=0.5, eos="clamped")
+             spacing_factor=0.5, eos="clamped", boundary="mirror")
     unknown = sorted(set(overrides) - set(p) - TUNABLE - {"h"})
     if unknown:
         raise ValueError(f"unknown dam-break parameter(s): {unknown}")

@@ -2,15 +2,18 @@
 
 Each case (scene, parameters, driver, simulated time) runs as an independent job
 and writes its own JSON file (``<out>/<case id>.json``) with the full scene,
-driver record, hardware, the measured cost (wall milliseconds per simulated
+driver record, hardware, the code version, the measured cost (wall milliseconds per simulated
 second, stepping only, compilation excluded), the validation metric, and its
 status: ``ok``, ``diverged`` (with the reason and step) or ``crashed`` (with the
-error).  A rerun skips cases whose file exists; a crash or a divergence never
-stops the sweep.  ``python -m sph_core.sweep NAME [--quick] --out DIR``.
+error).  A rerun skips cases whose file exists (the id hashes the case and the
+code version, so records of other code are not reused); a crash or a divergence
+never stops the sweep.  ``python -m sph_core.sweep NAME [--quick] --out DIR``.
 """
 from __future__ import annotations
 
 import argparse
+import datetime
+import functools
 import hashlib
 import json
 import math
@@ -21,19 +24,44 @@ import traceback
 
 import numpy as np
 
-from . import hardware, physics, validation
+from . import diagnostics, hardware, physics, validation
 from .diagnostics import Monitor
 from .drivers import make_driver
 from .scenes import make_scene
 
 
+@functools.lru_cache(maxsize=None)
+def code_version() -> str:
+    """Hash of the sources a case's result depends on (physics, grid, scenes, drivers,
+    metrics, detectors, this module): part of every case id, so a record made by other
+    code is never taken for a finished case."""
+    from . import drivers, grid, scene as scene_mod, scenes
+
+    h = hashlib.sha1()
+    folder = os.path.dirname(drivers.__file__)
+    paths = [m.__file__ for m in (physics, grid, scene_mod, scenes, validation, diagnostics)]
+    paths += [__file__] + sorted(os.path.join(folder, f) for f in os.listdir(folder)
+                                 if f.endswith(".py"))
+    for path in paths:
+        with open(path, "rb") as f:
+            h.update(f.read())
+    return h.hexdigest()[:12]
+
+
 def case_id(case: dict) -> str:
-    text = json.dumps(case, sort_keys=True)
+    text = json.dumps(case, sort_keys=True) + code_version()
     return f"{case['sweep']}-{hashlib.sha1(text.encode()).hexdigest()[:12]}"
 
 
-def _metric(scene, state, series):
-    """The scene's validation metric (lower is better) and extras, for the final state."""
+def _metric(scene, state, series, frames, initial_energy):
+    """The scene's validation metric (lower is better) and extras.
+
+    dam-break: the front RMS of ``series`` (T, Z); hydrostatic: the layer- and
+    time-averaged pressure error over ``frames`` (the last third of the run);
+    otherwise (the thesis cube, no analytic answer): the mean density deviation
+    |rho/rho0 - 1| of the final state, with the kinetic energy left in the settled
+    pool and the momentum drift as extras.
+    """
     if scene.name == "dam-break":
         T, Z = zip(*series)
         try:
@@ -41,10 +69,27 @@ def _metric(scene, state, series):
         except ValueError as exc:  # a short (stability) run does not reach T = 3
             return None, {"front": series, "note": str(exc)}
     if scene.name == "hydrostatic":
-        e = validation.hydrostatic_errors(state.x, state.p, state.rho, scene)
+        e = validation.hydrostatic_errors(frames, scene)
+        e["predicted_gradient_error"] = 1.0 / physics.lattice_gradient_sum(
+            scene.h, scene.spacing) - 1.0
         return e["pressure_rms"], e
+    m = diagnostics.metrics(state, scene)
+    g = float(np.linalg.norm(scene.gravity))
+    v_scale = math.sqrt(2 * g * (scene.box_max[1] - scene.box_min[1]))
+    extra = {"rho_dev_max": m["rho_max_deviation"], "rho_mean_ratio": m["rho_mean_ratio"],
+             "kinetic_energy_fraction": m["kinetic_energy_j"] / max(initial_energy, 1e-300),
+             "momentum_drift": float(np.linalg.norm(m["momentum_kg_m_s"]))
+             / (scene.n * scene.mass * v_scale)}
     ratio = state.rho.astype(np.float64) / scene.rho0
-    return float(np.abs(ratio - 1).max()), {"rho_mean_ratio": float(ratio.mean())}
+    return float(np.abs(ratio - 1).mean()), extra
+
+
+def _potential_energy(scene) -> float:
+    """m g (mean height above the floor) N of the initial state: the energy scale the
+    kinetic energy left in a settled pool is measured against."""
+    x, _ = scene.initial_state()
+    g = float(np.linalg.norm(scene.gravity))
+    return float(scene.n * scene.mass * g * np.mean(x[:, 1] - scene.box_min[1]))
 
 
 def predicted_bounds(scene) -> dict:
@@ -67,7 +112,7 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
     if os.path.exists(path):
         with open(path) as f:
             return json.load(f)
-    rec = {"case": case, "id": case_id(case), "status": "crashed"}
+    rec = {"case": case, "id": case_id(case), "code_version": code_version(), "status": "crashed"}
     try:
         params = dict(case["params"])
         scene = make_scene(case["scene"], params.pop("n", None), **params)
@@ -77,7 +122,7 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
         rec["driver_info"] = driver.info()
         monitor = Monitor(scene, still=scene.name == "hydrostatic",
                           settle_s=max(2.0 * scene.gravity_ramp_s, 0.5))
-        series, wall, reason = [], 0.0, None
+        series, frames, wall, reason = [], [], 0.0, None
         t_end = case["t_end"]
         a = scene.extra.get("a")
         if a:  # the surge front Z(T), starting from the column at rest
@@ -92,6 +137,8 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
             if a:
                 series.append((float(validation.dimensionless_time(driver.time, scene)),
                                validation.surge_front(state.x, scene)))
+            if scene.name == "hydrostatic" and driver.time >= 2.0 * t_end / 3.0:
+                frames.append(state)  # the settled tank: the last third of the run
             if reason:
                 break
         rec.update(steps=driver.steps_done, t_sim=driver.time, wall_s=wall,
@@ -100,13 +147,14 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
         if reason:
             rec.update(status="diverged", reason=reason, diverged_at_step=driver.steps_done)
         else:
-            err, extra = _metric(scene, state, series)
+            err, extra = _metric(scene, state, series, frames, _potential_energy(scene))
             rec.update(status="ok", error=err, metrics=extra)
         rec["predicted_dt_bounds"] = predicted_bounds(scene)
     except Exception as exc:  # a crashed case is recorded and the sweep goes on
         rec.update(status="crashed", error_message=f"{type(exc).__name__}: {exc}",
                    traceback=traceback.format_exc(limit=5))
     rec["hardware"] = hardware.record()
+    rec["finished_utc"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     os.makedirs(out_dir, exist_ok=True)
     with open(path + ".tmp", "w") as f:
         json.dump(rec, f)
@@ -124,33 +172,71 @@ def _grid(sweep, scene, driver, t_end, **axes):
                "params": dict(zip(names, values))}
 
 
+def _case(sweep, scene, driver, t_end, **params):
+    return {"sweep": sweep, "scene": scene, "driver": driver, "t_end": t_end, "params": params}
+
+
+SWEEPS = ("stability", "stiffness", "accuracy")
+
+
 def cases(name: str, quick: bool = False) -> list[dict]:
-    """The cases of a named sweep (``quick``: a small variant for tests and smoke runs)."""
+    """The cases of a named sweep (``quick``: a small variant for tests and smoke runs).
+
+    stability: (dt, k) in the still tank and (dt, resolution) in the dam break.
+    stiffness: k at the thesis's fixed dt = 0.005 s, in the still tank and the thesis
+        cube: how much stiffness buys how little compression before the run fails.
+    accuracy: the validation scenes and the thesis cube over resolution, h/dx,
+        precision, dt policy, EOS, wall model and driver.
+    """
+    par = "numba-parallel"
     if name == "stability":
-        # (dt, k): still water in the hydrostatic tank (h = 1 m), 1.5 s
+        # (dt, k): still water in the hydrostatic tank (h = 1 m, h/dx = 2), 1.5 s
         dts = [0.0025, 0.005, 0.01, 0.02, 0.04] if not quick else [0.005, 0.02]
         ks = [1e3, 1e4, 1e5] if not quick else [1e4]
-        out = list(_grid("stability", "hydrostatic", "numba-parallel", 1.5 if not quick else 0.5,
-                         n=[1000], dt=dts, k=ks))
+        out = list(_grid("stability", "hydrostatic", par, 1.5 if not quick else 0.5,
+                         n=[1000], dt=dts, k=ks, spacing_factor=[0.5]))
         if not quick:
             # (dt, resolution): the dam break at fixed dt, h = a / (resolution * 0.5)
-            out += list(_grid("stability", "dam-break", "numba-parallel", 0.05,
+            out += list(_grid("stability", "dam-break", par, 0.05,
                               resolution=[8, 12, 16],
                               dt=[1.25e-5, 2.5e-5, 5e-5, 1e-4, 2e-4, 4e-4, 8e-4, 1.6e-3],
                               dt_mode=["fixed"]))
         return out
+    if name == "stiffness":
+        ks = [1e2, 3e2, 1e3, 3e3, 1e4, 3e4, 1e5, 3e5, 1e6] if not quick else [1e3, 1e6]
+        t_end = 3.0 if not quick else 0.5
+        return (list(_grid("stiffness", "hydrostatic", par, t_end, n=[1000], k=ks,
+                           spacing_factor=[0.5]))
+                + list(_grid("stiffness", "thesis-cube", par, t_end, n=[1000], k=ks)))
     if name == "accuracy":
         if quick:
-            return list(_grid("accuracy", "dam-break", "numba-parallel", 0.17,
-                              resolution=[6], spacing_factor=[0.5], precision=["f32"]))
-        out = list(_grid("accuracy", "dam-break", "numba-parallel", 0.17,
-                         resolution=[8, 12, 16], spacing_factor=[0.5, 1 / 1.3],
-                         precision=["f32", "f64"]))
-        out += list(_grid("accuracy", "hydrostatic", "numba-parallel", 2.5,
-                          n=[1000, 8000], spacing_factor=[0.95, 0.5], dt_mode=["fixed", "adaptive"],
-                          eos=["clamped"]))
-        return out
-    raise ValueError(f"unknown sweep {name!r}; choose from stability, accuracy")
+            return [_case("accuracy", "dam-break", par, 0.17, resolution=6, precision="f32"),
+                    _case("accuracy", "hydrostatic", par, 1.5, n=1000, spacing_factor=0.5),
+                    _case("accuracy", "thesis-cube", par, 0.5, n=1000)]
+        db = [_case("accuracy", "dam-break", par, 0.17, resolution=r) for r in (8, 12, 16, 24)]
+        db += [_case("accuracy", "dam-break", par, 0.17, resolution=r, **v)
+               for r in (8, 16)
+               for v in (dict(precision="f64"), dict(boundary="collide"),
+                         dict(spacing_factor=1 / 1.3))]
+        db += [_case("accuracy", "dam-break", "taichi", 0.17, resolution=r) for r in (8, 16)]
+        # hydrostatic: h/dx (the pressure gradient converges with it, not with N), then
+        # N, dt policy, EOS, walls and driver at h/dx = 2
+        hs = [_case("accuracy", "hydrostatic", par, 3.0, n=8000, spacing_factor=sf)
+              for sf in (0.95, 0.6, 0.5, 0.4, 1 / 3)]
+        hs += [_case("accuracy", "hydrostatic", par, 3.0, n=n, spacing_factor=0.5)
+               for n in (1000, 27000)]
+        hs += [_case("accuracy", "hydrostatic", par, 3.0, n=8000, spacing_factor=0.5, **v)
+               for v in (dict(dt_mode="adaptive"), dict(eos="linear"), dict(boundary="collide"),
+                         dict(precision="f64"))]
+        hs += [_case("accuracy", "hydrostatic", "taichi", 3.0, n=8000, spacing_factor=0.5)]
+        # the thesis cube (no analytic answer: the density deviation of the settled pool)
+        tc = [_case("accuracy", "thesis-cube", par, 3.0, n=1000, **v)
+              for v in (dict(), dict(precision="f64"), dict(spacing_factor=0.5),
+                        dict(spacing_factor=0.5, boundary="mirror"),
+                        dict(spacing_factor=0.5, boundary="mirror", dt_mode="adaptive"))]
+        tc += [_case("accuracy", "thesis-cube", d, 3.0, n=1000) for d in ("numba-serial", "taichi")]
+        return db + hs + tc
+    raise ValueError(f"unknown sweep {name!r}; choose from {', '.join(SWEEPS)}")
 
 
 def run_sweep(name: str, out_dir: str, quick: bool = False, progress: bool = True) -> list[dict]:
@@ -168,7 +254,7 @@ def run_sweep(name: str, out_dir: str, quick: bool = False, progress: bool = Tru
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="sph_core.sweep", description=__doc__.splitlines()[0])
-    p.add_argument("name", choices=("stability", "accuracy"))
+    p.add_argument("name", choices=SWEEPS)
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", default="results/sweeps")
     args = p.parse_args(argv)

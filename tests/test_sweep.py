@@ -29,8 +29,21 @@ def test_a_crashing_case_is_recorded_and_does_not_stop_anything(tmp_path):
     assert (tmp_path / f"{rec['id']}.json").exists()
 
 
-def test_quick_accuracy_sweep_measures_the_dam_break_front(tmp_path):
-    (rec,) = sweep.run_sweep("accuracy", str(tmp_path), quick=True, progress=False)
-    assert rec["status"] == "ok" and rec["error"] > 0
-    T, Z = zip(*rec["metrics"]["front"])
+def test_quick_accuracy_sweep_measures_every_scene(tmp_path):
+    recs = {r["case"]["scene"]: r for r in
+            sweep.run_sweep("accuracy", str(tmp_path), quick=True, progress=False)}
+    assert set(recs) == {"dam-break", "hydrostatic", "thesis-cube"}
+    assert all(r["status"] == "ok" and r["error"] > 0 for r in recs.values())
+    T, Z = zip(*recs["dam-break"]["metrics"]["front"])
     assert T[0] == 0 and max(T) > 3 and Z[-1] > Z[0]
+    hs = recs["hydrostatic"]["metrics"]
+    assert hs["predicted_gradient_error"] > 0 and "gradient_error" in hs
+    assert set(recs["thesis-cube"]["metrics"]) >= {"kinetic_energy_fraction", "momentum_drift"}
+
+
+def test_a_record_of_other_code_is_not_taken_for_a_finished_case(tmp_path, monkeypatch):
+    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 0.05,
+            "params": {"n": 100}}
+    first = sweep.run_case(case, str(tmp_path))
+    monkeypatch.setattr(sweep, "code_version", lambda: "another-version")
+    assert sweep.case_id(case) != first["id"]  # a rerun with changed code runs it again

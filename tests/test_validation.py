@@ -59,18 +59,78 @@ def test_run_saves_a_time_series_the_front_can_be_computed_from(tmp_path):
 
 
 def test_hydrostatic_scene_fills_the_tank_and_the_metric_sees_a_wrong_pressure():
-    sc = hydrostatic(1000, precision="f64")
-    x, _ = sc.initial_state()
-    assert sc.gravity_ramp_s == 0.5
+    sc = hydrostatic(1000, precision="f64", jitter=0.0)
+    x, v = sc.initial_state()
+    assert sc.gravity_ramp_s == 0.5 and sc.boundary == "mirror"
     assert np.isclose(x[:, 0].min() - sc.box_min[0], 0.5 * sc.spacing, rtol=0.1)
     assert np.isclose(sc.box_max[0] - x[:, 0].max(), 0.5 * sc.spacing, rtol=0.1)
-    # the exact hydrostatic pressure scores 0; a pressure 10 % too high scores ~0.1 * depth/H
-    surface = x[:, 1][x[:, 1] > x[:, 1].max() - sc.spacing].mean()
+    # the exact hydrostatic pressure (surface half a spacing above the top layer)
+    # scores 0; a gradient 10 % too steep scores 0.1 in gradient_error
+    surface = x[:, 1].max() + 0.5 * sc.spacing
     p_exact = sc.rho0 * 9.81 * (surface - x[:, 1])
-    e = validation.hydrostatic_errors(x, p_exact, np.full(sc.n, sc.rho0), sc)
-    assert e["pressure_rms"] < 1e-12 and e["rho_dev_max"] == 0
-    e2 = validation.hydrostatic_errors(x, 1.1 * p_exact, np.full(sc.n, sc.rho0), sc)
-    assert 0.02 < e2["pressure_rms"] < 0.1
+    rho = np.full(sc.n, sc.rho0)
+    e = validation.hydrostatic_errors(State(x, v, rho, p_exact), sc)
+    assert e["pressure_rms"] < 1e-12 and abs(e["gradient_error"]) < 1e-12
+    assert e["rho_dev_max"] == 0 and e["height_m"] == pytest.approx(sc.extra["depth"])
+    e2 = validation.hydrostatic_errors([State(x, v, rho, 1.1 * p_exact)] * 3, sc)
+    assert e2["gradient_error"] == pytest.approx(0.1)
+    assert 0.03 < e2["pressure_rms"] < 0.1 and e2["pressure_bias"] > 0
+    # layer averaging: zero-mean noise on each particle's pressure cancels in a layer
+    noise = np.random.default_rng(0).normal(scale=0.2 * sc.rho0 * 9.81 * 5, size=sc.n)
+    layer_mean_zero = noise - np.array([noise[np.isclose(x[:, 1], y)].mean() for y in x[:, 1]])
+    e3 = validation.hydrostatic_errors(State(x, v, rho, p_exact + layer_mean_zero), sc)
+    assert e3["pressure_rms"] < 1e-9
+
+
+def test_lattice_gradient_sum_predicts_the_hydrostatic_gradient_error():
+    # S -> 1 as the kernel covers more of the lattice; the thesis's 0.95 h sees ~4 %
+    from sph_core import physics
+
+    s = {sf: physics.lattice_gradient_sum(1.0, sf) for sf in (0.95, 0.5, 1 / 3)}
+    assert 0.04 < s[0.95] < 0.05 and 0.94 < s[0.5] < 0.95 and 0.98 < s[1 / 3] < 1.0
+
+
+def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
+    # Convergence run (make sweep, results/sweeps, on the 2-core VM): at h/dx = 2 the
+    # layer- and time-averaged pressure error is 0.099 / 0.087 / 0.105 for N = 1000 /
+    # 8000 / 27000 and the gradient error 0.118 / 0.087 / -0.030: the error does not
+    # fall with N, it is set by the kernel on the lattice (prediction 1/S - 1 = 0.056;
+    # h/dx = 1.67 gives 0.21, h/dx >= 2.5 pairs up).  The tolerance is the spread of the
+    # run plus half again: pressure RMS < 0.15, gradient error in [-0.1, 0.2].  The
+    # collisions-only tank of the same size, for contrast, settles 35 % low.
+    from sph_core.sweep import run_case
+
+    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 3.0,
+            "params": {"n": 1000, "spacing_factor": 0.5}}
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = run_case(case, tmp)
+    assert rec["status"] == "ok", rec.get("reason")
+    m = rec["metrics"]
+    assert m["pressure_rms"] < 0.15 and -0.1 < m["gradient_error"] < 0.2, m
+    assert m["height_m"] == pytest.approx(5.0, rel=0.05)  # the mirror walls hold the level
+    assert m["rho_dev_mean"] < 0.01  # hydrostatic compression g H / 2k = 0.25 %
+
+
+def test_dam_break_front_within_the_tolerance_set_by_the_convergence_run():
+    # Convergence run (make sweep): the default dam break's front RMS against Martin &
+    # Moyce is 0.144 / 0.181 / 0.212 / 0.240 at resolution 8 / 12 / 16 / 24, and the
+    # curves approach one another (report: RMS to the resolution-24 front); the limit
+    # runs ahead of the experiment (free-slip bed, no gate).  Resolution 8 must stay
+    # within 0.1 of its measured 0.144 and ahead of the column at rest.
+    from sph_core.sweep import run_case
+    import tempfile
+
+    case = {"sweep": "test", "scene": "dam-break", "driver": "numba-parallel", "t_end": 0.17,
+            "params": {"resolution": 8}}
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = run_case(case, tmp)
+    assert rec["status"] == "ok", rec.get("reason")
+    assert 0.044 < rec["error"] < 0.244
+    T, Z = np.array(rec["metrics"]["front"]).T
+    assert np.all(np.diff(Z) > -0.05)  # the front only advances (up to a particle's jitter)
+    assert np.interp(3.0, T, Z) > 3.0
 
 
 def test_too_large_dt_is_detected_and_the_default_is_quiet():
@@ -118,3 +178,59 @@ def test_divergence_reports_nan_escape_and_gas():
     assert divergence(State(x, v, rho, rho * 0), sc) is None
 
 
+
+
+# --- the failure modes of the thesis (4.1), each against its detector ------------------
+
+def _first_alarm(scene, steps=500, every=25, **monitor):
+    d = make_driver("numba-parallel", scene)
+    m = Monitor(scene, **monitor)
+    while d.steps_done < steps:
+        d.step(every)
+        reason = m.check(d.state(), d.time)
+        if reason:
+            return d.steps_done, reason
+    return None
+
+
+def test_poly6_gradient_pressure_clusters_and_the_default_does_not():
+    # The still tank at h = 2 spacings (mirror walls, clamped EOS).  Measured: with the
+    # Poly6 gradient the share of particles within 0.25 spacing of a neighbour goes
+    # 0 -> 2 % (step 200) -> 21 % (300) -> 54 % (500); with the Spiky gradient it stays 0.
+    quiet = _first_alarm(hydrostatic(1000, spacing_factor=0.5, eos="clamped"), still=True)
+    assert quiet is None, quiet
+    fired = _first_alarm(hydrostatic(1000, spacing_factor=0.5, eos="clamped",
+                                     pressure_form="poly6-gradient"), still=True)
+    assert fired is not None and "clustering" in fired[1], fired
+
+
+def _free_droplet(**kw):
+    """A cube of fluid at h = 2 spacings floating in zero gravity, 2.5 h from every wall."""
+    sc = thesis_cube(1000, spacing_factor=0.5, gravity=(0.0, 0.0, 0.0), box_factor=3.0,
+                     k=100.0, **kw)
+    w = sc.block_counts[0] * sc.spacing
+    return sc.replace(block_min=(w + 0.5 * sc.spacing, 0.5 * w + 0.5 * sc.spacing,
+                                 w + 0.5 * sc.spacing))
+
+
+def test_muller_eq10_does_not_conserve_momentum_and_is_detected():
+    # Müller's first pressure force (his Eq. 10) is not pairwise antisymmetric where
+    # pressures differ (the droplet's surface): measured, the droplet self-propels,
+    # |P| / (N m c) = 0.02 after 500 steps against 1e-18 (f64) and 8e-10 (f32) for the
+    # symmetric form.  (The clustering the thesis saw with it does not occur here.)
+    assert _first_alarm(_free_droplet()) is None
+    fired = _first_alarm(_free_droplet(pressure_form="muller-eq10"))
+    assert fired is not None and "momentum" in fired[1], fired
+
+
+def test_spacing_equal_to_h_with_the_volume_mass_is_flagged_at_the_first_check():
+    # The thesis's "explosive start" configuration: spacing = h leaves no neighbour
+    # inside the support, so with the textbook mass rho0 dx^3 the density is the self
+    # term alone, 1.57 rho0, throughout.  Here it does not go on to explode (the Spiky
+    # gradient vanishes at r -> h, so the pressure switches on gently: measured max
+    # speed 6 m/s, the block piles up at 1.57 rho0); the density band flags the state
+    # before anything is timed.  The calibrated default (0.95 h) stays quiet.
+    sc = thesis_cube(1000, spacing_factor=1.0, mass=1000.0 * 1.0**3)
+    fired = _first_alarm(sc, steps=25)
+    assert fired == (25, fired[1]) and "mean rho/rho0 = 1.57" in fired[1], fired
+    assert _first_alarm(thesis_cube(1000), steps=100) is None

@@ -257,28 +257,26 @@ def _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, 
 
 
 @njit(**_inline)
-def _serial_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
+def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
                  i, what):
-    """numba-serial: ``what`` for particle i from its neighbours and (mirror walls) ghosts."""
-    s0, s1, s2, count = _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, True,
-                              cell_start, cell_end, 0, i, (x[i, 0], x[i, 1], x[i, 2]),
-                              (v[i, 0], v[i, 1], v[i, 2]), i, what)
-    if P.mirror:
-        t0, t1, t2 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, True,
-                                 cell_start, cell_end, 0, i, what)
-        s0 += t0
-        s1 += t1
-        s2 += t2
-    return s0, s1, s2, count
+    """numba-serial: ``what`` for particle i from its own neighbours."""
+    return _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, True, cell_start,
+                 cell_end, 0, i, (x[i, 0], x[i, 1], x[i, 2]), (v[i, 0], v[i, 1], v[i, 2]), i,
+                 what)
 
 
 @njit(**_opts)
 def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
                    counts):
-    """Density (Poly6, self term included), then pressure (EOS), particle by particle."""
+    """Density (Poly6, self term included; mirror ghosts in a second pass), then
+    pressure (EOS), particle by particle."""
     for i in range(x.shape[0]):
-        rho[i], _, _, counts[i] = _serial_sums(x, v, rho, p, P, hash_id, layout, mask, cells,
+        rho[i], _, _, counts[i] = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells,
                                                order, cell_start, cell_end, i, 0)
+    if P.mirror:
+        for i in range(x.shape[0]):
+            rho[i] += _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, True,
+                                  cell_start, cell_end, 0, i, 0)[0]
     for i in range(x.shape[0]):
         p[i] = pressure(rho[i], P.rho0, P.k, P.p_min)
 
@@ -286,7 +284,8 @@ def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_st
 @njit(**_opts)
 def serial_forces(x, v, rho, p, acc, P, hash_id, layout, mask, cells, order, cell_start,
                   cell_end):
-    """Accelerations: cleared to gravity, then the pressure walk, then the viscosity walk."""
+    """Accelerations: cleared to gravity, then the pressure walk, then the viscosity walk
+    (each followed, for mirror walls, by a pass over the ghosts)."""
     n = x.shape[0]
     for i in range(n):
         acc[i, 0] = P.gx
@@ -294,11 +293,18 @@ def serial_forces(x, v, rho, p, acc, P, hash_id, layout, mask, cells, order, cel
         acc[i, 2] = P.gz
     for what in (1, 2):
         for i in range(n):
-            s0, s1, s2, _ = _serial_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order,
+            s0, s1, s2, _ = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order,
                                          cell_start, cell_end, i, what)
             acc[i, 0] += s0
             acc[i, 1] += s1
             acc[i, 2] += s2
+        if P.mirror:
+            for i in range(n):
+                t0, t1, t2 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order,
+                                         True, cell_start, cell_end, 0, i, what)
+                acc[i, 0] += t0
+                acc[i, 1] += t1
+                acc[i, 2] += t2
 
 
 @njit(**_opts)
@@ -396,15 +402,21 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
                         count, rho_i = _scan(x, P, cells, i, start[k], start[k + 1],
                                              target, target, nbr, count, rho_i)
         nbr_count[i] = count
-        if P.mirror:
-            rho_i += _ghost_sums(x, x, rho, p, P, hash_id, layout, mask, cells, cells, False,
-                                 start, start, 1, i, 0)[0]
         rho[i] = rho_i
         p[i] = pressure(rho_i, P.rho0, P.k, P.p_min)
 
 
 @njit(parallel=True, **_fast)
-def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count, hash_id, layout, mask, start, cells):
+def parallel_ghost_density(x, rho, p, P, hash_id, layout, mask, start, cells):
+    """Mirror walls: the ghosts' density, then the EOS again; x is sorted by key."""
+    for i in prange(x.shape[0]):
+        rho[i] += _ghost_sums(x, x, rho, p, P, hash_id, layout, mask, cells, cells, False,
+                              start, start, 1, i, 0)[0]
+        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min)
+
+
+@njit(parallel=True, **_fast)
+def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
     """Gravity + symmetric pressure + viscosity accelerations over the neighbour list."""
     for i in prange(x.shape[0]):
         ax = P.gx
@@ -426,16 +438,21 @@ def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count, hash_id, layout, mask,
             ax += fp * rx + fv * (v[j, 0] - v[i, 0])
             ay += fp * ry + fv * (v[j, 1] - v[i, 1])
             az += fp * rz + fv * (v[j, 2] - v[i, 2])
-        if P.mirror:
-            for what in (1, 2):
-                t0, t1, t2 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells,
-                                         False, start, start, 1, i, what)
-                ax += t0
-                ay += t1
-                az += t2
         acc[i, 0] = ax
         acc[i, 1] = ay
         acc[i, 2] = az
+
+
+@njit(parallel=True, **_fast)
+def parallel_ghost_forces(x, v, rho, p, acc, P, hash_id, layout, mask, start, cells):
+    """Mirror walls: add the ghosts' pressure and viscosity accelerations."""
+    for i in prange(x.shape[0]):
+        for what in (1, 2):
+            t0, t1, t2 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells,
+                                     False, start, start, 1, i, what)
+            acc[i, 0] += t0
+            acc[i, 1] += t1
+            acc[i, 2] += t2
 
 
 @njit(parallel=True, **_fast)
@@ -598,14 +615,19 @@ class NumbaParallel(_NumbaDriver):
                              self.mask, self.start, self.cells, self.nbr, self.nbr_count)
             most = int(self.nbr_count.max())
             if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
-                return
+                break
             # the list overflowed: grow it and redo the pass (rare: it only grows)
             self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
+        if self.P.mirror:
+            parallel_ghost_density(self.x, self.rho, self.p, self.P, self.hash_id, self.layout,
+                                   self.mask, self.start, self.cells)
 
     def _forces(self):
-        parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self._forces_params(),
-                        self.nbr, self.nbr_count, self.hash_id, self.layout, self.mask,
-                        self.start, self.cells)
+        P = self._forces_params()
+        parallel_forces(self.x, self.v, self.rho, self.p, self.acc, P, self.nbr, self.nbr_count)
+        if P.mirror:
+            parallel_ghost_forces(self.x, self.v, self.rho, self.p, self.acc, P, self.hash_id,
+                                  self.layout, self.mask, self.start, self.cells)
 
     def _integrate(self):
         parallel_integrate(self.x, self.v, self.acc, self._integrate_params())
