@@ -247,12 +247,16 @@ def plot_stiffness(df: pd.DataFrame, out: Path) -> list[Path]:
         return [_save(fig, out / "fig_stiffness.png")]
 
 
+SERIES_AXES = ("p_n", "p_spacing_factor", "p_resolution")
+
+
 def _series(df, scene):
-    """The default-configuration resolution series of a scene in the accuracy sweep."""
-    acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene) & (df["status"] == "ok")
-             & (df["driver"] == "numba-parallel") & (df["precision"] == "f32")
-             & (df["boundary"] == "mirror")]
-    return acc
+    """The accuracy cases of a scene in its default configuration (numba-parallel, only
+    N, h/dx or the resolution swept): the convergence series."""
+    acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene)
+             & (df["driver"] == "numba-parallel")]
+    others = [c for c in acc.columns if c.startswith("p_") and c not in SERIES_AXES]
+    return acc[acc[others].isna().all(axis=1)] if others else acc
 
 
 def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
@@ -261,7 +265,8 @@ def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
     from sph_core import validation
 
     acc = _series(df, "dam-break")
-    acc = acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()]
+    acc = acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()
+              & (acc["status"] == "ok")]
     if acc.empty:
         return pd.DataFrame()
     acc = acc.sort_values("p_resolution")
@@ -281,19 +286,19 @@ def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def hydrostatic_convergence(df: pd.DataFrame) -> pd.DataFrame:
-    """Pressure errors of the still tank against h/dx (N = 8000), beside the lattice's
+    """Pressure errors of the still tank against h/dx and N, beside the lattice's
     prediction of the gradient error, 1/S - 1 (physics.lattice_gradient_sum)."""
     acc = _series(df, "hydrostatic")
-    acc = acc[(acc["eos"] == "clamped") & (acc["dt_mode"] == "fixed")]
     rows = []
     for _, r in acc.sort_values(["n", "spacing_factor"], ascending=[True, False]).iterrows():
         m = r["metrics"]
-        rows.append({"N": r["n"], "h/dx": 1 / r["spacing_factor"],
+        rows.append({"N": r["n"], "h/dx": 1 / r["spacing_factor"], "status": r["status"],
                      "pressure RMS / rho0 g H": r["error"], "bias": m.get("pressure_bias"),
                      "gradient error": m.get("gradient_error"),
                      "predicted gradient error 1/S - 1": m.get("predicted_gradient_error"),
                      "mean |rho/rho0 - 1|": m.get("rho_dev_mean"), "H [m]": m.get("height_m"),
-                     "cost ms/sim s": r["cost_ms_per_sim_s"]})
+                     "cost ms/sim s": r["cost_ms_per_sim_s"],
+                     "detector": r["reason"] if r["status"] != "ok" else ""})
     return pd.DataFrame(rows)
 
 
@@ -306,7 +311,8 @@ def plot_convergence(df: pd.DataFrame, out: Path) -> list[Path]:
 
     paths = []
     acc = _series(df, "dam-break")
-    acc = acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()]
+    acc = acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()
+              & (acc["status"] == "ok")]
     if not acc.empty:
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
@@ -322,7 +328,7 @@ def plot_convergence(df: pd.DataFrame, out: Path) -> list[Path]:
             ax.legend(fontsize=8)
             paths.append(_save(fig, out / "fig_dam_break_fronts.png"))
     tab = hydrostatic_convergence(df)
-    tab = tab[tab["N"] == 8000] if not tab.empty else tab
+    tab = tab[(tab["N"] == 8000) & (tab["status"] == "ok")] if not tab.empty else tab
     if len(tab) > 1:
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()

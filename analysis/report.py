@@ -58,8 +58,10 @@ def accuracy_section(sweeps: Path, out: Path, problems: list) -> list[str]:
               f"driver {', '.join(sorted(set(df['driver'])))}). Each case is one run with its own "
               "record (scene, driver, hardware, status). Unstable = a detector fired: non-finite "
               "values, a particle outside the box, speed above 5 max(c, sqrt(2 g H_box)), "
-              "max rho/rho0 > 3, more than 20 % of particles within 0.25 spacing of a neighbour, "
-              "or (still water) kinetic energy growing 10x after settling.", ""]
+              "max rho/rho0 > 3, mean rho/rho0 > 1.5, more than 20 % of particles within 0.25 "
+              "spacing of a neighbour, (still water) kinetic energy growing 10x after settling "
+              "and above 1 % of the column's potential energy, or (zero gravity, no wall "
+              "contact) a change of the total momentum.", ""]
     st = accuracy.stability_table(df)
     figs = accuracy.plot_stability(df, out) + accuracy.plot_speed_accuracy(df, out)
     stiff_figs = accuracy.plot_stiffness(df, out)

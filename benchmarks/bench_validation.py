@@ -9,8 +9,7 @@ CASES = {
     "dam-break": {"sweep": "asv", "scene": "dam-break", "driver": "numba-parallel",
                   "t_end": 0.17, "params": {"resolution": 8}},
     "hydrostatic": {"sweep": "asv", "scene": "hydrostatic", "driver": "numba-parallel",
-                    "t_end": 2.5, "params": {"n": 1000, "eos": "clamped", "spacing_factor": 0.5,
-                                             "dt_mode": "adaptive"}},
+                    "t_end": 3.0, "params": {"n": 1000, "spacing_factor": 0.5}},
 }
 
 
@@ -33,7 +32,12 @@ class Validation:
 
     def track_hydrostatic_pressure_error(self, cache):
         return self._error(cache, "hydrostatic")
-    track_hydrostatic_pressure_error.unit = "pressure RMS / (rho0 g H)"
+    track_hydrostatic_pressure_error.unit = "layer-averaged pressure RMS / (rho0 g H)"
+
+    def track_hydrostatic_gradient_error(self, cache):
+        self._error(cache, "hydrostatic")
+        return cache["hydrostatic"]["metrics"]["gradient_error"]
+    track_hydrostatic_gradient_error.unit = "(dp/d depth) / (rho0 g) - 1"
 
     def track_dam_break_cost(self, cache):
         return cache["dam-break"].get("cost_ms_per_sim_s")

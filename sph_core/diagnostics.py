@@ -100,14 +100,15 @@ class Monitor:
     Still water has failed when, after ``settle_s``, its kinetic energy exceeds
     ``ke_growth`` times its smallest value since then *and* ``ke_fraction`` of the
     column's potential energy (N m g times the mean height above the floor): the
-    second condition keeps a tank that has settled to almost nothing from tripping
-    on a ratio of two tiny energies.  Momentum: ``|P - P0|`` above ``momentum_tol``
+    second condition keeps a tank that has settled to almost nothing, or a soft one
+    still swinging gently (measured: k = 1e3, 0.35 %), from tripping on a ratio of two
+    small energies.  Momentum: ``|P - P0|`` above ``momentum_tol``
     times N m c (c = sqrt(k)), P0 that of ``initial`` (default the scene's initial
     state).
     """
 
     def __init__(self, scene: Scene, still: bool = False, settle_s: float = 1.0,
-                 ke_growth: float = 10.0, ke_fraction: float = 1e-3,
+                 ke_growth: float = 10.0, ke_fraction: float = 1e-2,
                  momentum_tol: float = 1e-6, initial=None, criteria: Criteria = Criteria()):
         self.scene, self.still, self.settle_s, self.ke_growth = scene, still, settle_s, ke_growth
         self.criteria = criteria

@@ -226,7 +226,7 @@ def cases(name: str, quick: bool = False) -> list[dict]:
         hs += [_case("accuracy", "hydrostatic", par, 3.0, n=n, spacing_factor=0.5)
                for n in (1000, 27000)]
         hs += [_case("accuracy", "hydrostatic", par, 3.0, n=8000, spacing_factor=0.5, **v)
-               for v in (dict(dt_mode="adaptive"), dict(eos="linear"), dict(boundary="collide"),
+               for v in (dict(dt_mode="adaptive"), dict(eos="clamped"), dict(boundary="collide"),
                          dict(precision="f64"))]
         hs += [_case("accuracy", "hydrostatic", "taichi", 3.0, n=8000, spacing_factor=0.5)]
         # the thesis cube (no analytic answer: the density deviation of the settled pool)
