@@ -210,7 +210,7 @@ def cases(name: str, quick: bool = False) -> list[dict]:
                 + list(_grid("stiffness", "thesis-cube", par, t_end, n=[1000], k=ks)))
     if name == "accuracy":
         if quick:
-            return [_case("accuracy", "dam-break", par, 0.17, resolution=6, precision="f32"),
+            return [_case("accuracy", "dam-break", par, 0.17, resolution=6),
                     _case("accuracy", "hydrostatic", par, 1.5, n=1000, spacing_factor=0.5),
                     _case("accuracy", "thesis-cube", par, 0.5, n=1000)]
         db = [_case("accuracy", "dam-break", par, 0.17, resolution=r) for r in (8, 12, 16, 24)]

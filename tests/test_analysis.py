@@ -106,16 +106,22 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path):
     from sph_core import sweep
 
     sweeps = tmp_path / "sweeps"
-    for name in ("stability", "accuracy"):
+    for name in sweep.SWEEPS:
         sweep.run_sweep(name, str(sweeps), quick=True, progress=False)
     df, problems = accuracy.load_sweeps(sweeps)
-    assert problems == [] and len(df) == 3
+    assert problems == [] and len(df) == 2 + 4 + 3
     st = accuracy.stability_table(df)
     row = st[st["scene"] == "hydrostatic"].iloc[0]
     assert row["largest stable dt"] == 0.005 and row["smallest unstable dt"] == 0.02
     assert row["predicted dt (min of CFL, viscous, force)"] == pytest.approx(0.25 * 0.5 / 100.0)
     ch = accuracy.cheapest(df)
-    assert list(ch["scene"]) == ["dam-break"] and ch["best error"].iloc[0] > 0
+    assert list(ch["scene"]) == ["dam-break", "hydrostatic", "thesis-cube"]
+    assert (ch["best error"] > 0).all()
+    stiff = accuracy.stiffness_table(df)
+    assert set(stiff["scene"]) == {"hydrostatic", "thesis-cube"}
+    assert not stiff["predicted stable"].any()  # k >= 1e3 at dt = 0.005 s: beyond the bound
     report.build(FIXTURE, tmp_path / "out", sweeps)
     text = (tmp_path / "out" / "README.md").read_text()
-    assert "Stability boundary" in text and (tmp_path / "out" / "fig_stability_hydrostatic.png").exists()
+    assert "Stability boundary" in text and "Stiffness at the thesis" in text
+    for fig in ("fig_stability_hydrostatic", "fig_stiffness", "fig_dam_break_fronts"):
+        assert (tmp_path / "out" / f"{fig}.png").exists()
