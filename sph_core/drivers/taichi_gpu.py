@@ -305,6 +305,47 @@ def _image(xi, vi, img, lo: ti.template(), hi: ti.template(), h):
     return q, u, s, ok
 
 
+@ti.func
+def _walk(i, q, u, self_j, x: ti.template(), v: ti.template(), rho: ti.template(),
+          p: ti.template(), order: ti.template(), cells: ti.template(), start: ti.template(),
+          end: ti.template(), gg, h, h2, c6, cs, cv, c6g, form, mass, mu,
+          hash_id: ti.template(), counting: ti.template(), density: ti.template(),
+          with_pressure: ti.template(), with_viscosity: ti.template()):
+    """The particles within h of the point q (27 cells) seen from particle i: returns
+    (rho, neighbours, 0, 0) for ``density``, else the pressure and/or viscosity
+    acceleration (x, y, z, 0).  q, u: x[i] and v[i] (self_j = i) or one of i's images
+    in the walls (self_j = -1: the particle's own ghost counts)."""
+    out = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    c = _cell_of(q, h)
+    for dz, dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
+        cc = c + ti.Vector([dx, dy, dz])
+        target = _id(cc, gg)
+        b0, b1 = _bucket(_key(cc, gg, hash_id), start, end, counting)
+        for s in range(b0, b1):
+            j = s
+            if ti.static(not counting):
+                j = order[s]
+            if cells[j] == target:
+                r = q - x[j]
+                r2 = r.dot(r)
+                if ti.static(density):
+                    if r2 < h2:
+                        out[0] += mass * poly6(r2, h2, c6)
+                        if j != self_j:
+                            out[1] += 1.0
+                elif j != self_j and 0 < r2 < h2:
+                    rl = ti.sqrt(r2)
+                    a = ti.Vector([0.0, 0.0, 0.0])
+                    if ti.static(with_pressure):
+                        a += pressure_pair_factor(form, mass, p[i], rho[i], p[j], rho[j],
+                                                  rl, r2, h, h2, cs, c6g) * r
+                    if ti.static(with_viscosity):
+                        a += viscosity_acceleration_factor(
+                            mu, rho[i], mass, rho[j], viscosity_laplacian(rl, h, cv)) * (v[j] - u)
+                    out += ti.Vector([a[0], a[1], a[2], 0.0])
+    return out
+
+
 @ti.kernel
 def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarray(),
               nb: ti.types.ndarray(), order: ti.types.ndarray(), cells: ti.types.ndarray(),
@@ -320,24 +361,13 @@ def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarra
         count = 0
         for img in range(images):
             q, _u, _s, ok = _image(x[i], x[i], img, lo, hi, h)
-            self_j = i if img == 0 else -1  # a particle's own ghost counts
             if ok:
-                c = _cell_of(q, h)
-                for dz, dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
-                    cc = c + ti.Vector([dx, dy, dz])
-                    target = _id(cc, gg)
-                    b0, b1 = _bucket(_key(cc, gg, hash_id), start, end, counting)
-                    for s in range(b0, b1):
-                        j = s
-                        if ti.static(not counting):
-                            j = order[s]
-                        if cells[j] == target:
-                            r = q - x[j]
-                            r2 = r.dot(r)
-                            if r2 < h2:
-                                acc += mass * poly6(r2, h2, c6)
-                                if img == 0 and j != self_j:
-                                    count += 1
+                w = _walk(i, q, x[i], i if img == 0 else -1, x, x, rho, p, order, cells,
+                          start, end, gg, h, h2, c6, 0.0, 0.0, 0.0, 0, mass, 0.0, hash_id,
+                          counting, True, False, False)
+                acc += w[0]
+                if img == 0:
+                    count = ti.cast(w[1], ti.i32)
         rho[i] = acc
         p[i] = pressure(acc, rho0, k_eos, p_min)
         nb[i] = count
@@ -364,31 +394,11 @@ def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray
         a = ti.Vector([0.0, 0.0, 0.0])
         for img in range(images):
             q, u, sgn, ok = _image(x[i], v[i], img, lo, hi, h)
-            self_j = i if img == 0 else -1
             if ok:
-                c = _cell_of(q, h)
-                b = ti.Vector([0.0, 0.0, 0.0])
-                for dz, dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
-                    cc = c + ti.Vector([dx, dy, dz])
-                    target = _id(cc, gg)
-                    b0, b1 = _bucket(_key(cc, gg, hash_id), start, end, counting)
-                    for s in range(b0, b1):
-                        j = s
-                        if ti.static(not counting):
-                            j = order[s]
-                        if cells[j] == target and j != self_j:
-                            r = q - x[j]
-                            r2 = r.dot(r)
-                            if 0 < r2 < h2:
-                                rl = ti.sqrt(r2)
-                                if ti.static(with_pressure):
-                                    b += pressure_pair_factor(form, mass, p[i], rho[i], p[j],
-                                                              rho[j], rl, r2, h, h2, cs, c6g) * r
-                                if ti.static(with_viscosity):
-                                    b += viscosity_acceleration_factor(
-                                        mu, rho[i], mass, rho[j],
-                                        viscosity_laplacian(rl, h, cv)) * (v[j] - u)
-                a += sgn * b  # x_i - T x_b = R (T x_i - x_b)
+                w = _walk(i, q, u, i if img == 0 else -1, x, v, rho, p, order, cells, start,
+                          end, gg, h, h2, 0.0, cs, cv, c6g, form, mass, mu, hash_id, counting,
+                          False, with_pressure, with_viscosity)
+                a += sgn * ti.Vector([w[0], w[1], w[2]])  # x_i - T x_b = R (T x_i - x_b)
         acc[i] += a
 
 
