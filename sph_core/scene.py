@@ -47,9 +47,9 @@ class Scene:
     Model options (defaults = the thesis's algorithm): ``hash`` (cell key),
     ``table_size``, ``gravity_ramp_s``, ``dt_mode``/``cfl`` (adaptive time
     step), ``pressure_form`` (failure studies), ``eos`` (``clamped``: p >= 0) and
-    ``boundary`` (``mirror``: the walls also act as mirrored fluid in the density
-    and pressure sums: ghost particles; ``collide``, the thesis's, only reflects
-    particles).
+    ``boundary`` (``collide``, the thesis's: box collisions only; ``mirror``: also
+    ghost particles, the mirror images of the particles near a wall, in the density,
+    pressure and viscosity sums).
     ``extra`` holds scene metadata (``a``, ``wall_x``, ...) stored at the top
     level of the JSON.
 
@@ -84,7 +84,7 @@ class Scene:
     cfl: float = 1.0  # multiplies the three time-step bounds in adaptive mode
     pressure_form: str = "symmetric"  # physics.PRESSURE_FORMS; the others reproduce failures
     eos: str = "linear"  # "clamped": p = max(k (rho - rho0), 0)
-    boundary: str = "collide"  # "mirror": walls as mirrored fluid too (physics.BOUNDARIES)
+    boundary: str = "collide"  # "mirror": ghost particles at the walls (physics.BOUNDARIES)
     extra: dict = field(default_factory=dict)  # EXTRA_KEYS, flattened into the JSON
 
     # ------------------------------------------------------------------ checks
@@ -147,6 +147,9 @@ class Scene:
             if extent < 2 * self.h:
                 raise ValueError(f"boundary='mirror' needs a box at least 2 h = {2 * self.h:g} m "
                                  f"wide on every axis, got {extent:g} m")
+            if any(self.box_velocity):
+                raise ValueError("boundary='mirror' needs a static box (box_velocity = 0), "
+                                 f"got {self.box_velocity}")
         unknown = sorted(set(self.extra) - set(EXTRA_KEYS))
         if unknown:
             raise ValueError(f"unknown scene metadata {unknown}; known: {sorted(EXTRA_KEYS)}")

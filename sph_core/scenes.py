@@ -88,7 +88,8 @@ def hydrostatic(n: int = 1000, **overrides) -> Scene:
     water.  Gravity is ramped in over ``gravity_ramp_s`` (default 0.5 s) so the
     column settles instead of dropping; the walls are mirror walls
     (``boundary="mirror"``: with collisions only, the wall layers miss a fifth of
-    their kernel and the tank settles 35 % below its height at h = 2 spacings).
+    their kernel; measured at h = 2 spacings, N = 1000, the tank then settles 36 %
+    below its height with the clamped EOS).
     Other parameters as the thesis cube.
     """
     overrides.setdefault("gravity_ramp_s", 0.5)
@@ -121,8 +122,9 @@ def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
     and the column bursts); k such that c = 10 sqrt(2 g 2a) (~1 % compression at
     the collapse speed); mu = 0.1 Pa s; adaptive time step (the fixed 0.005 s is
     ~100 times the CFL bound at this h); mirror walls (with collisions only, the
-    under-dense bed layer spurts ahead and the front error grows with resolution).  ``n`` follows from the resolution
-    (resolution * 2 resolution * slab) and may not be given.
+    under-dense bed layer spurts ahead and the front error grows with resolution).
+    ``n`` follows from the resolution (resolution * 2 resolution * slab) and may not
+    be given.
     """
     if n is not None:
         raise ValueError("dam-break: the particle count follows from --resolution; do not give n")

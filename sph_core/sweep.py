@@ -216,15 +216,16 @@ def cases(name: str, quick: bool = False) -> list[dict]:
         db = [_case("accuracy", "dam-break", par, 0.17, resolution=r) for r in (8, 12, 16, 24)]
         db += [_case("accuracy", "dam-break", par, 0.17, resolution=r, **v)
                for r in (8, 16)
-               for v in (dict(precision="f64"), dict(boundary="collide"),
-                         dict(spacing_factor=1 / 1.3))]
+               for v in (dict(precision="f64"), dict(boundary="collide"))]
+        db += [_case("accuracy", "dam-break", par, 0.17, resolution=r, spacing_factor=1 / 1.3)
+               for r in (8, 12, 16, 24)]
         db += [_case("accuracy", "dam-break", "taichi", 0.17, resolution=r) for r in (8, 16)]
         # hydrostatic: h/dx (the pressure gradient converges with it, not with N), then
         # N, dt policy, EOS, walls and driver at h/dx = 2
         hs = [_case("accuracy", "hydrostatic", par, 3.0, n=8000, spacing_factor=sf)
               for sf in (0.95, 0.6, 0.5, 0.4, 1 / 3)]
-        hs += [_case("accuracy", "hydrostatic", par, 3.0, n=n, spacing_factor=0.5)
-               for n in (1000, 27000)]
+        hs += [_case("accuracy", "hydrostatic", par, 3.0, n=n, spacing_factor=0.5, **v)
+               for n in (1000, 27000) for v in (dict(), dict(eos="clamped"))]
         hs += [_case("accuracy", "hydrostatic", par, 3.0, n=8000, spacing_factor=0.5, **v)
                for v in (dict(dt_mode="adaptive"), dict(eos="clamped"), dict(boundary="collide"),
                          dict(precision="f64"))]

@@ -92,3 +92,14 @@ def test_initial_state_is_seeded():
     b, _ = thesis_cube(500, seed=1).initial_state()
     c, _ = thesis_cube(500, seed=2).initial_state()
     assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_mirror_walls_need_a_static_box_at_least_2h_wide():
+    from sph_core.scenes import hydrostatic
+
+    with pytest.raises(ValueError, match="at least 2 h"):
+        hydrostatic(8, h=1.0, spacing_factor=0.95)  # a 2-particle-wide tank: 1.9 m < 2 h
+    with pytest.raises(ValueError, match="static box"):
+        thesis_cube(100, boundary="mirror", box_velocity=(1.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="boundary must be one of"):
+        thesis_cube(100, boundary="ghosts")
