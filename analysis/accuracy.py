@@ -206,7 +206,7 @@ def stiffness_table(df: pd.DataFrame) -> pd.DataFrame:
                      "dt [s]": r["dt"], "predicted dt bound [s]": r["predicted_dt"],
                      "predicted stable": bool(r["dt"] <= r["predicted_dt"]),
                      "measured": r["status"],
-                     "mean |rho/rho0 - 1|": _compression(r) if r["status"] == "ok" else np.nan,
+                     "mean abs(rho/rho0 - 1)": _compression(r) if r["status"] == "ok" else np.nan,
                      "detector": r["reason"] if r["status"] != "ok" else ""})
     return pd.DataFrame(rows)
 
@@ -225,10 +225,10 @@ def plot_stiffness(df: pd.DataFrame, out: Path) -> list[Path]:
         fig, ax = plt.subplots()
         for (scene, g), color in zip(tab.groupby("scene"), ("tab:blue", "tab:orange")):
             ok = g[g["measured"] == "ok"]
-            ax.plot(ok["k [m^2/s^2]"], ok["mean |rho/rho0 - 1|"], "o-", color=color,
+            ax.plot(ok["k [m^2/s^2]"], ok["mean abs(rho/rho0 - 1)"], "o-", color=color,
                     label=f"{scene}: stable")
             bad = g[g["measured"] != "ok"]
-            ymax = np.nanmax(tab["mean |rho/rho0 - 1|"]) if ok.size else 1.0
+            ymax = np.nanmax(tab["mean abs(rho/rho0 - 1)"]) if ok.size else 1.0
             ax.scatter(bad["k [m^2/s^2]"], np.full(len(bad), ymax * 2), marker="x", s=70,
                        color=color, label=f"{scene}: unstable (detector fired)")
             pred_bad = g[~g["predicted stable"]]["k [m^2/s^2]"]
@@ -240,7 +240,7 @@ def plot_stiffness(df: pd.DataFrame, out: Path) -> list[Path]:
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("stiffness k [m^2/s^2] (c = sqrt(k))")
-        ax.set_ylabel("mean |rho/rho0 - 1|")
+        ax.set_ylabel("mean abs(rho/rho0 - 1)")
         r0 = df[df["sweep"] == "stiffness"].iloc[0]
         ax.set_title(f"Stiffness at the fixed dt = {r0['dt']:g} s ({r0['machine']}, {r0['driver']})")
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
@@ -278,7 +278,7 @@ def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
     for _, r in acc.iterrows():
         T, Z = np.array(r["metrics"]["front"]).T
         diff = np.interp(ref, T, Z) - np.interp(ref, Tf, Zf)
-        rows.append({"resolution": int(r["p_resolution"]), "N": r["n"],
+        rows.append({"resolution": int(r["p_resolution"]), "N": int(r["n"]),
                      "front RMS vs experiment": r["error"],
                      f"RMS vs resolution {int(finest['p_resolution'])}": float(np.sqrt(np.mean(diff**2))),
                      "cost ms/sim s": r["cost_ms_per_sim_s"]})
@@ -292,11 +292,11 @@ def hydrostatic_convergence(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for _, r in acc.sort_values(["n", "spacing_factor"], ascending=[True, False]).iterrows():
         m = r["metrics"]
-        rows.append({"N": r["n"], "h/dx": 1 / r["spacing_factor"], "status": r["status"],
+        rows.append({"N": int(r["n"]), "h/dx": 1 / r["spacing_factor"], "status": r["status"],
                      "pressure RMS / rho0 g H": r["error"], "bias": m.get("pressure_bias"),
                      "gradient error": m.get("gradient_error"),
                      "predicted gradient error 1/S - 1": m.get("predicted_gradient_error"),
-                     "mean |rho/rho0 - 1|": m.get("rho_dev_mean"), "H [m]": m.get("height_m"),
+                     "mean abs(rho/rho0 - 1)": m.get("rho_dev_mean"), "H [m]": m.get("height_m"),
                      "cost ms/sim s": r["cost_ms_per_sim_s"],
                      "detector": r["reason"] if r["status"] != "ok" else ""})
     return pd.DataFrame(rows)

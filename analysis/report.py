@@ -20,6 +20,9 @@ from .load import load_results
 def _md(df: pd.DataFrame, floatfmt=".2f") -> str:
     if df is None or df.empty:
         return "_(no data)_"
+    esc = lambda v: v.replace("|", "\\|") if isinstance(v, str) else v  # noqa: E731
+    df = df.rename(columns=lambda c: esc(str(c)))
+    df = df.apply(lambda col: col.map(esc) if not pd.api.types.is_numeric_dtype(col) else col)
     return df.to_markdown(floatfmt=floatfmt)
 
 

@@ -92,8 +92,8 @@ def test_lattice_gradient_sum_predicts_the_hydrostatic_gradient_error():
 
 def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
     # Convergence run (make sweep, results/sweeps, on the 2-core VM): at h/dx = 2 the
-    # layer- and time-averaged pressure error is 0.099 / 0.087 / 0.105 for N = 1000 /
-    # 8000 / 27000 and the gradient error 0.118 / 0.087 / -0.030: the error does not
+    # layer- and time-averaged pressure error is 0.089 / 0.086 / 0.102 for N = 1000 /
+    # 8000 / 27000 and the gradient error 0.112 / 0.086 / -0.028: the error does not
     # fall with N, it is set by the kernel on the lattice (prediction 1/S - 1 = 0.056;
     # h/dx = 1.67 gives 0.21, h/dx >= 2.5 pairs up).  The tolerance is the spread of the
     # run plus half again: pressure RMS < 0.15, gradient error in [-0.1, 0.2].  The
@@ -115,10 +115,10 @@ def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
 
 def test_dam_break_front_within_the_tolerance_set_by_the_convergence_run():
     # Convergence run (make sweep): the default dam break's front RMS against Martin &
-    # Moyce is 0.144 / 0.181 / 0.212 / 0.240 at resolution 8 / 12 / 16 / 24, and the
-    # curves approach one another (report: RMS to the resolution-24 front); the limit
-    # runs ahead of the experiment (free-slip bed, no gate).  Resolution 8 must stay
-    # within 0.1 of its measured 0.144 and ahead of the column at rest.
+    # Moyce is 0.140 / 0.189 / 0.215 / 0.236 at resolution 8 / 12 / 16 / 24, and the
+    # curves approach one another (RMS to the resolution-24 front 0.103 / 0.051 /
+    # 0.023); the limit runs ahead of the experiment (free-slip bed, no gate).
+    # Resolution 8 must stay within 0.1 of its measured 0.140 and ahead of the column.
     from sph_core.sweep import run_case
     import tempfile
 
@@ -127,7 +127,7 @@ def test_dam_break_front_within_the_tolerance_set_by_the_convergence_run():
     with tempfile.TemporaryDirectory() as tmp:
         rec = run_case(case, tmp)
     assert rec["status"] == "ok", rec.get("reason")
-    assert 0.044 < rec["error"] < 0.244
+    assert 0.04 < rec["error"] < 0.24
     T, Z = np.array(rec["metrics"]["front"]).T
     assert np.all(np.diff(Z) > -0.05)  # the front only advances (up to a particle's jitter)
     assert np.interp(3.0, T, Z) > 3.0
