@@ -67,6 +67,9 @@ def _add_scene_args(p):
                    help="initial spacing / h (thesis 0.95; 0.5 gives ~30 neighbours)")
     p.add_argument("--k", type=_positive_float, help="EOS stiffness k in m^2/s^2 (c = sqrt(k))")
     p.add_argument("--eos", choices=("linear", "clamped"), help="clamped: p >= 0")
+    p.add_argument("--boundary", choices=("collide", "mirror"),
+                   help="walls: collide (thesis: reflection only) or mirror (ghost particles; "
+                   "the default of hydrostatic and dam-break)")
     p.add_argument("--dt-mode", choices=("fixed", "adaptive"),
                    help="adaptive: min(dt, CFL, viscous, force bounds) per step")
     p.add_argument("--arch", choices=("auto", "cuda", "vulkan", "metal", "cpu"),
@@ -77,7 +80,7 @@ def _scene_from(args):
     from .scenes import make_scene
 
     overrides = {k: getattr(args, k) for k in ("dt", "seed", "precision", "hash", "k", "eos",
-                                                "dt_mode", "spacing_factor")
+                                                "dt_mode", "spacing_factor", "boundary")
                  if getattr(args, k) is not None}
     if args.scene == "dam-break":
         if args.n is not None:

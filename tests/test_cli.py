@@ -29,6 +29,7 @@ def test_run_saves_state_with_scene_and_driver(tmp_path):
         info = json.loads(str(f["driver"]))
         x, rho = f["x"], f["rho"]
     assert scene.n == 300 and scene.seed == 3 and scene.precision == "f64"
+    assert scene.boundary == "collide"  # the thesis cube's walls
     assert info["driver"] == "numba-serial"
     # rho and p are those of the saved positions
     rho_ref, _ = reference.density(x, scene)
@@ -63,6 +64,8 @@ def test_bench_json_has_protocol_fields():
     (["run", "--driver", "numba-serial", "--n", "10", "--steps", "1", "--out", "OUT.txt"], ".npz"),
     (["bench", "--driver", "numba-serial", "--n", "10", "--steps", "10", "--warmup", "10"],
      "warmup"),
+    (["run", "--driver", "numba-serial", "--scene", "hydrostatic", "--n", "8", "--steps", "1",
+      "--boundary", "mirror", "--out", "OUT"], "at least 2 h"),
     (["frobnicate"], "invalid choice"),
 ])
 def test_bad_input_gives_one_line_and_exit_2(tmp_path, args, needle):
@@ -97,3 +100,11 @@ def test_drivers_and_info_commands():
     code, out, _ = run_cli("info")
     info = json.loads(out)
     assert code == 0 and info["packages"]["numba"] and "threads" in info["numba"]
+
+
+def test_run_takes_the_wall_model(tmp_path):
+    out = tmp_path / "tank.npz"
+    assert main(["run", "--driver", "numba-parallel", "--scene", "hydrostatic", "--n", "1000",
+                 "--boundary", "collide", "--steps", "2", "--out", str(out)]) == 0
+    with np.load(out) as f:
+        assert Scene.from_json(str(f["scene"])).boundary == "collide"
