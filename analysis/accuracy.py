@@ -69,15 +69,19 @@ def stability_table(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for scene, g in st.groupby("scene"):
         axis = "k" if scene == "hydrostatic" else "p_resolution"
-        for val, gg in g.groupby(axis):
+        for val, g_all in g.groupby(axis):
+            gg = g_all[g_all["dt_mode"] == "fixed"]
+            adaptive = g_all[g_all["dt_mode"] == "adaptive"]
             ok = gg[gg["status"] == "ok"]["dt"]
             bad = gg[gg["status"] == "diverged"]["dt"]
-            r0 = gg.iloc[0]
+            r0 = g_all.iloc[0]
             rows.append({"scene": scene, "axis": "k [m^2/s^2]" if axis == "k" else "resolution",
                          "value": val,
                          "largest stable dt": ok.max() if len(ok) else np.nan,
                          "smallest unstable dt": bad.min() if len(bad) else np.nan,
                          "predicted dt (min of CFL, viscous, force)": r0["predicted_dt"],
+                         "adaptive: status, mean dt": "; ".join(
+                             f"{a['status']}, {a['dt_mean']:.3g}" for _, a in adaptive.iterrows()),
                          "detector that fired": "; ".join(sorted(set(
                              re.sub(r"(?<![\w/])[-+]?\d[\d.e+-]*", "#", str(x)) for x in
                              gg.loc[gg["status"] == "diverged", "reason"])))})
@@ -131,12 +135,17 @@ def plot_stability(df: pd.DataFrame, out: Path) -> list[Path]:
             continue
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
+            fixed, adaptive = g[g["dt_mode"] == "fixed"], g[g["dt_mode"] == "adaptive"]
             for status, marker, color in (("ok", "o", "tab:green"), ("diverged", "x", "tab:red"),
                                           ("crashed", "s", "0.4")):
-                s = g[g["status"] == status]
+                s = fixed[fixed["status"] == status]
                 ax.scatter(s[axis], s["dt"], marker=marker, color=color, s=60,
                            label={"ok": "stable", "diverged": "unstable (detector fired)",
                                   "crashed": "crashed"}[status])
+                a = adaptive[adaptive["status"] == status]
+                if len(a):
+                    ax.scatter(a[axis], a["dt_mean"], marker="*", color=color, s=160,
+                               edgecolor="k", label=f"adaptive dt (mean), {status}")
             xs = np.array(sorted(set(g[axis])), dtype=float)
             r0 = g.iloc[0]
             hp = lambda r: physics.smoothing_length(r["h"])  # noqa: E731

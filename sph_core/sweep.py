@@ -182,7 +182,8 @@ SWEEPS = ("stability", "stiffness", "accuracy")
 def cases(name: str, quick: bool = False) -> list[dict]:
     """The cases of a named sweep (``quick``: a small variant for tests and smoke runs).
 
-    stability: (dt, k) in the still tank and (dt, resolution) in the dam break.
+    stability: (dt, k) in the still tank and (dt, resolution) in the dam break, fixed
+        steps and the adaptive one.
     stiffness: k at the thesis's fixed dt = 0.005 s, in the still tank and the thesis
         cube: how much stiffness buys how little compression before the run fails.
     accuracy: the validation scenes and the thesis cube over resolution, h/dx,
@@ -196,11 +197,16 @@ def cases(name: str, quick: bool = False) -> list[dict]:
         out = list(_grid("stability", "hydrostatic", par, 1.5 if not quick else 0.5,
                          n=[1000], dt=dts, k=ks, spacing_factor=[0.5]))
         if not quick:
-            # (dt, resolution): the dam break at fixed dt, h = a / (resolution * 0.5)
+            # the adaptive step beside them (capped by the thesis's 0.005 s)
+            out += list(_grid("stability", "hydrostatic", par, 1.5, n=[1000], k=ks,
+                              spacing_factor=[0.5], dt_mode=["adaptive"]))
+            # (dt, resolution): the dam break at fixed dt, h = a / (resolution * 0.5),
+            # and with its default adaptive step
             out += list(_grid("stability", "dam-break", par, 0.05,
                               resolution=[8, 12, 16],
                               dt=[1.25e-5, 2.5e-5, 5e-5, 1e-4, 2e-4, 4e-4, 8e-4, 1.6e-3],
                               dt_mode=["fixed"]))
+            out += list(_grid("stability", "dam-break", par, 0.05, resolution=[8, 12, 16]))
         return out
     if name == "stiffness":
         ks = [1e2, 3e2, 1e3, 3e3, 1e4, 3e4, 1e5, 3e5, 1e6] if not quick else [1e3, 1e6]

@@ -234,3 +234,12 @@ def test_spacing_equal_to_h_with_the_volume_mass_is_flagged_at_the_first_check()
     fired = _first_alarm(sc, steps=25)
     assert fired == (25, fired[1]) and "mean rho/rho0 = 1.57" in fired[1], fired
     assert _first_alarm(thesis_cube(1000), steps=100) is None
+
+
+def test_a_tank_too_soft_for_the_fixed_step_keeps_moving_and_is_detected():
+    # k = 300 (c = 17 m/s) at dt = 0.005 s: the tank compresses by g H / k = 16 % and
+    # keeps swinging; measured, its kinetic energy grows 13x after settling, to 2 % of the
+    # column's potential energy, by step 325.  The default k = 1e4 stays quiet (0.01 %).
+    fired = _first_alarm(hydrostatic(1000, spacing_factor=0.5, k=300.0), steps=600, still=True)
+    assert fired is not None and "kinetic energy grew" in fired[1], fired
+    assert _first_alarm(hydrostatic(1000, spacing_factor=0.5), steps=600, still=True) is None
