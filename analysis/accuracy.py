@@ -268,14 +268,19 @@ def _series(df, scene):
     return acc[acc[others].isna().all(axis=1)] if others else acc
 
 
+def _dam_break_series(df):
+    """The finished default dam-break runs (h/dx = 2) over resolution."""
+    acc = _series(df, "dam-break")
+    return acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()
+               & (acc["status"] == "ok")]
+
+
 def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
     """Front RMS against the experiment, and against the finest run (the discretisation
     error left), for the default dam break at each resolution."""
     from sph_core import validation
 
-    acc = _series(df, "dam-break")
-    acc = acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()
-              & (acc["status"] == "ok")]
+    acc = _dam_break_series(df)
     if acc.empty:
         return pd.DataFrame()
     acc = acc.sort_values("p_resolution")
@@ -319,9 +324,7 @@ def plot_convergence(df: pd.DataFrame, out: Path) -> list[Path]:
     from .plots import STYLE, _save
 
     paths = []
-    acc = _series(df, "dam-break")
-    acc = acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()
-              & (acc["status"] == "ok")]
+    acc = _dam_break_series(df)
     if not acc.empty:
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()

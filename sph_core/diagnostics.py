@@ -114,10 +114,9 @@ class Monitor:
         self.criteria = criteria
         self.ke_min = math.inf
         x0, v0 = (initial.x, initial.v) if initial is not None else scene.initial_state()
-        g = float(np.linalg.norm(scene.gravity))
-        self.ke_floor = ke_fraction * scene.n * scene.mass * g * float(
-            np.mean(np.asarray(x0, np.float64)[:, 1] - scene.box_min[1]))
-        self.zero_g = g == 0.0
+        self.potential_energy = potential_energy(x0, scene)
+        self.ke_floor = ke_fraction * self.potential_energy
+        self.zero_g = float(np.linalg.norm(scene.gravity)) == 0.0
         self.p0 = scene.mass * np.asarray(v0, np.float64).sum(axis=0)
         self.momentum_limit = momentum_tol * scene.n * scene.mass * max(math.sqrt(scene.k), 1e-12)
         self.history: list[tuple[float, float]] = []  # (t, kinetic energy J)
@@ -142,6 +141,14 @@ class Monitor:
                 return (f"total momentum changed by {drift:.3g} kg m/s with no gravity and no "
                         "wall contact: the internal forces do not conserve momentum")
         return None
+
+
+def potential_energy(x, scene: Scene) -> float:
+    """N m |g| times the mean height above the floor of positions x: the energy scale of
+    a column of fluid (what a settled pool's kinetic energy is measured against)."""
+    g = float(np.linalg.norm(scene.gravity))
+    return float(scene.n * scene.mass * g * np.mean(np.asarray(x, np.float64)[:, 1]
+                                                   - scene.box_min[1]))
 
 
 def _near_walls(x, scene: Scene) -> bool:

@@ -326,16 +326,22 @@ def step_params(scene, dtype=None) -> StepParams:
 # --------------------------------------------------------------------------
 
 
+def _lattice_offsets(h: float, spacing: float) -> np.ndarray:
+    """(M, 3) offsets of the cubic lattice sites within one support radius per axis
+    around a site (the site itself included)."""
+    reach = int(math.ceil(h / spacing))
+    axis = np.arange(-reach, reach + 1) * spacing
+    return np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
 def lattice_density_sum(h: float, spacing: float) -> float:
     """sum_b W_poly6(|x_a - x_b|, h) over a full cubic lattice around one site.
 
     Used to calibrate the particle mass so that the initial lattice has density
     rho0: ``mass = rho0 / lattice_density_sum(h, spacing)`` (self term included).
     """
-    reach = int(math.ceil(h / spacing))
-    offsets = np.arange(-reach, reach + 1) * spacing
-    gx, gy, gz = np.meshgrid(offsets, offsets, offsets, indexing="ij")
-    r2 = (gx**2 + gy**2 + gz**2).ravel()
+    offsets = _lattice_offsets(h, spacing)
+    r2 = np.sum(offsets**2, axis=1)
     r2 = r2[r2 < h * h]
     return float(np.sum(poly6(r2, h * h, poly6_coefficient(h))))
 
@@ -349,11 +355,9 @@ def lattice_gradient_sum(h: float, spacing: float) -> float:
     settles at rho0 g / S: a relative error 1/S - 1 of the hydrostatic pressure,
     +5.6 % at h = 2 spacings, x23 at the thesis's h = spacing / 0.95.
     """
-    reach = int(math.ceil(h / spacing))
-    offsets = np.arange(-reach, reach + 1) * spacing
-    gx, gy, gz = np.meshgrid(offsets, offsets, offsets, indexing="ij")
-    r = np.sqrt(gx**2 + gy**2 + gz**2).ravel()
-    y = gy.ravel()
+    offsets = _lattice_offsets(h, spacing)
+    r = np.sqrt(np.sum(offsets**2, axis=1))
+    y = offsets[:, 1]
     inside = (r > 0) & (r < h)
     f = spiky_gradient_factor(r[inside], h, spiky_gradient_coefficient(h))
     return float(-np.sum(f * y[inside] ** 2) / lattice_density_sum(h, spacing))

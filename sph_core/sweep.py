@@ -26,7 +26,7 @@ import numpy as np
 
 from . import diagnostics, hardware, physics, validation
 from .diagnostics import Monitor
-from .drivers import make_driver
+from .drivers import State, make_driver
 from .scenes import make_scene
 
 
@@ -84,14 +84,6 @@ def _metric(scene, state, series, frames, initial_energy):
     return float(np.abs(ratio - 1).mean()), extra
 
 
-def _potential_energy(scene) -> float:
-    """m g (mean height above the floor) N of the initial state: the energy scale the
-    kinetic energy left in a settled pool is measured against."""
-    x, _ = scene.initial_state()
-    g = float(np.linalg.norm(scene.gravity))
-    return float(scene.n * scene.mass * g * np.mean(x[:, 1] - scene.box_min[1]))
-
-
 def predicted_bounds(scene) -> dict:
     """The CFL, viscous and force bounds of a case (physics.time_step_bounds, h' = h/2),
     with a_max = g and the scene's speed scale: 0 for still water, the collapse speed
@@ -120,13 +112,15 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
         driver = make_driver(case["driver"], scene)
         driver.warm_up()
         rec["driver_info"] = driver.info()
+        x0, v0 = scene.initial_state()
         monitor = Monitor(scene, still=scene.name == "hydrostatic",
-                          settle_s=max(2.0 * scene.gravity_ramp_s, 0.5))
+                          settle_s=max(2.0 * scene.gravity_ramp_s, 0.5),
+                          initial=State(x0, v0, None, None))
         series, frames, wall, reason = [], [], 0.0, None
         t_end = case["t_end"]
         a = scene.extra.get("a")
         if a:  # the surge front Z(T), starting from the column at rest
-            series.append((0.0, validation.surge_front(scene.initial_state()[0], scene)))
+            series.append((0.0, validation.surge_front(x0, scene)))
         while driver.time < t_end * (1 - 1e-12):
             t0 = time.perf_counter()
             driver.step(check_every)
@@ -147,7 +141,7 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
         if reason:
             rec.update(status="diverged", reason=reason, diverged_at_step=driver.steps_done)
         else:
-            err, extra = _metric(scene, state, series, frames, _potential_energy(scene))
+            err, extra = _metric(scene, state, series, frames, monitor.potential_energy)
             rec.update(status="ok", error=err, metrics=extra)
         rec["predicted_dt_bounds"] = predicted_bounds(scene)
     except Exception as exc:  # a crashed case is recorded and the sweep goes on
