@@ -1,4 +1,4 @@
-"""Command line: ``python -m sph_core {run,bench,drivers,info}`` (also ``sphbench``).
+"""Command line: ``python -m sph_core {run,bench,drivers,models,info}`` (also ``sphbench``).
 
 Bad input gets one line on stderr and exit status 2; no traceback, and
 nothing partially written.
@@ -66,22 +66,33 @@ def _add_scene_args(p):
     p.add_argument("--spacing-factor", type=_positive_float,
                    help="initial spacing / h (thesis 0.95; 0.5 gives ~30 neighbours)")
     p.add_argument("--k", type=_positive_float, help="EOS stiffness k in m^2/s^2 (c = sqrt(k))")
-    p.add_argument("--eos", choices=("linear", "clamped"), help="clamped: p >= 0")
-    p.add_argument("--boundary", choices=("collide", "mirror"),
-                   help="walls: collide (thesis: reflection only) or mirror (ghost particles; "
-                   "the default of hydrostatic and dam-break)")
+    _add_model_args(p)
     p.add_argument("--dt-mode", choices=("fixed", "adaptive"),
                    help="adaptive: min(dt, CFL, viscous, force bounds) per step")
     p.add_argument("--arch", choices=("auto", "cuda", "vulkan", "metal", "cpu"),
                    help="Taichi drivers: backend (default auto: best GPU, else Taichi's CPU)")
 
 
+def _add_model_args(p):
+    """One option per concept and parameter of the model registry (sph_core.model)."""
+    from . import model
+
+    for name, c in model.CONCEPTS.items():
+        p.add_argument(c.cli, choices=list(c.options), metavar="NAME", dest=name,
+                       help=f"{c.help}: {' | '.join(c.options)} (default: the scene's; "
+                       "see `sphbench models`)")
+    for name, par in model.PARAMS.items():
+        p.add_argument(par.cli, type=_number(float, par.low, False, "a number"), dest=name,
+                       help=f"{par.help}, in [{par.low:g}, {par.high:g}] (default {par.default:g})")
+
+
 def _scene_from(args):
+    from . import model
     from .scenes import make_scene
 
-    overrides = {k: getattr(args, k) for k in ("dt", "seed", "precision", "hash", "k", "eos",
-                                                "dt_mode", "spacing_factor", "boundary")
-                 if getattr(args, k) is not None}
+    keys = ("dt", "seed", "precision", "hash", "k", "dt_mode", "spacing_factor",
+            *model.CONCEPTS, *model.PARAMS)
+    overrides = {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
     if args.scene == "dam-break":
         if args.n is not None:
             raise UsageError("--n: dam-break takes --resolution (the count follows from it)")
@@ -246,6 +257,26 @@ def cmd_drivers(args) -> int:
     return 0
 
 
+def cmd_models(args) -> int:
+    from . import model
+    from .scenes import scene_models
+
+    rows = model.describe(scene_models())
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    for r in rows:
+        defaults = "  ".join(f"{s}={d}" for s, d in r["defaults"].items())
+        if "concept" in r:
+            print(f"{r['cli']} ({r['help']}); thesis={r['thesis']}; defaults: {defaults}")
+            for o in r["options"]:
+                print(f"    {o['name']:20s} {o['description']}")
+        else:
+            print(f"{r['cli']} ({r['help']}); range [{r['range'][0]:g}, {r['range'][1]:g}]; "
+                  f"defaults: {defaults}")
+    return 0
+
+
 def cmd_info(args) -> int:
     from . import hardware
 
@@ -282,6 +313,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("drivers", help="list drivers and whether they run here")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_drivers)
+
+    p = sub.add_parser("models", help="the model registry: every concept, its options, "
+                       "each scene's default")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_models)
 
     p = sub.add_parser("info", help="hardware and software record (JSON)")
     p.set_defaults(func=cmd_info)

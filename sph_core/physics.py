@@ -1,23 +1,23 @@
-"""The SPH physics of sphbench: every formula written once.
+"""The SPH physics of sphbench: the pair terms every driver calls, composed once.
 
-The step is the one of Müller, Charypar & Gross (2003), "Particle-based fluid
+The base step is the one of Müller, Charypar & Gross (2003), "Particle-based fluid
 simulation for interactive applications" (SCA 2003), with the adjustments of the
-Moraitou (2026) thesis: a symmetric (momentum-conserving) WCSPH pressure force
-and a linear equation of state.  ``h`` is Müller's *support radius*: every kernel
-is zero for ``r >= h``.
+Moraitou (2026) thesis (symmetric WCSPH pressure, linear EOS); the other options of
+each term are in :mod:`sph_core.model`.  ``h`` is Müller's *support radius*: every
+kernel is zero for ``r >= h``.
 
-The pair functions below are written in plain arithmetic on scalars, without
-NumPy calls, so that the same source is compiled three ways:
+The pair terms below call the model's formulas by name (``kernel_w``,
+``kernel_grad``, ``pressure_pair``, ``viscosity_pair``, ``continuity_rate``,
+``diffusion_rate``, ``eos_pressure``, ``ghost_state``, ``ghost_velocity``); a driver
+compiles them with those names bound to the options of its scene
+(:func:`sph_core.model.namespace`), so the same source is compiled by Numba
+(``numba.njit``), by Taichi (``ti.func``) and evaluated elementwise on NumPy arrays
+by the brute-force oracle :mod:`sph_core.reference`.  At import they are bound to the
+thesis model, so they can also be called directly.
 
-* by Numba (``numba.njit``) in :mod:`sph_core.drivers.numba_cpu`,
-* by Taichi (``ti.func``) in :mod:`sph_core.drivers.taichi_gpu`,
-* and called elementwise on NumPy arrays by the brute-force oracle
-  :mod:`sph_core.reference`.
-
-Callers do the neighbour test (``r2 < h2``) and guard ``r = 0`` for the
-gradient terms: a coincident pair contributes no pressure force (never NaN).
-Each function returns the *scalar factor* of a pair term; vector terms are that
-factor times ``r_ab = x_a - x_b`` (pressure) or ``v_b - v_a`` (viscosity).
+Callers do the neighbour test (``r2 < h2``) and skip ``r = 0`` for the gradient terms:
+a coincident pair contributes no force (never NaN).  Vector terms are returned as the
+scalar factor of ``r_ab = x_a - x_b`` and of ``v_b - v_a``.
 """
 from __future__ import annotations
 
@@ -26,6 +26,20 @@ import types
 from typing import NamedTuple
 
 import numpy as np
+
+from . import model as _model
+from .model import boundary as _boundary
+from .model import eos as _eos
+from .model import kernels as _kernels
+from .model.eos import NO_PRESSURE_FLOOR  # noqa: F401 - re-exported
+from .model.kernels import (  # noqa: F401 - re-exported for callers and tests
+    poly6, poly6_coefficient, poly6_gradient, poly6_gradient_coefficient, spiky,
+    spiky_coefficient, spiky_gradient, spiky_gradient_coefficient, viscosity_laplacian,
+    viscosity_laplacian_coefficient, wendland_c2, wendland_c2_coefficient,
+    wendland_c2_gradient, wendland_c2_gradient_coefficient)
+
+sqrt = math.sqrt  # rebound per backend (np.sqrt for the reference, ti.sqrt for Taichi)
+
 
 def with_globals(f, **names):
     """A copy of function ``f`` whose global ``names`` are rebound.
@@ -41,155 +55,55 @@ def with_globals(f, **names):
 
 
 # --------------------------------------------------------------------------
-# Kernel normalisation constants (Müller et al. 2003, Eqs. 20-22)
+# Pair terms: the composition of the model's formulas (scalar arithmetic only)
 # --------------------------------------------------------------------------
 
 
-def poly6_coefficient(h: float) -> float:
-    """315 / (64 pi h^9): normalisation of W_poly6 (Müller 2003, Eq. 20)."""
-    return 315.0 / (64.0 * math.pi * h**9)
+def pair_density(m_b, r2, h, h2, w_c):
+    """m_b W(r_ab, h): b's share of the summation density rho_a (self term included)."""
+    return m_b * kernel_w(r2, h, h2, w_c)  # noqa: F821 - bound by the model
 
 
-def spiky_coefficient(h: float) -> float:
-    """15 / (pi h^6): normalisation of W_spiky (Müller 2003, Eq. 21)."""
-    return 15.0 / (math.pi * h**6)
+def pair_pressure(m_b, p_a, rho_a, p_b, rho_b, r, r2, h, h2, grad_c, c6g):
+    """Factor of r_ab in the pressure acceleration of a from b (thesis Eq. 8 by
+    default).  Requires 0 < r < h."""
+    return pressure_pair(m_b, p_a, rho_a, p_b, rho_b,  # noqa: F821
+                         kernel_grad(r, r2, h, h2, grad_c), r2, h2, c6g)  # noqa: F821
 
 
-def spiky_gradient_coefficient(h: float) -> float:
-    """-45 / (pi h^6): factor of grad W_spiky (Müller 2003, Eq. 21, differentiated)."""
-    return -45.0 / (math.pi * h**6)
+def pair_viscosity(m_b, rho_a, rho_b, r, r2, vr, h, h2, grad_c, visc_c, mu, avc, eta2):
+    """``(fr, fv)``: the viscous acceleration of a from b is fr r_ab + fv (v_b - v_a);
+    ``vr = v_ab . r_ab``.  Requires 0 < r < h."""
+    return viscosity_pair(m_b, rho_a, rho_b, r, r2, vr,  # noqa: F821
+                          kernel_grad(r, r2, h, h2, grad_c), h, visc_c, mu, avc, eta2)  # noqa: F821
 
 
-def viscosity_laplacian_coefficient(h: float) -> float:
-    """45 / (pi h^6): factor of lap W_viscosity (Müller 2003, Eq. 22)."""
-    return 45.0 / (math.pi * h**6)
+def pair_density_rate(m_b, rho_a, rho_b, r, r2, vr, gr, h, h2, grad_c, rho0, k, dcoef, eta2):
+    """b's share of d rho_a / dt for continuity density: m_b v_ab . grad W plus the
+    density diffusion; ``gr = gravity . r_ab``.  Requires 0 < r < h."""
+    g = kernel_grad(r, r2, h, h2, grad_c)  # noqa: F821
+    return (continuity_rate(m_b, g, vr)  # noqa: F821
+            + diffusion_rate(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2))  # noqa: F821
 
 
-# --------------------------------------------------------------------------
-# Pair terms (scalar arithmetic only: compiled by Numba and Taichi)
-# --------------------------------------------------------------------------
+def pressure(rho, rho0, k, p_min, b):
+    """The model's equation of state (Pa)."""
+    return eos_pressure(rho, rho0, k, p_min, b)  # noqa: F821
 
 
-def poly6(r2, h2, coef):
-    """W_poly6(r, h) = 315/(64 pi h^9) (h^2 - r^2)^3 for 0 <= r <= h (Müller Eq. 20).
-
-    ``r2`` is the squared distance, ``h2 = h*h``, ``coef = poly6_coefficient(h)``.
-    Valid for ``r2 <= h2``; the caller masks pairs outside the support.
-    """
-    d = h2 - r2
-    return coef * d * d * d
+def ghost_dp(rho_b, gx, gy, gz, sx, sy, sz, cx, cy, cz):
+    """rho_b g . (x_ghost - x_b) for a mirror ghost: ``s`` the image's reflection
+    (-1 on a mirrored axis), ``c = x_a + T(x_a) - 2 x_b`` per axis (x_ghost - x_b on a
+    mirrored axis; the unmirrored axes drop out)."""
+    return rho_b * (gx * (0.5 - 0.5 * sx) * cx + gy * (0.5 - 0.5 * sy) * cy
+                    + gz * (0.5 - 0.5 * sz) * cz)
 
 
-def spiky(r, h, coef):
-    """W_spiky(r, h) = 15/(pi h^6) (h - r)^3 for 0 <= r <= h (Müller Eq. 21).
+# The thesis model's bindings, so the pair terms above run as plain Python too
+globals().update(_model.Model(tuple(_model.PRESETS["thesis"].items())).bindings())
 
-    Only its gradient enters the step; the kernel itself is here so that the
-    gradient can be checked against it.
-    """
-    d = h - r
-    return coef * d * d * d
-
-
-def spiky_gradient_factor(r, h, coef):
-    """grad W_spiky(r_ab, h) = -45/(pi h^6) (h - r)^2 r_ab / |r_ab| (Müller Eq. 21).
-
-    Returns the factor ``g`` with ``grad W = g * r_ab``, i.e.
-    ``coef * (h - r)^2 / r`` with ``coef = spiky_gradient_coefficient(h)``.
-    Requires ``0 < r <= h``: the caller skips coincident pairs.
-    """
-    d = h - r
-    return coef * d * d / r
-
-
-def viscosity_laplacian(r, h, coef):
-    """lap W_viscosity(r, h) = 45/(pi h^6) (h - r) for 0 <= r <= h (Müller Eq. 22).
-
-    Non-negative on [0, h], which makes the viscosity term dissipative.
-    """
-    return coef * (h - r)
-
-
-NO_PRESSURE_FLOOR = -1.0e30  # Pa: "no floor" (finite, so 0 * (floor - p) stays 0)
-
-
-def pressure(rho, rho0, k, p_min):
-    """Linear equation of state p = k (rho - rho0) (thesis Eq. 7; Müller Eq. 12),
-    not below ``p_min``.
-
-    ``k`` is in m^2/s^2 (Pa per kg/m^3); the speed of sound is c = sqrt(k).
-    The thesis has no floor (``p_min = NO_PRESSURE_FLOOR``); ``eos="clamped"``
-    sets p_min = 0, the usual cure for the tension a density deficit at free
-    surfaces and walls causes.  Written without branches so that it also
-    runs elementwise on arrays.
-    """
-    q = k * (rho - rho0)
-    return q + (p_min - q) * (q < p_min)
-
-
-def pressure_acceleration_factor(m_b, p_a, rho_a, p_b, rho_b, grad_factor):
-    """Symmetric WCSPH pressure term (thesis Eq. 8), per pair.
-
-    a_pressure,a = -sum_b m_b (p_a/rho_a^2 + p_b/rho_b^2) grad W_spiky(r_ab, h).
-    Returns the scalar that multiplies ``r_ab = x_a - x_b``;
-    ``grad_factor = spiky_gradient_factor(r, h, coef)``.  The bracket is
-    symmetric in a and b and grad W is antisymmetric, so pair forces cancel
-    exactly and linear momentum is conserved.
-    """
-    return -m_b * (p_a / (rho_a * rho_a) + p_b / (rho_b * rho_b)) * grad_factor
-
-
-def viscosity_acceleration_factor(mu, rho_a, m_b, rho_b, laplacian):
-    """Viscosity term (Müller Eq. 14, divided by rho_a; thesis Eq. 9), per pair.
-
-    a_viscosity,a = (mu / rho_a) sum_b m_b (v_b - v_a) / rho_b lap W_visc(r_ab, h).
-    Returns the scalar that multiplies ``v_b - v_a``.  The thesis prints
-    ``p_b - p_a`` in its Eq. 9; the intended (Müller) form, used here, takes
-    the velocity difference.
-    """
-    return mu / rho_a * m_b / rho_b * laplacian
-
-
-def poly6_gradient_coefficient(h: float) -> float:
-    """-945 / (32 pi h^9): factor of grad W_poly6 (Müller 2003, Eq. 20, differentiated)."""
-    return -945.0 / (32.0 * math.pi * h**9)
-
-
-def poly6_gradient_factor(r2, h2, coef):
-    """grad W_poly6 = -945/(32 pi h^9) (h^2 - r^2)^2 r_ab: returns the factor of r_ab.
-
-    It vanishes as r -> 0, which is why Müller et al. use the Spiky kernel for
-    pressure; used here only to reproduce that failure (``pressure_form``).
-    """
-    d = h2 - r2
-    return coef * d * d
-
-
-# pressure_form: how the pressure acceleration is formed (Scene.pressure_form)
-PRESSURE_SYMMETRIC, PRESSURE_MULLER_EQ10, PRESSURE_POLY6_GRADIENT = 0, 1, 2
-PRESSURE_FORMS = {"symmetric": PRESSURE_SYMMETRIC, "muller-eq10": PRESSURE_MULLER_EQ10,
-                  "poly6-gradient": PRESSURE_POLY6_GRADIENT}
-
-
-def pressure_pair_factor(form, m_b, p_a, rho_a, p_b, rho_b, r, r2, h, h2, spiky_c, poly6_grad_c):
-    """The factor of r_ab in the pressure acceleration of a from b, for each ``form``.
-
-    * symmetric (default, thesis Eq. 8): :func:`pressure_acceleration_factor` with grad W_spiky;
-    * muller-eq10: Müller's first, non-symmetric form (his Eq. 10),
-      a = -(1/rho_a) sum_b m_b p_b / rho_b grad W_spiky: pair forces do not cancel;
-    * poly6-gradient: the symmetric form with grad W_poly6, whose gradient vanishes
-      at r -> 0 so nothing keeps particles apart (clustering).
-    Requires 0 < r < h.
-    """
-    out = r - r  # a zero of r's type (float32 stays float32 under Numba)
-    if form == PRESSURE_MULLER_EQ10:
-        out = -m_b * p_b / (rho_b * rho_a) * spiky_gradient_factor(r, h, spiky_c)
-    elif form == PRESSURE_POLY6_GRADIENT:
-        out = pressure_acceleration_factor(m_b, p_a, rho_a, p_b, rho_b,
-                                           poly6_gradient_factor(r2, h2, poly6_grad_c))
-    else:
-        out = pressure_acceleration_factor(m_b, p_a, rho_a, p_b, rho_b,
-                                           spiky_gradient_factor(r, h, spiky_c))
-    return out
+PAIR_TERMS = {f.__name__: f for f in (pair_density, pair_pressure, pair_viscosity,
+                                      pair_density_rate, pressure, ghost_dp)}
 
 
 # --------------------------------------------------------------------------
@@ -204,7 +118,6 @@ def pressure_pair_factor(form, m_b, p_a, rho_a, p_b, rho_b, r, r2, h, h2, spiky_
 # from a's own image T(x_a) (x_a - T x_b = R (T x_a - x_b), R the reflection), so a
 # driver walks the neighbours of each image point of a (up to 7) and reflects the
 # pair vectors back with R.  Box collisions stay on as the last line of defence.
-BOUNDARIES = ("collide", "mirror")
 MIRROR_IMAGES = 7  # images of a particle: bits 1..7 = which of x, y, z are mirrored
 
 
@@ -255,14 +168,16 @@ def collide_axis(x, v, lo, hi, v_box, damping, offset):
 class StepParams(NamedTuple):
     """Every number the step needs, already cast to the driver's float type.
 
-    A NamedTuple so that Numba receives it as one typed tuple argument.
+    A NamedTuple so that Numba receives it as one typed tuple argument.  The model's
+    choices are not here: they are compile-time constants of the compiled step.
     """
 
     h: float
     h2: float
-    poly6_c: float
-    spiky_c: float
-    visc_c: float
+    w_c: float       # density kernel coefficient (the model's kernel)
+    grad_c: float    # kernel gradient coefficient
+    visc_c: float    # Müller's viscosity Laplacian coefficient
+    poly6_grad_c: float
     mass: float
     rho0: float
     k: float
@@ -282,17 +197,33 @@ class StepParams(NamedTuple):
     vb_z: float
     damping: float
     offset: float
-    poly6_grad_c: float
-    p_min: float  # pressure floor (NO_PRESSURE_FLOOR, or 0 for eos="clamped")
-    form: int  # PRESSURE_FORMS[scene.pressure_form]
-    mirror: int  # 1 where scene.boundary == "mirror"
+    p_min: float     # pressure floor (NO_PRESSURE_FLOOR, or 0 for eos="clamped")
+    tait_b: float    # B = rho0 k / 7 (eos="tait")
+    dcoef: float     # 2 delta h' c0 (density diffusion)
+    eta2: float      # (0.1 h')^2, regularises the 1/r^2 terms
+    avc: float       # alpha c0 h' (artificial viscosity)
 
 
-EOS_FORMS = ("linear", "clamped")
+# Legacy name lists (the registry is the source of truth: sph_core.model.CONCEPTS)
+EOS_FORMS = tuple(_model.CONCEPTS["eos"].options)
+BOUNDARIES = tuple(_model.CONCEPTS["boundary"].options)
 
 
 def pressure_floor(scene) -> float:
-    return 0.0 if scene.eos == "clamped" else NO_PRESSURE_FLOOR
+    return _model.CONCEPTS["eos"].options[scene.eos].coefficients["p_min"](scene)
+
+
+def _kernel_option(kernel: str):
+    options = _model.CONCEPTS["kernel"].options
+    if kernel not in options:
+        raise ValueError(f"kernel must be one of {list(options)}, got {kernel!r}")
+    return options[kernel]
+
+
+def kernel_coefficients(kernel: str, h: float) -> tuple[float, float]:
+    """(density coefficient, gradient coefficient) of ``kernel`` at support radius h."""
+    c = _kernel_option(kernel).coefficients
+    return c["w_c"](h), c["grad_c"](h)
 
 
 def step_params(scene, dtype=None) -> StepParams:
@@ -302,23 +233,26 @@ def step_params(scene, dtype=None) -> StepParams:
     """
     dt = np.dtype(dtype if dtype is not None else scene.dtype).type
     h = scene.h
+    hp = smoothing_length(h)
+    c0 = sound_speed(scene.k)
+    w_c, grad_c = kernel_coefficients(scene.kernel, h)
     values = dict(
-        h=h, h2=h * h,
-        poly6_c=poly6_coefficient(h),
-        spiky_c=spiky_gradient_coefficient(h),
-        visc_c=viscosity_laplacian_coefficient(h),
+        h=h, h2=h * h, w_c=w_c, grad_c=grad_c,
+        visc_c=_kernels.viscosity_laplacian_coefficient(h),
+        poly6_grad_c=_kernels.poly6_gradient_coefficient(h),
         mass=scene.mass, rho0=scene.rho0, k=scene.k, mu=scene.mu, dt=scene.dt,
         gx=scene.gravity[0], gy=scene.gravity[1], gz=scene.gravity[2],
         lo_x=scene.box_min[0], lo_y=scene.box_min[1], lo_z=scene.box_min[2],
         hi_x=scene.box_max[0], hi_y=scene.box_max[1], hi_z=scene.box_max[2],
         vb_x=scene.box_velocity[0], vb_y=scene.box_velocity[1], vb_z=scene.box_velocity[2],
         damping=scene.damping, offset=scene.offset,
-        poly6_grad_c=poly6_gradient_coefficient(h),
         p_min=pressure_floor(scene),
+        tait_b=scene.rho0 * scene.k / _eos.TAIT_GAMMA,
+        dcoef=2.0 * scene.delta * hp * c0,
+        eta2=0.01 * hp * hp,
+        avc=scene.alpha * c0 * hp,
     )
-    return StepParams(**{k_: dt(v_) for k_, v_ in values.items()},
-                      form=PRESSURE_FORMS[scene.pressure_form],
-                      mirror=int(scene.boundary == "mirror"))
+    return StepParams(**{k_: dt(v_) for k_, v_ in values.items()})
 
 
 # --------------------------------------------------------------------------
@@ -334,33 +268,60 @@ def _lattice_offsets(h: float, spacing: float) -> np.ndarray:
     return np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
-def lattice_density_sum(h: float, spacing: float) -> float:
-    """sum_b W_poly6(|x_a - x_b|, h) over a full cubic lattice around one site.
+def _numpy_kernel(kernel: str):
+    """The kernel's w and gradient factor evaluated on arrays (sqrt = np.sqrt)."""
+    opt = _kernel_option(kernel)
+    ns = {"sqrt": np.sqrt}
+    return (_model.copy_function(opt.bind["kernel_w"], ns),
+            _model.copy_function(opt.bind["kernel_grad"], ns))
+
+
+def lattice_density_sum(h: float, spacing: float, kernel: str = "muller") -> float:
+    """sum_b W(|x_a - x_b|, h) over a full cubic lattice around one site.
 
     Used to calibrate the particle mass so that the initial lattice has density
-    rho0: ``mass = rho0 / lattice_density_sum(h, spacing)`` (self term included).
+    rho0: ``mass = rho0 / lattice_density_sum(h, spacing, kernel)`` (self term included).
     """
     offsets = _lattice_offsets(h, spacing)
     r2 = np.sum(offsets**2, axis=1)
     r2 = r2[r2 < h * h]
-    return float(np.sum(poly6(r2, h * h, poly6_coefficient(h))))
+    w, _ = _numpy_kernel(kernel)
+    return float(np.sum(w(r2, h, h * h, kernel_coefficients(kernel, h)[0])))
 
 
-def lattice_gradient_sum(h: float, spacing: float) -> float:
-    """S = -(m/rho0) sum_b F(r_ab) y_ab^2 over the cubic lattice (F: the Spiky gradient
+def lattice_gradient_sum(h: float, spacing: float, kernel: str = "muller") -> float:
+    """S = -(m/rho0) sum_b F(r_ab) y_ab^2 over the cubic lattice (F: the kernel gradient
     factor, m the calibrated mass): how much of a linear pressure field's gradient the
     symmetric SPH pressure term sees (1 for the continuum).
 
     In still water the pressure term must balance gravity, so the pressure gradient
-    settles at rho0 g / S: a relative error 1/S - 1 of the hydrostatic pressure,
-    +5.6 % at h = 2 spacings, x23 at the thesis's h = spacing / 0.95.
+    settles at rho0 g / S: a relative error 1/S - 1 of the hydrostatic pressure.
     """
     offsets = _lattice_offsets(h, spacing)
-    r = np.sqrt(np.sum(offsets**2, axis=1))
+    r2 = np.sum(offsets**2, axis=1)
+    r = np.sqrt(r2)
     y = offsets[:, 1]
     inside = (r > 0) & (r < h)
-    f = spiky_gradient_factor(r[inside], h, spiky_gradient_coefficient(h))
-    return float(-np.sum(f * y[inside] ** 2) / lattice_density_sum(h, spacing))
+    _, grad = _numpy_kernel(kernel)
+    f = grad(r[inside], r2[inside], h, h * h, kernel_coefficients(kernel, h)[1])
+    return float(-np.sum(f * y[inside] ** 2) / lattice_density_sum(h, spacing, kernel))
+
+
+def initial_density(scene, x: np.ndarray) -> np.ndarray:
+    """The starting density of continuity density: hydrostatic under the gravity at
+    t = 0, rho0 (1 + rho0 g d / B)^(1/7) for Tait and rho0 + rho0 g d / k otherwise,
+    d the depth below the highest particle plus half a spacing (float64)."""
+    x = np.asarray(x, dtype=np.float64)
+    g = np.asarray(gravity_at(scene, 0.0))
+    gn = float(np.linalg.norm(g))
+    if gn == 0 or scene.k == 0:
+        return np.full(len(x), scene.rho0)
+    height = x @ (-g / gn)
+    depth = np.maximum(height.max() + 0.5 * scene.spacing - height, 0.0)
+    if scene.eos == "tait":
+        b = scene.rho0 * scene.k / _eos.TAIT_GAMMA
+        return scene.rho0 * (1.0 + scene.rho0 * gn * depth / b) ** (1.0 / _eos.TAIT_GAMMA)
+    return scene.rho0 + scene.rho0 * gn * depth / scene.k
 
 
 def sound_speed(k: float) -> float:
@@ -400,10 +361,20 @@ def gravity_at(scene, t: float) -> tuple:
     return tuple(g * scale for g in scene.gravity)
 
 
+def physical_viscosity(scene) -> float:
+    """mu of the Laplacian viscosity (Pa s); 0 where the model has none (artificial)."""
+    return scene.mu if scene.viscosity == "laplacian" else 0.0
+
+
 def step_dt(scene, v_max: float, a_max: float) -> float:
     """The step's dt: ``scene.dt`` when fixed; adaptive: the smallest of ``scene.dt`` and
     ``scene.cfl`` times each of :func:`time_step_bounds` (v_max, a_max at this step)."""
     if scene.dt_mode == "fixed":
         return scene.dt
-    bounds = time_step_bounds(scene.h, scene.k, scene.mu, scene.rho0, v_max, a_max)
+    bounds = time_step_bounds(scene.h, scene.k, physical_viscosity(scene), scene.rho0,
+                              v_max, a_max)
     return min(scene.dt, scene.cfl * min(bounds.values()))
+
+
+# Everything a driver compiles from this module, by name (with the model's formulas)
+COMPILED = {**PAIR_TERMS, "mirror_axis": mirror_axis, "collide_axis": collide_axis}

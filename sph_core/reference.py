@@ -1,19 +1,32 @@
 """Brute-force O(N^2) NumPy step: the independent oracle for the drivers.
 
-No grid, no hashing, no sorting, float64 throughout: every pair (a, b) is
-tested against the support radius.  The pair formulas are the ones of
-:mod:`sph_core.physics`, evaluated on arrays; they are checked on their own
-(normalisation, finite-difference gradient) in ``tests/test_physics.py``, so
+No grid, no hashing, no sorting, float64 throughout: every pair (a, b) is tested
+against the support radius, and mirror-wall ghosts are explicit particles.  The
+pair terms are those of :mod:`sph_core.physics` with the scene's model bound in,
+evaluated on arrays; the formulas are checked on their own (normalisation,
+finite-difference gradient, the property tests of each option) in ``tests/``, so
 this module verifies everything a driver adds around them: neighbour search,
-accumulation, the order of the stages, integration and collisions.
+images, accumulation, the order of the stages, integration and collisions.
 Memory is O(N^2): keep N at a few thousand.
 """
 from __future__ import annotations
 
+import functools
+import types
+
 import numpy as np
 
+from . import model as _model
 from . import physics
 from .scene import Scene
+
+
+@functools.lru_cache(maxsize=None)
+def terms(model: _model.Model) -> types.SimpleNamespace:
+    """The physics pair terms with ``model``'s formulas bound, on NumPy arrays."""
+    ns = _model.namespace(model, dict(physics.PAIR_TERMS), lambda name, f: f,
+                          {**vars(physics), "sqrt": np.sqrt})
+    return types.SimpleNamespace(**ns)
 
 
 def _pairs(x: np.ndarray, h: float, y: np.ndarray | None = None):
@@ -27,11 +40,11 @@ _mirror_axis = np.vectorize(physics.mirror_axis, otypes=[np.float64, np.float64,
 
 
 def ghosts(x: np.ndarray, scene: Scene):
-    """Explicit ghost particles of ``boundary="mirror"``: ``(index, sign, position)``,
+    """Explicit ghost particles of the mirror boundaries: ``(index, sign, position)``,
     the particle each ghost images, the reflection (per-axis +-1) and its position.
     Empty for ``boundary="collide"``."""
     idx, sign, pos = [np.zeros(0, np.int64)], [np.zeros((0, 3))], [np.zeros((0, 3))]
-    if scene.boundary == "mirror":
+    if scene.boundary != "collide":
         for img in range(1, physics.MIRROR_IMAGES + 1):
             parts = [_mirror_axis(x[:, d], scene.box_min[d], scene.box_max[d], scene.h,
                                   (img >> d) & 1) for d in range(3)]
@@ -42,48 +55,101 @@ def ghosts(x: np.ndarray, scene: Scene):
     return np.concatenate(idx), np.concatenate(sign), np.concatenate(pos)
 
 
+def _ghost_values(x, v, rho, p, scene: Scene, t: float):
+    """Positions, velocities, densities and pressures of the fluid particles followed
+    by their ghosts (boundary and wall_slip options applied)."""
+    T = terms(_model.resolve(scene))
+    gi, gs, gx = ghosts(x, scene)
+    g = np.asarray(physics.gravity_at(scene, t))
+    dp = rho[gi] * ((gx - x[gi]) @ g)  # rho_b g . (x_ghost - x_b)
+    rho_g, p_g = T.ghost_state(rho[gi], p[gi], dp, scene.k)
+    # ghost velocity R applied to the image-frame velocity ghost_velocity(v_b, s)
+    v_g = gs * T.ghost_velocity(v[gi], gs)
+    rho_g = np.broadcast_to(rho_g, rho[gi].shape)
+    return (np.concatenate([x, gx]), np.concatenate([v, v_g]), np.concatenate([rho, rho_g]),
+            np.concatenate([p, np.broadcast_to(p_g, p[gi].shape)]))
+
+
 def density(x: np.ndarray, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """rho (Poly6 sum, self term included) and p (linear EOS) at positions x."""
+    """Summation density (kernel sum with the ghosts, self term included) and the EOS
+    pressure at positions x."""
     x = np.asarray(x, dtype=np.float64)
     h = scene.h
+    T = terms(_model.resolve(scene))
+    P = physics.step_params(scene, np.float64)
     _, r2, inside = _pairs(x, h, np.concatenate([x, ghosts(x, scene)[2]]))
-    w = np.where(inside, physics.poly6(r2, h * h, physics.poly6_coefficient(h)), 0.0)
-    rho = scene.mass * w.sum(axis=1)
-    return rho, physics.pressure(rho, scene.rho0, scene.k, physics.pressure_floor(scene))
+    w = np.where(inside, T.pair_density(scene.mass, np.minimum(r2, h * h), h, h * h, P.w_c), 0.0)
+    rho = w.sum(axis=1)
+    return rho, pressure(rho, scene)
 
 
-def accelerations(x, v, rho, p, scene: Scene, t: float = 0.0) -> np.ndarray:
-    """Pressure + viscosity + gravity (at time t) accelerations (thesis Eqs. 8-9)."""
+def pressure(rho: np.ndarray, scene: Scene) -> np.ndarray:
+    """The scene's EOS at densities rho."""
+    P = physics.step_params(scene, np.float64)
+    return terms(_model.resolve(scene)).pressure(rho, P.rho0, P.k, P.p_min, P.tait_b)
+
+
+def rates(x, v, rho, p, scene: Scene, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Accelerations (pressure + viscosity + gravity at time t) and d rho/dt
+    (continuity density; zeros for summation)."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     h = scene.h
-    gi, gs, gx = ghosts(x, scene)  # ghosts: the imaged particle's rho and p, mirrored v
-    pb, rhob, vb = (np.concatenate([p, p[gi]]), np.concatenate([rho, rho[gi]]),
-                    np.concatenate([v, v[gi] * gs]))
-    d, r2, inside = _pairs(x, h, np.concatenate([x, gx]))
+    T = terms(_model.resolve(scene))
+    P = physics.step_params(scene, np.float64)
+    g = np.asarray(physics.gravity_at(scene, t))
+    xb, vb, rhob, pb = _ghost_values(x, v, rho, p, scene, t)
+    d, r2, inside = _pairs(x, h, xb)
     pair = inside & (r2 > 0)  # coincident pairs (and the self pair) contribute nothing
     r = np.sqrt(np.where(pair, r2, 1.0))
-    fp = np.where(pair, physics.pressure_pair_factor(
-        physics.PRESSURE_FORMS[scene.pressure_form], scene.mass, p[:, None], rho[:, None],
-        pb[None, :], rhob[None, :], r, r2, h, h * h, physics.spiky_gradient_coefficient(h),
-        physics.poly6_gradient_coefficient(h)), 0.0)
-    lap = np.where(pair, physics.viscosity_laplacian(r, h, physics.viscosity_laplacian_coefficient(h)), 0.0)
-    fv = physics.viscosity_acceleration_factor(scene.mu, rho[:, None], scene.mass, rhob[None, :], lap)
-    a_pressure = np.einsum("ab,abk->ak", fp, d)
-    a_viscosity = np.einsum("ab,abk->ak", fv, vb[None, :, :] - v[:, None, :])
-    return a_pressure + a_viscosity + np.asarray(physics.gravity_at(scene, t))
+    r2 = np.where(pair, r2, 1.0)
+    vab = v[:, None, :] - vb[None, :, :]
+    vr = np.einsum("abk,abk->ab", vab, d)
+    ra, pa, rb, pb_ = rho[:, None], p[:, None], rhob[None, :], pb[None, :]
+    fp = T.pair_pressure(scene.mass, pa, ra, pb_, rb, r, r2, h, h * h, P.grad_c, P.poly6_grad_c)
+    fr, fv = T.pair_viscosity(scene.mass, ra, rb, r, r2, vr, h, h * h, P.grad_c, P.visc_c,
+                              P.mu, P.avc, P.eta2)
+    fr = np.where(pair, fr + fp, 0.0)
+    fv = np.where(pair, fv, 0.0)
+    acc = np.einsum("ab,abk->ak", fr, d) - np.einsum("ab,abk->ak", fv, vab) + g
+    drho = np.zeros(len(x))
+    if scene.density == "continuity":
+        gr = d @ g
+        rate = T.pair_density_rate(scene.mass, ra, rb, r, r2, vr, gr, h, h * h, P.grad_c,
+                                   P.rho0, P.k, P.dcoef, P.eta2)
+        drho = np.where(pair, rate, 0.0).sum(axis=1)
+    return acc, drho
+
+
+def accelerations(x, v, rho, p, scene: Scene, t: float = 0.0) -> np.ndarray:
+    """Pressure + viscosity + gravity (at time t) accelerations."""
+    return rates(x, v, rho, p, scene, t)[0]
 
 
 _collide = np.vectorize(physics.collide_axis, otypes=[np.float64, np.float64])
 
 
-def step(x, v, scene: Scene, t: float = 0.0):
+def step(x, v, scene: Scene, t: float = 0.0, rho=None):
     """One full step from (x, v) at time t: returns (x_new, v_new, rho, p, dt), rho and p
-    at the old x, dt the step taken (the scene's, or adaptive)."""
+    at the old x (summation) or the carried density ``rho`` (continuity; default the
+    scene's initial density), dt the step taken (the scene's, or adaptive).  For
+    continuity density the new density is ``rho + dt * rates(...)[1]``: see
+    :func:`step_state`."""
+    x_new, v_new, rho0, p, dt, _ = step_state(x, v, scene, t, rho)
+    return x_new, v_new, rho0, p, dt
+
+
+def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
+    """:func:`step` that also returns the density after the step (continuity: integrated;
+    summation: None, it follows from the new positions)."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    rho, p = density(x, scene)
-    a = accelerations(x, v, rho, p, scene, t)
+    if scene.density == "continuity":
+        rho = physics.initial_density(scene, x) if rho is None else np.asarray(rho, np.float64)
+        p = pressure(rho, scene)
+    else:
+        rho, p = density(x, scene)
+    a, drho = rates(x, v, rho, p, scene, t)
     dt = physics.step_dt(scene, float(np.sqrt((v * v).sum(axis=1).max())),
                          float(np.sqrt((a * a).sum(axis=1).max())))
     v_new = v + dt * a                 # symplectic Euler: velocity first,
@@ -92,4 +158,5 @@ def step(x, v, scene: Scene, t: float = 0.0):
         x_new[:, axis], v_new[:, axis] = _collide(
             x_new[:, axis], v_new[:, axis], scene.box_min[axis], scene.box_max[axis],
             scene.box_velocity[axis], scene.damping, scene.offset)
-    return x_new, v_new, rho, p, dt
+    rho_new = rho + dt * drho if scene.density == "continuity" else None
+    return x_new, v_new, rho, p, dt, rho_new

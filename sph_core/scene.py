@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .grid import HASHES, default_table_size
-from .physics import BOUNDARIES, EOS_FORMS, PRESSURE_FORMS
+from . import model as _model
 
 PRECISIONS = {"f32": np.float32, "f64": np.float64}
 DT_MODES = ("fixed", "adaptive")
@@ -45,11 +45,11 @@ class Scene:
     coordinate.  Particles start at rest.
 
     Model options (defaults = the thesis's algorithm): ``hash`` (cell key),
-    ``table_size``, ``gravity_ramp_s``, ``dt_mode``/``cfl`` (adaptive time
-    step), ``pressure_form`` (failure studies), ``eos`` (``clamped``: p >= 0) and
-    ``boundary`` (``collide``, the thesis's: box collisions only; ``mirror``: also
-    ghost particles, the mirror images of the particles near a wall, in the density,
-    pressure and viscosity sums).
+    ``table_size``, ``gravity_ramp_s``, ``dt_mode``/``cfl`` (adaptive time step),
+    and one option per concept of the model registry (:mod:`sph_core.model`:
+    ``kernel``, ``eos``, ``density``, ``diffusion``, ``viscosity``, ``boundary``,
+    ``wall_slip``, ``pressure_form``) with its parameters ``delta`` (density
+    diffusion) and ``alpha`` (artificial viscosity).
     ``extra`` holds scene metadata (``a``, ``wall_x``, ...) stored at the top
     level of the JSON.
 
@@ -82,9 +82,17 @@ class Scene:
     gravity_ramp_s: float = 0.0  # gravity grows linearly from 0 over this time (0: at once)
     dt_mode: str = "fixed"  # "adaptive": min(dt, CFL, viscous, force bounds) every step
     cfl: float = 1.0  # multiplies the three time-step bounds in adaptive mode
-    pressure_form: str = "symmetric"  # physics.PRESSURE_FORMS; the others reproduce failures
-    eos: str = "linear"  # "clamped": p = max(k (rho - rho0), 0)
-    boundary: str = "collide"  # "mirror": ghost particles at the walls (physics.BOUNDARIES)
+    # the model (sph_core.model.CONCEPTS; `sphbench models` lists the options)
+    pressure_form: str = "symmetric"
+    eos: str = "linear"
+    boundary: str = "collide"
+    kernel: str = "muller"
+    density: str = "summation"
+    diffusion: str = "none"
+    viscosity: str = "laplacian"
+    wall_slip: str = "free"
+    delta: float = 0.1   # density diffusion coefficient
+    alpha: float = 0.02  # artificial viscosity coefficient
     extra: dict = field(default_factory=dict)  # EXTRA_KEYS, flattened into the JSON
 
     # ------------------------------------------------------------------ checks
@@ -95,7 +103,7 @@ class Scene:
         for name in ("gravity", "box_min", "box_max", "box_velocity", "block_min"):
             put(name, _vec3(name, getattr(self, name)))
         for name in ("h", "mass", "rho0", "k", "mu", "dt", "damping", "offset",
-                     "spacing_factor", "jitter", "gravity_ramp_s", "cfl"):
+                     "spacing_factor", "jitter", "gravity_ramp_s", "cfl", "delta", "alpha"):
             value = getattr(self, name)
             try:
                 value = float(value)
@@ -135,20 +143,23 @@ class Scene:
             raise ValueError(f"dt_mode must be one of {list(DT_MODES)}, got {self.dt_mode!r}")
         if self.cfl <= 0:
             raise ValueError(f"cfl must be > 0, got {self.cfl}")
-        if self.pressure_form not in PRESSURE_FORMS:
-            raise ValueError(f"pressure_form must be one of {list(PRESSURE_FORMS)}, "
-                             f"got {self.pressure_form!r}")
-        if self.eos not in EOS_FORMS:
-            raise ValueError(f"eos must be one of {list(EOS_FORMS)}, got {self.eos!r}")
-        if self.boundary not in BOUNDARIES:
-            raise ValueError(f"boundary must be one of {list(BOUNDARIES)}, got {self.boundary!r}")
-        if self.boundary == "mirror":
+        for name in _model.CONCEPTS:
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(f"{name} must be a string, got {getattr(self, name)!r}")
+        _model.check({name: getattr(self, name) for name in _model.CONCEPTS})
+        for name, par in _model.PARAMS.items():
+            if not par.low <= getattr(self, name) <= par.high:
+                raise ValueError(f"{name} must be in [{par.low:g}, {par.high:g}], "
+                                 f"got {getattr(self, name)}")
+        if self.boundary == "mirror-hydrostatic" and self.k <= 0:
+            raise ValueError(f"boundary='mirror-hydrostatic' needs k > 0, got {self.k}")
+        if self.boundary.startswith("mirror"):
             extent = min(hi - lo for lo, hi in zip(self.box_min, self.box_max))
             if extent < 2 * self.h:
-                raise ValueError(f"boundary='mirror' needs a box at least 2 h = {2 * self.h:g} m "
+                raise ValueError(f"boundary={self.boundary!r} needs a box at least 2 h = {2 * self.h:g} m "
                                  f"wide on every axis, got {extent:g} m")
             if any(self.box_velocity):
-                raise ValueError("boundary='mirror' needs a static box (box_velocity = 0), "
+                raise ValueError(f"boundary={self.boundary!r} needs a static box (box_velocity = 0), "
                                  f"got {self.box_velocity}")
         unknown = sorted(set(self.extra) - set(EXTRA_KEYS))
         if unknown:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-from . import physics
+from . import model, physics
 from .scene import Scene
 
 # Defaults of the thesis cube (thesis 4.1.1 leaves them open; reasons in the README table)
@@ -27,14 +27,16 @@ THESIS_CUBE_DEFAULTS = dict(
 )
 
 
-def lattice_mass(rho0: float, h: float, spacing: float) -> float:
-    """Particle mass that gives the cubic lattice density rho0 (self term included)."""
-    return rho0 / physics.lattice_density_sum(h, spacing)
+def lattice_mass(rho0: float, h: float, spacing: float, kernel: str = "muller") -> float:
+    """Particle mass that gives the cubic lattice density rho0 with ``kernel`` (self term
+    included)."""
+    return rho0 / physics.lattice_density_sum(h, spacing, kernel)
 
 
-# Scene fields a factory passes through unchanged (the rest it derives: box, block, ...)
-TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", "pressure_form", "eos",
-           "boundary"}
+# Scene fields a factory passes through unchanged (the rest it derives: box, block, ...):
+# every model concept and parameter of the registry among them
+TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl",
+           *model.CONCEPTS, *model.PARAMS}
 
 
 def thesis_cube(n: int = 5000, **overrides) -> Scene:
@@ -69,7 +71,7 @@ def thesis_cube(n: int = 5000, **overrides) -> Scene:
     block_lo = (0.5 * (side - width) + 0.5 * spacing, 0.5 * spacing, 0.5 * (side - width) + 0.5 * spacing)
     mass = p.pop("mass", None)
     if mass is None:
-        mass = lattice_mass(float(p["rho0"]), h, spacing)
+        mass = lattice_mass(float(p["rho0"]), h, spacing, p.get("kernel", "muller"))
     return Scene(name="thesis-cube", n=n, mass=mass, box_min=(0.0, 0.0, 0.0),
                  box_max=(side, height, side), block_min=block_lo, block_counts=(m, m, m), **p)
 
@@ -150,7 +152,7 @@ def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
     n = counts[0] * counts[1] * counts[2]
     mass = p.pop("mass", None)
     if mass is None:
-        mass = lattice_mass(float(p["rho0"]), h, spacing)
+        mass = lattice_mass(float(p["rho0"]), h, spacing, p.get("kernel", "muller"))
     return Scene(name="dam-break", n=n, mass=mass, box_min=(0.0, 0.0, 0.0),
                  box_max=(6.0 * a, 3.0 * a, slab * spacing),
                  block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),
@@ -172,3 +174,9 @@ def make_scene(name: str, n: int | None = None, **overrides) -> Scene:
     if n is None:
         return SCENES[name](**overrides)
     return SCENES[name](n, **overrides)
+
+
+def scene_models() -> dict[str, dict]:
+    """Each named scene's default model: scene -> {concept or parameter: value}."""
+    keys = (*model.CONCEPTS, *model.PARAMS)
+    return {name: {k: getattr(factory(), k) for k in keys} for name, factory in SCENES.items()}

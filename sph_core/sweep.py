@@ -32,20 +32,22 @@ from .scenes import make_scene
 
 @functools.lru_cache(maxsize=None)
 def code_version() -> str:
-    """Hash of the sources a case's result depends on (physics, grid, scenes, drivers,
-    metrics, detectors, this module): part of every case id, so a record made by other
-    code is never taken for a finished case."""
-    from . import drivers, grid, scene as scene_mod, scenes
+    """Fingerprint of the code a case's result depends on (physics, model registry, grid,
+    scenes, drivers, metrics, detectors, this module): part of every case id, so a
+    record made by other code is never taken for a finished case.  It hashes what the
+    code computes (bytecode and constants, :mod:`sph_core.fingerprint`), so a comment or
+    docstring edit keeps the records."""
+    import importlib
+    import pkgutil
 
-    h = hashlib.sha1()
-    folder = os.path.dirname(drivers.__file__)
-    paths = [m.__file__ for m in (physics, grid, scene_mod, scenes, validation, diagnostics)]
-    paths += [__file__] + sorted(os.path.join(folder, f) for f in os.listdir(folder)
-                                 if f.endswith(".py"))
-    for path in paths:
-        with open(path, "rb") as f:
-            h.update(f.read())
-    return h.hexdigest()[:12]
+    from . import drivers, fingerprint, grid, model, scene as scene_mod, scenes
+
+    mods = [physics, grid, scene_mod, scenes, validation, diagnostics, sys.modules[__name__]]
+    for pkg in (model, drivers):
+        mods.append(pkg)
+        mods += [importlib.import_module(f"{pkg.__name__}.{m.name}")
+                 for m in pkgutil.iter_modules(pkg.__path__)]
+    return fingerprint.modules_fingerprint(mods)
 
 
 def case_id(case: dict) -> str:

@@ -126,14 +126,15 @@ class Driver(abc.ABC):
         saved = self.state()
         self.step(1)
         self.sync()
-        self.set_state(saved.x, saved.v)
+        self.set_state(saved.x, saved.v, saved.rho)
         self.steps_done = 0
         self.time = 0.0
         self.last_dt = self.scene.dt
 
     @abc.abstractmethod
-    def set_state(self, x: np.ndarray, v: np.ndarray) -> None:
-        """Replace positions and velocities (particle order)."""
+    def set_state(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray | None = None) -> None:
+        """Replace positions and velocities (particle order), and the density where the
+        model carries it (continuity; default: the scene's initial density for x)."""
 
     def timed_stages(self) -> dict[str, float]:
         """Run one step stage by stage with a sync after each; seconds per stage."""

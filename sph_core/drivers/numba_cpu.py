@@ -25,34 +25,42 @@ through a key is accepted only if its stored cell id is the visited cell's
 """
 from __future__ import annotations
 
+import functools
+import os
+import types
+
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange  # noqa: F401 - prange: in the compiled namespace
 
 from .. import grid as _grid
+from .. import model as _model
 from .. import physics as _phys
+from ..model import Model
 from .base import Driver, State, in_particle_order
 
 def _cache_dir() -> str:
-    """A Numba cache folder per version of the code the kernels are built from.
+    """The root of this code's Numba cache: one folder per version of the sources the
+    kernels are built from, with one subfolder per model (:func:`build`).
 
     Numba keys a cached function on its own source file only: a kernel here that
-    inlined ``physics.poly6`` would be reused unchanged after physics.py changed
-    (and it was, while this project was being written).  The folder name is a
-    hash of every module the compiled code comes from, so any change there
-    compiles afresh.  Under $NUMBA_CACHE_DIR if set, else ~/.cache/sphbench (the temp
-    folder where that is not writable).
+    inlined a formula of physics.py would be reused unchanged after that file changed.
+    The folder name is a hash of every module the compiled code comes from, so any
+    change there compiles afresh.  Under $NUMBA_CACHE_DIR if set, else
+    ~/.cache/sphbench (the temp folder where that is not writable).
     """
     import hashlib
-    import os
     import tempfile
 
+    from .. import model as _model_pkg
+
     h = hashlib.sha1()
-    for mod in (_phys, _grid):
-        with open(mod.__file__, "rb") as f:
+    folder = os.path.dirname(_model_pkg.__file__)
+    paths = [_phys.__file__, _grid.__file__, __file__] + sorted(
+        os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".py"))
+    for path in paths:
+        with open(path, "rb") as f:
             h.update(f.read())
-    with open(__file__, "rb") as f:
-        h.update(f.read())
     h.update(numba.__version__.encode())
     name = "numba-" + h.hexdigest()[:16]
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
@@ -67,11 +75,6 @@ def _cache_dir() -> str:
     return os.path.join(base, name)
 
 
-# Numba picks a function's cache folder when it is decorated: point it at ours for
-# the decorations of this module only, then restore the user's setting.
-_saved_cache_dir = numba.config.CACHE_DIR
-numba.config.CACHE_DIR = _cache_dir()
-
 # error_model="numpy": no zero-division checks in the hot loops (a zero density
 # would give inf/NaN, which the divergence guard reports, instead of raising)
 _opts = dict(cache=True, nogil=True, error_model="numpy")
@@ -83,39 +86,35 @@ _fast = dict(_opts, fastmath=True)
 # was compiled in this process or loaded from the cache: without this, cold and warm
 # caches gave trajectories that differ in the last bit and then chaotically.
 _inline = dict(_opts, inline="always")
-poly6 = njit(**_inline)(_phys.poly6)
-spiky_gradient_factor = njit(**_inline)(_phys.spiky_gradient_factor)
-viscosity_laplacian = njit(**_inline)(_phys.viscosity_laplacian)
-pressure = njit(**_inline)(_phys.pressure)
-pressure_acceleration_factor = njit(**_inline)(_phys.pressure_acceleration_factor)
-poly6_gradient_factor = njit(**_inline)(_phys.poly6_gradient_factor)
-pressure_pair_factor = njit(**_inline)(_phys.with_globals(
-    _phys.pressure_pair_factor, spiky_gradient_factor=spiky_gradient_factor,
-    pressure_acceleration_factor=pressure_acceleration_factor,
-    poly6_gradient_factor=poly6_gradient_factor))
-viscosity_acceleration_factor = njit(**_inline)(_phys.viscosity_acceleration_factor)
-collide_axis = njit(**_inline)(_phys.collide_axis)
-mirror_axis = njit(**_inline)(_phys.mirror_axis)
-cell_coordinate = njit(**_inline)(_grid.cell_coordinate)
-cell_id = njit(**_inline)(_grid.cell_id)
-prime_key = njit(**_inline)(_grid.prime_key)
-linear_key = njit(**_inline)(_phys.with_globals(_grid.linear_key, cell_id=cell_id))
 
+# Every function of this module that build() compiles, with its Numba options
+_SOURCES: dict = {}
+
+
+def _compiled(**options):
+    """Mark a function for :func:`build` (compiled per model with ``options``)."""
+    def mark(f):
+        _SOURCES[f.__name__] = (f, options)
+        return f
+    return mark
+
+
+inline = _compiled(**_inline)
 PRIME, LINEAR = 0, 1
 MIRROR_IMAGES = _phys.MIRROR_IMAGES
 
 
-@njit(**_inline)
+@inline
 def _cell(x, i, h):
     return cell_coordinate(x[i, 0], h), cell_coordinate(x[i, 1], h), cell_coordinate(x[i, 2], h)
 
 
-@njit(**_inline)
+@inline
 def _id(cx, cy, cz, layout):
     return cell_id(cx, cy, cz, layout[0], layout[1], layout[2], layout[3], layout[4])
 
 
-@njit(**_inline)
+@inline
 def _key(cx, cy, cz, hash_id, layout, mask):
     """The cell's key: grid.linear_key or grid.prime_key, masked to the table."""
     if hash_id == LINEAR:
@@ -123,15 +122,16 @@ def _key(cx, cy, cz, hash_id, layout, mask):
     return prime_key(cx, cy, cz, mask)
 
 
-@njit(**_inline)
+@inline
 def _cells_and_keys(x, i, P, hash_id, layout, mask):
     cx, cy, cz = _cell(x, i, P.h)
     return _id(cx, cy, cz, layout), _key(cx, cy, cz, hash_id, layout, mask)
 
 
-@njit(**_inline)
-def _integrate_one(x, v, acc, i, P):
-    """Symplectic Euler (v += dt a; x += dt v), then box collisions, for particle i."""
+@inline
+def _integrate_one(x, v, acc, rho, drho, i, P):
+    """Symplectic Euler (v += dt a; x += dt v; continuity: rho += dt drho/dt), then box
+    collisions, for particle i."""
     lo = (P.lo_x, P.lo_y, P.lo_z)
     hi = (P.hi_x, P.hi_y, P.hi_z)
     vb = (P.vb_x, P.vb_y, P.vb_z)
@@ -141,6 +141,8 @@ def _integrate_one(x, v, acc, i, P):
         xd, vd = collide_axis(xd, vd, lo[d], hi[d], vb[d], P.damping, P.offset)
         x[i, d] = xd
         v[i, d] = vd
+    if CONTINUITY:
+        rho[i] += P.dt * drho[i]
 
 
 # ============================================================================
@@ -148,7 +150,7 @@ def _integrate_one(x, v, acc, i, P):
 # ============================================================================
 
 
-@njit(**_opts)
+@_compiled(**_opts)
 def serial_grid(x, P, hash_id, layout, mask, keys, cells, cell_start, cell_end):
     """Keys per particle, indices sorted by key (comparison sort), cell start/end table."""
     n = x.shape[0]
@@ -164,18 +166,44 @@ def serial_grid(x, P, hash_id, layout, mask, keys, cells, cell_start, cell_end):
     return order
 
 
-@njit(**_inline)
+@inline
+def _neighbour(x, v, rho, p, P, i, j, q, u, s, ghost):
+    """What a (with image point q, velocity u, reflection s) sees of b = j: the pair
+    vector q - x_b, r2, b's (or its ghost's) density, pressure and image-frame velocity."""
+    rx = q[0] - x[j, 0]
+    ry = q[1] - x[j, 1]
+    rz = q[2] - x[j, 2]
+    rho_j = rho[j]
+    p_j = p[j]
+    vx = v[j, 0]
+    vy = v[j, 1]
+    vz = v[j, 2]
+    if MIRROR:
+        if ghost:
+            if HYDRO_GHOST:
+                dp = ghost_dp(rho[j], P.gx, P.gy, P.gz, s[0], s[1], s[2],
+                              x[i, 0] + q[0] - 2.0 * x[j, 0], x[i, 1] + q[1] - 2.0 * x[j, 1],
+                              x[i, 2] + q[2] - 2.0 * x[j, 2])
+                rho_j, p_j = ghost_state(rho[j], p[j], dp, P.k)
+            vx = ghost_velocity(v[j, 0], s[0])
+            vy = ghost_velocity(v[j, 1], s[1])
+            vz = ghost_velocity(v[j, 2], s[2])
+    return rx, ry, rz, rho_j, p_j, vx, vy, vz
+
+
+@inline
 def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of, hi_off,
-          i, q, u, self_j, what):
+          i, q, u, s, self_j, what):
     """Visit every particle b within h of the point q (27 cells); sum ``what`` for a = i.
 
     q, u: the query point and velocity, x[i] and v[i] for the particle itself (then
-    ``self_j = i``), or an image of them in the walls (``self_j = -1``: the particle's
-    own ghost counts).  Cell buckets: ``lo_of[key] .. hi_of[key + hi_off]``, slots
-    mapped through ``order`` where ``indirect`` (numba-serial's argsort), the slot
-    itself otherwise (numba-parallel's sorted data).
-    what: 0 density, 1 pressure acceleration, 2 viscosity acceleration.
-    Returns (s0, s1, s2, neighbours): the density in s0 or the acceleration vector.
+    ``self_j = i``), or an image of them in the walls with reflection s (``self_j = -1``:
+    b stands for its ghost, and the particle's own ghost counts).  Cell buckets:
+    ``lo_of[key] .. hi_of[key + hi_off]``, slots mapped through ``order`` where
+    ``indirect`` (numba-serial's argsort), the slot itself otherwise (sorted data).
+    what: 0 density, 1 pressure acceleration (and d rho/dt), 2 viscosity acceleration.
+    Returns (s0, s1, s2, s3, neighbours): the density in s0, or the acceleration
+    vector in the image frame and d rho/dt in s3.
     """
     cx = cell_coordinate(q[0], P.h)
     cy = cell_coordinate(q[1], P.h)
@@ -183,16 +211,18 @@ def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of,
     s0 = P.h2 - P.h2  # zeros in the driver's precision
     s1 = s0
     s2 = s0
+    s3 = s0
     count = 0
+    ghost = self_j < 0
     for dz in range(-1, 2):
         for dy in range(-1, 2):
             for dx in range(-1, 2):
                 key = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
-                s = lo_of[key]
-                if s < 0:
+                first = lo_of[key]
+                if first < 0:
                     continue
                 target = _id(cx + dx, cy + dy, cz + dz, layout)
-                for jj in range(s, hi_of[key + hi_off]):
+                for jj in range(first, hi_of[key + hi_off]):
                     j = jj
                     if indirect:
                         j = order[jj]
@@ -205,112 +235,138 @@ def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of,
                     if r2 >= P.h2:
                         continue
                     if what == 0:
-                        s0 += P.mass * poly6(r2, P.h2, P.poly6_c)
+                        s0 += pair_density(P.mass, r2, P.h, P.h2, P.w_c)
                         if j != self_j:
                             count += 1
                         continue
                     if j == self_j or r2 == 0:
                         continue  # no self term; a coincident pair exerts no force
                     r = np.sqrt(r2)
+                    rx, ry, rz, rho_j, p_j, vx, vy, vz = _neighbour(x, v, rho, p, P, i, j, q, u,
+                                                                    s, ghost)
                     if what == 1:
-                        f = pressure_pair_factor(P.form, P.mass, p[i], rho[i], p[j], rho[j],
-                                                 r, r2, P.h, P.h2, P.spiky_c, P.poly6_grad_c)
+                        f = pair_pressure(P.mass, p[i], rho[i], p_j, rho_j, r, r2, P.h, P.h2,
+                                          P.grad_c, P.poly6_grad_c)
                         s0 += f * rx
                         s1 += f * ry
                         s2 += f * rz
+                        if CONTINUITY:
+                            vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
+                            gr = s[0] * P.gx * rx + s[1] * P.gy * ry + s[2] * P.gz * rz
+                            s3 += pair_density_rate(P.mass, rho[i], rho_j, r, r2, vr, gr, P.h,
+                                                    P.h2, P.grad_c, P.rho0, P.k, P.dcoef, P.eta2)
                     else:
-                        f = viscosity_acceleration_factor(
-                            P.mu, rho[i], P.mass, rho[j], viscosity_laplacian(r, P.h, P.visc_c))
-                        s0 += f * (v[j, 0] - u[0])
-                        s1 += f * (v[j, 1] - u[1])
-                        s2 += f * (v[j, 2] - u[2])
-    return s0, s1, s2, count
+                        vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
+                        fr, fv = pair_viscosity(P.mass, rho[i], rho_j, r, r2, vr, P.h, P.h2,
+                                                P.grad_c, P.visc_c, P.mu, P.avc, P.eta2)
+                        if VISCOSITY_ALONG_R:
+                            s0 += fr * rx
+                            s1 += fr * ry
+                            s2 += fr * rz
+                        s0 += fv * (vx - u[0])
+                        s1 += fv * (vy - u[1])
+                        s2 += fv * (vz - u[2])
+    return s0, s1, s2, s3, count
 
 
-@njit(**_inline)
+@inline
 def _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of,
                 hi_off, i, what):
-    """The mirror ghosts' share of ``what`` for particle i (boundary="mirror").
+    """The mirror ghosts' share of ``what`` for particle i (mirror boundaries).
 
     Walks the neighbours of each of i's images T(x_i) in the walls (physics.mirror_axis)
     with the mirrored velocity, and reflects the vectors back: x_i - T x_b = R (T x_i - x_b).
+    Returns (t0, t1, t2, t3) as :func:`_walk` (d rho/dt is a scalar: not reflected).
     """
     t0 = P.h2 - P.h2
     t1 = t0
     t2 = t0
+    t3 = t0
     for img in range(1, MIRROR_IMAGES + 1):
         qx, sx, okx = mirror_axis(x[i, 0], P.lo_x, P.hi_x, P.h, img & 1)
         qy, sy, oky = mirror_axis(x[i, 1], P.lo_y, P.hi_y, P.h, (img >> 1) & 1)
         qz, sz, okz = mirror_axis(x[i, 2], P.lo_z, P.hi_z, P.h, (img >> 2) & 1)
         if okx == 0 or oky == 0 or okz == 0:
             continue
-        s0, s1, s2, _ = _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect,
-                              lo_of, hi_of, hi_off, i, (qx, qy, qz),
-                              (sx * v[i, 0], sy * v[i, 1], sz * v[i, 2]), -1, what)
+        s0, s1, s2, s3, _ = _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order,
+                                  indirect, lo_of, hi_of, hi_off, i, (qx, qy, qz),
+                                  (sx * v[i, 0], sy * v[i, 1], sz * v[i, 2]), (sx, sy, sz),
+                                  -1, what)
         if what == 0:
             t0 += s0
         else:
             t0 += sx * s0
             t1 += sy * s1
             t2 += sz * s2
-    return t0, t1, t2
+            t3 += s3
+    return t0, t1, t2, t3
 
 
-@njit(**_inline)
+@inline
 def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
                  i, what):
     """numba-serial: ``what`` for particle i from its own neighbours."""
+    one = P.h2 / P.h2
     return _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, True, cell_start,
-                 cell_end, 0, i, (x[i, 0], x[i, 1], x[i, 2]), (v[i, 0], v[i, 1], v[i, 2]), i,
-                 what)
+                 cell_end, 0, i, (x[i, 0], x[i, 1], x[i, 2]), (v[i, 0], v[i, 1], v[i, 2]),
+                 (one, one, one), i, what)
 
 
-@njit(**_opts)
+@_compiled(**_opts)
 def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
                    counts):
-    """Density (Poly6, self term included; mirror ghosts in a second pass), then
-    pressure (EOS), particle by particle."""
+    """Summation density (self term included; mirror ghosts in a second pass) and the
+    neighbour counts, then pressure (EOS), particle by particle.  Continuity density:
+    the counts and the pressure of the carried density."""
     for i in range(x.shape[0]):
-        rho[i], _, _, counts[i] = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells,
-                                               order, cell_start, cell_end, i, 0)
-    if P.mirror:
+        rho_i, _, _, _, counts[i] = _serial_walk(x, v, rho, p, P, hash_id, layout, mask,
+                                                 cells, order, cell_start, cell_end, i, 0)
+        if not CONTINUITY:
+            rho[i] = rho_i
+    if MIRROR and not CONTINUITY:
         for i in range(x.shape[0]):
             rho[i] += _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, True,
                                   cell_start, cell_end, 0, i, 0)[0]
     for i in range(x.shape[0]):
-        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min)
+        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min, P.tait_b)
 
 
-@njit(**_opts)
-def serial_forces(x, v, rho, p, acc, P, hash_id, layout, mask, cells, order, cell_start,
+@_compiled(**_opts)
+def serial_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, cells, order, cell_start,
                   cell_end):
-    """Accelerations: cleared to gravity, then the pressure walk, then the viscosity walk
-    (each followed, for mirror walls, by a pass over the ghosts)."""
+    """Accelerations: cleared to gravity, then the pressure walk (with d rho/dt for
+    continuity density), then the viscosity walk (each followed, for mirror walls, by
+    a pass over the ghosts)."""
     n = x.shape[0]
     for i in range(n):
         acc[i, 0] = P.gx
         acc[i, 1] = P.gy
         acc[i, 2] = P.gz
+        drho[i] = 0.0
     for what in (1, 2):
         for i in range(n):
-            s0, s1, s2, _ = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order,
-                                         cell_start, cell_end, i, what)
+            s0, s1, s2, s3, _ = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells,
+                                             order, cell_start, cell_end, i, what)
             acc[i, 0] += s0
             acc[i, 1] += s1
             acc[i, 2] += s2
-        if P.mirror:
+            if CONTINUITY:
+                drho[i] += s3
+        if MIRROR:
             for i in range(n):
-                t0, t1, t2 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order,
-                                         True, cell_start, cell_end, 0, i, what)
+                t0, t1, t2, t3 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells,
+                                             order, True, cell_start, cell_end, 0, i, what)
                 acc[i, 0] += t0
                 acc[i, 1] += t1
                 acc[i, 2] += t2
+                if CONTINUITY:
+                    drho[i] += t3
 
 
-@njit(**_opts)
-def serial_integrate(x, v, acc, P):
+@_compiled(**_opts)
+def serial_integrate(x, v, acc, rho, drho, P):
     for i in range(x.shape[0]):
-        _integrate_one(x, v, acc, i, P)
+        _integrate_one(x, v, acc, rho, drho, i, P)
 
 
 # ============================================================================
@@ -318,13 +374,13 @@ def serial_integrate(x, v, acc, P):
 # ============================================================================
 
 
-@njit(parallel=True, **_fast)
+@_compiled(parallel=True, **_fast)
 def parallel_keys(x, P, hash_id, layout, mask, keys, cells):
     for i in prange(x.shape[0]):
         cells[i], keys[i] = _cells_and_keys(x, i, P, hash_id, layout, mask)
 
 
-@njit(**_opts)
+@_compiled(**_opts)
 def counting_sort(keys, start, perm):
     """Stable counting sort by key: sorted slots start[k] .. start[k+1] hold key k.
 
@@ -343,8 +399,9 @@ def counting_sort(keys, start, perm):
         fill[k] += 1
 
 
-@njit(parallel=True, **_fast)
-def parallel_gather(perm, x, v, ids, cells, x_out, v_out, ids_out, cells_out):
+@_compiled(parallel=True, **_fast)
+def parallel_gather(perm, x, v, rho, ids, cells, x_out, v_out, rho_out, ids_out, cells_out):
+    """Particle data into key order (the density too where it is carried: continuity)."""
     for s in prange(perm.shape[0]):
         i = perm[s]
         for d in range(3):
@@ -352,15 +409,17 @@ def parallel_gather(perm, x, v, ids, cells, x_out, v_out, ids_out, cells_out):
             v_out[s, d] = v[i, d]
         ids_out[s] = ids[i]
         cells_out[s] = cells[i]
+        if CONTINUITY:
+            rho_out[s] = rho[i]
 
 
-@njit(**_inline)
+@inline
 def _scan(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count, rho_i):
     """Sorted particles j0..j1-1 whose cell id is in [id_lo, id_hi]: add to rho_i and the list.
 
     Branch-free in the common case: the candidate is written to the list slot
-    unconditionally and the count advances only for a neighbour; Poly6 is
-    evaluated at min(r^2, h^2), which is exactly zero outside the support.
+    unconditionally and the count advances only for a neighbour; the kernel is
+    evaluated at min(r^2, h^2), where every kernel is exactly zero.
     """
     xi0 = x[i, 0]
     xi1 = x[i, 1]
@@ -374,15 +433,15 @@ def _scan(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count, rho_i):
         ry = xi1 - x[j, 1]
         rz = xi2 - x[j, 2]
         r2 = min(rx * rx + ry * ry + rz * rz, P.h2)
-        rho_i += P.mass * poly6(r2, P.h2, P.poly6_c)
+        rho_i += pair_density(P.mass, r2, P.h, P.h2, P.w_c)
         nbr[i, min(count, last)] = j
         count += (r2 < P.h2) & (j != i)
     return count, rho_i
 
 
-@njit(parallel=True, **_fast)
+@_compiled(parallel=True, **_fast)
 def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr_count):
-    """Density + pressure, recording the neighbour list; x is sorted by key."""
+    """Density (summation) + pressure, recording the neighbour list; x is sorted by key."""
     for i in prange(x.shape[0]):
         cx, cy, cz = _cell(x, i, P.h)
         count = 0
@@ -402,26 +461,29 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
                         count, rho_i = _scan(x, P, cells, i, start[k], start[k + 1],
                                              target, target, nbr, count, rho_i)
         nbr_count[i] = count
-        rho[i] = rho_i
-        p[i] = pressure(rho_i, P.rho0, P.k, P.p_min)
+        if not CONTINUITY:
+            rho[i] = rho_i
+        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min, P.tait_b)
 
 
-@njit(parallel=True, **_fast)
+@_compiled(parallel=True, **_fast)
 def parallel_ghost_density(x, rho, p, P, hash_id, layout, mask, start, cells):
     """Mirror walls: the ghosts' density, then the EOS again; x is sorted by key."""
     for i in prange(x.shape[0]):
         rho[i] += _ghost_sums(x, x, rho, p, P, hash_id, layout, mask, cells, cells, False,
                               start, start, 1, i, 0)[0]
-        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min)
+        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min, P.tait_b)
 
 
-@njit(parallel=True, **_fast)
-def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
-    """Gravity + symmetric pressure + viscosity accelerations over the neighbour list."""
+@_compiled(parallel=True, **_fast)
+def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
+    """Gravity + pressure + viscosity accelerations (and d rho/dt for continuity density)
+    over the neighbour list."""
     for i in prange(x.shape[0]):
         ax = P.gx
         ay = P.gy
         az = P.gz
+        dr = P.h2 - P.h2
         for q in range(nbr_count[i]):
             j = nbr[i, q]
             rx = x[i, 0] - x[j, 0]
@@ -431,37 +493,49 @@ def parallel_forces(x, v, rho, p, acc, P, nbr, nbr_count):
             if r2 == 0:
                 continue  # a coincident pair exerts no force
             r = np.sqrt(r2)
-            fp = pressure_pair_factor(P.form, P.mass, p[i], rho[i], p[j], rho[j],
-                                      r, r2, P.h, P.h2, P.spiky_c, P.poly6_grad_c)
-            fv = viscosity_acceleration_factor(P.mu, rho[i], P.mass, rho[j],
-                                               viscosity_laplacian(r, P.h, P.visc_c))
+            vr = ((v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry
+                  + (v[i, 2] - v[j, 2]) * rz)
+            fp = pair_pressure(P.mass, p[i], rho[i], p[j], rho[j], r, r2, P.h, P.h2,
+                               P.grad_c, P.poly6_grad_c)
+            fr, fv = pair_viscosity(P.mass, rho[i], rho[j], r, r2, vr, P.h, P.h2, P.grad_c,
+                                    P.visc_c, P.mu, P.avc, P.eta2)
+            if VISCOSITY_ALONG_R:
+                fp = fp + fr
             ax += fp * rx + fv * (v[j, 0] - v[i, 0])
             ay += fp * ry + fv * (v[j, 1] - v[i, 1])
             az += fp * rz + fv * (v[j, 2] - v[i, 2])
+            if CONTINUITY:
+                gr = P.gx * rx + P.gy * ry + P.gz * rz
+                dr += pair_density_rate(P.mass, rho[i], rho[j], r, r2, vr, gr, P.h, P.h2,
+                                        P.grad_c, P.rho0, P.k, P.dcoef, P.eta2)
         acc[i, 0] = ax
         acc[i, 1] = ay
         acc[i, 2] = az
+        if CONTINUITY:
+            drho[i] = dr
 
 
-@njit(parallel=True, **_fast)
-def parallel_ghost_forces(x, v, rho, p, acc, P, hash_id, layout, mask, start, cells):
-    """Mirror walls: add the ghosts' pressure and viscosity accelerations."""
+@_compiled(parallel=True, **_fast)
+def parallel_ghost_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, start, cells):
+    """Mirror walls: add the ghosts' pressure and viscosity accelerations (and d rho/dt)."""
     for i in prange(x.shape[0]):
         for what in (1, 2):
-            t0, t1, t2 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells,
-                                     False, start, start, 1, i, what)
+            t0, t1, t2, t3 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells,
+                                         False, start, start, 1, i, what)
             acc[i, 0] += t0
             acc[i, 1] += t1
             acc[i, 2] += t2
+            if CONTINUITY:
+                drho[i] += t3
 
 
-@njit(parallel=True, **_fast)
-def parallel_integrate(x, v, acc, P):
+@_compiled(parallel=True, **_fast)
+def parallel_integrate(x, v, acc, rho, drho, P):
     for i in prange(x.shape[0]):
-        _integrate_one(x, v, acc, i, P)
+        _integrate_one(x, v, acc, rho, drho, i, P)
 
 
-@njit(parallel=True, **_fast)
+@_compiled(parallel=True, **_fast)
 def max_norms(v, acc):
     """(max |v|, max |a|) over all particles, for the adaptive time step."""
     n = v.shape[0]
@@ -474,6 +548,38 @@ def max_norms(v, acc):
 
 
 # ============================================================================
+# One compiled set of kernels per model
+# ============================================================================
+_GRID = {f.__name__: f for f in (_grid.cell_coordinate, _grid.cell_id, _grid.prime_key,
+                                 _grid.linear_key)}
+
+
+@functools.lru_cache(maxsize=None)
+def build(model: Model) -> types.SimpleNamespace:
+    """The kernels of this module compiled for ``model``: its formulas bound in, its
+    flags as compile-time constants, cached on disk in a folder of the model's own
+    (``<cache>/<model key hash>``), since Numba keys its cache on the source only."""
+    import hashlib
+
+    folder = os.path.join(_cache_dir(), hashlib.sha1(model.key.encode()).hexdigest()[:12])
+    options = {name: opts for name, (_f, opts) in _SOURCES.items()}
+
+    def wrap(name, f):
+        return njit(**options.get(name, _inline))(f)
+
+    base = {**vars(_grid), **vars(_phys), **globals()}
+    functions = {**_GRID, **_phys.COMPILED, **{n: f for n, (f, _o) in _SOURCES.items()}}
+    saved = numba.config.CACHE_DIR
+    # Numba picks a function's cache folder when it is decorated
+    numba.config.CACHE_DIR = folder
+    try:
+        ns = _model.namespace(model, functions, wrap, base)
+    finally:
+        numba.config.CACHE_DIR = saved
+    return types.SimpleNamespace(**{n: ns[n] for n in _SOURCES}, cache_dir=folder)
+
+
+# ============================================================================
 # Driver classes
 # ============================================================================
 
@@ -482,6 +588,9 @@ class _NumbaDriver(Driver):
     def __init__(self, scene):
         super().__init__(scene)
         self.dtype = np.dtype(scene.dtype)
+        self.model = _model.resolve(scene)
+        self.kern = build(self.model)
+        self.continuity = bool(self.model.flags()["CONTINUITY"])
         self.P = _phys.step_params(scene)
         self.hash_id = LINEAR if scene.hash == "linear" else PRIME
         ox, oy, oz, nx, ny, _nz = _grid.grid_layout(scene.box_min, scene.box_max, scene.h)
@@ -490,12 +599,21 @@ class _NumbaDriver(Driver):
         self.mask = np.int64(scene.table_size - 1)
         n = scene.n
         self.acc = np.zeros((n, 3), self.dtype)
-        self.rho = np.zeros(n, self.dtype)
+        self.drho = np.zeros(n, self.dtype)
         self.p = np.zeros(n, self.dtype)
         self.keys = np.zeros(n, np.int64)
         self.cells = np.zeros(n, np.int64)
         x, v = scene.initial_state()
         self.set_state(x, v)
+
+    def _initial_rho(self, x, rho):
+        """The carried density: given, or the scene's initial density (continuity);
+        zeros to be filled by the density pass (summation)."""
+        if rho is not None:
+            return np.array(rho, dtype=self.dtype)
+        if self.continuity:
+            return _phys.initial_density(self.scene, x).astype(self.dtype)
+        return np.zeros(self.scene.n, self.dtype)
 
     def info(self) -> dict:
         d = super().info()
@@ -522,7 +640,7 @@ class _NumbaDriver(Driver):
         """Step parameters with this step's dt (adaptive mode); advances the clock."""
         P = self.P
         if self.scene.dt_mode == "adaptive":
-            v_max, a_max = max_norms(self.v, self.acc)
+            v_max, a_max = self.kern.max_norms(self.v, self.acc)
             P = P._replace(dt=self.dtype.type(self.dt_now(float(v_max), float(a_max))))
         self._advance_clock(float(P.dt))
         return P
@@ -541,27 +659,31 @@ class NumbaSerial(_NumbaDriver):
         self.counts = np.zeros(scene.n, np.int64)
         self.order = np.arange(scene.n)
 
-    def set_state(self, x, v):
+    def set_state(self, x, v, rho=None):
         self.x = np.array(x, dtype=self.dtype, order="C")
         self.v = np.array(v, dtype=self.dtype, order="C")
+        self.rho = self._initial_rho(x, rho)
 
     def _grid(self):
-        self.order = serial_grid(self.x, self.P, self.hash_id, self.layout, self.mask,
-                                 self.keys, self.cells, self.cell_start, self.cell_end)
+        self.order = self.kern.serial_grid(self.x, self.P, self.hash_id, self.layout,
+                                           self.mask, self.keys, self.cells, self.cell_start,
+                                           self.cell_end)
 
     def _walk_args(self, P=None):
         return (P or self.P, self.hash_id, self.layout, self.mask, self.cells, self.order,
                 self.cell_start, self.cell_end)
 
     def _density(self):
-        serial_density(self.x, self.v, self.rho, self.p, *self._walk_args(), self.counts)
+        self.kern.serial_density(self.x, self.v, self.rho, self.p, *self._walk_args(),
+                                 self.counts)
 
     def _forces(self):
-        serial_forces(self.x, self.v, self.rho, self.p, self.acc,
-                      *self._walk_args(self._forces_params()))
+        self.kern.serial_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho,
+                                *self._walk_args(self._forces_params()))
 
     def _integrate(self):
-        serial_integrate(self.x, self.v, self.acc, self._integrate_params())
+        self.kern.serial_integrate(self.x, self.v, self.acc, self.rho, self.drho,
+                                   self._integrate_params())
 
     def state(self) -> State:
         self._grid()
@@ -589,48 +711,59 @@ class NumbaParallel(_NumbaDriver):
         self.perm = np.zeros(n, np.int64)
         self.nbr = np.zeros((n, 32), np.int32)  # grows if a particle has more neighbours
         self.nbr_count = np.zeros(n, np.int64)
-        self._spare = (np.empty_like(self.x), np.empty_like(self.v),
+        self._spare = (np.empty_like(self.x), np.empty_like(self.v), np.empty_like(self.rho),
                        np.empty_like(self.ids), np.empty_like(self.cells))
 
     def threads(self) -> int:
         return numba.get_num_threads()
 
-    def set_state(self, x, v):
+    def set_state(self, x, v, rho=None):
         # data is kept in key order internally; ids[s] is the particle in sorted slot s
         self.x = np.array(x, dtype=self.dtype, order="C")
         self.v = np.array(v, dtype=self.dtype, order="C")
+        self.rho = self._initial_rho(x, rho)
         self.ids = np.arange(self.scene.n, dtype=np.int64)
 
     def _grid(self):
-        parallel_keys(self.x, self.P, self.hash_id, self.layout, self.mask, self.keys, self.cells)
-        counting_sort(self.keys, self.start, self.perm)
-        x2, v2, ids2, cells2 = self._spare
-        parallel_gather(self.perm, self.x, self.v, self.ids, self.cells, x2, v2, ids2, cells2)
-        self._spare = (self.x, self.v, self.ids, self.cells)
+        k = self.kern
+        k.parallel_keys(self.x, self.P, self.hash_id, self.layout, self.mask, self.keys,
+                        self.cells)
+        k.counting_sort(self.keys, self.start, self.perm)
+        x2, v2, rho2, ids2, cells2 = self._spare
+        k.parallel_gather(self.perm, self.x, self.v, self.rho, self.ids, self.cells, x2, v2,
+                          rho2, ids2, cells2)
+        if self.continuity:  # else the summation density is recomputed: nothing to carry
+            self.rho, rho2 = rho2, self.rho
+        self._spare = (self.x, self.v, rho2, self.ids, self.cells)
         self.x, self.v, self.ids, self.cells = x2, v2, ids2, cells2
 
     def _density(self):
+        k = self.kern
         while True:
-            parallel_density(self.x, self.rho, self.p, self.P, self.hash_id, self.layout,
-                             self.mask, self.start, self.cells, self.nbr, self.nbr_count)
+            k.parallel_density(self.x, self.rho, self.p, self.P, self.hash_id, self.layout,
+                               self.mask, self.start, self.cells, self.nbr, self.nbr_count)
             most = int(self.nbr_count.max())
             if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
                 break
             # the list overflowed: grow it and redo the pass (rare: it only grows)
             self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
-        if self.P.mirror:
-            parallel_ghost_density(self.x, self.rho, self.p, self.P, self.hash_id, self.layout,
-                                   self.mask, self.start, self.cells)
+        if self.scene.boundary != "collide" and not self.continuity:
+            k.parallel_ghost_density(self.x, self.rho, self.p, self.P, self.hash_id,
+                                     self.layout, self.mask, self.start, self.cells)
 
     def _forces(self):
         P = self._forces_params()
-        parallel_forces(self.x, self.v, self.rho, self.p, self.acc, P, self.nbr, self.nbr_count)
-        if P.mirror:
-            parallel_ghost_forces(self.x, self.v, self.rho, self.p, self.acc, P, self.hash_id,
-                                  self.layout, self.mask, self.start, self.cells)
+        k = self.kern
+        k.parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, self.nbr,
+                          self.nbr_count)
+        if self.scene.boundary != "collide":
+            k.parallel_ghost_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P,
+                                    self.hash_id, self.layout, self.mask, self.start,
+                                    self.cells)
 
     def _integrate(self):
-        parallel_integrate(self.x, self.v, self.acc, self._integrate_params())
+        self.kern.parallel_integrate(self.x, self.v, self.acc, self.rho, self.drho,
+                                     self._integrate_params())
 
     def state(self) -> State:
         self._grid()
@@ -646,6 +779,3 @@ class NumbaParallel(_NumbaDriver):
         for s in range(self.scene.n):
             lists[self.ids[s]] = np.sort(self.ids[self.nbr[s, :self.nbr_count[s]]])
         return lists
-
-
-numba.config.CACHE_DIR = _saved_cache_dir

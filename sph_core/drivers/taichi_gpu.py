@@ -32,6 +32,7 @@ import functools
 import os
 import subprocess
 import sys
+import types
 
 import numpy as np
 
@@ -40,6 +41,7 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
 import taichi as ti  # noqa: E402
 
 from .. import grid as _grid
+from .. import model as _model
 from .. import physics as _phys
 from .base import Driver, DriverUnavailable, State, in_particle_order
 
@@ -55,23 +57,16 @@ def _tifunc(f, **globals_):
     return ti.func(_phys.with_globals(f, **globals_))
 
 
-poly6 = _tifunc(_phys.poly6)
-spiky_gradient_factor = _tifunc(_phys.spiky_gradient_factor)
-viscosity_laplacian = _tifunc(_phys.viscosity_laplacian)
-pressure = _tifunc(_phys.pressure)
-pressure_acceleration_factor = _tifunc(_phys.pressure_acceleration_factor)
-viscosity_acceleration_factor = _tifunc(_phys.viscosity_acceleration_factor)
 collide_axis = _tifunc(_phys.collide_axis)
-mirror_axis = _tifunc(_phys.mirror_axis)
-poly6_gradient_factor = _tifunc(_phys.poly6_gradient_factor)
-pressure_pair_factor = _tifunc(
-    _phys.pressure_pair_factor, spiky_gradient_factor=spiky_gradient_factor,
-    pressure_acceleration_factor=pressure_acceleration_factor,
-    poly6_gradient_factor=poly6_gradient_factor)
 cell_coordinate = _tifunc(_grid.cell_coordinate, floor=ti.floor)
 cell_id = _tifunc(_grid.cell_id)
 prime_key = _tifunc(_grid.prime_key)
 linear_key = _tifunc(_grid.linear_key, cell_id=cell_id)
+
+# indices of the step parameters in the parameter array every model kernel takes
+for _i, _name in enumerate(_phys.StepParams._fields):
+    globals()["P_" + _name.upper()] = _i
+del _i, _name
 
 PRIME, LINEAR = 0, 1
 
@@ -261,18 +256,6 @@ def k_order_buckets(start: ti.types.ndarray(), perm: ti.types.ndarray()):
             perm[b + 1] = v
 
 
-@ti.kernel
-def k_gather(perm: ti.types.ndarray(), x: ti.types.ndarray(), v: ti.types.ndarray(),
-             ids: ti.types.ndarray(), cells: ti.types.ndarray(), x2: ti.types.ndarray(),
-             v2: ti.types.ndarray(), ids2: ti.types.ndarray(), cells2: ti.types.ndarray()):
-    for s in perm:
-        i = perm[s]
-        x2[s] = x[i]
-        v2[s] = v[i]
-        ids2[s] = ids[i]
-        cells2[s] = cells[i]
-
-
 @ti.func
 def _bucket(k, start: ti.template(), end: ti.template(), counting: ti.template()):
     lo = 0
@@ -288,7 +271,24 @@ def _bucket(k, start: ti.template(), end: ti.template(), counting: ti.template()
     return lo, hi
 
 
-@ti.func
+# ----------------------------------------------------------------------------
+# the model's kernels: plain functions here, compiled per model by build()
+# ----------------------------------------------------------------------------
+_FUNCS: dict = {}
+_KERNELS: dict = {}
+
+
+def _func(f):
+    _FUNCS[f.__name__] = f
+    return f
+
+
+def _kernel(f):
+    _KERNELS[f.__name__] = f
+    return f
+
+
+@_func
 def _image(xi, vi, img, lo: ti.template(), hi: ti.template(), h):
     """Image ``img`` of a particle in the walls (physics.mirror_axis per axis; img = 0:
     the particle itself): returns (point, velocity, reflection, exists)."""
@@ -305,72 +305,172 @@ def _image(xi, vi, img, lo: ti.template(), hi: ti.template(), h):
     return q, u, s, ok
 
 
-@ti.func
-def _walk(i, q, u, self_j, x: ti.template(), v: ti.template(), rho: ti.template(),
+@_func
+def _walk(i, q, u, s, self_j, x: ti.template(), v: ti.template(), rho: ti.template(),
           p: ti.template(), order: ti.template(), cells: ti.template(), start: ti.template(),
-          end: ti.template(), gg, h, h2, c6, cs, cv, c6g, form, mass, mu,
-          hash_id: ti.template(), counting: ti.template(), density: ti.template(),
-          with_pressure: ti.template(), with_viscosity: ti.template()):
+          end: ti.template(), gg, prm: ti.template(), gx, gy, gz, hash_id: ti.template(),
+          counting: ti.template(), density: ti.template(), with_pressure: ti.template(),
+          with_viscosity: ti.template()):
     """The particles within h of the point q (27 cells) seen from particle i: returns
     (rho, neighbours, 0, 0) for ``density``, else the pressure and/or viscosity
-    acceleration (x, y, z, 0).  q, u: x[i] and v[i] (self_j = i) or one of i's images
-    in the walls (self_j = -1: the particle's own ghost counts)."""
+    acceleration in the image frame and, with the pressure, d rho/dt (continuity
+    density).  q, u, s: x[i], v[i] and (1, 1, 1) (self_j = i) or one of i's images in
+    the walls with its reflection (self_j = -1: b stands for its ghost, and the
+    particle's own ghost counts)."""
     out = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    h = prm[P_H]
+    h2 = prm[P_H2]
+    mass = prm[P_MASS]
     c = _cell_of(q, h)
     for dz, dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
         cc = c + ti.Vector([dx, dy, dz])
         target = _id(cc, gg)
         b0, b1 = _bucket(_key(cc, gg, hash_id), start, end, counting)
-        for s in range(b0, b1):
-            j = s
+        for sl in range(b0, b1):
+            j = sl
             if ti.static(not counting):
-                j = order[s]
+                j = order[sl]
             if cells[j] == target:
                 r = q - x[j]
                 r2 = r.dot(r)
                 if ti.static(density):
                     if r2 < h2:
-                        out[0] += mass * poly6(r2, h2, c6)
+                        out[0] += pair_density(mass, r2, h, h2, prm[P_W_C])
                         if j != self_j:
                             out[1] += 1.0
                 elif j != self_j and 0 < r2 < h2:
                     rl = ti.sqrt(r2)
+                    rho_j = rho[j]
+                    p_j = p[j]
+                    vj = v[j]
+                    if ti.static(MIRROR):
+                        if self_j < 0:
+                            if ti.static(HYDRO_GHOST):
+                                cv = x[i] + q - 2.0 * x[j]
+                                dp = ghost_dp(rho[j], gx, gy, gz, s[0], s[1], s[2], cv[0],
+                                              cv[1], cv[2])
+                                rho_j, p_j = ghost_state(rho[j], p[j], dp, prm[P_K])
+                            for d in ti.static(range(3)):
+                                vj[d] = ghost_velocity(v[j][d], s[d])
                     a = ti.Vector([0.0, 0.0, 0.0])
+                    dr = 0.0
                     if ti.static(with_pressure):
-                        a += pressure_pair_factor(form, mass, p[i], rho[i], p[j], rho[j],
-                                                  rl, r2, h, h2, cs, c6g) * r
+                        a += pair_pressure(mass, p[i], rho[i], p_j, rho_j, rl, r2, h, h2,
+                                           prm[P_GRAD_C], prm[P_POLY6_GRAD_C]) * r
+                        if ti.static(CONTINUITY):
+                            vr = (u - vj).dot(r)
+                            gr = s[0] * gx * r[0] + s[1] * gy * r[1] + s[2] * gz * r[2]
+                            dr += pair_density_rate(mass, rho[i], rho_j, rl, r2, vr, gr, h, h2,
+                                                    prm[P_GRAD_C], prm[P_RHO0], prm[P_K],
+                                                    prm[P_DCOEF], prm[P_ETA2])
                     if ti.static(with_viscosity):
-                        a += viscosity_acceleration_factor(
-                            mu, rho[i], mass, rho[j], viscosity_laplacian(rl, h, cv)) * (v[j] - u)
-                    out += ti.Vector([a[0], a[1], a[2], 0.0])
+                        vr = (u - vj).dot(r)
+                        fr, fv = pair_viscosity(mass, rho[i], rho_j, rl, r2, vr, h, h2,
+                                                prm[P_GRAD_C], prm[P_VISC_C], prm[P_MU],
+                                                prm[P_AVC], prm[P_ETA2])
+                        if ti.static(VISCOSITY_ALONG_R):
+                            a += fr * r
+                        a += fv * (vj - u)
+                    out += ti.Vector([a[0], a[1], a[2], dr])
     return out
 
 
-@ti.kernel
+@_kernel
 def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarray(),
               nb: ti.types.ndarray(), order: ti.types.ndarray(), cells: ti.types.ndarray(),
               start: ti.types.ndarray(), end: ti.types.ndarray(), g: ti.types.ndarray(),
               lo: ti.types.ndarray(), hi: ti.types.ndarray(), images: ti.i32,
-              h: float, h2: float, c6: float, mass: float, rho0: float, k_eos: float,
-              p_min: float, hash_id: ti.template(), counting: ti.template()):
-    """Density (Poly6, self term included) and pressure (EOS) over the 27 cells around
-    the particle and, for mirror walls (``images`` = 1 + 7), around its images."""
+              prm: ti.types.ndarray(), hash_id: ti.template(), counting: ti.template()):
+    """Summation density (self term included) over the 27 cells around the particle
+    and, for mirror walls (``images`` = 1 + 7), around its images; then the pressure
+    (EOS).  Continuity density: the neighbour counts and the carried density's pressure."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
+    h = prm[P_H]
     for i in x:
         acc = 0.0
         count = 0
+        one = ti.Vector([1.0, 1.0, 1.0])
         for img in range(images):
             q, _u, _s, ok = _image(x[i], x[i], img, lo, hi, h)
             if ok:
-                w = _walk(i, q, x[i], i if img == 0 else -1, x, x, rho, p, order, cells,
-                          start, end, gg, h, h2, c6, 0.0, 0.0, 0.0, 0, mass, 0.0, hash_id,
-                          counting, True, False, False)
+                w = _walk(i, q, x[i], one, i if img == 0 else -1, x, x, rho, p, order, cells,
+                          start, end, gg, prm, 0.0, 0.0, 0.0, hash_id, counting, True, False,
+                          False)
                 acc += w[0]
                 if img == 0:
                     count = ti.cast(w[1], ti.i32)
-        rho[i] = acc
-        p[i] = pressure(acc, rho0, k_eos, p_min)
+        if ti.static(not CONTINUITY):
+            rho[i] = acc
+        p[i] = pressure(rho[i], prm[P_RHO0], prm[P_K], prm[P_P_MIN], prm[P_TAIT_B])
         nb[i] = count
+
+
+@_kernel
+def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(),
+             p: ti.types.ndarray(), acc: ti.types.ndarray(), drho: ti.types.ndarray(),
+             order: ti.types.ndarray(), cells: ti.types.ndarray(), start: ti.types.ndarray(),
+             end: ti.types.ndarray(), g: ti.types.ndarray(), lo: ti.types.ndarray(),
+             hi: ti.types.ndarray(), images: ti.i32, prm: ti.types.ndarray(), gx: float,
+             gy: float, gz: float, hash_id: ti.template(), counting: ti.template(),
+             with_pressure: ti.template(), with_viscosity: ti.template()):
+    """Adds the pressure and/or viscosity accelerations (thesis Eqs. 8-9 by default) to
+    acc, and with the pressure sets d rho/dt (continuity density); for mirror walls
+    also those of the ghosts, walked around the images and reflected back."""
+    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
+    h = prm[P_H]
+    for i in x:
+        a = ti.Vector([0.0, 0.0, 0.0])
+        dr = 0.0
+        for img in range(images):
+            q, u, sgn, ok = _image(x[i], v[i], img, lo, hi, h)
+            if ok:
+                w = _walk(i, q, u, sgn, i if img == 0 else -1, x, v, rho, p, order, cells,
+                          start, end, gg, prm, gx, gy, gz, hash_id, counting, False,
+                          with_pressure, with_viscosity)
+                a += sgn * ti.Vector([w[0], w[1], w[2]])  # x_i - T x_b = R (T x_i - x_b)
+                dr += w[3]
+        acc[i] += a
+        if ti.static(CONTINUITY and with_pressure):
+            drho[i] = dr
+
+
+@_kernel
+def k_integrate(x: ti.types.ndarray(), v: ti.types.ndarray(), acc: ti.types.ndarray(),
+                rho: ti.types.ndarray(), drho: ti.types.ndarray(), dt: float):
+    """Symplectic Euler: v += dt a; x += dt v; continuity density: rho += dt drho/dt."""
+    for i in x:
+        v[i] += dt * acc[i]
+        x[i] += dt * v[i]
+        if ti.static(CONTINUITY):
+            rho[i] += dt * drho[i]
+
+
+@_kernel
+def k_gather(perm: ti.types.ndarray(), x: ti.types.ndarray(), v: ti.types.ndarray(),
+             rho: ti.types.ndarray(), ids: ti.types.ndarray(), cells: ti.types.ndarray(),
+             x2: ti.types.ndarray(), v2: ti.types.ndarray(), rho2: ti.types.ndarray(),
+             ids2: ti.types.ndarray(), cells2: ti.types.ndarray()):
+    """Particle data into key order (the density too where it is carried: continuity)."""
+    for s in perm:
+        i = perm[s]
+        x2[s] = x[i]
+        v2[s] = v[i]
+        ids2[s] = ids[i]
+        cells2[s] = cells[i]
+        if ti.static(CONTINUITY):
+            rho2[s] = rho[i]
+
+
+@functools.lru_cache(maxsize=None)
+def build(model):
+    """The kernels above compiled for ``model``: its formulas bound in (as ti.func), its
+    flags as compile-time constants (``ti.static``)."""
+    def wrap(name, f):
+        return ti.kernel(f) if name in _KERNELS else ti.func(f)
+
+    functions = {**_phys.COMPILED, **_FUNCS, **_KERNELS}
+    ns = _model.namespace(model, functions, wrap, {**globals(), "sqrt": ti.sqrt})
+    return types.SimpleNamespace(**{n: ns[n] for n in _KERNELS})
 
 
 @ti.kernel
@@ -380,43 +480,11 @@ def k_clear_forces(acc: ti.types.ndarray(), gx: float, gy: float, gz: float):
 
 
 @ti.kernel
-def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(),
-             p: ti.types.ndarray(), acc: ti.types.ndarray(), order: ti.types.ndarray(),
-             cells: ti.types.ndarray(), start: ti.types.ndarray(), end: ti.types.ndarray(),
-             g: ti.types.ndarray(), lo: ti.types.ndarray(), hi: ti.types.ndarray(),
-             images: ti.i32, h: float, h2: float, cs: float, cv: float, c6g: float,
-             form: ti.i32, mass: float, mu: float, hash_id: ti.template(), counting: ti.template(),
-             with_pressure: ti.template(), with_viscosity: ti.template()):
-    """Adds the pressure and/or viscosity accelerations (thesis Eqs. 8-9) to acc; for
-    mirror walls also those of the ghosts, walked around the images and reflected back."""
-    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
-    for i in x:
-        a = ti.Vector([0.0, 0.0, 0.0])
-        for img in range(images):
-            q, u, sgn, ok = _image(x[i], v[i], img, lo, hi, h)
-            if ok:
-                w = _walk(i, q, u, i if img == 0 else -1, x, v, rho, p, order, cells, start,
-                          end, gg, h, h2, 0.0, cs, cv, c6g, form, mass, mu, hash_id, counting,
-                          False, with_pressure, with_viscosity)
-                a += sgn * ti.Vector([w[0], w[1], w[2]])  # x_i - T x_b = R (T x_i - x_b)
-        acc[i] += a
-
-
-@ti.kernel
 def k_max_norms(v: ti.types.ndarray(), acc: ti.types.ndarray(), out: ti.types.ndarray()):
     """out[0] = max |v|^2, out[1] = max |a|^2 (out zeroed by the caller)."""
     for i in v:
         ti.atomic_max(out[0], v[i].norm_sqr())
         ti.atomic_max(out[1], acc[i].norm_sqr())
-
-
-@ti.kernel
-def k_integrate(x: ti.types.ndarray(), v: ti.types.ndarray(), acc: ti.types.ndarray(),
-                dt: float):
-    """Symplectic Euler: v += dt a; x += dt v."""
-    for i in x:
-        v[i] += dt * acc[i]
-        x[i] += dt * v[i]
 
 
 @ti.kernel
@@ -456,7 +524,13 @@ class _TaichiDriver(Driver):
         n = scene.n
         P = _phys.step_params(scene)
         self.P = P
-        self.images = 1 + _phys.MIRROR_IMAGES * P.mirror  # walks per particle: itself + images
+        self.model = _model.resolve(scene)
+        self.kern = build(self.model)
+        self.continuity = bool(self.model.flags()["CONTINUITY"])
+        mirror = scene.boundary != "collide"
+        self.images = 1 + _phys.MIRROR_IMAGES * mirror  # walks per particle: itself + images
+        # the density pass walks the images for the ghosts' summation density only
+        self.density_images = 1 if self.continuity else self.images
         self.hash_id = LINEAR if scene.hash == "linear" else PRIME
         ox, oy, oz, nx, ny, _nz = _grid.grid_layout(scene.box_min, scene.box_max, scene.h)
         self.g = ti.ndarray(ti.i32, 6)
@@ -466,6 +540,9 @@ class _TaichiDriver(Driver):
         self.v = ti.ndarray(vec, n)
         self.acc = ti.ndarray(vec, n)
         self.rho = ti.ndarray(fp, n)
+        self.drho = ti.ndarray(fp, n)
+        self.prm = ti.ndarray(fp, len(P))
+        self.prm.from_numpy(np.array(P, dtype=self.dtype))
         self.p = ti.ndarray(fp, n)
         self.nb = ti.ndarray(ti.i32, n)
         self.keys = ti.ndarray(ti.i32, n)
@@ -489,10 +566,14 @@ class _TaichiDriver(Driver):
                 f"{self.name}: Taichi was re-initialised for another arch/precision "
                 f"({_Runtime.key}) after this driver was built; build it again")
 
-    def set_state(self, x, v):
+    def set_state(self, x, v, rho=None):
         self._check_runtime()
         self.x.from_numpy(np.asarray(x, dtype=self.dtype))
         self.v.from_numpy(np.asarray(v, dtype=self.dtype))
+        if rho is None and self.continuity:
+            rho = _phys.initial_density(self.scene, x)
+        if rho is not None:
+            self.rho.from_numpy(np.asarray(rho, dtype=self.dtype))
         self._set_ids(np.arange(self.scene.n))
 
     def _set_ids(self, ids):
@@ -503,10 +584,9 @@ class _TaichiDriver(Driver):
 
     # the stages -------------------------------------------------------------
     def _density(self):
-        P = self.P
-        k_density(self.x, self.rho, self.p, self.nb, self.order, self.cells, self.start, self.end,
-                  self.g, self.box[0], self.box[1], self.images, P.h, P.h2, P.poly6_c, P.mass, P.rho0, P.k, P.p_min, self.hash_id,
-                  self.counting)
+        self.kern.k_density(self.x, self.rho, self.p, self.nb, self.order, self.cells,
+                            self.start, self.end, self.g, self.box[0], self.box[1],
+                            self.density_images, self.prm, self.hash_id, self.counting)
 
     def _integrate(self):
         P = self.P
@@ -516,7 +596,7 @@ class _TaichiDriver(Driver):
             k_max_norms(self.v, self.acc, self.norms)
             v2, a2 = self.norms.to_numpy()  # a device -> host copy: adaptive mode only
             dt = self.dt_now(float(np.sqrt(v2)), float(np.sqrt(a2)))
-        k_integrate(self.x, self.v, self.acc, dt)
+        self.kern.k_integrate(self.x, self.v, self.acc, self.rho, self.drho, dt)
         k_collide(self.x, self.v, *self.box, P.damping, P.offset)
         self._advance_clock(dt)
 
@@ -524,11 +604,9 @@ class _TaichiDriver(Driver):
         k_clear_forces(self.acc, *self.gravity_now())
 
     def _forces_args(self):
-        P = self.P
-        return (self.x, self.v, self.rho, self.p, self.acc, self.order, self.cells, self.start,
-                self.end, self.g, self.box[0], self.box[1], self.images, P.h, P.h2, P.spiky_c,
-                P.visc_c, P.poly6_grad_c, P.form, P.mass,
-                P.mu, self.hash_id, self.counting)
+        return (self.x, self.v, self.rho, self.p, self.acc, self.drho, self.order, self.cells,
+                self.start, self.end, self.g, self.box[0], self.box[1], self.images, self.prm,
+                *self.gravity_now(), self.hash_id, self.counting)
 
     def step(self, n: int = 1) -> None:
         self._check_runtime()
@@ -581,8 +659,8 @@ class TaichiHostSort(_TaichiDriver):
 
     def _forces(self):
         self._clear_forces()
-        k_forces(*self._forces_args(), True, False)   # pressure force kernel
-        k_forces(*self._forces_args(), False, True)   # viscosity kernel
+        self.kern.k_forces(*self._forces_args(), True, False)   # pressure force kernel
+        self.kern.k_forces(*self._forces_args(), False, True)   # viscosity kernel
 
 
 class TaichiDevice(_TaichiDriver):
@@ -600,6 +678,7 @@ class TaichiDevice(_TaichiDriver):
         self.fill = ti.ndarray(ti.i32, t)
         self.block_sums = ti.ndarray(ti.i32, -(-(t + 1) // SCAN_BLOCK))
         self.x2 = ti.ndarray(vec, scene.n)
+        self.rho2 = ti.ndarray(fp, scene.n)
         self.v2 = ti.ndarray(vec, scene.n)
         self.ids_dev = ti.ndarray(ti.i32, scene.n)
         self.ids2 = ti.ndarray(ti.i32, scene.n)
@@ -620,8 +699,10 @@ class TaichiDevice(_TaichiDriver):
         k_fill(self.fill, 0)
         k_scatter(self.keys, self.start, self.fill, self.order)
         k_order_buckets(self.start, self.order)
-        k_gather(self.order, self.x, self.v, self.ids_dev, self.cells, self.x2, self.v2,
-                 self.ids2, self.cells2)
+        self.kern.k_gather(self.order, self.x, self.v, self.rho, self.ids_dev, self.cells,
+                           self.x2, self.v2, self.rho2, self.ids2, self.cells2)
+        if self.continuity:
+            self.rho, self.rho2 = self.rho2, self.rho
         self.x, self.x2 = self.x2, self.x
         self.v, self.v2 = self.v2, self.v
         self.ids_dev, self.ids2 = self.ids2, self.ids_dev
@@ -629,7 +710,7 @@ class TaichiDevice(_TaichiDriver):
 
     def _forces(self):
         self._clear_forces()
-        k_forces(*self._forces_args(), True, True)
+        self.kern.k_forces(*self._forces_args(), True, True)
 
     def _ids(self):
         return self.ids_dev.to_numpy()

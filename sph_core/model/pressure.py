@@ -1,0 +1,37 @@
+"""How the pressure acceleration is formed (concept ``pressure_form``):
+``pressure_pair(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g)`` returns the factor of
+r_ab in the acceleration of a from b; ``g`` is the kernel gradient factor.
+The non-default forms reproduce the failures the thesis discusses.
+"""
+from __future__ import annotations
+
+from . import Option
+from .kernels import poly6_gradient
+
+
+def symmetric(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g):
+    """a = -sum_b m_b (p_a/rho_a^2 + p_b/rho_b^2) grad W (thesis Eq. 8): pair forces
+    cancel exactly, so linear momentum is conserved."""
+    return -m_b * (p_a / (rho_a * rho_a) + p_b / (rho_b * rho_b)) * g
+
+
+def muller_eq10(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g):
+    """Müller's first, non-symmetric form (his Eq. 10): a = -(1/rho_a) sum_b m_b p_b /
+    rho_b grad W; pair forces do not cancel (a free droplet self-propels)."""
+    return -m_b * p_b / (rho_b * rho_a) * g
+
+
+def poly6_gradient_form(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g):
+    """The symmetric form with grad W_poly6, which vanishes as r -> 0: nothing keeps
+    particles apart (clustering)."""
+    return -m_b * (p_a / (rho_a * rho_a) + p_b / (rho_b * rho_b)) * poly6_gradient(r2, h2, c6g)
+
+
+OPTIONS = {
+    "symmetric": Option("symmetric WCSPH pressure term (thesis Eq. 8), momentum-conserving",
+                        bind=dict(pressure_pair=symmetric)),
+    "muller-eq10": Option("Müller's Eq. 10, not symmetric (failure study: self-propulsion)",
+                          bind=dict(pressure_pair=muller_eq10)),
+    "poly6-gradient": Option("symmetric with the Poly6 gradient (failure study: clustering)",
+                             bind=dict(pressure_pair=poly6_gradient_form, poly6_gradient=poly6_gradient)),
+}

@@ -1,0 +1,33 @@
+"""Viscosity (concept ``viscosity``): ``viscosity_pair(m_b, rho_a, rho_b, r, r2, vr, g,
+h, cv, mu, avc, eta2)`` returns ``(fr, fv)``, the acceleration of a from b being
+``fr r_ab + fv (v_b - v_a)``; ``vr = v_ab . r_ab``, ``g`` the kernel gradient factor.
+The flag ``VISCOSITY_ALONG_R`` says whether fr can be non-zero (drivers skip it if not).
+"""
+from __future__ import annotations
+
+from . import Option
+from .kernels import viscosity_laplacian
+
+
+def laplacian(m_b, rho_a, rho_b, r, r2, vr, g, h, cv, mu, avc, eta2):
+    """(mu / rho_a) m_b (v_b - v_a) / rho_b lap W_visc (Müller Eq. 14 over rho_a; thesis
+    Eq. 9, which prints p_b - p_a for the intended velocity difference)."""
+    return r - r, mu / rho_a * m_b / rho_b * viscosity_laplacian(r, h, cv)
+
+
+def artificial(m_b, rho_a, rho_b, r, r2, vr, g, h, cv, mu, avc, eta2):
+    """Monaghan (1992): a_a -= sum_b m_b Pi_ab grad W for approaching pairs (vr < 0),
+    Pi_ab = -alpha c0 mu_ab / rho_ab, mu_ab = h' vr / (r^2 + 0.01 h'^2), rho_ab the mean
+    density, h' = h/2; ``avc`` = alpha c0 h'.  Zero for separating pairs."""
+    approach = vr * (vr < 0.0)
+    return m_b * avc * approach / (r2 + eta2) / (0.5 * (rho_a + rho_b)) * g, r - r
+
+
+OPTIONS = {
+    "laplacian": Option("Müller's Laplacian of the viscosity kernel with the scene's mu "
+                        "(the thesis's)", bind=dict(viscosity_pair=laplacian,
+                                                    viscosity_laplacian=viscosity_laplacian),
+                        flags=dict(VISCOSITY_ALONG_R=0)),
+    "artificial": Option("Monaghan (1992) artificial viscosity, alpha = --alpha; mu unused",
+                         bind=dict(viscosity_pair=artificial), flags=dict(VISCOSITY_ALONG_R=1)),
+}

@@ -1,0 +1,37 @@
+"""Sweep case ids follow what the code computes, not its comments or docstrings."""
+import importlib.util
+
+from sph_core import fingerprint
+
+SOURCE = '''
+"""A module."""
+SCALE = 2.0
+
+
+def f(x):
+    """Double x."""
+    return SCALE * x  # times the scale
+'''
+
+
+def _fingerprint(tmp_path, text, name):
+    (tmp_path / name).mkdir()
+    path = tmp_path / name / "m.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location("m", path)  # one module name for all
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return fingerprint.modules_fingerprint([mod])
+
+
+def test_comments_docstrings_and_layout_do_not_change_the_fingerprint(tmp_path):
+    base = _fingerprint(tmp_path, SOURCE, "a")
+    edited = SOURCE.replace("Double x.", "Twice x, see the notes.").replace(
+        "# times the scale", "# scaled").replace('"""A module."""', '"""A module.\n\nMore."""')
+    assert _fingerprint(tmp_path, "\n\n" + edited, "b") == base
+
+
+def test_a_changed_formula_or_constant_changes_the_fingerprint(tmp_path):
+    base = _fingerprint(tmp_path, SOURCE, "c")
+    assert _fingerprint(tmp_path, SOURCE.replace("SCALE = 2.0", "SCALE = 2.5"), "d") != base
+    assert _fingerprint(tmp_path, SOURCE.replace("SCALE * x", "SCALE + x"), "e") != base

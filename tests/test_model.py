@@ -1,0 +1,190 @@
+"""The model registry: every option's own property, and every option in every driver
+agreeing with the brute-force reference (the matrix is generated from the registry)."""
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from sph_core import model, physics, reference
+from sph_core.drivers import make_driver
+from sph_core.model import boundary, density, eos, kernels, viscosity
+from sph_core.scenes import thesis_cube
+
+from conftest import rel_err
+
+KERNELS = list(model.CONCEPTS["kernel"].options)
+DRIVERS = ["numba-serial", "numba-parallel", "taichi-hostsort", "taichi"]
+
+
+def _numpy(f):
+    return model.copy_function(f, {"sqrt": np.sqrt, **vars(kernels)})
+
+
+@pytest.mark.parametrize("name", KERNELS)
+@pytest.mark.parametrize("h", [0.5, 1.0, 2.0])
+def test_every_kernel_integrates_to_one(name, h):
+    opt = model.CONCEPTS["kernel"].options[name]
+    w = _numpy(opt.bind["kernel_w"])
+    c = opt.coefficients["w_c"](h)
+    total, _ = integrate.quad(lambda r: 4 * math.pi * r * r * w(r * r, h, h * h, c), 0, h)
+    assert total == pytest.approx(1.0, rel=1e-10)
+    assert w(h * h, h, h * h, c) == pytest.approx(0.0, abs=1e-15)  # zero at the support
+
+
+@pytest.mark.parametrize("name", KERNELS)
+def test_every_density_kernel_gradient_matches_finite_difference(name):
+    # the gradient used for pressure is that of the density kernel (Wendland), or
+    # Müller's Spiky kernel (muller: checked against W_spiky itself)
+    h = 1.3
+    opt = model.CONCEPTS["kernel"].options[name]
+    grad = _numpy(opt.bind["kernel_grad"])
+    cg = opt.coefficients["grad_c"](h)
+    if name == "muller":
+        cw = kernels.spiky_coefficient(h)
+        w = lambda r: kernels.spiky(r, h, cw)  # noqa: E731
+    else:
+        fw = _numpy(opt.bind["kernel_w"])
+        cw = opt.coefficients["w_c"](h)
+        w = lambda r: fw(r * r, h, h * h, cw)  # noqa: E731
+    eps = 1e-6
+    for r_vec in (np.array([0.3, -0.2, 0.5]), np.array([0.05, 0.9, -0.1])):
+        r = np.linalg.norm(r_vec)
+        analytic = grad(r, r * r, h, h * h, cg) * r_vec
+        fd = np.array([(w(np.linalg.norm(r_vec + eps * e)) - w(np.linalg.norm(r_vec - eps * e)))
+                       / (2 * eps) for e in np.eye(3)])
+        np.testing.assert_allclose(analytic, fd, rtol=1e-6, atol=1e-9 * abs(cg))
+
+
+def test_wendland_lattice_gradient_moment_approaches_one_with_wider_support():
+    # with the lattice-calibrated mass (rho = rho0 on the lattice) the symmetric pressure
+    # term sees S of a linear field's gradient; S -> 1 as the support widens
+    s2 = physics.lattice_gradient_sum(1.0, 0.5, "wendland-c2")
+    s3 = physics.lattice_gradient_sum(1.0, 1 / 3, "wendland-c2")
+    m3 = physics.lattice_gradient_sum(1.0, 1 / 3, "muller")
+    assert s2 < s3 < 1.0
+    assert abs(1 - s3) < 0.005 < abs(1 - m3)  # Wendland at h = 3 spacings: < 0.5 %
+
+
+def test_tait_reduces_to_linear_for_small_compression():
+    rho0, k = 1000.0, 1.0e4
+    b = rho0 * k / eos.TAIT_GAMMA
+    for d in (1e-3, 1e-4, 1e-5):
+        rho = rho0 * (1 + d)
+        lin = eos.linear(rho, rho0, k, eos.NO_PRESSURE_FLOOR, b)
+        tait = eos.tait(rho, rho0, k, eos.NO_PRESSURE_FLOOR, b)
+        # p_tait = p_lin (1 + (gamma - 1) d / 2 + O(d^2))
+        assert tait / lin - 1 == pytest.approx(3 * d, rel=0.01)
+    assert eos.tait(rho0, rho0, k, 0.0, b) == 0.0
+
+
+def test_clamped_eos_has_no_tension():
+    assert eos.linear(990.0, 1000.0, 50.0, 0.0, 0.0) == 0.0
+    assert eos.linear(990.0, 1000.0, 50.0, eos.NO_PRESSURE_FLOOR, 0.0) == pytest.approx(-500.0)
+
+
+def test_artificial_viscosity_is_zero_for_separating_pairs():
+    args = dict(m_b=2.0, rho_a=1000.0, rho_b=1010.0, r=0.4, r2=0.16, g=-3.0, h=1.0, cv=1.0,
+                mu=0.0, avc=5.0, eta2=0.0025)
+    fr, fv = viscosity.artificial(vr=+0.3, **args)
+    assert fr == 0.0 and fv == 0.0
+    fr, fv = viscosity.artificial(vr=-0.3, **args)
+    assert fr > 0 and fv == 0.0  # approaching: pushes a away from b (along r_ab)
+
+
+def _still_lattice(**kw):
+    # a jitter-free column at rest, continuity density from its hydrostatic start
+    from sph_core.scenes import hydrostatic
+
+    return hydrostatic(1000, spacing_factor=0.5, jitter=0.0, precision="f64",
+                       gravity_ramp_s=0.0, density="continuity", **kw)
+
+
+def test_continuity_density_is_exact_for_a_rigid_translation():
+    scene = thesis_cube(1000, precision="f64", spacing_factor=0.6, density="continuity",
+                        gravity=(0.0, 0.0, 0.0))
+    x, _ = scene.initial_state()
+    v = np.tile([0.3, -0.1, 0.2], (scene.n, 1))
+    rho = physics.initial_density(scene, x)
+    _, drho = reference.rates(x, v, rho, reference.pressure(rho, scene), scene)
+    assert np.all(drho == 0.0)  # v_ab = 0 for every pair: not merely small
+    v2 = v.copy()
+    v2[0] += 1.0  # one particle moving relative to the others: it does change
+    assert np.abs(reference.rates(x, v2, rho, reference.pressure(rho, scene), scene)[1]).max() > 0
+
+
+def test_fourtakas_diffusion_vanishes_on_a_hydrostatic_column_and_molteni_does_not():
+    out = {}
+    for name in ("fourtakas", "molteni"):
+        scene = _still_lattice(diffusion=name, eos="linear", boundary="mirror-hydrostatic")
+        x, v = scene.initial_state()
+        rho = physics.initial_density(scene, x)
+        _, drho = reference.rates(x, v, rho, reference.pressure(rho, scene), scene)
+        lo, hi = np.array(scene.box_min), np.array(scene.box_max)
+        inner = np.all((x - lo > scene.h) & (hi - x > scene.h), axis=1)  # no ghosts
+        scale = rho.max() - rho.min()  # the rate in units of the density range per second
+        out[name] = (np.abs(drho[inner]).max() / scale, np.abs(drho).max() / scale)
+    assert out["fourtakas"][0] < 1e-9 < 1e-3 < out["molteni"][0]
+    # at the walls the hydrostatic ghosts match it to first order in g H / k (0.5 % here)
+    assert out["fourtakas"][1] < 0.01 * out["molteni"][1]
+
+
+def test_hydrostatic_ghosts_continue_the_pressure_field_below_the_floor():
+    rho_b, p_b, g = 1000.0, 500.0, 9.81
+    y_b, y_ghost = 0.3, -0.3  # b above the floor at y = 0, its image below
+    dp = rho_b * (0.0 * 0 + (-g) * (y_ghost - y_b))  # rho_b g . (x_ghost - x_b)
+    rho_g, p_g = boundary.hydrostatic_state(rho_b, p_b, dp, 1.0e4)
+    assert p_g == pytest.approx(p_b + rho_b * g * 0.6)  # deeper: more pressure
+    assert rho_g == pytest.approx(rho_b + rho_b * g * 0.6 / 1.0e4)
+    assert boundary.same_state(rho_b, p_b, dp, 1.0e4) == (rho_b, p_b)
+    # the drivers' form: c = x_a + T(x_a) - 2 x_b on the mirrored axis (x_a = 0.2)
+    assert physics.ghost_dp(rho_b, 0.0, -g, 0.0, 1.0, -1.0, 1.0, 7.0, 0.2 - 0.2 - 2 * y_b,
+                            5.0) == pytest.approx(dp)
+
+
+def test_no_slip_ghosts_reverse_the_whole_velocity():
+    s = np.array([1.0, -1.0, 1.0])  # the floor's image
+    vb = np.array([0.5, -0.2, 0.1])
+    assert np.array_equal(s * boundary.no_slip(vb, s), -vb)
+    assert np.array_equal(s * boundary.free_slip(vb, s), [0.5, 0.2, 0.1])
+
+
+def test_diffusion_without_continuity_is_refused():
+    with pytest.raises(ValueError, match="continuity"):
+        thesis_cube(100, diffusion="fourtakas")
+    with pytest.raises(ValueError, match="kernel must be one of"):
+        thesis_cube(100, kernel="gauss")
+    with pytest.raises(ValueError, match="delta must be in"):
+        thesis_cube(100, delta=-1.0)
+
+
+# ---------------------------------------------------------------------------
+# every option in every driver against the reference: a covering set of models
+# ---------------------------------------------------------------------------
+COVER = model.covering_choices()
+
+
+def test_the_covering_models_contain_every_option():
+    for name, concept in model.CONCEPTS.items():
+        assert {c[name] for c in COVER} == set(concept.options), name
+
+
+@pytest.mark.parametrize("choice", COVER, ids=lambda c: "+".join(
+    v for k, v in c.items() if v != model.CONCEPTS[k].default) or "thesis")
+@pytest.mark.parametrize("driver", DRIVERS)
+def test_every_option_matches_the_reference_in_every_driver(choice, driver):
+    # one step, f64, the floor within h of the lowest layer (wall contact for the mirror
+    # walls), random velocities (viscosity, continuity and the no-slip ghosts see them)
+    scene = thesis_cube(1000, precision="f64", spacing_factor=0.6, **choice)
+    x, _ = scene.initial_state()
+    v = np.random.default_rng(3).normal(scale=0.5, size=x.shape)
+    rho0 = physics.initial_density(scene, x) * (1 + 0.01 * np.sin(np.arange(scene.n)))
+    opts = {"arch": "cpu"} if driver.startswith("taichi") else {}
+    d = make_driver(driver, scene, **opts)
+    d.set_state(x, v, rho0 if scene.density == "continuity" else None)
+    d.step(1)
+    s = d.state()
+    xr, vr, _, _, _, rho_new = reference.step_state(x, v, scene, rho=rho0)
+    assert rel_err(s.x, xr) < 1e-9 and rel_err(s.v, vr) < 1e-9
+    rho_r = rho_new if scene.density == "continuity" else reference.density(xr, scene)[0]
+    assert rel_err(s.rho, rho_r) < 1e-9
