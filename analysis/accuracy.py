@@ -11,11 +11,26 @@ import pandas as pd
 
 from sph_core import physics
 
-# front RMS (in a); pressure / (rho0 g H); mean |rho/rho0 - 1|
-TOLERANCE = {"dam-break": 0.1, "hydrostatic": 0.05, "thesis-cube": 0.01}
-METRIC = {"dam-break": "surge-front RMS over T <= 3 (units of a)",
-          "hydrostatic": "bulk pressure RMS / (rho0 g H), layer and time averaged",
-          "thesis-cube": "mean |rho/rho0 - 1| of the settled pool"}
+# Every tolerance a scene must meet: (scene, metric key in the record, tolerance, what)
+TOLERANCES = (
+    ("hydrostatic", "particle_error", 0.02,
+     "per-particle median |p - rho0 g d| / (rho0 g H), final state"),
+    ("hydrostatic", "profile_error", 0.01,
+     "bulk pressure profile RMS / (rho0 g H), layer and time averaged"),
+    ("dam-break", "front_shifted_rms", 0.08,
+     "body-front RMS vs Martin & Moyce shifted by the gate delay, T in [1, 3] (units of a)"),
+    ("thesis-cube", "rho_dev_mean", 0.01, "mean |rho/rho0 - 1| of the settled pool"),
+)
+# the primary metric of each scene (a record's "error"): charts and the Pareto front
+TOLERANCE = {"hydrostatic": 0.02, "dam-break": 0.08, "thesis-cube": 0.01}
+METRIC = {"dam-break": TOLERANCES[2][3], "hydrostatic": TOLERANCES[0][3],
+          "thesis-cube": TOLERANCES[3][3]}
+STUDY_SWEEPS = ("accuracy", "ladder")  # the sweeps whose cases are judged by the tolerances
+MODEL_KEYS = ("kernel", "eos", "density", "diffusion", "viscosity", "boundary", "wall_slip",
+              "pressure_form")
+THESIS_MODEL = {"kernel": "muller", "eos": "linear", "density": "summation", "diffusion": "none",
+                "viscosity": "laplacian", "boundary": "collide", "wall_slip": "free",
+                "pressure_form": "symmetric"}
 
 
 def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
@@ -44,6 +59,8 @@ def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
             "a": sc.get("a"), "machine": (r.get("hardware") or {}).get("hostname"),
             "predicted_dt": min((r.get("predicted_dt_bounds") or {"": math.nan}).values()),
             "cpu": (r.get("hardware") or {}).get("cpu"),
+            **{k: sc.get(k, THESIS_MODEL[k]) for k in MODEL_KEYS if k not in ("eos", "boundary")},
+            "alpha": sc.get("alpha"), "delta": sc.get("delta"),
         })
     df = pd.DataFrame(rows)
     if not df.empty and df["code_version"].nunique(dropna=False) > 1:
@@ -60,7 +77,28 @@ def config_label(r) -> str:
     parts = [r["driver"], f"N={r['n']}", f"h/dx={1 / r['spacing_factor']:.3g}", r["precision"],
              "adaptive dt" if r["dt_mode"] == "adaptive" else f"dt={r['dt']:g}",
              f"{r['eos']} EOS", f"{r['boundary']} walls"]
+    for key in ("kernel", "density", "diffusion", "viscosity", "wall_slip", "pressure_form"):
+        value = r.get(key, THESIS_MODEL[key])
+        if isinstance(value, str) and value != THESIS_MODEL[key]:
+            if key == "viscosity" and value == "artificial":
+                value = f"artificial viscosity alpha={r.get('alpha')}"
+            elif key == "diffusion":
+                value = f"{value} diffusion"
+            elif key == "wall_slip":
+                value = f"{value} walls"
+            parts.append(value)
     return ", ".join(parts)
+
+
+def metric_value(r, key: str) -> float:
+    """A record's value of metric ``key`` (the primary error stands in where a record
+    of an older metric set lacks it), NaN where it has none."""
+    m = r["metrics"] if isinstance(r["metrics"], dict) else {}
+    value = m.get(key)
+    if value is None and key == {"hydrostatic": "particle_error", "dam-break": "front_shifted_rms",
+                                 "thesis-cube": "rho_dev_mean"}.get(r["scene"]):
+        value = r["error"]
+    return float(value) if value is not None else np.nan
 
 
 def stability_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -100,23 +138,34 @@ def pareto(df: pd.DataFrame) -> pd.Series:
 
 
 def cheapest(df: pd.DataFrame) -> pd.DataFrame:
-    """Per scene: the cheapest case meeting the tolerance, and the most accurate case."""
-    acc = df[(df["sweep"] == "accuracy") & (df["status"] == "ok")].dropna(subset=["error"])
+    """Per scene and tolerance: the cheapest swept case that meets it and the runner-up;
+    where none does, the closest case and how far it is."""
+    acc = df[df["sweep"].isin(STUDY_SWEEPS) & (df["status"] == "ok")]
     rows = []
-    for scene, g in acc.groupby("scene"):
-        tol = TOLERANCE.get(scene)
-        meet = g[g["error"] <= tol]
-        best = g.loc[g["error"].idxmin()]
-        row = {"scene": scene, "metric": METRIC.get(scene), "tolerance": tol,
-               "best error": best["error"], "best config": config_label(best),
-               "best cost ms/sim s": best["cost_ms_per_sim_s"]}
+    for scene, key, tol, what in TOLERANCES:
+        g = acc[acc["scene"] == scene].copy()
+        if g.empty:
+            continue
+        g["value"] = [metric_value(r, key) for _, r in g.iterrows()]
+        g = g.dropna(subset=["value", "cost_ms_per_sim_s"]).sort_values("cost_ms_per_sim_s")
+        if g.empty:
+            continue
+        meet = g[g["value"] <= tol]
+        row = {"scene": scene, "metric": what, "tolerance": tol, "cases": len(g),
+               "meeting it": len(meet)}
         if len(meet):
-            c = meet.loc[meet["cost_ms_per_sim_s"].idxmin()]
-            row.update({"cheapest meeting tolerance": config_label(c), "its error": c["error"],
-                        "its cost ms/sim s": c["cost_ms_per_sim_s"],
-                        "x cheaper than the most accurate": best["cost_ms_per_sim_s"] / c["cost_ms_per_sim_s"]})
+            c = meet.iloc[0]
+            row.update({"cheapest meeting it": config_label(c), "its value": c["value"],
+                        "its cost ms/sim s": c["cost_ms_per_sim_s"]})
+            if len(meet) > 1:
+                c2 = meet.iloc[1]
+                row.update({"runner-up": config_label(c2), "runner-up value": c2["value"],
+                            "runner-up cost ms/sim s": c2["cost_ms_per_sim_s"]})
         else:
-            row["cheapest meeting tolerance"] = "none of the swept configurations"
+            best = g.loc[g["value"].idxmin()]
+            row.update({"cheapest meeting it": "none of the swept configurations",
+                        "closest": config_label(best), "closest value": best["value"],
+                        "closest cost ms/sim s": best["cost_ms_per_sim_s"]})
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -174,7 +223,7 @@ def plot_speed_accuracy(df: pd.DataFrame, out: Path) -> list[Path]:
 
     from .plots import STYLE, _save
 
-    acc = df[(df["sweep"] == "accuracy") & (df["status"] == "ok")].dropna(subset=["error"])
+    acc = df[df["sweep"].isin(STUDY_SWEEPS) & (df["status"] == "ok")].dropna(subset=["error"])
     paths = []
     for scene, g in acc.groupby("scene"):
         front = pareto(g)

@@ -78,12 +78,19 @@ def pair_viscosity(m_b, rho_a, rho_b, r, r2, vr, h, h2, grad_c, visc_c, mu, avc,
                           kernel_grad(r, r2, h, h2, grad_c), h, visc_c, mu, avc, eta2)  # noqa: F821
 
 
-def pair_density_rate(m_b, rho_a, rho_b, r, r2, vr, gr, h, h2, grad_c, rho0, k, dcoef, eta2):
-    """b's share of d rho_a / dt for continuity density: m_b v_ab . grad W plus the
-    density diffusion; ``gr = gravity . r_ab``.  Requires 0 < r < h."""
+def pair_continuity_rate(m_b, r, r2, vr, h, h2, grad_c):
+    """b's share of d rho_a / dt by the continuity equation, m_b v_ab . grad W
+    (``vr = v_ab . r_ab``).  Drivers evaluate it with the velocities after this step's
+    kick, so that (v, rho) advance by symplectic Euler like (v, x): with the old
+    velocities the pair is forward Euler, whose sound waves grow.  Requires 0 < r < h."""
+    return continuity_rate(m_b, kernel_grad(r, r2, h, h2, grad_c), vr)  # noqa: F821
+
+
+def pair_diffusion_rate(m_b, rho_a, rho_b, r, r2, gr, h, h2, grad_c, rho0, k, dcoef, eta2):
+    """b's share of the density diffusion added to d rho_a / dt (``gr = gravity . r_ab``).
+    Requires 0 < r < h."""
     g = kernel_grad(r, r2, h, h2, grad_c)  # noqa: F821
-    return (continuity_rate(m_b, g, vr)  # noqa: F821
-            + diffusion_rate(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2))  # noqa: F821
+    return diffusion_rate(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2)  # noqa: F821
 
 
 def pressure(rho, rho0, k, p_min, b):
@@ -103,7 +110,8 @@ def ghost_dp(rho_b, gx, gy, gz, sx, sy, sz, cx, cy, cz):
 globals().update(_model.Model(tuple(_model.PRESETS["thesis"].items())).bindings())
 
 PAIR_TERMS = {f.__name__: f for f in (pair_density, pair_pressure, pair_viscosity,
-                                      pair_density_rate, pressure, ghost_dp)}
+                                      pair_continuity_rate, pair_diffusion_rate, pressure,
+                                      ghost_dp)}
 
 
 # --------------------------------------------------------------------------

@@ -90,8 +90,9 @@ def pressure(rho: np.ndarray, scene: Scene) -> np.ndarray:
 
 
 def rates(x, v, rho, p, scene: Scene, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Accelerations (pressure + viscosity + gravity at time t) and d rho/dt
-    (continuity density; zeros for summation)."""
+    """Accelerations (pressure + viscosity + gravity at time t) and the density diffusion's
+    d rho/dt (zeros without diffusion); the continuity equation's own rate is
+    :func:`continuity_rate`, taken with the velocities after the kick."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     h = scene.h
@@ -113,12 +114,27 @@ def rates(x, v, rho, p, scene: Scene, t: float = 0.0) -> tuple[np.ndarray, np.nd
     fv = np.where(pair, fv, 0.0)
     acc = np.einsum("ab,abk->ak", fr, d) - np.einsum("ab,abk->ak", fv, vab) + g
     drho = np.zeros(len(x))
-    if scene.density == "continuity":
-        gr = d @ g
-        rate = T.pair_density_rate(scene.mass, ra, rb, r, r2, vr, gr, h, h * h, P.grad_c,
-                                   P.rho0, P.k, P.dcoef, P.eta2)
+    if scene.diffusion != "none":
+        rate = T.pair_diffusion_rate(scene.mass, ra, rb, r, r2, d @ g, h, h * h, P.grad_c,
+                                     P.rho0, P.k, P.dcoef, P.eta2)
         drho = np.where(pair, rate, 0.0).sum(axis=1)
     return acc, drho
+
+
+def continuity_rate(x, v, rho, p, scene: Scene, t: float = 0.0) -> np.ndarray:
+    """sum_b m_b v_ab . grad W_ab (ghosts included) at positions x, velocities v."""
+    x = np.asarray(x, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    T = terms(_model.resolve(scene))
+    P = physics.step_params(scene, np.float64)
+    xb, vb, _, _ = _ghost_values(x, v, rho, p, scene, t)
+    d, r2, inside = _pairs(x, scene.h, xb)
+    pair = inside & (r2 > 0)
+    r2 = np.where(pair, r2, 1.0)
+    vr = np.einsum("abk,abk->ab", v[:, None, :] - vb[None, :, :], d)
+    rate = T.pair_continuity_rate(scene.mass, np.sqrt(r2), r2, vr, scene.h, scene.h ** 2,
+                                  P.grad_c)
+    return np.where(pair, rate, 0.0).sum(axis=1)
 
 
 def accelerations(x, v, rho, p, scene: Scene, t: float = 0.0) -> np.ndarray:
@@ -153,7 +169,9 @@ def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
     dt = physics.step_dt(scene, float(np.sqrt((v * v).sum(axis=1).max())),
                          float(np.sqrt((a * a).sum(axis=1).max())))
     v_new = v + dt * a                 # symplectic Euler: velocity first,
-    x_new = x + dt * v_new             # then position with the new velocity
+    x_new = x + dt * v_new             # then position (and density) with the new velocity
+    if scene.density == "continuity":
+        drho = drho + continuity_rate(x, v_new, rho, p, scene, t)
     for axis in range(3):
         x_new[:, axis], v_new[:, axis] = _collide(
             x_new[:, axis], v_new[:, axis], scene.box_min[axis], scene.box_max[axis],

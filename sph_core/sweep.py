@@ -58,23 +58,31 @@ def case_id(case: dict) -> str:
 def _metric(scene, state, series, frames, initial_energy):
     """The scene's validation metric (lower is better) and extras.
 
-    dam-break: the front RMS of ``series`` (T, Z); hydrostatic: the layer- and
-    time-averaged pressure error over ``frames`` (the last third of the run);
+    dam-break: the shifted RMS of the body front (validation.front_errors), with the raw
+    fronts, the column height and the front series; hydrostatic: the per-particle
+    pressure error of the final state (validation.particle_pressure_error), with the
+    layer- and time-averaged profile error over ``frames`` (the last third of the run);
     otherwise (the thesis cube, no analytic answer): the mean density deviation
     |rho/rho0 - 1| of the final state, with the kinetic energy left in the settled
     pool and the momentum drift as extras.
     """
     if scene.name == "dam-break":
-        T, Z = zip(*series)
+        T, Z, Zb, hc = (list(c) for c in zip(*series))
+        extra = {"front": [[t, z] for t, z in zip(T, Z)],
+                 "front_body": [[t, z] for t, z in zip(T, Zb)],
+                 "column_height": [[t, c] for t, c in zip(T, hc)]}
         try:
-            return validation.front_rms(T, Z), {"front": series}
+            extra.update(validation.front_errors(T, Z, Zb))
+            return extra["front_shifted_rms"], extra
         except ValueError as exc:  # a short (stability) run does not reach T = 3
-            return None, {"front": series, "note": str(exc)}
+            return None, {**extra, "note": str(exc)}
     if scene.name == "hydrostatic":
         e = validation.hydrostatic_errors(frames, scene)
+        e["profile_error"] = e["pressure_rms"]
+        e["particle_error"] = validation.particle_pressure_error(state, scene)
         e["predicted_gradient_error"] = 1.0 / physics.lattice_gradient_sum(
-            scene.h, scene.spacing) - 1.0
-        return e["pressure_rms"], e
+            scene.h, scene.spacing, scene.kernel) - 1.0
+        return e["particle_error"], e
     m = diagnostics.metrics(state, scene)
     g = float(np.linalg.norm(scene.gravity))
     v_scale = math.sqrt(2 * g * (scene.box_max[1] - scene.box_min[1]))
@@ -97,7 +105,8 @@ def predicted_bounds(scene) -> dict:
         v_max = math.sqrt(2 * g * 2 * scene.extra["a"])
     else:
         v_max = math.sqrt(2 * g * (scene.box_max[1] - scene.box_min[1]))
-    return physics.time_step_bounds(scene.h, scene.k, scene.mu, scene.rho0, v_max, g)
+    return physics.time_step_bounds(scene.h, scene.k, physics.physical_viscosity(scene),
+                                    scene.rho0, v_max, g)
 
 
 def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
@@ -121,8 +130,13 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
         series, frames, wall, reason = [], [], 0.0, None
         t_end = case["t_end"]
         a = scene.extra.get("a")
+        def front(x, t):  # the surge fronts and the column height at time t
+            return (float(validation.dimensionless_time(t, scene)),
+                    validation.surge_front(x, scene), validation.body_front(x, scene),
+                    validation.column_height(x, scene))
+
         if a:  # the surge front Z(T), starting from the column at rest
-            series.append((0.0, validation.surge_front(x0, scene)))
+            series.append(front(x0, 0.0))
         while driver.time < t_end * (1 - 1e-12):
             t0 = time.perf_counter()
             driver.step(check_every)
@@ -131,8 +145,7 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
             state = driver.state()
             reason = monitor.check(state, driver.time)
             if a:
-                series.append((float(validation.dimensionless_time(driver.time, scene)),
-                               validation.surge_front(state.x, scene)))
+                series.append(front(state.x, driver.time))
             if scene.name == "hydrostatic" and driver.time >= 2.0 * t_end / 3.0:
                 frames.append(state)  # the settled tank: the last third of the run
             if reason:

@@ -1,9 +1,14 @@
 """Validation metrics against analytic and experimental references.
 
-* dam break: surge front Z = (max x - wall_x) / a against T = t sqrt(2 g / a),
+* dam break: surge front Z = (x_front - wall_x) / a against T = t sqrt(2 g / a),
   compared with Martin & Moyce (1952), Table 2 (shipped in ``sph_core/data/``
-  with its citation); RMS error over T <= 3.
-* hydrostatic tank: bulk pressure (layer and time averages) against
+  with its citation): raw (the furthest particle, T <= 3, as first reported) and
+  the robust front (:func:`body_front`: the furthest particle of the largest connected
+  body, so lone particles ahead of it do not count) against the experiment both raw
+  and shifted by its gate-opening delay (:data:`GATE_DELAY_T`), over T in [1, 3];
+  the column height at the back wall as a second curve.
+* hydrostatic tank: per-particle pressure error (:func:`particle_pressure_error`),
+  and the profile error: bulk pressure (layer and time averages) against
   p = rho0 g depth, normalised by rho0 g H; the pressure gradient error, to set
   beside the lattice's prediction ``physics.lattice_gradient_sum``; the density
   deviation |rho/rho0 - 1|.
@@ -41,15 +46,88 @@ def surge_front(x: np.ndarray, scene: Scene) -> float:
     return float((np.max(x[:, 0]) - scene.extra["wall_x"]) / scene.extra["a"])
 
 
-def front_rms(T: np.ndarray, Z: np.ndarray, t_max: float = 3.0) -> float:
-    """RMS of our Z(T) (linearly interpolated) minus the experiment, over its T <= t_max."""
+# The gate of Martin & Moyce's tank took time to open: their front lags a column
+# released at once by about this much in T (the correction of the Lethe VOF benchmark)
+GATE_DELAY_T = 0.175
+
+
+def front_rms(T: np.ndarray, Z: np.ndarray, t_max: float = 3.0, t_min: float = 0.0,
+              shift: float = 0.0) -> float:
+    """RMS of our Z(T) (linearly interpolated) minus the experiment over its points with
+    t_min <= T - shift <= t_max, the experiment's times taken as T - ``shift``."""
     ref = martin_moyce()
-    ref = ref[ref["T"] <= t_max]
+    T_ref = ref["T"].to_numpy() - shift
+    keep = (T_ref >= t_min) & (T_ref <= t_max)
+    T_ref, Z_ref = T_ref[keep], ref["Z"].to_numpy()[keep]
     T = np.asarray(T, dtype=float)
-    if T.size < 2 or T.max() < ref["T"].max():
-        raise ValueError(f"the run must reach T = {ref['T'].max():.2f} (it reached {T.max():.2f})")
-    ours = np.interp(ref["T"], T, np.asarray(Z, dtype=float))
-    return float(np.sqrt(np.mean((ours - ref["Z"].to_numpy()) ** 2)))
+    if T.size < 2 or T.max() < T_ref.max():
+        raise ValueError(f"the run must reach T = {T_ref.max():.2f} (it reached {T.max():.2f})")
+    ours = np.interp(T_ref, T, np.asarray(Z, dtype=float))
+    return float(np.sqrt(np.mean((ours - Z_ref) ** 2)))
+
+
+def front_errors(T, Z, Z_body) -> dict:
+    """The dam-break front metrics: ``front_raw_rms`` (furthest particle, T <= 3),
+    ``front_body_raw_rms`` (body front, T in [1, 3]) and ``front_shifted_rms`` (body
+    front against the experiment shifted by :data:`GATE_DELAY_T`, T in [1, 3])."""
+    return {"front_raw_rms": front_rms(T, Z),
+            "front_body_raw_rms": front_rms(T, Z_body, t_min=1.0),
+            "front_shifted_rms": front_rms(T, Z_body, t_min=1.0, shift=GATE_DELAY_T)}
+
+
+def _main_body(x: np.ndarray, scene: Scene) -> np.ndarray:
+    """Mask of the largest connected body: particles closer than 1.5 spacings linked."""
+    from scipy.sparse import csgraph
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(x).query_pairs(1.5 * scene.spacing, output_type="ndarray")
+    import scipy.sparse as sp
+
+    n = len(x)
+    graph = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = csgraph.connected_components(graph, directed=False)
+    return labels == np.bincount(labels).argmax()
+
+
+def body_front(x: np.ndarray, scene: Scene) -> float:
+    """Z of the robust front: (max x of the largest connected body - wall_x) / a."""
+    x = np.asarray(x, dtype=np.float64)
+    return float((x[_main_body(x, scene), 0].max() - scene.extra["wall_x"]) / scene.extra["a"])
+
+
+def column_height(x: np.ndarray, scene: Scene) -> float:
+    """Height of the main body at the back wall (particles within one spacing of it),
+    top particle plus half a spacing, in units of a (2 at t = 0)."""
+    x = np.asarray(x, dtype=np.float64)
+    body = _main_body(x, scene)
+    near = body & (x[:, 0] - scene.extra["wall_x"] < scene.spacing)
+    top = x[near, 1].max() + 0.5 * scene.spacing if near.any() else 0.0
+    return float((top - scene.box_min[1]) / scene.extra["a"])
+
+
+def particle_pressure_error(state, scene: Scene) -> float:
+    """Median over the bulk particles of |p - rho0 g d| / (rho0 g H) in one state.
+
+    d is the depth below the free surface y_s = (highest particle y) + spacing / 2,
+    H = y_s - floor; the bulk: depth between 0.1 H and 0.9 H and at least h from the
+    side walls.  Unlike the profile error, nothing is averaged: it sees every
+    particle's pressure noise.
+    """
+    x = np.asarray(state.x, dtype=np.float64)
+    p = np.asarray(state.p, dtype=np.float64)
+    g = abs(scene.gravity[1])
+    surface = x[:, 1].max() + 0.5 * scene.spacing
+    H = surface - scene.box_min[1]
+    d = surface - x[:, 1]
+    lo, hi = np.array(scene.box_min), np.array(scene.box_max)
+    side = np.ones(len(x), bool)
+    for axis in (0, 2):
+        side &= (x[:, axis] - lo[axis] >= scene.h) & (hi[axis] - x[:, axis] >= scene.h)
+    bulk = side & (d >= 0.1 * H) & (d <= 0.9 * H)
+    if not bulk.any():
+        raise ValueError("no bulk particles for the per-particle pressure error: the tank "
+                         "must be wider than 2 h")
+    return float(np.median(np.abs(p[bulk] - scene.rho0 * g * d[bulk])) / (scene.rho0 * g * H))
 
 
 def hydrostatic_errors(frames, scene: Scene) -> dict:

@@ -106,11 +106,11 @@ def test_continuity_density_is_exact_for_a_rigid_translation():
     x, _ = scene.initial_state()
     v = np.tile([0.3, -0.1, 0.2], (scene.n, 1))
     rho = physics.initial_density(scene, x)
-    _, drho = reference.rates(x, v, rho, reference.pressure(rho, scene), scene)
-    assert np.all(drho == 0.0)  # v_ab = 0 for every pair: not merely small
+    p = reference.pressure(rho, scene)
+    assert np.all(reference.continuity_rate(x, v, rho, p, scene) == 0.0)  # v_ab = 0: exactly
     v2 = v.copy()
     v2[0] += 1.0  # one particle moving relative to the others: it does change
-    assert np.abs(reference.rates(x, v2, rho, reference.pressure(rho, scene), scene)[1]).max() > 0
+    assert np.abs(reference.continuity_rate(x, v2, rho, p, scene)).max() > 0
 
 
 def test_fourtakas_diffusion_vanishes_on_a_hydrostatic_column_and_molteni_does_not():

@@ -130,8 +130,8 @@ def _cells_and_keys(x, i, P, hash_id, layout, mask):
 
 @inline
 def _integrate_one(x, v, acc, rho, drho, i, P):
-    """Symplectic Euler (v += dt a; x += dt v; continuity: rho += dt drho/dt), then box
-    collisions, for particle i."""
+    """Symplectic Euler (v += dt a; x += dt v), then box collisions, for particle i
+    (summation density; continuity density splits it: kick, continuity pass, drift)."""
     lo = (P.lo_x, P.lo_y, P.lo_z)
     hi = (P.hi_x, P.hi_y, P.hi_z)
     vb = (P.vb_x, P.vb_y, P.vb_z)
@@ -141,8 +141,6 @@ def _integrate_one(x, v, acc, rho, drho, i, P):
         xd, vd = collide_axis(xd, vd, lo[d], hi[d], vb[d], P.damping, P.offset)
         x[i, d] = xd
         v[i, d] = vd
-    if CONTINUITY:
-        rho[i] += P.dt * drho[i]
 
 
 # ============================================================================
@@ -201,7 +199,8 @@ def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of,
     b stands for its ghost, and the particle's own ghost counts).  Cell buckets:
     ``lo_of[key] .. hi_of[key + hi_off]``, slots mapped through ``order`` where
     ``indirect`` (numba-serial's argsort), the slot itself otherwise (sorted data).
-    what: 0 density, 1 pressure acceleration (and d rho/dt), 2 viscosity acceleration.
+    what: 0 density, 1 pressure acceleration (and the density diffusion), 2 viscosity
+    acceleration, 3 the continuity equation's d rho/dt.
     Returns (s0, s1, s2, s3, neighbours): the density in s0, or the acceleration
     vector in the image frame and d rho/dt in s3.
     """
@@ -250,12 +249,12 @@ def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of,
                         s0 += f * rx
                         s1 += f * ry
                         s2 += f * rz
-                        if CONTINUITY:
-                            vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
+                        if DIFFUSION:
                             gr = s[0] * P.gx * rx + s[1] * P.gy * ry + s[2] * P.gz * rz
-                            s3 += pair_density_rate(P.mass, rho[i], rho_j, r, r2, vr, gr, P.h,
-                                                    P.h2, P.grad_c, P.rho0, P.k, P.dcoef, P.eta2)
-                    else:
+                            s3 += pair_diffusion_rate(P.mass, rho[i], rho_j, r, r2, gr, P.h,
+                                                      P.h2, P.grad_c, P.rho0, P.k, P.dcoef,
+                                                      P.eta2)
+                    elif what == 2:
                         vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
                         fr, fv = pair_viscosity(P.mass, rho[i], rho_j, r, r2, vr, P.h, P.h2,
                                                 P.grad_c, P.visc_c, P.mu, P.avc, P.eta2)
@@ -266,6 +265,9 @@ def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of,
                         s0 += fv * (vx - u[0])
                         s1 += fv * (vy - u[1])
                         s2 += fv * (vz - u[2])
+                    else:
+                        vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
+                        s3 += pair_continuity_rate(P.mass, r, r2, vr, P.h, P.h2, P.grad_c)
     return s0, s1, s2, s3, count
 
 
@@ -334,9 +336,9 @@ def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_st
 @_compiled(**_opts)
 def serial_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, cells, order, cell_start,
                   cell_end):
-    """Accelerations: cleared to gravity, then the pressure walk (with d rho/dt for
-    continuity density), then the viscosity walk (each followed, for mirror walls, by
-    a pass over the ghosts)."""
+    """Accelerations: cleared to gravity, then the pressure walk (with the density
+    diffusion, continuity density), then the viscosity walk (each followed, for mirror
+    walls, by a pass over the ghosts)."""
     n = x.shape[0]
     for i in range(n):
         acc[i, 0] = P.gx
@@ -367,6 +369,47 @@ def serial_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, cells, orde
 def serial_integrate(x, v, acc, rho, drho, P):
     for i in range(x.shape[0]):
         _integrate_one(x, v, acc, rho, drho, i, P)
+
+
+@_compiled(**_opts)
+def serial_continuity(x, v, rho, p, drho, P, hash_id, layout, mask, cells, order, cell_start,
+                      cell_end):
+    """Continuity density: adds sum_b m_b v_ab . grad W (the velocities after the kick)
+    to drho, with the ghosts' share for mirror walls."""
+    for i in range(x.shape[0]):
+        drho[i] += _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order,
+                                cell_start, cell_end, i, 3)[3]
+    if MIRROR:
+        for i in range(x.shape[0]):
+            drho[i] += _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, True,
+                                   cell_start, cell_end, 0, i, 3)[3]
+
+
+@inline
+def _drift_one(x, v, rho, drho, i, P):
+    """Continuity density, after the kick: x += dt v, box collisions, rho += dt drho/dt."""
+    lo = (P.lo_x, P.lo_y, P.lo_z)
+    hi = (P.hi_x, P.hi_y, P.hi_z)
+    vb = (P.vb_x, P.vb_y, P.vb_z)
+    for d in range(3):
+        xd = x[i, d] + P.dt * v[i, d]
+        xd, vd = collide_axis(xd, v[i, d], lo[d], hi[d], vb[d], P.damping, P.offset)
+        x[i, d] = xd
+        v[i, d] = vd
+    rho[i] += P.dt * drho[i]
+
+
+@_compiled(**_opts)
+def serial_kick(v, acc, P):
+    for i in range(v.shape[0]):
+        for d in range(3):
+            v[i, d] += P.dt * acc[i, d]
+
+
+@_compiled(**_opts)
+def serial_drift(x, v, rho, drho, P):
+    for i in range(x.shape[0]):
+        _drift_one(x, v, rho, drho, i, P)
 
 
 # ============================================================================
@@ -477,8 +520,8 @@ def parallel_ghost_density(x, rho, p, P, hash_id, layout, mask, start, cells):
 
 @_compiled(parallel=True, **_fast)
 def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
-    """Gravity + pressure + viscosity accelerations (and d rho/dt for continuity density)
-    over the neighbour list."""
+    """Gravity + pressure + viscosity accelerations (and the density diffusion for
+    continuity density) over the neighbour list."""
     for i in prange(x.shape[0]):
         ax = P.gx
         ay = P.gy
@@ -504,10 +547,10 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
             ax += fp * rx + fv * (v[j, 0] - v[i, 0])
             ay += fp * ry + fv * (v[j, 1] - v[i, 1])
             az += fp * rz + fv * (v[j, 2] - v[i, 2])
-            if CONTINUITY:
+            if DIFFUSION:
                 gr = P.gx * rx + P.gy * ry + P.gz * rz
-                dr += pair_density_rate(P.mass, rho[i], rho[j], r, r2, vr, gr, P.h, P.h2,
-                                        P.grad_c, P.rho0, P.k, P.dcoef, P.eta2)
+                dr += pair_diffusion_rate(P.mass, rho[i], rho[j], r, r2, gr, P.h, P.h2,
+                                          P.grad_c, P.rho0, P.k, P.dcoef, P.eta2)
         acc[i, 0] = ax
         acc[i, 1] = ay
         acc[i, 2] = az
@@ -517,7 +560,7 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
 
 @_compiled(parallel=True, **_fast)
 def parallel_ghost_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, start, cells):
-    """Mirror walls: add the ghosts' pressure and viscosity accelerations (and d rho/dt)."""
+    """Mirror walls: add the ghosts' pressure and viscosity accelerations (and diffusion)."""
     for i in prange(x.shape[0]):
         for what in (1, 2):
             t0, t1, t2, t3 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells,
@@ -533,6 +576,46 @@ def parallel_ghost_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, sta
 def parallel_integrate(x, v, acc, rho, drho, P):
     for i in prange(x.shape[0]):
         _integrate_one(x, v, acc, rho, drho, i, P)
+
+
+@_compiled(parallel=True, **_fast)
+def parallel_kick(v, acc, P):
+    for i in prange(v.shape[0]):
+        for d in range(3):
+            v[i, d] += P.dt * acc[i, d]
+
+
+@_compiled(parallel=True, **_fast)
+def parallel_continuity(x, v, drho, P, nbr, nbr_count):
+    """Continuity density: adds sum_b m_b v_ab . grad W (after the kick) to drho."""
+    for i in prange(x.shape[0]):
+        dr = P.h2 - P.h2
+        for q in range(nbr_count[i]):
+            j = nbr[i, q]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            rz = x[i, 2] - x[j, 2]
+            r2 = rx * rx + ry * ry + rz * rz
+            if r2 == 0:
+                continue
+            vr = ((v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry
+                  + (v[i, 2] - v[j, 2]) * rz)
+            dr += pair_continuity_rate(P.mass, np.sqrt(r2), r2, vr, P.h, P.h2, P.grad_c)
+        drho[i] += dr
+
+
+@_compiled(parallel=True, **_fast)
+def parallel_ghost_continuity(x, v, rho, p, drho, P, hash_id, layout, mask, start, cells):
+    """Mirror walls: the ghosts' share of the continuity rate."""
+    for i in prange(x.shape[0]):
+        drho[i] += _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells, False,
+                               start, start, 1, i, 3)[3]
+
+
+@_compiled(parallel=True, **_fast)
+def parallel_drift(x, v, rho, drho, P):
+    for i in prange(x.shape[0]):
+        _drift_one(x, v, rho, drho, i, P)
 
 
 @_compiled(parallel=True, **_fast)
@@ -682,8 +765,14 @@ class NumbaSerial(_NumbaDriver):
                                 *self._walk_args(self._forces_params()))
 
     def _integrate(self):
-        self.kern.serial_integrate(self.x, self.v, self.acc, self.rho, self.drho,
-                                   self._integrate_params())
+        P = self._integrate_params()
+        k = self.kern
+        if not self.continuity:
+            k.serial_integrate(self.x, self.v, self.acc, self.rho, self.drho, P)
+            return
+        k.serial_kick(self.v, self.acc, P)
+        k.serial_continuity(self.x, self.v, self.rho, self.p, self.drho, *self._walk_args(P))
+        k.serial_drift(self.x, self.v, self.rho, self.drho, P)
 
     def state(self) -> State:
         self._grid()
@@ -762,8 +851,18 @@ class NumbaParallel(_NumbaDriver):
                                     self.cells)
 
     def _integrate(self):
-        self.kern.parallel_integrate(self.x, self.v, self.acc, self.rho, self.drho,
-                                     self._integrate_params())
+        P = self._integrate_params()
+        k = self.kern
+        if not self.continuity:
+            k.parallel_integrate(self.x, self.v, self.acc, self.rho, self.drho, P)
+            return
+        k.parallel_kick(self.v, self.acc, P)
+        k.parallel_continuity(self.x, self.v, self.drho, P, self.nbr, self.nbr_count)
+        if self.scene.boundary != "collide":
+            k.parallel_ghost_continuity(self.x, self.v, self.rho, self.p, self.drho, P,
+                                        self.hash_id, self.layout, self.mask, self.start,
+                                        self.cells)
+        k.parallel_drift(self.x, self.v, self.rho, self.drho, P)
 
     def state(self) -> State:
         self._grid()

@@ -310,11 +310,11 @@ def _walk(i, q, u, s, self_j, x: ti.template(), v: ti.template(), rho: ti.templa
           p: ti.template(), order: ti.template(), cells: ti.template(), start: ti.template(),
           end: ti.template(), gg, prm: ti.template(), gx, gy, gz, hash_id: ti.template(),
           counting: ti.template(), density: ti.template(), with_pressure: ti.template(),
-          with_viscosity: ti.template()):
+          with_viscosity: ti.template(), with_continuity: ti.template()):
     """The particles within h of the point q (27 cells) seen from particle i: returns
     (rho, neighbours, 0, 0) for ``density``, else the pressure and/or viscosity
-    acceleration in the image frame and, with the pressure, d rho/dt (continuity
-    density).  q, u, s: x[i], v[i] and (1, 1, 1) (self_j = i) or one of i's images in
+    acceleration in the image frame and, in the 4th component, the density diffusion
+    (with the pressure) and the continuity rate (``with_continuity``).  q, u, s: x[i], v[i] and (1, 1, 1) (self_j = i) or one of i's images in
     the walls with its reflection (self_j = -1: b stands for its ghost, and the
     particle's own ghost counts)."""
     out = ti.Vector([0.0, 0.0, 0.0, 0.0])
@@ -357,12 +357,11 @@ def _walk(i, q, u, s, self_j, x: ti.template(), v: ti.template(), rho: ti.templa
                     if ti.static(with_pressure):
                         a += pair_pressure(mass, p[i], rho[i], p_j, rho_j, rl, r2, h, h2,
                                            prm[P_GRAD_C], prm[P_POLY6_GRAD_C]) * r
-                        if ti.static(CONTINUITY):
-                            vr = (u - vj).dot(r)
+                        if ti.static(DIFFUSION):
                             gr = s[0] * gx * r[0] + s[1] * gy * r[1] + s[2] * gz * r[2]
-                            dr += pair_density_rate(mass, rho[i], rho_j, rl, r2, vr, gr, h, h2,
-                                                    prm[P_GRAD_C], prm[P_RHO0], prm[P_K],
-                                                    prm[P_DCOEF], prm[P_ETA2])
+                            dr += pair_diffusion_rate(mass, rho[i], rho_j, rl, r2, gr, h, h2,
+                                                      prm[P_GRAD_C], prm[P_RHO0], prm[P_K],
+                                                      prm[P_DCOEF], prm[P_ETA2])
                     if ti.static(with_viscosity):
                         vr = (u - vj).dot(r)
                         fr, fv = pair_viscosity(mass, rho[i], rho_j, rl, r2, vr, h, h2,
@@ -371,6 +370,9 @@ def _walk(i, q, u, s, self_j, x: ti.template(), v: ti.template(), rho: ti.templa
                         if ti.static(VISCOSITY_ALONG_R):
                             a += fr * r
                         a += fv * (vj - u)
+                    if ti.static(with_continuity):
+                        dr += pair_continuity_rate(mass, rl, r2, (u - vj).dot(r), h, h2,
+                                                   prm[P_GRAD_C])
                     out += ti.Vector([a[0], a[1], a[2], dr])
     return out
 
@@ -395,7 +397,7 @@ def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarra
             if ok:
                 w = _walk(i, q, x[i], one, i if img == 0 else -1, x, x, rho, p, order, cells,
                           start, end, gg, prm, 0.0, 0.0, 0.0, hash_id, counting, True, False,
-                          False)
+                          False, False)
                 acc += w[0]
                 if img == 0:
                     count = ti.cast(w[1], ti.i32)
@@ -414,7 +416,7 @@ def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray
              gy: float, gz: float, hash_id: ti.template(), counting: ti.template(),
              with_pressure: ti.template(), with_viscosity: ti.template()):
     """Adds the pressure and/or viscosity accelerations (thesis Eqs. 8-9 by default) to
-    acc, and with the pressure sets d rho/dt (continuity density); for mirror walls
+    acc, and with the pressure sets drho to the density diffusion; for mirror walls
     also those of the ghosts, walked around the images and reflected back."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
     h = prm[P_H]
@@ -426,7 +428,7 @@ def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray
             if ok:
                 w = _walk(i, q, u, sgn, i if img == 0 else -1, x, v, rho, p, order, cells,
                           start, end, gg, prm, gx, gy, gz, hash_id, counting, False,
-                          with_pressure, with_viscosity)
+                          with_pressure, with_viscosity, False)
                 a += sgn * ti.Vector([w[0], w[1], w[2]])  # x_i - T x_b = R (T x_i - x_b)
                 dr += w[3]
         acc[i] += a
@@ -435,14 +437,26 @@ def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray
 
 
 @_kernel
-def k_integrate(x: ti.types.ndarray(), v: ti.types.ndarray(), acc: ti.types.ndarray(),
-                rho: ti.types.ndarray(), drho: ti.types.ndarray(), dt: float):
-    """Symplectic Euler: v += dt a; x += dt v; continuity density: rho += dt drho/dt."""
+def k_continuity(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(),
+                 p: ti.types.ndarray(), drho: ti.types.ndarray(), order: ti.types.ndarray(),
+                 cells: ti.types.ndarray(), start: ti.types.ndarray(), end: ti.types.ndarray(),
+                 g: ti.types.ndarray(), lo: ti.types.ndarray(), hi: ti.types.ndarray(),
+                 images: ti.i32, prm: ti.types.ndarray(), hash_id: ti.template(),
+                 counting: ti.template()):
+    """Continuity density: adds sum_b m_b v_ab . grad W (the velocities after the kick)
+    to drho, the mirror ghosts' share included."""
+    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
+    h = prm[P_H]
     for i in x:
-        v[i] += dt * acc[i]
-        x[i] += dt * v[i]
-        if ti.static(CONTINUITY):
-            rho[i] += dt * drho[i]
+        dr = 0.0
+        for img in range(images):
+            q, u, sgn, ok = _image(x[i], v[i], img, lo, hi, h)
+            if ok:
+                w = _walk(i, q, u, sgn, i if img == 0 else -1, x, v, rho, p, order, cells,
+                          start, end, gg, prm, 0.0, 0.0, 0.0, hash_id, counting, False, False,
+                          False, True)
+                dr += w[3]
+        drho[i] += dr
 
 
 @_kernel
@@ -485,6 +499,31 @@ def k_max_norms(v: ti.types.ndarray(), acc: ti.types.ndarray(), out: ti.types.nd
     for i in v:
         ti.atomic_max(out[0], v[i].norm_sqr())
         ti.atomic_max(out[1], acc[i].norm_sqr())
+
+
+@ti.kernel
+def k_integrate(x: ti.types.ndarray(), v: ti.types.ndarray(), acc: ti.types.ndarray(),
+                dt: float):
+    """Symplectic Euler: v += dt a; x += dt v."""
+    for i in x:
+        v[i] += dt * acc[i]
+        x[i] += dt * v[i]
+
+
+@ti.kernel
+def k_kick(v: ti.types.ndarray(), acc: ti.types.ndarray(), dt: float):
+    """Continuity density, first half of the step: v += dt a."""
+    for i in v:
+        v[i] += dt * acc[i]
+
+
+@ti.kernel
+def k_drift(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(),
+            drho: ti.types.ndarray(), dt: float):
+    """Continuity density, after the continuity pass: x += dt v; rho += dt drho/dt."""
+    for i in x:
+        x[i] += dt * v[i]
+        rho[i] += dt * drho[i]
 
 
 @ti.kernel
@@ -596,7 +635,15 @@ class _TaichiDriver(Driver):
             k_max_norms(self.v, self.acc, self.norms)
             v2, a2 = self.norms.to_numpy()  # a device -> host copy: adaptive mode only
             dt = self.dt_now(float(np.sqrt(v2)), float(np.sqrt(a2)))
-        self.kern.k_integrate(self.x, self.v, self.acc, self.rho, self.drho, dt)
+        if self.continuity:
+            k_kick(self.v, self.acc, dt)
+            self.kern.k_continuity(self.x, self.v, self.rho, self.p, self.drho, self.order,
+                                   self.cells, self.start, self.end, self.g, self.box[0],
+                                   self.box[1], self.images, self.prm, self.hash_id,
+                                   self.counting)
+            k_drift(self.x, self.v, self.rho, self.drho, dt)
+        else:
+            k_integrate(self.x, self.v, self.acc, dt)
         k_collide(self.x, self.v, *self.box, P.damping, P.offset)
         self._advance_clock(dt)
 
