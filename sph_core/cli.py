@@ -236,7 +236,10 @@ def cmd_drivers(args) -> int:
 
     rows = []
     for name, entry in DRIVERS.items():
-        ok, why = availability(name)
+        taichi = entry.module.endswith("taichi_gpu")
+        ok, why = availability(name, **({"arch": args.arch} if taichi else {}))
+        if args.arch != "auto" and not taichi:
+            why += " (--arch applies to the Taichi drivers only)"
         rows.append({"driver": name, "kind": entry.kind, "available": ok, "reason": why})
     if args.json:
         print(json.dumps(rows, indent=2))
@@ -281,6 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("drivers", help="list drivers and whether they run here")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--arch", choices=("auto", "cuda", "vulkan", "metal", "cpu"), default="auto",
+                   help="for the Taichi drivers: whether they run on this backend, and on what")
     p.set_defaults(func=cmd_drivers)
 
     p = sub.add_parser("info", help="hardware and software record (JSON)")

@@ -62,18 +62,24 @@ def numba_threads() -> dict:
 
 
 def taichi_backends() -> dict:
-    """Which Taichi GPU backends start here (each probed in a subprocess, ~1-2 s)."""
-    from .drivers.taichi_gpu import probe_arch
+    """Which Taichi GPU backends start here and on what (each probed in a subprocess,
+    ~1-2 s): per arch ``starts``, ``reason``, ``device`` (the probed record of the
+    device Taichi picked), ``label`` and ``is_gpu`` (see :mod:`sph_core.devices`)."""
+    from . import devices
 
-    return {arch: probe_arch(arch)[1] for arch in ("cuda", "vulkan", "metal")}
+    return {arch: devices.taichi_backend(arch) for arch in ("cuda", "vulkan", "metal")}
 
 
 def record(probe_taichi: bool = False) -> dict:
     """The hardware and software record (JSON-serialisable).
 
-    ``probe_taichi`` adds which Taichi GPU backends start here (slow: subprocesses).
+    Lists the Vulkan and CUDA devices the loaders report (a subprocess, once per
+    process); ``probe_taichi`` adds which Taichi GPU backends start here and on which
+    device (slow: a subprocess per backend).
     """
     import psutil
+
+    from . import devices
 
     rec = {
         "cpu": cpu_model(),
@@ -87,6 +93,8 @@ def record(probe_taichi: bool = False) -> dict:
         "packages": {p: _version(p) for p in PACKAGES},
         "numba": numba_threads(),
         "gpus": gpus(),
+        "vulkan_devices": devices.vulkan_devices(),
+        "cuda_devices": devices.cuda_devices(),
         "env": {k: os.environ[k] for k in sorted(os.environ)
                 if k.startswith(("NUMBA_", "OMP_", "TI_", "SPHBENCH_"))},
     }

@@ -28,9 +28,7 @@ Compilation happens in ``warm_up`` (outside any clock); ``sync`` is ``ti.sync()`
 # no "from __future__ import annotations": Taichi reads kernel annotations as objects
 
 import contextlib
-import functools
 import os
-import subprocess
 import sys
 
 import numpy as np
@@ -39,7 +37,9 @@ import numpy as np
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
 import taichi as ti  # noqa: E402
 
+from .. import devices as _devices
 from .. import grid as _grid
+from .. import hardware as _hardware
 from .. import physics as _phys
 from .base import Driver, DriverUnavailable, State, in_particle_order
 
@@ -79,32 +79,24 @@ PRIME, LINEAR = 0, 1
 # ----------------------------------------------------------------------------
 # backend probing and the runtime
 # ----------------------------------------------------------------------------
-@functools.lru_cache(maxsize=None)
 def probe_arch(arch: str) -> tuple[bool, str]:
     """Can Taichi start on ``arch`` here?  Probed in a subprocess, because a
-    failed GPU init can crash the process (``ti.gpu`` segfaults without a GPU)."""
-    if arch == "cpu":
-        return True, "Taichi CPU backend"
-    code = ("import taichi as ti, sys\n"
-            f"ti.init(arch=[ti.{arch}], enable_fallback=False, log_level=ti.ERROR)\n"
-            "print(ti.lang.impl.current_cfg().arch.name)\n")
-    try:
-        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                              timeout=120, env={**os.environ, "TI_LOG_LEVEL": "error"})
-    except (OSError, subprocess.SubprocessError) as exc:
-        return False, f"unavailable: probe of {arch} failed ({exc})"
-    if proc.returncode == 0 and proc.stdout.strip().endswith(arch):
-        return True, f"Taichi {arch} backend"
-    return False, f"unavailable: no {arch.upper() if arch == 'cuda' else arch.capitalize()} device"
+    failed GPU init can crash the process (``ti.gpu`` segfaults without a GPU);
+    see :func:`sph_core.devices.taichi_backend`, which also names the device."""
+    b = _devices.taichi_backend(arch)
+    return b["starts"], b["reason"]
 
 
 def resolve_arch(arch: str) -> str:
-    """Map ``auto`` to the best GPU backend present, else ``cpu``; check the others."""
+    """Map ``auto`` to the best real GPU present (CUDA, then Vulkan on a device that
+    is not the CPU, then Metal), else ``cpu``; check the others (``vulkan`` on a
+    software device runs, labelled as such)."""
     if arch not in ARCHES:
         raise ValueError(f"arch must be one of {', '.join(ARCHES)}, got {arch!r}")
     if arch == "auto":
         for candidate in _GPU_ORDER:
-            if probe_arch(candidate)[0]:
+            b = _devices.taichi_backend(candidate)
+            if b["starts"] and b["is_gpu"]:
                 return candidate
         return "cpu"
     ok, why = probe_arch(arch)
@@ -443,8 +435,19 @@ class _TaichiDriver(Driver):
         except DriverUnavailable as exc:
             return False, str(exc)
         if used == "cpu":
-            return True, "available on Taichi's CPU backend (taichi/x64): no GPU backend here"
-        return True, f"available on taichi/{used}"
+            why = "available on Taichi's CPU backend (taichi/x64): no GPU backend here"
+            vk = _devices.taichi_backend("vulkan")
+            if arch == "auto" and vk["starts"] and not vk["is_gpu"]:
+                name = (vk["device"] or {}).get("name") or "an unidentified device"
+                why = (f"available on Taichi's CPU backend (taichi/x64): no GPU here (Vulkan only on "
+                       f"{'the software device ' if _devices.is_software(vk['device']) else ''}{name}, "
+                       "which auto does not pick; --arch vulkan runs there, not as a GPU)")
+            return True, why
+        b = _devices.taichi_backend(used)
+        if not b["is_gpu"]:
+            return True, f"available on {b['label']}: not a GPU"
+        device = (b["device"] or {}).get("name")
+        return True, f"available on {b['label']}" + (f" ({device})" if device else "")
 
     def __init__(self, scene, arch: str = "auto"):
         super().__init__(scene)
@@ -551,17 +554,19 @@ class _TaichiDriver(Driver):
     def info(self) -> dict:
         d = super().info()
         cfg = ti.lang.impl.current_cfg()
-        d.update(backend="taichi", arch=f"taichi/{arch_used()}", arch_requested=self.arch_requested,
-                 is_gpu=self.arch != "cpu", taichi_version=".".join(map(str, ti.__version__)),
+        used = arch_used()
+        if self.arch == "cpu":
+            device = {"name": _hardware.cpu_model(), "type": "cpu"}
+        else:
+            device = _devices.taichi_backend(self.arch)["device"]
+        label, is_gpu = _devices.arch_label(used, device)
+        d.update(backend="taichi", arch=label, arch_backend=f"taichi/{used}",
+                 arch_requested=self.arch_requested, is_gpu=is_gpu,
+                 taichi_version=".".join(map(str, ti.__version__)),
                  table_size=self.scene.table_size,
-                 threads=cfg.cpu_max_num_threads if self.arch == "cpu" else None)
-        if self.arch == "cuda":
-            from .. import hardware
-            gpus = hardware.gpus()
-            d["device"] = gpus[0]["name"] if gpus else "CUDA device"
-        elif self.arch == "cpu":
-            from .. import hardware
-            d["device"] = hardware.cpu_model()
+                 threads=cfg.cpu_max_num_threads if self.arch == "cpu" else None,
+                 device=(device or {}).get("name"), device_type=(device or {}).get("type"),
+                 device_driver=(device or {}).get("driver_info") or (device or {}).get("driver"))
         return d
 
 
