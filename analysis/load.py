@@ -65,6 +65,17 @@ def _record_for(records: dict, commit: str, env: str, driver: str, n: int) -> di
     return next(iter(by_env.values())) if len(by_env) == 1 else {}
 
 
+def _arch(driver: str, info: dict) -> tuple:
+    """(arch label, is_gpu) of a run as its record has them.  A Vulkan record from before
+    the device probe (no ``device_type``) cannot show it ran on a GPU (lavapipe, Mesa's
+    software device, was then recorded as ``taichi/vulkan``, is_gpu true): not a GPU."""
+    arch = info.get("arch") or ("cpu" if driver.startswith("numba") else None)
+    is_gpu = bool(info.get("is_gpu", False))
+    if arch == "taichi/vulkan" and "device_type" not in info:
+        return "taichi/vulkan (device not recorded)", False
+    return arch, is_gpu
+
+
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v))
 
@@ -145,11 +156,11 @@ def _rows(machine: str, data: dict, records: dict) -> list[dict]:
             status = "skipped" if rec == {} else "failed"
         else:
             status = "no samples (run without --record-samples)"
+        arch, is_gpu = _arch(driver, info)
         row = dict(
             machine=machine, commit=commit, date=pd.to_datetime(data.get("date"), unit="ms"),
             env=env, driver=driver, n=int(n), kind=DRIVERS[driver].kind if driver in DRIVERS else "?",
-            arch=info.get("arch") or ("cpu" if driver.startswith("numba") else None),
-            is_gpu=bool(info.get("is_gpu", False)), device=info.get("device"),
+            arch=arch, is_gpu=is_gpu, device=info.get("device"), device_type=info.get("device_type"),
             precision=info.get("precision"), hash=info.get("hash"), threads=info.get("threads"),
             steps=int(steps) if steps is not None else None,
             warmup=int(warmup) if warmup is not None else None,

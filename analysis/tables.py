@@ -5,18 +5,32 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
+from sph_core.devices import is_software_label
 from sph_core.protocol import PROTOCOL_N
 
 from . import published
 
 
 def label(driver: str, arch) -> str:
-    """A driver with the arch it really used; a Taichi-CPU run says so."""
+    """A driver with the arch it really used; a run of the GPU code on a CPU (Taichi's
+    CPU backend, a software Vulkan device) says so."""
     if not arch or arch == "cpu":
         return driver
     if arch in ("taichi/x64", "taichi/arm64"):
         return f"{driver} [{arch}, CPU backend]"
+    if is_software_label(arch):
+        return f"{driver} [{arch}, not a GPU]"
     return f"{driver} [{arch}]"
+
+
+def gpu_rows(sel: pd.DataFrame) -> pd.DataFrame:
+    """The GPU drivers' runs that ran on a GPU (``is_gpu``): the only ones in a GPU pair."""
+    return sel[(sel["kind"] == "gpu") & sel["is_gpu"].astype(bool)]
+
+
+def gpu_code_on_cpu_rows(sel: pd.DataFrame) -> pd.DataFrame:
+    """The GPU drivers' runs on a CPU (taichi/x64, software Vulkan): labelled rows of their own."""
+    return sel[(sel["kind"] == "gpu") & ~sel["is_gpu"].astype(bool)]
 
 
 def ok_rows(frame: pd.DataFrame, full: bool = True) -> pd.DataFrame:
@@ -63,22 +77,29 @@ def table_gpu(sel: pd.DataFrame) -> pd.DataFrame:
 
 
 def speedup(sel: pd.DataFrame) -> pd.DataFrame:
-    """CPU mean / GPU mean per N: the thesis-faithful pair and the best pair."""
+    """CPU mean / GPU mean per N: the thesis-faithful pair and the best pair, from runs
+    on a GPU only.  The GPU code run on a CPU (taichi/x64, software Vulkan) gets its own
+    labelled column, ``numba-serial / <taichi-hostsort [arch, ...]>``, never the GPU pair's."""
     thesis = published.thesis_speedup().set_index("particles")["speedup"]
     rows = []
     for n, g in sel.groupby("n"):
-        by = g.set_index("driver")
         row = {"particles": n, "thesis speedup": thesis.get(n)}
-        if {"numba-serial", "taichi-hostsort"} <= set(by.index):
-            row["faithful: numba-serial / taichi-hostsort"] = (
-                by.loc["numba-serial", "mean_ms"] / by.loc["taichi-hostsort", "mean_ms"])
-            row["faithful GPU arch"] = by.loc["taichi-hostsort", "arch"]
-        cpu, gpu = g[g["kind"] == "cpu"], g[g["kind"] == "gpu"]
+        cpu, gpu, oncpu = g[g["kind"] == "cpu"], gpu_rows(g), gpu_code_on_cpu_rows(g)
+        serial = cpu[cpu["driver"] == "numba-serial"]
+        hostsort = gpu[gpu["driver"] == "taichi-hostsort"]
+        if len(serial) and len(hostsort):
+            h = hostsort.loc[hostsort["mean_ms"].idxmin()]
+            row["faithful: numba-serial / taichi-hostsort"] = serial["mean_ms"].iloc[0] / h["mean_ms"]
+            row["faithful GPU arch"] = h["arch"]
         if len(cpu) and len(gpu):
             c = cpu.loc[cpu["mean_ms"].idxmin()]
             q = gpu.loc[gpu["mean_ms"].idxmin()]
             row["best: fastest CPU / fastest GPU"] = c["mean_ms"] / q["mean_ms"]
             row["best pair"] = f"{c['driver']} / {label(q['driver'], q['arch'])}"
+        if len(serial):
+            for _, r in oncpu[oncpu["driver"] == "taichi-hostsort"].iterrows():
+                row[f"numba-serial / {label(r['driver'], r['arch'])}"] = (
+                    serial["mean_ms"].iloc[0] / r["mean_ms"])
         rows.append(row)
     return pd.DataFrame(rows).set_index("particles") if rows else pd.DataFrame()
 
@@ -91,19 +112,25 @@ def comparison(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
         return pd.DataFrame()
 
     def ms(driver):
-        return float(g.loc[driver, "mean_ms"]) if driver in g.index else np.nan
+        return float(g.loc[[driver], "mean_ms"].min()) if driver in g.index else np.nan
 
+    g = g.reset_index()
     cpu = g[g["kind"] == "cpu"]
-    gpu = g[g["kind"] == "gpu"]
-    ours = {
-        "ours, faithful (numba-serial vs taichi-hostsort)": (
-            ms("numba-serial"), ms("taichi-hostsort"),
-            g.loc["taichi-hostsort", "arch"] if "taichi-hostsort" in g.index else None),
-        "ours, best (fastest CPU vs fastest GPU driver)": (
-            float(cpu["mean_ms"].min()) if len(cpu) else np.nan,
-            float(gpu["mean_ms"].min()) if len(gpu) else np.nan,
-            gpu.loc[gpu["mean_ms"].idxmin(), "arch"] if len(gpu) else None),
-    }
+    gpu = gpu_rows(g)
+    hostsort = gpu[gpu["driver"] == "taichi-hostsort"]
+    ours = {}  # the GPU pairs where a GPU ran
+    if len(hostsort):
+        ours["ours, faithful (numba-serial vs taichi-hostsort)"] = (
+            ms("numba-serial"), float(hostsort["mean_ms"].min()),
+            hostsort.loc[hostsort["mean_ms"].idxmin(), "arch"])
+    if len(gpu):
+        ours["ours, best (fastest CPU vs fastest GPU driver)"] = (
+            float(cpu["mean_ms"].min()) if len(cpu) else np.nan, float(gpu["mean_ms"].min()),
+            gpu.loc[gpu["mean_ms"].idxmin(), "arch"])
+    # the GPU code on a CPU: its own labelled rows, not a GPU pair
+    for _, r in gpu_code_on_cpu_rows(g).sort_values(["driver", "arch"]).iterrows():
+        ours[f"ours, GPU code on a CPU: numba-serial vs {label(r['driver'], r['arch'])}"] = (
+            ms("numba-serial"), float(r["mean_ms"]), r["arch"])
     theirs = {}
     for source, sub in pub[pub["particles"] == n].groupby("source"):
         s = sub.set_index("implementation")["ms_per_step"]
@@ -169,6 +196,7 @@ def hardware(frame: pd.DataFrame, machines: dict) -> pd.DataFrame:
             "ram GiB": round(int(m["ram"]) / 2**30, 1) if str(m.get("ram", "")).isdigit() else m.get("ram"),
             "os": m.get("os"), "gpu": m.get("gpu"), "gpu memory": m.get("gpu_memory"),
             "gpu driver": m.get("gpu_driver"), "taichi arch": m.get("taichi_arch"),
+            "vulkan devices": m.get("vulkan_devices", "not recorded"),
             "numba threading": m.get("numba_threading_layer"), "numba threads": m.get("numba_threads"),
             "python": hw.get("python"), "numba": pk.get("numba"), "taichi": pk.get("taichi"),
             "numpy": pk.get("numpy"),

@@ -165,16 +165,30 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None) -> dict:
     return out
 
 
+def taichi_arch_extra(arch: str, backend: dict) -> str:
+    """The machine's Taichi arch as asv records it: what the Taichi drivers will run on."""
+    if arch == "cpu":
+        return "x64 (Taichi CPU backend, no GPU)"
+    label = backend.get("label") or f"taichi/{arch}"
+    return label[len("taichi/"):] + ("" if backend.get("is_gpu") else ", not a GPU")
+
+
 def machine_extras() -> dict:
-    """What asv's machine.json lacks: GPU, its driver, Taichi arch, Numba threading."""
+    """What asv's machine.json lacks: GPU, its driver, Taichi arch (labelled software
+    on a software Vulkan device), the Vulkan devices, Numba threading."""
+    from . import devices
+
     rec = hardware.record(probe_taichi=True)
     gpus = rec["gpus"]
     from .drivers.taichi_gpu import resolve_arch
 
     try:
-        arch = resolve_arch(os.environ.get("SPHBENCH_TAICHI_ARCH", "auto"))
+        used = resolve_arch(os.environ.get("SPHBENCH_TAICHI_ARCH", "auto"))
+        arch = taichi_arch_extra(used, devices.taichi_backend(used))
     except DriverUnavailable as exc:
         arch = f"unavailable ({exc})"
+    vulkan = "; ".join(f"{d['name']} [{d['type']}" + (f", {d['driver']}" if d.get("driver") else "") + "]"
+                       for d in rec["vulkan_devices"]) or "none"
     import numba
 
     @numba.njit(parallel=True)
@@ -189,7 +203,8 @@ def machine_extras() -> dict:
         "gpu": "; ".join(g["name"] for g in gpus) or "none",
         "gpu_memory": "; ".join(g["memory"] for g in gpus) or "none",
         "gpu_driver": "; ".join(g["driver_version"] for g in gpus) or "none",
-        "taichi_arch": arch if arch != "cpu" else "x64 (Taichi CPU backend, no GPU)",
+        "taichi_arch": arch,
+        "vulkan_devices": vulkan,
         "numba_threading_layer": str(numba.threading_layer()),
         "numba_threads": str(numba.get_num_threads()),
         "cpu_model": rec["cpu"],

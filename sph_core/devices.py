@@ -91,6 +91,9 @@ _VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO = 1
 _VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2 = 1000059001
 _VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES = 1000196000
 _VK_ERROR_INCOMPATIBLE_DRIVER = -9
+_VK_RESULTS = {-1: "VK_ERROR_OUT_OF_HOST_MEMORY", -3: "VK_ERROR_INITIALIZATION_FAILED",
+               -7: "VK_ERROR_EXTENSION_NOT_PRESENT",
+               -9: "VK_ERROR_INCOMPATIBLE_DRIVER: no Vulkan driver (ICD) found"}
 
 
 def _vk_version(v: int) -> str:
@@ -127,7 +130,7 @@ def _enumerate_vulkan() -> list[dict]:
         app.apiVersion = _make_version(1, 0)
         res = vk.vkCreateInstance(ctypes.byref(info), None, ctypes.byref(instance))
     if res != 0:
-        raise RuntimeError(f"vkCreateInstance failed (VkResult {res})")
+        raise RuntimeError(f"vkCreateInstance failed ({res}, {_VK_RESULTS.get(res, 'VkResult')})")
     try:
         count = ctypes.c_uint32(0)
         res = vk.vkEnumeratePhysicalDevices(instance, ctypes.byref(count), None)

@@ -1,13 +1,18 @@
 """Taichi drivers cross-checked against numba-serial (the thesis's numerical verification, 3.2).
 
-Run on Taichi's CPU backend here; on a GPU machine ``SPHBENCH_TAICHI_ARCH=cuda``
-runs the same checks on the device.
+Run on Taichi's CPU backend (``SPHBENCH_TAICHI_ARCH``, default ``cpu``; on a GPU
+machine ``SPHBENCH_TAICHI_ARCH=cuda`` runs every check on the device) and, where a
+Vulkan device is present, the float32 cross-checks also on Taichi's Vulkan backend:
+on Mesa's lavapipe (``apt-get install mesa-vulkan-drivers libvulkan1``, as ``.ci/run``
+does) that is the GPU code path (SPIR-V, the Vulkan runtime, device-side scans) run
+on the CPU.
 """
 import os
 
 import numpy as np
 import pytest
 
+from sph_core import devices
 from sph_core.diagnostics import divergence
 from sph_core.drivers import DriverUnavailable, make_driver
 from sph_core.drivers import taichi_gpu
@@ -17,13 +22,30 @@ ARCH = os.environ.get("SPHBENCH_TAICHI_ARCH", "cpu")
 TAICHI = ["taichi-hostsort", "taichi"]
 
 
+def _vulkan_skip_reason():
+    b = devices.taichi_backend("vulkan")
+    if b["starts"]:
+        return None
+    loader = devices.probe()["vulkan"]
+    found = ", ".join(f"{d['name']} ({d['type']})" for d in loader["devices"]) or "no devices"
+    return (f"no Vulkan device for Taichi ({b['reason']}; loader: "
+            f"{loader['error'] or found}); apt-get install mesa-vulkan-drivers libvulkan1 gives one")
+
+
+VULKAN_SKIP = _vulkan_skip_reason()
+ON_VULKAN = pytest.mark.skipif(VULKAN_SKIP is not None, reason=str(VULKAN_SKIP))
+# the arch under test, plus Vulkan where it runs here (skipped, with the reason, where not)
+EXTRA = [] if ARCH == "vulkan" else ["vulkan"]
+ARCHS = [ARCH] + [pytest.param(a, marks=ON_VULKAN) for a in EXTRA]
+
+
 def dense_scene(n=2000, precision="f32", **kw):
     # spacing 0.6 h: ~16 neighbours per particle, unlike the sparse 0.95 h thesis lattice
     return thesis_cube(n, precision=precision, spacing_factor=0.6, **kw)
 
 
-def stepped(name, scene, steps, x=None, v=None):
-    opts = {"arch": ARCH} if name in TAICHI else {}
+def stepped(name, scene, steps, x=None, v=None, arch=ARCH):
+    opts = {"arch": arch} if name in TAICHI else {}
     d = make_driver(name, scene, **opts)
     if x is not None:
         d.set_state(x, v)
@@ -32,14 +54,17 @@ def stepped(name, scene, steps, x=None, v=None):
     return d, d.state()
 
 
-@pytest.mark.parametrize("precision", ["f32", "f64"])
+# float64 on Vulkan is left to SPHBENCH_TAICHI_ARCH=vulkan: a second cold compile
+# of every kernel for lavapipe costs more than the rest of this module
+@pytest.mark.parametrize("arch,precision", [(ARCH, "f32"), (ARCH, "f64")] + [
+    pytest.param(a, "f32", marks=ON_VULKAN) for a in EXTRA])
 @pytest.mark.parametrize("name", TAICHI)
-def test_one_step_agrees_with_numba_serial(name, precision):
+def test_one_step_agrees_with_numba_serial(name, arch, precision):
     scene = dense_scene(precision=precision)
     x, _ = scene.initial_state()
     v = np.random.default_rng(3).normal(scale=0.5, size=x.shape)
     _, ref = stepped("numba-serial", scene, 1, x, v)
-    _, got = stepped(name, scene, 1, x, v)
+    _, got = stepped(name, scene, 1, x, v, arch=arch)
     bound = 1e-4 if precision == "f32" else 1e-9  # the thesis's 0.01 %; f64 round-off
     # density: every particle within 0.01 % relative
     assert np.max(np.abs(got.rho - ref.rho) / ref.rho) < bound
@@ -50,6 +75,22 @@ def test_one_step_agrees_with_numba_serial(name, precision):
     ulp = np.spacing(np.abs(ref.x).max().astype(scene.dtype))
     assert np.max(np.abs(got.x - ref.x)) <= 8 * ulp
     assert got.x.dtype == scene.dtype
+
+
+@pytest.mark.parametrize("arch", ARCHS)
+@pytest.mark.parametrize("name", TAICHI)
+def test_every_particle_agrees_after_20_steps(name, arch):
+    # The thesis scene (N = 2000, float32) after 20 steps, particle by particle.
+    # Measured on the 2-core VM: both drivers on taichi/x64 and on Vulkan (lavapipe)
+    # agree with numba-serial to 6.1e-8 relative in every density and 9.5e-7 m in
+    # every coordinate, while another seed (an equally valid flow) differs by 2.4e-3
+    # and 2.2e-2 m.  The bounds sit between the two.
+    scene = thesis_cube(2000)
+    _, ref = stepped("numba-serial", scene, 20)
+    d, got = stepped(name, scene, 20, arch=arch)
+    assert d.info()["arch_backend"] == f"taichi/{'x64' if arch == 'cpu' else arch}"
+    assert np.max(np.abs(got.rho - ref.rho) / ref.rho) < 1e-5
+    assert np.max(np.abs(got.x - ref.x)) < 1e-4
 
 
 @pytest.mark.parametrize("name", TAICHI)
@@ -90,19 +131,30 @@ def test_reinitialising_for_another_precision_invalidates_old_drivers():
         d32.step(1)
 
 
-def test_info_records_the_arch_really_used():
-    d, _ = stepped("taichi-hostsort", thesis_cube(100), 1)
+@pytest.mark.parametrize("arch", ARCHS)
+def test_info_records_the_arch_really_used(arch):
+    d, _ = stepped("taichi-hostsort", thesis_cube(100), 1, arch=arch)
     info = d.info()
     assert info["arch"].startswith("taichi/") and info["taichi_version"]
-    if ARCH == "cpu":
+    if arch == "cpu":
         assert info["arch"] == "taichi/x64" and info["is_gpu"] is False
+        assert info["device_type"] == "cpu"
+    else:  # the label and device of the probe, which names the device Taichi picked
+        backend = devices.taichi_backend(arch)
+        assert info["arch"] == backend["label"] and info["is_gpu"] is backend["is_gpu"]
+        assert info["device"] == (backend["device"] or {}).get("name")
+        if devices.is_software(backend["device"]):
+            assert "(software: " in info["arch"] and info["is_gpu"] is False
 
 
 @pytest.mark.skipif(taichi_gpu.probe_arch("cuda")[0], reason="a CUDA device is present")
 def test_missing_gpu_is_unavailable_not_a_crash():
     with pytest.raises(DriverUnavailable, match="unavailable: no CUDA device"):
         make_driver("taichi", thesis_cube(100), arch="cuda")
-    assert taichi_gpu.resolve_arch("auto") in ("vulkan", "metal", "cpu")
+    auto = taichi_gpu.resolve_arch("auto")
+    assert auto in ("vulkan", "metal", "cpu")
+    if auto == "vulkan":  # auto takes Vulkan only on a real GPU
+        assert devices.taichi_backend("vulkan")["is_gpu"] is True
 
 
 def test_unknown_arch_is_a_value_error():
