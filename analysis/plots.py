@@ -72,6 +72,10 @@ def speedup(table: pd.DataFrame, title: str, path):
             if col in table:
                 ax.plot(table.index, table[col], marker=marker,
                         label=col if col != "thesis speedup" else "thesis (Moraitou 2026)")
+        # the GPU code on a CPU (tables.speedup's labelled columns): dashed, never a GPU pair
+        for col in table.columns:
+            if col.startswith("numba-serial / "):
+                ax.plot(table.index, table[col], marker="x", ls="--", label=f"{col} (GPU code on a CPU)")
         ax.axhline(1.0, color="0.4", lw=1, ls="--", label="1x: no speedup")
         ax.set_xscale("log")
         ax.set_xlabel("particles")

@@ -2,8 +2,10 @@
 
 Generated from stored results only; it never simulates.  Full-protocol runs
 (500 steps, first 50 dropped) make the tables; shortened runs are named in the
-report and, only where no full-protocol run exists at all, shown under a
-warning that they are not comparable with the thesis.
+report and, for a machine without any full-protocol run, shown under a
+warning that they are not comparable with the thesis.  Runs of the GPU drivers
+on a CPU (Taichi's CPU backend, a software Vulkan device) are labelled so and
+never enter a GPU speedup.
 """
 from __future__ import annotations
 
@@ -42,11 +44,19 @@ def _arch_note(sel: pd.DataFrame) -> str:
     gpu = sel[sel["kind"] == "gpu"]
     if gpu.empty:
         return ""
+    oncpu = tables.gpu_code_on_cpu_rows(gpu)
+    if oncpu.empty:
+        return ""
+    archs = ", ".join(sorted(set(oncpu["arch"].dropna())))
+    what = ("Taichi's CPU backend" if all(a.startswith(("taichi/x64", "taichi/arm64")) for a in
+                                         oncpu["arch"].dropna()) else
+            "the CPU (Taichi's CPU backend, or a software Vulkan device such as Mesa's lavapipe)")
     if not gpu["is_gpu"].any():
-        archs = ", ".join(sorted(set(gpu["arch"].dropna())))
-        return (f"\n**No GPU ran here.** The GPU drivers ran on Taichi's CPU backend ({archs}) of the "
-                "machine in the title: these are CPU timings of the GPU code path, not GPU results.\n")
-    return ""
+        return (f"\n**No GPU ran here.** The GPU drivers ran on {what} ({archs}) of the machine in "
+                "the title: these are CPU timings of the GPU code path, not GPU results, and no "
+                "GPU speedup is computed from them.\n")
+    return (f"\nSome GPU-driver runs ran on {what} ({archs}): they are labelled so and kept out "
+            "of the GPU speedups.\n")
 
 
 def accuracy_section(sweeps: Path, out: Path, problems: list) -> list[str]:
@@ -126,15 +136,17 @@ def build(results: Path, out: Path, sweeps: Path | None = None) -> list[str]:
         raise SystemExit(f"analysis.report: no benchmark results under {results}"
                          + (": " + "; ".join(problems) if problems else ""))
     full = tables.ok_rows(frame, full=True)
-    shortened = full.empty
-    chosen = tables.ok_rows(frame, full=False) if shortened else full
-    chosen = tables.latest(chosen)
-    if shortened:
+    anyok = tables.ok_rows(frame, full=False)
+    # per machine: its full-protocol runs; a machine with none shows its shortened runs
+    short_machines = sorted(set(anyok["machine"]) - set(full["machine"])) if not anyok.empty else []
+    chosen = tables.latest(pd.concat([full, anyok[anyok["machine"].isin(short_machines)]]))
+    if full.empty and not chosen.empty:
         lines += ["> **SHORTENED PROTOCOL ONLY.** No full-protocol run (500 steps, first 50 dropped) is in "
                   "the results, so the tables below come from a shortened run "
                   f"(steps {sorted(set(chosen['steps']))}, warmup {sorted(set(chosen['warmup']))}). "
                   "They are not comparable with the thesis. Run `make bench` for the full protocol.", ""]
     for machine, sel in chosen.groupby("machine"):
+        shortened = machine in short_machines
         commit = sel["commit"].iloc[0][:8]
         hw = loaded.machines.get(machine, {})
         where = (f"machine `{machine}` ({hw.get('cpu_model') or hw.get('cpu')}, {hw.get('num_cpu')} cores; "
@@ -144,6 +156,10 @@ def build(results: Path, out: Path, sweeps: Path | None = None) -> list[str]:
         tag = f"{machine}-{commit}"
         lines += [f"## Results on {machine} (commit {commit})", "", f"Every number in this section: {where}.",
                   _arch_note(sel)]
+        if shortened and not full.empty:
+            lines += [f"> **SHORTENED PROTOCOL ONLY on {machine}** (steps {sorted(set(sel['steps']))}, "
+                      f"warmup {sorted(set(sel['warmup']))}): not comparable with the thesis or with the "
+                      "full-protocol machines; `make bench` there gives the full protocol.", ""]
         t1, t2 = tables.table_cpu(sel), tables.table_gpu(sel)
         sp, cmp_ = tables.speedup(sel), tables.comparison(sel)
         st, sc = tables.statistics(sel), tables.scaling(sel)

@@ -182,17 +182,20 @@ def cmd_run(args) -> int:
                       **{k: np.stack([getattr(s, k) for _, s in frames]) for k in ("x", "v", "rho", "p")})
     else:
         arrays = dict(x=state.x, v=state.v, rho=state.rho, p=state.p, t=np.array(driver.time))
+    info = driver.info()
     fd, tmp = tempfile.mkstemp(suffix=".npz", dir=os.path.dirname(out))
     os.close(fd)
     try:
         np.savez(tmp, **arrays, scene=np.array(scene.to_json()),
-                 driver=np.array(json.dumps(driver.info())), steps=np.array(done))
+                 driver=np.array(json.dumps(info)), steps=np.array(done))
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
     print(f"wrote {out} ({scene.n} particles, {done} steps, t = {driver.time:.4g} s"
-          + (f", {len(frames)} frames" if args.save_every else "") + ")")
+          + (f", {len(frames)} frames" if args.save_every else "")
+          + (f", on {info['arch']}" + ("" if info.get("is_gpu") else ", not a GPU")
+             if "arch" in info else "") + ")")
     return 0
 
 

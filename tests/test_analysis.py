@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis import published, report, tables
+from analysis import plots, published, report, tables
 from analysis.load import load_results
 
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
@@ -67,8 +67,60 @@ def test_tables_hold_the_measured_values(loaded):
     assert "taichi-hostsort [taichi/x64, CPU backend] mean ms" in t2.columns
     sp = tables.speedup(sel)
     expected = s.mean() / raw[(commit, "taichi-hostsort", 1000)].mean()
-    assert sp.loc[1000, "faithful: numba-serial / taichi-hostsort"] == pytest.approx(expected)
+    # taichi/x64 is not a GPU: its ratio is a labelled column of its own, not the GPU pair
+    assert sp.loc[1000, "numba-serial / taichi-hostsort [taichi/x64, CPU backend]"] == \
+        pytest.approx(expected)
+    assert "faithful: numba-serial / taichi-hostsort" not in sp
+    assert "best: fastest CPU / fastest GPU" not in sp
     assert sp.loc[1000, "thesis speedup"] == pytest.approx(0.80)
+
+
+SOFTWARE = "taichi/vulkan (software: llvmpipe (LLVM 15.0.6, 256 bits))"
+
+
+def _as(sel, arch, is_gpu):
+    """The fixture's rows with the Taichi runs recorded on another arch."""
+    out = sel.copy()
+    taichi = out["kind"] == "gpu"
+    out.loc[taichi, "arch"] = arch
+    out.loc[taichi, "is_gpu"] = is_gpu
+    return out
+
+
+def test_software_vulkan_runs_are_labelled_and_never_a_gpu_pair(loaded, tmp_path):
+    sel = tables.latest(tables.ok_rows(loaded.frame))
+    raw = raw_samples()
+    commit = sel["commit"].iloc[0]
+    serial = raw[(commit, "numba-serial", 1000)].mean()
+    hostsort = raw[(commit, "taichi-hostsort", 1000)].mean()
+    soft = _as(sel, SOFTWARE, False)
+    sp = tables.speedup(soft)
+    col = f"numba-serial / taichi-hostsort [{SOFTWARE}, not a GPU]"
+    assert sp.loc[1000, col] == pytest.approx(serial / hostsort)
+    assert not any(c.startswith(("faithful", "best")) for c in sp.columns)
+    t2 = tables.table_gpu(soft)
+    assert f"taichi [{SOFTWARE}, not a GPU] mean ms" in t2.columns
+    # the same runs on a real GPU do form the GPU pair
+    sp = tables.speedup(_as(sel, "taichi/vulkan", True))
+    assert sp.loc[1000, "faithful: numba-serial / taichi-hostsort"] == pytest.approx(serial / hostsort)
+    assert sp.loc[1000, "faithful GPU arch"] == "taichi/vulkan"
+    # and the comparison's GPU pairs hold real GPU runs only (the fixture has N = 1000)
+    cmp_soft = tables.comparison(soft, n=1000)
+    assert not any(i.startswith("ours, faithful") or i.startswith("ours, best") for i in cmp_soft.index)
+    assert any(i.startswith("ours, GPU code on a CPU") and "not a GPU" in i for i in cmp_soft.index)
+    fig = plots.bars(soft, ["gpu"], "t", tmp_path / "f.png")
+    assert fig.exists()
+    assert tables.label("taichi", SOFTWARE) == f"taichi [{SOFTWARE}, not a GPU]"
+
+
+def test_an_old_vulkan_record_without_its_device_is_not_a_gpu():
+    from analysis.load import _arch
+
+    assert _arch("taichi", {"arch": "taichi/vulkan", "is_gpu": True}) == (
+        "taichi/vulkan (device not recorded)", False)
+    assert _arch("taichi", {"arch": "taichi/vulkan", "is_gpu": True, "device_type": "discrete"}) == (
+        "taichi/vulkan", True)
+    assert _arch("taichi", {"arch": SOFTWARE, "is_gpu": False, "device_type": "cpu"}) == (SOFTWARE, False)
 
 
 def test_report_writes_readme_tables_and_figures(tmp_path):

@@ -55,7 +55,8 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
 
     machine_dir = tmp_path / "results" / "ci-machine"
     machine = json.loads((machine_dir / "machine.json").read_text())
-    for key in ("gpu", "gpu_driver", "taichi_arch", "numba_threading_layer", "cpu_model"):
+    for key in ("gpu", "gpu_driver", "taichi_arch", "vulkan_devices", "numba_threading_layer",
+                "cpu_model"):
         assert key in machine, key
     files = [p for p in machine_dir.glob("*.json") if p.name != "machine.json"]
     assert len(files) == 1

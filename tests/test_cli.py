@@ -108,3 +108,29 @@ def test_run_takes_the_wall_model(tmp_path):
                  "--boundary", "collide", "--steps", "2", "--out", str(out)]) == 0
     with np.load(out) as f:
         assert Scene.from_json(str(f["scene"])).boundary == "collide"
+
+
+def test_drivers_and_run_label_a_software_vulkan_device(tmp_path):
+    from sph_core import devices
+
+    b = devices.taichi_backend("vulkan")
+    code, out, _ = run_cli("drivers", "--json", "--arch", "vulkan")
+    assert code == 0
+    row = {r["driver"]: r for r in json.loads(out)}["taichi"]
+    if not b["starts"]:
+        assert not row["available"] and "no Vulkan device" in row["reason"]
+        pytest.skip(f"no Vulkan device here ({b['reason']}): the rest needs one")
+    assert row["available"] and row["reason"].startswith(f"available on {b['label']}")
+    assert row["reason"].endswith("not a GPU") is (not b["is_gpu"])
+    code, out, _ = run_cli("drivers", "--json")
+    auto = {r["driver"]: r for r in json.loads(out)}["taichi"]["reason"]
+    assert ("taichi/x64" in auto) is (not b["is_gpu"])  # auto takes Vulkan only on a GPU
+    npz = tmp_path / "vk.npz"
+    code, out, err = run_cli("run", "--driver", "taichi", "--arch", "vulkan", "--n", "200",
+                             "--steps", "2", "--out", str(npz))
+    assert code == 0, err
+    assert f"on {b['label']}" in out
+    with np.load(npz) as f:
+        info = json.loads(str(f["driver"]))
+    assert info["arch"] == b["label"] and info["is_gpu"] is b["is_gpu"]
+    assert info["device"] == b["device"]["name"] and info["device_type"] == b["device"]["type"]
