@@ -559,6 +559,9 @@ class _TaichiDriver(Driver):
             device = {"name": _hardware.cpu_model(), "type": "cpu"}
         else:
             device = _devices.taichi_backend(self.arch)["device"]
+            if self.arch == "cuda" and "index" not in (device or {}) and _hardware.gpus():
+                # libcuda did not name it: nvidia-smi's first GPU
+                device = {**(device or {}), "name": _hardware.gpus()[0]["name"], "type": "cuda"}
         label, is_gpu = _devices.arch_label(used, device)
         d.update(backend="taichi", arch=label, arch_backend=f"taichi/{used}",
                  arch_requested=self.arch_requested, is_gpu=is_gpu,
