@@ -177,3 +177,26 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path):
     assert "Stability boundary" in text and "Stiffness at the thesis" in text
     for fig in ("fig_stability_hydrostatic", "fig_stiffness", "fig_dam_break_fronts"):
         assert (tmp_path / "out" / f"{fig}.png").exists()
+
+
+def test_a_machine_with_only_shortened_runs_gets_its_own_warned_section(tmp_path):
+    results = tmp_path / "results"
+    shutil.copytree(FIXTURE, results)
+    src = next(p.parent for p in results.glob("*/machine.json"))
+    short = results / "quick-machine"
+    short.mkdir()
+    machine = json.loads((src / "machine.json").read_text())
+    (short / "machine.json").write_text(json.dumps({**machine, "machine": "quick-machine"}))
+    for path in src.glob("*.json"):  # only the shortened (40-step) run moves over
+        if path.name != "machine.json":
+            data = json.loads(path.read_text())
+            steps = dict(zip(data["result_columns"],
+                             data["results"]["bench_protocol.Protocol.track_protocol_steps"]))
+            if steps["result"] and steps["result"][0] == 40:
+                shutil.copy(path, short / path.name)
+    assert len(list(short.glob("*.json"))) == 2
+    report.build(results, tmp_path / "out")
+    text = (tmp_path / "out" / "README.md").read_text()
+    assert "## Results on fixture-machine" in text and "## Results on quick-machine" in text
+    assert "SHORTENED PROTOCOL ONLY on quick-machine" in text
+    assert "SHORTENED PROTOCOL ONLY on fixture-machine" not in text
