@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from sph_core.devices import is_software_label
+
 from . import accuracy, plots, published, tables
 from .load import load_results
 
@@ -47,10 +49,14 @@ def _arch_note(sel: pd.DataFrame) -> str:
     oncpu = tables.gpu_code_on_cpu_rows(gpu)
     if oncpu.empty:
         return ""
-    archs = ", ".join(sorted(set(oncpu["arch"].dropna())))
-    what = ("Taichi's CPU backend" if all(a.startswith(("taichi/x64", "taichi/arm64")) for a in
-                                         oncpu["arch"].dropna()) else
-            "the CPU (Taichi's CPU backend, or a software Vulkan device such as Mesa's lavapipe)")
+    labels = sorted(set(oncpu["arch"].dropna()))
+    archs = ", ".join(f"`{a}`" for a in labels)
+    if all(a.startswith(("taichi/x64", "taichi/arm64")) for a in labels):
+        what = "Taichi's CPU backend"
+    elif all(is_software_label(a) for a in labels):
+        what = "a software Vulkan device, i.e. the CPU,"
+    else:
+        what = "the CPU (Taichi's CPU backend or a device that is not a GPU)"
     if not gpu["is_gpu"].any():
         return (f"\n**No GPU ran here.** The GPU drivers ran on {what} ({archs}) of the machine in "
                 "the title: these are CPU timings of the GPU code path, not GPU results, and no "

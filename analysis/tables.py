@@ -107,14 +107,14 @@ def speedup(sel: pd.DataFrame) -> pd.DataFrame:
 def comparison(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
     """Our times and speedups at 75,000 particles beside the 2023 paper and the thesis."""
     pub = published.published_figures()
-    g = sel[sel["n"] == n].set_index("driver")
+    g = sel[sel["n"] == n]
     if g.empty:
         return pd.DataFrame()
+    by_driver = g.set_index("driver")
 
     def ms(driver):
-        return float(g.loc[[driver], "mean_ms"].min()) if driver in g.index else np.nan
+        return float(by_driver.loc[[driver], "mean_ms"].min()) if driver in by_driver.index else np.nan
 
-    g = g.reset_index()
     cpu = g[g["kind"] == "cpu"]
     gpu = gpu_rows(g)
     hostsort = gpu[gpu["driver"] == "taichi-hostsort"]

@@ -224,7 +224,19 @@ def register_machine(machine: str | None = None, asv: str | None = None) -> dict
         data = json.load(f)
     name = machine or platform.node()
     extras = machine_extras()
-    data.setdefault(name, {}).update(extras)
+    entry = data.setdefault(name, {})
+    # `asv machine --yes` records nothing for a name it has not seen: asv's own defaults
+    # (os, arch, cpu, num_cpu, ram) where missing, so every machine file has them
+    try:
+        from asv.machine import Machine
+
+        for key, value in Machine.get_defaults().items():
+            if key != "machine":
+                entry.setdefault(key, value)
+    except Exception:  # noqa: BLE001 - asv internals may change: the extras still go in
+        pass
+    entry["machine"] = name
+    entry.update(extras)
     with open(path + ".tmp", "w") as f:
         json.dump(data, f, indent=4)
     os.replace(path + ".tmp", path)

@@ -107,7 +107,9 @@ def test_software_vulkan_runs_are_labelled_and_never_a_gpu_pair(loaded, tmp_path
     # and the comparison's GPU pairs hold real GPU runs only (the fixture has N = 1000)
     cmp_soft = tables.comparison(soft, n=1000)
     assert not any(i.startswith("ours, faithful") or i.startswith("ours, best") for i in cmp_soft.index)
-    assert any(i.startswith("ours, GPU code on a CPU") and "not a GPU" in i for i in cmp_soft.index)
+    oncpu = [i for i in cmp_soft.index if i.startswith("ours, GPU code on a CPU")]
+    assert oncpu and all("not a GPU" in i for i in oncpu)
+    assert cmp_soft.loc[oncpu[0], "CPU ms"] == pytest.approx(serial)
     fig = plots.bars(soft, ["gpu"], "t", tmp_path / "f.png")
     assert fig.exists()
     assert tables.label("taichi", SOFTWARE) == f"taichi [{SOFTWARE}, not a GPU]"
