@@ -193,17 +193,20 @@ def cmd_run(args) -> int:
                       **{k: np.stack([getattr(s, k) for _, s in frames]) for k in ("x", "v", "rho", "p")})
     else:
         arrays = dict(x=state.x, v=state.v, rho=state.rho, p=state.p, t=np.array(driver.time))
+    info = driver.info()
     fd, tmp = tempfile.mkstemp(suffix=".npz", dir=os.path.dirname(out))
     os.close(fd)
     try:
         np.savez(tmp, **arrays, scene=np.array(scene.to_json()),
-                 driver=np.array(json.dumps(driver.info())), steps=np.array(done))
+                 driver=np.array(json.dumps(info)), steps=np.array(done))
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
     print(f"wrote {out} ({scene.n} particles, {done} steps, t = {driver.time:.4g} s"
-          + (f", {len(frames)} frames" if args.save_every else "") + ")")
+          + (f", {len(frames)} frames" if args.save_every else "")
+          + (f", on {info['arch']}" + ("" if info.get("is_gpu") else ", not a GPU")
+             if "arch" in info else "") + ")")
     return 0
 
 
@@ -247,7 +250,10 @@ def cmd_drivers(args) -> int:
 
     rows = []
     for name, entry in DRIVERS.items():
-        ok, why = availability(name)
+        taichi = entry.module.endswith("taichi_gpu")
+        ok, why = availability(name, **({"arch": args.arch} if taichi else {}))
+        if args.arch != "auto" and not taichi:
+            why += " (--arch applies to the Taichi drivers only)"
         rows.append({"driver": name, "kind": entry.kind, "available": ok, "reason": why})
     if args.json:
         print(json.dumps(rows, indent=2))
@@ -312,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("drivers", help="list drivers and whether they run here")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--arch", choices=("auto", "cuda", "vulkan", "metal", "cpu"), default="auto",
+                   help="for the Taichi drivers: whether they run on this backend, and on what")
     p.set_defaults(func=cmd_drivers)
 
     p = sub.add_parser("models", help="the model registry: every concept, its options, "
