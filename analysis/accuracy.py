@@ -60,7 +60,7 @@ def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
             "predicted_dt": min((r.get("predicted_dt_bounds") or {"": math.nan}).values()),
             "cpu": (r.get("hardware") or {}).get("cpu"),
             **{k: sc.get(k, THESIS_MODEL[k]) for k in MODEL_KEYS if k not in ("eos", "boundary")},
-            "alpha": sc.get("alpha"), "delta": sc.get("delta"),
+            "alpha": sc.get("alpha"), "delta": sc.get("delta"), "label": case.get("label"),
         })
     df = pd.DataFrame(rows)
     if not df.empty and df["code_version"].nunique(dropna=False) > 1:
@@ -405,3 +405,37 @@ def plot_convergence(df: pd.DataFrame, out: Path) -> list[Path]:
             ax.legend(fontsize=8)
             paths.append(_save(fig, out / "fig_hydrostatic_convergence.png"))
     return paths
+
+
+def ladder_table(df: pd.DataFrame) -> pd.DataFrame:
+    """The ladder sweep, rung by rung: every tolerance metric of the scene, whether it is
+    met, the cost, and the reason where a rung failed."""
+    lad = df[df["sweep"] == "ladder"]
+    rows = []
+    for _, r in lad.iterrows():
+        row = {"scene": r["scene"], "rung": r.get("label") or config_label(r), "N": r["n"],
+               "status": r["status"], "cost ms/sim s": r["cost_ms_per_sim_s"]}
+        for scene, key, tol, _what in TOLERANCES:
+            if scene == r["scene"]:
+                value = metric_value(r, key) if r["status"] == "ok" else np.nan
+                row[f"{key} (<= {tol:g})"] = value
+                row[f"{key} met"] = bool(value <= tol) if np.isfinite(value) else False
+        if r["status"] != "ok":
+            row["reason"] = r["reason"]
+        rows.append(row)
+    if not rows:
+        return pd.DataFrame()
+    return pd.DataFrame(rows).sort_values(["scene", "cost ms/sim s"]).reset_index(drop=True)
+
+
+def rung_costs(path) -> pd.DataFrame:
+    """The price of each rung (``make rung-costs``): ms per step at the file's N and the
+    ratio to the thesis model, from one run; empty where the file is absent."""
+    path = Path(path)
+    if not path.exists():
+        return pd.DataFrame()
+    doc = json.loads(path.read_text())
+    rows = [{"rung": r["rung"], "median ms/step": r["median_ms"],
+             "ratio to thesis": r["ratio_to_thesis"], "neighbours": r["neighbours_mean"],
+             "arch": (r.get("driver_info") or {}).get("arch")} for r in doc["rungs"]]
+    return pd.DataFrame(rows)

@@ -116,8 +116,28 @@ def accuracy_section(sweeps: Path, out: Path, problems: list) -> list[str]:
         lines += [f"![{f.stem}]({f.name})" for f in conv_figs] + [""]
     ch = accuracy.cheapest(df)
     ch.to_csv(out / "cheapest.csv", index=False)
-    lines += ["### The cheapest configuration that meets the tolerance", "", _md(ch, ".3g"), ""]
-    acc = df[df["sweep"] == "accuracy"].copy()
+    lines += ["### The cheapest configuration that meets each tolerance", "",
+              "Over every accuracy and ladder case of the scene; the tolerances: "
+              + "; ".join(f"{scene} {what} <= {tol:g}"
+                          for scene, _key, tol, what in accuracy.TOLERANCES) + ".", "",
+              _md(ch, ".3g"), ""]
+    lad = accuracy.ladder_table(df)
+    if not lad.empty:
+        lad.to_csv(out / "ladder.csv", index=False)
+        lines += ["### The model ladder", "",
+                  "Each rung a complete model (`sph_core/rungs.py`, `make sweep` runs them as the "
+                  "`ladder` sweep), cheapest first per scene, with every metric the scene's "
+                  "tolerances judge. Costs are wall ms per simulated second, stepping only.", "",
+                  _md(lad, ".3g"), ""]
+    rc = accuracy.rung_costs(Path(sweeps).parent / "rung_costs.json")
+    if not rc.empty:
+        rc.to_csv(out / "rung_costs.csv", index=False)
+        lines += ["### The price of each rung", "",
+                  "`make rung-costs`: numba-parallel, linear hash, f32, the thesis cube at "
+                  "h = 2 spacings, each option alone on the thesis model (and each validation "
+                  "scene's default model), one run, the thesis model first and last.", "",
+                  _md(rc, ".3g"), ""]
+    acc = df[df["sweep"].isin(accuracy.STUDY_SWEEPS)].copy()
     if not acc.empty:
         acc["config"] = [accuracy.config_label(r) for _, r in acc.iterrows()]
         acc["pareto"] = accuracy.pareto(acc.where(acc["status"] == "ok"))

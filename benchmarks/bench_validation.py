@@ -9,7 +9,7 @@ CASES = {
     "dam-break": {"sweep": "asv", "scene": "dam-break", "driver": "numba-parallel",
                   "t_end": 0.17, "params": {"resolution": 8}},
     "hydrostatic": {"sweep": "asv", "scene": "hydrostatic", "driver": "numba-parallel",
-                    "t_end": 3.0, "params": {"n": 1000, "spacing_factor": 0.5}},
+                    "t_end": 2.0, "params": {"n": 1000}},
 }
 
 
@@ -28,11 +28,16 @@ class Validation:
 
     def track_dam_break_front_rms(self, cache):
         return self._error(cache, "dam-break")
-    track_dam_break_front_rms.unit = "RMS of Z over T <= 3 (units of a)"
+    track_dam_break_front_rms.unit = "body-front RMS vs the shifted experiment, T in [1, 3] (a)"
 
     def track_hydrostatic_pressure_error(self, cache):
         return self._error(cache, "hydrostatic")
-    track_hydrostatic_pressure_error.unit = "layer-averaged pressure RMS / (rho0 g H)"
+    track_hydrostatic_pressure_error.unit = "per-particle median |p - rho0 g d| / (rho0 g H)"
+
+    def track_hydrostatic_profile_error(self, cache):
+        self._error(cache, "hydrostatic")
+        return cache["hydrostatic"]["metrics"]["profile_error"]
+    track_hydrostatic_profile_error.unit = "layer-averaged pressure RMS / (rho0 g H)"
 
     def track_hydrostatic_gradient_error(self, cache):
         self._error(cache, "hydrostatic")

@@ -81,21 +81,27 @@ def _lattice_counts(n: int, nx: int, nz: int) -> int:
     return -(-n // (nx * nz))
 
 
+# The still tank's default model: the cheapest rung of the ladder sweep that meets the
+# per-particle tolerance (sph_core.rungs.ladder_rungs; the report's cheapest-model table)
+HYDROSTATIC_MODEL = dict(kernel="wendland-c2", spacing_factor=1.0 / 3.0, density="continuity",
+                         diffusion="fourtakas", boundary="mirror-hydrostatic",
+                         gravity_ramp_s=0.0, dt_mode="adaptive")
+
+
 def hydrostatic(n: int = 1000, **overrides) -> Scene:
     """Water at rest in a tank (validation: analytic pressure p = rho0 g depth).
 
     A cubic lattice of ``m = ceil(n^(1/3))`` sites per side fills the tank's
     floor from wall to wall (x and z walls half a spacing from the outer
     particles), so the water cannot spread; the tank is twice as high as the
-    water.  Gravity is ramped in over ``gravity_ramp_s`` (default 0.5 s) so the
-    column settles instead of dropping; the walls are mirror walls
-    (``boundary="mirror"``: with collisions only, the wall layers miss a fifth of
-    their kernel; measured at h = 2 spacings, N = 1000, the tank then settles 36 %
-    below its height with the clamped EOS).
-    Other parameters as the thesis cube.
+    water.  The default model is :data:`HYDROSTATIC_MODEL`: Wendland C2 at h = 3
+    spacings, continuity density from the hydrostatic start with Fourtakas
+    diffusion, mirror walls with hydrostatic ghost pressure, no gravity ramp (the
+    start is already in balance) and the adaptive time step.  Other parameters as the
+    thesis cube; any of them can be overridden.
     """
-    overrides.setdefault("gravity_ramp_s", 0.5)
-    overrides.setdefault("boundary", "mirror")
+    for key, value in HYDROSTATIC_MODEL.items():
+        overrides.setdefault(key, value)
     cube = thesis_cube(n, **overrides)
     spacing = cube.spacing
     m = cube.block_counts[0]

@@ -113,14 +113,13 @@ def test_default_thesis_scene_is_stable_for_500_steps():
 
 @pytest.mark.parametrize("name", CPU_DRIVERS)
 @pytest.mark.parametrize("variant", [
-    dict(pressure_form="muller-eq10"), dict(pressure_form="poly6-gradient"),
-    dict(dt_mode="adaptive", dt=0.005), dict(gravity_ramp_s=0.5), dict(eos="clamped"),
-    dict(boundary="mirror"), dict(boundary="mirror", eos="clamped"),
+    dict(dt_mode="adaptive", dt=0.005), dict(gravity_ramp_s=0.5),
+    dict(boundary="mirror", gravity_ramp_s=0.5),
 ])
 def test_model_variants_match_reference(name, variant):
-    # the failure-study pressure forms, the adaptive time step, the gravity ramp, the
-    # clamped EOS and the mirror walls (the floor is within h of the lowest layer)
-    # take the same path through every driver as through the reference
+    # the adaptive time step and the gravity ramp (the mirror walls see the ramped
+    # gravity too) take the same path through every driver as through the reference;
+    # the model's options are checked in tests/test_model.py
     scene = thesis_cube(1000, precision="f64", spacing_factor=0.6, **variant)
     x, _ = scene.initial_state()
     v = np.random.default_rng(9).normal(scale=0.5, size=x.shape)
@@ -136,16 +135,21 @@ def test_model_variants_match_reference(name, variant):
     assert rel_err(s.x, xr) < 1e-9 and rel_err(s.v, vr) < 1e-9
 
 
-def test_numba_cache_folder_follows_the_physics_source():
-    # Numba keys its cache on a function's own file; ours adds physics.py and grid.py,
-    # so an edited formula can never be served from a stale compiled kernel
+def test_numba_cache_folder_follows_the_physics_source_and_the_model():
+    # Numba keys its cache on a function's own file; ours adds physics.py, grid.py and the
+    # model registry, and one subfolder per model (the kernels are compiled per model), so
+    # an edited formula or another model can never be served from a stale kernel
     import numba
 
+    from sph_core import model
     from sph_core.drivers import numba_cpu
 
     folder = numba_cpu._cache_dir()
     assert "numba-" in folder
-    assert numba_cpu.serial_density._cache._cache_path.startswith(folder)
+    thesis = numba_cpu.build(model.resolve(thesis_cube(100)))
+    other = numba_cpu.build(model.resolve(thesis_cube(100, kernel="wendland-c2")))
+    assert thesis.serial_density._cache._cache_path.startswith(folder)
+    assert thesis.cache_dir != other.cache_dir
     assert numba.config.CACHE_DIR != folder  # the user's setting is left as it was
 
 
@@ -180,11 +184,12 @@ def test_mirror_walls_continue_the_lattice_into_the_walls(name):
     # the lattice continued: every particle away from the free surface then has the
     # infinite-lattice density rho0 (the mass is calibrated on it), corners included.
     # With collisions only, the layer at a wall misses a fifth of its kernel.
+    from sph_core.rungs import HYDRO_FOOT
     from sph_core.scenes import hydrostatic
 
     for boundary, wall_ratio in (("mirror", 1.0), ("collide", None)):
-        scene = hydrostatic(1000, spacing_factor=0.5, jitter=0.0, precision="f64",
-                            boundary=boundary)
+        scene = hydrostatic(1000, **{**HYDRO_FOOT, "boundary": boundary}, jitter=0.0,
+                            precision="f64")
         s = make_driver(name, scene).state()
         below = s.x[:, 1] < s.x[:, 1].max() - scene.h  # farther than h from the surface
         ratio = s.rho[below] / scene.rho0
@@ -192,3 +197,16 @@ def test_mirror_walls_continue_the_lattice_into_the_walls(name):
             np.testing.assert_allclose(ratio, wall_ratio, rtol=1e-12)
         else:
             assert ratio.min() < 0.6  # the corners: three walls cut the kernel
+
+
+def test_thesis_preset_is_bit_identical_to_the_code_before_the_model_registry():
+    # tests/data: numba-serial (strict IEEE order, one thread), thesis cube N = 1000, seed 0,
+    # f32, 40 steps, saved by `run` at commit 5e2f68a, the last before the model registry
+    from pathlib import Path
+
+    golden = np.load(Path(__file__).parent / "data" / "thesis_cube_1000_40steps_numba_serial.npz")
+    d = make_driver("numba-serial", thesis_cube(1000))
+    d.step(40)
+    s = d.state()
+    for key in ("x", "v", "rho", "p"):
+        np.testing.assert_array_equal(getattr(s, key), golden[key], err_msg=key)

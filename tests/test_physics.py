@@ -12,7 +12,7 @@ from sph_core import physics
 def test_poly6_integrates_to_one(h):
     # int_0^h 4 pi r^2 W(r) dr = 1: the normalisation of Eq. 20
     c = physics.poly6_coefficient(h)
-    total, _ = integrate.quad(lambda r: 4 * math.pi * r * r * physics.poly6(r * r, h * h, c), 0, h)
+    total, _ = integrate.quad(lambda r: 4 * math.pi * r * r * physics.poly6(r * r, h, h * h, c), 0, h)
     assert total == pytest.approx(1.0, rel=1e-10)
 
 
@@ -33,7 +33,7 @@ def test_spiky_gradient_matches_finite_difference(h):
         r_vec = rng.normal(size=3)
         r_vec *= rng.uniform(0.05, 0.95) * h / np.linalg.norm(r_vec)
         r = np.linalg.norm(r_vec)
-        analytic = physics.spiky_gradient_factor(r, h, cg) * r_vec
+        analytic = physics.spiky_gradient(r, r * r, h, h * h, cg) * r_vec
         fd = np.array([(physics.spiky(np.linalg.norm(r_vec + eps * e), h, cw)
                         - physics.spiky(np.linalg.norm(r_vec - eps * e), h, cw)) / (2 * eps)
                        for e in np.eye(3)])
@@ -51,18 +51,20 @@ def test_viscosity_laplacian_is_non_negative_on_support():
 
 def test_pressure_is_linear_eos():
     free = physics.NO_PRESSURE_FLOOR
-    assert physics.pressure(1010.0, 1000.0, 50.0, free) == pytest.approx(500.0)
-    assert physics.pressure(990.0, 1000.0, 50.0, free) == pytest.approx(-500.0)
-    assert physics.pressure(990.0, 1000.0, 50.0, 0.0) == 0.0  # clamped EOS
-    assert physics.pressure(1010.0, 1000.0, 50.0, 0.0) == pytest.approx(500.0)
+    assert physics.pressure(1010.0, 1000.0, 50.0, free, 0.0) == pytest.approx(500.0)
+    assert physics.pressure(990.0, 1000.0, 50.0, free, 0.0) == pytest.approx(-500.0)
+    assert physics.pressure(990.0, 1000.0, 50.0, 0.0, 0.0) == 0.0  # clamped EOS
+    assert physics.pressure(1010.0, 1000.0, 50.0, 0.0, 0.0) == pytest.approx(500.0)
 
 
 def test_pressure_pair_term_is_antisymmetric():
     # swapping a and b flips r_ab, so the factor must be the same for both orders
-    g = physics.spiky_gradient_factor(0.4, 1.0, physics.spiky_gradient_coefficient(1.0))
-    f_ab = physics.pressure_acceleration_factor(2.0, 30.0, 1010.0, 70.0, 1030.0, g)
-    f_ba = physics.pressure_acceleration_factor(2.0, 70.0, 1030.0, 30.0, 1010.0, g)
+    r, h = 0.4, 1.0
+    c = physics.spiky_gradient_coefficient(h)
+    f_ab = physics.pair_pressure(2.0, 30.0, 1010.0, 70.0, 1030.0, r, r * r, h, h * h, c, 0.0)
+    f_ba = physics.pair_pressure(2.0, 70.0, 1030.0, 30.0, 1010.0, r, r * r, h, h * h, c, 0.0)
     assert f_ab == pytest.approx(f_ba)
+    assert f_ab > 0  # positive pressures push a away from b (along r_ab)
 
 
 def test_collision_reflects_and_damps_relative_to_container():

@@ -164,11 +164,12 @@ def test_unknown_arch_is_a_value_error():
 
 @pytest.mark.parametrize("name", TAICHI)
 @pytest.mark.parametrize("variant", [
-    dict(pressure_form="muller-eq10"), dict(pressure_form="poly6-gradient"),
-    dict(dt_mode="adaptive"), dict(gravity_ramp_s=0.5), dict(eos="clamped"),
-    dict(boundary="mirror", eos="clamped"),
+    dict(dt_mode="adaptive"), dict(gravity_ramp_s=0.5),
+    dict(boundary="mirror", eos="clamped", gravity_ramp_s=0.5),
 ])
 def test_model_variants_agree_with_numba_serial(name, variant):
+    # the time-step policy and the gravity ramp; every model option is checked against
+    # the reference in all drivers by tests/test_model.py
     scene = dense_scene(n=1000, precision="f64", **variant)
     x, _ = scene.initial_state()
     v = np.random.default_rng(5).normal(scale=0.5, size=x.shape)

@@ -9,6 +9,7 @@ from sph_core import validation
 from sph_core.cli import main
 from sph_core.diagnostics import Monitor, clustering, divergence
 from sph_core.drivers import State, make_driver
+from sph_core.rungs import HYDRO_FOOT
 from sph_core.scene import Scene
 from sph_core.scenes import dam_break, hydrostatic, thesis_cube
 
@@ -61,7 +62,7 @@ def test_run_saves_a_time_series_the_front_can_be_computed_from(tmp_path):
 def test_hydrostatic_scene_fills_the_tank_and_the_metric_sees_a_wrong_pressure():
     sc = hydrostatic(1000, precision="f64", jitter=0.0)
     x, v = sc.initial_state()
-    assert sc.gravity_ramp_s == 0.5 and sc.boundary == "mirror"
+    assert sc.boundary == "mirror-hydrostatic" and sc.density == "continuity"
     assert np.isclose(x[:, 0].min() - sc.box_min[0], 0.5 * sc.spacing, rtol=0.1)
     assert np.isclose(sc.box_max[0] - x[:, 0].max(), 0.5 * sc.spacing, rtol=0.1)
     # the exact hydrostatic pressure (surface half a spacing above the top layer)
@@ -181,6 +182,9 @@ def test_divergence_reports_nan_escape_and_gas():
 
 
 # --- the failure modes of the thesis (4.1), each against its detector ------------------
+# the tank in the model the failures were found in (summation density, Müller kernel,
+# h = 2 spacings, mirror walls, gravity ramp, fixed dt): the foot of the ladder
+FOOT = HYDRO_FOOT
 
 def _first_alarm(scene, steps=500, every=25, **monitor):
     d = make_driver("numba-parallel", scene)
@@ -197,10 +201,10 @@ def test_poly6_gradient_pressure_clusters_and_the_default_does_not():
     # The still tank at h = 2 spacings (mirror walls, clamped EOS).  Measured: with the
     # Poly6 gradient the share of particles within 0.25 spacing of a neighbour goes
     # 0 -> 2 % (step 200) -> 21 % (300) -> 54 % (500); with the Spiky gradient it stays 0.
-    quiet = _first_alarm(hydrostatic(1000, spacing_factor=0.5, eos="clamped"), still=True)
+    quiet = _first_alarm(hydrostatic(1000, **{**FOOT, "eos": "clamped"}), still=True)
     assert quiet is None, quiet
-    fired = _first_alarm(hydrostatic(1000, spacing_factor=0.5, eos="clamped",
-                                     pressure_form="poly6-gradient"), still=True)
+    fired = _first_alarm(hydrostatic(1000, **{**FOOT, "eos": "clamped",
+                                                "pressure_form": "poly6-gradient"}), still=True)
     assert fired is not None and "clustering" in fired[1], fired
 
 
@@ -240,6 +244,6 @@ def test_a_tank_too_soft_for_the_fixed_step_keeps_moving_and_is_detected():
     # k = 300 (c = 17 m/s) at dt = 0.005 s: the tank compresses by g H / k = 16 % and
     # keeps swinging; measured, its kinetic energy grows 13x after settling, to 2 % of the
     # column's potential energy, by step 325.  The default k = 1e4 stays quiet (0.01 %).
-    fired = _first_alarm(hydrostatic(1000, spacing_factor=0.5, k=300.0), steps=600, still=True)
+    fired = _first_alarm(hydrostatic(1000, **FOOT, k=300.0), steps=600, still=True)
     assert fired is not None and "kinetic energy grew" in fired[1], fired
-    assert _first_alarm(hydrostatic(1000, spacing_factor=0.5), steps=600, still=True) is None
+    assert _first_alarm(hydrostatic(1000, **FOOT), steps=600, still=True) is None

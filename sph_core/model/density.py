@@ -35,7 +35,7 @@ def fourtakas(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2):
 
 DENSITY = {
     "summation": Option("rho = sum_b m_b W_ab every step (the thesis's)",
-                        flags=dict(CONTINUITY=0)),
+                        flags=dict(CONTINUITY=0), bind=dict(continuity_rate=continuity_rate)),
     "continuity": Option("d rho/dt = sum_b m_b v_ab . grad W, from the hydrostatic initial "
                          "density; exact at rest", flags=dict(CONTINUITY=1),
                          bind=dict(continuity_rate=continuity_rate)),
