@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import signal
 import sys
-import tempfile
 
 import numpy as np
+
+from . import safeio
 
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
@@ -26,24 +29,30 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _number(cast, low, strict, what):
-    """An argparse type: ``cast(text)``, finite, above ``low`` (``strict``) or at least ``low``."""
+def _number(cast, low, strict, what, high=None):
+    """An argparse type: ``cast(text)``, finite, above ``low`` (``strict``) or at least
+    ``low``, and at most ``high``."""
     def parse(text):
         try:
             value = cast(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if not np.isfinite(value) or (value <= low if strict else value < low):
+            shown = text if len(text) <= 40 else text[:40] + "..."
+            raise argparse.ArgumentTypeError(f"expected {what}, got {shown!r}") from None
+        if not math.isfinite(value) or (value <= low if strict else value < low):
             bound = f"> {low}" if strict else f">= {low}"
             raise argparse.ArgumentTypeError(f"must be {'a finite number ' if cast is float else ''}"
                                              f"{bound}, got {text}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"must be <= {high}, got {text}")
         return value
     return parse
 
 
-_positive_int = _number(int, 1, False, "a positive integer")
-_nonneg_int = _number(int, 0, False, "an integer >= 0")
+_positive_int = _number(int, 1, False, "a positive integer", safeio.INT64_MAX)
+_nonneg_int = _number(int, 0, False, "an integer >= 0", safeio.INT64_MAX)
 _positive_float = _number(float, 0, True, "a number")
+# particle counts the drivers can index (32-bit in Taichi); the memory check follows
+_count = _number(int, 1, False, "a positive integer", safeio.INT32_MAX)
 
 
 def _add_scene_args(p):
@@ -54,9 +63,9 @@ def _add_scene_args(p):
                    help=f"one of: {', '.join(DRIVERS)}")
     p.add_argument("--scene", default="thesis-cube", choices=list(SCENES), metavar="NAME",
                    help=f"one of: {', '.join(SCENES)} (default thesis-cube)")
-    p.add_argument("--n", type=_positive_int, help="particle count (default 5000; dam-break: "
+    p.add_argument("--n", type=_count, help="particle count (default 5000; dam-break: "
                    "follows from --resolution)")
-    p.add_argument("--resolution", type=_positive_int,
+    p.add_argument("--resolution", type=_number(int, 2, False, "an integer >= 2", 2**16),
                    help="dam-break: particles across the column width (default 20)")
     p.add_argument("--dt", type=_positive_float, help="time step in s (default: the scene's, 0.005)")
     p.add_argument("--seed", type=_nonneg_int, help="jitter seed (default 0)")
@@ -102,17 +111,27 @@ def _driver_options(args) -> dict:
 
 
 def _check_writable(path: str) -> str:
-    path = os.path.abspath(path)
-    if not path.endswith(".npz"):
-        raise UsageError(f"--out must end in .npz, got {path}")
-    folder = os.path.dirname(path)
-    if not os.path.isdir(folder):
-        raise UsageError(f"--out folder does not exist: {folder}")
-    if not os.access(folder, os.W_OK):
-        raise UsageError(f"--out folder is not writable: {folder}")
-    if os.path.isdir(path):
-        raise UsageError(f"--out is a directory: {path}")
-    return path
+    try:
+        return safeio.check_output_file(path, ".npz")
+    except safeio.CheckFailed as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _is_taichi(args) -> bool:
+    from .drivers import DRIVERS
+
+    return DRIVERS[args.driver].module.endswith("taichi_gpu")
+
+
+def _check_fits(args, scene, frames: int = 0, samples: int = 0) -> None:
+    """Index widths and a memory estimate, before any driver allocates."""
+    what = (f"--n {args.n}" if args.n is not None else
+            f"--resolution {args.resolution}" if args.resolution is not None else
+            f"{args.scene} (n={scene.n})")
+    try:
+        safeio.check_run(scene, taichi=_is_taichi(args), frames=frames, samples=samples, what=what)
+    except safeio.CheckFailed as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _progress(total, desc, unit="step"):
@@ -137,6 +156,11 @@ def cmd_run(args) -> int:
         raise UsageError("give exactly one of --steps and --t-end")
     out = _check_writable(args.out)
     scene = _scene_from(args)
+    frames = 0
+    if args.save_every:
+        steps = args.steps if args.steps is not None else math.ceil(args.t_end / scene.dt)
+        frames = 1 + -(-steps // args.save_every)
+    _check_fits(args, scene, frames=frames)
     driver = make_driver(args.driver, scene, **_driver_options(args))
     by_time = args.t_end is not None
     update, bar = (_progress(args.t_end, f"{args.driver} n={scene.n}", unit="s") if by_time
@@ -182,15 +206,13 @@ def cmd_run(args) -> int:
                       **{k: np.stack([getattr(s, k) for _, s in frames]) for k in ("x", "v", "rho", "p")})
     else:
         arrays = dict(x=state.x, v=state.v, rho=state.rho, p=state.p, t=np.array(driver.time))
-    fd, tmp = tempfile.mkstemp(suffix=".npz", dir=os.path.dirname(out))
-    os.close(fd)
     try:
-        np.savez(tmp, **arrays, scene=np.array(scene.to_json()),
-                 driver=np.array(json.dumps(driver.info())), steps=np.array(done))
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        with safeio.atomic_file(out) as f:
+            np.savez(f, **arrays, scene=np.array(scene.to_json()),
+                     driver=np.array(json.dumps(driver.info())), steps=np.array(done))
+    except OSError as exc:
+        kept = "; the old file is kept" if os.path.exists(out) else ""
+        raise UsageError(f"{safeio.describe(exc, out)}; nothing written{kept}") from None
     print(f"wrote {out} ({scene.n} particles, {done} steps, t = {driver.time:.4g} s"
           + (f", {len(frames)} frames" if args.save_every else "") + ")")
     return 0
@@ -205,6 +227,7 @@ def cmd_bench(args) -> int:
         raise UsageError(str(exc)) from None
     scene = _scene_from(args)
     options = _driver_options(args)
+    _check_fits(args, scene, samples=args.steps)
     update, bar = _progress(args.steps, f"bench {args.driver} n={scene.n}")
     try:
         result = run_protocol(args.driver, scene, steps=args.steps, warmup=args.warmup,
@@ -288,21 +311,51 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised like Ctrl-C so that every ``finally`` and atomic write cleans up."""
+
+
+def _terminate(signum, frame):
+    raise _Terminated()
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def main(argv=None) -> int:
     from .drivers import DriverUnavailable
 
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread (main() called from a worker): keep the default
+        previous = None
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
     except UsageError as exc:
-        print(f"sphbench: error: {exc}", file=sys.stderr)
+        print(f"sphbench: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except (ValueError, DriverUnavailable) as exc:
-        print(f"sphbench: error: {exc}", file=sys.stderr)
+    except (ValueError, OverflowError, DriverUnavailable) as exc:
+        print(f"sphbench: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError as exc:
+        print(f"sphbench: error: out of memory ({_one_line(exc)}); nothing written", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"sphbench: error: {exc.strerror or _one_line(exc)}{where}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("sphbench: interrupted", file=sys.stderr)
+        print("sphbench: interrupted; nothing written", file=sys.stderr)
         return 130
+    except _Terminated:
+        print("sphbench: terminated; nothing written", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ EXTRA_KEYS = {"a": "column width (m)", "wall_x": "x of the wall the column rests
               "depth": "initial water depth (m)", "resolution": "particles across the column"}
 
 Vec3 = tuple[float, float, float]
+MAX_N = 2**31 - 1  # particle indices are 32-bit in the Taichi drivers
 
 
 def _vec3(name: str, value: Any) -> Vec3:
@@ -92,6 +93,9 @@ class Scene:
         def put(name, value):
             object.__setattr__(self, name, value)
 
+        for name in ("name", "precision", "hash", "dt_mode", "pressure_form", "eos", "boundary"):
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(f"{name} must be a string, got {getattr(self, name)!r}")
         for name in ("gravity", "box_min", "box_max", "box_velocity", "block_min"):
             put(name, _vec3(name, getattr(self, name)))
         for name in ("h", "mass", "rho0", "k", "mu", "dt", "damping", "offset",
@@ -117,6 +121,8 @@ class Scene:
 
         if self.n < 1:
             raise ValueError(f"n must be >= 1, got {self.n}")
+        if self.n > MAX_N:
+            raise ValueError(f"n must be <= {MAX_N}, got {self.n}")
         for name in ("h", "mass", "rho0", "dt", "spacing_factor"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -235,10 +241,16 @@ class Scene:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Scene":
+        """A scene from :meth:`to_dict`'s layout; ``ValueError`` for anything else."""
+        if not isinstance(d, dict):
+            raise ValueError(f"a scene must be a JSON object, got {type(d).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
         d = dict(d)
         extra = {k: d.pop(k) for k in list(d) if k in EXTRA_KEYS}
-        extra.update(d.pop("extra", {}) or {})
+        more = d.pop("extra", {}) or {}
+        if not isinstance(more, dict):
+            raise ValueError(f"extra must be an object, got {more!r}")
+        extra.update(more)
         unknown = sorted(set(d) - names)
         if unknown:
             raise ValueError(f"unknown scene keys: {unknown}")
@@ -254,4 +266,9 @@ class Scene:
 
     @classmethod
     def from_json(cls, text: str) -> "Scene":
-        return cls.from_dict(json.loads(text))
+        """A scene from :meth:`to_json`'s text; ``ValueError`` for anything else."""
+        try:
+            data = json.loads(text)
+        except (TypeError, ValueError, RecursionError) as exc:
+            raise ValueError(f"a scene must be JSON text: {exc}") from None
+        return cls.from_dict(data)

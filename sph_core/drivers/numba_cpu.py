@@ -648,4 +648,43 @@ class NumbaParallel(_NumbaDriver):
         return lists
 
 
+def _rebuild_unreadable_cache(namespace: dict) -> None:
+    """A cache entry that cannot be read (truncated, garbage) is rebuilt, not fatal.
+
+    Wraps the cache of every compiled function in ``namespace``: a failed load prints
+    one warning line (once per cache folder), resets that function's entry
+    (``Cache.flush``) and loads once more, which now misses, so Numba compiles the
+    function afresh and saves a good entry.
+    """
+    import sys
+
+    from numba.core.dispatcher import Dispatcher
+
+    warned = set()
+
+    def guard(cache):
+        load = cache.load_overload
+
+        def load_overload(sig, target_context):
+            try:
+                return load(sig, target_context)
+            except Exception as exc:  # noqa: BLE001 - any unreadable entry
+                folder = cache._cache_path
+                if folder not in warned:
+                    warned.add(folder)
+                    print(f"sphbench: warning: unreadable Numba cache in {folder} "
+                          f"({type(exc).__name__}: {' '.join(str(exc).split())}); rebuilding it",
+                          file=sys.stderr)
+                cache.flush()  # Numba's own reset of this function's entry
+                return load(sig, target_context)
+
+        cache.load_overload = load_overload
+
+    for obj in list(namespace.values()):
+        cache = getattr(obj, "_cache", None)
+        if isinstance(obj, Dispatcher) and hasattr(cache, "_cache_path"):
+            guard(cache)
+
+
+_rebuild_unreadable_cache(globals())
 numba.config.CACHE_DIR = _saved_cache_dir

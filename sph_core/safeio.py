@@ -1,0 +1,212 @@
+"""Checks before work and writes that never leave half a result.
+
+Shared by every entry point (``sphbench``, ``python -m analysis.report``, the asv
+setup): the limits a run must fit (index widths, a memory estimate against the
+RAM available), and atomic writes of files and whole folders.
+
+Temporary files and folders are hidden and never match the output's glob
+(``.final.npz.tmp-1a2b3c4d`` next to ``final.npz``); outputs are created with the
+usual mode (0666 or 0777 less the umask), and an existing output is replaced only
+once the new one is complete.
+"""
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import secrets
+import shutil
+
+# 32-bit particle, key and cell indices (the Taichi drivers' ti.i32 fields)
+INT32_MAX = 2**31 - 1
+# 64-bit indices (the Numba drivers' np.int64 arrays)
+INT64_MAX = 2**63 - 1
+# Memory of a run, conservatively: per particle (every driver's state, grid and
+# neighbour arrays, with room for a neighbour list that grows), per hash-table slot,
+# and a fixed runtime share (Numba/LLVM or Taichi).
+BYTES_PER_PARTICLE = 600
+BYTES_PER_SLOT = 24
+BYTES_RUNTIME = 512 * 2**20
+
+
+class CheckFailed(ValueError):
+    """A run or an output that cannot work, said in one line."""
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.3g} GiB" if n >= 2**30 else f"{n / 2**20:.3g} MiB"
+
+
+def grid_cells(scene) -> int:
+    """Cells of the container's grid (``grid.grid_layout``): the range of a cell id."""
+    from .grid import grid_layout
+
+    *_, nx, ny, nz = grid_layout(scene.box_min, scene.box_max, scene.h)
+    return nx * ny * nz
+
+
+def memory_estimate(scene, frames: int = 0, samples: int = 0) -> int:
+    """Bytes a run of ``scene`` needs: driver arrays, hash table, runtime, plus
+    ``frames`` saved states (x, v, rho, p) and ``samples`` per-step timings."""
+    item = 4 if scene.precision == "f32" else 8
+    return (scene.n * BYTES_PER_PARTICLE + scene.table_size * BYTES_PER_SLOT + BYTES_RUNTIME
+            + frames * scene.n * 8 * item + samples * 32)
+
+
+def available_memory() -> int:
+    import psutil
+
+    return int(psutil.virtual_memory().available)
+
+
+def check_run(scene, taichi: bool, frames: int = 0, samples: int = 0, what: str = "") -> None:
+    """Raise :class:`CheckFailed` if a run of ``scene`` cannot work here: indices that
+    overflow the drivers' integer types, or more memory than is available.
+
+    ``what`` names the input at fault in the message (e.g. ``"--n 100000000000"``).
+    """
+    what = what or f"n={scene.n}"
+    width, kind = (INT32_MAX, "32-bit (Taichi drivers)") if taichi else (INT64_MAX, "64-bit")
+    if scene.n > INT32_MAX:
+        raise CheckFailed(f"{what}: {scene.n} particles, more than {INT32_MAX}")
+    if scene.table_size > width:
+        raise CheckFailed(f"{what}: hash table of {scene.table_size} slots overflows {kind} indices")
+    cells = grid_cells(scene)
+    if cells > width:
+        raise CheckFailed(f"{what}: the container has {cells:.3g} grid cells (box / h per axis), "
+                          f"more than {kind} cell indices hold ({width})")
+    need, have = memory_estimate(scene, frames, samples), available_memory()
+    if need > have:
+        extra = (f", {frames} saved frames" if frames else "") + (
+            f", {samples} timing samples" if samples else "")
+        raise CheckFailed(f"{what}: needs about {_gib(need)} of memory (estimate for {scene.n} "
+                          f"particles{extra}), {_gib(have)} available")
+
+
+# ------------------------------------------------------------------ writing
+def _hidden_name(folder: str, name: str) -> str:
+    """A hidden, unused name next to ``name`` that no ``*.<ext>`` glob matches."""
+    limit = 255
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        pass
+    stem = name[: max(1, limit - len(".tmp-12345678") - 1)]
+    return os.path.join(folder, f".{stem}.tmp-{secrets.token_hex(4)}")
+
+
+def check_output_file(path: str, suffix: str = "", option: str = "--out") -> str:
+    """The absolute path of a file output that can be written, else :class:`CheckFailed`.
+
+    Checks, before any work: the suffix, that the folder exists and is writable, that
+    the name is not too long and not a folder, by creating (and removing) the hidden
+    temporary file the write will use.
+    """
+    path = os.path.abspath(path)
+    if suffix and not path.endswith(suffix):
+        raise CheckFailed(f"{option} must end in {suffix}, got {path}")
+    folder, name = os.path.split(path)
+    if not os.path.isdir(folder):
+        raise CheckFailed(f"{option} folder does not exist: {folder}")
+    if os.path.isdir(path):
+        raise CheckFailed(f"{option} is a directory: {path}")
+    if not os.access(folder, os.W_OK):
+        raise CheckFailed(f"{option} folder is not writable: {folder}")
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(os.fsencode(name)) > limit:
+        raise CheckFailed(f"{option} file name is longer than {limit} bytes: {name[:40]}...")
+    probe = _hidden_name(folder, name)
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        os.unlink(probe)
+    except OSError as exc:
+        raise CheckFailed(f"{option}: cannot write in {folder}: {exc.strerror}") from None
+    return path
+
+
+def describe(exc: OSError, path: str) -> str:
+    """One line for a failed write: the file and the reason."""
+    reason = exc.strerror or str(exc)
+    if exc.errno == errno.EFBIG:
+        reason += " (file size limit)"
+    return f"cannot write {path}: {reason}"
+
+
+@contextlib.contextmanager
+def atomic_file(path: str, mode: str = "wb"):
+    """Write ``path`` through a hidden temporary file in its folder, renamed over
+    ``path`` only when the block ends without an error (the old file is kept
+    otherwise, and the temporary file removed).  The file gets the usual mode."""
+    folder, name = os.path.split(os.path.abspath(path))
+    while True:
+        tmp = _hidden_name(folder, name)
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:
+            continue
+    try:
+        with os.fdopen(fd, mode) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def check_output_folder(path: str, marker: str, option: str = "--out") -> str:
+    """The absolute path of a folder output that :func:`atomic_folder` can replace.
+
+    An existing folder must be empty or hold ``marker`` (a file this tool wrote),
+    so that a mistyped ``--out`` never replaces a folder of someone else's files.
+    """
+    path = os.path.abspath(path)
+    parent = os.path.dirname(path)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise CheckFailed(f"{option} is a file, not a folder: {path}")
+    if not os.path.isdir(parent):
+        raise CheckFailed(f"{option}: the folder it goes in does not exist: {parent}")
+    if not os.access(parent, os.W_OK):
+        raise CheckFailed(f"{option}: the folder it goes in is not writable: {parent}")
+    if os.path.isdir(path) and os.listdir(path) and not os.path.isfile(os.path.join(path, marker)):
+        raise CheckFailed(f"{option} {path} holds files but no {marker}: not a folder this tool "
+                          "wrote; give a new or empty folder")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_folder(path: str):
+    """Build a folder in a hidden temporary sibling (yielded) and swap it in whole for
+    ``path`` when the block ends without an error; on an error, or an interrupt, the
+    temporary folder is removed and ``path`` is left as it was."""
+    path = os.path.abspath(path)
+    parent, name = os.path.split(path)
+    while True:
+        tmp = _hidden_name(parent, name)
+        try:
+            os.mkdir(tmp, 0o777)
+            break
+        except FileExistsError:
+            continue
+    old = None
+    try:
+        yield tmp
+        if os.path.isdir(path):
+            old = _hidden_name(parent, name + ".old")
+            os.rename(path, old)
+        os.rename(tmp, path)
+    except BaseException:
+        if old is not None and not os.path.exists(path):
+            os.rename(old, path)  # put the previous folder back
+            old = None
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
