@@ -18,49 +18,131 @@ METRIC = {"dam-break": "surge-front RMS over T <= 3 (units of a)",
           "thesis-cube": "mean |rho/rho0 - 1| of the settled pool"}
 
 
+STATUSES = ("ok", "diverged", "crashed")
+# the case parameters the tables and charts read: always columns, NaN where not swept
+PARAM_COLUMNS = ("p_n", "p_dt", "p_k", "p_resolution", "p_spacing_factor")
+
+
+def _number_or_none(name, v):
+    if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+        raise TypeError(f"{name} is not a number: {v!r}")
+    return v
+
+
+def _row(r: dict) -> dict:
+    """One case record as a row; ``TypeError``/``KeyError`` name what is malformed."""
+    if not isinstance(r, dict):
+        raise TypeError(f"a JSON {type(r).__name__}, not an object")
+    case = r["case"]
+    if not isinstance(case, dict):
+        raise TypeError("case is not an object")
+    for key in ("sweep", "scene", "driver"):
+        if not isinstance(case[key], str):
+            raise TypeError(f"case.{key} is not a string: {case[key]!r}")
+    if not isinstance(case["params"], dict):
+        raise TypeError("case.params is not an object")
+    if r["status"] not in STATUSES:
+        raise TypeError(f"status {r['status']!r} is none of {', '.join(STATUSES)}")
+    for key in ("scene", "driver_info", "hardware", "metrics", "predicted_dt_bounds"):
+        if not isinstance(r.get(key) or {}, dict):
+            raise TypeError(f"{key} is not an object")
+    for key in ("id", "code_version", "finished_utc", "reason", "error_message"):
+        if r.get(key) is not None and not isinstance(r[key], str):
+            raise TypeError(f"{key} is not a string: {r[key]!r}")
+    sc, hw = r.get("scene") or {}, r.get("hardware") or {}
+    bounds = [_number_or_none("predicted_dt_bounds", v) for v in
+              (r.get("predicted_dt_bounds") or {}).values()]
+    box_min, box_max = sc.get("box_min") or [0, 0], sc.get("box_max") or [0, 0]
+    num = {k: _number_or_none(k, r.get(k)) for k in
+           ("error", "cost_ms_per_sim_s", "steps", "t_sim", "dt_mean")}
+    scene_num = {k: _number_or_none(f"scene.{k}", sc.get(k)) for k in
+                 ("n", "h", "k", "mu", "rho0", "dt", "spacing_factor", "a")}
+    return {
+        "id": str(r["id"]), "sweep": case["sweep"], "scene": case["scene"], "driver": case["driver"],
+        "arch": (r.get("driver_info") or {}).get("arch"),
+        **{f"p_{k}": v for k, v in case["params"].items()},
+        "status": r["status"], "reason": r.get("reason") or r.get("error_message"),
+        "code_version": r.get("code_version"), "finished_utc": r.get("finished_utc"),
+        "boundary": sc.get("boundary", "collide"), "metrics": r.get("metrics") or {},
+        **num, **scene_num, "dt_mode": sc.get("dt_mode"), "precision": sc.get("precision"),
+        "eos": sc.get("eos"),
+        "box_height": _number_or_none("scene.box_max", box_max[1]) - _number_or_none(
+            "scene.box_min", box_min[1]),
+        "machine": hw.get("hostname"),
+        "predicted_dt": min((b for b in bounds if b is not None), default=math.nan),
+        "cpu": hw.get("cpu"),
+    }
+
+
+def _completeness(df: pd.DataFrame, folder) -> list[str]:
+    """Sweeps of ``sph_core.sweep`` that are missing or partly run in ``df``."""
+    from sph_core import sweep
+
+    problems = []
+    have = {json.dumps(c, sort_keys=True) for c in df["case"]} if not df.empty else set()
+    for name in sweep.SWEEPS:
+        found = {q: sum(json.dumps(c, sort_keys=True) in have for c in sweep.cases(name, q))
+                 for q in (False, True)}
+        quick = found[True] > found[False]
+        total = len(sweep.cases(name, quick))
+        if found[quick] == 0:
+            problems.append(f"{folder}: no records of the {name} sweep; its tables and charts "
+                            f"are left out (run `make sweep`)")
+        elif found[quick] < total:
+            problems.append(f"{folder}: {name} sweep{' (quick)' if quick else ''} has "
+                            f"{found[quick]} of {total} cases (interrupted? rerun `make sweep` "
+                            "to finish it: finished cases are kept)")
+    return problems
+
+
 def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
-    """Every case record under ``folder`` as one row; unreadable files are reported, and
-    only the records of the newest code version are kept (the others are counted)."""
+    """Every case record under ``folder`` as one row; unreadable or malformed files are
+    reported and skipped, only the records of the newest code version are kept (the
+    others are counted), and sweeps that are missing or partly run are named."""
     rows, problems = [], []
-    for path in sorted(Path(folder).glob("*.json")):
+    folder = Path(folder)
+    if not folder.is_dir():
+        return pd.DataFrame(), [f"{folder}: sweep folder does not exist; accuracy section empty"]
+    for path in sorted(folder.glob("*.json")):
         try:
             r = json.loads(path.read_text())
-            case, sc = r["case"], r.get("scene", {})
-        except (OSError, ValueError, KeyError) as exc:
-            problems.append(f"{path}: unreadable sweep record ({exc})")
+        except (OSError, ValueError, UnicodeDecodeError) as exc:
+            problems.append(f"{path}: unreadable sweep record ({type(exc).__name__}: {exc}); skipped")
             continue
-        rows.append({
-            "id": r["id"], "sweep": case["sweep"], "scene": case["scene"], "driver": case["driver"],
-            "arch": (r.get("driver_info") or {}).get("arch"), **{f"p_{k}": v for k, v in case["params"].items()},
-            "status": r["status"], "reason": r.get("reason") or r.get("error_message"),
-            "code_version": r.get("code_version"), "finished_utc": r.get("finished_utc"),
-            "boundary": sc.get("boundary", "collide"), "metrics": r.get("metrics") or {},
-            "error": r.get("error"), "cost_ms_per_sim_s": r.get("cost_ms_per_sim_s"),
-            "steps": r.get("steps"), "t_sim": r.get("t_sim"), "dt_mean": r.get("dt_mean"),
-            "n": sc.get("n"), "h": sc.get("h"), "k": sc.get("k"), "mu": sc.get("mu"),
-            "rho0": sc.get("rho0"), "dt": sc.get("dt"), "dt_mode": sc.get("dt_mode"),
-            "spacing_factor": sc.get("spacing_factor"), "precision": sc.get("precision"),
-            "eos": sc.get("eos"), "box_height": (sc.get("box_max") or [0, 0])[1] - (sc.get("box_min") or [0, 0])[1],
-            "a": sc.get("a"), "machine": (r.get("hardware") or {}).get("hostname"),
-            "predicted_dt": min((r.get("predicted_dt_bounds") or {"": math.nan}).values()),
-            "cpu": (r.get("hardware") or {}).get("cpu"),
-        })
+        try:
+            row = _row(r)
+        except KeyError as exc:
+            problems.append(f"{path}: malformed sweep record (missing key {exc}); skipped")
+            continue
+        except (TypeError, ValueError, IndexError, AttributeError) as exc:
+            problems.append(f"{path}: malformed sweep record ({exc}); skipped")
+            continue
+        row["case"] = r["case"]
+        rows.append(row)
     df = pd.DataFrame(rows)
-    if not df.empty and df["code_version"].nunique(dropna=False) > 1:
+    if df.empty:
+        return df, problems + [f"{folder}: no sweep records; accuracy section empty"]
+    for col in PARAM_COLUMNS:
+        if col not in df.columns:
+            df[col] = np.nan
+    if df["code_version"].nunique(dropna=False) > 1:
         newest = df.sort_values("finished_utc", na_position="first")["code_version"].iloc[-1]
         old = df[df["code_version"] != newest]
         problems.append(f"{folder}: {len(old)} sweep record(s) of older code left out "
                         f"(versions {', '.join(sorted(map(str, set(old['code_version']))))}); "
                         "delete them or rerun `make sweep`")
         df = df[df["code_version"] == newest].reset_index(drop=True)
-    return df, problems
+    problems += _completeness(df, folder)
+    return df.drop(columns="case"), problems
 
 
 def config_label(r) -> str:
-    parts = [r["driver"], f"N={r['n']}", f"h/dx={1 / r['spacing_factor']:.3g}", r["precision"],
+    if not pd.notna(r["n"]) or not r["spacing_factor"]:  # a case that crashed before its scene
+        return f"{r['driver']}, {r['scene']} (no scene recorded)"
+    parts = [r["driver"], f"N={int(r['n'])}", f"h/dx={1 / r['spacing_factor']:.3g}", r["precision"],
              "adaptive dt" if r["dt_mode"] == "adaptive" else f"dt={r['dt']:g}",
              f"{r['eos']} EOS", f"{r['boundary']} walls"]
-    return ", ".join(parts)
+    return ", ".join(map(str, parts))
 
 
 def stability_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -302,7 +384,7 @@ def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
 def hydrostatic_convergence(df: pd.DataFrame) -> pd.DataFrame:
     """Pressure errors of the still tank against h/dx and N, beside the lattice's
     prediction of the gradient error, 1/S - 1 (physics.lattice_gradient_sum)."""
-    acc = _series(df, "hydrostatic")
+    acc = _series(df, "hydrostatic").dropna(subset=["n", "spacing_factor"])
     rows = []
     for _, r in acc.sort_values(["n", "spacing_factor"], ascending=[True, False]).iterrows():
         m = r["metrics"]

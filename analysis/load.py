@@ -48,12 +48,35 @@ def _records(machine_dir: Path, problems: list) -> dict:
     for path in sorted((machine_dir / RECORD_DIR).glob("*.record")):
         try:
             rec = json.loads(path.read_text())
-            key = (rec.get("commit") or "")[:8], rec["driver"], int(rec["n"])
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            problems.append(f"{path}: unreadable protocol record ({exc})")
+            if not isinstance(rec, dict):
+                raise TypeError(f"a JSON {type(rec).__name__}, not an object")
+            key = str(rec.get("commit") or "")[:8], str(rec["driver"]), int(rec["n"])
+            for name in ("driver_info", "hardware"):
+                if not isinstance(rec.get(name, {}), dict):
+                    raise TypeError(f"{name} is not an object")
+        except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+            problems.append(f"{path}: unreadable protocol record ({_why(exc)}); not used")
             continue
         out.setdefault(key, {})[rec.get("env_name")] = rec
     return out
+
+
+def _why(exc) -> str:
+    """An exception in a few words: its type where the message alone says little."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, KeyError):
+        return f"missing key {text}"
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _bad_samples(samples) -> str | None:
+    """Why per-step samples cannot be used (None if they can): NaN, infinite, <= 0."""
+    a = samples
+    nan, inf, neg = int(np.isnan(a).sum()), int(np.isinf(a).sum()), int((a <= 0).sum())
+    parts = [f"{k} {what}" for k, what in ((nan, "NaN"), (inf, "infinite"), (neg, "<= 0")) if k]
+    if not parts:
+        return None
+    return f"{' and '.join(parts)} of {a.size} per-step samples"
 
 
 def _record_for(records: dict, commit: str, env: str, driver: str, n: int) -> dict:
@@ -69,37 +92,66 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v))
 
 
+def _machine(mdir: Path, result_files: list, problems: list) -> dict | None:
+    """The machine record of a machine folder: its machine.json, or, where that is
+    missing, the machine parameters asv stores in each results file (named)."""
+    machine_json = mdir / "machine.json"
+    if machine_json.exists():
+        try:
+            machine = json.loads(machine_json.read_text())
+            if not isinstance(machine, dict):
+                raise TypeError(f"a JSON {type(machine).__name__}, not an object")
+            return machine
+        except (OSError, ValueError, TypeError, UnicodeDecodeError) as exc:
+            problems.append(f"{machine_json}: corrupt machine file ({_why(exc)}); "
+                            f"its {len(result_files)} results file(s) skipped")
+            return None
+    if not result_files:
+        problems.append(f"{mdir}: neither machine.json nor asv results files; folder ignored")
+        return None
+    machine = {}
+    try:
+        params = json.loads(result_files[0].read_text()).get("params")
+        machine = {k: v for k, v in params.items() if isinstance(v, (str, int, float))}
+    except (OSError, ValueError, AttributeError, UnicodeDecodeError):
+        pass
+    problems.append(f"{mdir}: no machine.json; its results are reported with the machine "
+                    "parameters of the results files (GPU and other extras not recorded)")
+    return machine
+
+
 def load_results(results_dir) -> Loaded:
     results_dir = Path(results_dir)
     rows, machines, problems = [], {}, []
     if not results_dir.is_dir():
         return Loaded(pd.DataFrame(), machines, [f"{results_dir}: no results folder"])
-    for machine_json in sorted(results_dir.glob("*/machine.json")):
-        mdir = machine_json.parent
-        try:
-            machine = json.loads(machine_json.read_text())
-        except (OSError, ValueError) as exc:
-            problems.append(f"{machine_json}: corrupt machine file ({exc}); its results skipped")
+    for mdir in sorted(p for p in results_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        result_files = sorted(p for p in mdir.glob("*.json") if p.name != "machine.json")
+        machine = _machine(mdir, result_files, problems)
+        if machine is None:
             continue
-        name = machine.get("machine", mdir.name)
+        name = str(machine.get("machine") or mdir.name)
         machines[name] = machine
         records = _records(mdir, problems)
-        for path in sorted(mdir.glob("*.json")):
-            if path.name == "machine.json":
-                continue
+        for path in result_files:
             try:
                 data = json.loads(path.read_text())
-            except (OSError, ValueError) as exc:
-                problems.append(f"{path}: corrupt results file ({exc})")
+            except (OSError, ValueError, UnicodeDecodeError) as exc:
+                problems.append(f"{path}: corrupt results file ({_why(exc)}); skipped")
                 continue
             if not isinstance(data, dict) or data.get("version") != ASV_RESULTS_VERSION:
                 problems.append(f"{path}: asv results version {data.get('version') if isinstance(data, dict) else '?'}"
                                 f", expected {ASV_RESULTS_VERSION}; skipped")
                 continue
             try:
-                rows.extend(_rows(name, data, records))
-            except (KeyError, TypeError, ValueError, IndexError) as exc:
-                problems.append(f"{path}: unexpected layout ({exc}); skipped")
+                found = _rows(name, data, records, path, problems)
+            except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+                problems.append(f"{path}: unexpected layout ({_why(exc)}); skipped")
+                continue
+            if found is None:
+                problems.append(f"{path}: no {PREFIX}track_step_time in it (results of another "
+                                "benchmark suite?); skipped")
+            rows.extend(found or [])
     frame = pd.DataFrame(rows)
     if not frame.empty:
         short = frame[~frame["full_protocol"] & frame["status"].eq("ok")]
@@ -109,13 +161,18 @@ def load_results(results_dir) -> Loaded:
     return Loaded(frame, machines, problems)
 
 
-def _rows(machine: str, data: dict, records: dict) -> list[dict]:
+def _rows(machine: str, data: dict, records: dict, path=None, problems=None) -> list[dict] | None:
+    """The runs of one results file (None: not a sphbench results file); runs whose
+    samples cannot be used are kept with status "bad samples" and named in ``problems``."""
+    problems = [] if problems is None else problems
     cols = data["result_columns"]
     results = {k[len(PREFIX):]: dict(zip(cols, v)) for k, v in data["results"].items()
                if k.startswith(PREFIX)}
     if "track_step_time" not in results:
-        return []
+        return None
     commit = data["commit_hash"]
+    if not isinstance(commit, str):
+        raise TypeError(f"commit_hash is not a string: {commit!r}")
     env = data.get("env_name")
     base = results["track_step_time"]
     combos = _combos(base["params"])
@@ -130,13 +187,20 @@ def _rows(machine: str, data: dict, records: dict) -> list[dict]:
     out = []
     for i, (driver, n) in enumerate(combos):
         rec = _record_for(records, commit, env, driver, n)
-        info = rec.get("driver_info", {})
-        samples = None
+        info = rec.get("driver_info") or {}
+        samples, bad = None, None
         if base.get("samples") and i < len(base["samples"]) and base["samples"][i]:
-            samples = np.asarray(base["samples"][i], dtype=float) * 1e3
+            try:
+                samples = np.asarray(base["samples"][i], dtype=float).ravel() * 1e3
+                bad = _bad_samples(samples)
+            except (TypeError, ValueError):
+                bad = "per-step samples that are not numbers"
         steps, warmup = value("track_protocol_steps", i), value("track_protocol_warmup", i)
         diverged = value("track_diverged", i)
-        if samples is not None:
+        if bad is not None:
+            status, samples = "bad samples", None
+            problems.append(f"{path}: {driver} N={n} (commit {commit[:8]}): {bad}; run left out")
+        elif samples is not None:
             status = "ok"
         elif diverged:
             status = "diverged"

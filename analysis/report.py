@@ -8,13 +8,37 @@ warning that they are not comparable with the thesis.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
 import pandas as pd
 
+from sph_core import safeio
+
 from . import accuracy, plots, published, tables
 from .load import load_results
+
+TITLE = "# sphbench report"
+
+
+class ReportError(Exception):
+    """The report cannot be made at all (bad --results or --out): one line, exit 2."""
+
+
+def _guard(problems: list, what: str, fn, *args, default=None):
+    """``fn(*args)``; a part of the report that fails on the data it is given is named
+    under "Problems found" and left out, and the rest is still written.  Failures to
+    write (OSError) still stop the report: it is then not swapped in."""
+    try:
+        return fn(*args)
+    except (OSError, MemoryError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - any data the report cannot use
+        text = " ".join(str(exc).split())
+        problems.append(f"report: {what} failed on these results ({type(exc).__name__}: {text}); "
+                        "left out")
+        return default
 
 
 def _md(df: pd.DataFrame, floatfmt=".2f") -> str:
@@ -49,15 +73,25 @@ def _arch_note(sel: pd.DataFrame) -> str:
     return ""
 
 
-def accuracy_section(sweeps: Path, out: Path, problems: list) -> list[str]:
+def accuracy_section(sweeps: Path | None, out: Path, problems: list) -> list[str]:
     """The accuracy and stability study, from the sweep records (``python -m sph_core.sweep``)."""
+    lines = ["## Accuracy and stability", ""]
+    if sweeps is None:
+        return lines + ["No sweep folder given (`--sweeps`): no accuracy section.", ""]
     df, bad = accuracy.load_sweeps(sweeps)
     problems.extend(bad)
-    lines = ["## Accuracy and stability", ""]
     if df.empty:
-        return lines + [f"No sweep records in `{sweeps}` yet: run `make sweep`.", ""]
-    machine = ", ".join(sorted(set(df["machine"].dropna())))
-    lines += [f"From {len(df)} sweep cases in `{sweeps}` (machine {machine}, CPU {df['cpu'].iloc[0]}, "
+        return lines + [f"No usable sweep records in `{sweeps}`: run `make sweep` (see \"Problems "
+                        "found\" below for what was there).", ""]
+    return lines + _guard(problems, "the accuracy section", _accuracy_body, df, sweeps, out, problems,
+                          default=["_(left out: see \"Problems found\")_", ""])
+
+
+def _accuracy_body(df, sweeps, out, problems) -> list[str]:
+    lines = []
+    machine = ", ".join(sorted(set(map(str, df["machine"].dropna()))))
+    cpu = next(iter(df["cpu"].dropna()), "not recorded")
+    lines += [f"From {len(df)} sweep cases in `{sweeps}` (machine {machine or 'not recorded'}, CPU {cpu}, "
               f"driver {', '.join(sorted(set(df['driver'])))}). Each case is one run with its own "
               "record (scene, driver, hardware, status). Unstable = a detector fired: non-finite "
               "values, a particle outside the box, speed above 5 max(c, sqrt(2 g H_box)), "
@@ -65,30 +99,42 @@ def accuracy_section(sweeps: Path, out: Path, problems: list) -> list[str]:
               "spacing of a neighbour, (still water) kinetic energy growing 10x after settling "
               "and above 1 % of the column's potential energy, or (zero gravity, no wall "
               "contact) a change of the total momentum.", ""]
-    st = accuracy.stability_table(df)
-    figs = accuracy.plot_stability(df, out) + accuracy.plot_speed_accuracy(df, out)
-    stiff_figs = accuracy.plot_stiffness(df, out)
-    conv_figs = accuracy.plot_convergence(df, out)
-    st.to_csv(out / "stability.csv", index=False)
-    lines += ["### Stability boundary: found against predicted", "",
-              "Predicted: the smallest of the CFL (0.25 h'/(c + v_max)), viscous (0.125 h'^2/nu) "
-              "and force (0.25 sqrt(h'/a_max), a_max = g) bounds of Monaghan (1992) and Morris et al. "
-              "(1997), with Müller's support radius h mapped to their smoothing length h' = h/2.", "",
-              _md(st, ".3g"), ""]
-    stiff = accuracy.stiffness_table(df)
-    if not stiff.empty:
+    figs = (_guard(problems, "the stability maps", accuracy.plot_stability, df, out, default=[])
+            + _guard(problems, "the speed-accuracy charts", accuracy.plot_speed_accuracy, df, out,
+                     default=[]))
+    stiff_figs = _guard(problems, "the stiffness chart", accuracy.plot_stiffness, df, out, default=[])
+    conv_figs = _guard(problems, "the convergence charts", accuracy.plot_convergence, df, out,
+                       default=[])
+    st = _guard(problems, "the stability table", accuracy.stability_table, df, default=pd.DataFrame())
+    lines += ["### Stability boundary: found against predicted", ""]
+    if st.empty:
+        lines += ["No stability sweep records: run `make sweep`.", ""]
+    else:
+        st.to_csv(out / "stability.csv", index=False)
+        lines += ["Predicted: the smallest of the CFL (0.25 h'/(c + v_max)), viscous (0.125 h'^2/nu) "
+                  "and force (0.25 sqrt(h'/a_max), a_max = g) bounds of Monaghan (1992) and Morris et al. "
+                  "(1997), with Müller's support radius h mapped to their smoothing length h' = h/2.", "",
+                  _md(st, ".3g"), ""]
+    stiff = _guard(problems, "the stiffness table", accuracy.stiffness_table, df, default=pd.DataFrame())
+    lines += ["### Stiffness at the thesis's fixed time step", ""]
+    if stiff.empty:
+        lines += ["No stiffness sweep records: run `make sweep`.", ""]
+    else:
         stiff.to_csv(out / "stiffness.csv", index=False)
-        lines += ["### Stiffness at the thesis's fixed time step", "",
-                  "With p = k (rho - rho0) the sound speed is c = sqrt(k): compression falls as "
+        lines += ["With p = k (rho - rho0) the sound speed is c = sqrt(k): compression falls as "
                   "g H / k (still water) or (v/c)^2 (flow), so 1 % needs k ~ 100 g H or 100 v^2, "
                   "while the CFL bound at a fixed dt caps c. Measured at dt = 0.005 s:", "",
                   _md(stiff, ".3g"), ""]
         lines += [f"![{f.stem}]({f.name})" for f in stiff_figs] + [""]
-    db = accuracy.dam_break_convergence(df)
-    hs = accuracy.hydrostatic_convergence(df)
-    if not db.empty or not hs.empty:
-        lines += ["### Convergence", "",
-                  "Dam break (default configuration: h/dx = 2, clamped EOS, mirror walls, adaptive "
+    db = _guard(problems, "the dam-break convergence table", accuracy.dam_break_convergence, df,
+                default=pd.DataFrame())
+    hs = _guard(problems, "the hydrostatic convergence table", accuracy.hydrostatic_convergence, df,
+                default=pd.DataFrame())
+    lines += ["### Convergence", ""]
+    if db.empty and hs.empty:
+        lines += ["No accuracy sweep records of the default dam break or still tank: run `make sweep`.", ""]
+    else:
+        lines += ["Dam break (default configuration: h/dx = 2, clamped EOS, mirror walls, adaptive "
                   "dt, f32): the error against the experiment beside the distance to the finest "
                   "run, i.e. the discretisation error that resolution still removes.", "",
                   _md(db, ".3g"), "",
@@ -98,104 +144,161 @@ def accuracy_section(sweeps: Path, out: Path, problems: list) -> list[str]:
                   "rho0 g / S: a gradient error 1/S - 1 that more particles (N) do not change and "
                   "a wider kernel (h/dx) does.", "", _md(hs, ".3g"), ""]
         lines += [f"![{f.stem}]({f.name})" for f in conv_figs] + [""]
-    ch = accuracy.cheapest(df)
-    ch.to_csv(out / "cheapest.csv", index=False)
+    ch = _guard(problems, "the cheapest-configuration table", accuracy.cheapest, df,
+                default=pd.DataFrame())
+    if not ch.empty:
+        ch.to_csv(out / "cheapest.csv", index=False)
     lines += ["### The cheapest configuration that meets the tolerance", "", _md(ch, ".3g"), ""]
-    acc = df[df["sweep"] == "accuracy"].copy()
-    if not acc.empty:
-        acc["config"] = [accuracy.config_label(r) for _, r in acc.iterrows()]
-        acc["pareto"] = accuracy.pareto(acc.where(acc["status"] == "ok"))
-        cols = ["scene", "config", "eos", "status", "error", "cost_ms_per_sim_s", "steps", "dt_mean",
-                "pareto", "reason"]
-        acc[cols].to_csv(out / "speed_accuracy.csv", index=False)
-        lines += ["### Speed against accuracy (every case)", "",
-                  _md(acc[cols].sort_values(["scene", "cost_ms_per_sim_s"]).reset_index(drop=True), ".3g"), ""]
+    lines += _guard(problems, "the speed-accuracy table", _speed_accuracy, df, out, default=[])
     lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
     return lines
 
 
+def _speed_accuracy(df, out) -> list[str]:
+    acc = df[df["sweep"] == "accuracy"].copy()
+    lines = ["### Speed against accuracy (every case)", ""]
+    if acc.empty:
+        return lines + ["No accuracy sweep records: run `make sweep`.", ""]
+    acc["config"] = [accuracy.config_label(r) for _, r in acc.iterrows()]
+    acc["pareto"] = accuracy.pareto(acc.where(acc["status"] == "ok"))
+    cols = ["scene", "config", "eos", "status", "error", "cost_ms_per_sim_s", "steps", "dt_mean",
+            "pareto", "reason"]
+    acc[cols].to_csv(out / "speed_accuracy.csv", index=False)
+    return lines + [_md(acc[cols].sort_values(["scene", "cost_ms_per_sim_s"]).reset_index(drop=True),
+                        ".3g"), ""]
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    path, folder = path.resolve(), folder.resolve()
+    return path == folder or folder in path.parents
+
+
 def build(results: Path, out: Path, sweeps: Path | None = None) -> list[str]:
-    """Write the report; returns the problems found in the results (also in the report)."""
+    """Write the report; returns the problems found in the results (also in the report).
+
+    Checked before any work: ``results`` is a folder with asv results files, and ``out``
+    is new, empty or an earlier report (never a folder of other files, nor one holding
+    the inputs).  The report is written into a hidden temporary folder beside ``out``
+    and swapped in whole, so a failed or interrupted run leaves the previous report as
+    it was.  Raises :class:`ReportError` (one line) when no report can be made.
+    """
+    results, out = Path(results), Path(out)
+    if not results.is_dir():
+        raise ReportError(f"no benchmark results under {results}: {results}: no results folder")
+    try:
+        target = Path(safeio.check_output_folder(str(out), "README.md", marker_start=TITLE))
+    except safeio.CheckFailed as exc:
+        raise ReportError(str(exc)) from None
+    for what, folder in (("--results", results), ("--sweeps", sweeps)):
+        if folder is not None and Path(folder).exists() and _inside(Path(folder), target):
+            raise ReportError(f"--out {out} would replace {what} {folder}: choose another folder")
+    files = [p for p in results.glob("*/*.json") if p.name != "machine.json"]
+    if not files:
+        raise ReportError(f"no benchmark results under {results} (no asv results files in its "
+                          "machine folders): run `make bench` or `make bench-quick`")
     loaded = load_results(results)
-    frame, problems = loaded.frame, loaded.problems
-    out.mkdir(parents=True, exist_ok=True)
-    lines = ["# sphbench report", "",
+    with safeio.atomic_folder(str(target)) as tmp:
+        problems = _write(loaded, results, Path(tmp), sweeps)
+    return problems
+
+
+def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str]:
+    commit = sel["commit"].iloc[0][:8]
+    hw = loaded.machines.get(machine, {})
+    where = (f"machine `{machine}` ({hw.get('cpu_model') or hw.get('cpu')}, {hw.get('num_cpu')} cores; "
+             f"GPU: {hw.get('gpu', 'not recorded')}), commit `{commit}`, "
+             f"{'float32' if set(sel['precision']) == {'f32'} else '/'.join(sorted(set(sel['precision'].dropna())))}, "
+             f"hash {'/'.join(sorted(set(sel['hash'].dropna())))}")
+    tag = f"{machine}-{commit}"
+    lines = [f"## Results on {machine} (commit {commit})", "", f"Every number in this section: {where}.",
+             _arch_note(sel)]
+    empty = pd.DataFrame()
+
+    def table(name, fn, *args):
+        df = _guard(problems, f"{name} for {tag}", fn, *args, default=empty)
+        if not df.empty:
+            df.to_csv(out / f"{name}-{tag}.csv")
+        return df
+
+    t1, t2 = table("table1_cpu", tables.table_cpu, sel), table("table2_gpu", tables.table_gpu, sel)
+    sp, cmp_ = table("speedup", tables.speedup, sel), table("comparison_75k", tables.comparison, sel)
+    st, sc = table("statistics", tables.statistics, sel), table("scaling", tables.scaling, sel)
+    title = f"{machine} @ {commit}" + (" (SHORTENED protocol)" if shortened else "")
+    steps, warmup = sel["steps"].iloc[0], sel["warmup"].iloc[0]
+    over = f"steps {int(warmup) + 1}-{int(steps)}" if pd.notna(steps) and pd.notna(warmup) else "the kept steps"
+    figs = [
+        _guard(problems, f"fig_cpu-{tag}", plots.bars, sel, ["cpu"],
+               f"Table 1 drivers (CPU), linear scale - {title}", out / f"fig_cpu-{tag}.png"),
+        _guard(problems, f"fig_gpu-{tag}", plots.bars, sel, ["gpu"],
+               f"Table 2 drivers (GPU code), linear scale - {title}", out / f"fig_gpu-{tag}.png"),
+        _guard(problems, f"fig_all_log-{tag}", plots.bars, sel, ["cpu", "gpu"],
+               f"All drivers, log scale - {title}", out / f"fig_all_log-{tag}.png", True),
+    ]
+    if not sp.empty:
+        figs.append(_guard(problems, f"fig_speedup-{tag}", plots.speedup, sp,
+                           f"Speedup CPU/GPU - {title}", out / f"fig_speedup-{tag}.png"))
+    lines += [f"### Table 1: CPU drivers, ms per step: mean [min, max] over {over}", "",
+              _md(_compact(t1)), "",
+              f"### Table 2: GPU drivers, ms per step: mean [min, max] over {over}", "",
+              _md(_compact(t2)), "",
+              "### Speedup (CPU mean / GPU mean)", "", _md(sp), "",
+              "### At 75,000 particles, against the published figures", "", _md(cmp_), "",
+              "The 2023 paper documents neither its hardware nor its kernels, and the thesis ran on an "
+              "integrated Intel UHD GPU with a laptop i3-1215U; our hardware is recorded below. Ratios "
+              "below 1 mean we are faster. " + published.citation("published_figures.csv"), "",
+              "### Per-step statistics, stage breakdown and accuracy tracks", "",
+              _md(st.drop(columns=["machine", "commit"]) if not st.empty else st), "",
+              "### Scaling: mean_ms = a N^b fitted for N >= 10,000", "", _md(sc, ".3f"), ""]
+    return lines + [f"![{f.stem}]({f.name})" for f in figs if f is not None] + [""]
+
+
+def _write(loaded, results: Path, out: Path, sweeps) -> list[str]:
+    frame, problems = loaded.frame, list(loaded.problems)
+    lines = [TITLE, "",
              f"Generated by `make report` from the asv results in `{results}` (stored results only; "
              "nothing was simulated for this page).", ""]
-    if frame.empty:
-        raise SystemExit(f"analysis.report: no benchmark results under {results}"
-                         + (": " + "; ".join(problems) if problems else ""))
     full = tables.ok_rows(frame, full=True)
     shortened = full.empty
     chosen = tables.ok_rows(frame, full=False) if shortened else full
     chosen = tables.latest(chosen)
-    if shortened:
+    if chosen.empty:
+        lines += ["> **NO USABLE BENCHMARK RUNS.** None of the runs in the results can be reported "
+                  "(see \"Problems found in the results\" below for each file and run, and why).", ""]
+    elif shortened:
         lines += ["> **SHORTENED PROTOCOL ONLY.** No full-protocol run (500 steps, first 50 dropped) is in "
                   "the results, so the tables below come from a shortened run "
                   f"(steps {sorted(set(chosen['steps']))}, warmup {sorted(set(chosen['warmup']))}). "
                   "They are not comparable with the thesis. Run `make bench` for the full protocol.", ""]
-    for machine, sel in chosen.groupby("machine"):
-        commit = sel["commit"].iloc[0][:8]
-        hw = loaded.machines.get(machine, {})
-        where = (f"machine `{machine}` ({hw.get('cpu_model') or hw.get('cpu')}, {hw.get('num_cpu')} cores; "
-                 f"GPU: {hw.get('gpu', 'not recorded')}), commit `{commit}`, "
-                 f"{'float32' if set(sel['precision']) == {'f32'} else '/'.join(sorted(set(sel['precision'].dropna())))}, "
-                 f"hash {'/'.join(sorted(set(sel['hash'].dropna())))}")
-        tag = f"{machine}-{commit}"
-        lines += [f"## Results on {machine} (commit {commit})", "", f"Every number in this section: {where}.",
-                  _arch_note(sel)]
-        t1, t2 = tables.table_cpu(sel), tables.table_gpu(sel)
-        sp, cmp_ = tables.speedup(sel), tables.comparison(sel)
-        st, sc = tables.statistics(sel), tables.scaling(sel)
-        for name, df in (("table1_cpu", t1), ("table2_gpu", t2), ("speedup", sp), ("comparison_75k", cmp_),
-                         ("statistics", st), ("scaling", sc)):
-            df.to_csv(out / f"{name}-{tag}.csv")
-        title = f"{machine} @ {commit}" + (" (SHORTENED protocol)" if shortened else "")
-        steps, warmup = int(sel["steps"].iloc[0]), int(sel["warmup"].iloc[0])
-        over = f"steps {warmup + 1}-{steps}"
-        figs = [
-            plots.bars(sel, ["cpu"], f"Table 1 drivers (CPU), linear scale - {title}", out / f"fig_cpu-{tag}.png"),
-            plots.bars(sel, ["gpu"], f"Table 2 drivers (GPU code), linear scale - {title}", out / f"fig_gpu-{tag}.png"),
-            plots.bars(sel, ["cpu", "gpu"], f"All drivers, log scale - {title}", out / f"fig_all_log-{tag}.png",
-                       log=True),
-        ]
-        if not sp.empty:
-            figs.append(plots.speedup(sp, f"Speedup CPU/GPU - {title}", out / f"fig_speedup-{tag}.png"))
-        lines += [f"### Table 1: CPU drivers, ms per step: mean [min, max] over {over}", "",
-                  _md(_compact(t1)), "",
-                  f"### Table 2: GPU drivers, ms per step: mean [min, max] over {over}", "",
-                  _md(_compact(t2)), "",
-                  "### Speedup (CPU mean / GPU mean)", "", _md(sp), "",
-                  "### At 75,000 particles, against the published figures", "", _md(cmp_), "",
-                  "The 2023 paper documents neither its hardware nor its kernels, and the thesis ran on an "
-                  "integrated Intel UHD GPU with a laptop i3-1215U; our hardware is recorded below. Ratios "
-                  "below 1 mean we are faster. " + published.citation("published_figures.csv"), "",
-                  "### Per-step statistics, stage breakdown and accuracy tracks", "",
-                  _md(st.drop(columns=["machine", "commit"]) if not st.empty else st), "",
-                  "### Scaling: mean_ms = a N^b fitted for N >= 10,000", "", _md(sc, ".3f"), ""]
-        lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
+    for machine, sel in (chosen.groupby("machine") if not chosen.empty else []):
+        lines += _guard(problems, f"the section of machine {machine}", _machine_section, loaded,
+                        machine, sel, shortened, out, problems, default=[])
 
-    lines += ["## Hardware and software, as recorded", "", _md(tables.hardware(frame, loaded.machines)), ""]
-    commits = tables.across_commits(frame)
+    hw = _guard(problems, "the hardware table", tables.hardware, frame, loaded.machines,
+                default=pd.DataFrame())
+    lines += ["## Hardware and software, as recorded", "", _md(hw), ""]
+    commits = _guard(problems, "the across-commits table", tables.across_commits, frame,
+                     default=pd.DataFrame())
     lines += ["## Across commits (full protocol only)", ""]
     if commits.empty or commits["commit8"].nunique() < 2:
-        lines += ["Only one commit has full-protocol results so far; the history grows with each `make bench`.", ""]
+        lines += ["Only one commit has full-protocol results so far; the history grows with each `make bench`."
+                  if not commits.empty else "No full-protocol results yet: run `make bench`.", ""]
     if not commits.empty:
         commits.to_csv(out / "across_commits.csv")
-        f = plots.commits(commits, "Mean time per step at 75,000 and 1,000 particles per commit",
-                          out / "fig_commits.png")
-        lines += [_md(commits.assign(date=commits["date"].dt.strftime("%Y-%m-%d %H:%M"))), "",
-                  f"![commits]({f.name})", ""]
+        f = _guard(problems, "fig_commits", plots.commits, commits,
+                   "Mean time per step at 75,000 and 1,000 particles per commit", out / "fig_commits.png")
+        lines += [_md(commits.assign(date=commits["date"].dt.strftime("%Y-%m-%d %H:%M"))), ""]
+        lines += [f"![commits]({f.name})", ""] if f is not None else []
     lines += ["## Across machines", ""]
     if full.empty or full["machine"].nunique() < 2:
         lines += ["Results from one machine only. Reviewers: run `make report` on your hardware and send us "
                   "`.asv/results/<machine>/`; with several machines here this section compares them.", ""]
     else:
-        am = tables.across_machines(tables.latest(full))
-        am.to_csv(out / "across_machines.csv")
+        am = _guard(problems, "the across-machines table", tables.across_machines, tables.latest(full),
+                    default=pd.DataFrame())
+        if not am.empty:
+            am.to_csv(out / "across_machines.csv")
         lines += [_md(am), ""]
-    if sweeps is not None and Path(sweeps).is_dir():
-        lines += accuracy_section(Path(sweeps), out, problems)
+    lines += accuracy_section(Path(sweeps) if sweeps is not None else None, out, problems)
     lines += ["## Problems found in the results", ""]
     lines += [f"- {p}" for p in problems] or ["- none"]
     lines += ["", "Thesis figures: " + published.citation("thesis_tables.csv"), ""]
@@ -211,10 +314,21 @@ def main(argv=None) -> int:
                    help="accuracy/stability sweep records (python -m sph_core.sweep)")
     args = p.parse_args(argv)
     try:
-        problems = build(args.results, args.out, args.sweeps)
-    except SystemExit as exc:
-        print(exc, file=sys.stderr)
+        with safeio.sigterm_raises():
+            problems = build(args.results, args.out, args.sweeps)
+    except ReportError as exc:
+        print(f"analysis.report: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"analysis.report: {safeio.describe(exc, exc.filename or args.out)}; "
+              f"the previous report in {args.out} is kept", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"analysis.report: interrupted; the previous report in {args.out} is kept", file=sys.stderr)
+        return 130
+    except safeio.Terminated:
+        print(f"analysis.report: terminated; the previous report in {args.out} is kept", file=sys.stderr)
+        return 128 + signal.SIGTERM
     print(f"wrote {args.out / 'README.md'}" + (f" ({len(problems)} problem(s) noted)" if problems else ""))
     return 0
 

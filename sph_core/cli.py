@@ -311,14 +311,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class _Terminated(BaseException):
-    """SIGTERM, raised like Ctrl-C so that every ``finally`` and atomic write cleans up."""
-
-
-def _terminate(signum, frame):
-    raise _Terminated()
-
-
 def _one_line(exc) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
@@ -326,14 +318,10 @@ def _one_line(exc) -> str:
 def main(argv=None) -> int:
     from .drivers import DriverUnavailable
 
-    previous = signal.getsignal(signal.SIGTERM)
     try:
-        signal.signal(signal.SIGTERM, _terminate)
-    except ValueError:  # not the main thread (main() called from a worker): keep the default
-        previous = None
-    try:
-        args = build_parser().parse_args(argv)
-        return args.func(args)
+        with safeio.sigterm_raises():
+            args = build_parser().parse_args(argv)
+            return args.func(args)
     except UsageError as exc:
         print(f"sphbench: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
@@ -350,12 +338,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("sphbench: interrupted; nothing written", file=sys.stderr)
         return 130
-    except _Terminated:
+    except safeio.Terminated:
         print("sphbench: terminated; nothing written", file=sys.stderr)
         return 128 + signal.SIGTERM
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ import errno
 import os
 import secrets
 import shutil
+import signal
 
 # 32-bit particle, key and cell indices (the Taichi drivers' ti.i32 fields)
 INT32_MAX = 2**31 - 1
@@ -81,6 +82,28 @@ def check_run(scene, taichi: bool, frames: int = 0, samples: int = 0, what: str 
             f", {samples} timing samples" if samples else "")
         raise CheckFailed(f"{what}: needs about {_gib(need)} of memory (estimate for {scene.n} "
                           f"particles{extra}), {_gib(have)} available")
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised like Ctrl-C's KeyboardInterrupt so that every ``finally`` and
+    atomic write cleans up (see :func:`sigterm_raises`)."""
+
+
+@contextlib.contextmanager
+def sigterm_raises():
+    """Within the block, SIGTERM raises :class:`Terminated` (the main thread only)."""
+    def handler(signum, frame):
+        raise Terminated()
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: keep the default
+        previous = None
+    try:
+        yield
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 # ------------------------------------------------------------------ writing
@@ -160,11 +183,12 @@ def atomic_file(path: str, mode: str = "wb"):
         raise
 
 
-def check_output_folder(path: str, marker: str, option: str = "--out") -> str:
+def check_output_folder(path: str, marker: str, marker_start: str = "", option: str = "--out") -> str:
     """The absolute path of a folder output that :func:`atomic_folder` can replace.
 
-    An existing folder must be empty or hold ``marker`` (a file this tool wrote),
-    so that a mistyped ``--out`` never replaces a folder of someone else's files.
+    An existing folder must be empty or hold ``marker`` (a file this tool wrote,
+    beginning with ``marker_start``), so that a mistyped ``--out`` never replaces a
+    folder of someone else's files.
     """
     path = os.path.abspath(path)
     parent = os.path.dirname(path)
@@ -174,10 +198,19 @@ def check_output_folder(path: str, marker: str, option: str = "--out") -> str:
         raise CheckFailed(f"{option}: the folder it goes in does not exist: {parent}")
     if not os.access(parent, os.W_OK):
         raise CheckFailed(f"{option}: the folder it goes in is not writable: {parent}")
-    if os.path.isdir(path) and os.listdir(path) and not os.path.isfile(os.path.join(path, marker)):
-        raise CheckFailed(f"{option} {path} holds files but no {marker}: not a folder this tool "
-                          "wrote; give a new or empty folder")
+    if os.path.isdir(path) and os.listdir(path) and not _starts_with(os.path.join(path, marker),
+                                                                      marker_start):
+        raise CheckFailed(f"{option} {path} holds files but no {marker} of this tool: not a folder "
+                          "it wrote, so it is not replaced; give a new or empty folder")
     return path
+
+
+def _starts_with(path: str, text: str) -> bool:
+    try:
+        with open(path, "rb") as f:
+            return f.read(len(text.encode())) == text.encode()
+    except OSError:
+        return False
 
 
 @contextlib.contextmanager
