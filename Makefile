@@ -26,6 +26,7 @@ $(STAMP): pyproject.toml
 	touch $@
 
 test: $(STAMP)
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 # Register this machine with asv, plus what asv does not record (GPU, its driver,

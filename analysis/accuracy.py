@@ -241,7 +241,8 @@ def plot_stability(df: pd.DataFrame, out: Path) -> list[Path]:
                 ax.set_xscale("log")
             else:
                 by = g.groupby(axis).first()
-                ax.plot(by.index, by["predicted_dt"], "k--", marker=".", label="min(CFL, viscous, force), v = sqrt(2 g 2a)")
+                ax.plot(by.index, by["predicted_dt"], "k--", marker=".",
+                        label="min(CFL, viscous, force), v = sqrt(2 g 2a)")
             ax.set_yscale("log")
             ax.set_xlabel(xlabel)
             ax.set_ylabel("time step dt [s]")

@@ -130,7 +130,8 @@ def load_results(results_dir) -> Loaded:
         machine = _machine(mdir, result_files, problems)
         if machine is None:
             continue
-        name = str(machine.get("machine") or mdir.name)
+        # asv names the folder after the machine; without machine.json the folder decides
+        name = str(machine.get("machine") or mdir.name) if (mdir / "machine.json").exists() else mdir.name
         machines[name] = machine
         records = _records(mdir, problems)
         for path in result_files:

@@ -30,10 +30,12 @@ import platform
 import subprocess
 from dataclasses import asdict, dataclass
 
-from . import hardware
+from . import hardware, safeio
 from .drivers import DRIVERS, DriverUnavailable, availability
-from .protocol import DEFAULT_STEPS, DEFAULT_WARMUP, PROTOCOL_N, run_protocol
+from .protocol import DEFAULT_STEPS, DEFAULT_WARMUP, PROTOCOL_N, run_protocol, validate_counts
 from .scenes import thesis_cube
+
+ARCHS = ("auto", "cuda", "vulkan", "metal", "cpu")
 
 RECORD_DIR = "sphbench-records"
 RECORD_SUFFIX = ".record"  # JSON, but not *.json: asv would try to load it as a result
@@ -52,8 +54,34 @@ class Settings:
     def full_protocol(self) -> bool:
         return self.steps == DEFAULT_STEPS and self.warmup == DEFAULT_WARMUP
 
+    def check(self) -> Settings:
+        """``ValueError`` (one line, naming the variable) unless a run with these settings
+        can work here: counts in range, a known hash and arch, and the largest N within
+        the drivers' index widths and the available memory."""
+        from .grid import HASHES
+
+        try:
+            validate_counts(self.steps, self.warmup)
+        except ValueError as exc:
+            raise ValueError(f"SPHBENCH_STEPS/SPHBENCH_WARMUP: {exc}") from None
+        if not self.n or any(not 1 <= n <= safeio.INT32_MAX for n in self.n):
+            raise ValueError(f"SPHBENCH_N: particle counts must be in [1, {safeio.INT32_MAX}], "
+                             f"got {list(self.n)}")
+        if self.hash not in HASHES:
+            raise ValueError(f"SPHBENCH_HASH must be one of {list(HASHES)}, got {self.hash!r}")
+        if self.taichi_arch not in ARCHS:
+            raise ValueError(f"SPHBENCH_TAICHI_ARCH must be one of {list(ARCHS)}, "
+                             f"got {self.taichi_arch!r}")
+        taichi = any(DRIVERS[d].module.endswith("taichi_gpu") for d in self.drivers)
+        try:
+            safeio.check_run(thesis_cube(max(self.n), hash=self.hash), taichi=taichi,
+                             samples=self.steps, what=f"SPHBENCH_N {max(self.n)}")
+        except safeio.CheckFailed as exc:
+            raise ValueError(str(exc)) from None
+        return self
+
     @classmethod
-    def from_env(cls, env=None) -> "Settings":
+    def from_env(cls, env=None) -> Settings:
         env = os.environ if env is None else env
         d = cls()
 
@@ -159,9 +187,8 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None) -> dict:
     out["env_name"] = os.environ.get("ASV_ENV_NAME")
     if path:
         os.makedirs(os.path.dirname(path), exist_ok=True)
-        with open(path + ".tmp", "w") as f:
+        with safeio.atomic_file(path, "w") as f:
             json.dump(out, f)
-        os.replace(path + ".tmp", path)
     return out
 
 
@@ -206,17 +233,40 @@ def register_machine(machine: str | None = None, asv: str | None = None) -> dict
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     path = os.path.expanduser("~/.asv-machine.json")
     with open(path) as f:
-        data = json.load(f)
+        try:
+            data = json.load(f)
+        except ValueError as exc:
+            raise ValueError(f"{path}: not JSON ({exc}); fix or delete it") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not a JSON object; fix or delete it")
     name = machine or platform.node()
     extras = machine_extras()
     data.setdefault(name, {}).update(extras)
-    with open(path + ".tmp", "w") as f:
+    with safeio.atomic_file(path, "w") as f:
         json.dump(data, f, indent=4)
-    os.replace(path + ".tmp", path)
     return {name: data[name]}
 
 
-if __name__ == "__main__":  # python -m sph_core.asvsupport [MACHINE]
+def main(argv=None) -> int:
+    """``python -m sph_core.asvsupport [MACHINE]`` (``make bench-machine``): check the
+    SPHBENCH_* settings, then register the machine; one line and exit 2 on a failure."""
     import sys
 
-    print(json.dumps(register_machine(sys.argv[1] if len(sys.argv) > 1 else None), indent=2))
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        Settings.from_env().check()
+        print(json.dumps(register_machine(argv[0] if argv else None), indent=2))
+    except subprocess.CalledProcessError as exc:
+        print(f"sph_core.asvsupport: `{' '.join(exc.cmd)}` failed (exit {exc.returncode})",
+              file=sys.stderr)
+        return 2
+    except (ValueError, OSError) as exc:
+        print(f"sph_core.asvsupport: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

@@ -38,7 +38,7 @@ def _number(cast, low, strict, what, high=None):
         except ValueError:
             shown = text if len(text) <= 40 else text[:40] + "..."
             raise argparse.ArgumentTypeError(f"expected {what}, got {shown!r}") from None
-        if not math.isfinite(value) or (value <= low if strict else value < low):
+        if (cast is float and not math.isfinite(value)) or (value <= low if strict else value < low):
             bound = f"> {low}" if strict else f">= {low}"
             raise argparse.ArgumentTypeError(f"must be {'a finite number ' if cast is float else ''}"
                                              f"{bound}, got {text}")

@@ -27,6 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+
 def with_globals(f, **names):
     """A copy of function ``f`` whose global ``names`` are rebound.
 

@@ -224,7 +224,7 @@ class Scene:
         return x, np.zeros_like(x)
 
     # ------------------------------------------------------------------ I/O
-    def replace(self, **changes) -> "Scene":
+    def replace(self, **changes) -> Scene:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
@@ -240,7 +240,7 @@ class Scene:
         return json.dumps(self.to_dict(), sort_keys=True, **kwargs)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Scene":
+    def from_dict(cls, d: dict) -> Scene:
         """A scene from :meth:`to_dict`'s layout; ``ValueError`` for anything else."""
         if not isinstance(d, dict):
             raise ValueError(f"a scene must be a JSON object, got {type(d).__name__}")
@@ -265,7 +265,7 @@ class Scene:
         return cls(**d)
 
     @classmethod
-    def from_json(cls, text: str) -> "Scene":
+    def from_json(cls, text: str) -> Scene:
         """A scene from :meth:`to_json`'s text; ``ValueError`` for anything else."""
         try:
             data = json.loads(text)

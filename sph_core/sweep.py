@@ -30,12 +30,13 @@ from .drivers import State, make_driver
 from .scenes import make_scene
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def code_version() -> str:
     """Hash of the sources a case's result depends on (physics, grid, scenes, drivers,
     metrics, detectors, this module): part of every case id, so a record made by other
     code is never taken for a finished case."""
-    from . import drivers, grid, scene as scene_mod, scenes
+    from . import drivers, grid, scenes
+    from . import scene as scene_mod
 
     h = hashlib.sha1()
     folder = os.path.dirname(drivers.__file__)

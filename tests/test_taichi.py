@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from sph_core.diagnostics import divergence
-from sph_core.drivers import DriverUnavailable, make_driver
-from sph_core.drivers import taichi_gpu
+from sph_core.drivers import DriverUnavailable, make_driver, taichi_gpu
 from sph_core.scenes import thesis_cube
 
 ARCH = os.environ.get("SPHBENCH_TAICHI_ARCH", "cpu")

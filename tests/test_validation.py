@@ -119,8 +119,9 @@ def test_dam_break_front_within_the_tolerance_set_by_the_convergence_run():
     # curves approach one another (RMS to the resolution-24 front 0.103 / 0.051 /
     # 0.023); the limit runs ahead of the experiment (free-slip bed, no gate).
     # Resolution 8 must stay within 0.1 of its measured 0.140 and ahead of the column.
-    from sph_core.sweep import run_case
     import tempfile
+
+    from sph_core.sweep import run_case
 
     case = {"sweep": "test", "scene": "dam-break", "driver": "numba-parallel", "t_end": 0.17,
             "params": {"resolution": 8}}

@@ -33,6 +33,7 @@ from .. import grid as _grid
 from .. import physics as _phys
 from .base import Driver, State, in_particle_order
 
+
 def _cache_dir() -> str:
     """A Numba cache folder per version of the code the kernels are built from.
 

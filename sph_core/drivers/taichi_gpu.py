@@ -79,7 +79,7 @@ PRIME, LINEAR = 0, 1
 # ----------------------------------------------------------------------------
 # backend probing and the runtime
 # ----------------------------------------------------------------------------
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def probe_arch(arch: str) -> tuple[bool, str]:
     """Can Taichi start on ``arch`` here?  Probed in a subprocess, because a
     failed GPU init can crash the process (``ti.gpu`` segfaults without a GPU)."""
@@ -505,7 +505,8 @@ class _TaichiDriver(Driver):
     def _density(self):
         P = self.P
         k_density(self.x, self.rho, self.p, self.nb, self.order, self.cells, self.start, self.end,
-                  self.g, self.box[0], self.box[1], self.images, P.h, P.h2, P.poly6_c, P.mass, P.rho0, P.k, P.p_min, self.hash_id,
+                  self.g, self.box[0], self.box[1], self.images, P.h, P.h2, P.poly6_c, P.mass, P.rho0, P.k, P.p_min,
+                  self.hash_id,
                   self.counting)
 
     def _integrate(self):

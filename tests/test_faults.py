@@ -1,0 +1,449 @@
+"""Fault injection: hostile input and faults against every entry point, each in a subprocess.
+
+The promise under test (README): bad input gives one line on stderr and exit 2 (a
+diverged run exit 3), never a traceback; nothing is written, and an existing output is
+replaced only by a complete new one, under a full disk, SIGINT, SIGTERM or a kill too.
+The report takes any results tree and names what it cannot use.  Faults come from the
+kernel where it can make them (RLIMIT_FSIZE for a full disk, SIGXFSZ for a kill in the
+middle of a write), otherwise from a small prelude run before the entry point.
+"""
+import json
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sph_core.scene import Scene
+
+ROOT = Path(__file__).resolve().parent.parent
+FIXTURE = Path(__file__).parent / "fixtures" / "results"
+NEWEST = "352934ea-existing-py_work_main_.venv_bin_python.json"  # the fixture's full-protocol run
+SWEEPS = ROOT / "results" / "sweeps"
+RUN = ["run", "--driver", "numba-serial", "--n", "50", "--steps", "2"]
+
+
+def run(args, module="sph_core", prelude=None, env=None, preexec_fn=None, timeout=300):
+    """``python -m module args`` (after ``prelude``, Python run first in the same process)."""
+    if prelude is None:
+        cmd = [sys.executable, "-m", module, *args]
+    else:
+        entry = {"sph_core": "sph_core.cli", "analysis.report": "analysis.report",
+                 "sph_core.asvsupport": "sph_core.asvsupport"}[module]
+        cmd = [sys.executable, "-c", f"import sys\n{prelude}\nfrom {entry} import main\n"
+               f"sys.exit(main({list(args)!r}))"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+                          env={**os.environ, **(env or {})}, preexec_fn=preexec_fn)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def snapshot(folder: Path) -> dict:
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def full_disk(limit):
+    """preexec_fn: files may not grow past ``limit`` bytes (EFBIG, as on a full disk)."""
+    def apply():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return apply
+
+
+def killed_when_writing(limit):
+    """preexec_fn: once a file passes ``limit`` bytes the process is killed (SIGXFSZ, which
+    the prelude gives back its default action: CPython ignores it), with no cleanup."""
+    def apply():
+        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return apply
+
+
+KILLABLE = "import signal\nsignal.signal(signal.SIGXFSZ, signal.SIG_DFL)"
+
+
+# ------------------------------------------------------------------ CLI input
+@pytest.mark.parametrize("args,needle", [
+    (["--n", "1000000000000"], "--n: must be <= 2147483647"),
+    (["--n", "1" + "0" * 400], "--n: must be <= 2147483647"),
+    (["--n", "1" + "0" * 5000], "--n: expected a positive integer"),
+    (["--n", "2147483647"], "GiB of memory (estimate for 2147483647 particles"),
+    (["--n", "10", "--spacing-factor", "1e10"], "grid cells"),
+    (["--n", "2000", "--save-every", "1", "--steps", "100000000000"], "saved frames"),
+    (["--n", "10", "--seed", "99999999999999999999999"], "--seed: must be <="),
+    (["--n", "10", "--dt", "1e309"], "--dt: must be a finite number"),
+    (["--n", "10", "--steps", "1", "--t-end", "1"], "exactly one of --steps and --t-end"),
+    (["--scene", "dam-break", "--resolution", "100000"], "--resolution: must be <= 65536"),
+    (["--scene", "dam-break", "--resolution", "60000"], "n must be <= 2147483647, got 57600000000"),
+])
+def test_run_rejects_what_cannot_work_before_any_work(tmp_path, args, needle):
+    base = ["run", "--driver", "numba-serial", "--out", str(tmp_path / "o.npz")]
+    if "--steps" not in args and "--t-end" not in args:
+        base += ["--steps", "1"]
+    code, _, err = run(base + args)
+    assert code == 2
+    assert needle in one_line(err)
+    assert os.listdir(tmp_path) == []
+
+
+def test_taichi_index_width_is_checked_before_taichi_starts(tmp_path):
+    code, _, err = run(["run", "--driver", "taichi", "--n", "1500000000", "--steps", "1",
+                        "--out", str(tmp_path / "o.npz")])
+    assert code == 2 and "32-bit (Taichi drivers)" in one_line(err)
+    assert os.listdir(tmp_path) == []
+
+
+def test_bench_checks_the_memory_of_its_samples():
+    code, _, err = run(["bench", "--driver", "numba-serial", "--n", "10",
+                        "--steps", "1000000000000000"])
+    assert code == 2 and "timing samples" in one_line(err)
+
+
+def test_file_name_too_long_is_refused_before_the_run(tmp_path):
+    code, _, err = run(RUN + ["--out", str(tmp_path / ("a" * 300 + ".npz"))])
+    assert code == 2 and "longer than" in one_line(err)
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("text", ["[1, 2, 3]", "null", "5", '"scene"', "{", "", "\udcff"])
+def test_scene_from_json_of_anything_but_a_scene_is_a_value_error(text):
+    with pytest.raises(ValueError):
+        Scene.from_json(text)
+
+
+@pytest.mark.parametrize("key,value", [("precision", []), ("pressure_form", {}), ("extra", 5),
+                                       ("n", 2**40), ("boundary", None)])
+def test_scene_from_dict_with_wrong_types_is_a_value_error(key, value):
+    from sph_core.scenes import thesis_cube
+
+    d = thesis_cube(100).to_dict()
+    d[key] = value
+    with pytest.raises(ValueError, match=key if key != "extra" else "extra must be an object"):
+        Scene.from_dict(d)
+
+
+# ------------------------------------------------------------ CLI output faults
+@pytest.fixture
+def old_output(tmp_path):
+    """An output written by a real run, and its bytes."""
+    out = tmp_path / "final.npz"
+    code, _, err = run(RUN + ["--out", str(out)])
+    assert code == 0, err
+    return out, out.read_bytes()
+
+
+def test_full_disk_at_save_keeps_the_old_file(old_output):
+    out, before = old_output
+    code, _, err = run(RUN + ["--seed", "1", "--out", str(out)], preexec_fn=full_disk(2048))
+    assert code == 2
+    line = one_line(err)
+    assert f"cannot write {out}" in line and "File too large" in line and "old file is kept" in line
+    assert out.read_bytes() == before
+    assert os.listdir(out.parent) == [out.name]  # the temporary file is gone too
+
+
+def test_killed_in_the_middle_of_the_save_leaves_no_npz_but_the_old_one(old_output):
+    out, before = old_output
+    code, _, _ = run(RUN + ["--seed", "1", "--out", str(out)], prelude=KILLABLE,
+                     preexec_fn=killed_when_writing(2048))
+    assert code == -signal.SIGXFSZ  # killed, no cleanup ran
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in out.parent.glob("*.npz")) == [out.name]
+    left = [p for p in os.listdir(out.parent) if p != out.name]
+    assert left and all(p.startswith(".final.npz.tmp-") for p in left)  # hidden, not *.npz
+
+
+@pytest.mark.parametrize("fault,code,needle", [
+    ("shutil.rmtree(os.path.dirname(path))", 2, "No such file or directory"),
+    ("os.kill(os.getpid(), signal.SIGTERM)", 128 + signal.SIGTERM, "terminated; nothing written"),
+    ("raise KeyboardInterrupt", 130, "interrupted; nothing written"),
+])
+def test_fault_during_the_save_keeps_the_old_file(tmp_path, fault, code, needle):
+    out = tmp_path / "sub" / "final.npz"
+    out.parent.mkdir()
+    out.write_bytes(b"previous result")
+    prelude = ("import os, shutil, signal\nfrom sph_core import safeio\nreal = safeio.atomic_file\n"
+               "def atomic_file(path, *a, **k):\n"
+               f"    {fault}\n"
+               "    return real(path, *a, **k)\n"
+               "safeio.atomic_file = atomic_file\n") if "rmtree" in fault else (
+               "import os, signal\nimport numpy as np\nreal = np.savez\n"
+               "def savez(f, **kw):\n    real(f, **kw)\n"
+               f"    {fault}\n"
+               "np.savez = savez\n")
+    rc, _, err = run(RUN + ["--out", str(out)], prelude=prelude)
+    assert rc == code
+    assert needle in one_line(err)
+    if out.parent.exists():
+        assert out.read_bytes() == b"previous result"
+        assert os.listdir(out.parent) == [out.name]
+
+
+@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_outputs_get_the_usual_umask_mode(tmp_path, umask, mode):
+    out = tmp_path / "final.npz"
+    code, _, err = run(RUN + ["--out", str(out)], preexec_fn=lambda: os.umask(umask))
+    assert code == 0, err
+    assert out.stat().st_mode & 0o777 == mode
+
+
+def test_a_corrupt_numba_cache_is_rebuilt_not_fatal(tmp_path):
+    from sph_core.drivers import numba_cpu
+
+    warm = Path(numba_cpu._cache_dir())
+    cache = tmp_path / "cache"
+    if warm.is_dir():  # start from the warm cache: only the corrupted kernel recompiles
+        shutil.copytree(warm, cache / warm.name)
+    env = {"NUMBA_CACHE_DIR": str(cache)}
+    out = tmp_path / "o.npz"
+    code, _, err = run(RUN + ["--out", str(out)], env=env)
+    assert code == 0, err
+    victims = list(cache.rglob("numba_cpu.serial_integrate-*.nbc"))
+    assert victims, "the run left no cache entry to corrupt"
+    for v in victims:
+        v.write_bytes(v.read_bytes()[:100])  # truncated, as by a kill mid-write
+    out.unlink()
+    code, _, err = run(RUN + ["--out", str(out)], env=env)
+    assert code == 0 and out.exists()
+    line = one_line(err)
+    assert "warning: unreadable Numba cache" in line and "rebuilding it" in line
+    code, _, err = run(RUN + ["--out", str(out)], env=env)
+    assert code == 0 and err == ""  # rebuilt: the next run loads it
+
+
+# ------------------------------------------------------------------ asv setup
+@pytest.mark.parametrize("env,needle", [
+    ({"SPHBENCH_N": "0"}, "SPHBENCH_N: particle counts must be in"),
+    ({"SPHBENCH_N": "1000,abc"}, "SPHBENCH_N must be comma-separated integers"),
+    ({"SPHBENCH_N": "2147483647", "SPHBENCH_DRIVERS": "numba-serial"}, "GiB of memory"),
+    ({"SPHBENCH_N": "2147483647"}, "32-bit (Taichi drivers)"),
+    ({"SPHBENCH_STEPS": "10", "SPHBENCH_WARMUP": "10"}, "warmup must be in"),
+    ({"SPHBENCH_HASH": "xor"}, "SPHBENCH_HASH must be one of"),
+    ({"SPHBENCH_TAICHI_ARCH": "opengl"}, "SPHBENCH_TAICHI_ARCH must be one of"),
+    ({"SPHBENCH_DRIVERS": "numba-serial,cuda-magic"}, "unknown driver"),
+])
+def test_asv_setup_checks_the_settings_before_registering(tmp_path, env, needle):
+    code, _, err = run(["fault-test-machine"], module="sph_core.asvsupport",
+                       env={**env, "HOME": str(tmp_path)})
+    assert code == 2 and needle in one_line(err)
+    assert os.listdir(tmp_path) == []  # ~/.asv-machine.json not touched
+
+
+# --------------------------------------------------------------------- report
+def _results_file(folder: Path) -> Path:
+    return folder / "fixture-machine" / NEWEST
+
+
+def _nan_samples(data: dict, which: int | None, count: int) -> dict:
+    cols = data["result_columns"]
+    row = data["results"]["bench_protocol.Protocol.track_step_time"]
+    samples = row[cols.index("samples")]
+    for i in range(len(samples)) if which is None else [which]:
+        samples[i][:count] = [float("nan")] * count
+    return data
+
+
+@pytest.fixture(scope="module")
+def hostile_tree(tmp_path_factory):
+    """A results tree and a sweep folder with one of every fault the report must survive."""
+    root = tmp_path_factory.mktemp("hostile")
+    res = root / "results"
+    shutil.copytree(FIXTURE, res)
+    m = res / "fixture-machine"
+    newest = json.loads(_results_file(res).read_text())
+    # NaN samples in one run of the newest commit
+    _results_file(res).write_text(json.dumps(_nan_samples(json.loads(json.dumps(newest)), 3, 3)))
+    # an older full-protocol commit whose runs are all NaN
+    older = _nan_samples(json.loads(json.dumps(newest)), None, 450)
+    older.update(commit_hash="0ld0ld00" + newest["commit_hash"][8:], date=newest["date"] - 10**7)
+    (m / "0ld0ld00-existing.json").write_text(json.dumps(older))
+    # an interrupted write, another suite's results, a JSON list, a bad protocol record
+    (m / "deadbeef-truncated.json").write_text(json.dumps(newest)[:300])
+    (m / "f00dfeed-foreign.json").write_text(json.dumps(
+        {"version": 2, "commit_hash": "f00dfeed", "result_columns": ["result"],
+         "results": {"other_suite.TimeSuite.time_x": [1.0]}}))
+    (m / "0badf00d-list.json").write_text("[1, 2, 3]")
+    (m / "sphbench-records" / "bad.record").write_text(json.dumps(
+        {"commit": "352934ea", "driver": "numba-serial", "n": 1000, "driver_info": [1]}))
+    # a machine folder without machine.json, and one whose machine.json is not an object
+    (res / "no-machine-json").mkdir()
+    shutil.copy(FIXTURE / "fixture-machine" / NEWEST, res / "no-machine-json" / NEWEST)
+    (res / "broken-machine").mkdir()
+    (res / "broken-machine" / "machine.json").write_text("[1]")
+    shutil.copy(FIXTURE / "fixture-machine" / NEWEST, res / "broken-machine" / NEWEST)
+    # a sweep folder with the stability sweep only, partly run, and malformed records
+    sw = root / "sweeps"
+    sw.mkdir()
+    stability = sorted(SWEEPS.glob("stability-*.json"))
+    assert len(stability) > 5
+    for p in stability[:-3]:
+        shutil.copy(p, sw / p.name)
+    good = json.loads(stability[0].read_text())
+    bad = {"m1": "[1, 2, 3]", "m5": json.dumps({"status": "ok"}), "m6": json.dumps(good)[:200]}
+    for name, change in (("m2", ("case", {**good["case"], "params": []})), ("m3", ("status", "exploded")),
+                         ("m4", ("scene", {**good["scene"], "n": "many"}))):
+        bad[name] = json.dumps({**good, change[0]: change[1]})
+    for name, text in bad.items():
+        (sw / f"{name}.json").write_text(text)
+    (sw / "m7.json").write_bytes(b"\xff\xfe\x00garbage")
+    return res, sw
+
+
+@pytest.fixture(scope="module")
+def hostile_report(hostile_tree, tmp_path_factory):
+    res, sw = hostile_tree
+    out = tmp_path_factory.mktemp("report") / "reports"
+    code, stdout, err = run(["--results", str(res), "--sweeps", str(sw), "--out", str(out)],
+                            module="analysis.report")
+    return code, stdout, err, out
+
+
+def _problems(readme: str) -> str:
+    return readme.split("## Problems found in the results")[1]
+
+
+def test_report_names_every_unusable_file_and_run_and_reports_the_rest(hostile_report):
+    code, stdout, err, out = hostile_report
+    assert code == 0 and err == "", err
+    readme = (out / "README.md").read_text()
+    problems = _problems(readme)
+    for needle in ("taichi N=1000 (commit 352934ea): 3 NaN of 450 per-step samples; run left out",
+                   "0ld0ld00-existing.json: numba-serial N=1000 (commit 0ld0ld00): 450 NaN",
+                   "deadbeef-truncated.json: corrupt results file",
+                   "f00dfeed-foreign.json: no bench_protocol.Protocol.track_step_time",
+                   "0badf00d-list.json: asv results version ?",
+                   "bad.record: unreadable protocol record",
+                   "no-machine-json: no machine.json",
+                   "broken-machine/machine.json: corrupt machine file"):
+        assert needle in problems, needle
+    # everything else is still reported: the newest commit, with the NaN run left out
+    assert "## Results on fixture-machine (commit 352934ea)" in readme
+    assert "## Results on no-machine-json (commit 352934ea)" in readme
+    t2 = (out / "table2_gpu-fixture-machine-352934ea.csv").read_text()
+    assert "taichi-hostsort" in t2 and "taichi [" not in t2.replace("taichi-hostsort [", "")
+    commits = (out / "across_commits.csv").read_text()
+    assert "0ld0ld00" not in commits and ",nan" not in commits.lower() and ",," not in commits
+
+
+def test_report_names_partial_missing_and_malformed_sweeps(hostile_report):
+    code, _, _, out = hostile_report
+    readme = (out / "README.md").read_text()
+    problems = _problems(readme)
+    assert "### Stability boundary: found against predicted" in readme
+    assert "No stiffness sweep records" in readme
+    assert "no records of the stiffness sweep" in problems
+    assert "no records of the accuracy sweep" in problems
+    assert "stability sweep has" in problems and "cases (interrupted?" in problems
+    for name, needle in (("m1", "a JSON list"), ("m2", "case.params is not an object"),
+                         ("m3", "status 'exploded'"), ("m4", "scene.n is not a number"),
+                         ("m5", "missing key 'case'"), ("m6", "unreadable sweep record"),
+                         ("m7", "unreadable sweep record")):
+        assert f"{name}.json: " in problems and needle in problems, (name, needle)
+
+
+def test_report_without_usable_runs_or_sweeps_still_writes_and_says_so(tmp_path):
+    res = tmp_path / "results"
+    shutil.copytree(FIXTURE, res)
+    for path in res.glob("*/*-*.json"):
+        path.write_text(json.dumps(_nan_samples(json.loads(path.read_text()), None, 1)))
+    out = tmp_path / "reports"
+    code, _, err = run(["--results", str(res), "--sweeps", str(tmp_path / "no-such-sweeps"),
+                        "--out", str(out)], module="analysis.report")
+    assert code == 0, err
+    readme = (out / "README.md").read_text()
+    assert "NO USABLE BENCHMARK RUNS" in readme and "No usable sweep records" in readme
+    assert "no-such-sweeps: sweep folder does not exist" in _problems(readme)
+
+
+@pytest.mark.parametrize("case", ["missing", "empty", "out-is-file", "out-has-other-files",
+                                  "out-holds-results"])
+def test_report_input_errors_write_nothing(tmp_path, case):
+    res, out = FIXTURE, tmp_path / "reports"
+    if case == "missing":
+        res = tmp_path / "nothing"
+    elif case == "empty":
+        res = tmp_path / "empty"
+        res.mkdir()
+    elif case == "out-is-file":
+        out.write_text("a file")
+    elif case == "out-has-other-files":
+        out.mkdir()
+        (out / "README.md").write_text("# my notes\n")
+    elif case == "out-holds-results":
+        res = tmp_path / "reports" / "results"
+        shutil.copytree(FIXTURE, res)
+    before = snapshot(tmp_path)
+    code, _, err = run(["--results", str(res), "--out", str(out)], module="analysis.report")
+    assert code == 2
+    assert one_line(err).startswith("analysis.report: ")
+    assert snapshot(tmp_path) == before and sorted(os.listdir(tmp_path)) == sorted(
+        p for p in os.listdir(tmp_path) if not p.startswith("."))
+
+
+@pytest.fixture(scope="module")
+def previous_report(tmp_path_factory):
+    from analysis import report
+
+    out = tmp_path_factory.mktemp("previous") / "reports"
+    report.build(FIXTURE, out)
+    return out
+
+
+@pytest.mark.parametrize("fault,code,needle", [
+    ("disk", 2, "File too large"),
+    ("os.kill(os.getpid(), signal.SIGTERM)", 128 + signal.SIGTERM, "terminated; the previous report"),
+    ("raise KeyboardInterrupt", 130, "interrupted; the previous report"),
+])
+def test_a_failed_report_leaves_the_previous_one_intact(previous_report, tmp_path, fault, code,
+                                                        needle):
+    out = tmp_path / "reports"
+    shutil.copytree(previous_report, out)
+    before = snapshot(out)
+    res = tmp_path / "results"
+    shutil.copytree(FIXTURE, res)
+    _results_file(res).write_text(json.dumps(_nan_samples(
+        json.loads(_results_file(res).read_text()), 0, 1)))  # a new report would differ
+    args = ["--results", str(res), "--out", str(out), "--sweeps", str(tmp_path / "none")]
+    if fault == "disk":
+        rc, _, err = run(args, module="analysis.report", preexec_fn=full_disk(20000))
+    else:  # in the middle: after the first figure was written into the new folder
+        prelude = ("import os, signal\nfrom analysis import plots\nreal = plots._save\n"
+                   f"def _save(fig, path):\n    real(fig, path)\n    {fault}\n"
+                   "plots._save = _save\n")
+        rc, _, err = run(args, module="analysis.report", prelude=prelude)
+    assert rc == code
+    assert needle in one_line(err)
+    assert snapshot(out) == before
+    assert sorted(os.listdir(tmp_path)) == ["reports", "results"]  # no temporary folder left
+
+
+def test_a_part_that_fails_on_its_data_is_named_and_the_rest_written(tmp_path):
+    out = tmp_path / "reports"
+    prelude = ("from analysis import tables\n"
+               "def scaling(sel, n_min=10000):\n    raise RuntimeError('fit did not converge')\n"
+               "tables.scaling = scaling\n")
+    code, _, err = run(["--results", str(FIXTURE), "--out", str(out), "--sweeps",
+                        str(tmp_path / "none")], module="analysis.report", prelude=prelude)
+    assert code == 0, err
+    readme = (out / "README.md").read_text()
+    assert "scaling for fixture-machine-352934ea failed on these results (RuntimeError: fit did " \
+           "not converge); left out" in _problems(readme)
+    assert "### Table 1" in readme and (out / "table1_cpu-fixture-machine-352934ea.csv").exists()
+
+
+def test_saved_time_series_round_trip_through_the_atomic_write(tmp_path):
+    out = tmp_path / "series.npz"
+    code, _, err = run(RUN + ["--save-every", "1", "--out", str(out)])
+    assert code == 0, err
+    with np.load(out) as f:
+        assert f["x"].shape == (3, 50, 3) and Scene.from_json(str(f["scene"])).n == 50
