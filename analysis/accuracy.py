@@ -102,7 +102,8 @@ def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
     rows, problems = [], []
     folder = Path(folder)
     if not folder.is_dir():
-        return pd.DataFrame(), [f"{folder}: sweep folder does not exist; accuracy section empty"]
+        why = "is not a folder" if folder.exists() else "does not exist"
+        return pd.DataFrame(), [f"{folder}: sweep folder {why}; accuracy section empty"]
     for path in sorted(folder.glob("*.json")):
         try:
             r = json.loads(path.read_text())

@@ -128,6 +128,11 @@ def _check_fits(args, scene, frames: int = 0, samples: int = 0) -> None:
     what = (f"--n {args.n}" if args.n is not None else
             f"--resolution {args.resolution}" if args.resolution is not None else
             f"{args.scene} (n={scene.n})")
+    # name the option that dominates the estimate: saved frames or timing samples
+    if frames * 8 * scene.dtype().itemsize > safeio.BYTES_PER_PARTICLE:
+        what = f"--save-every {args.save_every}"
+    if samples * 32 > scene.n * safeio.BYTES_PER_PARTICLE:
+        what = f"--steps {args.steps}"
     try:
         safeio.check_run(scene, taichi=_is_taichi(args), frames=frames, samples=samples, what=what)
     except safeio.CheckFailed as exc:
@@ -158,8 +163,8 @@ def cmd_run(args) -> int:
     scene = _scene_from(args)
     frames = 0
     if args.save_every:
-        steps = args.steps if args.steps is not None else math.ceil(args.t_end / scene.dt)
-        frames = 1 + -(-steps // args.save_every)
+        steps = args.steps if args.steps is not None else min(args.t_end / scene.dt, 1e30)
+        frames = 1 + math.ceil(steps / args.save_every)
     _check_fits(args, scene, frames=frames)
     driver = make_driver(args.driver, scene, **_driver_options(args))
     by_time = args.t_end is not None

@@ -78,8 +78,8 @@ def check_run(scene, taichi: bool, frames: int = 0, samples: int = 0, what: str 
                           f"more than {kind} cell indices hold ({width})")
     need, have = memory_estimate(scene, frames, samples), available_memory()
     if need > have:
-        extra = (f", {frames} saved frames" if frames else "") + (
-            f", {samples} timing samples" if samples else "")
+        extra = (f", {frames:.4g} saved frames" if frames else "") + (
+            f", {samples:.4g} timing samples" if samples else "")
         raise CheckFailed(f"{what}: needs about {_gib(need)} of memory (estimate for {scene.n} "
                           f"particles{extra}), {_gib(have)} available")
 
@@ -188,9 +188,10 @@ def check_output_folder(path: str, marker: str, marker_start: str = "", option: 
 
     An existing folder must be empty or hold ``marker`` (a file this tool wrote,
     beginning with ``marker_start``), so that a mistyped ``--out`` never replaces a
-    folder of someone else's files.
+    folder of someone else's files.  A symbolic link is followed (the folder it points
+    to is replaced, the link kept).
     """
-    path = os.path.abspath(path)
+    path = os.path.realpath(path)
     parent = os.path.dirname(path)
     if os.path.exists(path) and not os.path.isdir(path):
         raise CheckFailed(f"{option} is a file, not a folder: {path}")
