@@ -159,6 +159,14 @@ def load_results(results_dir) -> Loaded:
         for (m, c), g in short.groupby(["machine", "commit"]):
             problems.append(f"{m}/{c[:8]}: shortened protocol (steps {sorted(set(g['steps']))}, "
                             f"warmup {sorted(set(g['warmup']))}); kept out of the full-protocol tables")
+        # runs without timings (other than drivers that cannot run here): say which and why
+        why = {"failed": "no timing (the benchmark failed, or the run was interrupted)",
+               "diverged": "diverged, so no timing"}
+        lost = frame[frame["status"].isin(["failed", "diverged"])
+                     | frame["status"].str.startswith("no samples")]
+        for (m, c, status), g in lost.groupby(["machine", "commit", "status"]):
+            runs = ", ".join(f"{d} N={n}" for d, n in sorted(zip(g["driver"], g["n"])))
+            problems.append(f"{m}/{c[:8]}: {runs}: {why.get(status, status)}; left out of the tables")
     return Loaded(frame, machines, problems)
 
 

@@ -129,7 +129,7 @@ def _check_fits(args, scene, frames: int = 0, samples: int = 0) -> None:
             f"--resolution {args.resolution}" if args.resolution is not None else
             f"{args.scene} (n={scene.n})")
     # name the option that dominates the estimate: saved frames or timing samples
-    if frames * 8 * scene.dtype().itemsize > safeio.BYTES_PER_PARTICLE:
+    if frames * 8 * np.dtype(scene.dtype).itemsize > safeio.BYTES_PER_PARTICLE:
         what = f"--save-every {args.save_every}"
     if samples * 32 > scene.n * safeio.BYTES_PER_PARTICLE:
         what = f"--steps {args.steps}"

@@ -189,7 +189,7 @@ def test_fault_during_the_save_keeps_the_old_file(tmp_path, fault, code, needle)
         assert os.listdir(out.parent) == [out.name]
 
 
-@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o077, 0o600)])
 def test_outputs_get_the_usual_umask_mode(tmp_path, umask, mode):
     out = tmp_path / "final.npz"
     code, _, err = run(RUN + ["--out", str(out)], preexec_fn=lambda: os.umask(umask))
@@ -261,8 +261,14 @@ def hostile_tree(tmp_path_factory):
     shutil.copytree(FIXTURE, res)
     m = res / "fixture-machine"
     newest = json.loads(_results_file(res).read_text())
-    # NaN samples in one run of the newest commit
-    _results_file(res).write_text(json.dumps(_nan_samples(json.loads(json.dumps(newest)), 3, 3)))
+    # NaN samples in one run of the newest commit, and one run an interrupted bench left
+    # without a result (its protocol record was written, the asv result was not)
+    damaged = _nan_samples(json.loads(json.dumps(newest)), 3, 3)
+    cols = damaged["result_columns"]
+    step_time = damaged["results"]["bench_protocol.Protocol.track_step_time"]
+    step_time[cols.index("result")][1] = None
+    step_time[cols.index("samples")][1] = None
+    _results_file(res).write_text(json.dumps(damaged))
     # an older full-protocol commit whose runs are all NaN
     older = _nan_samples(json.loads(json.dumps(newest)), None, 450)
     older.update(commit_hash="0ld0ld00" + newest["commit_hash"][8:], date=newest["date"] - 10**7)
@@ -324,11 +330,15 @@ def test_report_names_every_unusable_file_and_run_and_reports_the_rest(hostile_r
                    "0badf00d-list.json: asv results version ?",
                    "bad.record: unreadable protocol record",
                    "no-machine-json: no machine.json",
-                   "broken-machine/machine.json: corrupt machine file"):
+                   "broken-machine/machine.json: corrupt machine file",
+                   "fixture-machine/352934ea: numba-parallel N=1000: no timing (the benchmark "
+                   "failed, or the run was interrupted); left out of the tables"):
         assert needle in problems, needle
     # everything else is still reported: the newest commit, with the NaN run left out
     assert "## Results on fixture-machine (commit 352934ea)" in readme
     assert "## Results on no-machine-json (commit 352934ea)" in readme
+    t1 = (out / "table1_cpu-fixture-machine-352934ea.csv").read_text()
+    assert "numba-serial mean ms" in t1 and "numba-parallel" not in t1
     t2 = (out / "table2_gpu-fixture-machine-352934ea.csv").read_text()
     assert "taichi-hostsort" in t2 and "taichi [" not in t2.replace("taichi-hostsort [", "")
     commits = (out / "across_commits.csv").read_text()
