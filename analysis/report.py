@@ -196,9 +196,11 @@ def build(results: Path, out: Path, sweeps: Path | None = None) -> list[str]:
     if not files:
         raise ReportError(f"no benchmark results under {results} (no asv results files in its "
                           "machine folders): run `make bench` or `make bench-quick`")
-    loaded = load_results(results)
-    with safeio.atomic_folder(str(target)) as tmp:
-        problems = _write(loaded, results, Path(tmp), sweeps)
+    try:
+        with safeio.atomic_folder(str(target)) as tmp:  # created first: fails before any work
+            problems = _write(load_results(results), results, Path(tmp), sweeps)
+    except safeio.CheckFailed as exc:
+        raise ReportError(f"--out {out}: {exc}") from None
     return problems
 
 
@@ -306,6 +308,10 @@ def _write(loaded, results: Path, out: Path, sweeps) -> list[str]:
     return problems
 
 
+def _kept(out: Path) -> str:
+    return f"the previous report in {out} is kept" if out.is_dir() else "nothing written"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="analysis.report", description=__doc__.splitlines()[0])
     p.add_argument("--results", default=".asv/results", type=Path)
@@ -320,14 +326,14 @@ def main(argv=None) -> int:
         print(f"analysis.report: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"analysis.report: {safeio.describe(exc, exc.filename or args.out)}; "
-              f"the previous report in {args.out} is kept", file=sys.stderr)
+        print(f"analysis.report: {safeio.describe(exc, exc.filename or args.out)}; {_kept(args.out)}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"analysis.report: interrupted; the previous report in {args.out} is kept", file=sys.stderr)
+        print(f"analysis.report: interrupted; {_kept(args.out)}", file=sys.stderr)
         return 130
     except safeio.Terminated:
-        print(f"analysis.report: terminated; the previous report in {args.out} is kept", file=sys.stderr)
+        print(f"analysis.report: terminated; {_kept(args.out)}", file=sys.stderr)
         return 128 + signal.SIGTERM
     print(f"wrote {args.out / 'README.md'}" + (f" ({len(problems)} problem(s) noted)" if problems else ""))
     return 0

@@ -228,6 +228,8 @@ def atomic_folder(path: str):
             break
         except FileExistsError:
             continue
+        except OSError as exc:
+            raise CheckFailed(f"cannot create a folder in {parent}: {exc.strerror}") from None
     old = None
     try:
         yield tmp

@@ -115,6 +115,12 @@ def test_file_name_too_long_is_refused_before_the_run(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
+def test_an_output_folder_that_cannot_be_written_is_refused_before_the_run():
+    code, _, err = run(RUN + ["--out", "/proc/sphbench-fault-test.npz"])
+    line = one_line(err)
+    assert code == 2 and "/proc" in line and ("cannot write in" in line or "not writable" in line)
+
+
 @pytest.mark.parametrize("text", ["[1, 2, 3]", "null", "5", '"scene"', "{", "", "\udcff"])
 def test_scene_from_json_of_anything_but_a_scene_is_a_value_error(text):
     with pytest.raises(ValueError):
@@ -398,6 +404,13 @@ def test_report_input_errors_write_nothing(tmp_path, case):
     assert one_line(err).startswith("analysis.report: ")
     assert snapshot(tmp_path) == before and sorted(os.listdir(tmp_path)) == sorted(
         p for p in os.listdir(tmp_path) if not p.startswith("."))
+
+
+def test_report_into_a_folder_that_cannot_be_written_is_one_line():
+    code, _, err = run(["--results", str(FIXTURE), "--out", "/proc/sphbench-fault-test"],
+                       module="analysis.report")
+    line = one_line(err)
+    assert code == 2 and "/proc" in line and ("cannot create a folder" in line or "not writable" in line)
 
 
 @pytest.fixture(scope="module")
