@@ -30,7 +30,7 @@ from .drivers import State, make_driver
 from .scenes import make_scene
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def code_version() -> str:
     """Fingerprint of the code a case's result depends on (physics, model registry, grid,
     scenes, drivers, metrics, detectors, this module): part of every case id, so a
