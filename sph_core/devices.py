@@ -273,7 +273,7 @@ def device_record(arch: str, device_name: str | None, probed: dict | None = None
     return None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def taichi_backend(arch: str) -> dict:
     """Can Taichi start on ``arch`` here, and on which device?  A subprocess per arch.
 

@@ -28,15 +28,25 @@ from typing import NamedTuple
 import numpy as np
 
 from . import model as _model
-from .model import boundary as _boundary
 from .model import eos as _eos
 from .model import kernels as _kernels
 from .model.eos import NO_PRESSURE_FLOOR  # noqa: F401 - re-exported
 from .model.kernels import (  # noqa: F401 - re-exported for callers and tests
-    poly6, poly6_coefficient, poly6_gradient, poly6_gradient_coefficient, spiky,
-    spiky_coefficient, spiky_gradient, spiky_gradient_coefficient, viscosity_laplacian,
-    viscosity_laplacian_coefficient, wendland_c2, wendland_c2_coefficient,
-    wendland_c2_gradient, wendland_c2_gradient_coefficient)
+    poly6,
+    poly6_coefficient,
+    poly6_gradient,
+    poly6_gradient_coefficient,
+    spiky,
+    spiky_coefficient,
+    spiky_gradient,
+    spiky_gradient_coefficient,
+    viscosity_laplacian,
+    viscosity_laplacian_coefficient,
+    wendland_c2,
+    wendland_c2_coefficient,
+    wendland_c2_gradient,
+    wendland_c2_gradient_coefficient,
+)
 
 sqrt = math.sqrt  # rebound per backend (np.sqrt for the reference, ti.sqrt for Taichi)
 

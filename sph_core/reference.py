@@ -21,7 +21,7 @@ from . import physics
 from .scene import Scene
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def terms(model: _model.Model) -> types.SimpleNamespace:
     """The physics pair terms with ``model``'s formulas bound, on NumPy arrays."""
     ns = _model.namespace(model, dict(physics.PAIR_TERMS), lambda name, f: f,

@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from .grid import HASHES, default_table_size
 from . import model as _model
+from .grid import HASHES, default_table_size
 
 PRECISIONS = {"f32": np.float32, "f64": np.float64}
 DT_MODES = ("fixed", "adaptive")

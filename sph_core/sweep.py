@@ -40,7 +40,8 @@ def code_version() -> str:
     import importlib
     import pkgutil
 
-    from . import drivers, fingerprint, grid, model, scene as scene_mod, scenes
+    from . import drivers, fingerprint, grid, model, scenes
+    from . import scene as scene_mod
 
     mods = [physics, grid, scene_mod, scenes, validation, diagnostics, sys.modules[__name__]]
     for pkg in (model, drivers):

@@ -8,7 +8,7 @@ from scipy import integrate
 
 from sph_core import model, physics, reference
 from sph_core.drivers import make_driver
-from sph_core.model import boundary, density, eos, kernels, viscosity
+from sph_core.model import boundary, eos, kernels, viscosity
 from sph_core.scenes import thesis_cube
 
 from conftest import rel_err

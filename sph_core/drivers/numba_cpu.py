@@ -638,7 +638,7 @@ _GRID = {f.__name__: f for f in (_grid.cell_coordinate, _grid.cell_id, _grid.pri
                                  _grid.linear_key)}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def build(model: Model) -> types.SimpleNamespace:
     """The kernels of this module compiled for ``model``: its formulas bound in, its
     flags as compile-time constants, cached on disk in a folder of the model's own

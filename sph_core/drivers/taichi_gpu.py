@@ -28,6 +28,7 @@ Compilation happens in ``warm_up`` (outside any clock); ``sync`` is ``ti.sync()`
 # no "from __future__ import annotations": Taichi reads kernel annotations as objects
 
 import contextlib
+import functools
 import os
 import sys
 import types
@@ -306,9 +307,10 @@ def _walk(i, q, u, s, self_j, x: ti.template(), v: ti.template(), rho: ti.templa
     """The particles within h of the point q (27 cells) seen from particle i: returns
     (rho, neighbours, 0, 0) for ``density``, else the pressure and/or viscosity
     acceleration in the image frame and, in the 4th component, the density diffusion
-    (with the pressure) and the continuity rate (``with_continuity``).  q, u, s: x[i], v[i] and (1, 1, 1) (self_j = i) or one of i's images in
-    the walls with its reflection (self_j = -1: b stands for its ghost, and the
-    particle's own ghost counts)."""
+    (with the pressure) and the continuity rate (``with_continuity``).  q, u, s: x[i],
+    v[i] and (1, 1, 1) (self_j = i), or one of i's images in the walls with its
+    reflection (self_j = -1: b stands for its ghost, and the particle's own ghost
+    counts)."""
     out = ti.Vector([0.0, 0.0, 0.0, 0.0])
     h = prm[P_H]
     h2 = prm[P_H2]
@@ -467,7 +469,7 @@ def k_gather(perm: ti.types.ndarray(), x: ti.types.ndarray(), v: ti.types.ndarra
             rho2[s] = rho[i]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def build(model):
     """The kernels above compiled for ``model``: its formulas bound in (as ti.func), its
     flags as compile-time constants (``ti.static``)."""
