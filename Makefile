@@ -14,7 +14,7 @@ RESULTS := .asv/results
 
 SWEEPS  := results/sweeps
 
-.PHONY: venv test bench bench-quick bench-machine report sweep sweep-quick clean
+.PHONY: venv test bench bench-quick bench-machine report sweep sweep-quick sweep-large clean
 
 venv: $(STAMP)
 
@@ -43,16 +43,22 @@ bench-quick: bench-machine
 	$(QUICK) $(ASVRUN) HEAD^!
 
 # The accuracy and stability study: resumable sweeps, one record per case in $(SWEEPS)
-# (a rerun skips finished cases; delete a record to run it again).
+# (a rerun skips finished cases; delete a record to run it again). The cases run on a
+# local Dask cluster sized to this machine; SWEEP_ARGS="--scheduler tcp://HOST:8786"
+# runs them on an existing Dask cluster, SWEEP_ARGS=--serial in one process.
+SWEEP_ARGS ?=
+SWEEPS_LARGE := results/sweeps-large
+
 sweep: $(STAMP)
-	$(BIN)/python -m sph_core.sweep stability --out $(SWEEPS)
-	$(BIN)/python -m sph_core.sweep stiffness --out $(SWEEPS)
-	$(BIN)/python -m sph_core.sweep accuracy --out $(SWEEPS)
+	$(BIN)/python -m sph_core.sweep stability stiffness accuracy --out $(SWEEPS) $(SWEEP_ARGS)
 
 sweep-quick: $(STAMP)
-	$(BIN)/python -m sph_core.sweep stability --quick --out $(SWEEPS)-quick
-	$(BIN)/python -m sph_core.sweep stiffness --quick --out $(SWEEPS)-quick
-	$(BIN)/python -m sph_core.sweep accuracy --quick --out $(SWEEPS)-quick
+	$(BIN)/python -m sph_core.sweep stability stiffness accuracy --quick --out $(SWEEPS)-quick $(SWEEP_ARGS)
+
+# The cheapest model candidates at the dam break's finest resolutions and the largest
+# still tanks (sph_core.sweep.LARGE_CANDIDATES, LARGE_SIZES): meant for a cluster.
+sweep-large: $(STAMP)
+	$(BIN)/python -m sph_core.sweep large --out $(SWEEPS_LARGE) $(SWEEP_ARGS)
 
 # The main job: asv results -> reports/ (README.md, PNG, CSV). From stored results only;
 # with no results at all it first runs the quick benchmark, and says so.

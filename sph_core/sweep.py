@@ -1,13 +1,20 @@
 """Resumable parameter sweeps for the accuracy and stability study.
 
 Each case (scene, parameters, driver, simulated time) runs as an independent job
-and writes its own JSON file (``<out>/<case id>.json``) with the full scene,
-driver record, hardware, the code version, the measured cost (wall milliseconds per simulated
-second, stepping only, compilation excluded), the validation metric, and its
-status: ``ok``, ``diverged`` (with the reason and step) or ``crashed`` (with the
-error).  A rerun skips cases whose file exists (the id hashes the case and the
-code version, so records of other code are not reused); a crash or a divergence
-never stops the sweep.  ``python -m sph_core.sweep NAME [--quick] --out DIR``.
+and has its own JSON record (``<out>/<case id>.json``) with the full scene,
+driver record, hardware, the code version, the worker that ran it (host, process,
+Dask address), the measured cost (wall milliseconds per simulated second, stepping
+only, compilation excluded), the validation metric, and its status: ``ok``,
+``diverged`` (with the reason and step) or ``crashed`` (with the error, or Dask's
+reason when the case killed its worker on every try).  A rerun skips cases whose
+record exists (the id hashes the case and the code version, so records of other
+code are not reused); a crash or a divergence never stops the sweep; an unreadable
+record is moved aside (``.bad``) and its case runs again.
+
+``python -m sph_core.sweep NAME [NAME ...] [--quick] --out DIR`` runs the cases on a
+local Dask cluster sized to the machine; ``--scheduler tcp://HOST:PORT`` (or
+``--scheduler-file``) on an existing Dask cluster; ``--serial`` in this process.
+Where the cases run and who writes the records: ``sph_core.engine``.
 """
 from __future__ import annotations
 
@@ -18,13 +25,14 @@ import hashlib
 import json
 import math
 import os
+import platform
 import sys
 import time
 import traceback
 
 import numpy as np
 
-from . import diagnostics, hardware, physics, validation
+from . import diagnostics, engine, hardware, physics, validation
 from .diagnostics import Monitor
 from .drivers import State, make_driver
 from .scenes import make_scene
@@ -98,13 +106,21 @@ def predicted_bounds(scene) -> dict:
     return physics.time_step_bounds(scene.h, scene.k, scene.mu, scene.rho0, v_max, g)
 
 
-def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
-    """Run one case unless its file exists; returns its record."""
-    path = os.path.join(out_dir, case_id(case) + ".json")
-    if os.path.exists(path):
-        with open(path) as f:
-            return json.load(f)
-    rec = {"case": case, "id": case_id(case), "code_version": code_version(), "status": "crashed"}
+def worker_info() -> dict:
+    """Who runs a case: host, process, and the Dask worker's address (None in-process)."""
+    address = None
+    if "distributed" in sys.modules:  # only a Dask worker has imported it
+        try:
+            address = sys.modules["distributed"].get_worker().address
+        except (AttributeError, ValueError):  # not inside a Dask task
+            pass
+    return {"host": platform.node(), "address": address, "pid": os.getpid()}
+
+
+def compute_case(case: dict, check_every: int = 25) -> dict:
+    """Run one case and return its record (nothing is written: see ``run_case``)."""
+    rec = {"case": case, "id": case_id(case), "code_version": code_version(), "status": "crashed",
+           "worker": worker_info()}
     try:
         params = dict(case["params"])
         scene = make_scene(case["scene"], params.pop("n", None), **params)
@@ -148,11 +164,29 @@ def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
         rec.update(status="crashed", error_message=f"{type(exc).__name__}: {exc}",
                    traceback=traceback.format_exc(limit=5))
     rec["hardware"] = hardware.record()
-    rec["finished_utc"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    os.makedirs(out_dir, exist_ok=True)
-    with open(path + ".tmp", "w") as f:
-        json.dump(rec, f)
-    os.replace(path + ".tmp", path)
+    rec["finished_utc"] = _now()
+    return rec
+
+
+def failure_record(case: dict, message: str) -> dict:
+    """The record of a case that left no record of its own (its worker died every time)."""
+    return {"case": case, "id": case_id(case), "code_version": code_version(),
+            "status": "crashed", "error_message": message, "traceback": None, "worker": None,
+            "finished_utc": _now()}
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def run_case(case: dict, out_dir: str, check_every: int = 25) -> dict:
+    """Run one case in this process unless its record exists; returns its record."""
+    store = engine.RecordStore(out_dir)
+    rec = store.load(case_id(case))
+    if rec is None:
+        rec = compute_case(case, check_every)
+        if not store.write(rec):  # written meanwhile by another run: that one counts
+            rec = store.load(rec["id"]) or rec
     return rec
 
 
@@ -170,7 +204,32 @@ def _case(sweep, scene, driver, t_end, **params):
     return {"sweep": sweep, "scene": scene, "driver": driver, "t_end": t_end, "params": params}
 
 
-SWEEPS = ("stability", "stiffness", "accuracy")
+SWEEPS = ("stability", "stiffness", "accuracy", "large")
+
+# The large study (``make sweep-large``): the cheapest model candidates at sizes a cluster
+# makes affordable.  One entry per candidate (scene, driver, model options); a new rung of
+# the model ladder is one more line here, and runs at every size of its scene.
+LARGE_CANDIDATES = [
+    ("dam-break", "numba-parallel", {}),  # h/dx = 2, mirror walls: the scene's default
+    ("dam-break", "numba-parallel", {"spacing_factor": 1 / 1.3}),  # h/dx = 1.3
+    ("hydrostatic", "numba-parallel", {"spacing_factor": 0.5}),  # h/dx = 2, linear EOS
+    ("hydrostatic", "numba-parallel", {"spacing_factor": 0.5, "eos": "clamped"}),
+]
+# scene -> (size parameter, sizes, simulated seconds); quick: the smoke-test variant
+LARGE_SIZES = {"dam-break": ("resolution", (16, 24, 32, 40), 0.17),
+               "hydrostatic": ("n", (8000, 27000, 64000), 3.0)}
+LARGE_SIZES_QUICK = {"dam-break": ("resolution", (6,), 0.05),
+                     "hydrostatic": ("n", (1000,), 0.5)}
+
+
+def large_cases(quick: bool = False) -> list[dict]:
+    """Every candidate of ``LARGE_CANDIDATES`` at every size of its scene."""
+    sizes = LARGE_SIZES_QUICK if quick else LARGE_SIZES
+    out = []
+    for scene, driver, options in LARGE_CANDIDATES:
+        param, values, t_end = sizes[scene]
+        out += [_case("large", scene, driver, t_end, **{param: v}, **options) for v in values]
+    return out
 
 
 def cases(name: str, quick: bool = False) -> list[dict]:
@@ -182,8 +241,12 @@ def cases(name: str, quick: bool = False) -> list[dict]:
         cube: how much stiffness buys how little compression before the run fails.
     accuracy: the validation scenes and the thesis cube over resolution, h/dx,
         precision, dt policy, EOS, wall model and driver.
+    large: the cheapest model candidates (``LARGE_CANDIDATES``) at the dam break's
+        finest resolutions and the largest still tanks.
     """
     par = "numba-parallel"
+    if name == "large":
+        return large_cases(quick)
     if name == "stability":
         # (dt, k): still water in the hydrostatic tank (h = 1 m, h/dx = 2), 1.5 s
         dts = [0.0025, 0.005, 0.01, 0.02, 0.04] if not quick else [0.005, 0.02]
@@ -240,29 +303,133 @@ def cases(name: str, quick: bool = False) -> list[dict]:
     raise ValueError(f"unknown sweep {name!r}; choose from {', '.join(SWEEPS)}")
 
 
-def run_sweep(name: str, out_dir: str, quick: bool = False, progress: bool = True) -> list[dict]:
+def run_cases(todo: list[dict], out_dir: str, engine_=None, progress: bool | None = True,
+              fn=None, desc: str = "sweep") -> list[dict]:
+    """Run the cases of ``todo`` that have no record in ``out_dir`` on ``engine_``
+    (default: ``engine.Serial()``), one task per case, and return every case's record in
+    the order of ``todo``.  ``fn`` computes a record (default ``compute_case``).
+
+    The client writes each record as its task finishes; a task that failed (its worker
+    died every time, see ``engine.DaskEngine``) is recorded as a crashed case with
+    Dask's reason.  Raises ``engine.OutputError`` before any work if ``out_dir`` cannot
+    be written, ``engine.EngineError`` if a worker runs other code.
+    """
     from tqdm import tqdm
 
-    todo = cases(name, quick)
-    records = []
-    bar = tqdm(todo, desc=f"sweep {name}", unit="case", file=sys.stderr, disable=not progress)
-    for case in bar:
-        rec = run_case(case, out_dir)
-        bar.set_postfix_str(f"{rec['status']}")
-        records.append(rec)
-    return records
+    fn = fn or compute_case
+    engine_ = engine_ or engine.Serial()
+    store = engine.RecordStore(out_dir)
+    ids = [case_id(c) for c in todo]
+    records = {}
+    for cid in dict.fromkeys(ids):
+        rec = store.load(cid)
+        if rec is not None:
+            records[cid] = rec
+    pending = [(cid, c) for cid, c in dict(zip(ids, todo)).items() if cid not in records]
+    counts = dict.fromkeys(engine.STATUSES, 0)
+    for rec in records.values():
+        counts[rec["status"]] += 1
+    running = [0]
+    # progress: True shows the bar, False hides it, None shows it on a terminal only
+    bar = tqdm(total=len(records) + len(pending), initial=len(records), desc=desc, unit="case",
+               file=sys.stderr, disable=None if progress is None else not progress)
+
+    def show(n_running):
+        running[0] = n_running
+        bar.set_postfix_str(f"running {n_running}, failed {counts['crashed']}, "
+                            f"diverged {counts['diverged']}, ok {counts['ok']}", refresh=True)
+
+    results = engine_.run(fn, pending, show)
+    try:
+        for cid, result in results:
+            if isinstance(result, BaseException):
+                rec = failure_record(dict(zip(ids, todo))[cid],
+                                     f"{type(result).__name__}: {result}")
+            else:
+                rec = result
+                if rec.get("code_version") != code_version():
+                    where = (rec.get("worker") or {}).get("address") or "in-process"
+                    raise engine.EngineError(
+                        f"worker {where} runs sphbench code {rec.get('code_version')}, this "
+                        f"client {code_version()}: install the same code on every worker")
+            if not store.write(rec):  # written meanwhile by another run: that one counts
+                rec = store.load(cid) or rec
+            records[cid] = rec
+            counts[rec["status"]] += 1
+            bar.update(1)
+            show(running[0])
+    finally:
+        results.close()
+        bar.close()
+    return [records[cid] for cid in ids]
+
+
+def run_sweep(name: str, out_dir: str, quick: bool = False, progress: bool | None = True,
+              engine_=None) -> list[dict]:
+    """The cases of the sweep ``name`` (see ``cases``) through ``run_cases``."""
+    return run_cases(cases(name, quick), out_dir, engine_, progress, desc=f"sweep {name}")
+
+
+def _engine(args):
+    if args.serial:
+        return engine.Serial()
+    if args.scheduler or args.scheduler_file:
+        return engine.DaskEngine.connect(args.scheduler, args.scheduler_file, args.retries)
+    return engine.DaskEngine.local(args.workers, args.threads, args.retries)
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="sph_core.sweep", description=__doc__.splitlines()[0])
-    p.add_argument("name", choices=SWEEPS)
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--out", default="results/sweeps")
+    p.add_argument("name", nargs="+", choices=SWEEPS, help="one or more sweeps, run together")
+    p.add_argument("--quick", action="store_true", help="the small variant (tests, smoke runs)")
+    p.add_argument("--out", default="results/sweeps", help="the folder of the records")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--serial", action="store_true",
+                       help="run every case in this process, one after another")
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="an existing Dask scheduler (default: a local cluster)")
+    where.add_argument("--scheduler-file", metavar="FILE",
+                       help="an existing Dask scheduler's file (dask scheduler --scheduler-file)")
+    p.add_argument("--workers", type=int, help="local cluster: worker processes "
+                   "(default: cores / threads)")
+    p.add_argument("--threads", type=int, help="local cluster: Numba threads per worker "
+                   "(default: cores / workers, 1 if neither is given)")
+    p.add_argument("--retries", type=int, default=2,
+                   help="tries after a case's worker died or its task failed (default 2)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
+    for opt in ("workers", "threads"):
+        if getattr(args, opt) is not None and getattr(args, opt) < 1:
+            p.error(f"--{opt} must be >= 1")
+    if args.retries < 0:
+        p.error("--retries must be >= 0")
+    names = list(dict.fromkeys(args.name))
+    todo = [c for name in names for c in cases(name, args.quick)]
+    done_before = written = 0
     t0 = time.perf_counter()
-    recs = run_sweep(args.name, args.out, args.quick)
-    counts = {s: sum(r["status"] == s for r in recs) for s in ("ok", "diverged", "crashed")}
-    print(f"sweep {args.name}: {len(recs)} cases {counts} in {time.perf_counter() - t0:.0f} s -> {args.out}")
+    try:
+        engine.RecordStore(args.out)  # an unwritable --out is found before any work
+        done_before = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json"))
+                          for c in todo)
+        with _engine(args) as eng:
+            print(f"sweep {' '.join(names)}: {len(todo)} cases, {done_before} recorded "
+                  f"before, on {eng.label} -> {args.out}", flush=True)
+            recs = run_cases(todo, args.out, eng, not args.no_progress and None,
+                             desc=f"sweep {' '.join(names)}")
+    except engine.OutputError as exc:
+        print(f"sweep: {exc}", file=sys.stderr)
+        return 2
+    except engine.EngineError as exc:
+        print(f"sweep: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        written = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json")) for c in todo)
+        print(f"sweep: interrupted; {written} of {len(todo)} records in {args.out} are kept, "
+              "the same command resumes", file=sys.stderr)
+        return 130
+    counts = {s: sum(r["status"] == s for r in recs) for s in engine.STATUSES}
+    print(f"sweep {' '.join(names)}: {len(recs)} cases {counts} in "
+          f"{time.perf_counter() - t0:.0f} s -> {args.out}")
     return 0
 
 

@@ -1,0 +1,286 @@
+"""Where sweep cases run, and where their records go.
+
+A sweep is a list of independent cases.  ``Serial`` runs them one after another in
+this process (debugging, and the tests' oracle); ``DaskEngine`` runs one Dask task
+per case on a Dask distributed cluster: a ``LocalCluster`` sized to this machine
+(``local``) or an existing scheduler (``connect``), which may be fed by
+``dask worker`` processes on other machines or by dask-jobqueue on a batch system.
+
+The record of a case is written by the client alone, never by a worker: a task
+returns the record, and ``RecordStore.write`` puts it in place atomically (a hidden
+temporary file in the output folder, linked to its final name) and once (an
+existing record is never replaced).  So a worker needs no shared file system, a
+worker that dies mid-case leaves nothing behind, and a case that Dask runs again
+after losing its worker is still recorded once.
+
+Worker deaths are Dask's business: the scheduler reschedules the case of a lost
+worker on another one and gives up after ``distributed.scheduler.allowed-failures``
+deaths with ``KilledWorker``, which the sweep records as a crashed case.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import sys
+import tempfile
+import time
+from typing import Callable, Iterable, Iterator
+
+STATUSES = ("ok", "diverged", "crashed")
+
+
+class OutputError(Exception):
+    """The output folder cannot be written."""
+
+
+class EngineError(Exception):
+    """The engine cannot go on (no scheduler, a worker running other code, ...)."""
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def record_problem(rec, case_id: str) -> str | None:
+    """Why ``rec`` (parsed JSON) is not a usable record of case ``case_id``; None if it is."""
+    if not isinstance(rec, dict):
+        return f"not a JSON object but {type(rec).__name__}"
+    for key in ("id", "case", "status"):
+        if key not in rec:
+            return f"no {key!r}"
+    if rec["status"] not in STATUSES:
+        return f"unknown status {rec['status']!r}"
+    if rec["id"] != case_id:
+        return f"the record of case {rec['id']!r}"
+    return None
+
+
+class RecordStore:
+    """One JSON record per case in ``folder`` (``<case id>.json``).
+
+    Checks on creation that ``folder`` can be written (``OutputError`` otherwise).
+    Temporary files are hidden and do not end in ``.json``
+    (``.<id>.json.tmp-XXXXXXXX``); records get the mode the umask gives.
+    """
+
+    def __init__(self, folder: str, warn: Callable[[str], None] | None = None):
+        self.folder = folder
+        self.warn = warn or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        try:
+            os.makedirs(folder, exist_ok=True)
+            fd, probe = tempfile.mkstemp(prefix=".write-check-", dir=folder)
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as exc:
+            raise OutputError(f"cannot write to {folder}: {exc.strerror or exc}") from None
+        self.mode = 0o666 & ~_umask()
+
+    def path(self, case_id: str) -> str:
+        return os.path.join(self.folder, case_id + ".json")
+
+    def load(self, case_id: str) -> dict | None:
+        """The finished record of ``case_id``, or None if there is none.
+
+        A record that cannot be read (truncated, not JSON, no status, another case's) is
+        named in one line, moved aside to ``<id>.json.bad`` and treated as missing, so
+        its case runs again."""
+        path = self.path(case_id)
+        try:
+            with open(path, encoding="utf-8") as f:
+                rec = json.load(f)
+        except FileNotFoundError:
+            return None
+        except (OSError, ValueError) as exc:
+            problem = f"{type(exc).__name__}: {exc}"
+        else:
+            problem = record_problem(rec, case_id)
+            if problem is None:
+                return rec
+        bad = path + ".bad"
+        os.replace(path, bad)
+        self.warn(f"sweep: unreadable record {path} ({problem}): moved to {bad}, "
+                  "the case runs again")
+        return None
+
+    def write(self, rec: dict) -> bool:
+        """Put ``rec`` in place atomically, unless a record of its case exists already
+        (then nothing is written and False is returned)."""
+        path = self.path(rec["id"])
+        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.tmp-", dir=self.folder)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                json.dump(rec, f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.chmod(tmp, self.mode)
+            try:
+                os.link(tmp, path)  # fails if the record exists: written once
+            except FileExistsError:
+                return False
+            except OSError:  # a file system without hard links
+                if os.path.exists(path):
+                    return False
+                os.replace(tmp, path)
+            return True
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+
+
+class Serial:
+    """Every case in this process, one after another."""
+
+    label = "in-process (--serial)"
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def run(self, fn: Callable[[dict], dict], todo: Iterable[tuple[str, dict]],
+            status: Callable[[int], None] | None = None) -> Iterator[tuple[str, dict | BaseException]]:
+        for cid, case in todo:
+            if status:
+                status(1)
+            yield cid, fn(case)
+
+
+def machine_cores() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def local_size(workers: int | None = None, threads: int | None = None,
+               cores: int | None = None) -> tuple[int, int]:
+    """Workers and Numba threads per worker for a local cluster: workers x threads =
+    cores, one thread per worker unless told otherwise."""
+    cores = cores or machine_cores()
+    if workers is None and threads is None:
+        threads = 1
+    if workers is None:
+        workers = max(1, cores // threads)
+    if threads is None:
+        threads = max(1, cores // workers)
+    return workers, threads
+
+
+def worker_env(threads: int) -> dict:
+    """The environment of a worker process that runs cases with ``threads`` threads."""
+    t = str(threads)
+    return {"NUMBA_NUM_THREADS": t, "TI_CPU_MAX_NUM_THREADS": t, "OMP_NUM_THREADS": t}
+
+
+class DaskEngine:
+    """One Dask task per case on a Dask distributed cluster.
+
+    ``retries``: how often a case is tried again after its worker died (Dask's
+    ``allowed-failures``, set for a local cluster; an existing scheduler keeps its own
+    setting) and after an exception in the task (``Client.submit(retries=...)``).
+    """
+
+    def __init__(self, client, label: str, cluster=None, retries: int = 2, poll_s: float = 0.25):
+        self.client, self.label, self.cluster = client, label, cluster
+        self.retries, self.poll_s = retries, poll_s
+
+    @classmethod
+    def local(cls, workers: int | None = None, threads: int | None = None, retries: int = 2):
+        """A LocalCluster of ``workers`` processes, one case at a time each, every case
+        with ``threads`` Numba threads (``local_size``)."""
+        import dask
+        from distributed import Client, LocalCluster
+
+        workers, threads = local_size(workers, threads)
+        with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, env=worker_env(threads))
+        try:
+            client = Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
+        cores = machine_cores()
+        over = "" if workers * threads <= cores else ", more threads than cores"
+        label = (f"local Dask cluster: {workers} worker{'s' * (workers > 1)} x {threads} "
+                 f"Numba thread{'s' * (threads > 1)} ({cores} cores{over})")
+        return cls(client, label, cluster, retries)
+
+    @classmethod
+    def connect(cls, address: str | None = None, scheduler_file: str | None = None,
+                retries: int = 2, timeout: str = "10s"):
+        """A client of the existing scheduler at ``address`` (or in ``scheduler_file``)."""
+        from distributed import Client
+
+        try:
+            if scheduler_file:
+                client = Client(scheduler_file=scheduler_file, timeout=timeout)
+            else:
+                client = Client(address, timeout=timeout)
+        except (OSError, ValueError) as exc:  # TimeoutError is an OSError
+            where = scheduler_file or address
+            raise EngineError(f"cannot reach the Dask scheduler {where}: "
+                              f"{type(exc).__name__}: {exc}") from None
+        n = len(client.scheduler_info(n_workers=-1).get("workers", {}))
+        return cls(client, f"Dask scheduler {client.scheduler.address} ({n} workers now)",
+                   None, retries)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self):
+        with contextlib.suppress(Exception):
+            self.client.close()
+        if self.cluster is not None:
+            with contextlib.suppress(Exception):
+                self.cluster.close()
+
+    def _running(self, keys) -> int:
+        try:
+            processing = self.client.processing()
+        except Exception:
+            return 0
+        return sum(k in keys for ks in processing.values() for k in ks)
+
+    def run(self, fn: Callable[[dict], dict], todo: Iterable[tuple[str, dict]],
+            status: Callable[[int], None] | None = None) -> Iterator[tuple[str, dict | BaseException]]:
+        """Yield (case id, record) as cases finish; a case whose task failed (its workers
+        died ``retries`` + 1 times, or it raised) yields (case id, the exception)."""
+        from distributed import as_completed
+
+        futures = {}
+        for cid, case in todo:
+            # the key is the case id: two clients of one scheduler share the task
+            futures[self.client.submit(fn, case, key=f"sweep-case-{cid}",
+                                       retries=self.retries)] = cid
+        keys = {f.key for f in futures}
+        done = as_completed(futures)
+        try:
+            while not done.is_empty():
+                for fut in done.next_batch(block=False):
+                    cid = futures[fut]
+                    keys.discard(fut.key)
+                    if fut.status == "finished":
+                        yield cid, fut.result()
+                    elif fut.status == "error":
+                        yield cid, fut.exception()
+                    else:
+                        raise EngineError(f"case {cid} was {fut.status} on the cluster "
+                                          "(scheduler lost?)")
+                    fut.release()
+                if status:
+                    status(self._running(keys))
+                time.sleep(self.poll_s)
+        finally:
+            for fut in futures:
+                if fut.key in keys:
+                    fut.cancel()
