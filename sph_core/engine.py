@@ -130,6 +130,13 @@ class RecordStore:
                 os.unlink(tmp)
 
 
+def is_worker_death(exc: BaseException) -> bool:
+    """True for Dask's verdict on a case whose workers all died running it."""
+    from distributed import KilledWorker
+
+    return isinstance(exc, KilledWorker)
+
+
 class Serial:
     """Every case in this process, one after another."""
 
@@ -171,6 +178,23 @@ def local_size(workers: int | None = None, threads: int | None = None,
     return workers, threads
 
 
+def dask_setup(worker) -> None:
+    """Dask preload hook of a local cluster's workers: Ctrl-C in the terminal reaches
+    the whole process group, and the client alone handles it (it closes the cluster)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _quiet() -> None:
+    """Only errors from Dask's loggers from now on (a cluster closing on Ctrl-C)."""
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+
+
 def worker_env(threads: int) -> dict:
     """The environment of a worker process that runs cases with ``threads`` threads."""
     t = str(threads)
@@ -183,6 +207,9 @@ class DaskEngine:
     ``retries``: how often a case is tried again after its worker died (Dask's
     ``allowed-failures``, set for a local cluster; an existing scheduler keeps its own
     setting) and after an exception in the task (``Client.submit(retries=...)``).
+    A local cluster's workers take one case at a time (``worker-saturation`` 1) when
+    there are more cases than twice the threads (Dask queues only such "root" tasks
+    on the scheduler; fewer are all handed to workers at once).
     """
 
     def __init__(self, client, label: str, cluster=None, retries: int = 2, poll_s: float = 0.25):
@@ -197,9 +224,13 @@ class DaskEngine:
         from distributed import Client, LocalCluster
 
         workers, threads = local_size(workers, threads)
-        with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+        # one case per worker at a time (no case waits behind a busy worker, and a
+        # worker that dies takes only its own case with it)
+        with dask.config.set({"distributed.scheduler.allowed-failures": retries,
+                              "distributed.scheduler.worker-saturation": 1.0}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, env=worker_env(threads))
+                                   dashboard_address=":0", env=worker_env(threads),
+                                   preload=[__name__])
         try:
             client = Client(cluster)
         except BaseException:
@@ -213,15 +244,17 @@ class DaskEngine:
 
     @classmethod
     def connect(cls, address: str | None = None, scheduler_file: str | None = None,
-                retries: int = 2, timeout: str = "10s"):
-        """A client of the existing scheduler at ``address`` (or in ``scheduler_file``)."""
+                retries: int = 2, timeout: str | None = None):
+        """A client of the existing scheduler at ``address`` (or in ``scheduler_file``);
+        ``timeout``: Dask's ``distributed.comm.timeouts.connect`` unless given."""
         from distributed import Client
 
+        kw = {} if timeout is None else {"timeout": timeout}
         try:
             if scheduler_file:
-                client = Client(scheduler_file=scheduler_file, timeout=timeout)
+                client = Client(scheduler_file=scheduler_file, **kw)
             else:
-                client = Client(address, timeout=timeout)
+                client = Client(address, **kw)
         except (OSError, ValueError) as exc:  # TimeoutError is an OSError
             where = scheduler_file or address
             raise EngineError(f"cannot reach the Dask scheduler {where}: "
@@ -233,11 +266,17 @@ class DaskEngine:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        self.close(quiet=exc_type is KeyboardInterrupt)
         return False
 
-    def close(self):
+    def close(self, quiet: bool = False):
+        """Close the client (and the local cluster); ``quiet``: without the warnings of
+        the cases cut short."""
+        if quiet and self.cluster is not None:
+            _quiet()
+            with contextlib.suppress(Exception):
+                self.client.run(_quiet)
         with contextlib.suppress(Exception):
             self.client.close()
         if self.cluster is not None:
@@ -259,8 +298,9 @@ class DaskEngine:
 
         futures = {}
         for cid, case in todo:
-            # the key is the case id: two clients of one scheduler share the task
-            futures[self.client.submit(fn, case, key=f"sweep-case-{cid}",
+            # the key is the case id: two clients of one scheduler share the task; one
+            # task group for all cases, so that Dask queues them on the scheduler
+            futures[self.client.submit(fn, case, key=("sweep-case", cid),
                                        retries=self.retries)] = cid
         keys = {f.key for f in futures}
         done = as_completed(futures)
@@ -281,6 +321,4 @@ class DaskEngine:
                     status(self._running(keys))
                 time.sleep(self.poll_s)
         finally:
-            for fut in futures:
-                if fut.key in keys:
-                    fut.cancel()
+            futures.clear()  # releases the cases not run: the scheduler forgets them

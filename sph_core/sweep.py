@@ -309,14 +309,18 @@ def run_cases(todo: list[dict], out_dir: str, engine_=None, progress: bool | Non
     (default: ``engine.Serial()``), one task per case, and return every case's record in
     the order of ``todo``.  ``fn`` computes a record (default ``compute_case``).
 
-    The client writes each record as its task finishes; a task that failed (its worker
-    died every time, see ``engine.DaskEngine``) is recorded as a crashed case with
-    Dask's reason.  Raises ``engine.OutputError`` before any work if ``out_dir`` cannot
+    The client writes each record as its task finishes; a case that killed its worker on
+    every try (``KilledWorker``, see ``engine.DaskEngine``) is recorded as a crashed case
+    with Dask's reason; any other failure of a task is the cluster's (a worker that
+    cannot import the code, ...): ``engine.EngineError``, nothing recorded.  Raises ``engine.OutputError`` before any work if ``out_dir`` cannot
     be written, ``engine.EngineError`` if a worker runs other code.
     """
     from tqdm import tqdm
 
-    fn = fn or compute_case
+    if fn is None:  # through the importable module, not __main__ (python -m): workers import it
+        from sph_core import sweep as module
+
+        fn = module.compute_case
     engine_ = engine_ or engine.Serial()
     store = engine.RecordStore(out_dir)
     ids = [case_id(c) for c in todo]
@@ -343,6 +347,9 @@ def run_cases(todo: list[dict], out_dir: str, engine_=None, progress: bool | Non
     try:
         for cid, result in results:
             if isinstance(result, BaseException):
+                if not engine.is_worker_death(result):  # the cluster's fault, not the case's
+                    raise engine.EngineError(f"case {cid} failed on the cluster: "
+                                             f"{type(result).__name__}: {result}".strip())
                 rec = failure_record(dict(zip(ids, todo))[cid],
                                      f"{type(result).__name__}: {result}")
             else:

@@ -1,0 +1,245 @@
+"""Sweeps on Dask distributed: the same records as in-process, on a local cluster and on
+a scheduler and worker started as processes; worker deaths and Ctrl-C.
+
+Loopback addresses only; every wait is bounded; every process and cluster started here
+is stopped by a finalizer, also when a test fails.
+"""
+import functools
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import cloudpickle
+import pytest
+
+import sweep_faults
+from sph_core import engine, sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+# same-process results, field by field (the cost is a wall time, the worker differs)
+COMPARED = ("id", "case", "code_version", "status", "error", "metrics", "reason", "steps",
+            "t_sim", "dt_mean", "diverged_at_step", "error_message", "scene",
+            "predicted_dt_bounds")
+# one Numba thread per process here: no spinning threads on the shared 2-core machine
+ENV = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT / "tests"))
+
+
+def quick_cases():
+    """The quick stiffness sweep (still tank and thesis cube, ok and diverged) and the
+    quick dam break (a front series)."""
+    return sweep.cases("stiffness", quick=True) + [
+        c for c in sweep.cases("accuracy", quick=True) if c["scene"] == "dam-break"]
+
+
+def records(folder):
+    """{id: record} of every record file; fails on a truncated one."""
+    return {p.stem: json.loads(p.read_text()) for p in Path(folder).glob("*.json")}
+
+
+def as_json(recs):
+    """Records as they read back from JSON (tuples become lists)."""
+    return json.loads(json.dumps({r["id"]: r for r in recs}))
+
+
+@pytest.fixture
+def one_numba_thread():
+    """In-process cases on one Numba thread, like the workers (the results do not depend
+    on it; spinning threads on a loaded 2-core machine do slow them down)."""
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(before)
+
+
+def wait_for(predicate, timeout, what):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def stop(proc, timeout=15):
+    """SIGTERM, then SIGKILL, the whole session of ``proc``."""
+    if proc.poll() is None:
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                proc.wait(timeout)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+
+
+@pytest.fixture(scope="module")
+def local_cluster():
+    """A 2-worker local cluster (one Numba thread each); one retry after a worker death."""
+    cloudpickle.register_pickle_by_value(sweep_faults)  # workers need not import tests/
+    eng = engine.DaskEngine.local(workers=2, threads=1, retries=1)
+    yield eng
+    eng.close()
+    cloudpickle.unregister_pickle_by_value(sweep_faults)
+
+
+def test_local_cluster_gives_the_serial_records(tmp_path, local_cluster, one_numba_thread):
+    todo = quick_cases()
+    serial = sweep.run_cases(todo, str(tmp_path / "serial"), engine.Serial(), progress=False)
+    dist = sweep.run_cases(todo, str(tmp_path / "dask"), local_cluster, progress=False)
+    assert [r["id"] for r in dist] == [r["id"] for r in serial] == [sweep.case_id(c) for c in todo]
+    assert {r["status"] for r in serial} == {"ok", "diverged"}
+    for a, b in zip(serial, dist):  # the drivers are deterministic: equal to the bit
+        for key in COMPARED:
+            assert json.dumps(a.get(key)) == json.dumps(b.get(key)), (a["id"], key)
+    assert all(r["worker"]["address"] is None for r in serial)
+    workers = {r["worker"]["address"] for r in dist}
+    assert workers <= set(local_cluster.client.scheduler_info(n_workers=-1)["workers"])
+    assert all(r["worker"]["host"] and r["worker"]["pid"] != os.getpid() for r in dist)
+    assert records(tmp_path / "dask") == as_json(dist)
+
+
+def test_a_killed_worker_retries_its_case_and_a_poisoned_case_is_recorded_failed(
+        tmp_path, local_cluster):
+    todo = sweep.cases("stiffness", quick=True)
+    poison = sweep._case("test", "hydrostatic", "numba-parallel", 0.1, n=100,
+                         **{sweep_faults.POISON: True})
+    marks = tmp_path / "started"
+    marks.mkdir()
+    fn = functools.partial(sweep_faults.announced, folder=str(marks), sleep=1.0)
+    out = tmp_path / "records"
+    result = {}
+
+    def run():
+        try:
+            result["records"] = sweep.run_cases(todo + [poison], str(out), local_cluster,
+                                                progress=False, fn=fn)
+        except BaseException as exc:  # reported by the test thread
+            result["error"] = exc
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    victim_id = sweep.case_id(todo[0])
+    mark = wait_for(lambda: list(marks.glob(f"{victim_id}.*.started")), 120,
+                    "the first case to start")[0]
+    pid = int(mark.read_text())
+    assert pid != os.getpid()
+    os.kill(pid, signal.SIGKILL)  # the worker dies in the middle of the case
+    thread.join(180)
+    assert not thread.is_alive(), "the sweep did not finish"
+    assert "error" not in result, result.get("error")
+    recs = {r["id"]: r for r in result["records"]}
+    assert len(recs) == len(todo) + 1
+    assert records(out) == as_json(recs.values())  # every record once, none truncated
+    victim = recs[victim_id]
+    assert victim["status"] == "ok" and victim["worker"]["pid"] != pid
+    assert len(list(marks.glob(f"{victim_id}.*.started"))) == 2  # killed once, run again
+    failed = recs[sweep.case_id(poison)]
+    assert failed["status"] == "crashed" and failed["error_message"].startswith("KilledWorker")
+    assert len(list(marks.glob(f"{sweep.case_id(poison)}.*.started"))) == 2  # 1 + 1 retry
+    assert {r["status"] for r in recs.values() if r["id"] != failed["id"]} == {"ok", "diverged"}
+    assert not list(out.glob(".*")) and not list(out.glob("*.bad"))
+
+
+@pytest.fixture
+def scheduler_and_worker(tmp_path):
+    """``dask scheduler`` and one ``dask worker`` as processes on 127.0.0.1."""
+    dask = str(Path(PY).with_name("dask"))
+    info = tmp_path / "scheduler.json"
+    procs = []
+    try:
+        procs.append(subprocess.Popen(
+            [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+             "--scheduler-file", str(info)], env=ENV, start_new_session=True,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        wait_for(lambda: info.exists() and info.stat().st_size, 60, "the scheduler file")
+        address = json.loads(info.read_text())["address"]
+        procs.append(subprocess.Popen(
+            [dask, "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+             "--no-dashboard"], env=ENV, start_new_session=True,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        yield address
+    finally:
+        for p in reversed(procs):
+            stop(p)
+
+
+def test_a_sweep_on_an_existing_scheduler_writes_every_record(tmp_path, scheduler_and_worker):
+    out = tmp_path / "records"
+    run = subprocess.run([PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out", str(out),
+                          "--scheduler", scheduler_and_worker], cwd=ROOT, env=ENV,
+                         capture_output=True, text=True, timeout=240)
+    assert run.returncode == 0, run.stderr
+    assert f"Dask scheduler {scheduler_and_worker}" in run.stdout
+    recs = records(out)
+    assert set(recs) == {sweep.case_id(c) for c in sweep.cases("stiffness", quick=True)}
+    assert {r["status"] for r in recs.values()} == {"ok", "diverged"}
+    addresses = {r["worker"]["address"] for r in recs.values()}
+    assert len(addresses) == 1 and addresses.pop().startswith("tcp://127.0.0.1:")
+
+
+def test_no_scheduler_is_one_line_and_exit_1(tmp_path):
+    run = subprocess.run([PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out",
+                          str(tmp_path), "--scheduler", "tcp://127.0.0.1:9"], cwd=ROOT,
+                         env=dict(ENV, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="2s"),
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1
+    assert run.stderr.count("\n") == 1 and "tcp://127.0.0.1:9" in run.stderr
+    assert "Traceback" not in run.stderr and not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("where", [["--serial"], ["--workers", "2", "--threads", "1"]])
+def test_ctrl_c_keeps_finished_records_and_a_rerun_resumes(tmp_path, where):
+    """Ctrl-C in a terminal: SIGINT to the whole process group (a local cluster's
+    workers included)."""
+    out, marks = tmp_path / "records", tmp_path / "started"
+    marks.mkdir()
+    env = dict(ENV, SWEEP_FAULTS_DIR=str(marks), SWEEP_FAULTS_SLEEP="1.0")
+    proc = subprocess.Popen([PY, str(ROOT / "tests" / "sweep_faults.py"), "stiffness", "--quick",
+                             "--out", str(out), *where], cwd=ROOT, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        wait_for(lambda: list(out.glob("*.json")), 120, "the first record")
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        stop(proc)
+    assert proc.returncode == 130, stderr
+    assert stderr.count("\n") == 1 and stderr.startswith("sweep: interrupted"), stderr
+    kept = records(out)
+    assert 1 <= len(kept) < 4  # finished ones kept, complete; the sweep did not finish
+    assert not list(out.glob(".*"))
+    stamps = {p.name: p.stat().st_mtime_ns for p in out.glob("*.json")}
+    rerun = subprocess.run([PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out",
+                            str(out), "--serial"], cwd=ROOT, env=ENV, capture_output=True,
+                           text=True, timeout=240)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"{len(kept)} recorded before" in rerun.stdout
+    assert len(records(out)) == 4
+    assert {n: (out / n).stat().st_mtime_ns for n in stamps} == stamps  # kept, not rerun
+
+
+def test_the_report_reads_serial_and_distributed_records_together(tmp_path, local_cluster,
+                                                                  one_numba_thread):
+    from analysis.accuracy import load_sweeps
+
+    todo = sweep.cases("stiffness", quick=True)
+    sweep.run_cases(todo[:2], str(tmp_path), engine.Serial(), progress=False)
+    sweep.run_cases(todo, str(tmp_path), local_cluster, progress=False)
+    df, problems = load_sweeps(tmp_path)
+    assert problems == [] and len(df) == 4
+    by_id = {r["id"]: r for r in records(tmp_path).values()}
+    assert sum(by_id[sweep.case_id(c)]["worker"]["address"] is None for c in todo) == 2
+    assert set(df["status"]) == {"ok", "diverged"} and df["machine"].notna().all()
