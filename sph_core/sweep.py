@@ -311,9 +311,10 @@ def run_cases(todo: list[dict], out_dir: str, engine_=None, progress: bool | Non
 
     The client writes each record as its task finishes; a case that killed its worker on
     every try (``KilledWorker``, see ``engine.DaskEngine``) is recorded as a crashed case
-    with Dask's reason; any other failure of a task is the cluster's (a worker that
-    cannot import the code, ...): ``engine.EngineError``, nothing recorded.  Raises ``engine.OutputError`` before any work if ``out_dir`` cannot
-    be written, ``engine.EngineError`` if a worker runs other code.
+    with Dask's reason.  Raises ``engine.OutputError`` before any work if ``out_dir``
+    cannot be written; ``engine.EngineError``, with nothing recorded for the case, if a
+    task fails otherwise (the cluster's fault, e.g. a worker that cannot import the
+    code) or a worker runs other code.
     """
     from tqdm import tqdm
 
@@ -338,7 +339,7 @@ def run_cases(todo: list[dict], out_dir: str, engine_=None, progress: bool | Non
     bar = tqdm(total=len(records) + len(pending), initial=len(records), desc=desc, unit="case",
                file=sys.stderr, disable=None if progress is None else not progress)
 
-    def show(n_running):
+    def show(n_running):  # the engine reports how many cases run now
         running[0] = n_running
         bar.set_postfix_str(f"running {n_running}, failed {counts['crashed']}, "
                             f"diverged {counts['diverged']}, ok {counts['ok']}", refresh=True)
@@ -412,7 +413,6 @@ def main(argv=None) -> int:
         p.error("--retries must be >= 0")
     names = list(dict.fromkeys(args.name))
     todo = [c for name in names for c in cases(name, args.quick)]
-    done_before = written = 0
     t0 = time.perf_counter()
     try:
         engine.RecordStore(args.out)  # an unwritable --out is found before any work

@@ -47,3 +47,100 @@ def test_a_record_of_other_code_is_not_taken_for_a_finished_case(tmp_path, monke
     first = sweep.run_case(case, str(tmp_path))
     monkeypatch.setattr(sweep, "code_version", lambda: "another-version")
     assert sweep.case_id(case) != first["id"]  # a rerun with changed code runs it again
+
+
+# --- records that cannot be read, unwritable outputs, temporary files -----------------
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sph_core import engine
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 0.05}
+
+
+def test_an_unreadable_record_is_named_moved_aside_and_its_case_rerun(tmp_path, capsys):
+    todo = [dict(QUICK, params={"n": 100}), dict(QUICK, params={"n": 125}),
+            dict(QUICK, params={"n": 216})]
+    first = sweep.run_cases(todo, str(tmp_path), progress=False)
+    truncated, empty, kept = (tmp_path / f"{r['id']}.json" for r in first)
+    truncated.write_text(truncated.read_text()[:40])
+    empty.write_text("{}")
+    stamp = kept.stat().st_mtime_ns
+    capsys.readouterr()
+    again = sweep.run_cases(todo, str(tmp_path), progress=False)
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 2
+    assert str(truncated) in lines[0] and "JSONDecodeError" in lines[0]
+    assert str(empty) in lines[1] and "'id'" in lines[1]
+    for path, rec in ((truncated, again[0]), (empty, again[1])):
+        assert Path(f"{path}.bad").exists()
+        assert json.loads(path.read_text())["status"] == rec["status"] == "ok"
+    assert kept.stat().st_mtime_ns == stamp  # the readable one was not rerun
+    assert sorted(p.name for p in tmp_path.glob("*.json")) == sorted(
+        f"{r['id']}.json" for r in first)  # .bad files are not records
+
+
+@pytest.mark.parametrize("problem", ["a file in the path", "a read-only folder"])
+def test_an_unwritable_out_is_one_line_and_exit_2_before_any_work(tmp_path, problem):
+    if problem == "a file in the path":
+        (tmp_path / "file").write_text("")
+        out = tmp_path / "file" / "sweeps"
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root writes into a read-only folder")
+        out = tmp_path / "ro"
+        out.mkdir()
+        out.chmod(0o500)
+    run = subprocess.run([sys.executable, "-m", "sph_core.sweep", "stiffness", "--quick",
+                          "--out", str(out)], cwd=ROOT, capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.count("\n") == 1 and str(out) in run.stderr and "Traceback" not in run.stderr
+    assert run.stdout == ""  # no cluster started, no case run
+
+
+def test_an_unwritable_out_runs_no_case(tmp_path, monkeypatch):
+    def must_not_run(case):
+        raise AssertionError("a case ran")
+
+    monkeypatch.setattr(sweep, "compute_case", must_not_run)
+    (tmp_path / "file").write_text("")
+    with pytest.raises(engine.OutputError, match="file"):
+        sweep.run_cases([dict(QUICK, params={"n": 100})], str(tmp_path / "file" / "x"),
+                        progress=False)
+    assert sweep.main(["stiffness", "--quick", "--serial", "--out",
+                       str(tmp_path / "file" / "x")]) == 2
+
+
+def test_records_are_written_through_hidden_temporary_files_with_the_umask_mode(
+        tmp_path, monkeypatch):
+    store = engine.RecordStore(str(tmp_path))
+    seen = []
+    real_link = os.link
+
+    def link(src, dst):
+        seen.append((os.path.basename(src), sorted(p.name for p in tmp_path.glob("*.json"))))
+        return real_link(src, dst)
+
+    monkeypatch.setattr(engine.os, "link", link)
+    old = os.umask(0o027)
+    try:
+        store = engine.RecordStore(str(tmp_path))
+        rec = {"id": "test-1", "case": {}, "status": "ok", "error": 1.0}
+        assert store.write(rec)
+    finally:
+        os.umask(old)
+    (tmp_name, visible), = seen
+    assert tmp_name.startswith(".test-1.json.tmp-") and visible == []  # hidden, not *.json
+    assert os.stat(tmp_path / "test-1.json").st_mode & 0o777 == 0o640
+    assert [p.name for p in tmp_path.iterdir()] == ["test-1.json"]  # no temporary file left
+    assert not store.write(dict(rec, error=2.0))  # written once: the first record stays
+    assert json.loads((tmp_path / "test-1.json").read_text())["error"] == 1.0
+    with pytest.raises(TypeError):  # a failed write leaves nothing behind
+        store.write({"id": "test-2", "case": {}, "status": "ok", "error": object()})
+    assert [p.name for p in tmp_path.iterdir()] == ["test-1.json"]
