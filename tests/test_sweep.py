@@ -144,3 +144,26 @@ def test_records_are_written_through_hidden_temporary_files_with_the_umask_mode(
     with pytest.raises(TypeError):  # a failed write leaves nothing behind
         store.write({"id": "test-2", "case": {}, "status": "ok", "error": object()})
     assert [p.name for p in tmp_path.iterdir()] == ["test-1.json"]
+
+
+def test_the_large_sweep_covers_the_sizes_a_cluster_affords():
+    large = sweep.cases("large")
+    db = [c for c in large if c["scene"] == "dam-break"]
+    hs = [c for c in large if c["scene"] == "hydrostatic"]
+    assert len(large) == len(db) + len(hs) == len({sweep.case_id(c) for c in large})
+    assert max(c["params"]["resolution"] for c in db) >= 32
+    assert max(c["params"]["n"] for c in hs) >= 27000
+    # every candidate at every size of its scene
+    for scene, group in (("dam-break", db), ("hydrostatic", hs)):
+        n_candidates = sum(s == scene for s, _, _ in sweep.LARGE_CANDIDATES)
+        assert len(group) == n_candidates * len(sweep.LARGE_SIZES[scene][1])
+    assert {c["scene"] for c in sweep.cases("large", quick=True)} == {"dam-break", "hydrostatic"}
+
+
+def test_a_local_cluster_is_sized_workers_times_threads_to_the_cores():
+    assert engine.local_size(cores=8) == (8, 1)
+    assert engine.local_size(threads=4, cores=8) == (2, 4)
+    assert engine.local_size(workers=3, cores=8) == (3, 2)
+    assert engine.local_size(workers=4, threads=4, cores=8) == (4, 4)  # as told
+    assert engine.local_size(threads=16, cores=8) == (1, 16)
+    assert engine.worker_env(2)["NUMBA_NUM_THREADS"] == "2"
