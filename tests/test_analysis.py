@@ -106,7 +106,7 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path):
     from sph_core import sweep
 
     sweeps = tmp_path / "sweeps"
-    for name in sweep.SWEEPS:
+    for name in ("stability", "stiffness", "accuracy"):  # the study the report is about
         sweep.run_sweep(name, str(sweeps), quick=True, progress=False)
     df, problems = accuracy.load_sweeps(sweeps)
     assert problems == [] and len(df) == 2 + 4 + 3
