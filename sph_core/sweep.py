@@ -441,4 +441,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run as the importable module, not as __main__: case ids and code versions are then
+    # the same here and on the workers, which import sph_core.sweep
+    from sph_core import sweep as _module
+
+    sys.exit(_module.main())
