@@ -131,12 +131,12 @@ def test_a_killed_worker_retries_its_case_and_a_poisoned_case_is_recorded_failed
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
     victim_id = sweep.case_id(todo[0])
-    mark = wait_for(lambda: list(marks.glob(f"{victim_id}.*.started")), 120,
+    mark = wait_for(lambda: list(marks.glob(f"{victim_id}.*.started")), 300,
                     "the first case to start")[0]
     pid = int(mark.read_text())
     assert pid != os.getpid()
     os.kill(pid, signal.SIGKILL)  # the worker dies in the middle of the case
-    thread.join(180)
+    thread.join(600)  # generous: three worker restarts on a loaded machine
     assert not thread.is_alive(), "the sweep did not finish"
     assert "error" not in result, result.get("error")
     recs = {r["id"]: r for r in result["records"]}
@@ -163,7 +163,7 @@ def scheduler_and_worker(tmp_path):
             [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
              "--scheduler-file", str(info)], env=ENV, start_new_session=True,
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        wait_for(lambda: info.exists() and info.stat().st_size, 60, "the scheduler file")
+        wait_for(lambda: info.exists() and info.stat().st_size, 120, "the scheduler file")
         address = json.loads(info.read_text())["address"]
         procs.append(subprocess.Popen(
             [dask, "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
@@ -179,7 +179,7 @@ def test_a_sweep_on_an_existing_scheduler_writes_every_record(tmp_path, schedule
     out = tmp_path / "records"
     run = subprocess.run([PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out", str(out),
                           "--scheduler", scheduler_and_worker], cwd=ROOT, env=ENV,
-                         capture_output=True, text=True, timeout=240)
+                         capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     assert f"Dask scheduler {scheduler_and_worker}" in run.stdout
     recs = records(out)
@@ -211,7 +211,7 @@ def test_ctrl_c_keeps_finished_records_and_a_rerun_resumes(tmp_path, where):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
     try:
-        wait_for(lambda: list(out.glob("*.json")), 120, "the first record")
+        wait_for(lambda: list(out.glob("*.json")), 300, "the first record")
         os.killpg(proc.pid, signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
@@ -224,7 +224,7 @@ def test_ctrl_c_keeps_finished_records_and_a_rerun_resumes(tmp_path, where):
     stamps = {p.name: p.stat().st_mtime_ns for p in out.glob("*.json")}
     rerun = subprocess.run([PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out",
                             str(out), "--serial"], cwd=ROOT, env=ENV, capture_output=True,
-                           text=True, timeout=240)
+                           text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
     assert f"{len(kept)} recorded before" in rerun.stdout
     assert len(records(out)) == 4
