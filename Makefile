@@ -14,7 +14,7 @@ RESULTS := .asv/results
 
 SWEEPS  := results/sweeps
 
-.PHONY: venv test bench bench-quick bench-machine report sweep sweep-quick sweep-large clean
+.PHONY: venv test bench bench-quick bench-machine report sweep sweep-quick sweep-large rung-costs clean
 
 venv: $(STAMP)
 
@@ -51,15 +51,20 @@ SWEEP_ARGS ?=
 SWEEPS_LARGE := results/sweeps-large
 
 sweep: $(STAMP)
-	$(BIN)/python -m sph_core.sweep stability stiffness accuracy --out $(SWEEPS) $(SWEEP_ARGS)
+	$(BIN)/python -m sph_core.sweep stability stiffness accuracy ladder --out $(SWEEPS) $(SWEEP_ARGS)
 
 sweep-quick: $(STAMP)
-	$(BIN)/python -m sph_core.sweep stability stiffness accuracy --quick --out $(SWEEPS)-quick $(SWEEP_ARGS)
+	$(BIN)/python -m sph_core.sweep stability stiffness accuracy ladder --quick --out $(SWEEPS)-quick $(SWEEP_ARGS)
 
 # The cheapest model candidates at the dam break's finest resolutions and the largest
 # still tanks (sph_core.sweep.LARGE_CANDIDATES, LARGE_SIZES): meant for a cluster.
 sweep-large: $(STAMP)
 	$(BIN)/python -m sph_core.sweep large --out $(SWEEPS_LARGE) $(SWEEP_ARGS)
+
+# The price of each model rung: ms per step at 75,000 particles (numba-parallel, linear
+# hash, f32), every option alone on the thesis model, in one run; the report reads it.
+rung-costs: $(STAMP)
+	$(BIN)/python -m sph_core.rungs --n 75000 --out results/rung_costs.json
 
 # The main job: asv results -> reports/ (README.md, PNG, CSV). From stored results only;
 # with no results at all it first runs the quick benchmark, and says so.

@@ -154,9 +154,6 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
     if quick:
         hydro, dam = hydro[:1] + hydro[8:9], dam[:2]
     out = [("hydrostatic", label, {"n": 1000}, params) for label, params in hydro]
-    if not quick:
-        out += [("hydrostatic", label + ", N = 8000", {"n": 8000}, params)
-                for label, params in (hydro[0], hydro[8])]
     res = [6] if quick else [12]
     out += [("dam-break", label, {"resolution": r}, params) for label, params in dam for r in res]
     return out

@@ -220,7 +220,7 @@ def _case(sweep, scene, driver, t_end, **params):
     return {"sweep": sweep, "scene": scene, "driver": driver, "t_end": t_end, "params": params}
 
 
-SWEEPS = ("stability", "stiffness", "accuracy", "large")
+SWEEPS = ("stability", "stiffness", "accuracy", "ladder", "large")
 
 # The large study (``make sweep-large``): the cheapest model candidates at sizes a cluster
 # makes affordable.  One entry per candidate (scene, driver, model options); a new rung of
@@ -230,6 +230,8 @@ LARGE_CANDIDATES = [
     ("dam-break", "numba-parallel", {"spacing_factor": 1 / 1.3}),  # h/dx = 1.3
     ("hydrostatic", "numba-parallel", {"spacing_factor": 0.5}),  # h/dx = 2, linear EOS
     ("hydrostatic", "numba-parallel", {"spacing_factor": 0.5, "eos": "clamped"}),
+    # the tank's default model (continuity + Fourtakas, Wendland C2 at h/dx = 3)
+    ("hydrostatic", "numba-parallel", {"model": "default"}),
 ]
 # scene -> (size parameter, sizes, simulated seconds); quick: the smoke-test variant
 LARGE_SIZES = {"dam-break": ("resolution", (16, 24, 32, 40), 0.17),
@@ -244,8 +246,23 @@ def large_cases(quick: bool = False) -> list[dict]:
     out = []
     for scene, driver, options in LARGE_CANDIDATES:
         param, values, t_end = sizes[scene]
-        out += [_case("large", scene, driver, t_end, **{param: v}, **options) for v in values]
+        if options.get("model") == "default":  # the scene's own default model, unpinned
+            out += [_case("large", scene, driver, t_end, **{param: v}) for v in values]
+            continue
+        out += _pin_tank([_case("large", scene, driver, t_end, **{param: v}, **options)
+                          for v in values])
     return out
+
+
+def _pin_tank(todo: list[dict]) -> list[dict]:
+    """The still-tank cases of the stability, stiffness, accuracy and large sweeps study the
+    ladder's foot (summation density, Müller kernel, mirror walls, gravity ramp, fixed dt:
+    ``rungs.HYDRO_FOOT``), whatever the scene's default model is; their own parameters
+    (h/dx, k, dt, EOS, walls, ...) on top."""
+    from .rungs import HYDRO_FOOT
+
+    return [{**c, "params": {**HYDRO_FOOT, **c["params"]}} if c["scene"] == "hydrostatic" else c
+            for c in todo]
 
 
 def cases(name: str, quick: bool = False) -> list[dict]:
@@ -257,12 +274,22 @@ def cases(name: str, quick: bool = False) -> list[dict]:
         cube: how much stiffness buys how little compression before the run fails.
     accuracy: the validation scenes and the thesis cube over resolution, h/dx,
         precision, dt policy, EOS, wall model and driver.
+    ladder: the model ladder on the validation scenes (``rungs.ladder_cases``).
     large: the cheapest model candidates (``LARGE_CANDIDATES``) at the dam break's
         finest resolutions and the largest still tanks.
+    The still-tank cases other than the ladder's study the ladder's foot (:func:`_pin_tank`).
     """
-    par = "numba-parallel"
     if name == "large":
         return large_cases(quick)
+    if name == "ladder":
+        from .rungs import ladder_cases
+
+        return ladder_cases(quick)
+    return _pin_tank(_study_cases(name, quick))
+
+
+def _study_cases(name: str, quick: bool) -> list[dict]:
+    par = "numba-parallel"
     if name == "stability":
         # (dt, k): still water in the hydrostatic tank (h = 1 m, h/dx = 2), 1.5 s
         dts = [0.0025, 0.005, 0.01, 0.02, 0.04] if not quick else [0.005, 0.02]
