@@ -35,9 +35,8 @@ class Criteria:
     rho_mean_max: float = 1.5
     rho_mean_min: float = 0.5
     min_distance: float = 0.25  # clustering: nearest-neighbour distance below this x spacing
-    # ... for more than this fraction of the particles.  Measured on the dam break at
-    # resolution 12 up to T = 3: the default (Spiky, clamped EOS) reaches ~5 % (surface
-    # clumping), the Poly6-gradient pressure ~10 %: 20 % flags only a collapse.
+    # ... for more than this fraction of the particles: set above the surface clumping of
+    # a healthy flow, so it flags only a collapse
     cluster_fraction: float = 0.20
 
 
@@ -101,10 +100,9 @@ class Monitor:
     ``ke_growth`` times its smallest value since then *and* ``ke_fraction`` of the
     column's potential energy (N m g times the mean height above the floor): the
     second condition keeps a tank that has settled to almost nothing, or a soft one
-    still swinging gently (measured: k = 1e3, 0.35 %), from tripping on a ratio of two
-    small energies.  Momentum: ``|P - P0|`` above ``momentum_tol``
-    times N m c (c = sqrt(k)), P0 that of ``initial`` (default the scene's initial
-    state).
+    still swinging gently, from tripping on a ratio of two small energies.  Momentum:
+    ``|P - P0|`` above ``momentum_tol`` times N m c (c = sqrt(k)), P0 that of
+    ``initial`` (default the scene's initial state).
     """
 
     def __init__(self, scene: Scene, still: bool = False, settle_s: float = 1.0,

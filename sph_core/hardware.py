@@ -62,8 +62,8 @@ def numba_threads() -> dict:
 
 
 def taichi_backends() -> dict:
-    """Which Taichi GPU backends start here and on what (each probed in a subprocess,
-    ~1-2 s): per arch ``starts``, ``reason``, ``device`` (the probed record of the
+    """Which Taichi GPU backends start here and on what (each probed in a subprocess):
+    per arch ``starts``, ``reason``, ``device`` (the probed record of the
     device Taichi picked), ``label`` and ``is_gpu`` (see :mod:`sph_core.devices`)."""
     from . import devices
 

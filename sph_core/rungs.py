@@ -3,7 +3,7 @@ registry on top of the thesis model, measured in one run (``make rung-costs``).
 
 ``python -m sph_core.rungs [--n 75000] [--steps 100] [--warmup 20] --out FILE.json``
 times numba-parallel (linear hash, f32) on the thesis cube at spacing 0.5 h (about 30
-neighbours, the validation scenes' h/dx = 2), for the thesis model, every single option
+neighbours, h/dx = 2), for the thesis model, every single option
 (with what it needs: continuity density under a diffusion option), and the default
 models of the validation scenes; the thesis model is timed first and last, so drift
 during the run shows.  Records carry the protocol's samples' statistics, the model and

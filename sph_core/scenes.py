@@ -125,12 +125,11 @@ def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
     the tank is 6a long and 3a high.  Spacing a / resolution, h = spacing /
     spacing_factor.  Defaults differ from the thesis cube where the scene needs it:
     spacing_factor 0.5 (h = 2 spacings, ~30 neighbours); ``eos="clamped"``
-    (with the linear EOS the kernel deficit at the walls and the free surface
-    gives tensions of up to 7e4 m/s^2 at the column's corners in the first step,
-    and the column bursts); k such that c = 10 sqrt(2 g 2a) (~1 % compression at
-    the collapse speed); mu = 0.1 Pa s; adaptive time step (the fixed 0.005 s is
-    ~100 times the CFL bound at this h); mirror walls (with collisions only, the
-    under-dense bed layer spurts ahead and the front error grows with resolution).
+    (p >= 0: with the linear EOS the kernel deficit at the walls and the free
+    surface puts the column's corners in tension); k such that
+    c = 10 sqrt(2 g 2a) (compression (v/c)^2 ~ 1 % at the collapse speed);
+    mu = 0.1 Pa s; adaptive time step (the fixed 0.005 s is far above the CFL
+    bound at this h); mirror walls (ghost particles, ``boundary="mirror"``).
     ``n`` follows from the resolution (resolution * 2 resolution * slab) and may not
     be given.
     """
