@@ -93,6 +93,9 @@ def _add_model_args(p):
     for name, par in model.PARAMS.items():
         p.add_argument(par.cli, type=_number(float, par.low, False, "a number"), dest=name,
                        help=f"{par.help}, in [{par.low:g}, {par.high:g}] (default {par.default:g})")
+    p.add_argument("--preset", choices=list(model.PRESETS), metavar="NAME",
+                   help=f"a named model ({', '.join(model.PRESETS)}: Müller et al. 2003 as the "
+                   "thesis ran it); the options above override it")
 
 
 def _scene_from(args):
@@ -101,7 +104,8 @@ def _scene_from(args):
 
     keys = ("dt", "seed", "precision", "hash", "k", "dt_mode", "spacing_factor",
             *model.CONCEPTS, *model.PARAMS)
-    overrides = {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+    overrides = dict(model.PRESETS[args.preset]) if getattr(args, "preset", None) else {}
+    overrides.update({k: getattr(args, k) for k in keys if getattr(args, k, None) is not None})
     if args.scene == "dam-break":
         if args.n is not None:
             raise UsageError("--n: dam-break takes --resolution (the count follows from it)")

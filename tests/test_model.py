@@ -188,3 +188,37 @@ def test_every_option_matches_the_reference_in_every_driver(choice, driver):
     assert rel_err(s.x, xr) < 1e-9 and rel_err(s.v, vr) < 1e-9
     rho_r = rho_new if scene.density == "continuity" else reference.density(xr, scene)[0]
     assert rel_err(s.rho, rho_r) < 1e-9
+
+
+def test_models_command_lists_every_concept_option_and_scene_default(capsys):
+    import json
+
+    from sph_core.cli import main
+
+    assert main(["models", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    concepts = {r["concept"]: r for r in rows if "concept" in r}
+    assert set(concepts) == set(model.CONCEPTS)
+    for name, c in model.CONCEPTS.items():
+        assert [o["name"] for o in concepts[name]["options"]] == list(c.options)
+        assert all(o["description"] for o in concepts[name]["options"])
+    assert concepts["density"]["defaults"]["hydrostatic"] == "continuity"
+    assert concepts["kernel"]["defaults"]["thesis-cube"] == "muller"
+    assert {r["parameter"] for r in rows if "parameter" in r} == set(model.PARAMS)
+
+
+def test_cli_model_options_come_from_the_registry(tmp_path):
+    from sph_core.cli import main
+
+    out = tmp_path / "s.npz"
+    assert main(["run", "--driver", "numba-serial", "--n", "64", "--steps", "1", "--kernel",
+                 "wendland-c2", "--viscosity", "artificial", "--alpha", "0.05",
+                 "--out", str(out)]) == 0
+    scene = __import__("json").loads(str(np.load(out)["scene"]))
+    assert (scene["kernel"], scene["viscosity"], scene["alpha"]) == ("wendland-c2", "artificial", 0.05)
+    assert main(["run", "--driver", "numba-serial", "--scene", "hydrostatic", "--n", "1000",
+                 "--preset", "thesis", "--steps", "1", "--out", str(out)]) == 0
+    scene = __import__("json").loads(str(np.load(out)["scene"]))
+    assert all(scene[k] == c.default for k, c in model.CONCEPTS.items())
+    assert main(["run", "--driver", "numba-serial", "--n", "64", "--steps", "1",
+                 "--kernel", "gauss", "--out", str(out)]) == 2
