@@ -25,7 +25,7 @@ import os
 import sys
 import tempfile
 import time
-from typing import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 
 STATUSES = ("ok", "diverged", "crashed")
 

@@ -12,6 +12,16 @@ import hashlib
 import types
 
 
+def _canon(c) -> str:
+    """repr with sets in sorted order (a frozenset's order follows the string hash seed,
+    which differs from process to process)."""
+    if isinstance(c, (frozenset, set)):
+        return "{" + ",".join(sorted(_canon(x) for x in c)) + "}"
+    if isinstance(c, tuple):
+        return "(" + ",".join(_canon(x) for x in c) + ")"
+    return repr(c)
+
+
 def _code(co: types.CodeType, out) -> None:
     out.update(co.co_code)
     for i, c in enumerate(co.co_consts):
@@ -20,7 +30,7 @@ def _code(co: types.CodeType, out) -> None:
         elif i == 0 and isinstance(c, str) and _has_docstring(co):
             continue  # the docstring
         else:
-            out.update(repr(c).encode())
+            out.update(_canon(c).encode())
     out.update(repr((co.co_names, co.co_varnames, co.co_freevars, co.co_argcount)).encode())
 
 
@@ -45,8 +55,12 @@ def _value(v, out, seen) -> None:
         for name in sorted(vars(v)):
             if not name.startswith("__"):
                 _value(vars(v)[name], out, seen)
-    elif isinstance(v, (int, float, str, bytes, bool, tuple, frozenset, type(None))):
-        out.update(repr(v).encode())
+    elif isinstance(v, (list, tuple)):
+        out.update(f"{type(v).__name__}{len(v)}".encode())
+        for x in v:
+            _value(x, out, seen)
+    elif isinstance(v, (int, float, str, bytes, bool, frozenset, set, type(None))):
+        out.update(_canon(v).encode())
     elif isinstance(v, dict):
         for k in sorted(v, key=repr):
             out.update(repr(k).encode())
@@ -54,6 +68,8 @@ def _value(v, out, seen) -> None:
     elif hasattr(v, "__dataclass_fields__"):  # e.g. the registry's Option entries
         for name in v.__dataclass_fields__:
             _value(getattr(v, name), out, seen)
+    else:  # other objects (compiled kernels, modules' handles): their type only, never an id
+        out.update(type(v).__qualname__.encode())
 
 
 def modules_fingerprint(modules) -> str:

@@ -35,3 +35,16 @@ def test_a_changed_formula_or_constant_changes_the_fingerprint(tmp_path):
     base = _fingerprint(tmp_path, SOURCE, "c")
     assert _fingerprint(tmp_path, SOURCE.replace("SCALE = 2.0", "SCALE = 2.5"), "d") != base
     assert _fingerprint(tmp_path, SOURCE.replace("SCALE * x", "SCALE + x"), "e") != base
+
+
+def test_the_code_version_is_the_same_in_every_process():
+    # a set's order follows the string hash seed, and a repr may carry an object's id:
+    # neither may reach the fingerprint, or no process would find another's records
+    import os
+    import subprocess
+    import sys
+
+    code = "from sph_core import sweep; print(sweep.code_version())"
+    seen = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": str(seed)}).stdout for seed in (1, 2)}
+    assert len(seen) == 1, seen

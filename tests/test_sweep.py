@@ -1,8 +1,13 @@
 """Sweeps run as independent, resumable jobs; crashes and divergences are recorded."""
 import json
 import os
+import subprocess
+import sys
+from pathlib import Path
 
-from sph_core import sweep
+import pytest
+
+from sph_core import engine, sweep
 
 
 def test_quick_stability_sweep_records_every_case_and_resumes(tmp_path):
@@ -50,14 +55,6 @@ def test_a_record_of_other_code_is_not_taken_for_a_finished_case(tmp_path, monke
 
 
 # --- records that cannot be read, unwritable outputs, temporary files -----------------
-
-import subprocess
-import sys
-from pathlib import Path
-
-import pytest
-
-from sph_core import engine
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 0.05}

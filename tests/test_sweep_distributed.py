@@ -16,8 +16,8 @@ from pathlib import Path
 
 import cloudpickle
 import pytest
-
 import sweep_faults
+
 from sph_core import engine, sweep
 
 ROOT = Path(__file__).resolve().parents[1]

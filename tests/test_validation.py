@@ -92,17 +92,16 @@ def test_lattice_gradient_sum_predicts_the_hydrostatic_gradient_error():
 
 
 def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
-    # Convergence run (make sweep, results/sweeps, on the 2-core VM): at h/dx = 2 the
-    # layer- and time-averaged pressure error is 0.089 / 0.086 / 0.102 for N = 1000 /
-    # 8000 / 27000 and the gradient error 0.112 / 0.086 / -0.028: the error does not
-    # fall with N, it is set by the kernel on the lattice (prediction 1/S - 1 = 0.056;
-    # h/dx = 1.67 gives 0.21, h/dx >= 2.5 pairs up).  The tolerance is the spread of the
-    # run plus half again: pressure RMS < 0.15, gradient error in [-0.1, 0.2].  The
-    # collisions-only tank of the same size, for contrast, settles 35 % low.
+    # The ladder's foot (summation density, Müller kernel, h/dx = 2, mirror walls): its
+    # profile error is set by the kernel on the lattice, not by N (the lattice predicts a
+    # gradient error 1/S - 1 = 0.056); the accuracy sweep's convergence runs spread
+    # around it, and the tolerance here is that spread plus half again: pressure RMS
+    # < 0.15, gradient error in [-0.1, 0.2].
+    from sph_core.rungs import HYDRO_FOOT
     from sph_core.sweep import run_case
 
     case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 3.0,
-            "params": {"n": 1000, "spacing_factor": 0.5}}
+            "params": {"n": 1000, **HYDRO_FOOT}}
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
