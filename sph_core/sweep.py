@@ -41,17 +41,18 @@ from .scenes import make_scene
 @functools.cache
 def code_version() -> str:
     """Fingerprint of the code a case's result depends on (physics, model registry, grid,
-    scenes, drivers, metrics, detectors, this module): part of every case id, so a
-    record made by other code is never taken for a finished case.  It hashes what the
-    code computes (bytecode and constants, :mod:`sph_core.fingerprint`), so a comment or
-    docstring edit keeps the records."""
+    Scene, drivers, metrics, detectors, this module): part of every case id, so a record
+    made by other code is never taken for a finished case.  It hashes what the code
+    computes (bytecode and constants, :mod:`sph_core.fingerprint`), so a comment or
+    docstring edit keeps the records.  The named scenes' factories are left out: the
+    case id holds the complete scene they build (:func:`resolved_scene`)."""
     import importlib
     import pkgutil
 
-    from . import drivers, fingerprint, grid, model, scenes
+    from . import drivers, fingerprint, grid, model
     from . import scene as scene_mod
 
-    mods = [physics, grid, scene_mod, scenes, validation, diagnostics, sys.modules[__name__]]
+    mods = [physics, grid, scene_mod, validation, diagnostics, sys.modules[__name__]]
     for pkg in (model, drivers):
         mods.append(pkg)
         mods += [importlib.import_module(f"{pkg.__name__}.{m.name}")
@@ -59,8 +60,20 @@ def code_version() -> str:
     return fingerprint.modules_fingerprint(mods)
 
 
+def resolved_scene(case: dict) -> str:
+    """The complete scene a case runs (JSON), defaults resolved; "" where it cannot be
+    built (the case then records the error)."""
+    try:
+        params = dict(case["params"])
+        return make_scene(case["scene"], params.pop("n", None), **params).to_json()
+    except (ValueError, TypeError, KeyError):
+        return ""
+
+
 def case_id(case: dict) -> str:
-    text = json.dumps(case, sort_keys=True) + code_version()
+    """The case, the complete scene it resolves to (so a changed scene default changes
+    exactly the cases that use it) and the code version."""
+    text = json.dumps(case, sort_keys=True) + resolved_scene(case) + code_version()
     return f"{case['sweep']}-{hashlib.sha1(text.encode()).hexdigest()[:12]}"
 
 
