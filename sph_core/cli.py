@@ -63,8 +63,8 @@ def _add_scene_args(p):
                    help=f"one of: {', '.join(DRIVERS)}")
     p.add_argument("--scene", default="thesis-cube", choices=list(SCENES), metavar="NAME",
                    help=f"one of: {', '.join(SCENES)} (default thesis-cube)")
-    p.add_argument("--n", type=_count, help="particle count (default 5000; dam-break: "
-                   "follows from --resolution)")
+    p.add_argument("--n", type=_count, help="particle count (default: the scene's, thesis-cube "
+                   "5000, hydrostatic 1000; dam-break: follows from --resolution)")
     p.add_argument("--resolution", type=_number(int, 2, False, "an integer >= 2", 2**16),
                    help="dam-break: particles across the column width (default 20)")
     p.add_argument("--dt", type=_positive_float, help="time step in s (default: the scene's, 0.005)")
@@ -112,7 +112,7 @@ def _scene_from(args):
         return make_scene(args.scene, resolution=args.resolution or 20, **overrides)
     if args.resolution is not None:
         raise UsageError(f"--resolution applies to dam-break only, not {args.scene}")
-    return make_scene(args.scene, args.n or 5000, **overrides)
+    return make_scene(args.scene, args.n, **overrides)  # no --n: the scene's default
 
 
 def _driver_options(args) -> dict:

@@ -202,7 +202,7 @@ def test_models_command_lists_every_concept_option_and_scene_default(capsys):
     for name, c in model.CONCEPTS.items():
         assert [o["name"] for o in concepts[name]["options"]] == list(c.options)
         assert all(o["description"] for o in concepts[name]["options"])
-    assert concepts["density"]["defaults"]["hydrostatic"] == "continuity"
+    assert concepts["kernel"]["defaults"]["hydrostatic"] == "wendland-c2"
     assert concepts["kernel"]["defaults"]["thesis-cube"] == "muller"
     assert {r["parameter"] for r in rows if "parameter" in r} == set(model.PARAMS)
 

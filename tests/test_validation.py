@@ -62,7 +62,7 @@ def test_run_saves_a_time_series_the_front_can_be_computed_from(tmp_path):
 def test_hydrostatic_scene_fills_the_tank_and_the_metric_sees_a_wrong_pressure():
     sc = hydrostatic(1000, precision="f64", jitter=0.0)
     x, v = sc.initial_state()
-    assert sc.boundary == "mirror-hydrostatic" and sc.density == "continuity"
+    assert sc.kernel == "wendland-c2" and sc.boundary == "mirror" and sc.spacing_factor == 0.5
     assert np.isclose(x[:, 0].min() - sc.box_min[0], 0.5 * sc.spacing, rtol=0.1)
     assert np.isclose(sc.box_max[0] - x[:, 0].max(), 0.5 * sc.spacing, rtol=0.1)
     # the exact hydrostatic pressure (surface half a spacing above the top layer)
