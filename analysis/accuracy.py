@@ -97,7 +97,7 @@ def _completeness(df: pd.DataFrame, folder) -> list[str]:
 
     problems = []
     have = {json.dumps(c, sort_keys=True) for c in df["case"]} if not df.empty else set()
-    for name in sweep.SWEEPS:
+    for name in sweep.STUDY:
         found = {q: sum(json.dumps(c, sort_keys=True) in have for c in sweep.cases(name, q))
                  for q in (False, True)}
         quick = found[True] > found[False]

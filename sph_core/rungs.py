@@ -151,8 +151,8 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
          {**DAM_FOOT, "density": "continuity", "diffusion": "fourtakas",
           "boundary": "mirror-hydrostatic"}),
     ]
-    if quick:
-        hydro, dam = hydro[:1] + hydro[8:9], dam[:2]
+    if quick:  # the foot and the cheapest rungs only (tests, smoke runs)
+        hydro, dam = hydro[:1] + hydro[3:4], dam[:1]
     out = [("hydrostatic", label, {"n": 1000}, params) for label, params in hydro]
     res = [6] if quick else [12]
     out += [("dam-break", label, {"resolution": r}, params) for label, params in dam for r in res]

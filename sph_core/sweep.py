@@ -29,6 +29,7 @@ import platform
 import sys
 import time
 import traceback
+import types
 
 import numpy as np
 
@@ -52,7 +53,12 @@ def code_version() -> str:
     from . import drivers, fingerprint, grid, model
     from . import scene as scene_mod
 
-    mods = [physics, grid, scene_mod, validation, diagnostics, sys.modules[__name__]]
+    # of this module, the functions that compute a record (not the case lists, the engine
+    # or the command line, whose edits change no result)
+    computing = types.ModuleType(__name__)
+    for f in (compute_case, _metric, predicted_bounds):
+        setattr(computing, f.__name__, f)
+    mods = [physics, grid, scene_mod, validation, diagnostics, computing]
     for pkg in (model, drivers):
         mods.append(pkg)
         mods += [importlib.import_module(f"{pkg.__name__}.{m.name}")
@@ -234,6 +240,7 @@ def _case(sweep, scene, driver, t_end, **params):
 
 
 SWEEPS = ("stability", "stiffness", "accuracy", "ladder", "large")
+STUDY = SWEEPS[:4]  # the sweeps of `make sweep`, which the report is about
 
 # The large study (``make sweep-large``): the cheapest model candidates at sizes a cluster
 # makes affordable.  One entry per candidate (scene, driver, model options); a new rung of

@@ -160,23 +160,26 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path):
     from sph_core import sweep
 
     sweeps = tmp_path / "sweeps"
-    for name in ("stability", "stiffness", "accuracy"):  # the study the report is about
+    for name in sweep.STUDY:  # the study the report is about
         sweep.run_sweep(name, str(sweeps), quick=True, progress=False)
     df, problems = accuracy.load_sweeps(sweeps)
-    assert problems == [] and len(df) == 2 + 4 + 3
+    assert problems == [] and len(df) == 2 + 4 + 3 + 3
     st = accuracy.stability_table(df)
     row = st[st["scene"] == "hydrostatic"].iloc[0]
     assert row["largest stable dt"] == 0.005 and row["smallest unstable dt"] == 0.02
     assert row["predicted dt (min of CFL, viscous, force)"] == pytest.approx(0.25 * 0.5 / 100.0)
     ch = accuracy.cheapest(df)
-    assert list(ch["scene"]) == ["dam-break", "hydrostatic", "thesis-cube"]
-    assert (ch["best error"] > 0).all()
+    assert list(ch["scene"]) == ["hydrostatic", "hydrostatic", "dam-break", "thesis-cube"]
+    assert ch["cases"].min() >= 1
+    lad = accuracy.ladder_table(df)
+    assert set(lad["scene"]) == {"hydrostatic", "dam-break"} and len(lad) == 3
     stiff = accuracy.stiffness_table(df)
     assert set(stiff["scene"]) == {"hydrostatic", "thesis-cube"}
     assert not stiff["predicted stable"].any()  # k >= 1e3 at dt = 0.005 s: beyond the bound
     report.build(FIXTURE, tmp_path / "out", sweeps)
     text = (tmp_path / "out" / "README.md").read_text()
     assert "Stability boundary" in text and "Stiffness at the thesis" in text
+    assert "The model ladder" in text and "cheapest configuration that meets each tolerance" in text
     for fig in ("fig_stability_hydrostatic", "fig_stiffness", "fig_dam_break_fronts"):
         assert (tmp_path / "out" / f"{fig}.png").exists()
 
