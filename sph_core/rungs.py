@@ -51,7 +51,9 @@ def rung_models() -> list[tuple[str, dict]]:
 def measure(n: int, steps: int, warmup: int, progress=print) -> list[dict]:
     rows = []
     for label, choice in rung_models():
-        scene = make_scene("thesis-cube", n, hash="linear", spacing_factor=0.5, **choice)
+        # dt small enough that every rung stays stable over the timed steps (a step's
+        # cost does not depend on dt; the thesis's 0.005 s diverges at h = 2 spacings)
+        scene = make_scene("thesis-cube", n, hash="linear", spacing_factor=0.5, dt=5e-4, **choice)
         res = run_protocol("numba-parallel", scene, steps=steps, warmup=warmup)
         d = res.to_dict(with_hardware=False)
         d.pop("samples_ms")
@@ -83,7 +85,7 @@ def main(argv=None) -> int:
         return 2
     rows = measure(args.n, args.steps, args.warmup, progress=lambda s: print(s, file=sys.stderr))
     doc = {"protocol": {"driver": "numba-parallel", "hash": "linear", "precision": "f32",
-                        "scene": "thesis-cube", "spacing_factor": 0.5, "n": args.n,
+                        "scene": "thesis-cube", "spacing_factor": 0.5, "dt": 5e-4, "n": args.n,
                         "steps": args.steps, "warmup": args.warmup},
            "hardware": hardware.record(), "rungs": rows}
     fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(args.out) + ".tmp-", dir=folder)
