@@ -56,7 +56,7 @@ def code_version() -> str:
     # of this module, the functions that compute a record (not the case lists, the engine
     # or the command line, whose edits change no result)
     computing = types.ModuleType(__name__)
-    for f in (compute_case, _metric, predicted_bounds):
+    for f in _COMPUTING:
         setattr(computing, f.__name__, f)
     mods = [physics, grid, scene_mod, validation, diagnostics, computing]
     for pkg in (model, drivers):
@@ -201,6 +201,10 @@ def compute_case(case: dict, check_every: int = 25) -> dict:
     rec["hardware"] = hardware.record()
     rec["finished_utc"] = _now()
     return rec
+
+
+# the functions that compute a record, as defined here (a test may wrap compute_case)
+_COMPUTING = (compute_case, _metric, predicted_bounds)
 
 
 def failure_record(case: dict, message: str) -> dict:

@@ -239,7 +239,8 @@ def test_the_report_reads_serial_and_distributed_records_together(tmp_path, loca
     sweep.run_cases(todo[:2], str(tmp_path), engine.Serial(), progress=False)
     sweep.run_cases(todo, str(tmp_path), local_cluster, progress=False)
     df, problems = load_sweeps(tmp_path)
-    assert problems == [] and len(df) == 4
+    # only the other sweeps of the study are missing: one stiffness sweep, two engines
+    assert [p for p in problems if "no records of the" not in p] == [] and len(df) == 4
     by_id = {r["id"]: r for r in records(tmp_path).values()}
     assert sum(by_id[sweep.case_id(c)]["worker"]["address"] is None for c in todo) == 2
     assert set(df["status"]) == {"ok", "diverged"} and df["machine"].notna().all()
