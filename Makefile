@@ -14,7 +14,7 @@ RESULTS := .asv/results
 
 SWEEPS  := results/sweeps
 
-.PHONY: venv test bench bench-quick bench-machine report sweep sweep-quick sweep-large rung-costs clean
+.PHONY: venv test bench bench-quick bench-machine bench-peers peers-study report sweep sweep-quick sweep-large rung-costs clean
 
 venv: $(STAMP)
 
@@ -42,6 +42,19 @@ bench: bench-machine
 # The same, shortened, for smoke runs.
 bench-quick: bench-machine
 	$(QUICK) $(ASVRUN) HEAD^!
+
+# Peers on the same scene and machine: the extra "peers" (SPlisHSPlasH) installed into
+# .venv, then the Peers benchmark (benchmarks/bench_peers.py) in that environment for
+# the current commit; SPHBENCH_PEERS_N picks the particle counts.
+bench-peers: bench-machine
+	$(BIN)/python -m pip install --quiet -e ".[peers]"
+	SPHBENCH_COMMIT=$$(git rev-parse HEAD) $(ASVRUN) --environment existing:$(CURDIR)/$(BIN)/python \
+	  --set-commit-hash $$(git rev-parse HEAD) --bench 'bench_peers'
+
+# The peers on the validation scenes, judged by the sweeps' metrics (results/peers)
+peers-study: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[peers]"
+	$(BIN)/python -m sph_core.peers.study --out results/peers
 
 # The accuracy and stability study: resumable sweeps, one record per case in $(SWEEPS)
 # (a rerun skips finished cases; delete a record to run it again). The cases run on a
@@ -73,7 +86,7 @@ report: $(STAMP)
 	  echo "make report: no benchmark results in $(RESULTS): running 'make bench-quick' first"; \
 	  $(MAKE) bench-quick; \
 	fi
-	$(BIN)/python -m analysis.report --results $(RESULTS) --sweeps $(SWEEPS) --out reports
+	$(BIN)/python -m analysis.report --results $(RESULTS) --sweeps $(SWEEPS) --peers results/peers --out reports
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info .asv/env .asv/html

@@ -75,6 +75,7 @@ def _row(r: dict) -> dict:
     return {
         "id": str(r["id"]), "sweep": case["sweep"], "scene": case["scene"], "driver": case["driver"],
         "arch": (r.get("driver_info") or {}).get("arch"),
+        "threads": (r.get("driver_info") or {}).get("threads"),
         **{f"p_{k}": v for k, v in case["params"].items()},
         "status": r["status"], "reason": r.get("reason") or r.get("error_message"),
         "code_version": r.get("code_version"), "finished_utc": r.get("finished_utc"),
@@ -112,10 +113,10 @@ def _completeness(df: pd.DataFrame, folder) -> list[str]:
     return problems
 
 
-def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
+def load_sweeps(folder, study: bool = True) -> tuple[pd.DataFrame, list[str]]:
     """Every case record under ``folder`` as one row; unreadable or malformed files are
     reported and skipped, only the records of the newest code version are kept (the
-    others are counted), and sweeps that are missing or partly run are named."""
+    others are counted), and (``study``) sweeps that are missing or partly run are named."""
     rows, problems = [], []
     folder = Path(folder)
     if not folder.is_dir():
@@ -150,7 +151,8 @@ def load_sweeps(folder) -> tuple[pd.DataFrame, list[str]]:
                         f"(versions {', '.join(sorted(map(str, set(old['code_version']))))}); "
                         "delete them or rerun `make sweep`")
         df = df[df["code_version"] == newest].reset_index(drop=True)
-    problems += _completeness(df, folder)
+    if study:
+        problems += _completeness(df, folder)
     return df.drop(columns="case"), problems
 
 
@@ -302,7 +304,9 @@ def plot_stability(df: pd.DataFrame, out: Path) -> list[Path]:
     return paths
 
 
-def plot_speed_accuracy(df: pd.DataFrame, out: Path) -> list[Path]:
+def plot_speed_accuracy(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None = None) -> list[Path]:
+    """Per scene: every ok case's cost and error, our Pareto front, the tolerance, and
+    (``peers``: rows of the peer study) each peer's points, starred."""
     import matplotlib.pyplot as plt
 
     from .plots import STYLE, _save
@@ -318,6 +322,11 @@ def plot_speed_accuracy(df: pd.DataFrame, out: Path) -> list[Path]:
                 ax.scatter(s["cost_ms_per_sim_s"], s["error"], s=45,
                            marker="o" if wall == "mirror" else "s",
                            label=f"h/dx = {1 / sf:.3g}, {prec}, {wall} walls, {drv}")
+            if peers is not None and not peers.empty:
+                mine = peers[(peers["scene"] == scene) & (peers["status"] == "ok")].dropna(subset=["error"])
+                for peer, s in mine.groupby("driver"):
+                    ax.scatter(s["cost_ms_per_sim_s"], s["error"], s=120, marker="*",
+                               edgecolors="k", linewidths=0.5, label=f"peer: {peer}")
             pf = g[front].sort_values("cost_ms_per_sim_s")
             ax.plot(pf["cost_ms_per_sim_s"], pf["error"], "k-", lw=1, label="Pareto front")
             ax.axhline(TOLERANCE[scene], color="0.4", ls="--", label=f"tolerance {TOLERANCE[scene]}")

@@ -24,6 +24,10 @@ from sph_core.protocol import DEFAULT_STEPS, DEFAULT_WARMUP
 
 ASV_RESULTS_VERSION = 2
 PREFIX = "bench_protocol.Protocol."
+# the same protocol in each driver's best configuration (sph_core.asvsupport.BEST_CONFIG):
+# its rows are labelled "<driver> (<hash> hash)"
+BEST_PREFIX = "bench_protocol.BestConfig."
+PEERS_PREFIX = "bench_peers.Peers."
 RECORD_DIR = "sphbench-records"
 
 
@@ -43,14 +47,17 @@ def _combos(params):
 
 
 def _records(machine_dir: Path, problems: list) -> dict:
-    """Protocol records by (commit[:8], driver, n) -> {env_name: record}."""
+    """Protocol records by (commit[:8], driver or peer code, n, config) -> {env_name: record};
+    config: "thesis", "best" or "peers"."""
     out: dict = {}
     for path in sorted((machine_dir / RECORD_DIR).glob("*.record")):
         try:
             rec = json.loads(path.read_text())
             if not isinstance(rec, dict):
                 raise TypeError(f"a JSON {type(rec).__name__}, not an object")
-            key = str(rec.get("commit") or "")[:8], str(rec["driver"]), int(rec["n"])
+            config = "peers" if "code" in rec else str(rec.get("config", "thesis"))
+            name = str(rec["code"] if "code" in rec else rec["driver"])
+            key = str(rec.get("commit") or "")[:8], name, int(rec["n"]), config
             for name in ("driver_info", "hardware"):
                 if not isinstance(rec.get(name, {}), dict):
                     raise TypeError(f"{name} is not an object")
@@ -79,10 +86,11 @@ def _bad_samples(samples) -> str | None:
     return f"{' and '.join(parts)} of {a.size} per-step samples"
 
 
-def _record_for(records: dict, commit: str, env: str, driver: str, n: int) -> dict:
+def _record_for(records: dict, commit: str, env: str, driver: str, n: int,
+                config: str = "thesis") -> dict:
     """The record of one run: same env where asv told the benchmark its env name
     (it does not in `existing` environments), else the only record of that run."""
-    by_env = records.get((commit[:8], driver, int(n)), {})
+    by_env = records.get((commit[:8], driver, int(n), config), {})
     if env in by_env:
         return by_env[env]
     return next(iter(by_env.values())) if len(by_env) == 1 else {}
@@ -160,7 +168,7 @@ def load_results(results_dir) -> Loaded:
             except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
                 problems.append(f"{path}: unexpected layout ({_why(exc)}); skipped")
                 continue
-            if found is None:
+            if found is None and not any(k.startswith(PEERS_PREFIX) for k in data.get("results", {})):
                 problems.append(f"{path}: no {PREFIX}track_step_time in it (results of another "
                                 "benchmark suite?); skipped")
             rows.extend(found or [])
@@ -185,11 +193,20 @@ def _rows(machine: str, data: dict, records: dict, path=None, problems=None) -> 
     """The runs of one results file (None: not a sphbench results file); runs whose
     samples cannot be used are kept with status "bad samples" and named in ``problems``."""
     problems = [] if problems is None else problems
-    cols = data["result_columns"]
-    results = {k[len(PREFIX):]: dict(zip(cols, v)) for k, v in data["results"].items()
-               if k.startswith(PREFIX)}
-    if "track_step_time" not in results:
-        return None
+    out, found = [], False
+    for prefix, config in ((PREFIX, "thesis"), (BEST_PREFIX, "best")):
+        cols = data["result_columns"]
+        results = {k[len(prefix):]: dict(zip(cols, v)) for k, v in data["results"].items()
+                   if k.startswith(prefix)}
+        if "track_step_time" in results:
+            found = True
+            out += _class_rows(machine, data, results, records, config, path, problems)
+    return out if found else None
+
+
+def _class_rows(machine, data, results, records, config, path, problems) -> list[dict]:
+    from sph_core.asvsupport import BEST_CONFIG
+
     commit = data["commit_hash"]
     if not isinstance(commit, str):
         raise TypeError(f"commit_hash is not a string: {commit!r}")
@@ -206,7 +223,7 @@ def _rows(machine: str, data: dict, records: dict, path=None, problems=None) -> 
 
     out = []
     for i, (driver, n) in enumerate(combos):
-        rec = _record_for(records, commit, env, driver, n)
+        rec = _record_for(records, commit, env, driver, n, config)
         info = rec.get("driver_info") or {}
         samples, bad = None, None
         if base.get("samples") and i < len(base["samples"]) and base["samples"][i]:
@@ -232,7 +249,9 @@ def _rows(machine: str, data: dict, records: dict, path=None, problems=None) -> 
         arch, is_gpu = _arch(driver, info)
         row = dict(
             machine=machine, commit=commit, date=pd.to_datetime(data.get("date"), unit="ms"),
-            env=env, driver=driver, n=int(n), kind=DRIVERS[driver].kind if driver in DRIVERS else "?",
+            env=env, n=int(n), kind=DRIVERS[driver].kind if driver in DRIVERS else "?",
+            driver=(f"{driver} ({BEST_CONFIG[driver]['hash']} hash)" if config == "best"
+                    and driver in BEST_CONFIG else driver), config=config,
             arch=arch, is_gpu=is_gpu, device=info.get("device"), device_type=info.get("device_type"),
             precision=info.get("precision"), hash=info.get("hash"), threads=info.get("threads"),
             steps=int(steps) if steps is not None else None,

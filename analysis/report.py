@@ -19,7 +19,7 @@ import pandas as pd
 from sph_core import safeio
 from sph_core.devices import is_software_label
 
-from . import accuracy, plots, published, tables
+from . import accuracy, peers, plots, published, tables
 from .load import load_results
 
 TITLE = "# sphbench report"
@@ -88,8 +88,10 @@ def _arch_note(sel: pd.DataFrame) -> str:
             "of the GPU speedups.\n")
 
 
-def accuracy_section(sweeps: Path | None, out: Path, problems: list) -> list[str]:
-    """The accuracy and stability study, from the sweep records (``python -m sph_core.sweep``)."""
+def accuracy_section(sweeps: Path | None, out: Path, problems: list,
+                     peer_study: pd.DataFrame | None = None) -> list[str]:
+    """The accuracy and stability study, from the sweep records (``python -m sph_core.sweep``);
+    ``peer_study``: the peers' points for the speed-accuracy charts."""
     lines = ["## Accuracy and stability", ""]
     if sweeps is None:
         return lines + ["No sweep folder given (`--sweeps`): no accuracy section.", ""]
@@ -99,10 +101,10 @@ def accuracy_section(sweeps: Path | None, out: Path, problems: list) -> list[str
         return lines + [f"No usable sweep records in `{sweeps}`: run `make sweep` (see \"Problems "
                         "found\" below for what was there).", ""]
     return lines + _guard(problems, "the accuracy section", _accuracy_body, df, sweeps, out, problems,
-                          default=["_(left out: see \"Problems found\")_", ""])
+                          peer_study, default=["_(left out: see \"Problems found\")_", ""])
 
 
-def _accuracy_body(df, sweeps, out, problems) -> list[str]:
+def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
     lines = []
     machine = ", ".join(sorted(set(map(str, df["machine"].dropna()))))
     cpu = next(iter(df["cpu"].dropna()), "not recorded")
@@ -116,7 +118,7 @@ def _accuracy_body(df, sweeps, out, problems) -> list[str]:
               "contact) a change of the total momentum.", ""]
     figs = (_guard(problems, "the stability maps", accuracy.plot_stability, df, out, default=[])
             + _guard(problems, "the speed-accuracy charts", accuracy.plot_speed_accuracy, df, out,
-                     default=[]))
+                     peer_study, default=[]))
     stiff_figs = _guard(problems, "the stiffness chart", accuracy.plot_stiffness, df, out, default=[])
     conv_figs = _guard(problems, "the convergence charts", accuracy.plot_convergence, df, out,
                        default=[])
@@ -214,7 +216,49 @@ def _inside(path: Path, folder: Path) -> bool:
     return path == folder or folder in path.parents
 
 
-def build(results: Path, out: Path, sweeps: Path | None = None) -> list[str]:
+def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: Path,
+                  problems: list) -> list[str]:
+    """The peers: the Peers benchmark's table and the peer study against our cases."""
+    lines = ["## Peers on the same scene and machine", "",
+             "The codes a user would pick instead, run by the suite (`make bench-peers`, "
+             "`make peers-study`; optional extra `peers`): SPlisHSPlasH "
+             "(`pysplishsplash`, C++/OpenMP) WCSPH and DFSPH. Timing: the thesis cube at "
+             "h = 2 spacings (their support radius is 4 r = 2 spacings, so N and the neighbour "
+             "count match), fixed dt 5 ms, against our best CPU driver (numba-parallel, linear "
+             "hash) in the same asv run. A peer's time is its own `SimStep` timer, the mean over "
+             "every step (it gives no per-step samples and has no JIT to warm up); ours the "
+             "protocol's mean after the warm-up. What the scene translation could not match is "
+             "listed in each peer record (`unmatched`): the kernel (cubic spline), the particle "
+             "mass (0.8 rho0 (2r)^3), the walls (boundary particles, each face 0.6 spacing "
+             "further out), the gravity ramp, and for DFSPH the EOS.", ""]
+    bench, bad = peers.load_benchmarks(results)
+    problems.extend(bad)
+    table = _guard(problems, "the peers table", peers.peers_table, bench, default=pd.DataFrame())
+    if table.empty:
+        lines += ["No Peers benchmark results: `make bench-peers` (installs the extra and runs "
+                  "`benchmarks/bench_peers.py`).", ""]
+    else:
+        table.to_csv(out / "peers.csv", index=False)
+        lines += [_md(table, ".3g"), ""]
+    lines += ["### Peers on the validation scenes, judged by our metrics", ""]
+    if study.empty:
+        lines += ["No peer study records: `make peers-study`.", ""]
+        return lines
+    sw, _ = accuracy.load_sweeps(sweeps, study=False) if sweeps is not None else (pd.DataFrame(), [])
+    cmp_ = _guard(problems, "the peers-vs-ours table", peers.against_ours, sw, study, default=pd.DataFrame())
+    threads = sorted({str(int(t)) for t in study["threads"].dropna()}) if "threads" in study else []
+    lines += [f"{len(study)} peer runs (`results/peers`, threads as recorded per run"
+              f"{': ' + ', '.join(threads) if threads else ''}); the starred points on the "
+              "speed-vs-accuracy charts above. Cost = the peer's own step timer per simulated "
+              "second; error = the same metric as our cases. Each row: the peer point and the "
+              "cheapest of our cases that is at least as accurate.", ""]
+    if not cmp_.empty:
+        cmp_.to_csv(out / "peers_vs_ours.csv", index=False)
+        lines += [_md(cmp_, ".3g"), ""]
+    return lines
+
+
+def build(results: Path, out: Path, sweeps: Path | None = None, peer_dir: Path | None = None) -> list[str]:
     """Write the report; returns the problems found in the results (also in the report).
 
     Checked before any work: ``results`` is a folder with asv results files, and ``out``
@@ -230,7 +274,7 @@ def build(results: Path, out: Path, sweeps: Path | None = None) -> list[str]:
         target = Path(safeio.check_output_folder(str(out), "README.md", marker_start=TITLE))
     except safeio.CheckFailed as exc:
         raise ReportError(str(exc)) from None
-    for what, folder in (("--results", results), ("--sweeps", sweeps)):
+    for what, folder in (("--results", results), ("--sweeps", sweeps), ("--peers", peer_dir)):
         if folder is not None and Path(folder).exists() and _inside(Path(folder), target):
             raise ReportError(f"--out {out} would replace {what} {folder}: choose another folder")
     files = [p for p in results.glob("*/*.json") if p.name != "machine.json"]
@@ -239,7 +283,7 @@ def build(results: Path, out: Path, sweeps: Path | None = None) -> list[str]:
                           "machine folders): run `make bench` or `make bench-quick`")
     try:
         with safeio.atomic_folder(str(target)) as tmp:  # created first: fails before any work
-            problems = _write(load_results(results), results, Path(tmp), sweeps)
+            problems = _write(load_results(results), results, Path(tmp), sweeps, peer_dir)
     except safeio.CheckFailed as exc:
         raise ReportError(f"--out {out}: {exc}") from None
     return problems
@@ -295,7 +339,7 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
     return lines + [f"![{f.stem}]({f.name})" for f in figs if f is not None] + [""]
 
 
-def _write(loaded, results: Path, out: Path, sweeps) -> list[str]:
+def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]:
     frame, problems = loaded.frame, list(loaded.problems)
     lines = [TITLE, "",
              f"Generated by `make report` from the asv results in `{results}` (stored results only; "
@@ -347,7 +391,11 @@ def _write(loaded, results: Path, out: Path, sweeps) -> list[str]:
         if not am.empty:
             am.to_csv(out / "across_machines.csv")
         lines += [_md(am), ""]
-    lines += accuracy_section(Path(sweeps) if sweeps is not None else None, out, problems)
+    study, bad = peers.load_study(peer_dir) if peer_dir is not None else (pd.DataFrame(), [])
+    problems.extend(bad)
+    lines += accuracy_section(Path(sweeps) if sweeps is not None else None, out, problems, study)
+    lines += _guard(problems, "the peers section", peers_section, results,
+                    Path(sweeps) if sweeps is not None else None, study, out, problems, default=[])
     lines += ["## Problems found in the results", ""]
     lines += [f"- {p}" for p in problems] or ["- none"]
     lines += ["", "Thesis figures: " + published.citation("thesis_tables.csv"), ""]
@@ -365,10 +413,12 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="reports", type=Path)
     p.add_argument("--sweeps", default="results/sweeps", type=Path,
                    help="accuracy/stability sweep records (python -m sph_core.sweep)")
+    p.add_argument("--peers", default="results/peers", type=Path,
+                   help="peer study records (python -m sph_core.peers.study)")
     args = p.parse_args(argv)
     try:
         with safeio.sigterm_raises():
-            problems = build(args.results, args.out, args.sweeps)
+            problems = build(args.results, args.out, args.sweeps, args.peers)
     except ReportError as exc:
         print(f"analysis.report: {exc}", file=sys.stderr)
         return 2

@@ -16,8 +16,12 @@ number from that run:
 A driver that cannot run here is skipped (``NotImplementedError`` in setup) with
 its reason; a Taichi driver on Taichi's CPU backend runs and its record says
 ``taichi/x64``.
+
+``BestConfig``: the same benchmarks for the drivers whose best configuration differs
+from the thesis's (``sph_core.asvsupport.BEST_CONFIG``: the linear cell key), labelled
+as such in the report.
 """
-from sph_core.asvsupport import Settings, protocol_run
+from sph_core.asvsupport import BEST_CONFIG, Settings, protocol_run
 
 SETTINGS = Settings.from_env()
 
@@ -27,8 +31,10 @@ class Protocol:
     param_names = ["driver", "n"]
     timeout = 3600  # the first benchmark of a (driver, N) runs the whole protocol
 
+    best = False
+
     def setup(self, driver, n):
-        self.run = protocol_run(driver, n, SETTINGS)
+        self.run = protocol_run(driver, n, SETTINGS, best=self.best)
         if "unavailable" in self.run:
             raise NotImplementedError(self.run["unavailable"])
 
@@ -83,3 +89,8 @@ class Protocol:
     def track_protocol_warmup(self, driver, n):
         return self.run["settings"]["warmup"]
     track_protocol_warmup.unit = "steps"
+
+
+class BestConfig(Protocol):
+    params = ([d for d in SETTINGS.drivers if d in BEST_CONFIG], list(SETTINGS.n))
+    best = True

@@ -16,6 +16,7 @@ variable                    meaning                                default
 ``SPHBENCH_N``              particle counts, comma-separated       1000,...,75000
 ``SPHBENCH_DRIVERS``        drivers, comma-separated               all
 ``SPHBENCH_HASH``           cell key (prime or linear)             prime
+``SPHBENCH_PEERS_N``        particle counts of the peers benchmark ``SPHBENCH_N``
 ``SPHBENCH_TAICHI_ARCH``    Taichi arch                            auto
 ``SPHBENCH_MACHINE``        asv machine name (for the record path) hostname
 ``SPHBENCH_COMMIT``         commit, for asv ``existing`` envs      (ASV_COMMIT)
@@ -28,7 +29,7 @@ import json
 import os
 import platform
 import subprocess
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 from . import hardware, safeio
 from .drivers import DRIVERS, DriverUnavailable, availability
@@ -151,18 +152,7 @@ def run_id() -> str:
     return f"{ppid}-{started:.3f}"
 
 
-def protocol_run(driver: str, n: int, settings: Settings | None = None) -> dict:
-    """One protocol run per (driver, N) per asv run, as a plain dict.
-
-    The first benchmark of an (asv run, driver, N) runs the protocol and stores
-    its full record (samples, stages, accuracy metrics, scene, driver info,
-    hardware, settings) under asv's results folder (:func:`record_path`); the
-    other benchmarks of the same run read that record instead of simulating
-    again.  ``{"unavailable": reason}`` where the driver cannot run here.
-    """
-    settings = settings or Settings.from_env()
-    path = record_path(driver, n)
-    rid = run_id()
+def _cached(path: str | None, rid: str, settings: Settings) -> dict | None:
     if path and os.path.exists(path):
         try:
             with open(path) as f:
@@ -171,6 +161,49 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None) -> dict:
                 return cached
         except (OSError, ValueError):
             pass  # unreadable: measure again
+    return None
+
+
+def _store(out: dict, path: str | None, rid: str, settings: Settings) -> dict:
+    out["settings"] = {**asdict(settings), "full_protocol": settings.full_protocol}
+    out["run_id"] = rid
+    out["commit"] = os.environ.get("ASV_COMMIT") or os.environ.get("SPHBENCH_COMMIT")
+    out["env_name"] = os.environ.get("ASV_ENV_NAME")
+    if path:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        with safeio.atomic_file(path, "w") as f:
+            json.dump(out, f)
+    return out
+
+
+# The best configuration of each driver where it differs from the thesis's: the linear
+# (locality-preserving) cell key; the protocol runs it beside the thesis-faithful one
+BEST_CONFIG = {"numba-parallel": {"hash": "linear"}, "taichi": {"hash": "linear"}}
+
+
+def best_label(driver: str) -> str:
+    """The record name of a driver's best configuration (``numba-parallel-linear``)."""
+    return f"{driver}-{BEST_CONFIG[driver]['hash']}"
+
+
+def protocol_run(driver: str, n: int, settings: Settings | None = None, best: bool = False) -> dict:
+    """One protocol run per (driver, N) per asv run, as a plain dict.
+
+    The first benchmark of an (asv run, driver, N) runs the protocol and stores
+    its full record (samples, stages, accuracy metrics, scene, driver info,
+    hardware, settings) under asv's results folder (:func:`record_path`); the
+    other benchmarks of the same run read that record instead of simulating
+    again.  ``{"unavailable": reason}`` where the driver cannot run here.  ``best``:
+    the driver's :data:`BEST_CONFIG` instead of the settings' hash.
+    """
+    settings = settings or Settings.from_env()
+    if best:
+        settings = replace(settings, **BEST_CONFIG[driver])
+    path = record_path(best_label(driver) if best else driver, n)
+    rid = run_id()
+    cached = _cached(path, rid, settings)
+    if cached is not None:
+        return cached
     ok, why = availability(driver, **driver_options(driver, settings))
     if not ok:
         return {"unavailable": why}
@@ -181,15 +214,65 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None) -> dict:
     except DriverUnavailable as exc:
         return {"unavailable": str(exc)}
     out = result.to_dict()
-    out["settings"] = {**asdict(settings), "full_protocol": settings.full_protocol}
-    out["run_id"] = rid
-    out["commit"] = os.environ.get("ASV_COMMIT") or os.environ.get("SPHBENCH_COMMIT")
-    out["env_name"] = os.environ.get("ASV_ENV_NAME")
-    if path:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        with safeio.atomic_file(path, "w") as f:
-            json.dump(out, f)
-    return out
+    out["config"] = "best" if best else "thesis"
+    return _store(out, path, rid, settings)
+
+
+# The peers benchmark: each peer and our best CPU driver on the same scene, the thesis
+# cube at h = 2 spacings (the peers' support radius), so N and the neighbours match
+OUR_BEST_CPU = "numba-parallel"
+PEER_SCENE = {"spacing_factor": 0.5}
+
+
+def peer_codes() -> tuple:
+    from .peers import PEERS
+
+    return (best_label(OUR_BEST_CPU), *PEERS)
+
+
+def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
+    """One run of the peers benchmark per (code, N) per asv run (cached like
+    :func:`protocol_run`): a peer with its own per-step timer (mean over every step,
+    ``settings.steps`` fixed steps), or our best CPU driver under the protocol (samples
+    after the warm-up), on ``thesis_cube(n, **PEER_SCENE)``.  ``ms_per_step``,
+    ``neighbours_mean``, ``steps``, ``threads``, the scene and the hardware record."""
+    from .peers import PeerUnavailable, run_peer
+    from .peers import availability as peer_availability
+
+    settings = settings or Settings.from_env()
+    path = record_path(f"peers-{code}", n)
+    rid = run_id()
+    cached = _cached(path, rid, settings)
+    if cached is not None:
+        return cached
+    if code == best_label(OUR_BEST_CPU):
+        scene = thesis_cube(n, **PEER_SCENE, **BEST_CONFIG[OUR_BEST_CPU])
+        result = run_protocol(OUR_BEST_CPU, scene, steps=settings.steps, warmup=settings.warmup)
+        out = result.to_dict()
+        out.update(code=code, ms_per_step=None if result.diverged else out["mean_ms"],
+                   timer="sphbench protocol: mean of the steps after the warm-up",
+                   threads=result.driver_info.get("threads"))
+        return _store(out, path, rid, settings)
+    ok, why = peer_availability(code)
+    if not ok:
+        return {"unavailable": why}
+    scene = thesis_cube(n, **PEER_SCENE)
+    try:
+        run = run_peer(code, scene, steps=settings.steps)
+    except PeerUnavailable as exc:
+        return {"unavailable": str(exc)}
+    from .diagnostics import divergence, metrics
+    from .peers.splishsplash import judged
+
+    reason = divergence(*judged(scene, run.final)[::-1])
+    out = {"code": code, "driver": code, "n": n, "ms_per_step": None if reason else run.ms_per_step,
+           "timer": "SPlisHSPlasH's own SimStep timer: mean over every step",
+           "steps": run.steps, "warmup": 0, "threads": run.threads,
+           "neighbours_mean": run.neighbours_mean(), "diverged": reason is not None,
+           "divergence": reason, "peer": run.record(), "scene": scene.to_dict(),
+           "final": metrics(*judged(scene, run.final)[::-1]) if reason is None else {},
+           "hardware": hardware.record()}
+    return _store(out, path, rid, settings)
 
 
 def taichi_arch_extra(arch: str, backend: dict) -> str:

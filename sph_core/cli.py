@@ -287,11 +287,17 @@ def cmd_drivers(args) -> int:
         if args.arch != "auto" and not taichi:
             why += " (--arch applies to the Taichi drivers only)"
         rows.append({"driver": name, "kind": entry.kind, "available": ok, "reason": why})
+    from . import peers  # the codes a user would pick instead (optional extra "peers")
+
+    for name in peers.PEERS:
+        ok, why = peers.availability(name)
+        rows.append({"driver": name, "kind": "peer", "available": ok,
+                     "reason": why if ok else f"unavailable: {why}"})
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
         for r in rows:
-            print(f"{r['driver']:16s} {r['kind']:4s} {'yes' if r['available'] else 'no ':4s} {r['reason']}")
+            print(f"{r['driver']:18s} {r['kind']:4s} {'yes' if r['available'] else 'no ':4s} {r['reason']}")
     return 0
 
 

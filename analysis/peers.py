@@ -1,0 +1,120 @@
+"""The peers in the report: the Peers benchmark (``make bench-peers``: ms per step beside
+our best CPU driver, same scene and machine) and the peer study (``make peers-study``:
+the validation scenes judged by the sweeps' metrics, on the speed-vs-accuracy charts).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import accuracy
+from .load import PEERS_PREFIX, _combos, _records, _why
+
+OURS = "numba-parallel-linear"  # sph_core.asvsupport.best_label(OUR_BEST_CPU)
+
+
+def load_benchmarks(results_dir) -> tuple[pd.DataFrame, list[str]]:
+    """Every (machine, commit, code, N) of the Peers benchmark with its record."""
+    rows, problems = [], []
+    results_dir = Path(results_dir)
+    if not results_dir.is_dir():
+        return pd.DataFrame(), problems
+    for mdir in sorted(p for p in results_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        records = None
+        for path in sorted(p for p in mdir.glob("*.json") if p.name != "machine.json"):
+            try:
+                data = json.loads(path.read_text())
+                res = {k[len(PEERS_PREFIX):]: dict(zip(data["result_columns"], v))
+                       for k, v in data["results"].items() if k.startswith(PEERS_PREFIX)}
+            except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+                problems.append(f"{path}: unreadable for the peers table ({_why(exc)}); skipped")
+                continue
+            if "track_ms_per_step" not in res:
+                continue
+            records = _records(mdir, problems) if records is None else records
+            base = res["track_ms_per_step"]
+            commit = data["commit_hash"]
+            for i, (code, n) in enumerate(_combos(base["params"])):
+                rec = next(iter(records.get((commit[:8], code, int(n), "peers"), {}).values()), {})
+
+                def value(bench, i=i, res=res):
+                    r = res.get(bench)
+                    v = None if r is None or r.get("result") is None else r["result"][i]
+                    return v if isinstance(v, (int, float)) and np.isfinite(v) else None
+
+                ms = value("track_ms_per_step")
+                peer = rec.get("peer") or {}
+                rows.append({"machine": mdir.name, "commit": commit,
+                             "date": pd.to_datetime(data.get("date"), unit="ms"), "code": code,
+                             "n": int(n), "ms_per_step": ms,
+                             "neighbours": value("track_neighbours_mean"),
+                             "threads": value("track_threads"), "steps": value("track_steps"),
+                             "timer": rec.get("timer"), "version": peer.get("version"),
+                             "diverged": rec.get("diverged"), "divergence": rec.get("divergence"),
+                             "cpu": (rec.get("hardware") or {}).get("cpu"),
+                             "status": "ok" if ms is not None else (
+                                 "diverged" if rec.get("diverged") else "skipped or failed")})
+    return pd.DataFrame(rows), problems
+
+
+def peers_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Per machine (its newest commit) and N: each code's ms per step, neighbours and
+    threads, and its time over our best CPU driver's in the same run."""
+    if df.empty:
+        return df
+    keep = []
+    for _, g in df.groupby("machine"):
+        keep.append(g[g["commit"] == g.sort_values("date")["commit"].iloc[-1]])
+    df = pd.concat(keep)
+    rows = []
+    for (machine, n), g in df.groupby(["machine", "n"]):
+        ours = g[(g["code"] == OURS) & g["ms_per_step"].notna()]
+        ref = float(ours["ms_per_step"].iloc[0]) if len(ours) else np.nan
+        for _, r in g.sort_values("code").iterrows():
+            rows.append({"machine": machine, "N": n, "code": r["code"], "version": r["version"] or "",
+                         "neighbours": r["neighbours"], "threads": r["threads"], "steps": r["steps"],
+                         "ms per step": r["ms_per_step"],
+                         "time / ours": (r["ms_per_step"] / ref if r["ms_per_step"] is not None
+                                         else np.nan),
+                         "status": r["status"] if r["status"] != "diverged" else
+                         f"diverged: {r['divergence']}"})
+    return pd.DataFrame(rows)
+
+
+def load_study(folder) -> tuple[pd.DataFrame, list[str]]:
+    """The peer study's records (``python -m sph_core.peers.study``) as sweep rows."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return pd.DataFrame(), [f"{folder}: no peer study records (run `make peers-study` with the "
+                                "extra installed); the peers are not on the charts"]
+    return accuracy.load_sweeps(folder, study=False)
+
+
+def against_ours(sweeps: pd.DataFrame, peers: pd.DataFrame) -> pd.DataFrame:
+    """Every peer point beside the cheapest of our cases (the accuracy and ladder sweeps)
+    whose error is no larger: whether ours is cheaper, and by how much."""
+    if sweeps.empty or peers.empty:
+        return pd.DataFrame()
+    ours = sweeps[sweeps["sweep"].isin(accuracy.STUDY_SWEEPS) & (sweeps["status"] == "ok")]
+    ours = ours.dropna(subset=["error", "cost_ms_per_sim_s"])
+    rows = []
+    for _, p in peers.iterrows():
+        row = {"scene": p["scene"], "peer": accuracy.config_label(p), "status": p["status"],
+               "peer error": p["error"], "peer cost ms/sim s": p["cost_ms_per_sim_s"]}
+        if p["status"] != "ok" or not np.isfinite(p["error"] if p["error"] is not None else np.nan):
+            row["ours"] = p["reason"] or (p["metrics"] or {}).get("note") or "no error to compare"
+            rows.append(row)
+            continue
+        g = ours[(ours["scene"] == p["scene"]) & (ours["error"] <= p["error"])]
+        if g.empty:
+            row["ours"] = "none of our cases is this accurate"
+        else:
+            c = g.loc[g["cost_ms_per_sim_s"].idxmin()]
+            row.update({"ours": accuracy.config_label(c), "our error": c["error"],
+                        "our cost ms/sim s": c["cost_ms_per_sim_s"],
+                        "peer cost / ours": p["cost_ms_per_sim_s"] / c["cost_ms_per_sim_s"]})
+        rows.append(row)
+    return pd.DataFrame(rows)

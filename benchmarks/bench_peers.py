@@ -1,0 +1,44 @@
+"""Peers on the same scene and machine (``make bench-peers``).
+
+Each peer (``sph_core.peers``) and our best CPU driver (numba-parallel with the linear
+cell key) on the thesis cube at h = 2 spacings, the peers' support radius, so N and
+the neighbour count match: ``SPHBENCH_STEPS`` fixed steps of 5 ms per (code, N),
+``SPHBENCH_PEERS_N`` (default ``SPHBENCH_N``) particle counts.  A peer is timed by its
+own per-step timer (the mean over every step: it gives no per-step samples and has no
+JIT to warm up); ours by the protocol (steps after the warm-up).  A peer that is not
+installed is skipped with its reason.
+"""
+import os
+
+from sph_core.asvsupport import Settings, peer_codes, peer_run
+
+SETTINGS = Settings.from_env()
+_N = os.environ.get("SPHBENCH_PEERS_N")
+PEERS_N = [int(v) for v in _N.split(",") if v.strip()] if _N else list(SETTINGS.n)
+
+
+class Peers:
+    params = (list(peer_codes()), PEERS_N)
+    param_names = ["code", "n"]
+    timeout = 3600
+
+    def setup(self, code, n):
+        self.run = peer_run(code, n, SETTINGS)
+        if "unavailable" in self.run:
+            raise NotImplementedError(self.run["unavailable"])
+
+    def track_ms_per_step(self, code, n):
+        return self.run["ms_per_step"]  # None (failed) for a diverged run
+    track_ms_per_step.unit = "ms"
+
+    def track_neighbours_mean(self, code, n):
+        return self.run["neighbours_mean"]
+    track_neighbours_mean.unit = "neighbours"
+
+    def track_threads(self, code, n):
+        return self.run["threads"]
+    track_threads.unit = "threads"
+
+    def track_steps(self, code, n):
+        return self.run["steps"]
+    track_steps.unit = "steps"
