@@ -93,6 +93,14 @@ def load_study(folder) -> tuple[pd.DataFrame, list[str]]:
     return accuracy.load_sweeps(folder, study=False)
 
 
+def peer_label(r) -> str:
+    """A peer case: the peer, N, h/dx and its time step (the model is the peer's own)."""
+    dt = f"dt={r['dt_mean']:.3g} s" if r["dt_mode"] == "fixed" or "wcsph" in r["driver"] else "their CFL"
+    size = (f"resolution {int(r['p_resolution'])} (N={int(r['n'])})" if pd.notna(r.get("p_resolution"))
+            else f"N={int(r['n'])}")
+    return f"{r['driver']}, {size}, h/dx={1 / r['spacing_factor']:.3g}, {dt}"
+
+
 def against_ours(sweeps: pd.DataFrame, peers: pd.DataFrame) -> pd.DataFrame:
     """Every peer point beside the cheapest of our cases (the accuracy and ladder sweeps)
     whose error is no larger: whether ours is cheaper, and by how much."""
@@ -101,11 +109,12 @@ def against_ours(sweeps: pd.DataFrame, peers: pd.DataFrame) -> pd.DataFrame:
     ours = sweeps[sweeps["sweep"].isin(accuracy.STUDY_SWEEPS) & (sweeps["status"] == "ok")]
     ours = ours.dropna(subset=["error", "cost_ms_per_sim_s"])
     rows = []
-    for _, p in peers.iterrows():
-        row = {"scene": p["scene"], "peer": accuracy.config_label(p), "status": p["status"],
+    for _, p in peers.sort_values(["scene", "driver", "n"]).iterrows():
+        row = {"scene": p["scene"], "peer": peer_label(p), "status": p["status"],
                "peer error": p["error"], "peer cost ms/sim s": p["cost_ms_per_sim_s"]}
-        if p["status"] != "ok" or not np.isfinite(p["error"] if p["error"] is not None else np.nan):
-            row["ours"] = p["reason"] or (p["metrics"] or {}).get("note") or "no error to compare"
+        if p["status"] != "ok" or not pd.notna(p["error"]):
+            why = p["reason"] if pd.notna(p["reason"]) else (p["metrics"] or {}).get("note")
+            row["ours"] = f"({why or 'no error to compare'})"
             rows.append(row)
             continue
         g = ours[(ours["scene"] == p["scene"]) & (ours["error"] <= p["error"])]

@@ -254,7 +254,18 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
               "cheapest of our cases that is at least as accurate.", ""]
     if not cmp_.empty:
         cmp_.to_csv(out / "peers_vs_ours.csv", index=False)
-        lines += [_md(cmp_, ".3g"), ""]
+        judged = cmp_.dropna(subset=["peer cost / ours"]) if "peer cost / ours" in cmp_ else cmp_.iloc[:0]
+        ahead = judged[judged["peer cost / ours"] > 1]
+        behind = judged[judged["peer cost / ours"] <= 1]
+        ours_threads = sorted({str(int(t)) for t in sw["threads"].dropna()}) if "threads" in sw else []
+        lines += [f"Of {len(cmp_)} peer points, {len(judged)} can be compared (an error by our metric, and "
+                  f"a case of ours at least as accurate): ours is cheaper at {len(ahead)} "
+                  f"({', '.join(f'{x:.2g}x' for x in ahead['peer cost / ours'])}) and behind at "
+                  f"{len(behind)} (ours {', '.join(f'{1 / x:.2g}x' for x in behind['peer cost / ours'])} "
+                  "the peer's cost). The costs come from different runs on the same machine: ours "
+                  f"from the sweeps (threads {', '.join(ours_threads) or 'not recorded'}), the peers' "
+                  f"from the peer study (threads {', '.join(threads) or 'not recorded'}), each with "
+                  "the load of its own session.", "", _md(cmp_, ".3g"), ""]
     return lines
 
 
