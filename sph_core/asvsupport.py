@@ -219,9 +219,10 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None, best: bo
 
 
 # The peers benchmark: each peer and our best CPU driver on the same scene, the thesis
-# cube at h = 2 spacings (the peers' support radius), so N and the neighbours match
+# cube at h = 2 spacings (the peers' support radius), so N and the neighbours match, at
+# half the thesis's step (at h = 2 spacings and dt = 5 ms the thesis model diverges)
 OUR_BEST_CPU = "numba-parallel"
-PEER_SCENE = {"spacing_factor": 0.5}
+PEER_SCENE = {"spacing_factor": 0.5, "dt": 0.0025}
 
 
 def peer_codes() -> tuple:

@@ -205,3 +205,93 @@ def test_a_machine_with_only_shortened_runs_gets_its_own_warned_section(tmp_path
     assert "## Results on fixture-machine" in text and "## Results on quick-machine" in text
     assert "SHORTENED PROTOCOL ONLY on quick-machine" in text
     assert "SHORTENED PROTOCOL ONLY on fixture-machine" not in text
+
+
+def _with_best_config(tmp_path, factor=0.5):
+    """The fixture with a BestConfig copy of its numba-parallel runs, every sample
+    ``factor`` times the thesis-faithful one (records marked config "best")."""
+    root = tmp_path / "results"
+    shutil.copytree(FIXTURE, root)
+    for path in root.glob("*/*.json"):
+        if path.name == "machine.json":
+            continue
+        data = json.loads(path.read_text())
+        cols = data["result_columns"]
+        for key in [k for k in data["results"] if k.startswith("bench_protocol.Protocol.")]:
+            row = dict(zip(cols, data["results"][key]))
+            drivers = [ast.literal_eval(v) for v in row["params"][0]]
+            keep = [i for i, d in enumerate(drivers) if d == "numba-parallel"]
+            if not keep:
+                continue
+            n_ns = len(row["params"][1])
+            idx = [i * n_ns + j for i in keep for j in range(n_ns)]
+            new = dict(row, params=[[row["params"][0][i] for i in keep], row["params"][1]])
+            for col in ("result", "samples", "stats_ci_99_a", "stats_ci_99_b", "stats_q_25",
+                        "stats_q_75", "stats_number", "stats_repeat"):
+                if isinstance(new.get(col), list):
+                    new[col] = [new[col][i] for i in idx]
+            if key.endswith("track_step_time"):
+                new["samples"] = [[s * factor for s in ss] if ss else ss for ss in new["samples"]]
+            data["results"][key.replace(".Protocol.", ".BestConfig.")] = [new.get(c) for c in cols]
+        path.write_text(json.dumps(data))
+    for rec_path in root.glob("*/sphbench-records/*-numba-parallel-*.record"):
+        rec = json.loads(rec_path.read_text())
+        rec["config"] = "best"
+        rec["driver_info"] = dict(rec.get("driver_info") or {}, hash="linear")
+        rec_path.with_name(rec_path.name.replace("numba-parallel", "numba-parallel-linear")).write_text(
+            json.dumps(rec))
+    return root
+
+
+def test_best_configuration_rows_are_labelled_and_used_for_the_best_pair(tmp_path):
+    loaded = load_results(_with_best_config(tmp_path))
+    f = loaded.frame
+    best = f[f["config"] == "best"]
+    assert len(best) and set(best["driver"]) == {"numba-parallel (linear hash)"}
+    assert set(best["hash"].dropna()) == {"linear"} and set(best["kind"]) == {"cpu"}
+    thesis = f[(f["config"] == "thesis") & (f["driver"] == "numba-parallel")]
+    for _, b in best.iterrows():  # its own samples, not the thesis-faithful run's
+        t = thesis[(thesis["commit"] == b["commit"]) & (thesis["n"] == b["n"])].iloc[0]
+        if b["status"] == "ok":
+            assert b["mean_ms"] == pytest.approx(0.5 * t["mean_ms"])
+    sel = tables.latest(tables.ok_rows(f))
+    t1 = tables.table_cpu(sel)
+    assert "numba-parallel (linear hash) mean ms" in t1 and "numba-parallel mean ms" in t1
+    assert (best["status"] == "ok").any()
+    cpu_best = sel[sel["kind"] == "cpu"]["mean_ms"].min()
+    assert cpu_best == pytest.approx(sel[sel["driver"] == "numba-parallel (linear hash)"]["mean_ms"].min())
+
+
+def test_peers_table_from_a_peers_benchmark_file(tmp_path):
+    from analysis import peers
+
+    mdir = tmp_path / "results" / "m1"
+    (mdir / "sphbench-records").mkdir(parents=True)
+    (mdir / "machine.json").write_text(json.dumps({"machine": "m1", "version": 1}))
+    commit = "abcdef0123456789"
+    codes, ns = ["numba-parallel-linear", "splishsplash-wcsph", "splishsplash-dfsph"], [1000, 8000]
+    ms = {("numba-parallel-linear", 1000): 2.0, ("numba-parallel-linear", 8000): 10.0,
+          ("splishsplash-wcsph", 1000): 3.0, ("splishsplash-wcsph", 8000): 25.0,
+          ("splishsplash-dfsph", 1000): None, ("splishsplash-dfsph", 8000): 40.0}
+    combos = list(itertools.product(codes, ns))
+    params = [[repr(c) for c in codes], [str(n) for n in ns]]
+    data = {"version": 2, "commit_hash": commit, "date": 1.7e12, "env_name": "existing",
+            "result_columns": ["result", "params"], "params": {},
+            "results": {f"bench_peers.Peers.track_{k}": [[f(c, n) for c, n in combos], params]
+                        for k, f in (("ms_per_step", lambda c, n: ms[(c, n)]),
+                                     ("neighbours_mean", lambda c, n: 28.0),
+                                     ("threads", lambda c, n: 2), ("steps", lambda c, n: 500))}}
+    (mdir / f"{commit[:8]}-existing.json").write_text(json.dumps(data))
+    for c, n in combos:
+        rec = {"code": c, "driver": c, "n": n, "commit": commit, "env_name": None,
+               "diverged": ms[(c, n)] is None, "divergence": "3 particle(s) left the box"
+               if ms[(c, n)] is None else None, "peer": {"version": "2.19.0"} if "splish" in c else None}
+        (mdir / "sphbench-records" / f"{commit[:8]}-env-peers-{c}-{n}.record").write_text(json.dumps(rec))
+    df, problems = peers.load_benchmarks(tmp_path / "results")
+    assert not problems and len(df) == 6
+    t = peers.peers_table(df).set_index(["N", "code"])
+    assert t.loc[(8000, "splishsplash-wcsph"), "time / ours"] == pytest.approx(2.5)
+    assert t.loc[(1000, "numba-parallel-linear"), "time / ours"] == pytest.approx(1.0)
+    assert t.loc[(1000, "splishsplash-dfsph"), "status"].startswith("diverged")
+    # and the main loader does not take the peers file for a broken protocol file
+    assert not any("track_step_time" in p for p in load_results(tmp_path / "results").problems)
