@@ -118,26 +118,35 @@ def comparison(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
     cpu = g[g["kind"] == "cpu"]
     gpu = gpu_rows(g)
     hostsort = gpu[gpu["driver"] == "taichi-hostsort"]
-    ours = {}  # the GPU pairs where a GPU ran
+    ours = {}  # the GPU pairs where a GPU ran: (CPU ms, GPU ms, arch, CPU run, GPU run)
     if len(hostsort):
+        h = hostsort.loc[hostsort["mean_ms"].idxmin()]
         ours["ours, faithful (numba-serial vs taichi-hostsort)"] = (
-            ms("numba-serial"), float(hostsort["mean_ms"].min()),
-            hostsort.loc[hostsort["mean_ms"].idxmin(), "arch"])
+            ms("numba-serial"), float(h["mean_ms"]), h["arch"], "numba-serial",
+            label(h["driver"], h["arch"]))
     if len(gpu):
-        ours["ours, best (fastest CPU vs fastest GPU driver)"] = (
-            float(cpu["mean_ms"].min()) if len(cpu) else np.nan, float(gpu["mean_ms"].min()),
-            gpu.loc[gpu["mean_ms"].idxmin(), "arch"])
+        q = gpu.loc[gpu["mean_ms"].idxmin()]
+        c = cpu.loc[cpu["mean_ms"].idxmin()] if len(cpu) else None
+        ours["ours, best (fastest CPU vs fastest GPU driver, each in its best configuration)"] = (
+            float(c["mean_ms"]) if c is not None else np.nan, float(q["mean_ms"]), q["arch"],
+            c["driver"] if c is not None else "", label(q["driver"], q["arch"]))
+    if len(cpu):  # the fastest CPU run, in whichever configuration was fastest
+        c = cpu.loc[cpu["mean_ms"].idxmin()]
+        ours["ours, fastest CPU run (best measured configuration)"] = (
+            float(c["mean_ms"]), np.nan, None, c["driver"], "")
     # the GPU code on a CPU: its own labelled rows, not a GPU pair
     for _, r in gpu_code_on_cpu_rows(g).sort_values(["driver", "arch"]).iterrows():
         ours[f"ours, GPU code on a CPU: numba-serial vs {label(r['driver'], r['arch'])}"] = (
-            ms("numba-serial"), float(r["mean_ms"]), r["arch"])
+            ms("numba-serial"), float(r["mean_ms"]), r["arch"], "numba-serial",
+            label(r["driver"], r["arch"]))
     theirs = {}
     for source, sub in pub[pub["particles"] == n].groupby("source"):
         s = sub.set_index("implementation")["ms_per_step"]
         theirs[source] = (float(s["cpu"]), float(s["gpu"]))
     rows = []
-    for name, (c, q, arch) in ours.items():
-        row = {"": name, "CPU ms": c, "GPU ms": q, "GPU arch": arch, "speedup": c / q}
+    for name, (c, q, arch, cpu_run, gpu_run) in ours.items():
+        row = {"": name, "CPU run": cpu_run, "CPU ms": c, "GPU run": gpu_run, "GPU ms": q,
+               "GPU arch": arch, "speedup": c / q}
         for source, (tc, tg) in theirs.items():
             row[f"CPU / {source}"] = c / tc
             row[f"GPU / {source}"] = q / tg
