@@ -61,7 +61,7 @@ def test_fixed_dt_of_an_adaptive_scene_is_within_its_bounds():
         ss.scene_config(scene, "sph", "f.geo", "b.obj", 10.0)
 
 
-def _vtk_bytes(x, ids, v, rho, p):
+def _vtk_bytes(x, ids, v, rho, p, k):
     n = len(x)
     out = [b"# vtk DataFile Version 4.1\nSPlisHSPlasH particle data\nBINARY\nDATASET UNSTRUCTURED_GRID\n",
            f"POINTS {n} float\n".encode(), np.asarray(x, ">f4").tobytes(), b"\n",
@@ -69,8 +69,8 @@ def _vtk_bytes(x, ids, v, rho, p):
            b"".join(struct.pack(">ii", 1, i) for i in range(n)), b"\n",
            f"CELL_TYPES {n}\n".encode(), struct.pack(f">{n}i", *([1] * n)), b"\n",
            f"POINT_DATA {n}\nSCALARS id unsigned_int 1\nLOOKUP_TABLE id_table\n".encode(),
-           np.asarray(ids, ">u4").tobytes(), b"\n", b"FIELD FieldData 3\n"]
-    for name, a in (("velocity", v), ("density", rho), ("pressure", p)):
+           np.asarray(ids, ">u4").tobytes(), b"\n", b"FIELD FieldData 4\n"]
+    for name, a in (("velocity", v), ("density", rho), ("pressure", p), ("p_/_rho^2", k)):
         a = np.asarray(a, ">f4")
         comps = 3 if a.ndim == 2 else 1
         out += [f"{name} {comps} {n} float\n".encode(), a.tobytes(), b"\n"]
@@ -82,17 +82,20 @@ def test_vtk_reader_and_particle_order(tmp_path):
     n = 7
     x, v = rng.random((n, 3)), rng.random((n, 3))
     rho, p = 1000 + rng.random(n), rng.random(n) * 1e3
+    k = rng.random(n) * 1e-3  # DFSPH's warm-start value rho0 p dt^2 / rho^2
     perm = rng.permutation(n)  # their storage order: particle perm[s] in slot s
     path = tmp_path / "ParticleData_Fluid_1.vtk"
-    path.write_bytes(_vtk_bytes(x[perm], perm, v[perm], rho[perm], p[perm]))
+    path.write_bytes(_vtk_bytes(x[perm], perm, v[perm], rho[perm], p[perm], k[perm]))
     arrays = ss.read_vtk(str(path))
-    assert set(arrays) == {"x", "id", "velocity", "density", "pressure"}
+    assert set(arrays) == {"x", "id", "velocity", "density", "pressure", "p_/_rho^2"}
     state = ss.to_state(arrays, "wcsph", n)
     np.testing.assert_allclose(state.x, x, rtol=1e-6)
     np.testing.assert_allclose(state.v, v, rtol=1e-6)
     np.testing.assert_allclose(state.rho, rho, rtol=1e-6)
     np.testing.assert_allclose(state.p, p, rtol=1e-6)
-    assert np.isnan(ss.to_state(arrays, "dfsph", n).p).all()  # DFSPH: no pressure to read
+    assert np.isnan(ss.to_state(arrays, "dfsph", n).p).all()  # DFSPH without a fixed step
+    dfsph = ss.to_state(arrays, "dfsph", n, np.float64, rho0=1000.0, dt=0.004)
+    np.testing.assert_allclose(dfsph.p, k * rho.astype(np.float32) ** 2 / (1000.0 * 0.004**2), rtol=1e-5)
     with pytest.raises(ValueError, match="particles"):
         ss.to_state(arrays, "wcsph", n + 1)
     path.write_bytes(b"not a vtk file\n")
@@ -162,6 +165,7 @@ def test_a_real_run_reads_back_our_particles(installed, peer):
     # in our particle order: 4 steps of 5 ms move nobody more than a tenth of a spacing
     assert np.abs(x - x0).max() < 0.1 * scene.spacing
     assert np.all(np.isfinite(run.final.v)) and np.all(run.final.rho > 0)
+    assert np.all(np.isfinite(run.final.p))  # a fixed step: DFSPH's pressure too
     if peer.endswith("wcsph"):
         assert np.all(run.final.p >= 0)  # their WCSPH clamps the density at rho0
     assert 5 < run.neighbours_mean() < 40

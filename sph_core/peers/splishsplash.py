@@ -51,7 +51,7 @@ BOUNDARY_AKINCI2012 = 0                     # Configuration.boundaryHandlingMeth
 VISCOSITY_STANDARD = 1                      # Materials[].viscosityMethod
 CFL_NONE, CFL_STANDARD = 0, 1               # Configuration.cflMethod
 WALL_SHIFT = 0.6                            # faces moved out by this many spacings
-ATTRIBUTES = "id;velocity;density;pressure"
+ATTRIBUTES = "id;velocity;density;pressure;p / rho^2"
 _GL_DISPATCH = "libGLdispatch.so.0"
 
 
@@ -307,16 +307,25 @@ def read_vtk(path: str) -> dict[str, np.ndarray]:
     return out
 
 
-def to_state(arrays: dict, method: str, n: int, dtype=np.float32) -> State:
-    """A peer frame as our :class:`State`, in our particle order (their ``id``).  WCSPH
-    exports its EOS pressure; DFSPH has no EOS, and the value it exports
-    (``p_/_rho^2``, its warm start, p / rho^2 times dt^2 after the solve) did not give
-    rho0 g d in the still tank by any scaling we could justify, so its p is NaN."""
+def to_state(arrays: dict, method: str, n: int, dtype=np.float32, rho0: float | None = None,
+             dt: float | None = None) -> State:
+    """A peer frame as our :class:`State`, in our particle order (their ``id``).
+
+    WCSPH exports its EOS pressure.  DFSPH has no EOS; its pressure acceleration is
+    -sum_b V_b (k_a + k_b) grad W with V_b = m_b / rho0, i.e. k = rho0 p / rho^2, and
+    after each step it stores k dt^2 for the next warm start, which is what it exports
+    (``p_/_rho^2``): p = exported rho^2 / (rho0 dt^2).  That needs the step's dt, known
+    for a fixed step; with ``dt`` (or ``rho0``) None, p is NaN."""
     ids = arrays["id"].astype(np.int64)
     if len(ids) != n or not np.array_equal(np.sort(ids), np.arange(n)):
         raise ValueError(f"peer frame has {len(ids)} particles with ids not 0..{n - 1}")
     rho = arrays["density"]
-    p = arrays["pressure"] if method == "wcsph" else np.full(len(ids), np.nan, np.float32)
+    if method == "wcsph":
+        p = arrays["pressure"]
+    elif dt is not None and rho0 is not None:
+        p = arrays["p_/_rho^2"].astype(np.float64) * rho.astype(np.float64) ** 2 / (rho0 * dt * dt)
+    else:
+        p = np.full(len(ids), np.nan)
 
     def order(a):
         out = np.empty_like(a, dtype=dtype)
@@ -403,8 +412,8 @@ def run(scene: Scene, method: str, *, peer_name: str = "", t_end: float | None =
     simulated second (default: the first and the last only).
 
     Frame k (1-based) is taken at t = (k - 1) / export_fps, the first after the first
-    step and the last at the end (to within a step).  DFSPH frames carry no pressure
-    (NaN: :func:`to_state`).  ``PeerUnavailable`` when the peer cannot run here;
+    step and the last at the end (to within a step).  DFSPH frames with an adaptive
+    step carry no pressure (NaN: :func:`to_state`).  ``PeerUnavailable`` when the peer cannot run here;
     ``RuntimeError`` with its log's last lines when the child process fails.
     """
     if method not in METHODS:
@@ -441,6 +450,8 @@ def run(scene: Scene, method: str, *, peer_name: str = "", t_end: float | None =
                 stop_at -= 0.5 * probe["Configuration"]["timeStepSize"]
         fps = export_fps if export_fps is not None else 1.0 / stop_at
         doc, unmatched = scene_config(scene, method, fluid, box, fps)
+        fixed = (doc["Configuration"]["timeStepSize"]
+                 if doc["Configuration"]["cflMethod"] == CFL_NONE else None)
         scene_path = os.path.join(work, "scene.json")
         with open(scene_path, "w") as f:
             json.dump(doc, f, indent=1)
@@ -466,7 +477,8 @@ def run(scene: Scene, method: str, *, peer_name: str = "", t_end: float | None =
         t_sim = log["t_sim"]
         for k, name in enumerate(names):
             t = min(max(k / fps, log["dt_mean"]), t_sim)
-            state = to_state(read_vtk(os.path.join(vtk, name)), method, scene.n, scene.dtype)
+            state = to_state(read_vtk(os.path.join(vtk, name)), method, scene.n, scene.dtype,
+                             rho0=scene.rho0, dt=fixed)
             frames.append((t, state))
         frames[-1] = (t_sim, frames[-1][1])
         n_steps = int(round(t_sim / log["dt_mean"]))

@@ -78,7 +78,7 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
             pass
         elif no_pressure and scene.name == "hydrostatic":
             rec.update(status="ok", error=None, metrics={
-                "note": "no pressure to judge: the peer's method exports none (splishsplash.to_state)"})
+                "note": "no pressure to judge: DFSPH's pressure needs a fixed step (splishsplash.to_state)"})
         else:
             err, extra = sweep._metric(scene, run.final, series, frames, monitor.potential_energy)
             rec.update(status="ok", error=err, metrics=extra)
