@@ -17,6 +17,7 @@ variable                    meaning                                default
 ``SPHBENCH_DRIVERS``        drivers, comma-separated               all
 ``SPHBENCH_HASH``           cell key (prime or linear)             prime
 ``SPHBENCH_PEERS_N``        particle counts of the peers benchmark ``SPHBENCH_N``
+``SPHBENCH_PEERS_THREADS``  a peer's OpenMP threads                every core
 ``SPHBENCH_TAICHI_ARCH``    Taichi arch                            auto
 ``SPHBENCH_MACHINE``        asv machine name (for the record path) hostname
 ``SPHBENCH_COMMIT``         commit, for asv ``existing`` envs      (ASV_COMMIT)
@@ -259,7 +260,8 @@ def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
         return {"unavailable": why}
     scene = thesis_cube(n, **PEER_SCENE)
     try:
-        run = run_peer(code, scene, steps=settings.steps)
+        threads = os.environ.get("SPHBENCH_PEERS_THREADS")
+        run = run_peer(code, scene, steps=settings.steps, threads=int(threads) if threads else None)
     except PeerUnavailable as exc:
         return {"unavailable": str(exc)}
     from .diagnostics import divergence, metrics
