@@ -74,7 +74,8 @@ def peers_table(df: pd.DataFrame) -> pd.DataFrame:
         ours = g[(g["code"] == OURS) & g["ms_per_step"].notna()]
         ref = float(ours["ms_per_step"].iloc[0]) if len(ours) else np.nan
         for _, r in g.sort_values("code").iterrows():
-            rows.append({"machine": machine, "N": n, "code": r["code"], "version": r["version"] or "",
+            version = r["version"] if isinstance(r["version"], str) else "(ours)"
+            rows.append({"machine": machine, "N": n, "code": r["code"], "version": version,
                          "neighbours": r["neighbours"], "threads": r["threads"], "steps": r["steps"],
                          "ms per step": r["ms_per_step"],
                          "time / ours": (r["ms_per_step"] / ref if r["ms_per_step"] is not None
