@@ -43,3 +43,20 @@ def rel_err(a, b):
 def dense_cube():
     """The thesis cube at spacing 0.6 h: ~16 neighbours per particle, N = 1000."""
     return thesis_cube(1000, precision="f64", spacing_factor=0.6)
+
+
+def pytest_collection_modifyitems(items):
+    """A test module that defines ``order_key(item)`` has its tests run sorted by it
+    (stable, the module's tests still together): tests/test_taichi.py groups its tests by
+    the Taichi runtime they need, as every switch of arch or precision re-initialises
+    Taichi and loads every kernel again (seconds per driver, even from Taichi's cache)."""
+    start = 0
+    while start < len(items):
+        module = getattr(items[start], "module", None)
+        end = start
+        while end < len(items) and getattr(items[end], "module", None) is module:
+            end += 1
+        key = getattr(module, "order_key", None)
+        if key is not None:
+            items[start:end] = sorted(items[start:end], key=key)
+        start = end

@@ -12,7 +12,7 @@ import os
 import numpy as np
 import pytest
 
-from sph_core import devices
+from sph_core import devices, model
 from sph_core.diagnostics import divergence
 from sph_core.drivers import DriverUnavailable, make_driver, taichi_gpu
 from sph_core.scenes import thesis_cube
@@ -36,6 +36,24 @@ ON_VULKAN = pytest.mark.skipif(VULKAN_SKIP is not None, reason=str(VULKAN_SKIP))
 # the arch under test, plus Vulkan where it runs here (skipped, with the reason, where not)
 EXTRA = [] if ARCH == "vulkan" else ["vulkan"]
 ARCHS = [ARCH] + [pytest.param(a, marks=ON_VULKAN) for a in EXTRA]
+
+
+# The runtime each test needs, in the order they run (tests/conftest.py sorts by
+# order_key): Taichi has one runtime per process, and a test on another arch or precision
+# re-initialises it and loads every kernel again (seconds per driver even from Taichi's
+# offline cache, the full compile on a cold one).  ARCH's float64 first: tests/test_model.py
+# leaves Taichi on cpu/float64.  Tests of another precision than float32, by name:
+PRECISION = {"test_model_variants_agree_with_numba_serial": "f64"}
+RUNTIMES = [(ARCH, "f64"), (ARCH, "f32"), "switches", ("vulkan", "f32")]
+
+
+def order_key(item):
+    if item.originalname == "test_reinitialising_for_another_precision_invalidates_old_drivers":
+        return RUNTIMES.index("switches")  # float32, then float64: after the float32 tests
+    params = item.callspec.params if hasattr(item, "callspec") else {}
+    runtime = (params.get("arch", ARCH),
+               params.get("precision", PRECISION.get(item.originalname, "f32")))
+    return RUNTIMES.index(runtime) if runtime in RUNTIMES else len(RUNTIMES)
 
 
 def dense_scene(n=2000, precision="f32", **kw):
@@ -164,7 +182,10 @@ def test_unknown_arch_is_a_value_error():
 @pytest.mark.parametrize("name", TAICHI)
 @pytest.mark.parametrize("variant", [
     dict(dt_mode="adaptive"), dict(gravity_ramp_s=0.5),
-    dict(boundary="mirror", eos="clamped", gravity_ramp_s=0.5),
+    # the ramp with the covering models of tests/test_model.py (compiled there already):
+    # mirror walls and clamped EOS, and the hydrostatic ghosts and the diffusion term,
+    # which see the ramped gravity
+    *(dict(choice, gravity_ramp_s=0.5) for choice in model.covering_choices()[1:]),
 ])
 def test_model_variants_agree_with_numba_serial(name, variant):
     # the time-step policy and the gravity ramp; every model option is checked against
