@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from sph_core import reference
+from sph_core import reference, scenes
 from sph_core.cli import main
 from sph_core.scene import Scene
 
@@ -104,10 +104,15 @@ def test_drivers_and_info_commands():
 
 def test_run_takes_the_wall_model(tmp_path):
     out = tmp_path / "tank.npz"
+    # the tank's default walls are mirror walls; the Müller kernel makes it the thesis model
+    # with the tank's geometry, whose kernels other tests compile
     assert main(["run", "--driver", "numba-parallel", "--scene", "hydrostatic", "--n", "1000",
-                 "--boundary", "collide", "--steps", "2", "--out", str(out)]) == 0
+                 "--boundary", "collide", "--kernel", "muller", "--steps", "2",
+                 "--out", str(out)]) == 0
     with np.load(out) as f:
-        assert Scene.from_json(str(f["scene"])).boundary == "collide"
+        scene = Scene.from_json(str(f["scene"]))
+    assert scene.boundary == "collide" and scene.name == "hydrostatic"
+    assert scenes.hydrostatic().boundary != "collide"
 
 
 def test_drivers_and_run_label_a_software_vulkan_device(tmp_path):

@@ -211,11 +211,15 @@ def test_cli_model_options_come_from_the_registry(tmp_path):
     from sph_core.cli import main
 
     out = tmp_path / "s.npz"
-    assert main(["run", "--driver", "numba-serial", "--n", "64", "--steps", "1", "--kernel",
-                 "wendland-c2", "--viscosity", "artificial", "--alpha", "0.05",
-                 "--out", str(out)]) == 0
+    # an option of every concept by its registry name (a covering model: float64, so the
+    # kernels are those the matrix above compiled)
+    choice = COVER[1]
+    options = [a for name, c in model.CONCEPTS.items() for a in (c.cli, choice[name])]
+    assert main(["run", "--driver", "numba-serial", "--n", "64", "--steps", "1", *options,
+                 "--alpha", "0.05", "--precision", "f64", "--out", str(out)]) == 0
     scene = __import__("json").loads(str(np.load(out)["scene"]))
-    assert (scene["kernel"], scene["viscosity"], scene["alpha"]) == ("wendland-c2", "artificial", 0.05)
+    assert {k: scene[k] for k in choice} == choice and scene["alpha"] == 0.05
+    assert all(choice[k] != c.default for k, c in model.CONCEPTS.items())
     assert main(["run", "--driver", "numba-serial", "--scene", "hydrostatic", "--n", "1000",
                  "--preset", "thesis", "--steps", "1", "--out", str(out)]) == 0
     scene = __import__("json").loads(str(np.load(out)["scene"]))
