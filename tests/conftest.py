@@ -45,6 +45,19 @@ def dense_cube():
     return thesis_cube(1000, precision="f64", spacing_factor=0.6)
 
 
+@pytest.fixture(scope="session")
+def quick_study(tmp_path_factory):
+    """The quick variant of the study the report is about (``sweep.STUDY``, as ``make
+    sweep-quick`` runs it), run once for the session: (its folder, {sweep: records}).
+    Read only: a test that writes copies the records it needs."""
+    from sph_core import sweep
+
+    folder = tmp_path_factory.mktemp("quick-study")
+    records = {name: sweep.run_sweep(name, str(folder), quick=True, progress=False)
+               for name in sweep.STUDY}
+    return folder, records
+
+
 def pytest_collection_modifyitems(items):
     """A test module that defines ``order_key(item)`` has its tests run sorted by it
     (stable, the module's tests still together): tests/test_taichi.py groups its tests by

@@ -155,13 +155,10 @@ def test_missing_results_give_a_clear_message(tmp_path, capsys):
     assert "no benchmark results" in err and "no results folder" in err
 
 
-def test_accuracy_section_from_a_real_quick_sweep(tmp_path):
+def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
     from analysis import accuracy
-    from sph_core import sweep
 
-    sweeps = tmp_path / "sweeps"
-    for name in sweep.STUDY:  # the study the report is about
-        sweep.run_sweep(name, str(sweeps), quick=True, progress=False)
+    sweeps, _ = quick_study  # every sweep of the study the report is about, --quick
     df, problems = accuracy.load_sweeps(sweeps)
     assert problems == [] and len(df) == 2 + 4 + 3 + 3
     st = accuracy.stability_table(df)

@@ -1,6 +1,7 @@
 """Sweeps run as independent, resumable jobs; crashes and divergences are recorded."""
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -10,19 +11,33 @@ import pytest
 from sph_core import engine, sweep
 
 
-def test_quick_stability_sweep_records_every_case_and_resumes(tmp_path):
-    recs = sweep.run_sweep("stability", str(tmp_path), quick=True, progress=False)
+def test_quick_stability_sweep_records_every_case_and_resumes(tmp_path, quick_study, monkeypatch):
+    folder, study = quick_study  # the quick sweeps, run into one empty folder
+    recs = study["stability"]
+    assert [r["id"] for r in recs] == [sweep.case_id(c) for c in sweep.cases("stability", quick=True)]
     assert {r["status"] for r in recs} == {"ok", "diverged"}  # dt = 0.02 s blows up
     bad = next(r for r in recs if r["status"] == "diverged")
     assert bad["case"]["params"]["dt"] == 0.02 and "max speed" in bad["reason"]
-    files = sorted(tmp_path.glob("*.json"))
-    assert len(files) == len(recs)
+    # one file per case, nothing else
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        f"{r['id']}.json" for sweep_recs in study.values() for r in sweep_recs)
+    files = [folder / f"{r['id']}.json" for r in recs]
     rec = json.loads(files[0].read_text())
     for key in ("scene", "driver_info", "hardware", "cost_ms_per_sim_s", "predicted_dt_bounds"):
         assert key in rec
+    # a rerun on the records (copied: the folder is the session's) runs no case
+    for f in files:
+        shutil.copy(f, tmp_path / f.name)
+    files = sorted(tmp_path.glob("*.json"))
     stamps = {f: os.stat(f).st_mtime_ns for f in files}
+
+    def must_not_run(case):
+        raise AssertionError("a recorded case ran again")
+
+    monkeypatch.setattr(sweep, "compute_case", must_not_run)
     again = sweep.run_sweep("stability", str(tmp_path), quick=True, progress=False)
     assert [r["id"] for r in again] == [r["id"] for r in recs]
+    assert again == [json.loads(f.read_text()) for f in (tmp_path / f"{r['id']}.json" for r in recs)]
     assert {f: os.stat(f).st_mtime_ns for f in files} == stamps  # nothing re-run
 
 
@@ -34,9 +49,8 @@ def test_a_crashing_case_is_recorded_and_does_not_stop_anything(tmp_path):
     assert (tmp_path / f"{rec['id']}.json").exists()
 
 
-def test_quick_accuracy_sweep_measures_every_scene(tmp_path):
-    recs = {r["case"]["scene"]: r for r in
-            sweep.run_sweep("accuracy", str(tmp_path), quick=True, progress=False)}
+def test_quick_accuracy_sweep_measures_every_scene(quick_study):
+    recs = {r["case"]["scene"]: r for r in quick_study[1]["accuracy"]}
     assert set(recs) == {"dam-break", "hydrostatic", "thesis-cube"}
     assert all(r["status"] == "ok" and r["error"] > 0 for r in recs.values())
     T, Z = zip(*recs["dam-break"]["metrics"]["front"])
