@@ -38,7 +38,13 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
         "env_dir": str(tmp_path / "env"), "default_benchmark_timeout": 600,
     }
     (tmp_path / "asv.conf.json").write_text(json.dumps(conf))
-    env = {**os.environ, "HOME": str(tmp_path), "SPHBENCH_N": "300", "SPHBENCH_STEPS": "12",
+    from sph_core.drivers import numba_cpu
+
+    # the temporary HOME would also move the project's Numba cache (~/.cache/sphbench):
+    # the benchmark gets the session's, and loads the kernels other tests compiled
+    cache = os.path.dirname(numba_cpu._cache_dir())
+    env = {**os.environ, "HOME": str(tmp_path), "NUMBA_CACHE_DIR": cache,
+           "SPHBENCH_N": "300", "SPHBENCH_STEPS": "12",
            "SPHBENCH_WARMUP": "2", "SPHBENCH_DRIVERS": "numba-parallel,numba-serial",
            "SPHBENCH_MACHINE": "ci-machine", "SPHBENCH_COMMIT": head,
            "SPHBENCH_RESULTS_DIR": str(tmp_path / "results")}
