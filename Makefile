@@ -47,13 +47,15 @@ bench-quick: bench-machine
 # .venv, then the Peers benchmark (benchmarks/bench_peers.py) in that environment for
 # the current commit; SPHBENCH_PEERS_N picks the particle counts.
 bench-peers: bench-machine
-	$(BIN)/python -m pip install --quiet -e ".[peers]"
+	$(BIN)/python -m pip install --quiet -e ".[peers]" || \
+	  echo "bench-peers: the extra 'peers' did not install here: the peers are skipped with the reason"
 	SPHBENCH_COMMIT=$$(git rev-parse HEAD) $(ASVRUN) --environment existing:$(CURDIR)/$(BIN)/python \
 	  --set-commit-hash $$(git rev-parse HEAD) --bench 'bench_peers'
 
 # The peers on the validation scenes, judged by the sweeps' metrics (results/peers)
 peers-study: $(STAMP)
-	$(BIN)/python -m pip install --quiet -e ".[peers]"
+	$(BIN)/python -m pip install --quiet -e ".[peers]" || \
+	  echo "peers-study: the extra 'peers' did not install here: the peers are skipped with the reason"
 	$(BIN)/python -m sph_core.peers.study --out results/peers
 
 # The accuracy and stability study: resumable sweeps, one record per case in $(SWEEPS)

@@ -241,6 +241,14 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
     else:
         table.to_csv(out / "peers.csv", index=False)
         lines += [_md(table, ".3g"), ""]
+        w = table[(table["code"] == "splishsplash-wcsph") & table["time / ours"].notna()]
+        if len(w):
+            def at(rows):
+                return ", ".join(f"{n} ({x:.2f}x)" for n, x in zip(rows["N"], rows["time / ours"])) or "none"
+
+            lines += ["Target (our best CPU driver at least 2x faster per step than SPlisHSPlasH "
+                      f"WCSPH at the same N and neighbours): met at N = {at(w[w['time / ours'] >= 2.0])}; "
+                      f"missed at N = {at(w[w['time / ours'] < 2.0])}.", ""]
     lines += ["### Peers on the validation scenes, judged by our metrics", ""]
     if study.empty:
         lines += ["No peer study records: `make peers-study`.", ""]
