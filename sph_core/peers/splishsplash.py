@@ -11,11 +11,11 @@ either way) and the time step.  What cannot be matched is listed with the run.
 
 The walls are the box as a closed mesh sampled with boundary particles (Akinci et al.
 2012).  Their fluid rests about a particle diameter from those boundary particles, not
-half a spacing as at our walls: at half a spacing the first step finds rho = 1.7 rho0
-next to the wall and the block blows apart; with the faces moved out by half a spacing
-(one diameter) it still finds 1.13 rho0 in the still tank at k = 1e4 m^2/s^2 and throws
-the water up at 6 m/s; at 0.6 spacing the walls add no overdensity, so each face is
-moved out by :data:`WALL_SHIFT` = 0.6 spacing (the tank is 1.2 spacings wider).
+half a spacing as at our walls: at our gap, and still with the faces moved out by half a
+spacing (one diameter), the first steps find an overdensity next to the walls and throw
+the water up; :data:`WALL_SHIFT` is the smallest shift tried at which the walls add none
+(the tank is then 2 WALL_SHIFT spacings wider; the measurements are in the closing note
+of the peers issue).
 
 A run (:func:`run`) starts its own process (the bindings cannot be stepped from
 outside: ``step()`` segfaults) with the system's GL dispatch library preloaded (the
