@@ -14,8 +14,8 @@ The walls are the box as a closed mesh sampled with boundary particles (Akinci e
 half a spacing as at our walls: at our gap, and still with the faces moved out by half a
 spacing (one diameter), the first steps find an overdensity next to the walls and throw
 the water up; :data:`WALL_SHIFT` is the smallest shift tried at which the walls add none
-(the tank is then 2 WALL_SHIFT spacings wider; the measurements are in the closing note
-of the peers issue).
+(the tank is then 2 WALL_SHIFT spacings wider; ``tests/test_peers.py``'s real run fails
+at half a spacing).
 
 A run (:func:`run`) starts its own process (the bindings cannot be stepped from
 outside: ``step()`` segfaults) with the system's GL dispatch library preloaded (the
