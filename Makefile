@@ -25,9 +25,11 @@ $(STAMP): pyproject.toml
 	rm -f $(VENV)/.installed-*
 	touch $@
 
+# pytest-xdist: one worker per core (--dist loadgroup keeps the groups that
+# tests/conftest.py names in one worker each: the Taichi tests, the quick study's users)
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup
 
 # Register this machine with asv, plus what asv does not record (GPU, its driver,
 # Taichi arch, Numba threading layer) as machine extras.

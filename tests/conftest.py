@@ -58,11 +58,22 @@ def quick_study(tmp_path_factory):
     return folder, records
 
 
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist reads the groups
 def pytest_collection_modifyitems(items):
     """A test module that defines ``order_key(item)`` has its tests run sorted by it
     (stable, the module's tests still together): tests/test_taichi.py groups its tests by
     the Taichi runtime they need, as every switch of arch or precision re-initialises
-    Taichi and loads every kernel again (seconds per driver, even from Taichi's cache)."""
+    Taichi and loads every kernel again (seconds per driver, even from Taichi's cache).
+
+    For pytest-xdist's ``--dist loadgroup`` (``make test`` runs two workers), such a
+    module is one group, run in one worker in that order, and every test that uses the
+    session's ``quick_study`` is in one group, so the study runs once."""
+    for item in items:
+        module = getattr(item, "module", None)
+        if "quick_study" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("quick-study"))
+        elif getattr(module, "order_key", None) is not None:
+            item.add_marker(pytest.mark.xdist_group(module.__name__))
     start = 0
     while start < len(items):
         module = getattr(items[start], "module", None)

@@ -48,3 +48,24 @@ def test_the_code_version_is_the_same_in_every_process():
     seen = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                            env={**os.environ, "PYTHONHASHSEED": str(seed)}).stdout for seed in (1, 2)}
     assert len(seen) == 1, seen
+
+
+def test_running_the_drivers_does_not_change_the_code_version():
+    # a process that has stepped a driver (Taichi initialised, kernels compiled) must key
+    # its records as a fresh process does: a sweep client checks its workers against it
+    import subprocess
+    import sys
+
+    code = """
+from sph_core import sweep
+from sph_core.drivers import make_driver
+from sph_core.scenes import thesis_cube
+before = sweep.code_version()
+for name, opts in (("numba-serial", {}), ("taichi", {"arch": "cpu"})):
+    make_driver(name, thesis_cube(100), **opts).step(1)
+sweep.code_version.cache_clear()
+print(before, sweep.code_version())
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    before, after = out.stdout.split()
+    assert before == after

@@ -101,24 +101,25 @@ def resolve_arch(arch: str) -> str:
     return arch
 
 
-class _Runtime:
-    generation = 0
-    key: tuple | None = None  # (arch, precision)
+# The process's Taichi runtime: an instance, not class attributes, so that the code
+# fingerprint (sph_core.fingerprint), which hashes a module's classes and constants by
+# value, does not change when a driver initialises Taichi
+_runtime = types.SimpleNamespace(generation=0, key=None)  # key: (arch, precision)
 
 
 def ensure_runtime(arch: str, precision: str) -> int:
     """Initialise Taichi for (arch, precision) if it is not already; return the generation."""
     key = (arch, precision)
-    if _Runtime.key != key:
-        if _Runtime.key is not None:
+    if _runtime.key != key:
+        if _runtime.key is not None:
             ti.reset()
         with contextlib.redirect_stdout(sys.stderr):  # its "Starting on arch" line
             ti.init(arch=getattr(ti, arch), default_fp=ti.f32 if precision == "f32" else ti.f64,
                     default_ip=ti.i32, enable_fallback=False, log_level=ti.WARN,
                     random_seed=0)
-        _Runtime.key = key
-        _Runtime.generation += 1
-    return _Runtime.generation
+        _runtime.key = key
+        _runtime.generation += 1
+    return _runtime.generation
 
 
 def arch_used() -> str:
@@ -605,10 +606,10 @@ class _TaichiDriver(Driver):
         self.set_state(x, v)
 
     def _check_runtime(self):
-        if self.generation != _Runtime.generation:
+        if self.generation != _runtime.generation:
             raise RuntimeError(
                 f"{self.name}: Taichi was re-initialised for another arch/precision "
-                f"({_Runtime.key}) after this driver was built; build it again")
+                f"({_runtime.key}) after this driver was built; build it again")
 
     def set_state(self, x, v, rho=None):
         self._check_runtime()
