@@ -14,7 +14,7 @@ from sph_core import physics
 # Every tolerance a scene must meet: (scene, metric key in the record, tolerance, what)
 TOLERANCES = (
     ("hydrostatic", "particle_error", 0.02,
-     "per-particle median |p - rho0 g d| / (rho0 g H), final state"),
+     "per-particle median |p - rho0 g d| / (rho0 g H), worst over the last third"),
     ("hydrostatic", "profile_error", 0.01,
      "bulk pressure profile RMS / (rho0 g H), layer and time averaged"),
     ("dam-break", "front_shifted_rms", 0.08,
@@ -402,12 +402,23 @@ SERIES_AXES = ("p_n", "p_spacing_factor", "p_resolution")
 
 
 def _series(df, scene):
-    """The accuracy cases of a scene in its default configuration (numba-parallel, only
-    N, h/dx or the resolution swept): the convergence series."""
+    """The accuracy cases of a scene's convergence series (numba-parallel, only N, h/dx
+    or the resolution swept): in its default configuration (no other parameter given)
+    and, for the still tank, on the ladder's foot (``rungs.HYDRO_FOOT``, which the
+    sweep pins its other tank cases to)."""
+    from sph_core.rungs import HYDRO_FOOT
+
     acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene)
              & (df["driver"] == "numba-parallel")]
     others = [c for c in acc.columns if c.startswith("p_") and c not in SERIES_AXES]
-    return acc[acc[others].isna().all(axis=1)] if others else acc
+    keep = acc[others].isna().all(axis=1) if others else pd.Series(True, index=acc.index)
+    if scene == "hydrostatic" and others:
+        foot = pd.Series(True, index=acc.index)
+        for c in others:
+            want = HYDRO_FOOT.get(c[2:])
+            foot &= acc[c].isna() if want is None else (acc[c] == want)
+        keep |= foot
+    return acc[keep]
 
 
 def _dam_break_series(df):
@@ -442,14 +453,22 @@ def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def hydrostatic_convergence(df: pd.DataFrame) -> pd.DataFrame:
-    """Pressure errors of the still tank against h/dx and N, beside the lattice's
-    prediction of the gradient error, 1/S - 1 (physics.lattice_gradient_sum)."""
+    """Pressure errors of the still tank (per-particle, profile, its bias and gradient
+    error) against h/dx and N, on the ladder's foot and in the default model, beside
+    the lattice's prediction of the gradient error, 1/S - 1
+    (physics.lattice_gradient_sum)."""
+    from sph_core.rungs import HYDRO_FOOT
+
     acc = _series(df, "hydrostatic").dropna(subset=["n", "spacing_factor"])
+    if "p_kernel" not in acc:
+        acc = acc.assign(p_kernel=np.nan)
     rows = []
     for _, r in acc.sort_values(["n", "spacing_factor"], ascending=[True, False]).iterrows():
-        m = r["metrics"]
-        rows.append({"N": int(r["n"]), "h/dx": 1 / r["spacing_factor"], "status": r["status"],
-                     "pressure RMS / rho0 g H": r["error"], "bias": m.get("pressure_bias"),
+        m = r["metrics"] if isinstance(r["metrics"], dict) else {}
+        model = "foot" if r.get("p_kernel") == HYDRO_FOOT["kernel"] else "default"
+        rows.append({"model": model, "N": int(r["n"]), "h/dx": 1 / r["spacing_factor"],
+                     "status": r["status"], "per-particle error": m.get("particle_error"),
+                     "profile error": m.get("profile_error"), "bias": m.get("pressure_bias"),
                      "gradient error": m.get("gradient_error"),
                      "predicted gradient error 1/S - 1": m.get("predicted_gradient_error"),
                      "mean abs(rho/rho0 - 1)": m.get("rho_dev_mean"), "H [m]": m.get("height_m"),
@@ -482,11 +501,12 @@ def plot_convergence(df: pd.DataFrame, out: Path) -> list[Path]:
             ax.legend(fontsize=8)
             paths.append(_save(fig, out / "fig_dam_break_fronts.png"))
     tab = hydrostatic_convergence(df)
-    tab = tab[(tab["N"] == 8000) & (tab["status"] == "ok")] if not tab.empty else tab
+    if not tab.empty:
+        tab = tab[(tab["model"] == "foot") & (tab["N"] == 8000) & (tab["status"] == "ok")]
     if len(tab) > 1:
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
-            ax.plot(tab["h/dx"], tab["pressure RMS / rho0 g H"], "o-",
+            ax.plot(tab["h/dx"], tab["profile error"], "o-",
                     label="profile: pressure RMS / rho0 g H")
             ax.plot(tab["h/dx"], tab["gradient error"].abs(), "s-", label="|gradient error| (measured)")
             ax.plot(tab["h/dx"], tab["predicted gradient error 1/S - 1"], "k--",
@@ -496,7 +516,7 @@ def plot_convergence(df: pd.DataFrame, out: Path) -> list[Path]:
             ax.set_yscale("log")
             ax.set_xlabel("h / dx (kernel radius over particle spacing)")
             ax.set_ylabel("error")
-            ax.set_title("Still tank (N = 8000): errors against h/dx")
+            ax.set_title("Still tank, the ladder's foot (N = 8000): errors against h/dx")
             ax.legend(fontsize=8)
             paths.append(_save(fig, out / "fig_hydrostatic_convergence.png"))
     return paths

@@ -138,6 +138,7 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
         ("continuity + Fourtakas, Wendland, h/dx 2", {**HYDRO_CONTINUITY,
                                                       "kernel": "wendland-c2"}),
         ("continuity + Fourtakas, Wendland, h/dx 3", {**HYDRO_CONTINUITY, **WIDE_WENDLAND}),
+        ("... at the fixed dt", {**HYDRO_CONTINUITY, **WIDE_WENDLAND, "dt_mode": "fixed"}),
         ("... + artificial viscosity", {**HYDRO_CONTINUITY, **WIDE_WENDLAND,
                                         "viscosity": "artificial"}),
         ("... + Tait EOS", {**HYDRO_CONTINUITY, **WIDE_WENDLAND, "eos": "tait"}),

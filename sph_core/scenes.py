@@ -81,10 +81,11 @@ def _lattice_counts(n: int, nx: int, nz: int) -> int:
     return -(-n // (nx * nz))
 
 
-# The still tank's default model: the cheapest rung of the ladder sweep that meets the
-# per-particle tolerance (sph_core.rungs.ladder_rungs; the report's cheapest-model table)
-HYDROSTATIC_MODEL = dict(kernel="wendland-c2", spacing_factor=0.5, boundary="mirror",
-                         gravity_ramp_s=0.5)
+# The still tank's default model: the cheapest rung of the ladder sweep that meets both
+# of its tolerances (sph_core.rungs.ladder_rungs; the report's cheapest-model table)
+HYDROSTATIC_MODEL = dict(kernel="wendland-c2", spacing_factor=1.0 / 3.0, density="continuity",
+                         diffusion="fourtakas", boundary="mirror-hydrostatic",
+                         gravity_ramp_s=0.0)
 
 
 def hydrostatic(n: int = 1000, **overrides) -> Scene:
@@ -93,10 +94,11 @@ def hydrostatic(n: int = 1000, **overrides) -> Scene:
     A cubic lattice of ``m = ceil(n^(1/3))`` sites per side fills the tank's
     floor from wall to wall (x and z walls half a spacing from the outer
     particles), so the water cannot spread; the tank is twice as high as the
-    water.  The default model is :data:`HYDROSTATIC_MODEL`: summation density with
-    the Wendland C2 kernel at h = 2 spacings, mirror walls, gravity ramped in over
-    0.5 s, the thesis's fixed dt.  Other parameters as the thesis cube; any of them
-    can be overridden.
+    water.  The default model is :data:`HYDROSTATIC_MODEL`: the Wendland C2 kernel at
+    h = 3 spacings, continuity density from the hydrostatic initial density with
+    Fourtakas diffusion, hydrostatic mirror ghosts, full gravity from the start, the
+    thesis's fixed dt.  Other parameters as the thesis cube; any of them can be
+    overridden.
     """
     for key, value in HYDROSTATIC_MODEL.items():
         overrides.setdefault(key, value)

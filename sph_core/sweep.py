@@ -88,8 +88,10 @@ def _metric(scene, state, series, frames, initial_energy):
 
     dam-break: the shifted RMS of the body front (validation.front_errors), with the raw
     fronts, the column height and the front series; hydrostatic: the per-particle
-    pressure error of the final state (validation.particle_pressure_error), with the
-    layer- and time-averaged profile error over ``frames`` (the last third of the run);
+    pressure error (validation.particle_pressure_error), the worst over ``frames`` (the
+    checks of the last third of the run, the final state among them: a still tank's
+    pressure rings, so one state alone may catch a lucky phase), with the final state's
+    value and the layer- and time-averaged profile error over the same frames;
     otherwise (the thesis cube, no analytic answer): the mean density deviation
     |rho/rho0 - 1| of the final state, with the kinetic energy left in the settled
     pool and the momentum drift as extras.
@@ -107,7 +109,8 @@ def _metric(scene, state, series, frames, initial_energy):
     if scene.name == "hydrostatic":
         e = validation.hydrostatic_errors(frames, scene)
         e["profile_error"] = e["pressure_rms"]
-        e["particle_error"] = validation.particle_pressure_error(state, scene)
+        e["particle_error"] = max(validation.particle_pressure_error(f, scene) for f in frames)
+        e["particle_error_final"] = validation.particle_pressure_error(state, scene)
         e["predicted_gradient_error"] = 1.0 / physics.lattice_gradient_sum(
             scene.h, scene.spacing, scene.kernel) - 1.0
         return e["particle_error"], e
@@ -270,9 +273,6 @@ def large_cases(quick: bool = False) -> list[dict]:
     out = []
     for scene, driver, options in LARGE_CANDIDATES:
         param, values, t_end = sizes[scene]
-        if options.get("model") == "default":  # the scene's own default model, unpinned
-            out += [_case("large", scene, driver, t_end, **{param: v}) for v in values]
-            continue
         out += _pin_tank([_case("large", scene, driver, t_end, **{param: v}, **options)
                           for v in values])
     return out
@@ -282,11 +282,20 @@ def _pin_tank(todo: list[dict]) -> list[dict]:
     """The still-tank cases of the stability, stiffness, accuracy and large sweeps study the
     ladder's foot (summation density, Müller kernel, mirror walls, gravity ramp, fixed dt:
     ``rungs.HYDRO_FOOT``), whatever the scene's default model is; their own parameters
-    (h/dx, k, dt, EOS, walls, ...) on top."""
+    (h/dx, k, dt, EOS, walls, ...) on top.  A case with ``model="default"`` runs the
+    scene's own default model instead (the key is dropped, nothing is pinned)."""
     from .rungs import HYDRO_FOOT
 
-    return [{**c, "params": {**HYDRO_FOOT, **c["params"]}} if c["scene"] == "hydrostatic" else c
-            for c in todo]
+    out = []
+    for c in todo:
+        params = dict(c["params"])
+        if params.pop("model", None) == "default":
+            out.append({**c, "params": params})
+        elif c["scene"] == "hydrostatic":
+            out.append({**c, "params": {**HYDRO_FOOT, **params}})
+        else:
+            out.append(c)
+    return out
 
 
 def cases(name: str, quick: bool = False) -> list[dict]:
@@ -360,6 +369,9 @@ def _study_cases(name: str, quick: bool) -> list[dict]:
                for v in (dict(dt_mode="adaptive"), dict(eos="clamped"), dict(boundary="collide"),
                          dict(precision="f64"))]
         hs += [_case("accuracy", "hydrostatic", "taichi", 3.0, n=8000, spacing_factor=0.5)]
+        # the tank's default model over N
+        hs += [_case("accuracy", "hydrostatic", par, 3.0, n=n, model="default")
+               for n in (1000, 8000, 27000)]
         # the thesis cube (no analytic answer: the density deviation of the settled pool)
         tc = [_case("accuracy", "thesis-cube", par, 3.0, n=1000, **v)
               for v in (dict(), dict(precision="f64"), dict(spacing_factor=0.5),

@@ -135,9 +135,9 @@ def hydrostatic_errors(frames, scene: Scene) -> dict:
 
     ``frames``: states (with ``x``, ``p``, ``rho``) of the settled tank, e.g. every
     check of the last third of a run; one state is fine.  Per frame the free surface
-    is the mean height of the top layer (particles within one spacing of the highest)
-    plus half a spacing (a lattice particle stands for a cube of one spacing), and the
-    bulk is every particle deeper than h (below, SPH's kernel is cut by the surface).
+    is y_s = (highest particle y) + spacing / 2, as for the per-particle error (a
+    lattice particle stands for a cube of one spacing), and the bulk is every particle
+    deeper than h (below, SPH's kernel is cut by the surface).
     The pressure of the bulk is averaged over horizontal layers one spacing thick and
     over the frames: a particle's own pressure carries the lattice's density noise,
     k drho, which at a water-like k is larger than rho0 g H itself.
@@ -157,7 +157,7 @@ def hydrostatic_errors(frames, scene: Scene) -> dict:
     layers, pressures, depths, heights = [], [], [], []
     for f in frames:
         y = np.asarray(f.x, dtype=np.float64)[:, 1]
-        surface = float(y[y > y.max() - dx].mean()) + 0.5 * dx
+        surface = float(y.max()) + 0.5 * dx
         heights.append(surface - scene.box_min[1])
         depth = surface - y
         bulk = depth > scene.h

@@ -8,6 +8,7 @@ import pytest
 
 from sph_core import peers
 from sph_core.peers import splishsplash as ss
+from sph_core.rungs import HYDRO_FOOT
 from sph_core.scenes import make_scene
 
 
@@ -128,7 +129,7 @@ def test_a_missing_peer_is_unavailable_not_a_crash(monkeypatch, capsys):
         ok, why = peers.availability("splishsplash-wcsph")
         assert not ok and "not installed" in why
         with pytest.raises(peers.PeerUnavailable, match="not installed"):
-            peers.run_peer("splishsplash-wcsph", make_scene("hydrostatic", 125), steps=2)
+            peers.run_peer("splishsplash-wcsph", make_scene("hydrostatic", 125, **HYDRO_FOOT), steps=2)
         assert cli.main(["drivers"]) == 0
         out = capsys.readouterr().out
         assert "splishsplash-dfsph" in out and "unavailable:" in out
@@ -139,7 +140,7 @@ def test_a_missing_peer_is_unavailable_not_a_crash(monkeypatch, capsys):
 
 
 def test_run_arguments_are_checked():
-    scene = make_scene("hydrostatic", 125)
+    scene = make_scene("hydrostatic", 125, **HYDRO_FOOT)
     with pytest.raises(ValueError, match="exactly one"):
         peers.run_peer("splishsplash-wcsph", scene)
     with pytest.raises(ValueError, match="threads"):
@@ -155,7 +156,7 @@ def installed():
 
 @pytest.mark.parametrize("peer", ["splishsplash-wcsph", "splishsplash-dfsph"])
 def test_a_real_run_reads_back_our_particles(installed, peer):
-    scene = make_scene("hydrostatic", 125)
+    scene = make_scene("hydrostatic", 125, **HYDRO_FOOT)
     run = peers.run_peer(peer, scene, steps=4, threads=1, export_fps=1e9)
     assert run.n == scene.n and run.steps == 4 and run.version == ss.PINNED
     assert run.dt_mean == pytest.approx(scene.dt) and run.ms_per_step > 0

@@ -75,8 +75,8 @@ QUICK = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t
 
 
 def test_an_unreadable_record_is_named_moved_aside_and_its_case_rerun(tmp_path, capsys):
-    todo = [dict(QUICK, params={"n": 100}), dict(QUICK, params={"n": 125}),
-            dict(QUICK, params={"n": 216})]
+    todo = [dict(QUICK, params={"n": 343}), dict(QUICK, params={"n": 512}),
+            dict(QUICK, params={"n": 729})]
     first = sweep.run_cases(todo, str(tmp_path), progress=False)
     truncated, empty, kept = (tmp_path / f"{r['id']}.json" for r in first)
     truncated.write_text(truncated.read_text()[:40])

@@ -62,7 +62,8 @@ def test_run_saves_a_time_series_the_front_can_be_computed_from(tmp_path):
 def test_hydrostatic_scene_fills_the_tank_and_the_metric_sees_a_wrong_pressure():
     sc = hydrostatic(1000, precision="f64", jitter=0.0)
     x, v = sc.initial_state()
-    assert sc.kernel == "wendland-c2" and sc.boundary == "mirror" and sc.spacing_factor == 0.5
+    assert (sc.kernel, sc.density, sc.boundary) == ("wendland-c2", "continuity", "mirror-hydrostatic")
+    assert sc.spacing_factor == pytest.approx(1 / 3) and sc.gravity_ramp_s == 0
     assert np.isclose(x[:, 0].min() - sc.box_min[0], 0.5 * sc.spacing, rtol=0.1)
     assert np.isclose(sc.box_max[0] - x[:, 0].max(), 0.5 * sc.spacing, rtol=0.1)
     # the exact hydrostatic pressure (surface half a spacing above the top layer)
@@ -81,6 +82,15 @@ def test_hydrostatic_scene_fills_the_tank_and_the_metric_sees_a_wrong_pressure()
     layer_mean_zero = noise - np.array([noise[np.isclose(x[:, 1], y)].mean() for y in x[:, 1]])
     e3 = validation.hydrostatic_errors(State(x, v, rho, p_exact + layer_mean_zero), sc)
     assert e3["pressure_rms"] < 1e-9
+    # settled water is compressed: its layers lie a little closer than a spacing, and
+    # the surface is still the top particle plus half a spacing for both metrics (a
+    # mean over the particles within one spacing of the top took in the second layer)
+    xc = x.copy()
+    xc[:, 1] = 0.5 * sc.spacing + 0.998 * (x[:, 1] - 0.5 * sc.spacing)
+    pc = sc.rho0 * 9.81 * (xc[:, 1].max() + 0.5 * sc.spacing - xc[:, 1])
+    st = State(xc, v, rho, pc)
+    assert validation.hydrostatic_errors(st, sc)["pressure_rms"] < 1e-12
+    assert validation.particle_pressure_error(st, sc) < 1e-12
 
 
 def test_lattice_gradient_sum_predicts_the_hydrostatic_gradient_error():
@@ -111,6 +121,28 @@ def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
     assert m["pressure_rms"] < 0.15 and -0.1 < m["gradient_error"] < 0.2, m
     assert m["height_m"] == pytest.approx(5.0, rel=0.05)  # the mirror walls hold the level
     assert m["rho_dev_mean"] < 0.01  # hydrostatic compression g H / 2k = 0.25 %
+
+
+def test_the_default_still_tank_meets_both_tolerances_at_t_2():
+    # `sphbench run --scene hydrostatic --t-end 2` with no model options: the default
+    # model meets the per-particle (worst over the last third, the last state among
+    # them) and the profile tolerance of the report's cheapest-model table
+    import tempfile
+
+    from analysis.accuracy import TOLERANCES
+    from sph_core.sweep import run_case
+
+    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 2.0,
+            "params": {"n": 1000}}
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = run_case(case, tmp)
+    assert rec["status"] == "ok", rec.get("reason")
+    m = rec["metrics"]
+    for scene, key, tol, _what in TOLERANCES:
+        if scene == "hydrostatic":
+            assert m[key] <= tol, (key, m[key])
+    assert m["particle_error_final"] <= m["particle_error"]
+    assert rec["t_sim"] == pytest.approx(2.0) and rec["steps"] == 400
 
 
 def test_dam_break_front_within_the_tolerance_set_by_the_convergence_run():

@@ -723,11 +723,14 @@ class _NumbaDriver(Driver):
 
     def _integrate_params(self):
         """Step parameters with this step's dt (adaptive mode); advances the clock."""
-        P = self.P
+        P, dt = self.P, self.scene.dt
         if self.scene.dt_mode == "adaptive":
             v_max, a_max = self.kern.max_norms(self.v, self.acc)
-            P = P._replace(dt=self.dtype.type(self.dt_now(float(v_max), float(a_max))))
-        self._advance_clock(float(P.dt))
+            dt = self.dt_now(float(v_max), float(a_max))
+            P = P._replace(dt=self.dtype.type(dt))
+        # the clock in float64, as the Taichi drivers keep it: a float32 dt would take
+        # 401 steps of 0.005 s to reach t = 2 s where they take 400
+        self._advance_clock(float(dt))
         return P
 
 
