@@ -155,11 +155,14 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
                   "dt, f32): the error against the experiment beside the distance to the finest "
                   "run, i.e. the discretisation error that resolution still removes.", "",
                   _md(db, ".3g"), "",
-                  "Still tank: the pressure errors against h/dx and N. The symmetric SPH pressure "
-                  "term sees a fraction S of a linear pressure field's gradient on the lattice "
+                  "Still tank: the pressure errors against h/dx and N, on the ladder's foot "
+                  "(summation density, Müller kernel, mirror walls, gravity ramp) and in the "
+                  "scene's default model. The symmetric SPH pressure term sees a fraction S of a "
+                  "linear pressure field's gradient on the lattice "
                   "(`physics.lattice_gradient_sum`), so still water settles with a gradient "
                   "rho0 g / S: a gradient error 1/S - 1 that more particles (N) do not change and "
-                  "a wider kernel (h/dx) does.", "", _md(hs, ".3g"), ""]
+                  "a wider kernel (h/dx) does. At a fixed h more particles make a deeper tank, "
+                  "so the compression g H / k grows with N.", "", _md(hs, ".3g"), ""]
         lines += [f"![{f.stem}]({f.name})" for f in conv_figs] + [""]
     ch = _guard(problems, "the cheapest-configuration table", accuracy.cheapest, df,
                 default=pd.DataFrame())
@@ -192,7 +195,8 @@ def _ladder(df, out, sweeps) -> list[str]:
         lines += ["### The price of each rung", "",
                   "`make rung-costs`: numba-parallel, linear hash, f32, the thesis cube at "
                   "h = 2 spacings, each option alone on the thesis model (and each validation "
-                  "scene's default model), one run, the thesis model first and last.", "",
+                  "scene's default model, at its own h/dx), one run, the thesis model first and "
+                  "last.", "",
                   _md(rc, ".3g"), ""]
     return lines
 

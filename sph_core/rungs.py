@@ -3,10 +3,10 @@ registry on top of the thesis model, measured in one run (``make rung-costs``).
 
 ``python -m sph_core.rungs [--n 75000] [--steps 100] [--warmup 20] --out FILE.json``
 times numba-parallel (linear hash, f32) on the thesis cube at spacing 0.5 h (about 30
-neighbours, h/dx = 2), for the thesis model, every single option
-(with what it needs: continuity density under a diffusion option), and the default
-models of the validation scenes; the thesis model is timed first and last, so drift
-during the run shows.  Records carry the protocol's samples' statistics, the model and
+neighbours, h/dx = 2), for the thesis model, every single option (with what it needs:
+continuity density under a diffusion option), and the default models of the validation
+scenes (at their own h/dx where it is not 2); the thesis model is timed first and last,
+so drift during the run shows.  Records carry the protocol's samples' statistics, the model and
 the hardware.
 """
 from __future__ import annotations
@@ -43,7 +43,12 @@ def rung_models() -> list[tuple[str, dict]]:
             continue
         choice = {k: v for k, v in defaults.items() if k in model.CONCEPTS
                   and v != model.CONCEPTS[k].default}
-        out.append((f"{scene} default", choice))
+        label = f"{scene} default"
+        sf = make_scene(scene).spacing_factor
+        if sf != 0.5:  # its own h/dx: the neighbour count is part of its price
+            choice["spacing_factor"] = sf
+            label += f" (h/dx {1 / sf:.3g})"
+        out.append((label, choice))
     out.append(("thesis (again)", {}))
     return out
 
@@ -53,7 +58,8 @@ def measure(n: int, steps: int, warmup: int, progress=print) -> list[dict]:
     for label, choice in rung_models():
         # dt small enough that every rung stays stable over the timed steps (a step's
         # cost does not depend on dt; the thesis's 0.005 s diverges at h = 2 spacings)
-        scene = make_scene("thesis-cube", n, hash="linear", spacing_factor=0.5, dt=5e-4, **choice)
+        scene = make_scene("thesis-cube", n, hash="linear", dt=5e-4,
+                           **{"spacing_factor": 0.5, **choice})
         res = run_protocol("numba-parallel", scene, steps=steps, warmup=warmup)
         d = res.to_dict(with_hardware=False)
         d.pop("samples_ms")
