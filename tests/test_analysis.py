@@ -170,6 +170,11 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
     assert ch["cases"].min() >= 1
     lad = accuracy.ladder_table(df)
     assert set(lad["scene"]) == {"hydrostatic", "dam-break"} and len(lad) == 3
+    # the quick study's still tank (the ladder's foot, pinned by the sweep) is a
+    # convergence row, with both still-tank metrics
+    hs = accuracy.hydrostatic_convergence(df)
+    assert list(hs["model"]) == ["foot"] and list(hs["N"]) == [1000]
+    assert hs["per-particle error"].notna().all() and hs["profile error"].notna().all()
     stiff = accuracy.stiffness_table(df)
     assert set(stiff["scene"]) == {"hydrostatic", "thesis-cube"}
     assert not stiff["predicted stable"].any()  # k >= 1e3 at dt = 0.005 s: beyond the bound
