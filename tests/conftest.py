@@ -65,15 +65,17 @@ def pytest_collection_modifyitems(items):
     the Taichi runtime they need, as every switch of arch or precision re-initialises
     Taichi and loads every kernel again (seconds per driver, even from Taichi's cache).
 
-    For pytest-xdist's ``--dist loadgroup`` (``make test`` runs two workers), such a
-    module is one group, run in one worker in that order, and every test that uses the
-    session's ``quick_study`` is in one group, so the study runs once."""
+    For pytest-xdist's ``--dist loadgroup`` (``make test`` runs one worker per core), the
+    tests of such a module with one key are a group, run in one worker in that order (one
+    Taichi runtime per group, the groups spread over the workers), and every test that
+    uses the session's ``quick_study`` is in one group, so the study runs once."""
     for item in items:
         module = getattr(item, "module", None)
+        key = getattr(module, "order_key", None)
         if "quick_study" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.xdist_group("quick-study"))
-        elif getattr(module, "order_key", None) is not None:
-            item.add_marker(pytest.mark.xdist_group(module.__name__))
+        elif key is not None:
+            item.add_marker(pytest.mark.xdist_group(f"{module.__name__}-{key(item)}"))
     start = 0
     while start < len(items):
         module = getattr(items[start], "module", None)
