@@ -65,17 +65,19 @@ def pytest_collection_modifyitems(items):
     the Taichi runtime they need, as every switch of arch or precision re-initialises
     Taichi and loads every kernel again (seconds per driver, even from Taichi's cache).
 
-    For pytest-xdist's ``--dist loadgroup`` (``make test`` runs one worker per core), the
-    tests of such a module with one key are a group, run in one worker in that order (one
-    Taichi runtime per group, the groups spread over the workers), and every test that
-    uses the session's ``quick_study`` is in one group, so the study runs once."""
+    For pytest-xdist's ``--dist loadgroup`` (``make test`` runs one worker per core): every
+    test that uses the session's ``quick_study`` is in one group, so the study runs once,
+    and a module that defines ``xdist_group(item)`` names its tests' groups (None: no
+    group).  A group runs in one worker, in this order: the Taichi tests of one runtime
+    (arch, precision) share a group across modules, so a model's kernels are compiled
+    once, by the first of them, and found in the runtime by the rest."""
     for item in items:
         module = getattr(item, "module", None)
-        key = getattr(module, "order_key", None)
-        if "quick_study" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("quick-study"))
-        elif key is not None:
-            item.add_marker(pytest.mark.xdist_group(f"{module.__name__}-{key(item)}"))
+        group = getattr(module, "xdist_group", None)
+        name = "quick-study" if "quick_study" in getattr(item, "fixturenames", ()) else (
+            group(item) if group is not None else None)
+        if name is not None:
+            item.add_marker(pytest.mark.xdist_group(name))
     start = 0
     while start < len(items):
         module = getattr(items[start], "module", None)

@@ -17,6 +17,13 @@ KERNELS = list(model.CONCEPTS["kernel"].options)
 DRIVERS = ["numba-serial", "numba-parallel", "taichi-hostsort", "taichi"]
 
 
+def xdist_group(item):
+    """The Taichi tests here run on cpu/float64: in the pytest-xdist group of
+    tests/test_taichi.py's cpu/float64 tests, which step the same covering models."""
+    params = getattr(getattr(item, "callspec", None), "params", {})
+    return "taichi-cpu-f64" if str(params.get("driver", "")).startswith("taichi") else None
+
+
 def _numpy(f):
     return model.copy_function(f, {"sqrt": np.sqrt, **vars(kernels)})
 

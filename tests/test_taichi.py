@@ -56,6 +56,13 @@ def order_key(item):
     return RUNTIMES.index(runtime) if runtime in RUNTIMES else len(RUNTIMES)
 
 
+def xdist_group(item):
+    """One pytest-xdist group per runtime (tests/conftest.py); tests/test_model.py puts its
+    cpu/float64 Taichi tests in the same group as the float64 tests here."""
+    runtime = RUNTIMES[order_key(item)] if order_key(item) < len(RUNTIMES) else "other"
+    return "taichi-" + ("-".join(runtime) if isinstance(runtime, tuple) else runtime)
+
+
 def dense_scene(n=2000, precision="f32", **kw):
     # spacing 0.6 h: ~16 neighbours per particle, unlike the sparse 0.95 h thesis lattice
     return thesis_cube(n, precision=precision, spacing_factor=0.6, **kw)
