@@ -405,20 +405,21 @@ def _series(df, scene):
     """The accuracy cases of a scene's convergence series (numba-parallel, only N, h/dx
     or the resolution swept): in its default configuration (no other parameter given)
     and, for the still tank, on the ladder's foot (``rungs.HYDRO_FOOT``, which the
-    sweep pins its other tank cases to)."""
+    sweep pins its other tank cases to); column ``series``: "default" or "foot"."""
     from sph_core.rungs import HYDRO_FOOT
 
     acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene)
              & (df["driver"] == "numba-parallel")]
     others = [c for c in acc.columns if c.startswith("p_") and c not in SERIES_AXES]
-    keep = acc[others].isna().all(axis=1) if others else pd.Series(True, index=acc.index)
+    default = acc[others].isna().all(axis=1) if others else pd.Series(True, index=acc.index)
+    foot = pd.Series(False, index=acc.index)
     if scene == "hydrostatic" and others:
         foot = pd.Series(True, index=acc.index)
         for c in others:
             want = HYDRO_FOOT.get(c[2:])
             foot &= acc[c].isna() if want is None else (acc[c] == want)
-        keep |= foot
-    return acc[keep]
+    keep = default | foot
+    return acc[keep].assign(series=np.where(default[keep], "default", "foot"))
 
 
 def _dam_break_series(df):
@@ -457,16 +458,11 @@ def hydrostatic_convergence(df: pd.DataFrame) -> pd.DataFrame:
     error) against h/dx and N, on the ladder's foot and in the default model, beside
     the lattice's prediction of the gradient error, 1/S - 1
     (physics.lattice_gradient_sum)."""
-    from sph_core.rungs import HYDRO_FOOT
-
     acc = _series(df, "hydrostatic").dropna(subset=["n", "spacing_factor"])
-    if "p_kernel" not in acc:
-        acc = acc.assign(p_kernel=np.nan)
     rows = []
     for _, r in acc.sort_values(["n", "spacing_factor"], ascending=[True, False]).iterrows():
         m = r["metrics"] if isinstance(r["metrics"], dict) else {}
-        model = "foot" if r.get("p_kernel") == HYDRO_FOOT["kernel"] else "default"
-        rows.append({"model": model, "N": int(r["n"]), "h/dx": 1 / r["spacing_factor"],
+        rows.append({"model": r["series"], "N": int(r["n"]), "h/dx": 1 / r["spacing_factor"],
                      "status": r["status"], "per-particle error": m.get("particle_error"),
                      "profile error": m.get("profile_error"), "bias": m.get("pressure_bias"),
                      "gradient error": m.get("gradient_error"),

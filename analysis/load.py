@@ -189,15 +189,21 @@ def load_results(results_dir) -> Loaded:
     return Loaded(frame, machines, problems)
 
 
+def benchmark_results(data: dict, prefix: str) -> dict:
+    """The results of one benchmark class in an asv results file: name (less
+    ``prefix``) -> {column: value} (asv's ``result_columns``: result, params, samples...)."""
+    cols = data["result_columns"]
+    return {k[len(prefix):]: dict(zip(cols, v)) for k, v in data["results"].items()
+            if k.startswith(prefix)}
+
+
 def _rows(machine: str, data: dict, records: dict, path=None, problems=None) -> list[dict] | None:
     """The runs of one results file (None: not a sphbench results file); runs whose
     samples cannot be used are kept with status "bad samples" and named in ``problems``."""
     problems = [] if problems is None else problems
     out, found = [], False
     for prefix, config in ((PREFIX, "thesis"), (BEST_PREFIX, "best")):
-        cols = data["result_columns"]
-        results = {k[len(prefix):]: dict(zip(cols, v)) for k, v in data["results"].items()
-                   if k.startswith(prefix)}
+        results = benchmark_results(data, prefix)
         if "track_step_time" in results:
             found = True
             out += _class_rows(machine, data, results, records, config, path, problems)

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from . import accuracy
-from .load import PEERS_PREFIX, _combos, _records, _why
+from .load import PEERS_PREFIX, _combos, _records, _why, benchmark_results
 
 OURS = "numba-parallel-linear"  # sph_core.asvsupport.best_label(OUR_BEST_CPU)
 
@@ -27,8 +27,7 @@ def load_benchmarks(results_dir) -> tuple[pd.DataFrame, list[str]]:
         for path in sorted(p for p in mdir.glob("*.json") if p.name != "machine.json"):
             try:
                 data = json.loads(path.read_text())
-                res = {k[len(PEERS_PREFIX):]: dict(zip(data["result_columns"], v))
-                       for k, v in data["results"].items() if k.startswith(PEERS_PREFIX)}
+                res = benchmark_results(data, PEERS_PREFIX)
             except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
                 problems.append(f"{path}: unreadable for the peers table ({_why(exc)}); skipped")
                 continue

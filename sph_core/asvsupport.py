@@ -267,13 +267,14 @@ def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
     from .diagnostics import divergence, metrics
     from .peers.splishsplash import judged
 
-    reason = divergence(*judged(scene, run.final)[::-1])
+    final = judged(scene, run.final)[::-1]  # (state, scene) as the detectors take them
+    reason = divergence(*final)
     out = {"code": code, "driver": code, "n": n, "ms_per_step": None if reason else run.ms_per_step,
            "timer": "SPlisHSPlasH's own SimStep timer: mean over every step",
            "steps": run.steps, "warmup": 0, "threads": run.threads,
            "neighbours_mean": run.neighbours_mean(), "diverged": reason is not None,
            "divergence": reason, "peer": run.record(), "scene": scene.to_dict(),
-           "final": metrics(*judged(scene, run.final)[::-1]) if reason is None else {},
+           "final": metrics(*final) if reason is None else {},
            "hardware": hardware.record()}
     return _store(out, path, rid, settings)
 

@@ -101,6 +101,16 @@ def test_lattice_gradient_sum_predicts_the_hydrostatic_gradient_error():
     assert 0.04 < s[0.95] < 0.05 and 0.94 < s[0.5] < 0.95 and 0.98 < s[1 / 3] < 1.0
 
 
+def _sweep_case(scene, t_end, **params):
+    """One numba-parallel sweep case of ``scene`` (its record, written nowhere), finished."""
+    from sph_core.sweep import compute_case
+
+    rec = compute_case({"sweep": "test", "scene": scene, "driver": "numba-parallel",
+                        "t_end": t_end, "params": params})
+    assert rec["status"] == "ok", rec.get("reason") or rec.get("error_message")
+    return rec
+
+
 def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
     # The ladder's foot (summation density, Müller kernel, h/dx = 2, mirror walls): its
     # profile error is set by the kernel on the lattice, not by N (the lattice predicts a
@@ -108,16 +118,8 @@ def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
     # around it, and the tolerance here is that spread plus half again: pressure RMS
     # < 0.15, gradient error in [-0.1, 0.2].
     from sph_core.rungs import HYDRO_FOOT
-    from sph_core.sweep import run_case
 
-    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 3.0,
-            "params": {"n": 1000, **HYDRO_FOOT}}
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        rec = run_case(case, tmp)
-    assert rec["status"] == "ok", rec.get("reason")
-    m = rec["metrics"]
+    m = _sweep_case("hydrostatic", 3.0, n=1000, **HYDRO_FOOT)["metrics"]
     assert m["pressure_rms"] < 0.15 and -0.1 < m["gradient_error"] < 0.2, m
     assert m["height_m"] == pytest.approx(5.0, rel=0.05)  # the mirror walls hold the level
     assert m["rho_dev_mean"] < 0.01  # hydrostatic compression g H / 2k = 0.25 %
@@ -127,16 +129,9 @@ def test_the_default_still_tank_meets_both_tolerances_at_t_2():
     # `sphbench run --scene hydrostatic --t-end 2` with no model options: the default
     # model meets the per-particle (worst over the last third, the last state among
     # them) and the profile tolerance of the report's cheapest-model table
-    import tempfile
-
     from analysis.accuracy import TOLERANCES
-    from sph_core.sweep import run_case
 
-    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 2.0,
-            "params": {"n": 1000}}
-    with tempfile.TemporaryDirectory() as tmp:
-        rec = run_case(case, tmp)
-    assert rec["status"] == "ok", rec.get("reason")
+    rec = _sweep_case("hydrostatic", 2.0, n=1000)
     m = rec["metrics"]
     for scene, key, tol, _what in TOLERANCES:
         if scene == "hydrostatic":
@@ -151,15 +146,7 @@ def test_dam_break_front_within_the_tolerance_set_by_the_convergence_run():
     # curves approach one another (RMS to the resolution-24 front 0.103 / 0.051 /
     # 0.023); the limit runs ahead of the experiment (free-slip bed, no gate).
     # Resolution 8 must stay within 0.1 of its measured 0.140 and ahead of the column.
-    import tempfile
-
-    from sph_core.sweep import run_case
-
-    case = {"sweep": "test", "scene": "dam-break", "driver": "numba-parallel", "t_end": 0.17,
-            "params": {"resolution": 8}}
-    with tempfile.TemporaryDirectory() as tmp:
-        rec = run_case(case, tmp)
-    assert rec["status"] == "ok", rec.get("reason")
+    rec = _sweep_case("dam-break", 0.17, resolution=8)
     assert 0.04 < rec["error"] < 0.24
     T, Z = np.array(rec["metrics"]["front"]).T
     assert np.all(np.diff(Z) > -0.05)  # the front only advances (up to a particle's jitter)
