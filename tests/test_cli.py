@@ -66,6 +66,9 @@ def test_bench_json_has_protocol_fields():
      "warmup"),
     (["run", "--driver", "numba-serial", "--scene", "hydrostatic", "--n", "8", "--steps", "1",
       "--boundary", "mirror", "--out", "OUT"], "at least 2 h"),
+    # the tank's default (h = 3 spacings) needs 6 particles across: 125 is 5
+    (["run", "--driver", "numba-serial", "--scene", "hydrostatic", "--n", "125", "--steps", "1",
+      "--out", "OUT"], "'mirror-hydrostatic' needs a box at least 2 h"),
     (["frobnicate"], "invalid choice"),
 ])
 def test_bad_input_gives_one_line_and_exit_2(tmp_path, args, needle):
