@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import subprocess
 from dataclasses import asdict, dataclass, replace
 
@@ -192,10 +193,11 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None, best: bo
 
     The first benchmark of an (asv run, driver, N) runs the protocol and stores
     its full record (samples, stages, accuracy metrics, scene, driver info,
-    hardware, settings) under asv's results folder (:func:`record_path`); the
-    other benchmarks of the same run read that record instead of simulating
-    again.  ``{"unavailable": reason}`` where the driver cannot run here.  ``best``:
-    the driver's :data:`BEST_CONFIG` instead of the settings' hash.
+    hardware, settings, the machine's load around the run) under asv's results
+    folder (:func:`record_path`); the other benchmarks of the same run read that
+    record instead of simulating again.  ``{"unavailable": reason}`` where the
+    driver cannot run here.  ``best``: the driver's :data:`BEST_CONFIG` instead of
+    the settings' hash.
     """
     settings = settings or Settings.from_env()
     if best:
@@ -237,7 +239,8 @@ def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
     :func:`protocol_run`): a peer with its own per-step timer (mean over every step,
     ``settings.steps`` fixed steps), or our best CPU driver under the protocol (samples
     after the warm-up), on ``thesis_cube(n, **PEER_SCENE)``.  ``ms_per_step``,
-    ``neighbours_mean``, ``steps``, ``threads``, the scene and the hardware record."""
+    ``neighbours_mean``, ``steps``, ``threads``, the scene, the hardware record and the
+    machine's load around the run (``load``, :mod:`sph_core.loadcheck`)."""
     from .peers import PeerUnavailable, run_peer
     from .peers import availability as peer_availability
 
@@ -259,11 +262,18 @@ def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
     if not ok:
         return {"unavailable": why}
     scene = thesis_cube(n, **PEER_SCENE)
+    from .loadcheck import Monitor
+
+    monitor = Monitor()  # the load around the peer's run, as run_protocol records it
+    monitor.before()
     try:
         threads = os.environ.get("SPHBENCH_PEERS_THREADS")
+        monitor.start()
         run = run_peer(code, scene, steps=settings.steps, threads=int(threads) if threads else None)
+        monitor.stop()
     except PeerUnavailable as exc:
         return {"unavailable": str(exc)}
+    monitor.after()
     from .diagnostics import divergence, metrics
     from .peers.splishsplash import judged
 
@@ -275,7 +285,7 @@ def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
            "neighbours_mean": run.neighbours_mean(), "diverged": reason is not None,
            "divergence": reason, "peer": run.record(), "scene": scene.to_dict(),
            "final": metrics(*final) if reason is None else {},
-           "hardware": hardware.record()}
+           "hardware": hardware.record(), "load": monitor.record()}
     return _store(out, path, rid, settings)
 
 
@@ -325,15 +335,122 @@ def machine_extras() -> dict:
     }
 
 
-def register_machine(machine: str | None = None, asv: str | None = None) -> dict:
-    """``asv machine --yes`` plus :func:`machine_extras` merged into ~/.asv-machine.json."""
+# ------------------------------------------------------------------ machine identity
+# A machine name's results folder is bound to the hardware that made its results: asv
+# rewrites <results>/<name>/machine.json on every run under that name, so a second
+# machine with the same name (cloud VMs, containers and CI runners share hostnames)
+# would relabel the first one's results.  `make bench-machine` refuses it instead.
+HOME_MACHINE_FILE = "~/.asv-machine.json"
+
+
+def _slug(text: str) -> str:
+    return "-".join(re.findall(r"[a-z0-9]+", text.casefold()))
+
+
+def cpu_slug(cpu) -> str:
+    """A short name part for a CPU model: vendor, family and model number
+    (``AMD EPYC 7763 64-Core Processor`` -> ``amd-epyc-7763``)."""
+    text = re.sub(r"\((?:r|tm|c)\)", " ", str(cpu or ""), flags=re.I)
+    text = re.split(r"@|\bwith\b", text, maxsplit=1)[0]
+    text = re.sub(r"\b(?:\d+-core|cpu|processor)\b", " ", text, flags=re.I)
+    return "-".join(_slug(text).split("-")[:4]) or "unknown-cpu"
+
+
+def suggest_name(name: str, current: dict, differ=("cpu",), taken=None) -> str:
+    """A machine name for ``current`` derived from ``name`` and its hardware: the CPU slug,
+    then as much of cores, RAM and GPU as it takes to name the first of ``differ`` (fields of
+    :data:`sph_core.hardware.IDENTITY_FIELDS`), then a number, until a name is free or
+    bound to the same hardware (``taken(name)``: that name's stored identities)."""
+    parts = [cpu_slug(current.get("cpu"))]
+    if current.get("cores") is not None:
+        parts.append(f"{current['cores']}c")
+    if current.get("ram_gib") is not None:
+        parts.append(f"{current['ram_gib']:.0f}gb")
+    if current.get("gpu") and current["gpu"] != "none":
+        parts.append(_slug(current["gpu"].split(";")[0])[:24].strip("-") or "gpu")
+    elif "gpu" in differ:
+        parts.append("nogpu")
+    order = ("cpu", "cores", "ram_gib", "gpu")
+    first = min([order.index(f) for f in differ if f in order] or [0])
+    candidates = [f"{name}-{'-'.join(parts[:k])}" for k in range(min(first + 1, len(parts)), len(parts) + 1)]
+    candidates += [f"{candidates[-1]}-{i}" for i in range(2, 100)]
+
+    def free(candidate):
+        return not any(hardware.identity_differences(s, current) for _, s in (taken or (lambda _: []))(candidate))
+
+    return next((c for c in candidates if free(c)), candidates[-1])
+
+
+def check_identity(name: str, stored: dict, current: dict, source: str = "the stored record",
+                   taken=None) -> None:
+    """``ValueError`` (one line: both machines, what differs, a free ``MACHINE=`` name) when
+    ``current`` is not the hardware ``stored`` for machine ``name`` (identities as
+    :func:`sph_core.hardware.identity`: CPU model, cores, RAM within
+    :data:`sph_core.hardware.RAM_TOLERANCE`, GPU)."""
+    differ = hardware.identity_differences(stored, current)
+    if not differ:
+        return
+    what = ", ".join(hardware.IDENTITY_FIELDS[f] for f in differ) + (" differs" if len(differ) == 1 else " differ")
+    suggestion = suggest_name(name, current, differ, taken)
+    raise ValueError(
+        f"machine name {name!r} belongs to other hardware: {source} has {hardware.describe(stored)}; "
+        f"this machine has {hardware.describe(current)} ({what}); results under one name "
+        f"must come from one machine, so nothing was registered: run again with MACHINE={suggestion}")
+
+
+def _read_json(path: str):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except ValueError as exc:
+        raise ValueError(f"{path}: not JSON ({exc}); fix or delete it") from None
+
+
+def stored_identities(name: str, results: str | None, home_file: str) -> list:
+    """(source, identity) of every record of machine ``name``: ``<results>/<name>/machine.json``
+    and its entry in ``home_file`` (asv's ~/.asv-machine.json), where they exist."""
+    out = []
+    if results:
+        path = os.path.join(results, name, "machine.json")
+        if os.path.exists(path):
+            entry = _read_json(path)
+            if not isinstance(entry, dict):
+                raise ValueError(f"{path}: not a JSON object; fix or delete it")
+            out.append((path, hardware.machine_identity(entry)))
+    if os.path.exists(home_file):
+        data = _read_json(home_file)
+        if not isinstance(data, dict):
+            raise ValueError(f"{home_file}: not a JSON object; fix or delete it")
+        if isinstance(data.get(name), dict):
+            out.append((f"{home_file} [{name!r}]", hardware.machine_identity(data[name])))
+    return out
+
+
+def check_machine(name: str, results: str | None, home_file: str, current: dict | None = None) -> None:
+    """:func:`check_identity` of this machine (``current``: :func:`sph_core.hardware.current_identity`)
+    against every stored record of ``name`` (:func:`stored_identities`)."""
+    current = hardware.current_identity() if current is None else current
+    for source, stored in stored_identities(name, results, home_file):
+        check_identity(name, stored, current, source,
+                       taken=lambda n: stored_identities(n, results, home_file))
+
+
+def register_machine(machine: str | None = None, asv: str | None = None,
+                     results: str | None = None) -> dict:
+    """``asv machine --yes`` plus :func:`machine_extras` merged into ~/.asv-machine.json,
+    after :func:`check_machine` (``ValueError`` where the name belongs to other hardware;
+    nothing is written then).  ``results``: the asv results folder
+    (default ``SPHBENCH_RESULTS_DIR``, else asv.conf.json's in the current folder)."""
     import shutil
     import sys
 
+    name = machine or platform.node()
+    path = os.path.expanduser(HOME_MACHINE_FILE)
+    results = results or os.environ.get("SPHBENCH_RESULTS_DIR") or results_dir(os.getcwd())
+    check_machine(name, results, path)
     asv = asv or shutil.which("asv", path=os.path.dirname(sys.executable)) or "asv"
     cmd = [asv, "machine", "--yes"] + (["--machine", machine] if machine else [])
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    path = os.path.expanduser("~/.asv-machine.json")
     with open(path) as f:
         try:
             data = json.load(f)
@@ -341,7 +458,6 @@ def register_machine(machine: str | None = None, asv: str | None = None) -> dict
             raise ValueError(f"{path}: not JSON ({exc}); fix or delete it") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: not a JSON object; fix or delete it")
-    name = machine or platform.node()
     extras = machine_extras()
     entry = data.setdefault(name, {})
     # `asv machine --yes` records nothing for a name it has not seen: asv's own defaults
@@ -363,7 +479,8 @@ def register_machine(machine: str | None = None, asv: str | None = None) -> dict
 
 def main(argv=None) -> int:
     """``python -m sph_core.asvsupport [MACHINE]`` (``make bench-machine``): check the
-    SPHBENCH_* settings, then register the machine; one line and exit 2 on a failure."""
+    SPHBENCH_* settings and that the name is free or bound to this hardware
+    (:func:`check_machine`), then register the machine; one line and exit 2 on a failure."""
     import sys
 
     argv = sys.argv[1:] if argv is None else argv
