@@ -11,7 +11,10 @@ number from that run:
 * accuracy: density deviation, NaN count, divergence, so that a commit that
   gets faster by getting wrong shows in the same history;
 * ``track_protocol_steps`` / ``_warmup``: the settings, so a shortened run
-  (``make bench-quick``) is never mistaken for the full protocol.
+  (``make bench-quick``) is never mistaken for the full protocol;
+* ``track_load_others_percent`` / ``_steal_percent``: the share of the machine's CPU
+  time that other processes and the hypervisor took during the timed steps (the
+  record's ``load``, ``sph_core.loadcheck``, which holds the rule the report applies).
 
 A driver that cannot run here is skipped (``NotImplementedError`` in setup) with
 its reason; a Taichi driver on Taichi's CPU backend runs and its record says
@@ -89,6 +92,19 @@ class Protocol:
     def track_protocol_warmup(self, driver, n):
         return self.run["settings"]["warmup"]
     track_protocol_warmup.unit = "steps"
+
+    def _during(self, key):
+        # None (stored as failed) where the record has no load (older code) or no value
+        value = ((self.run.get("load") or {}).get("during") or {}).get(key)
+        return None if value is None else 100.0 * value
+
+    def track_load_others_percent(self, driver, n):
+        return self._during("others")
+    track_load_others_percent.unit = "% of the machine's CPU time, other processes, timed steps"
+
+    def track_load_steal_percent(self, driver, n):
+        return self._during("steal")
+    track_load_steal_percent.unit = "% of the CPU time stolen, timed steps"
 
 
 class BestConfig(Protocol):

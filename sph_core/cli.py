@@ -241,7 +241,18 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _warn_if_loaded(load: dict, what: str) -> None:
+    """One line on stderr where the load rule (:func:`loadcheck.load_reasons`) calls the
+    machine busy; ``what``: the start of the line."""
+    from . import loadcheck
+
+    why = loadcheck.load_reasons(load)
+    if why:
+        print(f"sphbench: warning: {what} ({'; '.join(why)})", file=sys.stderr)
+
+
 def cmd_bench(args) -> int:
+    from . import loadcheck
     from .protocol import run_protocol, validate_counts
 
     try:
@@ -251,13 +262,17 @@ def cmd_bench(args) -> int:
     scene = _scene_from(args)
     options = _driver_options(args)
     _check_fits(args, scene, samples=args.steps)
+    monitor = loadcheck.Monitor()  # warns, does not refuse: the run goes on
+    _warn_if_loaded({"cores": monitor.load["cores"], "before": monitor.before()},
+                    "the machine is busy before the run, so its timings will be noisy")
     update, bar = _progress(args.steps, f"bench {args.driver} n={scene.n}")
     try:
         result = run_protocol(args.driver, scene, steps=args.steps, warmup=args.warmup,
-                              progress=update, options=options)
+                              progress=update, options=options, monitor=monitor)
     finally:
         bar.close()
     d = result.to_dict()
+    _warn_if_loaded(d["load"], "this run was taken under load; its record says so (`load`)")
     if args.json:
         if not args.samples:
             d.pop("samples_ms")
@@ -274,6 +289,8 @@ def cmd_bench(args) -> int:
                   f"median {d['median_ms']:.3f}")
             print("stages ms  " + "  ".join(f"{k} {v:.3f}" for k, v in d["stages_ms"].items()))
         print(f"neighbours per particle (mean) {d['neighbours_mean']:.2f}")
+        print(f"machine load: before {loadcheck.describe(d['load']['before'])}; timed steps "
+              f"{loadcheck.describe(d['load']['during'])} ({loadcheck.status(d['load'])})")
     return EXIT_DIVERGED if d["diverged"] else 0
 
 

@@ -5,7 +5,9 @@ timing each with a monotonic clock between two device syncs; drop the first
 ``warmup`` samples (the thesis reports steps 51-500); report mean, min, max,
 median and std with the raw per-step samples.  Every ``check_every`` steps the
 state is checked for divergence (outside the clock); a diverged run stops and
-is recorded as diverged, never as a timing.
+is recorded as diverged, never as a timing.  The machine's load before, during
+and after the run goes into the result (``load``, :mod:`sph_core.loadcheck`,
+which also holds the rule that calls a run loaded).
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import hardware
+from . import hardware, loadcheck
 from .diagnostics import divergence, metrics
 from .drivers import make_driver
 from .scene import Scene
@@ -39,6 +41,7 @@ class BenchResult:
     driver_info: dict = field(repr=False)
     stages_ms: dict = field(default_factory=dict)
     final: dict = field(default_factory=dict)  # diagnostics.metrics of the last state
+    load: dict | None = field(default=None, repr=False)  # loadcheck.Monitor.record()
 
     def stats_ms(self) -> dict:
         if not self.samples_s:
@@ -54,7 +57,7 @@ class BenchResult:
                  neighbours_mean=self.neighbours_mean, diverged=self.diverged,
                  divergence=self.divergence, diverged_at_step=self.diverged_at_step,
                  stages_ms=self.stages_ms, final=self.final, samples_ms=[s * 1e3 for s in self.samples_s],
-                 scene=self.scene, driver_info=self.driver_info)
+                 scene=self.scene, driver_info=self.driver_info, load=self.load)
         if with_hardware:
             d["hardware"] = hardware.record()
         return d
@@ -70,7 +73,7 @@ def validate_counts(steps: int, warmup: int) -> None:
 def run_protocol(driver_name: str, scene: Scene, steps: int = DEFAULT_STEPS,
                  warmup: int = DEFAULT_WARMUP, check_every: int = 50,
                  stage_repeats: int = 5, progress=None, driver=None,
-                 options: dict | None = None) -> BenchResult:
+                 options: dict | None = None, monitor: loadcheck.Monitor | None = None) -> BenchResult:
     """Run the protocol for one driver on one scene.
 
     ``progress``: optional callable ``progress(done_steps)`` for a progress bar.
@@ -78,15 +81,22 @@ def run_protocol(driver_name: str, scene: Scene, steps: int = DEFAULT_STEPS,
     ``stage_repeats``: after the timed run, this many extra steps are timed
     stage by stage (sync after each stage) for the breakdown; they are not in
     the samples.
+    ``monitor``: a :class:`loadcheck.Monitor` whose window before the run was already
+    taken (``sphbench bench`` warns from it); by default a new one.  The result's
+    ``load``: the load before the run, during the timed steps and after it.
     """
     validate_counts(steps, warmup)
     if check_every < 1:
         raise ValueError(f"check_every must be >= 1, got {check_every}")
+    monitor = monitor if monitor is not None else loadcheck.Monitor()
+    if monitor.load["before"] is None:
+        monitor.before()
     drv = driver if driver is not None else make_driver(driver_name, scene, **(options or {}))
     drv.warm_up()  # JIT / kernel compilation outside the clock
     samples = []
     reason, at = None, None
     clock = time.perf_counter
+    monitor.start()
     for s in range(1, steps + 1):
         drv.sync()
         t0 = clock()
@@ -100,6 +110,7 @@ def run_protocol(driver_name: str, scene: Scene, steps: int = DEFAULT_STEPS,
             if reason is not None:
                 at = s
                 break
+    monitor.stop()
     stages: dict = {}
     if reason is None and stage_repeats > 0:
         runs = [drv.timed_stages() for _ in range(stage_repeats)]
@@ -109,8 +120,9 @@ def run_protocol(driver_name: str, scene: Scene, steps: int = DEFAULT_STEPS,
             at = steps + stage_repeats
     nb = drv.neighbours_mean()
     final = metrics(drv.state(), scene)
+    monitor.after()
     return BenchResult(driver=driver_name, n=scene.n, steps=steps, warmup=warmup,
                        samples_s=samples[warmup:], neighbours_mean=nb,
                        diverged=reason is not None, divergence=reason, diverged_at_step=at,
                        scene=scene.to_dict(), driver_info=drv.info(), stages_ms=stages,
-                       final=final)
+                       final=final, load=monitor.record())
