@@ -14,14 +14,18 @@ def f(x):
 '''
 
 
-def _fingerprint(tmp_path, text, name):
-    (tmp_path / name).mkdir()
-    path = tmp_path / name / "m.py"
+def _module(tmp_path, text, folder, module="m"):
+    (tmp_path / folder).mkdir(exist_ok=True)
+    path = tmp_path / folder / f"{module.rsplit('.', 1)[-1]}.py"
     path.write_text(text)
-    spec = importlib.util.spec_from_file_location("m", path)  # one module name for all
+    spec = importlib.util.spec_from_file_location(module, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    return fingerprint.modules_fingerprint([mod])
+    return mod
+
+
+def _fingerprint(tmp_path, text, folder, module="m"):
+    return fingerprint.modules_fingerprint([_module(tmp_path, text, folder, module)])
 
 
 def test_comments_docstrings_and_layout_do_not_change_the_fingerprint(tmp_path):
@@ -69,3 +73,44 @@ print(before, sweep.code_version())
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     before, after = out.stdout.split()
     assert before == after
+
+
+RENAMES = '''
+SCALE = 2.0
+
+
+def f(x):
+    def inner(y):
+        return SCALE * y
+    total = inner(x)
+    return total + 1.0
+'''
+
+
+def test_a_module_move_and_local_renames_keep_the_fingerprint(tmp_path):
+    # sweep records are keyed by the code version: moving a module into a package or
+    # renaming a local variable (or a nested function) computes the same, so it must
+    # keep every stored record
+    base = _fingerprint(tmp_path, RENAMES, "a", "m")
+    assert _fingerprint(tmp_path, RENAMES, "b", "sph_core.sim.m") == base
+    renamed = RENAMES.replace("total", "s").replace("inner", "scaled").replace("(y)", "(value)") \
+        .replace("* y", "* value")
+    assert renamed != RENAMES
+    assert _fingerprint(tmp_path, renamed, "c") == base
+
+
+def test_a_function_moved_to_another_module_keeps_the_fingerprint(tmp_path):
+    one = _module(tmp_path, "K = 3\n\ndef g(x):\n    return K * x\n\n"
+                            "def f(x):\n    return g(x) + 1\n", "a", "one")
+    split_a = _module(tmp_path, "K = 3\n\ndef g(x):\n    return K * x\n", "b", "lib")
+    split_b = _module(tmp_path, "def f(x):\n    return g(x) + 1\n", "b", "user")
+    split_b.g = split_a.g  # "from lib import g": fingerprinted in lib only
+    assert fingerprint.modules_fingerprint([one]) == \
+        fingerprint.modules_fingerprint([split_b, split_a])
+
+
+def test_a_call_to_another_function_or_a_changed_constant_changes_the_fingerprint(tmp_path):
+    base = _fingerprint(tmp_path, RENAMES, "a")
+    assert _fingerprint(tmp_path, RENAMES.replace("SCALE = 2.0", "SCALE = 2.000001"), "b") != base
+    assert _fingerprint(tmp_path, RENAMES.replace("return SCALE * y", "return abs(y)"), "c") != base
+    assert _fingerprint(tmp_path, RENAMES.replace("+ 1.0", "- 1.0"), "d") != base
