@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sph_core import loadcheck
 from sph_core.drivers import DRIVERS
 from sph_core.protocol import DEFAULT_STEPS, DEFAULT_WARMUP
 
@@ -139,6 +140,68 @@ def _machine(mdir: Path, result_files: list, problems: list) -> dict | None:
     return machine
 
 
+def record_hardware(hw) -> dict:
+    """A run's hardware record (:func:`sph_core.hardware.record`) as machine.json keys:
+    ``cpu_model``/``cpu``, ``num_cpu``, ``ram`` (bytes), ``gpu``, ``gpu_memory``,
+    ``gpu_driver`` (those it records; {} for no record)."""
+    if not isinstance(hw, dict) or not hw.get("cpu"):
+        return {}
+    from sph_core import hardware
+
+    ident = hardware.identity(hw)
+    out = {"cpu_model": ident["cpu"], "cpu": ident["cpu"]}
+    if ident["cores"] is not None:
+        out["num_cpu"] = str(ident["cores"])
+    if ident["ram_gib"] is not None:
+        out["ram"] = str(round(ident["ram_gib"] * 2**30))
+    if isinstance(hw.get("gpus"), list):
+        gpus = [g for g in hw["gpus"] if isinstance(g, dict)]
+        for key, attr in (("gpu", "name"), ("gpu_memory", "memory"), ("gpu_driver", "driver_version")):
+            out[key] = "; ".join(str(g.get(attr, "?")) for g in gpus) or "none"
+    return out
+
+
+def _runs_hardware(mdir: Path, machine: dict, rows: list, records: dict, problems: list) -> dict:
+    """The machine record with the hardware its runs recorded (the latest dated run's):
+    machine.json is rewritten by every run under its name, so it can describe another
+    machine that came later under the same name.  Names in ``problems`` a machine.json
+    whose CPU model or core count is not that of the runs, and runs of more than one
+    machine under one name."""
+    from sph_core import hardware
+
+    seen: dict = {}  # (CPU, cores) -> (identity, commits)
+    for (commit, *_), by_env in sorted(records.items()):
+        for rec in by_env.values():
+            if record_hardware(rec.get("hardware")):
+                ident = hardware.identity(rec["hardware"])
+                key = (hardware.cpu_key(ident["cpu"]), ident["cores"])
+                seen.setdefault(key, (ident, set()))[1].add(commit or "?")
+    if not seen:
+        return machine
+
+    def runs(ident, commits):
+        return f"{hardware.describe(ident)} (commit{'s' if len(commits) > 1 else ''} {', '.join(sorted(commits))})"
+
+    if len(seen) > 1:
+        problems.append(f"{mdir}: runs of {len(seen)} different machines under one machine name: "
+                        + "; ".join(runs(*v) for v in seen.values())
+                        + "; each section names the hardware of its own runs")
+    written = (mdir / "machine.json").exists()
+    source = f"{mdir / 'machine.json'}" if written else f"{mdir}: the results files' machine parameters"
+    stated = hardware.machine_identity(machine)
+    for ident, commits in seen.values():
+        if hardware.identity_differences(stated, ident, fields=("cpu", "cores")):
+            problems.append(f"{source}: says {hardware.describe({**stated, 'ram_gib': None, 'gpu': None})}, "
+                            f"but the runs' own records say {runs(ident, commits)}"
+                            f"{' (written by another machine of the same name?)' if written else ''}; "
+                            "the report shows the runs' hardware")
+    dated = [r for r in rows if record_hardware(r.get("hardware"))]
+    hw = (max(dated, key=lambda r: r["date"] if pd.notna(r["date"]) else pd.Timestamp.min)["hardware"]
+          if dated else next(rec["hardware"] for by_env in records.values() for rec in by_env.values()
+                             if record_hardware(rec.get("hardware"))))
+    return {**machine, **record_hardware(hw)}
+
+
 def load_results(results_dir) -> Loaded:
     results_dir = Path(results_dir)
     rows, machines, problems = [], {}, []
@@ -151,8 +214,8 @@ def load_results(results_dir) -> Loaded:
             continue
         # asv names the folder after the machine; without machine.json the folder decides
         name = str(machine.get("machine") or mdir.name) if (mdir / "machine.json").exists() else mdir.name
-        machines[name] = machine
         records = _records(mdir, problems)
+        first_row = len(rows)
         for path in result_files:
             try:
                 data = json.loads(path.read_text())
@@ -172,6 +235,7 @@ def load_results(results_dir) -> Loaded:
                 problems.append(f"{path}: no {PREFIX}track_step_time in it (results of another "
                                 "benchmark suite?); skipped")
             rows.extend(found or [])
+        machines[name] = _runs_hardware(mdir, machine, rows[first_row:], records, problems)
     frame = pd.DataFrame(rows)
     if not frame.empty:
         short = frame[~frame["full_protocol"] & frame["status"].eq("ok")]
@@ -186,6 +250,13 @@ def load_results(results_dir) -> Loaded:
         for (m, c, status), g in lost.groupby(["machine", "commit", "status"]):
             runs = ", ".join(f"{d} N={n}" for d, n in sorted(zip(g["driver"], g["n"])))
             problems.append(f"{m}/{c[:8]}: {runs}: {why.get(status, status)}; left out of the tables")
+        # runs taken under load (sph_core.loadcheck.RULE): named with the reason, kept out
+        loaded = frame[frame["status"].eq("ok") & frame["load_status"].eq("loaded")]
+        for (m, c), g in loaded.groupby(["machine", "commit"]):
+            runs = "; ".join(f"{d} N={n} ({w})" for d, n, w in
+                             sorted(zip(g["driver"], g["n"], g["load_why"])))
+            problems.append(f"{m}/{c[:8]}: taken under load, so kept out of the tables and the "
+                            f"summary: {runs}")
     return Loaded(frame, machines, problems)
 
 
@@ -277,5 +348,10 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
                        n_samples=samples.size)
         row["full_protocol"] = (row["steps"] == DEFAULT_STEPS and row["warmup"] == DEFAULT_WARMUP)
         row["hardware"] = rec.get("hardware")
+        # the machine's load around the run (sph_core.loadcheck's rule): "loaded", "quiet",
+        # or "load not recorded" (a record from before the load was recorded, or none)
+        load = rec.get("load") if isinstance(rec.get("load"), dict) else None
+        row.update(load=load, load_status=loadcheck.status(load),
+                   load_why="; ".join(loadcheck.load_reasons(load)))
         out.append(row)
     return out

@@ -20,7 +20,7 @@ from sph_core import safeio
 from sph_core.devices import is_software_label
 
 from . import accuracy, peers, plots, published, tables
-from .load import load_results
+from .load import load_results, record_hardware
 
 TITLE = "# sphbench report"
 
@@ -315,7 +315,9 @@ def build(results: Path, out: Path, sweeps: Path | None = None, peer_dir: Path |
 
 def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str]:
     commit = sel["commit"].iloc[0][:8]
-    hw = loaded.machines.get(machine, {})
+    # the hardware these runs recorded (a machine name can have held more than one machine)
+    hw = {**loaded.machines.get(machine, {}),
+          **next((h for h in map(record_hardware, sel["hardware"]) if h), {})}
     where = (f"machine `{machine}` ({hw.get('cpu_model') or hw.get('cpu')}, {hw.get('num_cpu')} cores; "
              f"GPU: {hw.get('gpu', 'not recorded')}), commit `{commit}`, "
              f"{'float32' if set(sel['precision']) == {'f32'} else '/'.join(sorted(set(sel['precision'].dropna())))}, "
