@@ -156,3 +156,28 @@ def test_the_report_shows_the_runs_hardware_and_names_a_machine_json_from_elsewh
     assert "AMD EPYC" not in body
     mismatch = [line for line in problems.splitlines() if "machine.json" in line and "AMD EPYC" in line]
     assert len(mismatch) == 1 and XEON["cpu"] in mismatch[0] and "64 cores" in mismatch[0]
+
+
+def test_runs_of_two_machines_under_one_name_are_named_and_each_section_shows_its_own(tmp_path):
+    from analysis import report
+    from analysis.load import load_results
+
+    results = tmp_path / "results"
+    shutil.copytree(FIXTURE, results)
+    # the shortened run (commit 6c3ae33e) came later, from an AMD machine under the same name
+    mdir = results / "fixture-machine"
+    for path in (mdir / "sphbench-records").glob("6c3ae33e-*.record"):
+        rec = json.loads(path.read_text())
+        rec["hardware"].update(cpu=AMD["cpu"], cores_logical=64)
+        path.write_text(json.dumps(rec))
+    newest = max(json.loads(p.read_text())["date"] for p in mdir.glob("352934ea-*.json"))
+    for path in mdir.glob("6c3ae33e-*.json"):
+        path.write_text(json.dumps({**json.loads(path.read_text()), "date": newest + 1000}))
+    mixed = [p for p in load_results(results).problems if "2 different machines" in p]
+    assert len(mixed) == 1 and "AMD EPYC" in mixed[0] and "6c3ae33e" in mixed[0] and "352934ea" in mixed[0]
+    report.build(results, tmp_path / "out")
+    text = (tmp_path / "out" / "README.md").read_text()
+    # the section shows the full-protocol commit 352934ea: the Xeon's runs, not the
+    # latest run's AMD
+    assert "commit `352934ea`" in text and f"machine `fixture-machine` ({XEON['cpu']}, 2 cores" in text
+    assert "machine `fixture-machine` (AMD" not in text
