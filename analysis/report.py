@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from sph_core import safeio
+from sph_core import loadcheck, safeio
 from sph_core.devices import is_software_label
 
-from . import accuracy, peers, plots, published, tables
+from . import accuracy, peers, plots, published, summary, tables
 from .load import load_results, record_hardware
 
 TITLE = "# sphbench report"
@@ -44,13 +44,30 @@ def _guard(problems: list, what: str, fn, *args, default=None):
         return default
 
 
-def _md(df: pd.DataFrame, floatfmt=".2f") -> str:
+MISSING = "–"  # the cell of a value a row does not have (never "nan" or "None")
+
+
+def _md(df: pd.DataFrame, floatfmt=".2f", note: str | None = None) -> str:
+    """A markdown table: a missing value (NaN, None) is a dash, with ``note`` (why the
+    cells are empty) in a line below the table; a plain 0, 1, ... index is left out."""
     if df is None or df.empty:
         return "_(no data)_"
     esc = lambda v: v.replace("|", "\\|") if isinstance(v, str) else v  # noqa: E731
     df = df.rename(columns=lambda c: esc(str(c)))
     df = df.apply(lambda col: col.map(esc) if not pd.api.types.is_numeric_dtype(col) else col)
-    return df.to_markdown(floatfmt=floatfmt)
+    missing = df.isna()
+    if missing.to_numpy().any():  # None, not NaN, is what tabulate prints as missingval
+        df = df.astype(object).where(~missing, None)
+    plain = isinstance(df.index, pd.RangeIndex) and df.index.name is None
+    text = df.to_markdown(floatfmt=floatfmt, missingval=MISSING, index=not plain)
+    if missing.to_numpy().any():
+        text += f"\n\n_{MISSING}: {note or 'no value for that row (not applicable, or not measured)'}._"
+    return text
+
+
+def _csv(name: str) -> str:
+    """A link to a CSV the report writes beside README.md (the full table)."""
+    return f"Full table: [`{name}`]({name})."
 
 
 def _compact(table: pd.DataFrame) -> pd.DataFrame:
@@ -323,8 +340,16 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
              f"{'float32' if set(sel['precision']) == {'f32'} else '/'.join(sorted(set(sel['precision'].dropna())))}, "
              f"hash {'/'.join(sorted(set(sel['hash'].dropna())))}")
     tag = f"{machine}-{commit}"
-    lines = [f"## Results on {machine} (commit {commit})", "", f"Every number in this section: {where}.",
+    lines = [f"## {summary.machine_title(machine, commit)}", "", f"Every number in this section: {where}.",
              _arch_note(sel)]
+    runs = loaded.frame
+    under = runs[(runs["machine"] == machine) & runs["commit"].str.startswith(commit) & runs["status"].eq("ok")
+                 & runs["load_status"].eq("loaded")] if "load_status" in runs else runs.iloc[:0]
+    if len(under):
+        lines += ["**Taken under load, so left out of this section:** "
+                  + ", ".join(f"{d} N={n}" for d, n in sorted(zip(under["driver"], under["n"])))
+                  + " (the reasons under \"Problems found\"; the rule: "
+                  + f"{loadcheck.RULE}).", ""]
     empty = pd.DataFrame()
 
     def table(name, fn, *args):
@@ -354,15 +379,39 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
               _md(_compact(t1)), "",
               f"### Table 2: GPU drivers, ms per step: mean [min, max] over {over}", "",
               _md(_compact(t2)), "",
-              "### Speedup (CPU mean / GPU mean)", "", _md(sp), "",
-              "### At 75,000 particles, against the published figures", "", _md(cmp_), "",
+              "### Speedup (CPU mean / GPU mean)", "",
+              _md(sp, note="no run of that pair at that N (a pair needs both drivers; a GPU pair "
+                  "needs a run on a GPU)"), "",
+              "### At 75,000 particles, against the published figures", "",
+              _md(cmp_.drop(columns=["GPU arch"], errors="ignore"),
+                  note="no GPU pair in that row (the fastest CPU run alone), or a published row: the "
+                  "reference the ratios divide by"), "",
               "The 2023 paper documents neither its hardware nor its kernels, and the thesis ran on an "
               "integrated Intel UHD GPU with a laptop i3-1215U; our hardware is recorded below. Ratios "
-              "below 1 mean we are faster. " + published.citation("published_figures.csv"), "",
+              "below 1 mean we are faster. " + published.citation("published_figures.csv") + " "
+              + _csv(f"comparison_75k-{tag}.csv"), "",
               "### Per-step statistics, stage breakdown and accuracy tracks", "",
-              _md(st.drop(columns=["machine", "commit"]) if not st.empty else st), "",
+              f"Over {over}; precision, hash, steps, min and max are in the title and Table 1.", "",
+              _md(st[[c for c in STAT_COLUMNS if c in st]] if not st.empty else st,
+                  note="not recorded for that run"),
+              "", _csv(f"statistics-{tag}.csv"), "",
               "### Scaling: mean_ms = a N^b fitted for N >= 10,000", "", _md(sc, ".3f"), ""]
     return lines + [f"![{f.stem}]({f.name})" for f in figs if f is not None] + [""]
+
+
+# the statistics table's columns in the report (every column: its CSV)
+STAT_COLUMNS = ("driver", "particles", "mean ms", "mean 95% CI low", "mean 95% CI high", "median ms",
+                "std ms", "grid ms", "density ms", "forces ms", "integrate ms", "neighbours",
+                "max |rho/rho0-1|")
+
+
+def _summary(loaded, results: Path, sweeps) -> list[str]:
+    """The summary (analysis.summary) from the results, the sweeps and the Peers benchmark;
+    their problems are named by their own sections."""
+    sw = accuracy.load_sweeps(sweeps, study=False)[0] if sweeps is not None and Path(sweeps).is_dir() \
+        else pd.DataFrame()
+    bench, _ = peers.load_benchmarks(results)
+    return summary.summary(loaded.frame, loaded.machines, sw, bench)
 
 
 def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]:
@@ -370,11 +419,11 @@ def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]
     lines = [TITLE, "",
              f"Generated by `make report` from the asv results in `{results}` (stored results only; "
              "nothing was simulated for this page).", ""]
-    full = tables.ok_rows(frame, full=True)
-    anyok = tables.ok_rows(frame, full=False)
-    # per machine: its full-protocol runs; a machine with none shows its shortened runs
-    short_machines = sorted(set(anyok["machine"]) - set(full["machine"])) if not anyok.empty else []
-    chosen = tables.latest(pd.concat([full, anyok[anyok["machine"].isin(short_machines)]]))
+    # per machine: its newest full-protocol runs not taken under load; a machine with
+    # none shows its shortened runs (tables.headline: the summary shows the same runs)
+    full = tables.quiet(tables.ok_rows(frame, full=True))
+    chosen, short_machines = tables.headline(frame)
+    lines += _guard(problems, "the summary", _summary, loaded, results, sweeps, default=[])
     if chosen.empty:
         lines += ["> **NO USABLE BENCHMARK RUNS.** None of the runs in the results can be reported "
                   "(see \"Problems found in the results\" below for each file and run, and why).", ""]
@@ -395,7 +444,7 @@ def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]
     hw = _guard(problems, "the hardware table", tables.hardware, frame, loaded.machines,
                 default=pd.DataFrame())
     lines += ["## Hardware and software, as recorded", "", _md(hw), ""]
-    commits = _guard(problems, "the across-commits table", tables.across_commits, frame,
+    commits = _guard(problems, "the across-commits table", tables.across_commits, tables.quiet(frame),
                      default=pd.DataFrame())
     lines += ["## Across commits (full protocol only)", ""]
     if commits.empty or commits["commit8"].nunique() < 2:

@@ -40,6 +40,25 @@ def ok_rows(frame: pd.DataFrame, full: bool = True) -> pd.DataFrame:
     return sel[sel["full_protocol"]] if full else sel
 
 
+def quiet(frame: pd.DataFrame) -> pd.DataFrame:
+    """The runs not taken under load (``load_status``, :func:`sph_core.loadcheck.status`):
+    quiet ones and those whose load was not recorded (older results)."""
+    if frame.empty or "load_status" not in frame:
+        return frame
+    return frame[frame["load_status"] != "loaded"]
+
+
+def headline(frame: pd.DataFrame) -> tuple[pd.DataFrame, list]:
+    """The runs the report's tables and summary show: per machine, the newest commit of
+    its full-protocol runs not taken under load; a machine without any such run shows
+    its newest shortened ones (returned second: those machines, to be warned about)."""
+    full, anyok = quiet(ok_rows(frame, full=True)), quiet(ok_rows(frame, full=False))
+    if anyok.empty:
+        return anyok, []
+    short = sorted(set(anyok["machine"]) - set(full["machine"]))
+    return latest(pd.concat([full, anyok[anyok["machine"].isin(short)]])), short
+
+
 def latest(frame: pd.DataFrame) -> pd.DataFrame:
     """Per machine, the rows of its most recent commit (by commit date)."""
     if frame.empty:
@@ -145,15 +164,19 @@ def comparison(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
         theirs[source] = (float(s["cpu"]), float(s["gpu"]))
     rows = []
     for name, (c, q, arch, cpu_run, gpu_run) in ours.items():
-        row = {"": name, "CPU run": cpu_run, "CPU ms": c, "GPU run": gpu_run, "GPU ms": q,
+        # no GPU pair in a row (the fastest CPU run alone): its GPU cells stay empty (None)
+        row = {"": name, "CPU run": cpu_run, "CPU ms": c, "GPU run": gpu_run or None, "GPU ms": q,
                "GPU arch": arch, "speedup": c / q}
         for source, (tc, tg) in theirs.items():
             row[f"CPU / {source}"] = c / tc
             row[f"GPU / {source}"] = q / tg
         rows.append(row)
-    for source, (tc, tg) in theirs.items():
-        rows.append({"": source, "CPU ms": tc, "GPU ms": tg, "GPU arch": "undocumented" if
-                     source.startswith("hrytsyshyn") else "Intel UHD (integrated)", "speedup": tc / tg})
+    for source, (tc, tg) in theirs.items():  # the references the ratios divide by
+        hr = source.startswith("hrytsyshyn")
+        rows.append({"": source, "CPU run": "undocumented" if hr else "single-threaded C#",
+                     "CPU ms": tc, "GPU run": "compute shaders, hardware undocumented" if hr else
+                     "HLSL compute shaders, Intel UHD (integrated), CPU-side sort", "GPU ms": tg,
+                     "GPU arch": "undocumented" if hr else "Intel UHD (integrated)", "speedup": tc / tg})
     return pd.DataFrame(rows).set_index("")
 
 
