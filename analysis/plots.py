@@ -1,6 +1,8 @@
 """Every figure of the report, in one shared style (Agg backend: works headless)."""
 from __future__ import annotations
 
+import textwrap
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -24,9 +26,25 @@ def _reference_lines(ax):
                label="5 ms: real time at 3.3 steps of 0.005 s per frame")
 
 
+def _fit_labels(fig):
+    """Wrap an axis label longer than its axis (at about 0.6 em per character) onto more
+    lines, so that no label is cut off at the figure's edge."""
+    for ax in fig.axes:
+        box = ax.get_position()
+        for axis_label, length in ((ax.yaxis.label, box.height * fig.get_figheight()),
+                                   (ax.xaxis.label, box.width * fig.get_figwidth())):
+            text = axis_label.get_text()
+            fits = max(int(length * 72 / (0.6 * axis_label.get_fontsize())), 10)  # characters
+            if text and "\n" not in text and len(text) > fits:
+                axis_label.set_text(textwrap.fill(text, fits))
+
+
 def _save(fig, path):
+    """Lay out, fit the labels, and save with every label inside the image."""
     fig.tight_layout()
-    fig.savefig(path)
+    _fit_labels(fig)
+    fig.tight_layout()
+    fig.savefig(path, bbox_inches="tight")
     plt.close(fig)
     return path
 

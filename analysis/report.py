@@ -65,9 +65,13 @@ def _md(df: pd.DataFrame, floatfmt=".2f", note: str | None = None) -> str:
     return text
 
 
-def _csv(name: str) -> str:
-    """A link to a CSV the report writes beside README.md (the full table)."""
-    return f"Full table: [`{name}`]({name})."
+NOT_RUN = "no run of that driver at that N in these runs (not run, skipped, failed, or taken under load)"
+
+
+def _csv(out: Path, name: str, extra: str = "") -> str:
+    """A link to a CSV the report wrote beside README.md (the full table), "" where it
+    wrote none; ``extra``: what the CSV has that the table shown lacks."""
+    return f"Full table{extra}: [`{name}`]({name})." if (out / name).exists() else ""
 
 
 def _compact(table: pd.DataFrame) -> pd.DataFrame:
@@ -77,7 +81,7 @@ def _compact(table: pd.DataFrame) -> pd.DataFrame:
         if col.endswith(" mean ms"):
             name = col[: -len(" mean ms")]
             mean, lo, hi = table[col], table[f"{name} min ms"], table[f"{name} max ms"]
-            out[f"{name} ms"] = [f"{m:.2f} [{a:.2f}, {b:.2f}]" if pd.notna(m) else "-"
+            out[f"{name} ms"] = [f"{m:.2f} [{a:.2f}, {b:.2f}]" if pd.notna(m) else None
                                  for m, a, b in zip(mean, lo, hi)]
     return out
 
@@ -148,7 +152,9 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
         lines += ["Predicted: the smallest of the CFL (0.25 h'/(c + v_max)), viscous (0.125 h'^2/nu) "
                   "and force (0.25 sqrt(h'/a_max), a_max = g) bounds of Monaghan (1992) and Morris et al. "
                   "(1997), with Müller's support radius h mapped to their smoothing length h' = h/2.", "",
-                  _md(st, ".3g"), ""]
+                  _md(st.fillna({"detector that fired": "", "adaptive: status, mean dt": ""}), ".3g",
+                      note="none of the time steps swept there was stable (largest stable dt) or "
+                      "unstable (smallest unstable dt)"), ""]
     stiff = _guard(problems, "the stiffness table", accuracy.stiffness_table, df, default=pd.DataFrame())
     lines += ["### Stiffness at the thesis's fixed time step", ""]
     if stiff.empty:
@@ -158,13 +164,17 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
         lines += ["With p = k (rho - rho0) the sound speed is c = sqrt(k): compression falls as "
                   "g H / k (still water) or (v/c)^2 (flow), so 1 % needs k ~ 100 g H or 100 v^2, "
                   "while the CFL bound at a fixed dt caps c. Measured at dt = 0.005 s:", "",
-                  _md(stiff, ".3g"), ""]
+                  _md(stiff, ".3g", note="the run diverged, so there is no compression to measure (the "
+                      "detector says why)"), ""]
         lines += [f"![{f.stem}]({f.name})" for f in stiff_figs] + [""]
     db = _guard(problems, "the dam-break convergence table", accuracy.dam_break_convergence, df,
                 default=pd.DataFrame())
     hs = _guard(problems, "the hydrostatic convergence table", accuracy.hydrostatic_convergence, df,
                 default=pd.DataFrame())
     lines += ["### Convergence", ""]
+    for name, table in (("dam_break_convergence", db), ("hydrostatic_convergence", hs)):
+        if not table.empty:
+            table.to_csv(out / f"{name}.csv", index=False)
     if db.empty and hs.empty:
         lines += ["No accuracy sweep records of the default dam break or still tank: run `make sweep`.", ""]
     else:
@@ -179,7 +189,11 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
                   "(`physics.lattice_gradient_sum`), so still water settles with a gradient "
                   "rho0 g / S: a gradient error 1/S - 1 that more particles (N) do not change and "
                   "a wider kernel (h/dx) does. At a fixed h more particles make a deeper tank, "
-                  "so the compression g H / k grows with N.", "", _md(hs, ".3g"), ""]
+                  "so the compression g H / k grows with N.", "",
+                  _md(hs[[c for c in HS_COLUMNS if c in hs]].fillna({"detector": ""}) if not hs.empty else hs,
+                      ".3g", note="the run diverged, so it has no error (the detector says why)"), "",
+                  _csv(out, "hydrostatic_convergence.csv", " (with bias, compression and tank height)"),
+                  ""]
         lines += [f"![{f.stem}]({f.name})" for f in conv_figs] + [""]
     ch = _guard(problems, "the cheapest-configuration table", accuracy.cheapest, df,
                 default=pd.DataFrame())
@@ -187,13 +201,40 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
         ch.to_csv(out / "cheapest.csv", index=False)
     lines += ["### The cheapest configuration that meets each tolerance", "",
               "Over every accuracy and ladder case of the scene; the tolerances: "
-              + "; ".join(f"{scene} {what} <= {tol:g}"
-                          for scene, _key, tol, what in accuracy.TOLERANCES) + ".", "",
-              _md(ch, ".3g"), ""]
+              + "; ".join(f"{scene} {summary.METRIC_WORDS.get(key, key)} ({what}) <= {tol:g}"
+                          for scene, key, tol, what in accuracy.TOLERANCES) + ".", "",
+              _md(_cheapest_inline(ch), ".3g", note="the tolerance is met, so there is no closest "
+                  "case, or none is, so there is no cheapest"), "",
+              _csv(out, "cheapest.csv", " (with the runner-up of each)"), ""]
     lines += _guard(problems, "the ladder table", _ladder, df, out, sweeps, default=[])
     lines += _guard(problems, "the speed-accuracy table", _speed_accuracy, df, out, default=[])
     lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
     return lines
+
+
+# the still-tank convergence table's columns in the report (every column: its CSV)
+HS_COLUMNS = ("model", "N", "h/dx", "status", "per-particle error", "profile error", "gradient error",
+              "predicted gradient error 1/S - 1", "cost ms/sim s", "detector")
+
+
+def _cheapest_inline(ch: pd.DataFrame) -> pd.DataFrame:
+    """The cheapest-configuration table less its runner-up columns (in its CSV), each
+    metric by its short name."""
+    if ch.empty:
+        return ch
+    words = {what: summary.METRIC_WORDS.get(key, key) for _s, key, _t, what in accuracy.TOLERANCES}
+    out = ch.assign(metric=ch["metric"].map(lambda w: words.get(w, w)))
+    return out[[c for c in out.columns if not c.startswith("runner-up")]]
+
+
+def _ladder_inline(lad: pd.DataFrame) -> pd.DataFrame:
+    """The ladder table with one "meets every tolerance" column for its per-metric ones."""
+    met = [c for c in lad.columns if c.endswith(" met")]
+    out = lad.drop(columns=met)
+    out.insert(list(out.columns).index("cost ms/sim s") + 1, "meets every tolerance",
+               ["yes" if all(bool(r[c]) for c in met if pd.notna(r[c])) else "no"
+                for _, r in lad.iterrows()])
+    return out.fillna({"reason": ""}) if "reason" in out else out
 
 
 def _ladder(df, out, sweeps) -> list[str]:
@@ -205,7 +246,8 @@ def _ladder(df, out, sweeps) -> list[str]:
                   "Each rung a complete model (`sph_core/rungs.py`, `make sweep` runs them as the "
                   "`ladder` sweep), cheapest first per scene, with every metric the scene's "
                   "tolerances judge. Costs are wall ms per simulated second, stepping only.", "",
-                  _md(lad, ".3g"), ""]
+                  _md(_ladder_inline(lad), ".3g", note="a metric of the other scene, or the rung did "
+                      "not finish"), "", _csv(out, "ladder.csv", " (with each metric met or not)"), ""]
     rc = accuracy.rung_costs(Path(sweeps).parent / "rung_costs.json")
     if not rc.empty:
         rc.to_csv(out / "rung_costs.csv", index=False)
@@ -228,8 +270,11 @@ def _speed_accuracy(df, out) -> list[str]:
     cols = ["scene", "config", "eos", "status", "error", "cost_ms_per_sim_s", "steps", "dt_mean",
             "pareto", "reason"]
     acc[cols].to_csv(out / "speed_accuracy.csv", index=False)
-    return lines + [_md(acc[cols].sort_values(["scene", "cost_ms_per_sim_s"]).reset_index(drop=True),
-                        ".3g"), ""]
+    shown = ["scene", "config", "status", "error", "cost_ms_per_sim_s", "pareto", "reason"]
+    table = acc[shown].sort_values(["scene", "cost_ms_per_sim_s"]).reset_index(drop=True)
+    return lines + [_md(table.fillna({"reason": ""}), ".3g",
+                        note="the case did not finish, so it has no error (the reason is beside it)"), "",
+                    _csv(out, "speed_accuracy.csv", " (with the EOS, steps and mean dt of each case)"), ""]
 
 
 def _inside(path: Path, folder: Path) -> bool:
@@ -261,7 +306,8 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
                   "`benchmarks/bench_peers.py`).", ""]
     else:
         table.to_csv(out / "peers.csv", index=False)
-        lines += [_md(table, ".3g"), ""]
+        lines += [_md(table, ".3g", note="no timing (the run diverged, failed or was skipped), or no run "
+                      "of ours at that N to divide by"), ""]
         w = table[(table["code"] == "splishsplash-wcsph") & table["time / ours"].notna()]
         if len(w):
             def at(rows):
@@ -295,7 +341,9 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
                   "the peer's cost). The costs come from different runs on the same machine: ours "
                   f"from the sweeps (threads {', '.join(ours_threads) or 'not recorded'}), the peers' "
                   f"from the peer study (threads {', '.join(threads) or 'not recorded'}), each with "
-                  "the load of its own session.", "", _md(cmp_, ".3g"), ""]
+                  "the load of its own session.", "",
+                  _md(cmp_, ".3g", note="the peer run did not finish or has no error by our metric, or "
+                      "none of our cases is as accurate: nothing to compare"), ""]
     return lines
 
 
@@ -376,9 +424,9 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
         figs.append(_guard(problems, f"fig_speedup-{tag}", plots.speedup, sp,
                            f"Speedup CPU/GPU - {title}", out / f"fig_speedup-{tag}.png"))
     lines += [f"### Table 1: CPU drivers, ms per step: mean [min, max] over {over}", "",
-              _md(_compact(t1)), "",
+              _md(_compact(t1), note=NOT_RUN), "", _csv(out, f"table1_cpu-{tag}.csv"), "",
               f"### Table 2: GPU drivers, ms per step: mean [min, max] over {over}", "",
-              _md(_compact(t2)), "",
+              _md(_compact(t2), note=NOT_RUN), "", _csv(out, f"table2_gpu-{tag}.csv"), "",
               "### Speedup (CPU mean / GPU mean)", "",
               _md(sp, note="no run of that pair at that N (a pair needs both drivers; a GPU pair "
                   "needs a run on a GPU)"), "",
@@ -389,12 +437,12 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
               "The 2023 paper documents neither its hardware nor its kernels, and the thesis ran on an "
               "integrated Intel UHD GPU with a laptop i3-1215U; our hardware is recorded below. Ratios "
               "below 1 mean we are faster. " + published.citation("published_figures.csv") + " "
-              + _csv(f"comparison_75k-{tag}.csv"), "",
+              + _csv(out, f"comparison_75k-{tag}.csv", " (with the GPU arch column)"), "",
               "### Per-step statistics, stage breakdown and accuracy tracks", "",
               f"Over {over}; precision, hash, steps, min and max are in the title and Table 1.", "",
               _md(st[[c for c in STAT_COLUMNS if c in st]] if not st.empty else st,
                   note="not recorded for that run"),
-              "", _csv(f"statistics-{tag}.csv"), "",
+              "", _csv(out, f"statistics-{tag}.csv", " (with precision, hash, steps, min, max, NaN count)"), "",
               "### Scaling: mean_ms = a N^b fitted for N >= 10,000", "", _md(sc, ".3f"), ""]
     return lines + [f"![{f.stem}]({f.name})" for f in figs if f is not None] + [""]
 
