@@ -91,12 +91,17 @@ def _times(ours: float, theirs: float) -> str:
 
 
 def _published(n: int) -> dict:
-    """source -> (cpu ms, gpu ms) at N (the thesis, Hrytsyshyn et al.)."""
+    """source -> (cpu ms, gpu ms) at N: the thesis's Tables 1-2 (every N it ran) and the
+    headline figures (Hrytsyshyn et al.: 75,000 only)."""
     pub = published.published_figures()
     out = {}
     for source, sub in pub[pub["particles"] == n].groupby("source"):
         s = sub.set_index("implementation")["ms_per_step"]
         out[source] = (float(s["cpu"]), float(s["gpu"]))
+    t = published.thesis_tables()
+    t = t[t["particles"] == n].set_index("implementation")["mean_ms"]
+    if {"cpu", "gpu"} <= set(t.index):
+        out["moraitou2026"] = (float(t["cpu"]), float(t["gpu"]))
     return out
 
 
