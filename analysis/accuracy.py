@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sph_core import model as _model
 from sph_core import physics
 
 # Every tolerance a scene must meet: (scene, metric key in the record, tolerance, what)
@@ -26,11 +27,9 @@ TOLERANCE = {"hydrostatic": 0.02, "dam-break": 0.08, "thesis-cube": 0.01}
 METRIC = {"dam-break": TOLERANCES[2][3], "hydrostatic": TOLERANCES[0][3],
           "thesis-cube": TOLERANCES[3][3]}
 STUDY_SWEEPS = ("accuracy", "ladder")  # the sweeps whose cases are judged by the tolerances
-MODEL_KEYS = ("kernel", "eos", "density", "diffusion", "viscosity", "boundary", "wall_slip",
-              "pressure_form")
-THESIS_MODEL = {"kernel": "muller", "eos": "linear", "density": "summation", "diffusion": "none",
-                "viscosity": "laplacian", "boundary": "collide", "wall_slip": "free",
-                "pressure_form": "symmetric"}
+# the model vocabulary comes from the registry (a new concept or option needs no edit here)
+MODEL_KEYS = tuple(_model.CONCEPTS)
+THESIS_MODEL = dict(_model.PRESETS["thesis"])
 
 
 STATUSES = ("ok", "diverged", "crashed")
@@ -79,7 +78,7 @@ def _row(r: dict) -> dict:
         **{f"p_{k}": v for k, v in case["params"].items()},
         "status": r["status"], "reason": r.get("reason") or r.get("error_message"),
         "code_version": r.get("code_version"), "finished_utc": r.get("finished_utc"),
-        "boundary": sc.get("boundary", "collide"), "metrics": r.get("metrics") or {},
+        "boundary": sc.get("boundary", THESIS_MODEL["boundary"]), "metrics": r.get("metrics") or {},
         **num, **scene_num, "dt_mode": sc.get("dt_mode"), "precision": sc.get("precision"),
         "eos": sc.get("eos"),
         "box_height": _number_or_none("scene.box_max", box_max[1]) - _number_or_none(
@@ -156,22 +155,25 @@ def load_sweeps(folder, study: bool = True) -> tuple[pd.DataFrame, list[str]]:
     return df.drop(columns="case"), problems
 
 
+_LABEL_SUFFIX = {"viscosity": " viscosity", "diffusion": " diffusion", "wall_slip": " walls"}
+
+
 def config_label(r) -> str:
     if not pd.notna(r["n"]) or not r["spacing_factor"]:  # a case that crashed before its scene
         return f"{r['driver']}, {r['scene']} (no scene recorded)"
     parts = [r["driver"], f"N={int(r['n'])}", f"h/dx={1 / r['spacing_factor']:.3g}", r["precision"],
              "adaptive dt" if r["dt_mode"] == "adaptive" else f"dt={r['dt']:g}",
              f"{r['eos']} EOS", f"{r['boundary']} walls"]
-    for key in ("kernel", "density", "diffusion", "viscosity", "wall_slip", "pressure_form"):
+    for key in MODEL_KEYS:
         value = r.get(key, THESIS_MODEL[key])
-        if isinstance(value, str) and value != THESIS_MODEL[key]:
-            if key == "viscosity" and value == "artificial":
-                value = f"artificial viscosity alpha={r.get('alpha')}"
-            elif key == "diffusion":
-                value = f"{value} diffusion"
-            elif key == "wall_slip":
-                value = f"{value} walls"
-            parts.append(value)
+        if key in ("eos", "boundary") or not isinstance(value, str) or value == THESIS_MODEL[key]:
+            continue
+        option = _model.CONCEPTS[key].options.get(value)
+        # the parameters this option reads (artificial viscosity: alpha; diffusion: delta)
+        read = [p for p in _model.PARAMS.values()
+                if option is not None and p.requires and option.flags.get(p.requires)]
+        parts.append(value + _LABEL_SUFFIX.get(key, "")
+                     + "".join(f" {p.field}={r.get(p.field)}" for p in read))
     return ", ".join(map(str, parts))
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import physics
 from .scene import Scene
 
 
@@ -68,7 +69,7 @@ def divergence(state, scene: Scene, criteria: Criteria = Criteria()) -> str | No
     if ratio.mean() > criteria.rho_mean_max:
         return (f"mean rho/rho0 = {ratio.mean():.3g} exceeds {criteria.rho_mean_max} "
                 "(no liquid: compressed throughout)")
-    self_term = scene.mass * 315.0 / (64.0 * math.pi * scene.h**3) / scene.rho0
+    self_term = physics.self_density(scene) / scene.rho0
     if self_term < criteria.rho_mean_min and ratio.mean() < criteria.rho_mean_min:
         return f"mean rho/rho0 = {ratio.mean():.3g} below {criteria.rho_mean_min} (a gas)"
     return None

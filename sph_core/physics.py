@@ -28,8 +28,6 @@ from typing import NamedTuple
 import numpy as np
 
 from . import model as _model
-from .model import eos as _eos
-from .model import kernels as _kernels
 from .model.eos import NO_PRESSURE_FLOOR  # noqa: F401 - re-exported
 from .model.kernels import (  # noqa: F401 - re-exported for callers and tests
     poly6,
@@ -47,6 +45,7 @@ from .model.kernels import (  # noqa: F401 - re-exported for callers and tests
     wendland_c2_gradient,
     wendland_c2_gradient_coefficient,
 )
+from .model.scales import smoothing_length, sound_speed  # noqa: F401 - re-exported
 
 sqrt = math.sqrt  # rebound per backend (np.sqrt for the reference, ti.sqrt for Taichi)
 
@@ -183,52 +182,35 @@ def collide_axis(x, v, lo, hi, v_box, damping, offset):
 # --------------------------------------------------------------------------
 
 
-class StepParams(NamedTuple):
-    """Every number the step needs, already cast to the driver's float type.
-
-    A NamedTuple so that Numba receives it as one typed tuple argument.  The model's
-    choices are not here: they are compile-time constants of the compiled step.
-    """
-
-    h: float
-    h2: float
-    w_c: float       # density kernel coefficient (the model's kernel)
-    grad_c: float    # kernel gradient coefficient
-    visc_c: float    # Müller's viscosity Laplacian coefficient
-    poly6_grad_c: float
-    mass: float
-    rho0: float
-    k: float
-    mu: float
-    dt: float
-    gx: float
-    gy: float
-    gz: float
-    lo_x: float
-    lo_y: float
-    lo_z: float
-    hi_x: float
-    hi_y: float
-    hi_z: float
-    vb_x: float
-    vb_y: float
-    vb_z: float
-    damping: float
-    offset: float
-    p_min: float     # pressure floor (NO_PRESSURE_FLOOR, or 0 for eos="clamped")
-    tait_b: float    # B = rho0 k / 7 (eos="tait")
-    dcoef: float     # 2 delta h' c0 (density diffusion)
-    eta2: float      # (0.1 h')^2, regularises the 1/r^2 terms
-    avc: float       # alpha c0 h' (artificial viscosity)
+# The fields every model has (scene geometry and base constants); the options add theirs
+# (``Option.coefficients``: kernel w_c, grad_c; EOS p_min, tait_b; viscosity visc_c, mu,
+# avc; diffusion dcoef; pressure form poly6_grad_c), so an option's new constant is
+# written in its own module only.
+BASE_FIELDS = ("h", "h2", "mass", "rho0", "k", "dt", "gx", "gy", "gz",
+               "lo_x", "lo_y", "lo_z", "hi_x", "hi_y", "hi_z", "vb_x", "vb_y", "vb_z",
+               "damping", "offset",
+               "eta2")  # (0.1 h')^2, regularises the 1/r^2 terms
 
 
-# Legacy name lists (the registry is the source of truth: sph_core.model.CONCEPTS)
-EOS_FORMS = tuple(_model.CONCEPTS["eos"].options)
-BOUNDARIES = tuple(_model.CONCEPTS["boundary"].options)
+def _coefficient_fields() -> tuple:
+    names = []
+    for concept in _model.CONCEPTS.values():
+        for option in concept.options.values():
+            names += [f for f in option.coefficients if f not in names and f not in BASE_FIELDS]
+    return tuple(names)
+
+
+StepParams = NamedTuple("StepParams", [(f, float) for f in BASE_FIELDS + _coefficient_fields()])
+StepParams.__doc__ = """Every number the step needs, already cast to the driver's float type:
+the :data:`BASE_FIELDS` and every coefficient the registry's options give.
+
+A NamedTuple so that Numba receives it as one typed tuple argument.  The model's
+choices are not here: they are compile-time constants of the compiled step."""
 
 
 def pressure_floor(scene) -> float:
-    return _model.CONCEPTS["eos"].options[scene.eos].coefficients["p_min"](scene)
+    """The model's pressure floor (Pa): its EOS option's ``p_min``."""
+    return _model.resolve(scene).coefficients(scene)["p_min"]
 
 
 def _kernel_option(kernel: str):
@@ -239,38 +221,33 @@ def _kernel_option(kernel: str):
 
 
 def kernel_coefficients(kernel: str, h: float) -> tuple[float, float]:
-    """(density coefficient, gradient coefficient) of ``kernel`` at support radius h."""
+    """(density coefficient, gradient coefficient) of ``kernel`` at support radius h
+    (a kernel's coefficients read the scene's ``h`` only)."""
     c = _kernel_option(kernel).coefficients
-    return c["w_c"](h), c["grad_c"](h)
+    at = types.SimpleNamespace(h=h)
+    return c["w_c"](at), c["grad_c"](at)
 
 
 def step_params(scene, dtype=None) -> StepParams:
-    """The :class:`StepParams` of a :class:`~sph_core.scene.Scene` in ``dtype``.
+    """The :class:`StepParams` of a :class:`~sph_core.scene.Scene` in ``dtype``: the base
+    fields from the scene, the rest from its model's options' coefficients.
 
     ``dtype`` defaults to the scene's precision (float32 for ``"f32"``).
     """
     dt = np.dtype(dtype if dtype is not None else scene.dtype).type
     h = scene.h
     hp = smoothing_length(h)
-    c0 = sound_speed(scene.k)
-    w_c, grad_c = kernel_coefficients(scene.kernel, h)
     values = dict(
-        h=h, h2=h * h, w_c=w_c, grad_c=grad_c,
-        visc_c=_kernels.viscosity_laplacian_coefficient(h),
-        poly6_grad_c=_kernels.poly6_gradient_coefficient(h),
-        mass=scene.mass, rho0=scene.rho0, k=scene.k, mu=scene.mu, dt=scene.dt,
+        h=h, h2=h * h, mass=scene.mass, rho0=scene.rho0, k=scene.k, dt=scene.dt,
         gx=scene.gravity[0], gy=scene.gravity[1], gz=scene.gravity[2],
         lo_x=scene.box_min[0], lo_y=scene.box_min[1], lo_z=scene.box_min[2],
         hi_x=scene.box_max[0], hi_y=scene.box_max[1], hi_z=scene.box_max[2],
         vb_x=scene.box_velocity[0], vb_y=scene.box_velocity[1], vb_z=scene.box_velocity[2],
         damping=scene.damping, offset=scene.offset,
-        p_min=pressure_floor(scene),
-        tait_b=scene.rho0 * scene.k / _eos.TAIT_GAMMA,
-        dcoef=2.0 * scene.delta * hp * c0,
         eta2=0.01 * hp * hp,
-        avc=scene.alpha * c0 * hp,
     )
-    return StepParams(**{k_: dt(v_) for k_, v_ in values.items()})
+    values.update(_model.resolve(scene).coefficients(scene))
+    return StepParams(**{k_: dt(values[k_]) for k_ in StepParams._fields})
 
 
 # --------------------------------------------------------------------------
@@ -292,6 +269,14 @@ def _numpy_kernel(kernel: str):
     ns = {"sqrt": np.sqrt}
     return (_model.copy_function(opt.bind["kernel_w"], ns),
             _model.copy_function(opt.bind["kernel_grad"], ns))
+
+
+def self_density(scene) -> float:
+    """m W(0, h): a particle's own share of its summation density (kg/m^3), in the
+    scene's kernel (float64)."""
+    w, _ = _numpy_kernel(scene.kernel)
+    h = scene.h
+    return float(scene.mass * w(0.0, h, h * h, kernel_coefficients(scene.kernel, h)[0]))
 
 
 def lattice_density_sum(h: float, spacing: float, kernel: str = "muller") -> float:
@@ -327,8 +312,9 @@ def lattice_gradient_sum(h: float, spacing: float, kernel: str = "muller") -> fl
 
 def initial_density(scene, x: np.ndarray) -> np.ndarray:
     """The starting density of continuity density: hydrostatic under the gravity at
-    t = 0, rho0 (1 + rho0 g d / B)^(1/7) for Tait and rho0 + rho0 g d / k otherwise,
-    d the depth below the highest particle plus half a spacing (float64)."""
+    t = 0, the EOS's inverse (its ``density_at_pressure``) at p = rho0 g d, e.g.
+    rho0 + rho0 g d / k for the linear EOS, d the depth below the highest particle plus
+    half a spacing (float64)."""
     x = np.asarray(x, dtype=np.float64)
     g = np.asarray(gravity_at(scene, 0.0))
     gn = float(np.linalg.norm(g))
@@ -336,21 +322,8 @@ def initial_density(scene, x: np.ndarray) -> np.ndarray:
         return np.full(len(x), scene.rho0)
     height = x @ (-g / gn)
     depth = np.maximum(height.max() + 0.5 * scene.spacing - height, 0.0)
-    if scene.eos == "tait":
-        b = scene.rho0 * scene.k / _eos.TAIT_GAMMA
-        return scene.rho0 * (1.0 + scene.rho0 * gn * depth / b) ** (1.0 / _eos.TAIT_GAMMA)
-    return scene.rho0 + scene.rho0 * gn * depth / scene.k
-
-
-def sound_speed(k: float) -> float:
-    """c = sqrt(k) for the linear EOS p = k (rho - rho0)."""
-    return math.sqrt(k)
-
-
-def smoothing_length(h: float) -> float:
-    """h' of Monaghan (1992) / Morris et al. (1997), whose kernels have support 2 h':
-    Müller's support radius h maps to h' = h / 2."""
-    return 0.5 * h
+    density_at = _model.resolve(scene).host("density_at_pressure")
+    return density_at(scene, scene.rho0 * gn * depth)
 
 
 def time_step_bounds(h: float, k: float, mu: float, rho0: float, v_max: float,
@@ -380,8 +353,9 @@ def gravity_at(scene, t: float) -> tuple:
 
 
 def physical_viscosity(scene) -> float:
-    """mu of the Laplacian viscosity (Pa s); 0 where the model has none (artificial)."""
-    return scene.mu if scene.viscosity == "laplacian" else 0.0
+    """The dynamic viscosity (Pa s) of the model's viscosity option: the scene's mu for
+    the Laplacian, 0 where the model has none (artificial)."""
+    return _model.resolve(scene).host("physical_viscosity")(scene)
 
 
 def step_dt(scene, v_max: float, a_max: float) -> float:

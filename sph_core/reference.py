@@ -42,9 +42,9 @@ _mirror_axis = np.vectorize(physics.mirror_axis, otypes=[np.float64, np.float64,
 def ghosts(x: np.ndarray, scene: Scene):
     """Explicit ghost particles of the mirror boundaries: ``(index, sign, position)``,
     the particle each ghost images, the reflection (per-axis +-1) and its position.
-    Empty for ``boundary="collide"``."""
+    Empty unless the boundary option mirrors (its flag ``MIRROR``)."""
     idx, sign, pos = [np.zeros(0, np.int64)], [np.zeros((0, 3))], [np.zeros((0, 3))]
-    if scene.boundary != "collide":
+    if _model.resolve(scene).flag("MIRROR"):
         for img in range(1, physics.MIRROR_IMAGES + 1):
             parts = [_mirror_axis(x[:, d], scene.box_min[d], scene.box_max[d], scene.h,
                                   (img >> d) & 1) for d in range(3)]
@@ -114,7 +114,7 @@ def rates(x, v, rho, p, scene: Scene, t: float = 0.0) -> tuple[np.ndarray, np.nd
     fv = np.where(pair, fv, 0.0)
     acc = np.einsum("ab,abk->ak", fr, d) - np.einsum("ab,abk->ak", fv, vab) + g
     drho = np.zeros(len(x))
-    if scene.diffusion != "none":
+    if _model.resolve(scene).flag("DIFFUSION"):
         rate = T.pair_diffusion_rate(scene.mass, ra, rb, r, r2, d @ g, h, h * h, P.grad_c,
                                      P.rho0, P.k, P.dcoef, P.eta2)
         drho = np.where(pair, rate, 0.0).sum(axis=1)
@@ -160,7 +160,8 @@ def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
     summation: None, it follows from the new positions)."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    if scene.density == "continuity":
+    continuity = _model.resolve(scene).flag("CONTINUITY")
+    if continuity:
         rho = physics.initial_density(scene, x) if rho is None else np.asarray(rho, np.float64)
         p = pressure(rho, scene)
     else:
@@ -170,11 +171,11 @@ def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
                          float(np.sqrt((a * a).sum(axis=1).max())))
     v_new = v + dt * a                 # symplectic Euler: velocity first,
     x_new = x + dt * v_new             # then position (and density) with the new velocity
-    if scene.density == "continuity":
+    if continuity:
         drho = drho + continuity_rate(x, v_new, rho, p, scene, t)
     for axis in range(3):
         x_new[:, axis], v_new[:, axis] = _collide(
             x_new[:, axis], v_new[:, axis], scene.box_min[axis], scene.box_max[axis],
             scene.box_velocity[axis], scene.damping, scene.offset)
-    rho_new = rho + dt * drho if scene.density == "continuity" else None
+    rho_new = rho + dt * drho if continuity else None
     return x_new, v_new, rho, p, dt, rho_new

@@ -32,11 +32,7 @@ def rung_models() -> list[tuple[str, dict]]:
         for option in concept.options:
             if option == concept.default:
                 continue
-            choice = {name: option}
-            if name == "diffusion":
-                choice["density"] = "continuity"
-            if name == "wall_slip":
-                choice["boundary"] = "mirror"
+            choice = model.prerequisites(name, option)
             out.append((f"{name}={option}", choice))
     for scene, defaults in scene_models().items():
         if scene == "thesis-cube":

@@ -152,14 +152,12 @@ class Scene:
         for name in _model.CONCEPTS:
             if not isinstance(getattr(self, name), str):
                 raise ValueError(f"{name} must be a string, got {getattr(self, name)!r}")
-        _model.check({name: getattr(self, name) for name in _model.CONCEPTS})
-        for name, par in _model.PARAMS.items():
-            if not par.low <= getattr(self, name) <= par.high:
-                raise ValueError(f"{name} must be in [{par.low:g}, {par.high:g}], "
-                                 f"got {getattr(self, name)}")
-        if self.boundary == "mirror-hydrostatic" and self.k <= 0:
-            raise ValueError(f"boundary='mirror-hydrostatic' needs k > 0, got {self.k}")
-        if self.boundary.startswith("mirror"):
+        _model.check({name: getattr(self, name) for name in _model.CONCEPTS},
+                     {name: getattr(self, name) for name in _model.PARAMS})
+        model = _model.resolve(self)
+        if model.flag("HYDRO_GHOST") and self.k <= 0:
+            raise ValueError(f"boundary={self.boundary!r} needs k > 0, got {self.k}")
+        if model.flag("MIRROR"):
             extent = min(hi - lo for lo, hi in zip(self.box_min, self.box_max))
             if extent < 2 * self.h:
                 raise ValueError(f"boundary={self.boundary!r} needs a box at least 2 h = {2 * self.h:g} m "

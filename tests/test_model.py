@@ -1,6 +1,7 @@
 """The model registry: every option's own property, and every option in every driver
 agreeing with the brute-force reference (the matrix is generated from the registry)."""
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from sph_core.drivers import make_driver
 from sph_core.model import boundary, eos, kernels, viscosity
 from sph_core.scenes import thesis_cube
 
-from conftest import rel_err
+from helpers import rel_err
 
 KERNELS = list(model.CONCEPTS["kernel"].options)
 DRIVERS = ["numba-serial", "numba-parallel", "taichi-hostsort", "taichi"]
@@ -33,7 +34,7 @@ def _numpy(f):
 def test_every_kernel_integrates_to_one(name, h):
     opt = model.CONCEPTS["kernel"].options[name]
     w = _numpy(opt.bind["kernel_w"])
-    c = opt.coefficients["w_c"](h)
+    c = opt.coefficients["w_c"](SimpleNamespace(h=h))
     total, _ = integrate.quad(lambda r: 4 * math.pi * r * r * w(r * r, h, h * h, c), 0, h)
     assert total == pytest.approx(1.0, rel=1e-10)
     assert w(h * h, h, h * h, c) == pytest.approx(0.0, abs=1e-15)  # zero at the support
@@ -46,13 +47,13 @@ def test_every_density_kernel_gradient_matches_finite_difference(name):
     h = 1.3
     opt = model.CONCEPTS["kernel"].options[name]
     grad = _numpy(opt.bind["kernel_grad"])
-    cg = opt.coefficients["grad_c"](h)
+    cg = opt.coefficients["grad_c"](SimpleNamespace(h=h))
     if name == "muller":
         cw = kernels.spiky_coefficient(h)
         w = lambda r: kernels.spiky(r, h, cw)  # noqa: E731
     else:
         fw = _numpy(opt.bind["kernel_w"])
-        cw = opt.coefficients["w_c"](h)
+        cw = opt.coefficients["w_c"](SimpleNamespace(h=h))
         w = lambda r: fw(r * r, h, h * h, cw)  # noqa: E731
     eps = 1e-6
     for r_vec in (np.array([0.3, -0.2, 0.5]), np.array([0.05, 0.9, -0.1])):
@@ -156,6 +157,88 @@ def test_no_slip_ghosts_reverse_the_whole_velocity():
     assert np.array_equal(s * boundary.free_slip(vb, s), [0.5, 0.2, 0.1])
 
 
+def test_every_option_follows_the_registry_rules():
+    # uniform flags/coefficients/host per concept, branch-free formulas, helpers bound,
+    # kernels zero at r = h: what every driver and caller relies on
+    assert model.self_check() == []
+
+
+def test_the_registry_self_check_names_a_broken_option(monkeypatch):
+    def bumpy(r2, h, h2, c):  # branches, and not zero at r = h
+        if r2 < h2:
+            return c
+        return c * 0.5
+
+    def uses_unbound(r, r2, h, h2, c):
+        return c * undefined_helper(r)  # noqa: F821 - the breach under test
+
+    bad = model.Option("broken", bind=dict(kernel_w=bumpy, kernel_grad=uses_unbound),
+                       coefficients=dict(w_c=lambda s: 1.0, grad_c=lambda s: 1.0, extra=lambda s: 0))
+    monkeypatch.setitem(model.CONCEPTS["kernel"].options, "broken", bad)
+    found = "\n".join(model.self_check())
+    assert "kernel=broken: formula kernel_w (bumpy) branches" in found
+    assert "calls ['undefined_helper']" in found
+    assert "kernel: its options give different coefficients" in found
+    assert "kernel=broken: not zero at r = h" in found
+
+
+@pytest.mark.parametrize("options, message, with_effect", [
+    (dict(wall_slip="no-slip"), "wall_slip='no-slip' needs boundary in", dict(boundary="mirror")),
+    (dict(alpha=0.5), "alpha=0.5 needs viscosity='artificial'", dict(viscosity="artificial")),
+    (dict(density="continuity", delta=0.3), "delta=0.3 needs diffusion in",
+     dict(diffusion="molteni")),
+    (dict(diffusion="fourtakas"), "diffusion='fourtakas' needs density='continuity'",
+     dict(density="continuity")),
+])
+def test_an_option_or_parameter_that_has_no_effect_is_refused(options, message, with_effect):
+    # derived from the registry (Concept.requires, Param.requires): a no-slip ghost
+    # velocity without ghosts would be recorded as the model that ran, yet change nothing
+    import re
+
+    with pytest.raises(ValueError, match=re.escape(message)):
+        thesis_cube(100, **options)
+    thesis_cube(100, **options, **with_effect)  # with the flag set, accepted
+    thesis_cube(100, wall_slip="free", alpha=model.PARAMS["alpha"].default)  # defaults: always
+
+
+def test_option_properties_reach_callers_through_the_registry():
+    # the initial density inverts each EOS; the self term is W(0) of the scene's kernel
+    for eos_name in model.CONCEPTS["eos"].options:
+        scene = thesis_cube(100, eos=eos_name, density="continuity", precision="f64")
+        x, _ = scene.initial_state()
+        rho = physics.initial_density(scene, x)
+        p = reference.pressure(rho, scene)
+        depth = x[:, 1].max() + 0.5 * scene.spacing - x[:, 1]
+        assert np.allclose(p, scene.rho0 * 9.81 * depth, rtol=1e-9, atol=1e-6), eos_name
+    for kernel in model.CONCEPTS["kernel"].options:
+        scene = thesis_cube(100, kernel=kernel)
+        w0 = reference.density(np.zeros((1, 3)), scene)[0][0]  # a lone particle: m W(0)
+        assert physics.self_density(scene) == pytest.approx(w0, rel=1e-12), kernel
+
+
+OPTION_FIELDS = tuple(model.CONCEPTS)
+
+
+def test_no_option_name_is_compared_outside_the_registry():
+    # callers read flags, coefficients and host functions: a string test on an option
+    # name outside sph_core/model/ would mishandle the next option of that concept
+    import re
+    from pathlib import Path
+
+    names = "|".join(OPTION_FIELDS)
+    pattern = re.compile(rf"\.({names})\s*(==|!=|\bin\b|\.startswith)|\[[\"']({names})[\"']\]\s*(==|!=)")
+    root = Path(__file__).resolve().parents[1]
+    hits = []
+    for folder in ("sph_core", "analysis", "benchmarks", "scripts"):
+        for path in (root / folder).rglob("*.py"):
+            if "model" in path.relative_to(root).parts[1:-1]:
+                continue
+            for i, line in enumerate(path.read_text().splitlines(), 1):
+                if pattern.search(line) and ".default" not in line:
+                    hits.append(f"{path.relative_to(root)}:{i}: {line.strip()}")
+    assert hits == []
+
+
 def test_diffusion_without_continuity_is_refused():
     with pytest.raises(ValueError, match="continuity"):
         thesis_cube(100, diffusion="fourtakas")
@@ -176,6 +259,7 @@ def test_the_covering_models_contain_every_option():
         assert {c[name] for c in COVER} == set(concept.options), name
 
 
+@pytest.mark.slow  # compiles every covering model in every driver
 @pytest.mark.parametrize("choice", COVER, ids=lambda c: "+".join(
     v for k, v in c.items() if v != model.CONCEPTS[k].default) or "thesis")
 @pytest.mark.parametrize("driver", DRIVERS)
@@ -233,3 +317,12 @@ def test_cli_model_options_come_from_the_registry(tmp_path):
     assert all(scene[k] == c.default for k, c in model.CONCEPTS.items())
     assert main(["run", "--driver", "numba-serial", "--n", "64", "--steps", "1",
                  "--kernel", "gauss", "--out", str(out)]) == 2
+
+
+def test_the_flag_placeholders_are_the_registry_flags():
+    # the drivers import sph_core.model.placeholders so the linter can check their other
+    # names; a flag missing there, or one no option sets, would hide a misspelt name
+    from sph_core.model import placeholders
+
+    registry = {f for c in model.CONCEPTS.values() for o in c.options.values() for f in o.flags}
+    assert {n for n in vars(placeholders) if n.isupper()} == registry

@@ -36,7 +36,26 @@ from numba import njit, prange  # noqa: F401 - prange: in the compiled namespace
 from .. import grid as _grid
 from .. import model as _model
 from .. import physics as _phys
+
+# The names bound in each model's compiled namespace (sph_core.model.namespace): the
+# model's flags and formulas, the pair terms and the grid's functions.  Imported so that
+# the linter checks every other name; the compiled copies read the namespace's own.
+from ..grid import cell_coordinate, cell_id, linear_key, prime_key
 from ..model import Model
+from ..model.placeholders import CONTINUITY, DIFFUSION, HYDRO_GHOST, MIRROR, VISCOSITY_ALONG_R
+from ..physics import (
+    collide_axis,
+    ghost_dp,
+    ghost_state,
+    ghost_velocity,
+    mirror_axis,
+    pair_continuity_rate,
+    pair_density,
+    pair_diffusion_rate,
+    pair_pressure,
+    pair_viscosity,
+    pressure,
+)
 from .base import Driver, State, in_particle_order
 
 
@@ -675,7 +694,8 @@ class _NumbaDriver(Driver):
         self.dtype = np.dtype(scene.dtype)
         self.model = _model.resolve(scene)
         self.kern = build(self.model)
-        self.continuity = bool(self.model.flags()["CONTINUITY"])
+        self.continuity = self.model.flag("CONTINUITY")
+        self.mirror = self.model.flag("MIRROR")
         self.P = _phys.step_params(scene)
         self.hash_id = LINEAR if scene.hash == "linear" else PRIME
         ox, oy, oz, nx, ny, _nz = _grid.grid_layout(scene.box_min, scene.box_max, scene.h)
@@ -841,7 +861,7 @@ class NumbaParallel(_NumbaDriver):
                 break
             # the list overflowed: grow it and redo the pass (rare: it only grows)
             self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
-        if self.scene.boundary != "collide" and not self.continuity:
+        if self.mirror and not self.continuity:
             k.parallel_ghost_density(self.x, self.rho, self.p, self.P, self.hash_id,
                                      self.layout, self.mask, self.start, self.cells)
 
@@ -850,7 +870,7 @@ class NumbaParallel(_NumbaDriver):
         k = self.kern
         k.parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, self.nbr,
                           self.nbr_count)
-        if self.scene.boundary != "collide":
+        if self.mirror:
             k.parallel_ghost_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P,
                                     self.hash_id, self.layout, self.mask, self.start,
                                     self.cells)
@@ -863,7 +883,7 @@ class NumbaParallel(_NumbaDriver):
             return
         k.parallel_kick(self.v, self.acc, P)
         k.parallel_continuity(self.x, self.v, self.drho, P, self.nbr, self.nbr_count)
-        if self.scene.boundary != "collide":
+        if self.mirror:
             k.parallel_ghost_continuity(self.x, self.v, self.rho, self.p, self.drho, P,
                                         self.hash_id, self.layout, self.mask, self.start,
                                         self.cells)

@@ -37,13 +37,30 @@ import numpy as np
 
 # keep stdout clean for --json: no import banner
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
-import taichi as ti  # noqa: E402
+import taichi as ti
 
 from .. import devices as _devices
 from .. import grid as _grid
 from .. import hardware as _hardware
 from .. import model as _model
 from .. import physics as _phys
+
+# The names bound in each model's compiled namespace (sph_core.model.namespace): the
+# model's flags and formulas and the pair terms.  Imported so that the linter checks
+# every other name; the compiled copies read the namespace's own.
+from ..model.placeholders import CONTINUITY, DIFFUSION, HYDRO_GHOST, MIRROR, VISCOSITY_ALONG_R
+from ..physics import (
+    ghost_dp,
+    ghost_state,
+    ghost_velocity,
+    mirror_axis,
+    pair_continuity_rate,
+    pair_density,
+    pair_diffusion_rate,
+    pair_pressure,
+    pair_viscosity,
+    pressure,
+)
 from .base import Driver, DriverUnavailable, State, in_particle_order
 
 ARCHES = ("auto", "cuda", "vulkan", "metal", "cpu")
@@ -65,9 +82,10 @@ prime_key = _tifunc(_grid.prime_key)
 linear_key = _tifunc(_grid.linear_key, cell_id=cell_id)
 
 # indices of the step parameters in the parameter array every model kernel takes
-for _i, _name in enumerate(_phys.StepParams._fields):
-    globals()["P_" + _name.upper()] = _i
-del _i, _name
+_P = {name: i for i, name in enumerate(_phys.StepParams._fields)}
+P_H, P_H2, P_MASS, P_RHO0, P_K, P_MU, P_ETA2 = (_P[f] for f in ("h", "h2", "mass", "rho0", "k", "mu", "eta2"))
+P_W_C, P_GRAD_C, P_VISC_C, P_POLY6_GRAD_C = (_P[f] for f in ("w_c", "grad_c", "visc_c", "poly6_grad_c"))
+P_P_MIN, P_TAIT_B, P_DCOEF, P_AVC = (_P[f] for f in ("p_min", "tait_b", "dcoef", "avc"))
 
 PRIME, LINEAR = 0, 1
 
@@ -571,8 +589,8 @@ class _TaichiDriver(Driver):
         self.P = P
         self.model = _model.resolve(scene)
         self.kern = build(self.model)
-        self.continuity = bool(self.model.flags()["CONTINUITY"])
-        mirror = scene.boundary != "collide"
+        self.continuity = self.model.flag("CONTINUITY")
+        mirror = self.model.flag("MIRROR")
         self.images = 1 + _phys.MIRROR_IMAGES * mirror  # walks per particle: itself + images
         # the density pass walks the images for the ghosts' summation density only
         self.density_images = 1 if self.continuity else self.images

@@ -10,7 +10,19 @@ gives the scene-derived constants it needs.  :func:`resolve` turns a Scene into 
 
 Adding an option: write its formulas in the concept's module, add one ``Option`` entry
 to that module's table, and a property test.  The CLI, ``sphbench models``, the Scene's
-validation and the test matrix read the tables.
+validation, the analysis vocabulary and the test matrix read the tables.  The rules an
+option follows (checked by :func:`self_check`, run by the test suite):
+
+- every option of a concept binds the same names, sets the same flags and gives the
+  same coefficients and host functions, so no caller needs to know which one it has;
+- a formula is scalar arithmetic with no ``if`` on its arguments (it runs elementwise
+  on NumPy arrays in the reference, and is compiled by Numba and Taichi);
+- a formula that calls another formula calls it by a name that some option binds;
+- a kernel is zero at the edge of its support, r = h.
+
+Nothing outside this package compares an option's name: callers read its flags
+(``Model.flag``), coefficients (``Model.coefficients``) and host functions
+(``Model.host``).
 """
 from __future__ import annotations
 
@@ -25,13 +37,17 @@ class Option:
 
     ``bind``: name -> scalar formula the physics calls under that name;
     ``flags``: name -> int, compile-time constants of the step;
-    ``coefficients``: StepParams field -> function of h (kernels) or of the scene (EOS).
+    ``coefficients``: StepParams field -> function of the scene (SI units; a kernel's
+    read ``scene.h`` only), so a new constant is written in its option's module alone;
+    ``host``: name -> plain-Python function of the option that the host calls (never
+    compiled), e.g. an EOS's inverse for the initial density.
     """
 
     description: str
     bind: dict = field(default_factory=dict)
     flags: dict = field(default_factory=dict)
     coefficients: dict = field(default_factory=dict)
+    host: dict = field(default_factory=dict)
 
 
 from . import boundary, density, eos, kernels, pressure, viscosity  # noqa: E402
@@ -43,6 +59,8 @@ class Concept:
     help: str
     options: dict       # option name -> Option
     default: str        # the thesis's choice
+    requires: str = ""  # a flag another concept's option must set for this concept's
+    #                     non-default options to have any effect (refused otherwise)
 
     @property
     def cli(self) -> str:
@@ -55,10 +73,11 @@ CONCEPTS: dict[str, Concept] = {c.field: c for c in (
     Concept("density", "density: summation or continuity equation", density.DENSITY,
             "summation"),
     Concept("diffusion", "density diffusion (with continuity density)", density.DIFFUSION,
-            "none"),
+            "none", requires="CONTINUITY"),
     Concept("viscosity", "viscosity model", viscosity.OPTIONS, "laplacian"),
     Concept("boundary", "walls", boundary.OPTIONS, "collide"),
-    Concept("wall_slip", "velocity of mirror-wall ghosts", boundary.SLIP, "free"),
+    Concept("wall_slip", "velocity of mirror-wall ghosts", boundary.SLIP, "free",
+            requires="MIRROR"),
     Concept("pressure_form", "pressure term (the others reproduce failures)",
             pressure.OPTIONS, "symmetric"),
 )}
@@ -73,6 +92,7 @@ class Param:
     low: float
     high: float
     help: str
+    requires: str = ""  # the flag without which a non-default value has no effect
 
     @property
     def cli(self) -> str:
@@ -80,8 +100,10 @@ class Param:
 
 
 PARAMS: dict[str, Param] = {p.field: p for p in (
-    Param("delta", 0.1, 0.0, 1.0, "density diffusion coefficient delta (diffusion != none)"),
-    Param("alpha", 0.02, 0.0, 1.0, "artificial viscosity alpha (viscosity = artificial)"),
+    Param("delta", 0.1, 0.0, 1.0, "density diffusion coefficient delta (diffusion != none)",
+          requires="DIFFUSION"),
+    Param("alpha", 0.02, 0.0, 1.0, "artificial viscosity alpha (viscosity = artificial)",
+          requires="ARTIFICIAL_VISCOSITY"),
 )}
 
 # Presets: named complete models.  "thesis" is Moraitou (2026) / Müller et al. (2003).
@@ -90,15 +112,61 @@ PRESETS: dict[str, dict] = {
 }
 
 
-def check(choice: dict) -> None:
-    """ValueError for an unknown option or a combination that has no meaning."""
+def setters(flag: str) -> str:
+    """The options that set ``flag``, in words: "density='continuity'",
+    "boundary in ['mirror', 'mirror-hydrostatic']"."""
+    parts = []
+    for name, concept in CONCEPTS.items():
+        names = [o for o, opt in concept.options.items() if opt.flags.get(flag)]
+        if names:
+            parts.append(f"{name}={names[0]!r}" if len(names) == 1 else f"{name} in {names}")
+    return " or ".join(parts) or f"an option that sets {flag}"
+
+
+def _flags(choice: dict) -> dict:
+    out = {}
+    for name, concept in CONCEPTS.items():
+        out.update(concept.options[choice.get(name, concept.default)].flags)
+    return out
+
+
+def check(choice: dict, params: dict | None = None) -> None:
+    """ValueError for an unknown option, or for an option or a parameter value (in
+    ``params``: PARAMS field -> value) that has no effect in this model: a non-default
+    option of a concept whose ``requires`` flag no chosen option sets (diffusion with
+    summation density, no-slip ghosts without mirror walls), or a non-default
+    parameter likewise."""
     for name, concept in CONCEPTS.items():
         value = choice.get(name, concept.default)
         if value not in concept.options:
             raise ValueError(f"{name} must be one of {list(concept.options)}, got {value!r}")
-    if choice.get("diffusion", "none") != "none" and choice.get("density") != "continuity":
-        raise ValueError(f"diffusion={choice['diffusion']!r} needs density='continuity' "
-                         f"(summation density does not diffuse)")
+    flags = _flags(choice)
+    for name, concept in CONCEPTS.items():
+        value = choice.get(name, concept.default)
+        if concept.requires and value != concept.default and not flags.get(concept.requires):
+            raise ValueError(f"{name}={value!r} needs {setters(concept.requires)} "
+                             f"(it has no effect otherwise)")
+    for name, value in (params or {}).items():
+        par = PARAMS[name]
+        if not par.low <= value <= par.high:
+            raise ValueError(f"{name} must be in [{par.low:g}, {par.high:g}], got {value}")
+        if par.requires and value != par.default and not flags.get(par.requires):
+            raise ValueError(f"{name}={value:g} needs {setters(par.requires)} "
+                             f"(it has no effect otherwise; the default is {par.default:g})")
+
+
+def prerequisites(concept: str, option: str) -> dict:
+    """The smallest choice in which ``option`` of ``concept`` has an effect: the option
+    plus, where the concept ``requires`` a flag, the first option that sets it."""
+    choice = {concept: option}
+    flag = CONCEPTS[concept].requires
+    if flag and option != CONCEPTS[concept].default:
+        for name, c in CONCEPTS.items():
+            setter = next((o for o, opt in c.options.items() if opt.flags.get(flag)), None)
+            if setter is not None:
+                choice[name] = setter
+                break
+    return choice
 
 
 @dataclass(frozen=True)
@@ -126,6 +194,30 @@ class Model:
         for concept, name in self.choice:
             out.update(CONCEPTS[concept].options[name].flags)
         return out
+
+    def flag(self, name: str) -> bool:
+        """Whether the model's options set compile-time flag ``name`` (KeyError for a
+        flag no concept has)."""
+        flags = self.flags()
+        if name not in flags:
+            raise KeyError(f"no option sets a flag {name!r}; flags: {sorted(flags)}")
+        return bool(flags[name])
+
+    def coefficients(self, scene) -> dict:
+        """StepParams field -> value (SI) of every coefficient the model's options give."""
+        out = {}
+        for concept, name in self.choice:
+            for field_, f in CONCEPTS[concept].options[name].coefficients.items():
+                out[field_] = f(scene)
+        return out
+
+    def host(self, name: str) -> Callable:
+        """The host function ``name`` of the model's options (KeyError if none has it)."""
+        for concept, option in self.choice:
+            fn = CONCEPTS[concept].options[option].host.get(name)
+            if fn is not None:
+                return fn
+        raise KeyError(f"no option of the model gives a host function {name!r}")
 
 
 def resolve(scene) -> Model:
@@ -172,8 +264,9 @@ def covering_choices() -> list[dict]:
     out = []
     for i in range(max(len(c.options) for c in CONCEPTS.values())):
         choice = {name: list(c.options)[i % len(c.options)] for name, c in CONCEPTS.items()}
-        if choice["diffusion"] != "none":
-            choice["density"] = "continuity"
+        for name, c in CONCEPTS.items():  # a needed flag: the first option that sets it
+            if c.requires and choice[name] != c.default and not _flags(choice).get(c.requires):
+                choice.update(prerequisites(name, choice[name]))
         check(choice)
         out.append(choice)
     return out
@@ -194,3 +287,75 @@ def describe(scene_defaults: dict | None = None) -> list[dict]:
                      "range": [p.low, p.high],
                      "defaults": {s: d.get(name) for s, d in (scene_defaults or {}).items()}})
     return rows
+
+
+# host-side names a formula may read besides the names the options bind
+BACKEND_NAMES = frozenset({"sqrt"})
+
+
+def _branches(f: Callable) -> list[str]:
+    """The jump instructions of ``f``'s bytecode (an ``if``, ``and``/``or``, a loop)."""
+    import dis
+
+    return [i.opname for i in dis.get_instructions(f) if "JUMP" in i.opname]
+
+
+def self_check() -> list[str]:
+    """The rules every option follows (see the module docstring); returns the breaches
+    in words (empty when all hold).  Run by the test suite."""
+    import math
+
+    out = []
+    for cname, concept in CONCEPTS.items():
+        opts = concept.options
+        if concept.default not in opts:
+            out.append(f"{cname}: default {concept.default!r} is not an option")
+        for part in ("flags", "coefficients", "host"):
+            shapes = {o: sorted(getattr(opt, part)) for o, opt in opts.items()}
+            if len({tuple(v) for v in shapes.values()}) > 1:
+                out.append(f"{cname}: its options give different {part}: {shapes}")
+        common = set.intersection(*(set(opt.bind) for opt in opts.values()))
+        if not common:
+            out.append(f"{cname}: its options bind no name in common")
+        if concept.requires and not any(opt.flags.get(concept.requires)
+                                        for c in CONCEPTS.values() for opt in c.options.values()):
+            out.append(f"{cname}: requires flag {concept.requires!r}, which no option sets")
+        for oname, opt in opts.items():
+            where = f"{cname}={oname}"
+            called = set()
+            for bname, f in opt.bind.items():
+                if _branches(f):
+                    out.append(f"{where}: formula {bname} ({f.__name__}) branches: "
+                               f"{sorted(set(_branches(f)))}")
+                called |= set(f.__code__.co_names)
+                unknown = set(f.__code__.co_names) - set(opt.bind) - BACKEND_NAMES
+                if unknown:
+                    out.append(f"{where}: formula {bname} calls {sorted(unknown)}, which the "
+                               f"option does not bind")
+            helpers = set(opt.bind) - common - called
+            if helpers:
+                out.append(f"{where}: binds {sorted(helpers)}, which no formula of it calls "
+                           f"and its concept's other options do not bind")
+    for oname, opt in CONCEPTS["kernel"].options.items():
+        if not {"w_c", "grad_c"} <= set(opt.coefficients):
+            out.append(f"kernel={oname}: needs the coefficients w_c and grad_c")
+            continue
+        ns = {"sqrt": math.sqrt}
+        h = 0.7
+        at = types.SimpleNamespace(h=h)
+        w = copy_function(opt.bind["kernel_w"], ns)(h * h, h, h * h, opt.coefficients["w_c"](at))
+        try:
+            g = copy_function(opt.bind["kernel_grad"], ns)(h, h * h, h, h * h,
+                                                            opt.coefficients["grad_c"](at))
+        except NameError as exc:  # a helper it does not bind (named above)
+            out.append(f"kernel={oname}: its gradient cannot be evaluated ({exc})")
+            g = 0.0
+        if abs(w) > 1e-12 or abs(g) > 1e-12:
+            out.append(f"kernel={oname}: not zero at r = h (W = {w:g}, grad factor = {g:g})")
+    for pname, par in PARAMS.items():
+        if not par.low <= par.default <= par.high:
+            out.append(f"parameter {pname}: default {par.default} outside [{par.low}, {par.high}]")
+        if par.requires and not any(opt.flags.get(par.requires)
+                                    for c in CONCEPTS.values() for opt in c.options.values()):
+            out.append(f"parameter {pname}: requires flag {par.requires!r}, which no option sets")
+    return out

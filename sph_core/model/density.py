@@ -9,6 +9,7 @@ velocities; it starts from the scene's initial density (hydrostatic under gravit
 from __future__ import annotations
 
 from . import Option
+from .scales import smoothing_length, sound_speed
 
 
 def continuity_rate(m_b, g, vr):
@@ -41,13 +42,18 @@ DENSITY = {
                          bind=dict(continuity_rate=continuity_rate)),
 }
 
+def diffusion_coefficient(scene) -> float:
+    """2 delta h' c0 (m^2/s), the ``dcoef`` of the diffusion formulas."""
+    return 2.0 * scene.delta * smoothing_length(scene.h) * sound_speed(scene.k)
+
+
 DIFFUSION = {
     "none": Option("no density diffusion", bind=dict(diffusion_rate=no_diffusion),
-                   flags=dict(DIFFUSION=0)),
+                   flags=dict(DIFFUSION=0), coefficients=dict(dcoef=diffusion_coefficient)),
     "molteni": Option("Molteni & Colagrossi (2009) density diffusion, delta = --delta "
                       "(continuity only)", bind=dict(diffusion_rate=molteni),
-                      flags=dict(DIFFUSION=1)),
+                      flags=dict(DIFFUSION=1), coefficients=dict(dcoef=diffusion_coefficient)),
     "fourtakas": Option("Fourtakas et al. (2019): Molteni less its hydrostatic part "
                         "(continuity only)", bind=dict(diffusion_rate=fourtakas),
-                        flags=dict(DIFFUSION=1)),
+                        flags=dict(DIFFUSION=1), coefficients=dict(dcoef=diffusion_coefficient)),
 }

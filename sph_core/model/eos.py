@@ -2,7 +2,9 @@
 
 ``k`` is in m^2/s^2 (the speed of sound c0 = sqrt(k) for every option); ``p_min`` the
 pressure floor, ``b`` the Tait constant B = rho0 k / 7.  Branch-free, so that it also
-runs elementwise on arrays.
+runs elementwise on arrays.  The host function ``density_at_pressure(scene, p)`` inverts
+the EOS (the hydrostatic initial density of continuity density); the flag ``EOS_GAMMA``
+is the exponent of its density ratio (1 for the linear forms).
 """
 from __future__ import annotations
 
@@ -35,11 +37,32 @@ def zero_floor(scene) -> float:
     return 0.0
 
 
+def tait_b(scene) -> float:
+    """B = rho0 k / 7 (Pa), the Tait constant (the ``b`` every EOS formula receives)."""
+    return scene.rho0 * scene.k / TAIT_GAMMA
+
+
+def linear_density(scene, p):
+    """The density at which the linear EOS gives pressure p: rho0 + p / k (kg/m^3)."""
+    return scene.rho0 + p / scene.k
+
+
+def tait_density(scene, p):
+    """The density at which the Tait EOS gives pressure p: rho0 (1 + p / B)^(1/7)."""
+    return scene.rho0 * (1.0 + p / tait_b(scene)) ** (1.0 / TAIT_GAMMA)
+
+
 OPTIONS = {
     "linear": Option("p = k (rho - rho0), tension allowed (the thesis's)",
-                     bind=dict(eos_pressure=linear), coefficients=dict(p_min=no_floor)),
+                     bind=dict(eos_pressure=linear), flags=dict(EOS_GAMMA=1),
+                     coefficients=dict(p_min=no_floor, tait_b=tait_b),
+                     host=dict(density_at_pressure=linear_density)),
     "clamped": Option("p = max(k (rho - rho0), 0): no tension at free surfaces and walls",
-                      bind=dict(eos_pressure=linear), coefficients=dict(p_min=zero_floor)),
+                      bind=dict(eos_pressure=linear), flags=dict(EOS_GAMMA=1),
+                      coefficients=dict(p_min=zero_floor, tait_b=tait_b),
+                      host=dict(density_at_pressure=linear_density)),
     "tait": Option("Tait, gamma = 7, B = rho0 k / 7 (Monaghan 1994)",
-                   bind=dict(eos_pressure=tait), coefficients=dict(p_min=no_floor)),
+                   bind=dict(eos_pressure=tait), flags=dict(EOS_GAMMA=TAIT_GAMMA),
+                   coefficients=dict(p_min=no_floor, tait_b=tait_b),
+                   host=dict(density_at_pressure=tait_density)),
 }

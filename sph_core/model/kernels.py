@@ -2,7 +2,8 @@
 
 Each option gives the density kernel ``w(r2, h, h2, c)`` and the factor ``g`` of its
 gradient, ``grad_a W(r_ab) = g(r, r2, h, h2, c) * r_ab``, with their normalisation
-constants as functions of the support radius h (Müller's convention: W = 0 for r >= h).
+constants as coefficients of the scene that read its support radius ``scene.h`` only
+(Müller's convention: W = 0 for r >= h).
 Scalar arithmetic only (compiled by Numba and Taichi, evaluated on arrays by the
 reference); ``sqrt`` is bound by the backend.
 """
@@ -102,11 +103,12 @@ OPTIONS = {
         "Poly6 density, Spiky pressure gradient, Müller's viscosity Laplacian "
         "(Müller et al. 2003, the thesis's)",
         bind=dict(kernel_w=poly6, kernel_grad=spiky_gradient),
-        coefficients=dict(w_c=poly6_coefficient, grad_c=spiky_gradient_coefficient)),
+        coefficients=dict(w_c=lambda scene: poly6_coefficient(scene.h),
+                          grad_c=lambda scene: spiky_gradient_coefficient(scene.h))),
     "wendland-c2": Option(
         "Wendland C2 for density and gradient: no pairing instability, a gradient "
         "moment closer to 1 on the lattice (Wendland 1995)",
         bind=dict(kernel_w=wendland_c2, kernel_grad=wendland_c2_gradient),
-        coefficients=dict(w_c=wendland_c2_coefficient,
-                          grad_c=wendland_c2_gradient_coefficient)),
+        coefficients=dict(w_c=lambda scene: wendland_c2_coefficient(scene.h),
+                          grad_c=lambda scene: wendland_c2_gradient_coefficient(scene.h))),
 }

@@ -1,12 +1,16 @@
 """Viscosity (concept ``viscosity``): ``viscosity_pair(m_b, rho_a, rho_b, r, r2, vr, g,
 h, cv, mu, avc, eta2)`` returns ``(fr, fv)``, the acceleration of a from b being
 ``fr r_ab + fv (v_b - v_a)``; ``vr = v_ab . r_ab``, ``g`` the kernel gradient factor.
-The flag ``VISCOSITY_ALONG_R`` says whether fr can be non-zero (drivers skip it if not).
+The flag ``VISCOSITY_ALONG_R`` says whether fr can be non-zero (drivers skip it if not);
+``ARTIFICIAL_VISCOSITY`` whether ``alpha`` is read.  The host function
+``physical_viscosity(scene)`` is the dynamic viscosity (Pa s) the viscous time-step bound
+sees: 0 for the artificial viscosity, whose own bound is the CFL one.
 """
 from __future__ import annotations
 
 from . import Option
-from .kernels import viscosity_laplacian
+from .kernels import viscosity_laplacian, viscosity_laplacian_coefficient
+from .scales import smoothing_length, sound_speed
 
 
 def laplacian(m_b, rho_a, rho_b, r, r2, vr, g, h, cv, mu, avc, eta2):
@@ -23,11 +27,25 @@ def artificial(m_b, rho_a, rho_b, r, r2, vr, g, h, cv, mu, avc, eta2):
     return m_b * avc * approach / (r2 + eta2) / (0.5 * (rho_a + rho_b)) * g, r - r
 
 
+def artificial_coefficient(scene) -> float:
+    """alpha c0 h' (m^2/s), the ``avc`` of :func:`artificial`."""
+    return scene.alpha * sound_speed(scene.k) * smoothing_length(scene.h)
+
+
+# the coefficients every viscosity formula receives (each option reads its own)
+COEFFICIENTS = dict(visc_c=lambda scene: viscosity_laplacian_coefficient(scene.h),
+                    mu=lambda scene: scene.mu, avc=artificial_coefficient)
+
 OPTIONS = {
     "laplacian": Option("Müller's Laplacian of the viscosity kernel with the scene's mu "
                         "(the thesis's)", bind=dict(viscosity_pair=laplacian,
                                                     viscosity_laplacian=viscosity_laplacian),
-                        flags=dict(VISCOSITY_ALONG_R=0)),
+                        flags=dict(VISCOSITY_ALONG_R=0, ARTIFICIAL_VISCOSITY=0),
+                        coefficients=COEFFICIENTS,
+                        host=dict(physical_viscosity=lambda scene: scene.mu)),
     "artificial": Option("Monaghan (1992) artificial viscosity, alpha = --alpha; mu unused",
-                         bind=dict(viscosity_pair=artificial), flags=dict(VISCOSITY_ALONG_R=1)),
+                         bind=dict(viscosity_pair=artificial),
+                         flags=dict(VISCOSITY_ALONG_R=1, ARTIFICIAL_VISCOSITY=1),
+                         coefficients=COEFFICIENTS,
+                         host=dict(physical_viscosity=lambda scene: 0.0)),
 }

@@ -41,6 +41,7 @@ from importlib import metadata
 
 import numpy as np
 
+from .. import model as _model
 from ..drivers.base import State
 from ..scene import Scene
 
@@ -201,17 +202,18 @@ def scene_config(scene: Scene, method: str, fluid_file: str, box_file: str,
                      f"ours {scene.mass:.6g} kg (lattice-calibrated)")
     unmatched.append(f"walls: boundary particles (Akinci 2012) on the box faces, each moved out by "
                      f"{WALL_SHIFT:g} spacing; ours: {scene.boundary}")
-    if scene.boundary == "collide" and scene.damping != 1.0:
+    ours = _model.resolve(scene)
+    if not ours.flag("MIRROR") and scene.damping != 1.0:
         unmatched.append(f"wall restitution: none at their walls, ours keeps {scene.damping:g} of "
                          "the normal speed")
     if scene.gravity_ramp_s > 0:
         unmatched.append(f"gravity ramp: theirs none, ours {scene.gravity_ramp_s:g} s")
-    if scene.viscosity != "laplacian":
+    if ours.flag("ARTIFICIAL_VISCOSITY"):
         unmatched.append(f"viscosity: their standard (physical) viscosity nu = mu/rho0, ours "
                          f"{scene.viscosity} (alpha {scene.alpha:g})")
-    if scene.wall_slip != "free":
+    if scene.wall_slip != _model.CONCEPTS["wall_slip"].default:
         unmatched.append("wall slip: theirs free (no boundary viscosity), ours no-slip")
-    if scene.density != "summation" or scene.diffusion != "none":
+    if ours.flag("CONTINUITY") or ours.flag("DIFFUSION"):
         unmatched.append(f"density: their summation, ours {scene.density} with "
                          f"{scene.diffusion} diffusion")
     config = {"particleRadius": r, "simulationMethod": METHODS[method],
@@ -219,12 +221,10 @@ def scene_config(scene: Scene, method: str, fluid_file: str, box_file: str,
               "enableVTKExport": True, "enablePartioExport": False, "dataExportFPS": export_fps,
               "particleAttributes": ATTRIBUTES, "numberOfStepsPerRenderUpdate": 1}
     if method == "wcsph":
-        if scene.eos == "tait":
-            config["WCSPH"] = {"stiffness": scene.rho0 * scene.k / 7.0, "exponent": 7}
-        else:
-            config["WCSPH"] = {"stiffness": scene.rho0 * scene.k, "exponent": 1}
-            if scene.eos == "linear":
-                unmatched.append("EOS: their WCSPH clamps rho >= rho0 (p >= 0); ours is linear")
+        gamma = ours.flags()["EOS_GAMMA"]  # p = B ((rho/rho0)^gamma - 1), B = rho0 k / gamma
+        config["WCSPH"] = {"stiffness": scene.rho0 * scene.k / float(gamma), "exponent": gamma}
+        if gamma == 1 and ours.coefficients(scene)["p_min"] < 0:
+            unmatched.append("EOS: their WCSPH clamps rho >= rho0 (p >= 0); ours is linear")
         config.update(timeStepSize=fixed_dt(scene), cflMethod=CFL_NONE)
         if scene.dt_mode != "fixed":
             unmatched.append(f"time step: theirs fixed at {fixed_dt(scene):.4g} s (our bounds at the "
