@@ -1,5 +1,6 @@
 # sphbench: every target sets up its own virtualenv (.venv) with the pinned dependencies.
 PYTHON ?= python3
+.DEFAULT_GOAL := help
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
@@ -14,9 +15,13 @@ RESULTS := .asv/results
 
 SWEEPS  := results/sweeps
 
-.PHONY: venv test bench bench-quick bench-machine bench-peers peers-study report sweep sweep-quick sweep-large rung-costs clean
+.PHONY: help lint test-fast venv test bench bench-quick bench-machine bench-peers peers-study report sweep sweep-quick sweep-large rung-costs clean
 
-venv: $(STAMP)
+help: ## this list
+	@grep -E '^[a-z][a-z-]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([a-z-]+):.*## (.*)/\1\t\2/' | \
+	  awk -F'\t' '{printf "  make %-14s %s\n", $$1, $$2}'
+
+venv: $(STAMP) ## the virtualenv .venv with the pinned dependencies
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,37 +32,44 @@ $(STAMP): pyproject.toml
 
 # pytest-xdist: one worker per core (--dist loadgroup keeps the groups that
 # tests/conftest.py names in one worker each: the Taichi tests, the quick study's users)
-test: $(STAMP)
-	$(BIN)/ruff check .
+test: lint ## lint, then every test (one worker per core)
 	$(BIN)/python -m pytest -q -n auto --dist loadgroup
+
+# the tests not marked slow (the compile matrix of every option in every driver, the
+# quick study and the long runs are): the lane to run while editing
+test-fast: lint ## lint, then the tests not marked slow
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup -m "not slow"
+
+lint: $(STAMP) ## ruff: the checks and the formatting
+	$(BIN)/ruff check .
 
 # Register this machine with asv, plus what asv does not record (GPU, its driver,
 # Taichi arch, Numba threading layer) as machine extras. A MACHINE name whose stored
 # record (.asv/results/$(MACHINE)/machine.json, ~/.asv-machine.json) is other hardware
 # is refused (exit 2, nothing written), with a free MACHINE=<name>-<cpu> to use instead.
-bench-machine: $(STAMP)
+bench-machine: $(STAMP) ## register this machine with asv (refuses a name bound to other hardware)
 	$(BIN)/python -m sph_core.asvsupport $(MACHINE)
 
 # The full thesis protocol (500 steps, first 50 dropped, N = 1k ... 75k, every driver
 # that runs here) on the current commit, per-step samples recorded.
-bench: bench-machine
+bench: bench-machine ## the full thesis protocol on the current commit (asv)
 	$(ASVRUN) HEAD^!
 
 # The same, shortened, for smoke runs.
-bench-quick: bench-machine
+bench-quick: bench-machine ## the protocol shortened, for smoke runs
 	$(QUICK) $(ASVRUN) HEAD^!
 
 # Peers on the same scene and machine: the extra "peers" (SPlisHSPlasH) installed into
 # .venv, then the Peers benchmark (benchmarks/bench_peers.py) in that environment for
 # the current commit; SPHBENCH_PEERS_N picks the particle counts.
-bench-peers: bench-machine
+bench-peers: bench-machine ## the Peers benchmark (SPlisHSPlasH, the extra 'peers')
 	$(BIN)/python -m pip install --quiet -e ".[peers]" || \
 	  echo "bench-peers: the extra 'peers' did not install here: the peers are skipped with the reason"
 	SPHBENCH_COMMIT=$$(git rev-parse HEAD) $(ASVRUN) --environment existing:$(CURDIR)/$(BIN)/python \
 	  --set-commit-hash $$(git rev-parse HEAD) --bench 'bench_peers'
 
 # The peers on the validation scenes, judged by the sweeps' metrics (results/peers)
-peers-study: $(STAMP)
+peers-study: $(STAMP) ## the peers on the validation scenes (results/peers)
 	$(BIN)/python -m pip install --quiet -e ".[peers]" || \
 	  echo "peers-study: the extra 'peers' did not install here: the peers are skipped with the reason"
 	$(BIN)/python -m sph_core.peers.study --out results/peers
@@ -69,30 +81,30 @@ peers-study: $(STAMP)
 SWEEP_ARGS ?=
 SWEEPS_LARGE := results/sweeps-large
 
-sweep: $(STAMP)
+sweep: $(STAMP) ## the accuracy and stability study (results/sweeps, resumable, Dask)
 	$(BIN)/python -m sph_core.sweep stability stiffness accuracy ladder --out $(SWEEPS) $(SWEEP_ARGS)
 
-sweep-quick: $(STAMP)
+sweep-quick: $(STAMP) ## the study's quick variant
 	$(BIN)/python -m sph_core.sweep stability stiffness accuracy ladder --quick --out $(SWEEPS)-quick $(SWEEP_ARGS)
 
 # The cheapest model candidates at the dam break's finest resolutions and the largest
 # still tanks (sph_core.sweep.LARGE_CANDIDATES, LARGE_SIZES): meant for a cluster.
-sweep-large: $(STAMP)
+sweep-large: $(STAMP) ## the study's largest cases, for a cluster
 	$(BIN)/python -m sph_core.sweep large --out $(SWEEPS_LARGE) $(SWEEP_ARGS)
 
 # The price of each model rung: ms per step at 75,000 particles (numba-parallel, linear
 # hash, f32), every option alone on the thesis model, in one run; the report reads it.
-rung-costs: $(STAMP)
+rung-costs: $(STAMP) ## ms per step of every model rung at 75,000 particles
 	$(BIN)/python -m sph_core.rungs --n 75000 --out results/rung_costs.json
 
 # The main job: asv results -> reports/ (README.md, PNG, CSV). From stored results only;
 # with no results at all it first runs the quick benchmark, and says so.
-report: $(STAMP)
+report: $(STAMP) ## stored results -> reports/ (markdown, PNG, CSV)
 	@if ! ls $(RESULTS)/*/*.json 2>/dev/null | grep -qv '/machine.json$$'; then \
 	  echo "make report: no benchmark results in $(RESULTS): running 'make bench-quick' first"; \
 	  $(MAKE) bench-quick; \
 	fi
 	$(BIN)/python -m analysis.report --results $(RESULTS) --sweeps $(SWEEPS) --peers results/peers --out reports
 
-clean:
+clean: ## remove the virtualenv and build leftovers
 	rm -rf $(VENV) .pytest_cache build *.egg-info .asv/env .asv/html

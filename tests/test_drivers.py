@@ -7,7 +7,7 @@ from sph_core.diagnostics import divergence
 from sph_core.drivers import make_driver
 from sph_core.scenes import thesis_cube
 
-from conftest import cloud_scene, random_state, rel_err
+from helpers import cloud_scene, random_state, rel_err
 
 CPU_DRIVERS = ["numba-serial", "numba-parallel"]
 # float64: the only differences are summation order (~1e-15); 1e-9 leaves room

@@ -6,7 +6,7 @@ from scipy.spatial import cKDTree
 from sph_core import grid
 from sph_core.drivers import make_driver
 
-from conftest import cloud_scene, random_state
+from helpers import cloud_scene, random_state
 
 
 def brute_force_sets(x, h):
