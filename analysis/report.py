@@ -5,7 +5,9 @@ Generated from stored results only; it never simulates.  Full-protocol runs
 report and, for a machine without any full-protocol run, shown under a
 warning that they are not comparable with the thesis.  Runs of the GPU drivers
 on a CPU (Taichi's CPU backend, a software Vulkan device) are labelled so and
-never enter a GPU speedup.
+never enter a GPU speedup.  Runs taken under load (``sph_core.loadcheck``'s rule on
+the load their records hold) are named under "Problems found" and left out of every
+table and of the summary that opens the page (``analysis.summary``).
 """
 from __future__ import annotations
 
