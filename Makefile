@@ -40,8 +40,9 @@ test: lint ## lint, then every test (one worker per core)
 test-fast: lint ## lint, then the tests not marked slow
 	$(BIN)/python -m pytest -q -n auto --dist loadgroup -m "not slow"
 
-lint: $(STAMP) ## ruff: the checks and the formatting
+lint: $(STAMP) ## ruff: the checks and the formatting (ruff format . fixes the latter)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 # Register this machine with asv, plus what asv does not record (GPU, its driver,
 # Taichi arch, Numba threading layer) as machine extras. A MACHINE name whose stored

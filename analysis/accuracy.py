@@ -1,4 +1,5 @@
 """The accuracy and stability study: sweep records -> frame -> maps, charts, tables."""
+
 from __future__ import annotations
 
 import json
@@ -14,18 +15,24 @@ from sph_core import physics
 
 # Every tolerance a scene must meet: (scene, metric key in the record, tolerance, what)
 TOLERANCES = (
-    ("hydrostatic", "particle_error", 0.02,
-     "per-particle median |p - rho0 g d| / (rho0 g H), worst over the last third"),
-    ("hydrostatic", "profile_error", 0.01,
-     "bulk pressure profile RMS / (rho0 g H), layer and time averaged"),
-    ("dam-break", "front_shifted_rms", 0.08,
-     "body-front RMS vs Martin & Moyce shifted by the gate delay, T in [1, 3] (units of a)"),
+    (
+        "hydrostatic",
+        "particle_error",
+        0.02,
+        "per-particle median |p - rho0 g d| / (rho0 g H), worst over the last third",
+    ),
+    ("hydrostatic", "profile_error", 0.01, "bulk pressure profile RMS / (rho0 g H), layer and time averaged"),
+    (
+        "dam-break",
+        "front_shifted_rms",
+        0.08,
+        "body-front RMS vs Martin & Moyce shifted by the gate delay, T in [1, 3] (units of a)",
+    ),
     ("thesis-cube", "rho_dev_mean", 0.01, "mean |rho/rho0 - 1| of the settled pool"),
 )
 # the primary metric of each scene (a record's "error"): charts and the Pareto front
 TOLERANCE = {"hydrostatic": 0.02, "dam-break": 0.08, "thesis-cube": 0.01}
-METRIC = {"dam-break": TOLERANCES[2][3], "hydrostatic": TOLERANCES[0][3],
-          "thesis-cube": TOLERANCES[3][3]}
+METRIC = {"dam-break": TOLERANCES[2][3], "hydrostatic": TOLERANCES[0][3], "thesis-cube": TOLERANCES[3][3]}
 STUDY_SWEEPS = ("accuracy", "ladder")  # the sweeps whose cases are judged by the tolerances
 # the model vocabulary comes from the registry (a new concept or option needs no edit here)
 MODEL_KEYS = tuple(_model.CONCEPTS)
@@ -64,30 +71,39 @@ def _row(r: dict) -> dict:
         if r.get(key) is not None and not isinstance(r[key], str):
             raise TypeError(f"{key} is not a string: {r[key]!r}")
     sc, hw = r.get("scene") or {}, r.get("hardware") or {}
-    bounds = [_number_or_none("predicted_dt_bounds", v) for v in
-              (r.get("predicted_dt_bounds") or {}).values()]
+    bounds = [_number_or_none("predicted_dt_bounds", v) for v in (r.get("predicted_dt_bounds") or {}).values()]
     box_min, box_max = sc.get("box_min") or [0, 0], sc.get("box_max") or [0, 0]
-    num = {k: _number_or_none(k, r.get(k)) for k in
-           ("error", "cost_ms_per_sim_s", "steps", "t_sim", "dt_mean")}
-    scene_num = {k: _number_or_none(f"scene.{k}", sc.get(k)) for k in
-                 ("n", "h", "k", "mu", "rho0", "dt", "spacing_factor", "a")}
+    num = {k: _number_or_none(k, r.get(k)) for k in ("error", "cost_ms_per_sim_s", "steps", "t_sim", "dt_mean")}
+    scene_num = {
+        k: _number_or_none(f"scene.{k}", sc.get(k)) for k in ("n", "h", "k", "mu", "rho0", "dt", "spacing_factor", "a")
+    }
     return {
-        "id": str(r["id"]), "sweep": case["sweep"], "scene": case["scene"], "driver": case["driver"],
+        "id": str(r["id"]),
+        "sweep": case["sweep"],
+        "scene": case["scene"],
+        "driver": case["driver"],
         "arch": (r.get("driver_info") or {}).get("arch"),
         "threads": (r.get("driver_info") or {}).get("threads"),
         **{f"p_{k}": v for k, v in case["params"].items()},
-        "status": r["status"], "reason": r.get("reason") or r.get("error_message"),
-        "code_version": r.get("code_version"), "finished_utc": r.get("finished_utc"),
-        "boundary": sc.get("boundary", THESIS_MODEL["boundary"]), "metrics": r.get("metrics") or {},
-        **num, **scene_num, "dt_mode": sc.get("dt_mode"), "precision": sc.get("precision"),
+        "status": r["status"],
+        "reason": r.get("reason") or r.get("error_message"),
+        "code_version": r.get("code_version"),
+        "finished_utc": r.get("finished_utc"),
+        "boundary": sc.get("boundary", THESIS_MODEL["boundary"]),
+        "metrics": r.get("metrics") or {},
+        **num,
+        **scene_num,
+        "dt_mode": sc.get("dt_mode"),
+        "precision": sc.get("precision"),
         "eos": sc.get("eos"),
-        "box_height": _number_or_none("scene.box_max", box_max[1]) - _number_or_none(
-            "scene.box_min", box_min[1]),
+        "box_height": _number_or_none("scene.box_max", box_max[1]) - _number_or_none("scene.box_min", box_min[1]),
         "machine": hw.get("hostname"),
         "predicted_dt": min((b for b in bounds if b is not None), default=math.nan),
         "cpu": hw.get("cpu"),
         **{k: str(sc.get(k, THESIS_MODEL[k])) for k in MODEL_KEYS if k not in ("eos", "boundary")},
-        "alpha": sc.get("alpha"), "delta": sc.get("delta"), "label": case.get("label"),
+        "alpha": sc.get("alpha"),
+        "delta": sc.get("delta"),
+        "label": case.get("label"),
     }
 
 
@@ -98,17 +114,19 @@ def _completeness(df: pd.DataFrame, folder) -> list[str]:
     problems = []
     have = {json.dumps(c, sort_keys=True) for c in df["case"]} if not df.empty else set()
     for name in sweep.STUDY:
-        found = {q: sum(json.dumps(c, sort_keys=True) in have for c in sweep.cases(name, q))
-                 for q in (False, True)}
+        found = {q: sum(json.dumps(c, sort_keys=True) in have for c in sweep.cases(name, q)) for q in (False, True)}
         quick = found[True] > found[False]
         total = len(sweep.cases(name, quick))
         if found[quick] == 0:
-            problems.append(f"{folder}: no records of the {name} sweep; its tables and charts "
-                            f"are left out (run `make sweep`)")
+            problems.append(
+                f"{folder}: no records of the {name} sweep; its tables and charts are left out (run `make sweep`)"
+            )
         elif found[quick] < total:
-            problems.append(f"{folder}: {name} sweep{' (quick)' if quick else ''} has "
-                            f"{found[quick]} of {total} cases (interrupted? rerun `make sweep` "
-                            "to finish it: finished cases are kept)")
+            problems.append(
+                f"{folder}: {name} sweep{' (quick)' if quick else ''} has "
+                f"{found[quick]} of {total} cases (interrupted? rerun `make sweep` "
+                "to finish it: finished cases are kept)"
+            )
     return problems
 
 
@@ -146,9 +164,11 @@ def load_sweeps(folder, study: bool = True) -> tuple[pd.DataFrame, list[str]]:
     if df["code_version"].nunique(dropna=False) > 1:
         newest = df.sort_values("finished_utc", na_position="first")["code_version"].iloc[-1]
         old = df[df["code_version"] != newest]
-        problems.append(f"{folder}: {len(old)} sweep record(s) of older code left out "
-                        f"(versions {', '.join(sorted(map(str, set(old['code_version']))))}); "
-                        "delete them or rerun `make sweep`")
+        problems.append(
+            f"{folder}: {len(old)} sweep record(s) of older code left out "
+            f"(versions {', '.join(sorted(map(str, set(old['code_version']))))}); "
+            "delete them or rerun `make sweep`"
+        )
         df = df[df["code_version"] == newest].reset_index(drop=True)
     if study:
         problems += _completeness(df, folder)
@@ -161,19 +181,23 @@ _LABEL_SUFFIX = {"viscosity": " viscosity", "diffusion": " diffusion", "wall_sli
 def config_label(r) -> str:
     if not pd.notna(r["n"]) or not r["spacing_factor"]:  # a case that crashed before its scene
         return f"{r['driver']}, {r['scene']} (no scene recorded)"
-    parts = [r["driver"], f"N={int(r['n'])}", f"h/dx={1 / r['spacing_factor']:.3g}", r["precision"],
-             "adaptive dt" if r["dt_mode"] == "adaptive" else f"dt={r['dt']:g}",
-             f"{r['eos']} EOS", f"{r['boundary']} walls"]
+    parts = [
+        r["driver"],
+        f"N={int(r['n'])}",
+        f"h/dx={1 / r['spacing_factor']:.3g}",
+        r["precision"],
+        "adaptive dt" if r["dt_mode"] == "adaptive" else f"dt={r['dt']:g}",
+        f"{r['eos']} EOS",
+        f"{r['boundary']} walls",
+    ]
     for key in MODEL_KEYS:
         value = r.get(key, THESIS_MODEL[key])
         if key in ("eos", "boundary") or not isinstance(value, str) or value == THESIS_MODEL[key]:
             continue
         option = _model.CONCEPTS[key].options.get(value)
         # the parameters this option reads (artificial viscosity: alpha; diffusion: delta)
-        read = [p for p in _model.PARAMS.values()
-                if option is not None and p.requires and option.flags.get(p.requires)]
-        parts.append(value + _LABEL_SUFFIX.get(key, "")
-                     + "".join(f" {p.field}={r.get(p.field)}" for p in read))
+        read = [p for p in _model.PARAMS.values() if option is not None and p.requires and option.flags.get(p.requires)]
+        parts.append(value + _LABEL_SUFFIX.get(key, "") + "".join(f" {p.field}={r.get(p.field)}" for p in read))
     return ", ".join(map(str, parts))
 
 
@@ -182,8 +206,11 @@ def metric_value(r, key: str) -> float:
     of an older metric set lacks it), NaN where it has none."""
     m = r["metrics"] if isinstance(r["metrics"], dict) else {}
     value = m.get(key)
-    if value is None and key == {"hydrostatic": "particle_error", "dam-break": "front_shifted_rms",
-                                 "thesis-cube": "rho_dev_mean"}.get(r["scene"]):
+    if value is None and key == {
+        "hydrostatic": "particle_error",
+        "dam-break": "front_shifted_rms",
+        "thesis-cube": "rho_dev_mean",
+    }.get(r["scene"]):
         value = r["error"]
     return float(value) if value is not None else np.nan
 
@@ -200,16 +227,27 @@ def stability_table(df: pd.DataFrame) -> pd.DataFrame:
             ok = gg[gg["status"] == "ok"]["dt"]
             bad = gg[gg["status"] == "diverged"]["dt"]
             r0 = g_all.iloc[0]
-            rows.append({"scene": scene, "axis": "k [m^2/s^2]" if axis == "k" else "resolution",
-                         "value": val,
-                         "largest stable dt": ok.max() if len(ok) else np.nan,
-                         "smallest unstable dt": bad.min() if len(bad) else np.nan,
-                         "predicted dt (min of CFL, viscous, force)": r0["predicted_dt"],
-                         "adaptive: status, mean dt": "; ".join(
-                             f"{a['status']}, {a['dt_mean']:.3g}" for _, a in adaptive.iterrows()),
-                         "detector that fired": "; ".join(sorted(set(
-                             re.sub(r"(?<![\w/])[-+]?\d[\d.e+-]*", "#", str(x)) for x in
-                             gg.loc[gg["status"] == "diverged", "reason"])))})
+            rows.append(
+                {
+                    "scene": scene,
+                    "axis": "k [m^2/s^2]" if axis == "k" else "resolution",
+                    "value": val,
+                    "largest stable dt": ok.max() if len(ok) else np.nan,
+                    "smallest unstable dt": bad.min() if len(bad) else np.nan,
+                    "predicted dt (min of CFL, viscous, force)": r0["predicted_dt"],
+                    "adaptive: status, mean dt": "; ".join(
+                        f"{a['status']}, {a['dt_mean']:.3g}" for _, a in adaptive.iterrows()
+                    ),
+                    "detector that fired": "; ".join(
+                        sorted(
+                            set(
+                                re.sub(r"(?<![\w/])[-+]?\d[\d.e+-]*", "#", str(x))
+                                for x in gg.loc[gg["status"] == "diverged", "reason"]
+                            )
+                        )
+                    ),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -218,8 +256,11 @@ def pareto(df: pd.DataFrame) -> pd.Series:
     ok = df.dropna(subset=["error", "cost_ms_per_sim_s"])
     flags = pd.Series(False, index=df.index)
     for i, r in ok.iterrows():
-        dominated = ((ok["cost_ms_per_sim_s"] <= r["cost_ms_per_sim_s"]) & (ok["error"] <= r["error"])
-                     & ((ok["cost_ms_per_sim_s"] < r["cost_ms_per_sim_s"]) | (ok["error"] < r["error"])))
+        dominated = (
+            (ok["cost_ms_per_sim_s"] <= r["cost_ms_per_sim_s"])
+            & (ok["error"] <= r["error"])
+            & ((ok["cost_ms_per_sim_s"] < r["cost_ms_per_sim_s"]) | (ok["error"] < r["error"]))
+        )
         flags[i] = not dominated.any()
     return flags
 
@@ -238,21 +279,35 @@ def cheapest(df: pd.DataFrame) -> pd.DataFrame:
         if g.empty:
             continue
         meet = g[g["value"] <= tol]
-        row = {"scene": scene, "metric": what, "tolerance": tol, "cases": len(g),
-               "meeting it": len(meet)}
+        row = {"scene": scene, "metric": what, "tolerance": tol, "cases": len(g), "meeting it": len(meet)}
         if len(meet):
             c = meet.iloc[0]
-            row.update({"cheapest meeting it": config_label(c), "its value": c["value"],
-                        "its cost ms/sim s": c["cost_ms_per_sim_s"]})
+            row.update(
+                {
+                    "cheapest meeting it": config_label(c),
+                    "its value": c["value"],
+                    "its cost ms/sim s": c["cost_ms_per_sim_s"],
+                }
+            )
             if len(meet) > 1:
                 c2 = meet.iloc[1]
-                row.update({"runner-up": config_label(c2), "runner-up value": c2["value"],
-                            "runner-up cost ms/sim s": c2["cost_ms_per_sim_s"]})
+                row.update(
+                    {
+                        "runner-up": config_label(c2),
+                        "runner-up value": c2["value"],
+                        "runner-up cost ms/sim s": c2["cost_ms_per_sim_s"],
+                    }
+                )
         else:
             best = g.loc[g["value"].idxmin()]
-            row.update({"cheapest meeting it": "none of the swept configurations",
-                        "closest": config_label(best), "closest value": best["value"],
-                        "closest cost ms/sim s": best["cost_ms_per_sim_s"]})
+            row.update(
+                {
+                    "cheapest meeting it": "none of the swept configurations",
+                    "closest": config_label(best),
+                    "closest value": best["value"],
+                    "closest cost ms/sim s": best["cost_ms_per_sim_s"],
+                }
+            )
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -264,39 +319,60 @@ def plot_stability(df: pd.DataFrame, out: Path) -> list[Path]:
 
     st = df[df["sweep"] == "stability"]
     paths = []
-    for scene, axis, xlabel in (("hydrostatic", "k", "stiffness k [m^2/s^2] (c = sqrt(k))"),
-                                ("dam-break", "p_resolution", "resolution (particles across a)")):
+    for scene, axis, xlabel in (
+        ("hydrostatic", "k", "stiffness k [m^2/s^2] (c = sqrt(k))"),
+        ("dam-break", "p_resolution", "resolution (particles across a)"),
+    ):
         g = st[st["scene"] == scene]
         if g.empty:
             continue
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
             fixed, adaptive = g[g["dt_mode"] == "fixed"], g[g["dt_mode"] == "adaptive"]
-            for status, marker, color in (("ok", "o", "tab:green"), ("diverged", "x", "tab:red"),
-                                          ("crashed", "s", "0.4")):
+            for status, marker, color in (
+                ("ok", "o", "tab:green"),
+                ("diverged", "x", "tab:red"),
+                ("crashed", "s", "0.4"),
+            ):
                 s = fixed[fixed["status"] == status]
-                ax.scatter(s[axis], s["dt"], marker=marker, color=color, s=60,
-                           label={"ok": "stable", "diverged": "unstable (detector fired)",
-                                  "crashed": "crashed"}[status])
+                ax.scatter(
+                    s[axis],
+                    s["dt"],
+                    marker=marker,
+                    color=color,
+                    s=60,
+                    label={"ok": "stable", "diverged": "unstable (detector fired)", "crashed": "crashed"}[status],
+                )
                 a = adaptive[adaptive["status"] == status]
                 if len(a):
-                    ax.scatter(a[axis], a["dt_mean"], marker="*", color=color, s=160,
-                               edgecolor="k", label=f"adaptive dt (mean), {status}")
+                    ax.scatter(
+                        a[axis],
+                        a["dt_mean"],
+                        marker="*",
+                        color=color,
+                        s=160,
+                        edgecolor="k",
+                        label=f"adaptive dt (mean), {status}",
+                    )
             xs = np.array(sorted(set(g[axis])), dtype=float)
             r0 = g.iloc[0]
             hp = lambda r: physics.smoothing_length(r["h"])  # noqa: E731
             if scene == "hydrostatic":
                 xx = np.geomspace(xs.min() / 2, xs.max() * 2, 50)
                 ax.plot(xx, 0.25 * hp(r0) / np.sqrt(xx), "k--", label="CFL 0.25 h'/c (v = 0), h' = h/2")
-                ax.axhline(0.25 * math.sqrt(hp(r0) / 9.81), color="tab:blue", ls=":",
-                           label="force 0.25 sqrt(h'/g)")
-                ax.axhline(0.125 * hp(r0) ** 2 / (r0["mu"] / r0["rho0"]), color="tab:purple", ls="-.",
-                           label="viscous 0.125 h'^2/nu")
+                ax.axhline(0.25 * math.sqrt(hp(r0) / 9.81), color="tab:blue", ls=":", label="force 0.25 sqrt(h'/g)")
+                ax.axhline(
+                    0.125 * hp(r0) ** 2 / (r0["mu"] / r0["rho0"]),
+                    color="tab:purple",
+                    ls="-.",
+                    label="viscous 0.125 h'^2/nu",
+                )
                 ax.set_xscale("log")
             else:
                 by = g.groupby(axis).first()
-                ax.plot(by.index, by["predicted_dt"], "k--", marker=".",
-                        label="min(CFL, viscous, force), v = sqrt(2 g 2a)")
+                ax.plot(
+                    by.index, by["predicted_dt"], "k--", marker=".", label="min(CFL, viscous, force), v = sqrt(2 g 2a)"
+                )
             ax.set_yscale("log")
             ax.set_xlabel(xlabel)
             ax.set_ylabel("time step dt [s]")
@@ -319,16 +395,26 @@ def plot_speed_accuracy(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None 
         front = pareto(g)
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
-            for (sf, prec, wall, drv), s in g.groupby(["spacing_factor", "precision", "boundary",
-                                                        "driver"]):
-                ax.scatter(s["cost_ms_per_sim_s"], s["error"], s=45,
-                           marker="o" if wall == "mirror" else "s",
-                           label=f"h/dx = {1 / sf:.3g}, {prec}, {wall} walls, {drv}")
+            for (sf, prec, wall, drv), s in g.groupby(["spacing_factor", "precision", "boundary", "driver"]):
+                ax.scatter(
+                    s["cost_ms_per_sim_s"],
+                    s["error"],
+                    s=45,
+                    marker="o" if wall == "mirror" else "s",
+                    label=f"h/dx = {1 / sf:.3g}, {prec}, {wall} walls, {drv}",
+                )
             if peers is not None and not peers.empty:
                 mine = peers[(peers["scene"] == scene) & (peers["status"] == "ok")].dropna(subset=["error"])
                 for peer, s in mine.groupby("driver"):
-                    ax.scatter(s["cost_ms_per_sim_s"], s["error"], s=120, marker="*",
-                               edgecolors="k", linewidths=0.5, label=f"peer: {peer}")
+                    ax.scatter(
+                        s["cost_ms_per_sim_s"],
+                        s["error"],
+                        s=120,
+                        marker="*",
+                        edgecolors="k",
+                        linewidths=0.5,
+                        label=f"peer: {peer}",
+                    )
             pf = g[front].sort_values("cost_ms_per_sim_s")
             ax.plot(pf["cost_ms_per_sim_s"], pf["error"], "k-", lw=1, label="Pareto front")
             ax.axhline(TOLERANCE[scene], color="0.4", ls="--", label=f"tolerance {TOLERANCE[scene]}")
@@ -355,12 +441,19 @@ def stiffness_table(df: pd.DataFrame) -> pd.DataFrame:
     st = df[df["sweep"] == "stiffness"]
     rows = []
     for _, r in st.sort_values(["scene", "k"]).iterrows():
-        rows.append({"scene": r["scene"], "k [m^2/s^2]": r["k"], "c [m/s]": math.sqrt(r["k"]),
-                     "dt [s]": r["dt"], "predicted dt bound [s]": r["predicted_dt"],
-                     "predicted stable": bool(r["dt"] <= r["predicted_dt"]),
-                     "measured": r["status"],
-                     "mean abs(rho/rho0 - 1)": _compression(r) if r["status"] == "ok" else np.nan,
-                     "detector": r["reason"] if r["status"] != "ok" else ""})
+        rows.append(
+            {
+                "scene": r["scene"],
+                "k [m^2/s^2]": r["k"],
+                "c [m/s]": math.sqrt(r["k"]),
+                "dt [s]": r["dt"],
+                "predicted dt bound [s]": r["predicted_dt"],
+                "predicted stable": bool(r["dt"] <= r["predicted_dt"]),
+                "measured": r["status"],
+                "mean abs(rho/rho0 - 1)": _compression(r) if r["status"] == "ok" else np.nan,
+                "detector": r["reason"] if r["status"] != "ok" else "",
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -378,17 +471,23 @@ def plot_stiffness(df: pd.DataFrame, out: Path) -> list[Path]:
         fig, ax = plt.subplots()
         for (scene, g), color in zip(tab.groupby("scene"), ("tab:blue", "tab:orange")):
             ok = g[g["measured"] == "ok"]
-            ax.plot(ok["k [m^2/s^2]"], ok["mean abs(rho/rho0 - 1)"], "o-", color=color,
-                    label=f"{scene}: stable")
+            ax.plot(ok["k [m^2/s^2]"], ok["mean abs(rho/rho0 - 1)"], "o-", color=color, label=f"{scene}: stable")
             bad = g[g["measured"] != "ok"]
             ymax = np.nanmax(tab["mean abs(rho/rho0 - 1)"]) if ok.size else 1.0
-            ax.scatter(bad["k [m^2/s^2]"], np.full(len(bad), ymax * 2), marker="x", s=70,
-                       color=color, label=f"{scene}: unstable (detector fired)")
+            ax.scatter(
+                bad["k [m^2/s^2]"],
+                np.full(len(bad), ymax * 2),
+                marker="x",
+                s=70,
+                color=color,
+                label=f"{scene}: unstable (detector fired)",
+            )
             pred_bad = g[~g["predicted stable"]]["k [m^2/s^2]"]
             if len(pred_bad):
                 ax.axvspan(pred_bad.min(), g["k [m^2/s^2]"].max() * 1.5, color=color, alpha=0.08)
-                ax.axvline(pred_bad.min(), color=color, ls=":", lw=1,
-                           label=f"{scene}: dt above the predicted bound from here")
+                ax.axvline(
+                    pred_bad.min(), color=color, ls=":", lw=1, label=f"{scene}: dt above the predicted bound from here"
+                )
         ax.axhline(0.01, color="0.3", ls="--", label="1 % compression")
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -410,8 +509,7 @@ def _series(df, scene):
     sweep pins its other tank cases to); column ``series``: "default" or "foot"."""
     from sph_core.rungs import HYDRO_FOOT
 
-    acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene)
-             & (df["driver"] == "numba-parallel")]
+    acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene) & (df["driver"] == "numba-parallel")]
     others = [c for c in acc.columns if c.startswith("p_") and c not in SERIES_AXES]
     default = acc[others].isna().all(axis=1) if others else pd.Series(True, index=acc.index)
     foot = pd.Series(False, index=acc.index)
@@ -427,8 +525,7 @@ def _series(df, scene):
 def _dam_break_series(df):
     """The finished default dam-break runs (h/dx = 2) over resolution."""
     acc = _series(df, "dam-break")
-    return acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna()
-               & (acc["status"] == "ok")]
+    return acc[(acc["spacing_factor"] == 0.5) & acc["p_resolution"].notna() & (acc["status"] == "ok")]
 
 
 def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
@@ -448,10 +545,15 @@ def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
     for _, r in acc.iterrows():
         T, Z = np.array(r["metrics"]["front"]).T
         diff = np.interp(ref, T, Z) - np.interp(ref, Tf, Zf)
-        rows.append({"resolution": int(r["p_resolution"]), "N": int(r["n"]),
-                     "front RMS vs experiment": r["error"],
-                     f"RMS vs resolution {int(finest['p_resolution'])}": float(np.sqrt(np.mean(diff**2))),
-                     "cost ms/sim s": r["cost_ms_per_sim_s"]})
+        rows.append(
+            {
+                "resolution": int(r["p_resolution"]),
+                "N": int(r["n"]),
+                "front RMS vs experiment": r["error"],
+                f"RMS vs resolution {int(finest['p_resolution'])}": float(np.sqrt(np.mean(diff**2))),
+                "cost ms/sim s": r["cost_ms_per_sim_s"],
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -464,14 +566,23 @@ def hydrostatic_convergence(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for _, r in acc.sort_values(["n", "spacing_factor"], ascending=[True, False]).iterrows():
         m = r["metrics"] if isinstance(r["metrics"], dict) else {}
-        rows.append({"model": r["series"], "N": int(r["n"]), "h/dx": 1 / r["spacing_factor"],
-                     "status": r["status"], "per-particle error": m.get("particle_error"),
-                     "profile error": m.get("profile_error"), "bias": m.get("pressure_bias"),
-                     "gradient error": m.get("gradient_error"),
-                     "predicted gradient error 1/S - 1": m.get("predicted_gradient_error"),
-                     "mean abs(rho/rho0 - 1)": m.get("rho_dev_mean"), "H [m]": m.get("height_m"),
-                     "cost ms/sim s": r["cost_ms_per_sim_s"],
-                     "detector": r["reason"] if r["status"] != "ok" else ""})
+        rows.append(
+            {
+                "model": r["series"],
+                "N": int(r["n"]),
+                "h/dx": 1 / r["spacing_factor"],
+                "status": r["status"],
+                "per-particle error": m.get("particle_error"),
+                "profile error": m.get("profile_error"),
+                "bias": m.get("pressure_bias"),
+                "gradient error": m.get("gradient_error"),
+                "predicted gradient error 1/S - 1": m.get("predicted_gradient_error"),
+                "mean abs(rho/rho0 - 1)": m.get("rho_dev_mean"),
+                "H [m]": m.get("height_m"),
+                "cost ms/sim s": r["cost_ms_per_sim_s"],
+                "detector": r["reason"] if r["status"] != "ok" else "",
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -504,13 +615,10 @@ def plot_convergence(df: pd.DataFrame, out: Path) -> list[Path]:
     if len(tab) > 1:
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
-            ax.plot(tab["h/dx"], tab["profile error"], "o-",
-                    label="profile: pressure RMS / rho0 g H")
+            ax.plot(tab["h/dx"], tab["profile error"], "o-", label="profile: pressure RMS / rho0 g H")
             ax.plot(tab["h/dx"], tab["gradient error"].abs(), "s-", label="|gradient error| (measured)")
-            ax.plot(tab["h/dx"], tab["predicted gradient error 1/S - 1"], "k--",
-                    label="1/S - 1 (lattice prediction)")
-            ax.axhline(TOLERANCES[1][2], color="0.4", ls=":",
-                       label=f"profile tolerance {TOLERANCES[1][2]:.0%}")
+            ax.plot(tab["h/dx"], tab["predicted gradient error 1/S - 1"], "k--", label="1/S - 1 (lattice prediction)")
+            ax.axhline(TOLERANCES[1][2], color="0.4", ls=":", label=f"profile tolerance {TOLERANCES[1][2]:.0%}")
             ax.set_yscale("log")
             ax.set_xlabel("h / dx (kernel radius over particle spacing)")
             ax.set_ylabel("error")
@@ -526,8 +634,13 @@ def ladder_table(df: pd.DataFrame) -> pd.DataFrame:
     lad = df[df["sweep"] == "ladder"]
     rows = []
     for _, r in lad.iterrows():
-        row = {"scene": r["scene"], "rung": r.get("label") or config_label(r), "N": r["n"],
-               "status": r["status"], "cost ms/sim s": r["cost_ms_per_sim_s"]}
+        row = {
+            "scene": r["scene"],
+            "rung": r.get("label") or config_label(r),
+            "N": r["n"],
+            "status": r["status"],
+            "cost ms/sim s": r["cost_ms_per_sim_s"],
+        }
         for scene, key, tol, _what in TOLERANCES:
             if scene == r["scene"]:
                 value = metric_value(r, key) if r["status"] == "ok" else np.nan
@@ -548,7 +661,14 @@ def rung_costs(path) -> pd.DataFrame:
     if not path.exists():
         return pd.DataFrame()
     doc = json.loads(path.read_text())
-    rows = [{"rung": r["rung"], "median ms/step": r["median_ms"],
-             "ratio to thesis": r["ratio_to_thesis"], "neighbours": r["neighbours_mean"],
-             "arch": (r.get("driver_info") or {}).get("arch")} for r in doc["rungs"]]
+    rows = [
+        {
+            "rung": r["rung"],
+            "median ms/step": r["median_ms"],
+            "ratio to thesis": r["ratio_to_thesis"],
+            "neighbours": r["neighbours_mean"],
+            "arch": (r.get("driver_info") or {}).get("arch"),
+        }
+        for r in doc["rungs"]
+    ]
     return pd.DataFrame(rows)

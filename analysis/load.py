@@ -8,6 +8,7 @@ version, or shortened are reported by name in ``problems``; shortened runs are
 kept but flagged (``full_protocol`` False) so the full-protocol tables leave
 them out.  Nothing is ever deleted.
 """
+
 from __future__ import annotations
 
 import ast
@@ -87,8 +88,7 @@ def _bad_samples(samples) -> str | None:
     return f"{' and '.join(parts)} of {a.size} per-step samples"
 
 
-def _record_for(records: dict, commit: str, env: str, driver: str, n: int,
-                config: str = "thesis") -> dict:
+def _record_for(records: dict, commit: str, env: str, driver: str, n: int, config: str = "thesis") -> dict:
     """The record of one run: same env where asv told the benchmark its env name
     (it does not in `existing` environments), else the only record of that run."""
     by_env = records.get((commit[:8], driver, int(n), config), {})
@@ -123,8 +123,9 @@ def _machine(mdir: Path, result_files: list, problems: list) -> dict | None:
                 raise TypeError(f"a JSON {type(machine).__name__}, not an object")
             return machine
         except (OSError, ValueError, TypeError, UnicodeDecodeError) as exc:
-            problems.append(f"{machine_json}: corrupt machine file ({_why(exc)}); "
-                            f"its {len(result_files)} results file(s) skipped")
+            problems.append(
+                f"{machine_json}: corrupt machine file ({_why(exc)}); its {len(result_files)} results file(s) skipped"
+            )
             return None
     if not result_files:
         problems.append(f"{mdir}: neither machine.json nor asv results files; folder ignored")
@@ -135,8 +136,10 @@ def _machine(mdir: Path, result_files: list, problems: list) -> dict | None:
         machine = {k: v for k, v in params.items() if isinstance(v, (str, int, float))}
     except (OSError, ValueError, AttributeError, UnicodeDecodeError):
         pass
-    problems.append(f"{mdir}: no machine.json; its results are reported with the machine "
-                    "parameters of the results files (GPU and other extras not recorded)")
+    problems.append(
+        f"{mdir}: no machine.json; its results are reported with the machine "
+        "parameters of the results files (GPU and other extras not recorded)"
+    )
     return machine
 
 
@@ -183,22 +186,33 @@ def _runs_hardware(mdir: Path, machine: dict, rows: list, records: dict, problem
         return f"{hardware.describe(ident)} (commit{'s' if len(commits) > 1 else ''} {', '.join(sorted(commits))})"
 
     if len(seen) > 1:
-        problems.append(f"{mdir}: runs of {len(seen)} different machines under one machine name: "
-                        + "; ".join(runs(*v) for v in seen.values())
-                        + "; each section names the hardware of its own runs")
+        problems.append(
+            f"{mdir}: runs of {len(seen)} different machines under one machine name: "
+            + "; ".join(runs(*v) for v in seen.values())
+            + "; each section names the hardware of its own runs"
+        )
     written = (mdir / "machine.json").exists()
     source = f"{mdir / 'machine.json'}" if written else f"{mdir}: the results files' machine parameters"
     stated = hardware.machine_identity(machine)
     for ident, commits in seen.values():
         if hardware.identity_differences(stated, ident, fields=("cpu", "cores")):
-            problems.append(f"{source}: says {hardware.describe({**stated, 'ram_gib': None, 'gpu': None})}, "
-                            f"but the runs' own records say {runs(ident, commits)}"
-                            f"{' (written by another machine of the same name?)' if written else ''}; "
-                            "the report shows the runs' hardware")
+            problems.append(
+                f"{source}: says {hardware.describe({**stated, 'ram_gib': None, 'gpu': None})}, "
+                f"but the runs' own records say {runs(ident, commits)}"
+                f"{' (written by another machine of the same name?)' if written else ''}; "
+                "the report shows the runs' hardware"
+            )
     dated = [r for r in rows if record_hardware(r.get("hardware"))]
-    hw = (max(dated, key=lambda r: r["date"] if pd.notna(r["date"]) else pd.Timestamp.min)["hardware"]
-          if dated else next(rec["hardware"] for by_env in records.values() for rec in by_env.values()
-                             if record_hardware(rec.get("hardware"))))
+    hw = (
+        max(dated, key=lambda r: r["date"] if pd.notna(r["date"]) else pd.Timestamp.min)["hardware"]
+        if dated
+        else next(
+            rec["hardware"]
+            for by_env in records.values()
+            for rec in by_env.values()
+            if record_hardware(rec.get("hardware"))
+        )
+    )
     return {**machine, **record_hardware(hw)}
 
 
@@ -223,8 +237,10 @@ def load_results(results_dir) -> Loaded:
                 problems.append(f"{path}: corrupt results file ({_why(exc)}); skipped")
                 continue
             if not isinstance(data, dict) or data.get("version") != ASV_RESULTS_VERSION:
-                problems.append(f"{path}: asv results version {data.get('version') if isinstance(data, dict) else '?'}"
-                                f", expected {ASV_RESULTS_VERSION}; skipped")
+                problems.append(
+                    f"{path}: asv results version {data.get('version') if isinstance(data, dict) else '?'}"
+                    f", expected {ASV_RESULTS_VERSION}; skipped"
+                )
                 continue
             try:
                 found = _rows(name, data, records, path, problems)
@@ -232,31 +248,33 @@ def load_results(results_dir) -> Loaded:
                 problems.append(f"{path}: unexpected layout ({_why(exc)}); skipped")
                 continue
             if found is None and not any(k.startswith(PEERS_PREFIX) for k in data.get("results", {})):
-                problems.append(f"{path}: no {PREFIX}track_step_time in it (results of another "
-                                "benchmark suite?); skipped")
+                problems.append(
+                    f"{path}: no {PREFIX}track_step_time in it (results of another benchmark suite?); skipped"
+                )
             rows.extend(found or [])
         machines[name] = _runs_hardware(mdir, machine, rows[first_row:], records, problems)
     frame = pd.DataFrame(rows)
     if not frame.empty:
         short = frame[~frame["full_protocol"] & frame["status"].eq("ok")]
         for (m, c), g in short.groupby(["machine", "commit"]):
-            problems.append(f"{m}/{c[:8]}: shortened protocol (steps {sorted(set(g['steps']))}, "
-                            f"warmup {sorted(set(g['warmup']))}); kept out of the full-protocol tables")
+            problems.append(
+                f"{m}/{c[:8]}: shortened protocol (steps {sorted(set(g['steps']))}, "
+                f"warmup {sorted(set(g['warmup']))}); kept out of the full-protocol tables"
+            )
         # runs without timings (other than drivers that cannot run here): say which and why
-        why = {"failed": "no timing (the benchmark failed, or the run was interrupted)",
-               "diverged": "diverged, so no timing"}
-        lost = frame[frame["status"].isin(["failed", "diverged"])
-                     | frame["status"].str.startswith("no samples")]
+        why = {
+            "failed": "no timing (the benchmark failed, or the run was interrupted)",
+            "diverged": "diverged, so no timing",
+        }
+        lost = frame[frame["status"].isin(["failed", "diverged"]) | frame["status"].str.startswith("no samples")]
         for (m, c, status), g in lost.groupby(["machine", "commit", "status"]):
             runs = ", ".join(f"{d} N={n}" for d, n in sorted(zip(g["driver"], g["n"])))
             problems.append(f"{m}/{c[:8]}: {runs}: {why.get(status, status)}; left out of the tables")
         # runs taken under load (sph_core.loadcheck.RULE): named with the reason, kept out
         loaded = frame[frame["status"].eq("ok") & frame["load_status"].eq("loaded")]
         for (m, c), g in loaded.groupby(["machine", "commit"]):
-            runs = "; ".join(f"{d} N={n} ({w})" for d, n, w in
-                             sorted(zip(g["driver"], g["n"], g["load_why"])))
-            problems.append(f"{m}/{c[:8]}: taken under load, so kept out of the tables and the "
-                            f"summary: {runs}")
+            runs = "; ".join(f"{d} N={n} ({w})" for d, n, w in sorted(zip(g["driver"], g["n"], g["load_why"])))
+            problems.append(f"{m}/{c[:8]}: taken under load, so kept out of the tables and the summary: {runs}")
     return Loaded(frame, machines, problems)
 
 
@@ -264,8 +282,7 @@ def benchmark_results(data: dict, prefix: str) -> dict:
     """The results of one benchmark class in an asv results file: name (less
     ``prefix``) -> {column: value} (asv's ``result_columns``: result, params, samples...)."""
     cols = data["result_columns"]
-    return {k[len(prefix):]: dict(zip(cols, v)) for k, v in data["results"].items()
-            if k.startswith(prefix)}
+    return {k[len(prefix) :]: dict(zip(cols, v)) for k, v in data["results"].items() if k.startswith(prefix)}
 
 
 def _rows(machine: str, data: dict, records: dict, path=None, problems=None) -> list[dict] | None:
@@ -318,22 +335,35 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
             status = "ok"
         elif diverged:
             status = "diverged"
-        elif base["result"][i] is None or (isinstance(base["result"][i], float)
-                                           and math.isnan(base["result"][i])):
+        elif base["result"][i] is None or (isinstance(base["result"][i], float) and math.isnan(base["result"][i])):
             status = "skipped" if rec == {} else "failed"
         else:
             status = "no samples (run without --record-samples)"
         arch, is_gpu = _arch(driver, info)
         row = dict(
-            machine=machine, commit=commit, date=pd.to_datetime(data.get("date"), unit="ms"),
-            env=env, n=int(n), kind=DRIVERS[driver].kind if driver in DRIVERS else "?",
-            driver=(f"{driver} ({BEST_CONFIG[driver]['hash']} hash)" if config == "best"
-                    and driver in BEST_CONFIG else driver), config=config,
-            arch=arch, is_gpu=is_gpu, device=info.get("device"), device_type=info.get("device_type"),
-            precision=info.get("precision"), hash=info.get("hash"), threads=info.get("threads"),
+            machine=machine,
+            commit=commit,
+            date=pd.to_datetime(data.get("date"), unit="ms"),
+            env=env,
+            n=int(n),
+            kind=DRIVERS[driver].kind if driver in DRIVERS else "?",
+            driver=(
+                f"{driver} ({BEST_CONFIG[driver]['hash']} hash)"
+                if config == "best" and driver in BEST_CONFIG
+                else driver
+            ),
+            config=config,
+            arch=arch,
+            is_gpu=is_gpu,
+            device=info.get("device"),
+            device_type=info.get("device_type"),
+            precision=info.get("precision"),
+            hash=info.get("hash"),
+            threads=info.get("threads"),
             steps=int(steps) if steps is not None else None,
             warmup=int(warmup) if warmup is not None else None,
-            status=status, samples_ms=samples,
+            status=status,
+            samples_ms=samples,
             neighbours_mean=value("track_neighbours_mean", i),
             rho_max_deviation=value("track_rho_max_deviation", i),
             rho_mean_ratio=value("track_rho_mean_ratio", i),
@@ -343,15 +373,19 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
         for stage in ("grid", "density", "forces", "integrate"):
             row[f"stage_{stage}_ms"] = value(f"track_stage_{stage}_ms", i)
         if samples is not None:
-            row.update(mean_ms=samples.mean(), min_ms=samples.min(), max_ms=samples.max(),
-                       median_ms=float(np.median(samples)), std_ms=samples.std(),
-                       n_samples=samples.size)
-        row["full_protocol"] = (row["steps"] == DEFAULT_STEPS and row["warmup"] == DEFAULT_WARMUP)
+            row.update(
+                mean_ms=samples.mean(),
+                min_ms=samples.min(),
+                max_ms=samples.max(),
+                median_ms=float(np.median(samples)),
+                std_ms=samples.std(),
+                n_samples=samples.size,
+            )
+        row["full_protocol"] = row["steps"] == DEFAULT_STEPS and row["warmup"] == DEFAULT_WARMUP
         row["hardware"] = rec.get("hardware")
         # the machine's load around the run (sph_core.loadcheck's rule): "loaded", "quiet",
         # or "load not recorded" (a record from before the load was recorded, or none)
         load = rec.get("load") if isinstance(rec.get("load"), dict) else None
-        row.update(load=load, load_status=loadcheck.status(load),
-                   load_why="; ".join(loadcheck.load_reasons(load)))
+        row.update(load=load, load_status=loadcheck.status(load), load_why="; ".join(loadcheck.load_reasons(load)))
         out.append(row)
     return out

@@ -2,6 +2,7 @@
 our best CPU driver, same scene and machine) and the peer study (``make peers-study``:
 the validation scenes judged by the sweeps' metrics, on the speed-vs-accuracy charts).
 """
+
 from __future__ import annotations
 
 import json
@@ -46,16 +47,27 @@ def load_benchmarks(results_dir) -> tuple[pd.DataFrame, list[str]]:
 
                 ms = value("track_ms_per_step")
                 peer = rec.get("peer") or {}
-                rows.append({"machine": mdir.name, "commit": commit,
-                             "date": pd.to_datetime(data.get("date"), unit="ms"), "code": code,
-                             "n": int(n), "ms_per_step": ms,
-                             "neighbours": value("track_neighbours_mean"),
-                             "threads": value("track_threads"), "steps": value("track_steps"),
-                             "timer": rec.get("timer"), "version": peer.get("version"),
-                             "diverged": rec.get("diverged"), "divergence": rec.get("divergence"),
-                             "cpu": (rec.get("hardware") or {}).get("cpu"),
-                             "status": "ok" if ms is not None else (
-                                 "diverged" if rec.get("diverged") else "skipped or failed")})
+                rows.append(
+                    {
+                        "machine": mdir.name,
+                        "commit": commit,
+                        "date": pd.to_datetime(data.get("date"), unit="ms"),
+                        "code": code,
+                        "n": int(n),
+                        "ms_per_step": ms,
+                        "neighbours": value("track_neighbours_mean"),
+                        "threads": value("track_threads"),
+                        "steps": value("track_steps"),
+                        "timer": rec.get("timer"),
+                        "version": peer.get("version"),
+                        "diverged": rec.get("diverged"),
+                        "divergence": rec.get("divergence"),
+                        "cpu": (rec.get("hardware") or {}).get("cpu"),
+                        "status": "ok"
+                        if ms is not None
+                        else ("diverged" if rec.get("diverged") else "skipped or failed"),
+                    }
+                )
     return pd.DataFrame(rows), problems
 
 
@@ -74,13 +86,20 @@ def peers_table(df: pd.DataFrame) -> pd.DataFrame:
         ref = float(ours["ms_per_step"].iloc[0]) if len(ours) else np.nan
         for _, r in g.sort_values("code").iterrows():
             version = r["version"] if isinstance(r["version"], str) else "(ours)"
-            rows.append({"machine": machine, "N": n, "code": r["code"], "version": version,
-                         "neighbours": r["neighbours"], "threads": r["threads"], "steps": r["steps"],
-                         "ms per step": r["ms_per_step"],
-                         "time / ours": (r["ms_per_step"] / ref if r["ms_per_step"] is not None
-                                         else np.nan),
-                         "status": r["status"] if r["status"] != "diverged" else
-                         f"diverged: {r['divergence']}"})
+            rows.append(
+                {
+                    "machine": machine,
+                    "N": n,
+                    "code": r["code"],
+                    "version": version,
+                    "neighbours": r["neighbours"],
+                    "threads": r["threads"],
+                    "steps": r["steps"],
+                    "ms per step": r["ms_per_step"],
+                    "time / ours": (r["ms_per_step"] / ref if r["ms_per_step"] is not None else np.nan),
+                    "status": r["status"] if r["status"] != "diverged" else f"diverged: {r['divergence']}",
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -88,16 +107,21 @@ def load_study(folder) -> tuple[pd.DataFrame, list[str]]:
     """The peer study's records (``python -m sph_core.peers.study``) as sweep rows."""
     folder = Path(folder)
     if not folder.is_dir():
-        return pd.DataFrame(), [f"{folder}: no peer study records (run `make peers-study` with the "
-                                "extra installed); the peers are not on the charts"]
+        return pd.DataFrame(), [
+            f"{folder}: no peer study records (run `make peers-study` with the "
+            "extra installed); the peers are not on the charts"
+        ]
     return accuracy.load_sweeps(folder, study=False)
 
 
 def peer_label(r) -> str:
     """A peer case: the peer, N, h/dx and its time step (the model is the peer's own)."""
     dt = f"dt={r['dt_mean']:.3g} s" if r["dt_mode"] == "fixed" or "wcsph" in r["driver"] else "their CFL"
-    size = (f"resolution {int(r['p_resolution'])} (N={int(r['n'])})" if pd.notna(r.get("p_resolution"))
-            else f"N={int(r['n'])}")
+    size = (
+        f"resolution {int(r['p_resolution'])} (N={int(r['n'])})"
+        if pd.notna(r.get("p_resolution"))
+        else f"N={int(r['n'])}"
+    )
     return f"{r['driver']}, {size}, h/dx={1 / r['spacing_factor']:.3g}, {dt}"
 
 
@@ -110,8 +134,13 @@ def against_ours(sweeps: pd.DataFrame, peers: pd.DataFrame) -> pd.DataFrame:
     ours = ours.dropna(subset=["error", "cost_ms_per_sim_s"])
     rows = []
     for _, p in peers.sort_values(["scene", "driver", "n"]).iterrows():
-        row = {"scene": p["scene"], "peer": peer_label(p), "status": p["status"],
-               "peer error": p["error"], "peer cost ms/sim s": p["cost_ms_per_sim_s"]}
+        row = {
+            "scene": p["scene"],
+            "peer": peer_label(p),
+            "status": p["status"],
+            "peer error": p["error"],
+            "peer cost ms/sim s": p["cost_ms_per_sim_s"],
+        }
         if p["status"] != "ok" or not pd.notna(p["error"]):
             why = p["reason"] if pd.notna(p["reason"]) else (p["metrics"] or {}).get("note")
             row["ours"] = f"({why or 'no error to compare'})"
@@ -122,8 +151,13 @@ def against_ours(sweeps: pd.DataFrame, peers: pd.DataFrame) -> pd.DataFrame:
             row["ours"] = "none of our cases is this accurate"
         else:
             c = g.loc[g["cost_ms_per_sim_s"].idxmin()]
-            row.update({"ours": accuracy.config_label(c), "our error": c["error"],
-                        "our cost ms/sim s": c["cost_ms_per_sim_s"],
-                        "peer cost / ours": p["cost_ms_per_sim_s"] / c["cost_ms_per_sim_s"]})
+            row.update(
+                {
+                    "ours": accuracy.config_label(c),
+                    "our error": c["error"],
+                    "our cost ms/sim s": c["cost_ms_per_sim_s"],
+                    "peer cost / ours": p["cost_ms_per_sim_s"] / c["cost_ms_per_sim_s"],
+                }
+            )
         rows.append(row)
     return pd.DataFrame(rows)

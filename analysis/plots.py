@@ -1,4 +1,5 @@
 """Every figure of the report, in one shared style (Agg backend: works headless)."""
+
 from __future__ import annotations
 
 import textwrap
@@ -14,16 +15,23 @@ from . import published  # noqa: E402
 from .tables import label  # noqa: E402
 
 FRAME_MS = 1000.0 / 60.0  # one 60 fps frame
-STEP_BUDGET_MS = 5.0      # 3.3 steps of 0.005 s per 60 fps frame (thesis 4.2.2)
-STYLE = {"figure.figsize": (9.0, 5.2), "figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3,
-         "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 8.5,
-         "xtick.labelsize": 9, "ytick.labelsize": 9}
+STEP_BUDGET_MS = 5.0  # 3.3 steps of 0.005 s per 60 fps frame (thesis 4.2.2)
+STYLE = {
+    "figure.figsize": (9.0, 5.2),
+    "figure.dpi": 110,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "axes.titlesize": 11,
+    "axes.labelsize": 10,
+    "legend.fontsize": 8.5,
+    "xtick.labelsize": 9,
+    "ytick.labelsize": 9,
+}
 
 
 def _reference_lines(ax):
     ax.axhline(FRAME_MS, color="0.3", ls="--", lw=1, label="16.6 ms: one 60 fps frame")
-    ax.axhline(STEP_BUDGET_MS, color="0.5", ls=":", lw=1.2,
-               label="5 ms: real time at 3.3 steps of 0.005 s per frame")
+    ax.axhline(STEP_BUDGET_MS, color="0.5", ls=":", lw=1.2, label="5 ms: real time at 3.3 steps of 0.005 s per frame")
 
 
 def _fit_labels(fig):
@@ -31,8 +39,10 @@ def _fit_labels(fig):
     lines, so that no label is cut off at the figure's edge."""
     for ax in fig.axes:
         box = ax.get_position()
-        for axis_label, length in ((ax.yaxis.label, box.height * fig.get_figheight()),
-                                   (ax.xaxis.label, box.width * fig.get_figwidth())):
+        for axis_label, length in (
+            (ax.yaxis.label, box.height * fig.get_figheight()),
+            (ax.xaxis.label, box.width * fig.get_figwidth()),
+        ):
             text = axis_label.get_text()
             fits = max(int(length * 72 / (0.6 * axis_label.get_fontsize())), 10)  # characters
             if text and "\n" not in text and len(text) > fits:
@@ -68,9 +78,17 @@ def bars(sel: pd.DataFrame, kinds, title: str, path, log: bool = False, thesis: 
             s = s.reindex(ns)
             err = np.vstack([s["mean_ms"] - s["min_ms"], s["max_ms"] - s["mean_ms"]])
             hatch = "//" if name.startswith("thesis") else None
-            ax.bar(x + (k - (len(series) - 1) / 2) * width, s["mean_ms"], width, yerr=err,
-                   capsize=2, label=name, hatch=hatch, alpha=0.9 if hatch is None else 0.45,
-                   error_kw={"lw": 0.8})
+            ax.bar(
+                x + (k - (len(series) - 1) / 2) * width,
+                s["mean_ms"],
+                width,
+                yerr=err,
+                capsize=2,
+                label=name,
+                hatch=hatch,
+                alpha=0.9 if hatch is None else 0.45,
+                error_kw={"lw": 0.8},
+            )
         _reference_lines(ax)
         ax.set_xticks(x, [f"{n:,}" for n in ns])
         ax.set_xlabel("particles")
@@ -85,11 +103,18 @@ def bars(sel: pd.DataFrame, kinds, title: str, path, log: bool = False, thesis: 
 def speedup(table: pd.DataFrame, title: str, path):
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots()
-        for col, marker in (("faithful: numba-serial / taichi-hostsort", "o"),
-                            ("best: fastest CPU / fastest GPU", "s"), ("thesis speedup", "^")):
+        for col, marker in (
+            ("faithful: numba-serial / taichi-hostsort", "o"),
+            ("best: fastest CPU / fastest GPU", "s"),
+            ("thesis speedup", "^"),
+        ):
             if col in table:
-                ax.plot(table.index, table[col], marker=marker,
-                        label=col if col != "thesis speedup" else "thesis (Moraitou 2026)")
+                ax.plot(
+                    table.index,
+                    table[col],
+                    marker=marker,
+                    label=col if col != "thesis speedup" else "thesis (Moraitou 2026)",
+                )
         # the GPU code on a CPU (tables.speedup's labelled columns): dashed, never a GPU pair
         for col in table.columns:
             if col.startswith("numba-serial / "):
@@ -111,10 +136,8 @@ def commits(table: pd.DataFrame, title: str, path):
         pos = {c: i for i, c in enumerate(order["commit8"])}
         for (machine, n, name), g in table.groupby(["machine", "n", "driver_arch"]):
             g = g.sort_values("date")
-            ax.plot([pos[c] for c in g["commit8"]], g["mean_ms"], marker="o",
-                    label=f"{name}, N={n:,} ({machine})")
-        ax.set_xticks(range(len(pos)), [f"{c}\n{d:%Y-%m-%d %H:%M}" for c, d in
-                                        zip(order["commit8"], order["date"])])
+            ax.plot([pos[c] for c in g["commit8"]], g["mean_ms"], marker="o", label=f"{name}, N={n:,} ({machine})")
+        ax.set_xticks(range(len(pos)), [f"{c}\n{d:%Y-%m-%d %H:%M}" for c, d in zip(order["commit8"], order["date"])])
         ax.set_xlim(-0.5, max(len(pos) - 0.5, 0.5))
         ax.set_yscale("log")
         ax.set_xlabel("commit (date)")

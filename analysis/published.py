@@ -9,6 +9,7 @@
 
 Each CSV carries its citation in ``#`` comment lines.
 """
+
 from __future__ import annotations
 
 from importlib import resources

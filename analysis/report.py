@@ -9,6 +9,7 @@ never enter a GPU speedup.  Runs taken under load (``sph_core.loadcheck``'s rule
 the load their records hold) are named under "Problems found" and left out of every
 table and of the summary that opens the page (``analysis.summary``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,8 +42,7 @@ def _guard(problems: list, what: str, fn, *args, default=None):
         raise
     except Exception as exc:  # noqa: BLE001 - any data the report cannot use
         text = " ".join(str(exc).split())
-        problems.append(f"report: {what} failed on these results ({type(exc).__name__}: {text}); "
-                        "left out")
+        problems.append(f"report: {what} failed on these results ({type(exc).__name__}: {text}); left out")
         return default
 
 
@@ -83,8 +83,9 @@ def _compact(table: pd.DataFrame) -> pd.DataFrame:
         if col.endswith(" mean ms"):
             name = col[: -len(" mean ms")]
             mean, lo, hi = table[col], table[f"{name} min ms"], table[f"{name} max ms"]
-            out[f"{name} ms"] = [f"{m:.2f} [{a:.2f}, {b:.2f}]" if pd.notna(m) else None
-                                 for m, a, b in zip(mean, lo, hi)]
+            out[f"{name} ms"] = [
+                f"{m:.2f} [{a:.2f}, {b:.2f}]" if pd.notna(m) else None for m, a, b in zip(mean, lo, hi)
+            ]
     return out
 
 
@@ -104,15 +105,17 @@ def _arch_note(sel: pd.DataFrame) -> str:
     else:
         what = "the CPU (Taichi's CPU backend or a device that is not a GPU)"
     if not gpu["is_gpu"].any():
-        return (f"\n**No GPU ran here.** The GPU drivers ran on {what} ({archs}) of the machine in "
-                "the title: these are CPU timings of the GPU code path, not GPU results, and no "
-                "GPU speedup is computed from them.\n")
-    return (f"\nSome GPU-driver runs ran on {what} ({archs}): they are labelled so and kept out "
-            "of the GPU speedups.\n")
+        return (
+            f"\n**No GPU ran here.** The GPU drivers ran on {what} ({archs}) of the machine in "
+            "the title: these are CPU timings of the GPU code path, not GPU results, and no "
+            "GPU speedup is computed from them.\n"
+        )
+    return f"\nSome GPU-driver runs ran on {what} ({archs}): they are labelled so and kept out of the GPU speedups.\n"
 
 
-def accuracy_section(sweeps: Path | None, out: Path, problems: list,
-                     peer_study: pd.DataFrame | None = None) -> list[str]:
+def accuracy_section(
+    sweeps: Path | None, out: Path, problems: list, peer_study: pd.DataFrame | None = None
+) -> list[str]:
     """The accuracy and stability study, from the sweep records (``python -m sph_core.sweep``);
     ``peer_study``: the peers' points for the speed-accuracy charts."""
     lines = ["## Accuracy and stability", ""]
@@ -121,58 +124,81 @@ def accuracy_section(sweeps: Path | None, out: Path, problems: list,
     df, bad = accuracy.load_sweeps(sweeps)
     problems.extend(bad)
     if df.empty:
-        return lines + [f"No usable sweep records in `{sweeps}`: run `make sweep` (see \"Problems "
-                        "found\" below for what was there).", ""]
-    return lines + _guard(problems, "the accuracy section", _accuracy_body, df, sweeps, out, problems,
-                          peer_study, default=["_(left out: see \"Problems found\")_", ""])
+        return lines + [
+            f'No usable sweep records in `{sweeps}`: run `make sweep` (see "Problems found" below for what was there).',
+            "",
+        ]
+    return lines + _guard(
+        problems,
+        "the accuracy section",
+        _accuracy_body,
+        df,
+        sweeps,
+        out,
+        problems,
+        peer_study,
+        default=['_(left out: see "Problems found")_', ""],
+    )
 
 
 def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
     lines = []
     machine = ", ".join(sorted(set(map(str, df["machine"].dropna()))))
     cpu = next(iter(df["cpu"].dropna()), "not recorded")
-    lines += [f"From {len(df)} sweep cases in `{sweeps}` (machine {machine or 'not recorded'}, CPU {cpu}, "
-              f"driver {', '.join(sorted(set(df['driver'])))}). Each case is one run with its own "
-              "record (scene, driver, hardware, status). Unstable = a detector fired: non-finite "
-              "values, a particle outside the box, speed above 5 max(c, sqrt(2 g H_box)), "
-              "max rho/rho0 > 3, mean rho/rho0 > 1.5, more than 20 % of particles within 0.25 "
-              "spacing of a neighbour, (still water) kinetic energy growing 10x after settling "
-              "and above 1 % of the column's potential energy, or (zero gravity, no wall "
-              "contact) a change of the total momentum.", ""]
-    figs = (_guard(problems, "the stability maps", accuracy.plot_stability, df, out, default=[])
-            + _guard(problems, "the speed-accuracy charts", accuracy.plot_speed_accuracy, df, out,
-                     peer_study, default=[]))
+    lines += [
+        f"From {len(df)} sweep cases in `{sweeps}` (machine {machine or 'not recorded'}, CPU {cpu}, "
+        f"driver {', '.join(sorted(set(df['driver'])))}). Each case is one run with its own "
+        "record (scene, driver, hardware, status). Unstable = a detector fired: non-finite "
+        "values, a particle outside the box, speed above 5 max(c, sqrt(2 g H_box)), "
+        "max rho/rho0 > 3, mean rho/rho0 > 1.5, more than 20 % of particles within 0.25 "
+        "spacing of a neighbour, (still water) kinetic energy growing 10x after settling "
+        "and above 1 % of the column's potential energy, or (zero gravity, no wall "
+        "contact) a change of the total momentum.",
+        "",
+    ]
+    figs = _guard(problems, "the stability maps", accuracy.plot_stability, df, out, default=[]) + _guard(
+        problems, "the speed-accuracy charts", accuracy.plot_speed_accuracy, df, out, peer_study, default=[]
+    )
     stiff_figs = _guard(problems, "the stiffness chart", accuracy.plot_stiffness, df, out, default=[])
-    conv_figs = _guard(problems, "the convergence charts", accuracy.plot_convergence, df, out,
-                       default=[])
+    conv_figs = _guard(problems, "the convergence charts", accuracy.plot_convergence, df, out, default=[])
     st = _guard(problems, "the stability table", accuracy.stability_table, df, default=pd.DataFrame())
     lines += ["### Stability boundary: found against predicted", ""]
     if st.empty:
         lines += ["No stability sweep records: run `make sweep`.", ""]
     else:
         st.to_csv(out / "stability.csv", index=False)
-        lines += ["Predicted: the smallest of the CFL (0.25 h'/(c + v_max)), viscous (0.125 h'^2/nu) "
-                  "and force (0.25 sqrt(h'/a_max), a_max = g) bounds of Monaghan (1992) and Morris et al. "
-                  "(1997), with Müller's support radius h mapped to their smoothing length h' = h/2.", "",
-                  _md(st.fillna({"detector that fired": "", "adaptive: status, mean dt": ""}), ".3g",
-                      note="none of the time steps swept there was stable (largest stable dt) or "
-                      "unstable (smallest unstable dt)"), ""]
+        lines += [
+            "Predicted: the smallest of the CFL (0.25 h'/(c + v_max)), viscous (0.125 h'^2/nu) "
+            "and force (0.25 sqrt(h'/a_max), a_max = g) bounds of Monaghan (1992) and Morris et al. "
+            "(1997), with Müller's support radius h mapped to their smoothing length h' = h/2.",
+            "",
+            _md(
+                st.fillna({"detector that fired": "", "adaptive: status, mean dt": ""}),
+                ".3g",
+                note="none of the time steps swept there was stable (largest stable dt) or "
+                "unstable (smallest unstable dt)",
+            ),
+            "",
+        ]
     stiff = _guard(problems, "the stiffness table", accuracy.stiffness_table, df, default=pd.DataFrame())
     lines += ["### Stiffness at the thesis's fixed time step", ""]
     if stiff.empty:
         lines += ["No stiffness sweep records: run `make sweep`.", ""]
     else:
         stiff.to_csv(out / "stiffness.csv", index=False)
-        lines += ["With p = k (rho - rho0) the sound speed is c = sqrt(k): compression falls as "
-                  "g H / k (still water) or (v/c)^2 (flow), so 1 % needs k ~ 100 g H or 100 v^2, "
-                  "while the CFL bound at a fixed dt caps c. Measured at dt = 0.005 s:", "",
-                  _md(stiff, ".3g", note="the run diverged, so there is no compression to measure (the "
-                      "detector says why)"), ""]
+        lines += [
+            "With p = k (rho - rho0) the sound speed is c = sqrt(k): compression falls as "
+            "g H / k (still water) or (v/c)^2 (flow), so 1 % needs k ~ 100 g H or 100 v^2, "
+            "while the CFL bound at a fixed dt caps c. Measured at dt = 0.005 s:",
+            "",
+            _md(stiff, ".3g", note="the run diverged, so there is no compression to measure (the detector says why)"),
+            "",
+        ]
         lines += [f"![{f.stem}]({f.name})" for f in stiff_figs] + [""]
-    db = _guard(problems, "the dam-break convergence table", accuracy.dam_break_convergence, df,
-                default=pd.DataFrame())
-    hs = _guard(problems, "the hydrostatic convergence table", accuracy.hydrostatic_convergence, df,
-                default=pd.DataFrame())
+    db = _guard(problems, "the dam-break convergence table", accuracy.dam_break_convergence, df, default=pd.DataFrame())
+    hs = _guard(
+        problems, "the hydrostatic convergence table", accuracy.hydrostatic_convergence, df, default=pd.DataFrame()
+    )
     lines += ["### Convergence", ""]
     for name, table in (("dam_break_convergence", db), ("hydrostatic_convergence", hs)):
         if not table.empty:
@@ -180,34 +206,54 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
     if db.empty and hs.empty:
         lines += ["No accuracy sweep records of the default dam break or still tank: run `make sweep`.", ""]
     else:
-        lines += ["Dam break (default configuration: h/dx = 2, clamped EOS, mirror walls, adaptive "
-                  "dt, f32): the error against the experiment beside the distance to the finest "
-                  "run, i.e. the discretisation error that resolution still removes.", "",
-                  _md(db, ".3g"), "",
-                  "Still tank: the pressure errors against h/dx and N, on the ladder's foot "
-                  "(summation density, Müller kernel, mirror walls, gravity ramp) and in the "
-                  "scene's default model. The symmetric SPH pressure term sees a fraction S of a "
-                  "linear pressure field's gradient on the lattice "
-                  "(`physics.lattice_gradient_sum`), so still water settles with a gradient "
-                  "rho0 g / S: a gradient error 1/S - 1 that more particles (N) do not change and "
-                  "a wider kernel (h/dx) does. At a fixed h more particles make a deeper tank, "
-                  "so the compression g H / k grows with N.", "",
-                  _md(hs[[c for c in HS_COLUMNS if c in hs]].fillna({"detector": ""}) if not hs.empty else hs,
-                      ".3g", note="the run diverged, so it has no error (the detector says why)"), "",
-                  _csv(out, "hydrostatic_convergence.csv", " (with bias, compression and tank height)"),
-                  ""]
+        lines += [
+            "Dam break (default configuration: h/dx = 2, clamped EOS, mirror walls, adaptive "
+            "dt, f32): the error against the experiment beside the distance to the finest "
+            "run, i.e. the discretisation error that resolution still removes.",
+            "",
+            _md(db, ".3g"),
+            "",
+            "Still tank: the pressure errors against h/dx and N, on the ladder's foot "
+            "(summation density, Müller kernel, mirror walls, gravity ramp) and in the "
+            "scene's default model. The symmetric SPH pressure term sees a fraction S of a "
+            "linear pressure field's gradient on the lattice "
+            "(`physics.lattice_gradient_sum`), so still water settles with a gradient "
+            "rho0 g / S: a gradient error 1/S - 1 that more particles (N) do not change and "
+            "a wider kernel (h/dx) does. At a fixed h more particles make a deeper tank, "
+            "so the compression g H / k grows with N.",
+            "",
+            _md(
+                hs[[c for c in HS_COLUMNS if c in hs]].fillna({"detector": ""}) if not hs.empty else hs,
+                ".3g",
+                note="the run diverged, so it has no error (the detector says why)",
+            ),
+            "",
+            _csv(out, "hydrostatic_convergence.csv", " (with bias, compression and tank height)"),
+            "",
+        ]
         lines += [f"![{f.stem}]({f.name})" for f in conv_figs] + [""]
-    ch = _guard(problems, "the cheapest-configuration table", accuracy.cheapest, df,
-                default=pd.DataFrame())
+    ch = _guard(problems, "the cheapest-configuration table", accuracy.cheapest, df, default=pd.DataFrame())
     if not ch.empty:
         ch.to_csv(out / "cheapest.csv", index=False)
-    lines += ["### The cheapest configuration that meets each tolerance", "",
-              "Over every accuracy and ladder case of the scene; the tolerances: "
-              + "; ".join(f"{scene} {summary.METRIC_WORDS.get(key, key)} ({what}) <= {tol:g}"
-                          for scene, key, tol, what in accuracy.TOLERANCES) + ".", "",
-              _md(_cheapest_inline(ch), ".3g", note="the tolerance is met, so there is no closest "
-                  "case, or none is, so there is no cheapest"), "",
-              _csv(out, "cheapest.csv", " (with the runner-up of each)"), ""]
+    lines += [
+        "### The cheapest configuration that meets each tolerance",
+        "",
+        "Over every accuracy and ladder case of the scene; the tolerances: "
+        + "; ".join(
+            f"{scene} {summary.METRIC_WORDS.get(key, key)} ({what}) <= {tol:g}"
+            for scene, key, tol, what in accuracy.TOLERANCES
+        )
+        + ".",
+        "",
+        _md(
+            _cheapest_inline(ch),
+            ".3g",
+            note="the tolerance is met, so there is no closest case, or none is, so there is no cheapest",
+        ),
+        "",
+        _csv(out, "cheapest.csv", " (with the runner-up of each)"),
+        "",
+    ]
     lines += _guard(problems, "the ladder table", _ladder, df, out, sweeps, default=[])
     lines += _guard(problems, "the speed-accuracy table", _speed_accuracy, df, out, default=[])
     lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
@@ -215,8 +261,18 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
 
 
 # the still-tank convergence table's columns in the report (every column: its CSV)
-HS_COLUMNS = ("model", "N", "h/dx", "status", "per-particle error", "profile error", "gradient error",
-              "predicted gradient error 1/S - 1", "cost ms/sim s", "detector")
+HS_COLUMNS = (
+    "model",
+    "N",
+    "h/dx",
+    "status",
+    "per-particle error",
+    "profile error",
+    "gradient error",
+    "predicted gradient error 1/S - 1",
+    "cost ms/sim s",
+    "detector",
+)
 
 
 def _cheapest_inline(ch: pd.DataFrame) -> pd.DataFrame:
@@ -233,9 +289,11 @@ def _ladder_inline(lad: pd.DataFrame) -> pd.DataFrame:
     """The ladder table with one "meets every tolerance" column for its per-metric ones."""
     met = [c for c in lad.columns if c.endswith(" met")]
     out = lad.drop(columns=met)
-    out.insert(list(out.columns).index("cost ms/sim s") + 1, "meets every tolerance",
-               ["yes" if all(bool(r[c]) for c in met if pd.notna(r[c])) else "no"
-                for _, r in lad.iterrows()])
+    out.insert(
+        list(out.columns).index("cost ms/sim s") + 1,
+        "meets every tolerance",
+        ["yes" if all(bool(r[c]) for c in met if pd.notna(r[c])) else "no" for _, r in lad.iterrows()],
+    )
     return out.fillna({"reason": ""}) if "reason" in out else out
 
 
@@ -244,21 +302,32 @@ def _ladder(df, out, sweeps) -> list[str]:
     lad = accuracy.ladder_table(df)
     if not lad.empty:
         lad.to_csv(out / "ladder.csv", index=False)
-        lines += ["### The model ladder", "",
-                  "Each rung a complete model (`sph_core/rungs.py`, `make sweep` runs them as the "
-                  "`ladder` sweep), cheapest first per scene, with every metric the scene's "
-                  "tolerances judge. Costs are wall ms per simulated second, stepping only.", "",
-                  _md(_ladder_inline(lad), ".3g", note="a metric of the other scene, or the rung did "
-                      "not finish"), "", _csv(out, "ladder.csv", " (with each metric met or not)"), ""]
+        lines += [
+            "### The model ladder",
+            "",
+            "Each rung a complete model (`sph_core/rungs.py`, `make sweep` runs them as the "
+            "`ladder` sweep), cheapest first per scene, with every metric the scene's "
+            "tolerances judge. Costs are wall ms per simulated second, stepping only.",
+            "",
+            _md(_ladder_inline(lad), ".3g", note="a metric of the other scene, or the rung did not finish"),
+            "",
+            _csv(out, "ladder.csv", " (with each metric met or not)"),
+            "",
+        ]
     rc = accuracy.rung_costs(Path(sweeps).parent / "rung_costs.json")
     if not rc.empty:
         rc.to_csv(out / "rung_costs.csv", index=False)
-        lines += ["### The price of each rung", "",
-                  "`make rung-costs`: numba-parallel, linear hash, f32, the thesis cube at "
-                  "h = 2 spacings, each option alone on the thesis model (and each validation "
-                  "scene's default model, at its own h/dx), one run, the thesis model first and "
-                  "last.", "",
-                  _md(rc, ".3g"), ""]
+        lines += [
+            "### The price of each rung",
+            "",
+            "`make rung-costs`: numba-parallel, linear hash, f32, the thesis cube at "
+            "h = 2 spacings, each option alone on the thesis model (and each validation "
+            "scene's default model, at its own h/dx), one run, the thesis model first and "
+            "last.",
+            "",
+            _md(rc, ".3g"),
+            "",
+        ]
     return lines
 
 
@@ -269,14 +338,20 @@ def _speed_accuracy(df, out) -> list[str]:
         return lines + ["No accuracy sweep records: run `make sweep`.", ""]
     acc["config"] = [accuracy.config_label(r) for _, r in acc.iterrows()]
     acc["pareto"] = accuracy.pareto(acc.where(acc["status"] == "ok"))
-    cols = ["scene", "config", "eos", "status", "error", "cost_ms_per_sim_s", "steps", "dt_mean",
-            "pareto", "reason"]
+    cols = ["scene", "config", "eos", "status", "error", "cost_ms_per_sim_s", "steps", "dt_mean", "pareto", "reason"]
     acc[cols].to_csv(out / "speed_accuracy.csv", index=False)
     shown = ["scene", "config", "status", "error", "cost_ms_per_sim_s", "pareto", "reason"]
     table = acc[shown].sort_values(["scene", "cost_ms_per_sim_s"]).reset_index(drop=True)
-    return lines + [_md(table.fillna({"reason": ""}), ".3g",
-                        note="the case did not finish, so it has no error (the reason is beside it)"), "",
-                    _csv(out, "speed_accuracy.csv", " (with the EOS, steps and mean dt of each case)"), ""]
+    return lines + [
+        _md(
+            table.fillna({"reason": ""}),
+            ".3g",
+            note="the case did not finish, so it has no error (the reason is beside it)",
+        ),
+        "",
+        _csv(out, "speed_accuracy.csv", " (with the EOS, steps and mean dt of each case)"),
+        "",
+    ]
 
 
 def _inside(path: Path, folder: Path) -> bool:
@@ -284,40 +359,55 @@ def _inside(path: Path, folder: Path) -> bool:
     return path == folder or folder in path.parents
 
 
-def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: Path,
-                  problems: list) -> list[str]:
+def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: Path, problems: list) -> list[str]:
     """The peers: the Peers benchmark's table and the peer study against our cases."""
-    lines = ["## Peers on the same scene and machine", "",
-             "The codes a user would pick instead, run by the suite (`make bench-peers`, "
-             "`make peers-study`; optional extra `peers`): SPlisHSPlasH "
-             "(`pysplishsplash`, C++/OpenMP) WCSPH and DFSPH. Timing: the thesis cube at "
-             "h = 2 spacings (their support radius is 4 r = 2 spacings, so N and the neighbour "
-             "count match), fixed dt 2.5 ms (at 5 ms the thesis model diverges there), against "
-             "our best CPU driver (numba-parallel, linear "
-             "hash) in the same asv run. A peer's time is its own `SimStep` timer, the mean over "
-             "every step (it gives no per-step samples and has no JIT to warm up); ours the "
-             "protocol's mean after the warm-up. What the scene translation could not match is "
-             "listed in each peer record (`unmatched`): the kernel (cubic spline), the particle "
-             "mass (0.8 rho0 (2r)^3), the walls (boundary particles, each face 0.6 spacing "
-             "further out), the gravity ramp, and for DFSPH the EOS.", ""]
+    lines = [
+        "## Peers on the same scene and machine",
+        "",
+        "The codes a user would pick instead, run by the suite (`make bench-peers`, "
+        "`make peers-study`; optional extra `peers`): SPlisHSPlasH "
+        "(`pysplishsplash`, C++/OpenMP) WCSPH and DFSPH. Timing: the thesis cube at "
+        "h = 2 spacings (their support radius is 4 r = 2 spacings, so N and the neighbour "
+        "count match), fixed dt 2.5 ms (at 5 ms the thesis model diverges there), against "
+        "our best CPU driver (numba-parallel, linear "
+        "hash) in the same asv run. A peer's time is its own `SimStep` timer, the mean over "
+        "every step (it gives no per-step samples and has no JIT to warm up); ours the "
+        "protocol's mean after the warm-up. What the scene translation could not match is "
+        "listed in each peer record (`unmatched`): the kernel (cubic spline), the particle "
+        "mass (0.8 rho0 (2r)^3), the walls (boundary particles, each face 0.6 spacing "
+        "further out), the gravity ramp, and for DFSPH the EOS.",
+        "",
+    ]
     bench, bad = peers.load_benchmarks(results)
     problems.extend(bad)
     table = _guard(problems, "the peers table", peers.peers_table, bench, default=pd.DataFrame())
     if table.empty:
-        lines += ["No Peers benchmark results: `make bench-peers` (installs the extra and runs "
-                  "`benchmarks/bench_peers.py`).", ""]
+        lines += [
+            "No Peers benchmark results: `make bench-peers` (installs the extra and runs `benchmarks/bench_peers.py`).",
+            "",
+        ]
     else:
         table.to_csv(out / "peers.csv", index=False)
-        lines += [_md(table, ".3g", note="no timing (the run diverged, failed or was skipped), or no run "
-                      "of ours at that N to divide by"), ""]
+        lines += [
+            _md(
+                table,
+                ".3g",
+                note="no timing (the run diverged, failed or was skipped), or no run of ours at that N to divide by",
+            ),
+            "",
+        ]
         w = table[(table["code"] == "splishsplash-wcsph") & table["time / ours"].notna()]
         if len(w):
+
             def at(rows):
                 return ", ".join(f"{n} ({x:.2f}x)" for n, x in zip(rows["N"], rows["time / ours"])) or "none"
 
-            lines += ["Target (our best CPU driver at least 2x faster per step than SPlisHSPlasH "
-                      f"WCSPH at the same N and neighbours): met at N = {at(w[w['time / ours'] >= 2.0])}; "
-                      f"missed at N = {at(w[w['time / ours'] < 2.0])}.", ""]
+            lines += [
+                "Target (our best CPU driver at least 2x faster per step than SPlisHSPlasH "
+                f"WCSPH at the same N and neighbours): met at N = {at(w[w['time / ours'] >= 2.0])}; "
+                f"missed at N = {at(w[w['time / ours'] < 2.0])}.",
+                "",
+            ]
     lines += ["### Peers on the validation scenes, judged by our metrics", ""]
     if study.empty:
         lines += ["No peer study records: `make peers-study`.", ""]
@@ -325,27 +415,38 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
     sw, _ = accuracy.load_sweeps(sweeps, study=False) if sweeps is not None else (pd.DataFrame(), [])
     cmp_ = _guard(problems, "the peers-vs-ours table", peers.against_ours, sw, study, default=pd.DataFrame())
     threads = sorted({str(int(t)) for t in study["threads"].dropna()}) if "threads" in study else []
-    lines += [f"{len(study)} peer runs (`results/peers`, threads as recorded per run"
-              f"{': ' + ', '.join(threads) if threads else ''}); the starred points on the "
-              "speed-vs-accuracy charts above. Cost = the peer's own step timer per simulated "
-              "second; error = the same metric as our cases. Each row: the peer point and the "
-              "cheapest of our cases that is at least as accurate.", ""]
+    lines += [
+        f"{len(study)} peer runs (`results/peers`, threads as recorded per run"
+        f"{': ' + ', '.join(threads) if threads else ''}); the starred points on the "
+        "speed-vs-accuracy charts above. Cost = the peer's own step timer per simulated "
+        "second; error = the same metric as our cases. Each row: the peer point and the "
+        "cheapest of our cases that is at least as accurate.",
+        "",
+    ]
     if not cmp_.empty:
         cmp_.to_csv(out / "peers_vs_ours.csv", index=False)
         judged = cmp_.dropna(subset=["peer cost / ours"]) if "peer cost / ours" in cmp_ else cmp_.iloc[:0]
         ahead = judged[judged["peer cost / ours"] > 1]
         behind = judged[judged["peer cost / ours"] <= 1]
         ours_threads = sorted({str(int(t)) for t in sw["threads"].dropna()}) if "threads" in sw else []
-        lines += [f"Of {len(cmp_)} peer points, {len(judged)} can be compared (an error by our metric, and "
-                  f"a case of ours at least as accurate): ours is cheaper at {len(ahead)} "
-                  f"({', '.join(f'{x:.2g}x' for x in ahead['peer cost / ours'])}) and behind at "
-                  f"{len(behind)} (ours {', '.join(f'{1 / x:.2g}x' for x in behind['peer cost / ours'])} "
-                  "the peer's cost). The costs come from different runs on the same machine: ours "
-                  f"from the sweeps (threads {', '.join(ours_threads) or 'not recorded'}), the peers' "
-                  f"from the peer study (threads {', '.join(threads) or 'not recorded'}), each with "
-                  "the load of its own session.", "",
-                  _md(cmp_, ".3g", note="the peer run did not finish or has no error by our metric, or "
-                      "none of our cases is as accurate: nothing to compare"), ""]
+        lines += [
+            f"Of {len(cmp_)} peer points, {len(judged)} can be compared (an error by our metric, and "
+            f"a case of ours at least as accurate): ours is cheaper at {len(ahead)} "
+            f"({', '.join(f'{x:.2g}x' for x in ahead['peer cost / ours'])}) and behind at "
+            f"{len(behind)} (ours {', '.join(f'{1 / x:.2g}x' for x in behind['peer cost / ours'])} "
+            "the peer's cost). The costs come from different runs on the same machine: ours "
+            f"from the sweeps (threads {', '.join(ours_threads) or 'not recorded'}), the peers' "
+            f"from the peer study (threads {', '.join(threads) or 'not recorded'}), each with "
+            "the load of its own session.",
+            "",
+            _md(
+                cmp_,
+                ".3g",
+                note="the peer run did not finish or has no error by our metric, or "
+                "none of our cases is as accurate: nothing to compare",
+            ),
+            "",
+        ]
     return lines
 
 
@@ -370,8 +471,10 @@ def build(results: Path, out: Path, sweeps: Path | None = None, peer_dir: Path |
             raise ReportError(f"--out {out} would replace {what} {folder}: choose another folder")
     files = [p for p in results.glob("*/*.json") if p.name != "machine.json"]
     if not files:
-        raise ReportError(f"no benchmark results under {results} (no asv results files in its "
-                          "machine folders): run `make bench` or `make bench-quick`")
+        raise ReportError(
+            f"no benchmark results under {results} (no asv results files in its "
+            "machine folders): run `make bench` or `make bench-quick`"
+        )
     try:
         with safeio.atomic_folder(str(target)) as tmp:  # created first: fails before any work
             problems = _write(load_results(results), results, Path(tmp), sweeps, peer_dir)
@@ -383,23 +486,39 @@ def build(results: Path, out: Path, sweeps: Path | None = None, peer_dir: Path |
 def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str]:
     commit = sel["commit"].iloc[0][:8]
     # the hardware these runs recorded (a machine name can have held more than one machine)
-    hw = {**loaded.machines.get(machine, {}),
-          **next((h for h in map(record_hardware, sel["hardware"]) if h), {})}
-    where = (f"machine `{machine}` ({hw.get('cpu_model') or hw.get('cpu')}, {hw.get('num_cpu')} cores; "
-             f"GPU: {hw.get('gpu', 'not recorded')}), commit `{commit}`, "
-             f"{'float32' if set(sel['precision']) == {'f32'} else '/'.join(sorted(set(sel['precision'].dropna())))}, "
-             f"hash {'/'.join(sorted(set(sel['hash'].dropna())))}")
+    hw = {**loaded.machines.get(machine, {}), **next((h for h in map(record_hardware, sel["hardware"]) if h), {})}
+    where = (
+        f"machine `{machine}` ({hw.get('cpu_model') or hw.get('cpu')}, {hw.get('num_cpu')} cores; "
+        f"GPU: {hw.get('gpu', 'not recorded')}), commit `{commit}`, "
+        f"{'float32' if set(sel['precision']) == {'f32'} else '/'.join(sorted(set(sel['precision'].dropna())))}, "
+        f"hash {'/'.join(sorted(set(sel['hash'].dropna())))}"
+    )
     tag = f"{machine}-{commit}"
-    lines = [f"## {summary.machine_title(machine, commit)}", "", f"Every number in this section: {where}.",
-             _arch_note(sel)]
+    lines = [
+        f"## {summary.machine_title(machine, commit)}",
+        "",
+        f"Every number in this section: {where}.",
+        _arch_note(sel),
+    ]
     runs = loaded.frame
-    under = runs[(runs["machine"] == machine) & runs["commit"].str.startswith(commit) & runs["status"].eq("ok")
-                 & runs["load_status"].eq("loaded")] if "load_status" in runs else runs.iloc[:0]
+    under = (
+        runs[
+            (runs["machine"] == machine)
+            & runs["commit"].str.startswith(commit)
+            & runs["status"].eq("ok")
+            & runs["load_status"].eq("loaded")
+        ]
+        if "load_status" in runs
+        else runs.iloc[:0]
+    )
     if len(under):
-        lines += ["**Taken under load, so left out of this section:** "
-                  + ", ".join(f"{d} N={n}" for d, n in sorted(zip(under["driver"], under["n"])))
-                  + " (the reasons under \"Problems found\"; the rule: "
-                  + f"{loadcheck.RULE}).", ""]
+        lines += [
+            "**Taken under load, so left out of this section:** "
+            + ", ".join(f"{d} N={n}" for d, n in sorted(zip(under["driver"], under["n"])))
+            + ' (the reasons under "Problems found"; the rule: '
+            + f"{loadcheck.RULE}).",
+            "",
+        ]
     empty = pd.DataFrame()
 
     def table(name, fn, *args):
@@ -415,112 +534,225 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
     steps, warmup = sel["steps"].iloc[0], sel["warmup"].iloc[0]
     over = f"steps {int(warmup) + 1}-{int(steps)}" if pd.notna(steps) and pd.notna(warmup) else "the kept steps"
     figs = [
-        _guard(problems, f"fig_cpu-{tag}", plots.bars, sel, ["cpu"],
-               f"Table 1 drivers (CPU), linear scale - {title}", out / f"fig_cpu-{tag}.png"),
-        _guard(problems, f"fig_gpu-{tag}", plots.bars, sel, ["gpu"],
-               f"Table 2 drivers (GPU code), linear scale - {title}", out / f"fig_gpu-{tag}.png"),
-        _guard(problems, f"fig_all_log-{tag}", plots.bars, sel, ["cpu", "gpu"],
-               f"All drivers, log scale - {title}", out / f"fig_all_log-{tag}.png", True),
+        _guard(
+            problems,
+            f"fig_cpu-{tag}",
+            plots.bars,
+            sel,
+            ["cpu"],
+            f"Table 1 drivers (CPU), linear scale - {title}",
+            out / f"fig_cpu-{tag}.png",
+        ),
+        _guard(
+            problems,
+            f"fig_gpu-{tag}",
+            plots.bars,
+            sel,
+            ["gpu"],
+            f"Table 2 drivers (GPU code), linear scale - {title}",
+            out / f"fig_gpu-{tag}.png",
+        ),
+        _guard(
+            problems,
+            f"fig_all_log-{tag}",
+            plots.bars,
+            sel,
+            ["cpu", "gpu"],
+            f"All drivers, log scale - {title}",
+            out / f"fig_all_log-{tag}.png",
+            True,
+        ),
     ]
     if not sp.empty:
-        figs.append(_guard(problems, f"fig_speedup-{tag}", plots.speedup, sp,
-                           f"Speedup CPU/GPU - {title}", out / f"fig_speedup-{tag}.png"))
-    lines += [f"### Table 1: CPU drivers, ms per step: mean [min, max] over {over}", "",
-              _md(_compact(t1), note=NOT_RUN), "", _csv(out, f"table1_cpu-{tag}.csv"), "",
-              f"### Table 2: GPU drivers, ms per step: mean [min, max] over {over}", "",
-              _md(_compact(t2), note=NOT_RUN), "", _csv(out, f"table2_gpu-{tag}.csv"), "",
-              "### Speedup (CPU mean / GPU mean)", "",
-              _md(sp, note="no run of that pair at that N (a pair needs both drivers; a GPU pair "
-                  "needs a run on a GPU)"), "",
-              "### At 75,000 particles, against the published figures", "",
-              _md(cmp_.drop(columns=["GPU arch"], errors="ignore"),
-                  note="no GPU pair in that row (the fastest CPU run alone), or a published row: the "
-                  "reference the ratios divide by"), "",
-              "The 2023 paper documents neither its hardware nor its kernels, and the thesis ran on an "
-              "integrated Intel UHD GPU with a laptop i3-1215U; our hardware is recorded below. Ratios "
-              "below 1 mean we are faster. " + published.citation("published_figures.csv") + " "
-              + _csv(out, f"comparison_75k-{tag}.csv", " (with the GPU arch column)"), "",
-              "### Per-step statistics, stage breakdown and accuracy tracks", "",
-              f"Over {over}; precision, hash, steps, min and max are in the title and Table 1.", "",
-              _md(st[[c for c in STAT_COLUMNS if c in st]] if not st.empty else st,
-                  note="not recorded for that run"),
-              "", _csv(out, f"statistics-{tag}.csv", " (with precision, hash, steps, min, max, NaN count)"), "",
-              "### Scaling: mean_ms = a N^b fitted for N >= 10,000", "", _md(sc, ".3f"), ""]
+        figs.append(
+            _guard(
+                problems,
+                f"fig_speedup-{tag}",
+                plots.speedup,
+                sp,
+                f"Speedup CPU/GPU - {title}",
+                out / f"fig_speedup-{tag}.png",
+            )
+        )
+    lines += [
+        f"### Table 1: CPU drivers, ms per step: mean [min, max] over {over}",
+        "",
+        _md(_compact(t1), note=NOT_RUN),
+        "",
+        _csv(out, f"table1_cpu-{tag}.csv"),
+        "",
+        f"### Table 2: GPU drivers, ms per step: mean [min, max] over {over}",
+        "",
+        _md(_compact(t2), note=NOT_RUN),
+        "",
+        _csv(out, f"table2_gpu-{tag}.csv"),
+        "",
+        "### Speedup (CPU mean / GPU mean)",
+        "",
+        _md(sp, note="no run of that pair at that N (a pair needs both drivers; a GPU pair needs a run on a GPU)"),
+        "",
+        "### At 75,000 particles, against the published figures",
+        "",
+        _md(
+            cmp_.drop(columns=["GPU arch"], errors="ignore"),
+            note="no GPU pair in that row (the fastest CPU run alone), or a published row: the "
+            "reference the ratios divide by",
+        ),
+        "",
+        "The 2023 paper documents neither its hardware nor its kernels, and the thesis ran on an "
+        "integrated Intel UHD GPU with a laptop i3-1215U; our hardware is recorded below. Ratios "
+        "below 1 mean we are faster. "
+        + published.citation("published_figures.csv")
+        + " "
+        + _csv(out, f"comparison_75k-{tag}.csv", " (with the GPU arch column)"),
+        "",
+        "### Per-step statistics, stage breakdown and accuracy tracks",
+        "",
+        f"Over {over}; precision, hash, steps, min and max are in the title and Table 1.",
+        "",
+        _md(st[[c for c in STAT_COLUMNS if c in st]] if not st.empty else st, note="not recorded for that run"),
+        "",
+        _csv(out, f"statistics-{tag}.csv", " (with precision, hash, steps, min, max, NaN count)"),
+        "",
+        "### Scaling: mean_ms = a N^b fitted for N >= 10,000",
+        "",
+        _md(sc, ".3f"),
+        "",
+    ]
     return lines + [f"![{f.stem}]({f.name})" for f in figs if f is not None] + [""]
 
 
 # the statistics table's columns in the report (every column: its CSV)
-STAT_COLUMNS = ("driver", "particles", "mean ms", "mean 95% CI low", "mean 95% CI high", "median ms",
-                "std ms", "grid ms", "density ms", "forces ms", "integrate ms", "neighbours",
-                "max |rho/rho0-1|")
+STAT_COLUMNS = (
+    "driver",
+    "particles",
+    "mean ms",
+    "mean 95% CI low",
+    "mean 95% CI high",
+    "median ms",
+    "std ms",
+    "grid ms",
+    "density ms",
+    "forces ms",
+    "integrate ms",
+    "neighbours",
+    "max |rho/rho0-1|",
+)
 
 
 def _summary(loaded, results: Path, sweeps) -> list[str]:
     """The summary (analysis.summary) from the results, the sweeps and the Peers benchmark;
     their problems are named by their own sections."""
-    sw = accuracy.load_sweeps(sweeps, study=False)[0] if sweeps is not None and Path(sweeps).is_dir() \
-        else pd.DataFrame()
+    sw = (
+        accuracy.load_sweeps(sweeps, study=False)[0] if sweeps is not None and Path(sweeps).is_dir() else pd.DataFrame()
+    )
     bench, _ = peers.load_benchmarks(results)
     return summary.summary(loaded.frame, loaded.machines, sw, bench)
 
 
 def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]:
     frame, problems = loaded.frame, list(loaded.problems)
-    lines = [TITLE, "",
-             f"Generated by `make report` from the asv results in `{results}` (stored results only; "
-             "nothing was simulated for this page).", ""]
+    lines = [
+        TITLE,
+        "",
+        f"Generated by `make report` from the asv results in `{results}` (stored results only; "
+        "nothing was simulated for this page).",
+        "",
+    ]
     # per machine: its newest full-protocol runs not taken under load; a machine with
     # none shows its shortened runs (tables.headline: the summary shows the same runs)
     full = tables.quiet(tables.ok_rows(frame, full=True))
     chosen, short_machines = tables.headline(frame)
     lines += _guard(problems, "the summary", _summary, loaded, results, sweeps, default=[])
     if chosen.empty:
-        lines += ["> **NO USABLE BENCHMARK RUNS.** None of the runs in the results can be reported "
-                  "(see \"Problems found in the results\" below for each file and run, and why).", ""]
+        lines += [
+            "> **NO USABLE BENCHMARK RUNS.** None of the runs in the results can be reported "
+            '(see "Problems found in the results" below for each file and run, and why).',
+            "",
+        ]
     elif full.empty:
-        lines += ["> **SHORTENED PROTOCOL ONLY.** No full-protocol run (500 steps, first 50 dropped) is in "
-                  "the results, so the tables below come from a shortened run "
-                  f"(steps {sorted(set(chosen['steps']))}, warmup {sorted(set(chosen['warmup']))}). "
-                  "They are not comparable with the thesis. Run `make bench` for the full protocol.", ""]
-    for machine, sel in (chosen.groupby("machine") if not chosen.empty else []):
+        lines += [
+            "> **SHORTENED PROTOCOL ONLY.** No full-protocol run (500 steps, first 50 dropped) is in "
+            "the results, so the tables below come from a shortened run "
+            f"(steps {sorted(set(chosen['steps']))}, warmup {sorted(set(chosen['warmup']))}). "
+            "They are not comparable with the thesis. Run `make bench` for the full protocol.",
+            "",
+        ]
+    for machine, sel in chosen.groupby("machine") if not chosen.empty else []:
         shortened = machine in short_machines
-        lines += _guard(problems, f"the section of machine {machine}", _machine_section, loaded,
-                        machine, sel, shortened, out, problems, default=[])
+        lines += _guard(
+            problems,
+            f"the section of machine {machine}",
+            _machine_section,
+            loaded,
+            machine,
+            sel,
+            shortened,
+            out,
+            problems,
+            default=[],
+        )
         if shortened and not full.empty:
-            lines += [f"> **SHORTENED PROTOCOL ONLY on {machine}** (steps {sorted(set(sel['steps']))}, "
-                      f"warmup {sorted(set(sel['warmup']))}): not comparable with the thesis or with the "
-                      "full-protocol machines; `make bench` there gives the full protocol.", ""]
+            lines += [
+                f"> **SHORTENED PROTOCOL ONLY on {machine}** (steps {sorted(set(sel['steps']))}, "
+                f"warmup {sorted(set(sel['warmup']))}): not comparable with the thesis or with the "
+                "full-protocol machines; `make bench` there gives the full protocol.",
+                "",
+            ]
 
-    hw = _guard(problems, "the hardware table", tables.hardware, frame, loaded.machines,
-                default=pd.DataFrame())
+    hw = _guard(problems, "the hardware table", tables.hardware, frame, loaded.machines, default=pd.DataFrame())
     lines += ["## Hardware and software, as recorded", "", _md(hw), ""]
-    commits = _guard(problems, "the across-commits table", tables.across_commits, tables.quiet(frame),
-                     default=pd.DataFrame())
+    commits = _guard(
+        problems, "the across-commits table", tables.across_commits, tables.quiet(frame), default=pd.DataFrame()
+    )
     lines += ["## Across commits (full protocol only)", ""]
     if commits.empty or commits["commit8"].nunique() < 2:
-        lines += ["Only one commit has full-protocol results so far; the history grows with each `make bench`."
-                  if not commits.empty else "No full-protocol results yet: run `make bench`.", ""]
+        lines += [
+            "Only one commit has full-protocol results so far; the history grows with each `make bench`."
+            if not commits.empty
+            else "No full-protocol results yet: run `make bench`.",
+            "",
+        ]
     if not commits.empty:
         commits.to_csv(out / "across_commits.csv")
-        f = _guard(problems, "fig_commits", plots.commits, commits,
-                   "Mean time per step at 75,000 and 1,000 particles per commit", out / "fig_commits.png")
+        f = _guard(
+            problems,
+            "fig_commits",
+            plots.commits,
+            commits,
+            "Mean time per step at 75,000 and 1,000 particles per commit",
+            out / "fig_commits.png",
+        )
         lines += [_md(commits.assign(date=commits["date"].dt.strftime("%Y-%m-%d %H:%M"))), ""]
         lines += [f"![commits]({f.name})", ""] if f is not None else []
     lines += ["## Across machines", ""]
     if full.empty or full["machine"].nunique() < 2:
-        lines += ["Results from one machine only. Reviewers: run `make report` on your hardware and send us "
-                  "`.asv/results/<machine>/`; with several machines here this section compares them.", ""]
+        lines += [
+            "Results from one machine only. Reviewers: run `make report` on your hardware and send us "
+            "`.asv/results/<machine>/`; with several machines here this section compares them.",
+            "",
+        ]
     else:
-        am = _guard(problems, "the across-machines table", tables.across_machines, tables.latest(full),
-                    default=pd.DataFrame())
+        am = _guard(
+            problems, "the across-machines table", tables.across_machines, tables.latest(full), default=pd.DataFrame()
+        )
         if not am.empty:
             am.to_csv(out / "across_machines.csv")
         lines += [_md(am), ""]
     study, bad = peers.load_study(peer_dir) if peer_dir is not None else (pd.DataFrame(), [])
     problems.extend(bad)
     lines += accuracy_section(Path(sweeps) if sweeps is not None else None, out, problems, study)
-    lines += _guard(problems, "the peers section", peers_section, results,
-                    Path(sweeps) if sweeps is not None else None, study, out, problems, default=[])
+    lines += _guard(
+        problems,
+        "the peers section",
+        peers_section,
+        results,
+        Path(sweeps) if sweeps is not None else None,
+        study,
+        out,
+        problems,
+        default=[],
+    )
     lines += ["## Problems found in the results", ""]
     lines += [f"- {p}" for p in problems] or ["- none"]
     lines += ["", "Thesis figures: " + published.citation("thesis_tables.csv"), ""]
@@ -536,10 +768,15 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="analysis.report", description=__doc__.splitlines()[0])
     p.add_argument("--results", default=".asv/results", type=Path)
     p.add_argument("--out", default="reports", type=Path)
-    p.add_argument("--sweeps", default="results/sweeps", type=Path,
-                   help="accuracy/stability sweep records (python -m sph_core.sweep)")
-    p.add_argument("--peers", default="results/peers", type=Path,
-                   help="peer study records (python -m sph_core.peers.study)")
+    p.add_argument(
+        "--sweeps",
+        default="results/sweeps",
+        type=Path,
+        help="accuracy/stability sweep records (python -m sph_core.sweep)",
+    )
+    p.add_argument(
+        "--peers", default="results/peers", type=Path, help="peer study records (python -m sph_core.peers.study)"
+    )
     args = p.parse_args(argv)
     try:
         with safeio.sigterm_raises():
@@ -548,8 +785,7 @@ def main(argv=None) -> int:
         print(f"analysis.report: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"analysis.report: {safeio.describe(exc, exc.filename or args.out)}; {_kept(args.out)}",
-              file=sys.stderr)
+        print(f"analysis.report: {safeio.describe(exc, exc.filename or args.out)}; {_kept(args.out)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"analysis.report: interrupted; {_kept(args.out)}", file=sys.stderr)

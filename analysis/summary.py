@@ -11,6 +11,7 @@ verdict of each validation scene's default model, the peers line and what is mis
 every line links to the section with the detail.  :func:`summary` is a function of the
 loaded frames; the one outside input, the git check, is passed in (``changes``).
 """
+
 from __future__ import annotations
 
 import re
@@ -30,10 +31,12 @@ PROBLEMS_HEADING = "Problems found in the results"
 PEERS_HEADING = "Peers on the same scene and machine"
 PEER_WORDS = {"splishsplash-wcsph": "SPlisHSPlasH WCSPH", "splishsplash-dfsph": "SPlisHSPlasH DFSPH"}
 # short names of the tolerance metrics (analysis.accuracy.TOLERANCES)
-METRIC_WORDS = {"particle_error": "per-particle pressure error",
-                "profile_error": "pressure profile error",
-                "front_shifted_rms": "front RMS against the experiment",
-                "rho_dev_mean": "mean density deviation"}
+METRIC_WORDS = {
+    "particle_error": "per-particle pressure error",
+    "profile_error": "pressure profile error",
+    "front_shifted_rms": "front RMS against the experiment",
+    "rho_dev_mean": "mean density deviation",
+}
 
 
 def slug(heading: str) -> str:
@@ -58,12 +61,17 @@ def code_changes(commit: str, repo=None, paths=TIMED_CODE) -> tuple[str | None, 
     ("", None) where it does not, (None, why) where git or the commit is not available."""
     repo = Path(repo) if repo is not None else REPO
     try:
-        known = subprocess.run(["git", "-C", str(repo), "rev-parse", "--verify", "--quiet",
-                                f"{commit}^{{commit}}"], capture_output=True, text=True, timeout=30)
+        known = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "--verify", "--quiet", f"{commit}^{{commit}}"],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
         if known.returncode != 0:
             return None, f"commit {commit[:8]} is not in the history of {repo}"
-        diff = subprocess.run(["git", "-C", str(repo), "diff", "--stat", commit, "--", *paths],
-                              capture_output=True, text=True, timeout=60)
+        diff = subprocess.run(
+            ["git", "-C", str(repo), "diff", "--stat", commit, "--", *paths], capture_output=True, text=True, timeout=60
+        )
     except FileNotFoundError:
         return None, "git is not available"
     except (OSError, subprocess.SubprocessError) as exc:
@@ -123,15 +131,19 @@ def _on_cpu_words(rows: pd.DataFrame) -> str:
     if archs and all(a.startswith(("taichi/x64", "taichi/arm64")) for a in archs):
         what = "Taichi's CPU backend"
     elif archs and all("software" in a or "not recorded" in a for a in archs):
-        what = "a software Vulkan device (the CPU)" if all("software" in a for a in archs) else \
-            "a Vulkan device that was not recorded (not counted as a GPU)"
+        what = (
+            "a software Vulkan device (the CPU)"
+            if all("software" in a for a in archs)
+            else "a Vulkan device that was not recorded (not counted as a GPU)"
+        )
     else:
         what = "the CPU"
     return f"{what} ({', '.join(f'`{a}`' for a in archs) or 'arch not recorded'})"
 
 
-def _machine_lines(machine: str, sel: pd.DataFrame, hw: dict, shortened: bool, n: int,
-                   pub: dict, changes: Callable) -> tuple[list[str], bool]:
+def _machine_lines(
+    machine: str, sel: pd.DataFrame, hw: dict, shortened: bool, n: int, pub: dict, changes: Callable
+) -> tuple[list[str], bool]:
     """The summary lines of one machine, and whether a GPU ran there at N."""
     commit = str(sel["commit"].iloc[0])
     date = sel["date"].max()
@@ -139,22 +151,30 @@ def _machine_lines(machine: str, sel: pd.DataFrame, hw: dict, shortened: bool, n
     cpu = hw.get("cpu_model") or hw.get("cpu") or "CPU not recorded"
     cores = f", {hw['num_cpu']} cores" if hw.get("num_cpu") else ""
     status = sorted(set(sel["load_status"])) if "load_status" in sel else ["load not recorded"]
-    load = "load not recorded (older code)" if status == ["load not recorded"] else \
-        "quiet" if status == ["quiet"] else "load: " + ", ".join(status)
+    load = (
+        "load not recorded (older code)"
+        if status == ["load not recorded"]
+        else "quiet"
+        if status == ["quiet"]
+        else "load: " + ", ".join(status)
+    )
     steps = "/".join(str(int(x)) for x in sorted(set(sel["steps"].dropna())))
-    run = (f"newest run: commit `{commit[:8]}`{when}, **shortened protocol only** ({steps} steps): not "
-           f"comparable with the thesis (`{REFRESH}` there gives the full protocol)" if shortened else
-           f"newest full-protocol run: commit `{commit[:8]}`{when}")
-    lines = [f"- **{machine}** ({cpu}{cores}): {run}; {load} "
-             f"({link('its section', machine_title(machine, commit))})."]
+    run = (
+        f"newest run: commit `{commit[:8]}`{when}, **shortened protocol only** ({steps} steps): not "
+        f"comparable with the thesis (`{REFRESH}` there gives the full protocol)"
+        if shortened
+        else f"newest full-protocol run: commit `{commit[:8]}`{when}"
+    )
+    lines = [f"- **{machine}** ({cpu}{cores}): {run}; {load} ({link('its section', machine_title(machine, commit))})."]
     stat, why = changes(commit)
     paths = ", ".join(f"`{p}/`" for p in TIMED_CODE)
     if why is not None:
-        lines.append(f"  - Whether the timed code ({paths}) changed since `{commit[:8]}` could not be "
-                     f"checked: {why}.")
+        lines.append(f"  - Whether the timed code ({paths}) changed since `{commit[:8]}` could not be checked: {why}.")
     elif stat:
-        lines.append(f"  - **The timed code changed since `{commit[:8]}`** ({paths}: {stat}): these "
-                     f"figures are of older code; `{REFRESH}` refreshes them.")
+        lines.append(
+            f"  - **The timed code changed since `{commit[:8]}`** ({paths}: {stat}): these "
+            f"figures are of older code; `{REFRESH}` refreshes them."
+        )
     g = sel[sel["n"] == n]
     if g.empty:
         lines.append(f"  - Not measured at N = {n:,} (largest N here: {int(sel['n'].max()):,}).")
@@ -162,39 +182,53 @@ def _machine_lines(machine: str, sel: pd.DataFrame, hw: dict, shortened: bool, n
     thesis, hr = pub.get("moraitou2026"), pub.get("hrytsyshyn2023")
 
     def beside(ms, i):
-        out = [f"{_times(ms, ref[i])} than {name} ({_pub(ref[i])} ms)"
-               for name, ref in (("the thesis", thesis), ("Hrytsyshyn et al.", hr)) if ref]
+        out = [
+            f"{_times(ms, ref[i])} than {name} ({_pub(ref[i])} ms)"
+            for name, ref in (("the thesis", thesis), ("Hrytsyshyn et al.", hr))
+            if ref
+        ]
         return "; ".join(out)
 
     cpu_rows, gpu, oncpu = g[g["kind"] == "cpu"], tables.gpu_rows(g), tables.gpu_code_on_cpu_rows(g)
     c = cpu_rows.loc[cpu_rows["mean_ms"].idxmin()] if len(cpu_rows) else None
     if c is not None:
-        lines.append(f"  - Fastest CPU: {c['driver']}{_config(c)}, {_ms(c['mean_ms'])} ms per step: "
-                     f"{beside(c['mean_ms'], 0)}.")
+        lines.append(
+            f"  - Fastest CPU: {c['driver']}{_config(c)}, {_ms(c['mean_ms'])} ms per step: {beside(c['mean_ms'], 0)}."
+        )
     else:
         lines.append(f"  - No CPU driver ran at N = {n:,}.")
     q = gpu.loc[gpu["mean_ms"].idxmin()] if len(gpu) else None
     if q is not None:
         device = f", device {q['device']}" if isinstance(q.get("device"), str) and q["device"] else ""
-        lines.append(f"  - Fastest GPU: {q['driver']} on `{q['arch']}`{device}, {_ms(q['mean_ms'])} ms "
-                     f"per step: {beside(q['mean_ms'], 1)}.")
+        lines.append(
+            f"  - Fastest GPU: {q['driver']} on `{q['arch']}`{device}, {_ms(q['mean_ms'])} ms "
+            f"per step: {beside(q['mean_ms'], 1)}."
+        )
     elif len(oncpu):
         o = oncpu.loc[oncpu["mean_ms"].idxmin()]
-        lines.append(f"  - **No GPU ran here.** The GPU drivers ran on {_on_cpu_words(oncpu)}: "
-                     f"{o['driver']} {_ms(o['mean_ms'])} ms per step is a CPU timing of the GPU code, "
-                     "not a GPU result.")
+        lines.append(
+            f"  - **No GPU ran here.** The GPU drivers ran on {_on_cpu_words(oncpu)}: "
+            f"{o['driver']} {_ms(o['mean_ms'])} ms per step is a CPU timing of the GPU code, "
+            "not a GPU result."
+        )
     else:
         lines.append("  - **No GPU ran here** (no GPU driver ran).")
-    refs = ", ".join(f"{name} {_pub(cpu_ms / gpu_ms)}x" for name, ref in
-                     (("the thesis", thesis), ("Hrytsyshyn et al.", hr)) if ref
-                     for cpu_ms, gpu_ms in [ref])
+    refs = ", ".join(
+        f"{name} {_pub(cpu_ms / gpu_ms)}x"
+        for name, ref in (("the thesis", thesis), ("Hrytsyshyn et al.", hr))
+        if ref
+        for cpu_ms, gpu_ms in [ref]
+    )
     if c is not None and q is not None:
         pair = f"{c['mean_ms'] / q['mean_ms']:.3g}x ({c['driver']} / {q['driver']})"
         serial = cpu_rows[cpu_rows["driver"] == "numba-serial"]
         hostsort = gpu[gpu["driver"] == "taichi-hostsort"]
-        faithful = (f"; thesis-faithful numba-serial / taichi-hostsort "
-                    f"{serial['mean_ms'].min() / hostsort['mean_ms'].min():.3g}x"
-                    if len(serial) and len(hostsort) else "")
+        faithful = (
+            f"; thesis-faithful numba-serial / taichi-hostsort "
+            f"{serial['mean_ms'].min() / hostsort['mean_ms'].min():.3g}x"
+            if len(serial) and len(hostsort)
+            else ""
+        )
         lines.append(f"  - Speedup, fastest CPU / fastest GPU: {pair}{faithful}; beside {refs}.")
     else:
         lines.append(f"  - Speedup: none, as no GPU ran (beside {refs}).")
@@ -228,29 +262,38 @@ def accuracy_lines(sweeps: pd.DataFrame) -> list[str]:
             met = [f"{v:,}" for v, x in values if x <= tol]
             missed = [f"{v:,} ({x:.3g})" for v, x in values if not x <= tol]
             words = f"{METRIC_WORDS.get(key, key)} <= {tol:g}: " + "; ".join(
-                w for w in (f"met at N = {', '.join(met)}" if met else "",
-                            f"missed at N = {', '.join(missed)}" if missed else "") if w)
+                w
+                for w in (
+                    f"met at N = {', '.join(met)}" if met else "",
+                    f"missed at N = {', '.join(missed)}" if missed else "",
+                )
+                if w
+            )
             verdicts.append(words)
         failed = runs[runs["status"] != "ok"]
         if len(failed):
-            verdicts.append("failed (" + ", ".join(f"{r['status']}" for _, r in failed.iterrows())
-                            + f") at N = {', '.join(f'{int(v):,}' for v in failed['n'].dropna())}")
+            verdicts.append(
+                "failed ("
+                + ", ".join(f"{r['status']}" for _, r in failed.iterrows())
+                + f") at N = {', '.join(f'{int(v):,}' for v in failed['n'].dropna())}"
+            )
         cost = ""
         if len(ok):  # the cheapest run that meets every tolerance of the scene, else the cheapest
             tols = [(key, tol) for s, key, tol, _ in accuracy.TOLERANCES if s == scene]
             good = ok[[all(accuracy.metric_value(r, k) <= t for k, t in tols) for _, r in ok.iterrows()]]
             cheap = (good if len(good) else ok).sort_values("cost_ms_per_sim_s").iloc[0]
-            cost = (f"; cost {cheap['cost_ms_per_sim_s']:.3g} ms of wall time per simulated second "
-                    f"at N = {int(cheap['n']):,}"
-                    + (" (its cheapest run meeting every tolerance)" if len(good) else ""))
+            cost = (
+                f"; cost {cheap['cost_ms_per_sim_s']:.3g} ms of wall time per simulated second "
+                f"at N = {int(cheap['n']):,}" + (" (its cheapest run meeting every tolerance)" if len(good) else "")
+            )
         model = _model_words(runs.iloc[0])
-        out.append(f"  - {scene} (default model: {model}): {'; '.join(verdicts) or 'no finished run'}"
-                   f"{cost}.")
+        out.append(f"  - {scene} (default model: {model}): {'; '.join(verdicts) or 'no finished run'}{cost}.")
     if not out:
         return []
-    return ([f"- Accuracy, each validation scene in its default model ({link('convergence', 'Convergence')}, "
-             f"{link('every tolerance', 'The cheapest configuration that meets each tolerance')}):"]
-            + out)
+    return [
+        f"- Accuracy, each validation scene in its default model ({link('convergence', 'Convergence')}, "
+        f"{link('every tolerance', 'The cheapest configuration that meets each tolerance')}):"
+    ] + out
 
 
 def peers_line(bench: pd.DataFrame, n: int = N_HEADLINE) -> list[str]:
@@ -270,18 +313,26 @@ def peers_line(bench: pd.DataFrame, n: int = N_HEADLINE) -> list[str]:
             continue
         at = n if n in common else common[-1]
         o = ours[ours["N"] == at].iloc[0]
-        them = ", ".join(f"{PEER_WORDS.get(r['code'], r['code'])} {_ms(r['ms per step'])} ms "
-                         f"({r['time / ours']:.3g}x ours)" for _, r in
-                         theirs[theirs["N"] == at].sort_values("code", ascending=False).iterrows())
-        out.append(f"- Peers ({link('detail', PEERS_HEADING)}): on {machine} at N = {at:,} (the thesis cube at "
-                   f"h = 2 spacings, ~{o['neighbours']:.0f} neighbours), ours (numba-parallel, linear hash) "
-                   f"{_ms(o['ms per step'])} ms per step; {them}.")
+        them = ", ".join(
+            f"{PEER_WORDS.get(r['code'], r['code'])} {_ms(r['ms per step'])} ms ({r['time / ours']:.3g}x ours)"
+            for _, r in theirs[theirs["N"] == at].sort_values("code", ascending=False).iterrows()
+        )
+        out.append(
+            f"- Peers ({link('detail', PEERS_HEADING)}): on {machine} at N = {at:,} (the thesis cube at "
+            f"h = 2 spacings, ~{o['neighbours']:.0f} neighbours), ours (numba-parallel, linear hash) "
+            f"{_ms(o['ms per step'])} ms per step; {them}."
+        )
     return out
 
 
-def summary(frame: pd.DataFrame, machines: dict | None = None, sweeps: pd.DataFrame | None = None,
-            peers_bench: pd.DataFrame | None = None, changes: Callable | None = None,
-            n: int = N_HEADLINE) -> list[str]:
+def summary(
+    frame: pd.DataFrame,
+    machines: dict | None = None,
+    sweeps: pd.DataFrame | None = None,
+    peers_bench: pd.DataFrame | None = None,
+    changes: Callable | None = None,
+    n: int = N_HEADLINE,
+) -> list[str]:
     """The summary's markdown lines (a heading, then at most ~30 lines, no table).
 
     ``frame``: :func:`analysis.load.load_results`' frame; ``machines``: its machine records;
@@ -293,23 +344,32 @@ def summary(frame: pd.DataFrame, machines: dict | None = None, sweeps: pd.DataFr
     machines = machines or {}
     pub = _published(n)
     thesis, hr = pub.get("moraitou2026"), pub.get("hrytsyshyn2023")
-    refs = "; ".join(f"{name}: CPU {_pub(c)} ms, GPU {_pub(g)} ms, {_pub(c / g)}x" for name, ref in
-                     (("the thesis (Moraitou 2026)", thesis), ("Hrytsyshyn et al. 2023", hr)) if ref
-                     for c, g in [ref])
-    lines = ["## Summary", "",
-             f"The thesis's question, per machine at N = {n:,}: mean ms per step over steps 51-500 of the "
-             f"protocol, from the runs the tables below show. Published figures: {refs or 'none at this N'}.", ""]
+    refs = "; ".join(
+        f"{name}: CPU {_pub(c)} ms, GPU {_pub(g)} ms, {_pub(c / g)}x"
+        for name, ref in (("the thesis (Moraitou 2026)", thesis), ("Hrytsyshyn et al. 2023", hr))
+        if ref
+        for c, g in [ref]
+    )
+    lines = [
+        "## Summary",
+        "",
+        f"The thesis's question, per machine at N = {n:,}: mean ms per step over steps 51-500 of the "
+        f"protocol, from the runs the tables below show. Published figures: {refs or 'none at this N'}.",
+        "",
+    ]
     chosen, short = tables.headline(frame) if not frame.empty else (frame, [])
     missing, any_gpu, no_best = [], False, []
-    for machine, sel in (chosen.groupby("machine") if not chosen.empty else []):
+    for machine, sel in chosen.groupby("machine") if not chosen.empty else []:
         ml, gpu = _machine_lines(machine, sel, machines.get(machine, {}), machine in short, n, pub, changes)
         lines += ml
         any_gpu |= gpu
         if not (sel["config"] == "best").any():
             no_best.append(machine)
     if no_best:
-        missing.append(f"the best configuration (`BestConfig`, linear hash) has no result in the runs of "
-                       f"{', '.join(no_best)}, so the fastest CPU figure there is not the best configuration's")
+        missing.append(
+            f"the best configuration (`BestConfig`, linear hash) has no result in the runs of "
+            f"{', '.join(no_best)}, so the fastest CPU figure there is not the best configuration's"
+        )
     shown = set(chosen["machine"]) if not chosen.empty else set()
     for machine in sorted(set(machines) - shown):
         missing.append(f"{machine}: no run to report (none finished, or every run was taken under load)")
@@ -318,8 +378,7 @@ def summary(frame: pd.DataFrame, machines: dict | None = None, sweeps: pd.DataFr
     if not frame.empty and "load_status" in frame:
         loaded = frame[frame["status"].eq("ok") & frame["load_status"].eq("loaded")]
         if len(loaded):
-            missing.append(f"{len(loaded)} run(s) taken under load are kept out of the tables and this "
-                           "summary")
+            missing.append(f"{len(loaded)} run(s) taken under load are kept out of the tables and this summary")
     acc = accuracy_lines(sweeps)
     lines += acc or ["- Accuracy: no sweep records of the validation scenes' default models (`make sweep`)."]
     lines += peers_line(peers_bench, n) or ["- Peers: no Peers benchmark results (`make bench-peers`)."]

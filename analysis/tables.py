@@ -1,4 +1,5 @@
 """Every table of the report: small pure functions of the tidy frame."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -117,8 +118,7 @@ def speedup(sel: pd.DataFrame) -> pd.DataFrame:
             row["best pair"] = f"{c['driver']} / {label(q['driver'], q['arch'])}"
         if len(serial):
             for _, r in oncpu[oncpu["driver"] == "taichi-hostsort"].iterrows():
-                row[f"numba-serial / {label(r['driver'], r['arch'])}"] = (
-                    serial["mean_ms"].iloc[0] / r["mean_ms"])
+                row[f"numba-serial / {label(r['driver'], r['arch'])}"] = serial["mean_ms"].iloc[0] / r["mean_ms"]
         rows.append(row)
     return pd.DataFrame(rows).set_index("particles") if rows else pd.DataFrame()
 
@@ -141,23 +141,40 @@ def comparison(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
     if len(hostsort):
         h = hostsort.loc[hostsort["mean_ms"].idxmin()]
         ours["ours, faithful (numba-serial vs taichi-hostsort)"] = (
-            ms("numba-serial"), float(h["mean_ms"]), h["arch"], "numba-serial",
-            label(h["driver"], h["arch"]))
+            ms("numba-serial"),
+            float(h["mean_ms"]),
+            h["arch"],
+            "numba-serial",
+            label(h["driver"], h["arch"]),
+        )
     if len(gpu):
         q = gpu.loc[gpu["mean_ms"].idxmin()]
         c = cpu.loc[cpu["mean_ms"].idxmin()] if len(cpu) else None
         ours["ours, best (fastest CPU vs fastest GPU driver, each in its best configuration)"] = (
-            float(c["mean_ms"]) if c is not None else np.nan, float(q["mean_ms"]), q["arch"],
-            c["driver"] if c is not None else "", label(q["driver"], q["arch"]))
+            float(c["mean_ms"]) if c is not None else np.nan,
+            float(q["mean_ms"]),
+            q["arch"],
+            c["driver"] if c is not None else "",
+            label(q["driver"], q["arch"]),
+        )
     if len(cpu):  # the fastest CPU run, in whichever configuration was fastest
         c = cpu.loc[cpu["mean_ms"].idxmin()]
         ours["ours, fastest CPU run (best measured configuration)"] = (
-            float(c["mean_ms"]), np.nan, None, c["driver"], "")
+            float(c["mean_ms"]),
+            np.nan,
+            None,
+            c["driver"],
+            "",
+        )
     # the GPU code on a CPU: its own labelled rows, not a GPU pair
     for _, r in gpu_code_on_cpu_rows(g).sort_values(["driver", "arch"]).iterrows():
         ours[f"ours, GPU code on a CPU: numba-serial vs {label(r['driver'], r['arch'])}"] = (
-            ms("numba-serial"), float(r["mean_ms"]), r["arch"], "numba-serial",
-            label(r["driver"], r["arch"]))
+            ms("numba-serial"),
+            float(r["mean_ms"]),
+            r["arch"],
+            "numba-serial",
+            label(r["driver"], r["arch"]),
+        )
     theirs = {}
     for source, sub in pub[pub["particles"] == n].groupby("source"):
         s = sub.set_index("implementation")["ms_per_step"]
@@ -165,18 +182,34 @@ def comparison(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
     rows = []
     for name, (c, q, arch, cpu_run, gpu_run) in ours.items():
         # no GPU pair in a row (the fastest CPU run alone): its GPU cells stay empty (None)
-        row = {"": name, "CPU run": cpu_run, "CPU ms": c, "GPU run": gpu_run or None, "GPU ms": q,
-               "GPU arch": arch, "speedup": c / q}
+        row = {
+            "": name,
+            "CPU run": cpu_run,
+            "CPU ms": c,
+            "GPU run": gpu_run or None,
+            "GPU ms": q,
+            "GPU arch": arch,
+            "speedup": c / q,
+        }
         for source, (tc, tg) in theirs.items():
             row[f"CPU / {source}"] = c / tc
             row[f"GPU / {source}"] = q / tg
         rows.append(row)
     for source, (tc, tg) in theirs.items():  # the references the ratios divide by
         hr = source.startswith("hrytsyshyn")
-        rows.append({"": source, "CPU run": "undocumented" if hr else "single-threaded C#",
-                     "CPU ms": tc, "GPU run": "compute shaders, hardware undocumented" if hr else
-                     "HLSL compute shaders, Intel UHD (integrated), CPU-side sort", "GPU ms": tg,
-                     "GPU arch": "undocumented" if hr else "Intel UHD (integrated)", "speedup": tc / tg})
+        rows.append(
+            {
+                "": source,
+                "CPU run": "undocumented" if hr else "single-threaded C#",
+                "CPU ms": tc,
+                "GPU run": "compute shaders, hardware undocumented"
+                if hr
+                else "HLSL compute shaders, Intel UHD (integrated), CPU-side sort",
+                "GPU ms": tg,
+                "GPU arch": "undocumented" if hr else "Intel UHD (integrated)",
+                "speedup": tc / tg,
+            }
+        )
     return pd.DataFrame(rows).set_index("")
 
 
@@ -185,19 +218,35 @@ def statistics(sel: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
     rows = []
     for _, r in sel.sort_values(["machine", "driver", "n"]).iterrows():
         s = r["samples_ms"]
-        ci = stats.bootstrap((s,), np.mean, n_resamples=999, confidence_level=0.95,
-                             random_state=np.random.default_rng(seed)).confidence_interval
-        rows.append({
-            "machine": r["machine"], "commit": r["commit"][:8], "driver": label(r["driver"], r["arch"]),
-            "precision": r["precision"], "hash": r["hash"], "particles": r["n"],
-            "steps": r["steps"], "warmup": r["warmup"], "mean ms": r["mean_ms"],
-            "mean 95% CI low": ci.low, "mean 95% CI high": ci.high, "median ms": r["median_ms"],
-            "std ms": r["std_ms"], "min ms": r["min_ms"], "max ms": r["max_ms"],
-            "grid ms": r["stage_grid_ms"], "density ms": r["stage_density_ms"],
-            "forces ms": r["stage_forces_ms"], "integrate ms": r["stage_integrate_ms"],
-            "neighbours": r["neighbours_mean"], "max |rho/rho0-1|": r["rho_max_deviation"],
-            "NaN": r["nan_count"],
-        })
+        ci = stats.bootstrap(
+            (s,), np.mean, n_resamples=999, confidence_level=0.95, random_state=np.random.default_rng(seed)
+        ).confidence_interval
+        rows.append(
+            {
+                "machine": r["machine"],
+                "commit": r["commit"][:8],
+                "driver": label(r["driver"], r["arch"]),
+                "precision": r["precision"],
+                "hash": r["hash"],
+                "particles": r["n"],
+                "steps": r["steps"],
+                "warmup": r["warmup"],
+                "mean ms": r["mean_ms"],
+                "mean 95% CI low": ci.low,
+                "mean 95% CI high": ci.high,
+                "median ms": r["median_ms"],
+                "std ms": r["std_ms"],
+                "min ms": r["min_ms"],
+                "max ms": r["max_ms"],
+                "grid ms": r["stage_grid_ms"],
+                "density ms": r["stage_density_ms"],
+                "forces ms": r["stage_forces_ms"],
+                "integrate ms": r["stage_integrate_ms"],
+                "neighbours": r["neighbours_mean"],
+                "max |rho/rho0-1|": r["rho_max_deviation"],
+                "NaN": r["nan_count"],
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -210,9 +259,15 @@ def scaling(sel: pd.DataFrame, n_min: int = 10000) -> pd.DataFrame:
         x, y = g["n"].to_numpy(float), g["mean_ms"].to_numpy(float)
         (loga, b), cov = optimize.curve_fit(lambda lx, la, b: la + b * lx, np.log(x), np.log(y))
         per_particle = y / x * 1e6
-        rows.append({"driver": label(driver, arch), "exponent b": b, "b std": float(np.sqrt(cov[1, 1])),
-                     f"ns/particle/step at {int(x.min())}": per_particle[np.argmin(x)],
-                     f"ns/particle/step at {int(x.max())}": per_particle[np.argmax(x)]})
+        rows.append(
+            {
+                "driver": label(driver, arch),
+                "exponent b": b,
+                "b std": float(np.sqrt(cov[1, 1])),
+                f"ns/particle/step at {int(x.min())}": per_particle[np.argmin(x)],
+                f"ns/particle/step at {int(x.max())}": per_particle[np.argmax(x)],
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -220,19 +275,32 @@ def hardware(frame: pd.DataFrame, machines: dict) -> pd.DataFrame:
     """Hardware and software of every machine in the results, as recorded."""
     rows = []
     for name, m in sorted(machines.items()):
-        hw = next((h for h in frame[frame["machine"] == name]["hardware"] if isinstance(h, dict)), {}) \
-            if not frame.empty else {}
+        hw = (
+            next((h for h in frame[frame["machine"] == name]["hardware"] if isinstance(h, dict)), {})
+            if not frame.empty
+            else {}
+        )
         pk = hw.get("packages", {})
-        rows.append({
-            "machine": name, "cpu": m.get("cpu_model") or m.get("cpu"), "cores": m.get("num_cpu"),
-            "ram GiB": round(int(m["ram"]) / 2**30, 1) if str(m.get("ram", "")).isdigit() else m.get("ram"),
-            "os": m.get("os"), "gpu": m.get("gpu"), "gpu memory": m.get("gpu_memory"),
-            "gpu driver": m.get("gpu_driver"), "taichi arch": m.get("taichi_arch"),
-            "vulkan devices": m.get("vulkan_devices", "not recorded"),
-            "numba threading": m.get("numba_threading_layer"), "numba threads": m.get("numba_threads"),
-            "python": hw.get("python"), "numba": pk.get("numba"), "taichi": pk.get("taichi"),
-            "numpy": pk.get("numpy"),
-        })
+        rows.append(
+            {
+                "machine": name,
+                "cpu": m.get("cpu_model") or m.get("cpu"),
+                "cores": m.get("num_cpu"),
+                "ram GiB": round(int(m["ram"]) / 2**30, 1) if str(m.get("ram", "")).isdigit() else m.get("ram"),
+                "os": m.get("os"),
+                "gpu": m.get("gpu"),
+                "gpu memory": m.get("gpu_memory"),
+                "gpu driver": m.get("gpu_driver"),
+                "taichi arch": m.get("taichi_arch"),
+                "vulkan devices": m.get("vulkan_devices", "not recorded"),
+                "numba threading": m.get("numba_threading_layer"),
+                "numba threads": m.get("numba_threads"),
+                "python": hw.get("python"),
+                "numba": pk.get("numba"),
+                "taichi": pk.get("taichi"),
+                "numpy": pk.get("numpy"),
+            }
+        )
     return pd.DataFrame(rows).set_index("machine") if rows else pd.DataFrame()
 
 
@@ -242,10 +310,14 @@ def across_commits(frame: pd.DataFrame, ns=(75000, 1000)) -> pd.DataFrame:
     sel = sel[sel["n"].isin(ns)]
     if sel.empty:
         return pd.DataFrame()
-    out = sel.assign(commit8=sel["commit"].str[:8],
-                     driver_arch=[label(d, a) for d, a in zip(sel["driver"], sel["arch"])])
-    return out[["machine", "date", "commit8", "driver_arch", "n", "mean_ms", "median_ms"]] \
-        .sort_values(["machine", "n", "driver_arch", "date"]).reset_index(drop=True)
+    out = sel.assign(
+        commit8=sel["commit"].str[:8], driver_arch=[label(d, a) for d, a in zip(sel["driver"], sel["arch"])]
+    )
+    return (
+        out[["machine", "date", "commit8", "driver_arch", "n", "mean_ms", "median_ms"]]
+        .sort_values(["machine", "n", "driver_arch", "date"])
+        .reset_index(drop=True)
+    )
 
 
 def across_machines(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
@@ -253,5 +325,6 @@ def across_machines(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
     g = sel[sel["n"] == n]
     if g.empty:
         return pd.DataFrame()
-    return (g.assign(driver_arch=[label(d, a) for d, a in zip(g["driver"], g["arch"])])
-             .pivot_table(index="driver_arch", columns="machine", values="mean_ms"))
+    return g.assign(driver_arch=[label(d, a) for d, a in zip(g["driver"], g["arch"])]).pivot_table(
+        index="driver_arch", columns="machine", values="mean_ms"
+    )

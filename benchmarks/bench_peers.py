@@ -9,6 +9,7 @@ own per-step timer (the mean over every step: it gives no per-step samples and h
 JIT to warm up); ours by the protocol (steps after the warm-up).  A peer that is not
 installed is skipped with its reason.
 """
+
 import os
 
 from sph_core.asvsupport import Settings, peer_codes, peer_run
@@ -30,16 +31,20 @@ class Peers:
 
     def track_ms_per_step(self, code, n):
         return self.run["ms_per_step"]  # None (failed) for a diverged run
+
     track_ms_per_step.unit = "ms"
 
     def track_neighbours_mean(self, code, n):
         return self.run["neighbours_mean"]
+
     track_neighbours_mean.unit = "neighbours"
 
     def track_threads(self, code, n):
         return self.run["threads"]
+
     track_threads.unit = "threads"
 
     def track_steps(self, code, n):
         return self.run["steps"]
+
     track_steps.unit = "steps"

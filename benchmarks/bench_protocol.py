@@ -24,6 +24,7 @@ its reason; a Taichi driver on Taichi's CPU backend runs and its record says
 from the thesis's (``sph_core.asvsupport.BEST_CONFIG``: the linear cell key), labelled
 as such in the report.
 """
+
 from sph_core.asvsupport import BEST_CONFIG, Settings, protocol_run
 
 SETTINGS = Settings.from_env()
@@ -47,50 +48,62 @@ class Protocol:
 
     def track_step_time(self, driver, n):
         return self._value({"samples": [s / 1e3 for s in self.run["samples_ms"]], "number": 1})
+
     track_step_time.unit = "seconds"
 
     def track_stage_grid_ms(self, driver, n):
         return self._value(self.run["stages_ms"].get("grid"))
+
     track_stage_grid_ms.unit = "ms"
 
     def track_stage_density_ms(self, driver, n):
         return self._value(self.run["stages_ms"].get("density"))
+
     track_stage_density_ms.unit = "ms"
 
     def track_stage_forces_ms(self, driver, n):
         return self._value(self.run["stages_ms"].get("forces"))
+
     track_stage_forces_ms.unit = "ms"
 
     def track_stage_integrate_ms(self, driver, n):
         return self._value(self.run["stages_ms"].get("integrate"))
+
     track_stage_integrate_ms.unit = "ms"
 
     def track_neighbours_mean(self, driver, n):
         return self.run["neighbours_mean"]
+
     track_neighbours_mean.unit = "neighbours"
 
     def track_rho_max_deviation(self, driver, n):
         return self.run["final"]["rho_max_deviation"]
+
     track_rho_max_deviation.unit = "max |rho/rho0 - 1|"
 
     def track_rho_mean_ratio(self, driver, n):
         return self.run["final"]["rho_mean_ratio"]
+
     track_rho_mean_ratio.unit = "mean rho/rho0"
 
     def track_nan_count(self, driver, n):
         return self.run["final"]["nan_count"]
+
     track_nan_count.unit = "values"
 
     def track_diverged(self, driver, n):
         return int(self.run["diverged"])
+
     track_diverged.unit = "1 = diverged"
 
     def track_protocol_steps(self, driver, n):
         return self.run["settings"]["steps"]
+
     track_protocol_steps.unit = "steps"
 
     def track_protocol_warmup(self, driver, n):
         return self.run["settings"]["warmup"]
+
     track_protocol_warmup.unit = "steps"
 
     def _during(self, key):
@@ -100,10 +113,12 @@ class Protocol:
 
     def track_load_others_percent(self, driver, n):
         return self._during("others")
+
     track_load_others_percent.unit = "% of the machine's CPU time, other processes, timed steps"
 
     def track_load_steal_percent(self, driver, n):
         return self._during("steal")
+
     track_load_steal_percent.unit = "% of the CPU time stolen, timed steps"
 
 

@@ -1,5 +1,6 @@
 """sphbench core: one SPH algorithm (Müller et al. 2003, as adjusted by Moraitou 2026),
 CPU drivers in Numba and GPU drivers in Taichi, all computing the same thing."""
+
 from .drivers import DRIVERS, availability, make_driver
 from .scene import Scene
 

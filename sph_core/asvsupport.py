@@ -24,6 +24,7 @@ variable                    meaning                                default
 ``SPHBENCH_RESULTS_DIR``    asv results folder                     (from asv.conf.json)
 ==========================  =====================================  =========
 """
+
 from __future__ import annotations
 
 import json
@@ -68,17 +69,19 @@ class Settings:
         except ValueError as exc:
             raise ValueError(f"SPHBENCH_STEPS/SPHBENCH_WARMUP: {exc}") from None
         if not self.n or any(not 1 <= n <= safeio.INT32_MAX for n in self.n):
-            raise ValueError(f"SPHBENCH_N: particle counts must be in [1, {safeio.INT32_MAX}], "
-                             f"got {list(self.n)}")
+            raise ValueError(f"SPHBENCH_N: particle counts must be in [1, {safeio.INT32_MAX}], got {list(self.n)}")
         if self.hash not in HASHES:
             raise ValueError(f"SPHBENCH_HASH must be one of {list(HASHES)}, got {self.hash!r}")
         if self.taichi_arch not in ARCHS:
-            raise ValueError(f"SPHBENCH_TAICHI_ARCH must be one of {list(ARCHS)}, "
-                             f"got {self.taichi_arch!r}")
+            raise ValueError(f"SPHBENCH_TAICHI_ARCH must be one of {list(ARCHS)}, got {self.taichi_arch!r}")
         taichi = any(DRIVERS[d].module.endswith("taichi_gpu") for d in self.drivers)
         try:
-            safeio.check_run(thesis_cube(max(self.n), hash=self.hash), taichi=taichi,
-                             samples=self.steps, what=f"SPHBENCH_N {max(self.n)}")
+            safeio.check_run(
+                thesis_cube(max(self.n), hash=self.hash),
+                taichi=taichi,
+                samples=self.steps,
+                what=f"SPHBENCH_N {max(self.n)}",
+            )
         except safeio.CheckFailed as exc:
             raise ValueError(str(exc)) from None
         return self
@@ -101,11 +104,14 @@ class Settings:
         unknown = [v for v in drivers if v not in DRIVERS]
         if unknown:
             raise ValueError(f"SPHBENCH_DRIVERS: unknown driver(s) {unknown}")
-        return cls(steps=ints("SPHBENCH_STEPS", (d.steps,))[0],
-                   warmup=ints("SPHBENCH_WARMUP", (d.warmup,))[0],
-                   n=ints("SPHBENCH_N", d.n), drivers=drivers or d.drivers,
-                   hash=env.get("SPHBENCH_HASH", d.hash),
-                   taichi_arch=env.get("SPHBENCH_TAICHI_ARCH", d.taichi_arch))
+        return cls(
+            steps=ints("SPHBENCH_STEPS", (d.steps,))[0],
+            warmup=ints("SPHBENCH_WARMUP", (d.warmup,))[0],
+            n=ints("SPHBENCH_N", d.n),
+            drivers=drivers or d.drivers,
+            hash=env.get("SPHBENCH_HASH", d.hash),
+            taichi_arch=env.get("SPHBENCH_TAICHI_ARCH", d.taichi_arch),
+        )
 
 
 def driver_options(name: str, settings: Settings) -> dict:
@@ -131,8 +137,7 @@ def record_path(driver: str, n: int, env=None) -> str | None:
     # where SPHBENCH_COMMIT (the --set-commit-hash value) stands in
     # (and does not pass ASV_CONF_DIR there either: SPHBENCH_RESULTS_DIR does)
     commit = env.get("ASV_COMMIT") or env.get("SPHBENCH_COMMIT")
-    results = env.get("SPHBENCH_RESULTS_DIR") or (
-        results_dir(env["ASV_CONF_DIR"]) if env.get("ASV_CONF_DIR") else None)
+    results = env.get("SPHBENCH_RESULTS_DIR") or (results_dir(env["ASV_CONF_DIR"]) if env.get("ASV_CONF_DIR") else None)
     if not results or not commit:
         return None
     machine = env.get("SPHBENCH_MACHINE") or platform.node()
@@ -212,8 +217,9 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None, best: bo
         return {"unavailable": why}
     scene = thesis_cube(n, hash=settings.hash)
     try:
-        result = run_protocol(driver, scene, steps=settings.steps, warmup=settings.warmup,
-                              options=driver_options(driver, settings))
+        result = run_protocol(
+            driver, scene, steps=settings.steps, warmup=settings.warmup, options=driver_options(driver, settings)
+        )
     except DriverUnavailable as exc:
         return {"unavailable": str(exc)}
     out = result.to_dict()
@@ -254,9 +260,12 @@ def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
         scene = thesis_cube(n, **PEER_SCENE, **BEST_CONFIG[OUR_BEST_CPU])
         result = run_protocol(OUR_BEST_CPU, scene, steps=settings.steps, warmup=settings.warmup)
         out = result.to_dict()
-        out.update(code=code, ms_per_step=None if result.diverged else out["mean_ms"],
-                   timer="sphbench protocol: mean of the steps after the warm-up",
-                   threads=result.driver_info.get("threads"))
+        out.update(
+            code=code,
+            ms_per_step=None if result.diverged else out["mean_ms"],
+            timer="sphbench protocol: mean of the steps after the warm-up",
+            threads=result.driver_info.get("threads"),
+        )
         return _store(out, path, rid, settings)
     ok, why = peer_availability(code)
     if not ok:
@@ -279,13 +288,24 @@ def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
 
     final = judged(scene, run.final)[::-1]  # (state, scene) as the detectors take them
     reason = divergence(*final)
-    out = {"code": code, "driver": code, "n": n, "ms_per_step": None if reason else run.ms_per_step,
-           "timer": "SPlisHSPlasH's own SimStep timer: mean over every step",
-           "steps": run.steps, "warmup": 0, "threads": run.threads,
-           "neighbours_mean": run.neighbours_mean(), "diverged": reason is not None,
-           "divergence": reason, "peer": run.record(), "scene": scene.to_dict(),
-           "final": metrics(*final) if reason is None else {},
-           "hardware": hardware.record(), "load": monitor.record()}
+    out = {
+        "code": code,
+        "driver": code,
+        "n": n,
+        "ms_per_step": None if reason else run.ms_per_step,
+        "timer": "SPlisHSPlasH's own SimStep timer: mean over every step",
+        "steps": run.steps,
+        "warmup": 0,
+        "threads": run.threads,
+        "neighbours_mean": run.neighbours_mean(),
+        "diverged": reason is not None,
+        "divergence": reason,
+        "peer": run.record(),
+        "scene": scene.to_dict(),
+        "final": metrics(*final) if reason is None else {},
+        "hardware": hardware.record(),
+        "load": monitor.record(),
+    }
     return _store(out, path, rid, settings)
 
 
@@ -294,7 +314,7 @@ def taichi_arch_extra(arch: str, backend: dict) -> str:
     if arch == "cpu":
         return "x64 (Taichi CPU backend, no GPU)"
     label = backend.get("label") or f"taichi/{arch}"
-    return label[len("taichi/"):] + ("" if backend.get("is_gpu") else ", not a GPU")
+    return label[len("taichi/") :] + ("" if backend.get("is_gpu") else ", not a GPU")
 
 
 def machine_extras() -> dict:
@@ -311,8 +331,13 @@ def machine_extras() -> dict:
         arch = taichi_arch_extra(used, devices.taichi_backend(used))
     except DriverUnavailable as exc:
         arch = f"unavailable ({exc})"
-    vulkan = "; ".join(f"{d['name']} [{d['type']}" + (f", {d['driver']}" if d.get("driver") else "") + "]"
-                       for d in rec["vulkan_devices"]) or "none"
+    vulkan = (
+        "; ".join(
+            f"{d['name']} [{d['type']}" + (f", {d['driver']}" if d.get("driver") else "") + "]"
+            for d in rec["vulkan_devices"]
+        )
+        or "none"
+    )
     import numba
 
     @numba.njit(parallel=True)
@@ -381,8 +406,7 @@ def suggest_name(name: str, current: dict, differ=("cpu",), taken=None) -> str:
     return next((c for c in candidates if free(c)), candidates[-1])
 
 
-def check_identity(name: str, stored: dict, current: dict, source: str = "the stored record",
-                   taken=None) -> None:
+def check_identity(name: str, stored: dict, current: dict, source: str = "the stored record", taken=None) -> None:
     """``ValueError`` (one line: both machines, what differs, a free ``MACHINE=`` name) when
     ``current`` is not the hardware ``stored`` for machine ``name`` (identities as
     :func:`sph_core.hardware.identity`: CPU model, cores, RAM within
@@ -395,7 +419,8 @@ def check_identity(name: str, stored: dict, current: dict, source: str = "the st
     raise ValueError(
         f"machine name {name!r} belongs to other hardware: {source} has {hardware.describe(stored)}; "
         f"this machine has {hardware.describe(current)} ({what}); results under one name "
-        f"must come from one machine, so nothing was registered: run again with MACHINE={suggestion}")
+        f"must come from one machine, so nothing was registered: run again with MACHINE={suggestion}"
+    )
 
 
 def _read_json(path: str):
@@ -431,12 +456,10 @@ def check_machine(name: str, results: str | None, home_file: str, current: dict 
     against every stored record of ``name`` (:func:`stored_identities`)."""
     current = hardware.current_identity() if current is None else current
     for source, stored in stored_identities(name, results, home_file):
-        check_identity(name, stored, current, source,
-                       taken=lambda n: stored_identities(n, results, home_file))
+        check_identity(name, stored, current, source, taken=lambda n: stored_identities(n, results, home_file))
 
 
-def register_machine(machine: str | None = None, asv: str | None = None,
-                     results: str | None = None) -> dict:
+def register_machine(machine: str | None = None, asv: str | None = None, results: str | None = None) -> dict:
     """``asv machine --yes`` plus :func:`machine_extras` merged into ~/.asv-machine.json,
     after :func:`check_machine` (``ValueError`` where the name belongs to other hardware;
     nothing is written then).  ``results``: the asv results folder
@@ -488,8 +511,7 @@ def main(argv=None) -> int:
         Settings.from_env().check()
         print(json.dumps(register_machine(argv[0] if argv else None), indent=2))
     except subprocess.CalledProcessError as exc:
-        print(f"sph_core.asvsupport: `{' '.join(exc.cmd)}` failed (exit {exc.returncode})",
-              file=sys.stderr)
+        print(f"sph_core.asvsupport: `{' '.join(exc.cmd)}` failed (exit {exc.returncode})", file=sys.stderr)
         return 2
     except (ValueError, OSError) as exc:
         print(f"sph_core.asvsupport: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -3,6 +3,7 @@
 Bad input gets one line on stderr and exit status 2; no traceback, and
 nothing partially written.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,6 +33,7 @@ class _Parser(argparse.ArgumentParser):
 def _number(cast, low, strict, what, high=None):
     """An argparse type: ``cast(text)``, finite, above ``low`` (``strict``) or at least
     ``low``, and at most ``high``."""
+
     def parse(text):
         try:
             value = cast(text)
@@ -40,11 +42,13 @@ def _number(cast, low, strict, what, high=None):
             raise argparse.ArgumentTypeError(f"expected {what}, got {shown!r}") from None
         if (cast is float and not math.isfinite(value)) or (value <= low if strict else value < low):
             bound = f"> {low}" if strict else f">= {low}"
-            raise argparse.ArgumentTypeError(f"must be {'a finite number ' if cast is float else ''}"
-                                             f"{bound}, got {text}")
+            raise argparse.ArgumentTypeError(
+                f"must be {'a finite number ' if cast is float else ''}{bound}, got {text}"
+            )
         if high is not None and value > high:
             raise argparse.ArgumentTypeError(f"must be <= {high}, got {text}")
         return value
+
     return parse
 
 
@@ -59,27 +63,46 @@ def _add_scene_args(p):
     from .drivers import DRIVERS
     from .scenes import SCENES
 
-    p.add_argument("--driver", required=True, choices=list(DRIVERS), metavar="NAME",
-                   help=f"one of: {', '.join(DRIVERS)}")
-    p.add_argument("--scene", default="thesis-cube", choices=list(SCENES), metavar="NAME",
-                   help=f"one of: {', '.join(SCENES)} (default thesis-cube)")
-    p.add_argument("--n", type=_count, help="particle count (default: the scene's, thesis-cube "
-                   "5000, hydrostatic 1000; dam-break: follows from --resolution)")
-    p.add_argument("--resolution", type=_number(int, 2, False, "an integer >= 2", 2**16),
-                   help="dam-break: particles across the column width (default 20)")
+    p.add_argument(
+        "--driver", required=True, choices=list(DRIVERS), metavar="NAME", help=f"one of: {', '.join(DRIVERS)}"
+    )
+    p.add_argument(
+        "--scene",
+        default="thesis-cube",
+        choices=list(SCENES),
+        metavar="NAME",
+        help=f"one of: {', '.join(SCENES)} (default thesis-cube)",
+    )
+    p.add_argument(
+        "--n",
+        type=_count,
+        help="particle count (default: the scene's, thesis-cube "
+        "5000, hydrostatic 1000; dam-break: follows from --resolution)",
+    )
+    p.add_argument(
+        "--resolution",
+        type=_number(int, 2, False, "an integer >= 2", 2**16),
+        help="dam-break: particles across the column width (default 20)",
+    )
     p.add_argument("--dt", type=_positive_float, help="time step in s (default: the scene's, 0.005)")
     p.add_argument("--seed", type=_nonneg_int, help="jitter seed (default 0)")
     p.add_argument("--precision", choices=("f32", "f64"), help="float precision (default f32)")
-    p.add_argument("--hash", choices=("prime", "linear"),
-                   help="cell key: prime (thesis, default) or linear (locality-preserving)")
-    p.add_argument("--spacing-factor", type=_positive_float,
-                   help="initial spacing / h (thesis 0.95; 0.5 gives ~30 neighbours)")
+    p.add_argument(
+        "--hash", choices=("prime", "linear"), help="cell key: prime (thesis, default) or linear (locality-preserving)"
+    )
+    p.add_argument(
+        "--spacing-factor", type=_positive_float, help="initial spacing / h (thesis 0.95; 0.5 gives ~30 neighbours)"
+    )
     p.add_argument("--k", type=_positive_float, help="EOS stiffness k in m^2/s^2 (c = sqrt(k))")
     _add_model_args(p)
-    p.add_argument("--dt-mode", choices=("fixed", "adaptive"),
-                   help="adaptive: min(dt, CFL, viscous, force bounds) per step")
-    p.add_argument("--arch", choices=("auto", "cuda", "vulkan", "metal", "cpu"),
-                   help="Taichi drivers: backend (default auto: best GPU, else Taichi's CPU)")
+    p.add_argument(
+        "--dt-mode", choices=("fixed", "adaptive"), help="adaptive: min(dt, CFL, viscous, force bounds) per step"
+    )
+    p.add_argument(
+        "--arch",
+        choices=("auto", "cuda", "vulkan", "metal", "cpu"),
+        help="Taichi drivers: backend (default auto: best GPU, else Taichi's CPU)",
+    )
 
 
 def _add_model_args(p):
@@ -87,23 +110,34 @@ def _add_model_args(p):
     from . import model
 
     for name, c in model.CONCEPTS.items():
-        p.add_argument(c.cli, choices=list(c.options), metavar="NAME", dest=name,
-                       help=f"{c.help}: {' | '.join(c.options)} (default: the scene's; "
-                       "see `sphbench models`)")
+        p.add_argument(
+            c.cli,
+            choices=list(c.options),
+            metavar="NAME",
+            dest=name,
+            help=f"{c.help}: {' | '.join(c.options)} (default: the scene's; see `sphbench models`)",
+        )
     for name, par in model.PARAMS.items():
-        p.add_argument(par.cli, type=_number(float, par.low, False, "a number"), dest=name,
-                       help=f"{par.help}, in [{par.low:g}, {par.high:g}] (default {par.default:g})")
-    p.add_argument("--preset", choices=list(model.PRESETS), metavar="NAME",
-                   help=f"a named model ({', '.join(model.PRESETS)}: Müller et al. 2003 as the "
-                   "thesis ran it); the options above override it")
+        p.add_argument(
+            par.cli,
+            type=_number(float, par.low, False, "a number"),
+            dest=name,
+            help=f"{par.help}, in [{par.low:g}, {par.high:g}] (default {par.default:g})",
+        )
+    p.add_argument(
+        "--preset",
+        choices=list(model.PRESETS),
+        metavar="NAME",
+        help=f"a named model ({', '.join(model.PRESETS)}: Müller et al. 2003 as the "
+        "thesis ran it); the options above override it",
+    )
 
 
 def _scene_from(args):
     from . import model
     from .scenes import make_scene
 
-    keys = ("dt", "seed", "precision", "hash", "k", "dt_mode", "spacing_factor",
-            *model.CONCEPTS, *model.PARAMS)
+    keys = ("dt", "seed", "precision", "hash", "k", "dt_mode", "spacing_factor", *model.CONCEPTS, *model.PARAMS)
     overrides = dict(model.PRESETS[args.preset]) if getattr(args, "preset", None) else {}
     overrides.update({k: getattr(args, k) for k in keys if getattr(args, k, None) is not None})
     if args.scene == "dam-break":
@@ -140,9 +174,13 @@ def _is_taichi(args) -> bool:
 
 def _check_fits(args, scene, frames: int = 0, samples: int = 0) -> None:
     """Index widths and a memory estimate, before any driver allocates."""
-    what = (f"--n {args.n}" if args.n is not None else
-            f"--resolution {args.resolution}" if args.resolution is not None else
-            f"{args.scene} (n={scene.n})")
+    what = (
+        f"--n {args.n}"
+        if args.n is not None
+        else f"--resolution {args.resolution}"
+        if args.resolution is not None
+        else f"{args.scene} (n={scene.n})"
+    )
     # name the option that dominates the estimate: saved frames or timing samples
     if frames * 8 * np.dtype(scene.dtype).itemsize > safeio.BYTES_PER_PARTICLE:
         what = f"--save-every {args.save_every}"
@@ -183,8 +221,11 @@ def cmd_run(args) -> int:
     _check_fits(args, scene, frames=frames)
     driver = make_driver(args.driver, scene, **_driver_options(args))
     by_time = args.t_end is not None
-    update, bar = (_progress(args.t_end, f"{args.driver} n={scene.n}", unit="s") if by_time
-                   else _progress(args.steps, f"{args.driver} n={scene.n}"))
+    update, bar = (
+        _progress(args.t_end, f"{args.driver} n={scene.n}", unit="s")
+        if by_time
+        else _progress(args.steps, f"{args.driver} n={scene.n}")
+    )
 
     def more():
         return driver.time < args.t_end * (1 - 1e-12) if by_time else driver.steps_done < args.steps
@@ -222,22 +263,27 @@ def cmd_run(args) -> int:
         print(f"sphbench: diverged at step {done}: {reason}; nothing written", file=sys.stderr)
         return EXIT_DIVERGED
     if args.save_every:  # frames: t = 0, then every K steps, the last at the final state
-        arrays = dict(t=np.array([t for t, _ in frames]),
-                      **{k: np.stack([getattr(s, k) for _, s in frames]) for k in ("x", "v", "rho", "p")})
+        arrays = dict(
+            t=np.array([t for t, _ in frames]),
+            **{k: np.stack([getattr(s, k) for _, s in frames]) for k in ("x", "v", "rho", "p")},
+        )
     else:
         arrays = dict(x=state.x, v=state.v, rho=state.rho, p=state.p, t=np.array(driver.time))
     info = driver.info()
     try:
         with safeio.atomic_file(out) as f:
-            np.savez(f, **arrays, scene=np.array(scene.to_json()),
-                     driver=np.array(json.dumps(info)), steps=np.array(done))
+            np.savez(
+                f, **arrays, scene=np.array(scene.to_json()), driver=np.array(json.dumps(info)), steps=np.array(done)
+            )
     except OSError as exc:
         kept = "; the old file is kept" if os.path.exists(out) else ""
         raise UsageError(f"{safeio.describe(exc, out)}; nothing written{kept}") from None
-    print(f"wrote {out} ({scene.n} particles, {done} steps, t = {driver.time:.4g} s"
-          + (f", {len(frames)} frames" if args.save_every else "")
-          + (f", on {info['arch']}" + ("" if info.get("is_gpu") else ", not a GPU")
-             if "arch" in info else "") + ")")
+    print(
+        f"wrote {out} ({scene.n} particles, {done} steps, t = {driver.time:.4g} s"
+        + (f", {len(frames)} frames" if args.save_every else "")
+        + (f", on {info['arch']}" + ("" if info.get("is_gpu") else ", not a GPU") if "arch" in info else "")
+        + ")"
+    )
     return 0
 
 
@@ -263,12 +309,15 @@ def cmd_bench(args) -> int:
     options = _driver_options(args)
     _check_fits(args, scene, samples=args.steps)
     monitor = loadcheck.Monitor()  # warns, does not refuse: the run goes on
-    _warn_if_loaded({"cores": monitor.load["cores"], "before": monitor.before()},
-                    "the machine is busy before the run, so its timings will be noisy")
+    _warn_if_loaded(
+        {"cores": monitor.load["cores"], "before": monitor.before()},
+        "the machine is busy before the run, so its timings will be noisy",
+    )
     update, bar = _progress(args.steps, f"bench {args.driver} n={scene.n}")
     try:
-        result = run_protocol(args.driver, scene, steps=args.steps, warmup=args.warmup,
-                              progress=update, options=options, monitor=monitor)
+        result = run_protocol(
+            args.driver, scene, steps=args.steps, warmup=args.warmup, progress=update, options=options, monitor=monitor
+        )
     finally:
         bar.close()
     d = result.to_dict()
@@ -279,18 +328,24 @@ def cmd_bench(args) -> int:
         print(json.dumps(d, indent=None if args.compact else 2))
     else:
         info = d["driver_info"]
-        print(f"driver {d['driver']} ({info.get('arch')}, {info.get('precision')}, "
-              f"hash {info.get('hash')}, threads {info.get('threads')})  n={d['n']}  "
-              f"steps {d['steps']} (first {d['warmup']} dropped)")
+        print(
+            f"driver {d['driver']} ({info.get('arch')}, {info.get('precision')}, "
+            f"hash {info.get('hash')}, threads {info.get('threads')})  n={d['n']}  "
+            f"steps {d['steps']} (first {d['warmup']} dropped)"
+        )
         if d["diverged"]:
             print(f"DIVERGED at step {d['diverged_at_step']}: {d['divergence']}")
         else:
-            print(f"ms/step  mean {d['mean_ms']:.3f}  min {d['min_ms']:.3f}  max {d['max_ms']:.3f}  "
-                  f"median {d['median_ms']:.3f}")
+            print(
+                f"ms/step  mean {d['mean_ms']:.3f}  min {d['min_ms']:.3f}  max {d['max_ms']:.3f}  "
+                f"median {d['median_ms']:.3f}"
+            )
             print("stages ms  " + "  ".join(f"{k} {v:.3f}" for k, v in d["stages_ms"].items()))
         print(f"neighbours per particle (mean) {d['neighbours_mean']:.2f}")
-        print(f"machine load: before {loadcheck.describe(d['load']['before'])}; timed steps "
-              f"{loadcheck.describe(d['load']['during'])} ({loadcheck.status(d['load'])})")
+        print(
+            f"machine load: before {loadcheck.describe(d['load']['before'])}; timed steps "
+            f"{loadcheck.describe(d['load']['during'])} ({loadcheck.status(d['load'])})"
+        )
     return EXIT_DIVERGED if d["diverged"] else 0
 
 
@@ -308,8 +363,7 @@ def cmd_drivers(args) -> int:
 
     for name in peers.PEERS:
         ok, why = peers.availability(name)
-        rows.append({"driver": name, "kind": "peer", "available": ok,
-                     "reason": why if ok else f"unavailable: {why}"})
+        rows.append({"driver": name, "kind": "peer", "available": ok, "reason": why if ok else f"unavailable: {why}"})
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
@@ -333,8 +387,7 @@ def cmd_models(args) -> int:
             for o in r["options"]:
                 print(f"    {o['name']:20s} {o['description']}")
         else:
-            print(f"{r['cli']} ({r['help']}); range [{r['range'][0]:g}, {r['range'][1]:g}]; "
-                  f"defaults: {defaults}")
+            print(f"{r['cli']} ({r['help']}); range [{r['range'][0]:g}, {r['range'][1]:g}]; defaults: {defaults}")
     return 0
 
 
@@ -354,18 +407,26 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="simulate and save the final state (.npz)")
     _add_scene_args(p)
     p.add_argument("--steps", type=_nonneg_int, help="number of steps")
-    p.add_argument("--t-end", type=_positive_float,
-                   help="simulated seconds instead of --steps (the scene's dt decides the steps)")
-    p.add_argument("--save-every", type=_positive_int,
-                   help="save a time series: every K steps (arrays t, x, v, rho, p with a time axis)")
+    p.add_argument(
+        "--t-end", type=_positive_float, help="simulated seconds instead of --steps (the scene's dt decides the steps)"
+    )
+    p.add_argument(
+        "--save-every",
+        type=_positive_int,
+        help="save a time series: every K steps (arrays t, x, v, rho, p with a time axis)",
+    )
     p.add_argument("--out", required=True, help="output file (.npz)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("bench", help="time the thesis protocol for one driver and N")
     _add_scene_args(p)
     p.add_argument("--steps", type=_positive_int, default=DEFAULT_STEPS)
-    p.add_argument("--warmup", type=_nonneg_int, default=DEFAULT_WARMUP,
-                   help="first steps dropped from the statistics (default 50)")
+    p.add_argument(
+        "--warmup",
+        type=_nonneg_int,
+        default=DEFAULT_WARMUP,
+        help="first steps dropped from the statistics (default 50)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--samples", action="store_true", help="with --json: include per-step samples")
     p.add_argument("--compact", action="store_true", help="with --json: one line")
@@ -373,12 +434,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("drivers", help="list drivers and whether they run here")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--arch", choices=("auto", "cuda", "vulkan", "metal", "cpu"), default="auto",
-                   help="for the Taichi drivers: whether they run on this backend, and on what")
+    p.add_argument(
+        "--arch",
+        choices=("auto", "cuda", "vulkan", "metal", "cpu"),
+        default="auto",
+        help="for the Taichi drivers: whether they run on this backend, and on what",
+    )
     p.set_defaults(func=cmd_drivers)
 
-    p = sub.add_parser("models", help="the model registry: every concept, its options, "
-                       "each scene's default")
+    p = sub.add_parser("models", help="the model registry: every concept, its options, each scene's default")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_models)
 

@@ -20,6 +20,7 @@ This module imports neither Taichi nor the drivers: the drivers and the
 hardware record depend on it, never the other way round.  Run as a script
 (``python devices.py``) it prints the device probe as JSON.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -50,25 +51,41 @@ def _load(names):
 
 
 class _AppInfo(ctypes.Structure):
-    _fields_ = [("sType", ctypes.c_uint32), ("pNext", ctypes.c_void_p),
-                ("pApplicationName", ctypes.c_char_p), ("applicationVersion", ctypes.c_uint32),
-                ("pEngineName", ctypes.c_char_p), ("engineVersion", ctypes.c_uint32),
-                ("apiVersion", ctypes.c_uint32)]
+    _fields_ = [
+        ("sType", ctypes.c_uint32),
+        ("pNext", ctypes.c_void_p),
+        ("pApplicationName", ctypes.c_char_p),
+        ("applicationVersion", ctypes.c_uint32),
+        ("pEngineName", ctypes.c_char_p),
+        ("engineVersion", ctypes.c_uint32),
+        ("apiVersion", ctypes.c_uint32),
+    ]
 
 
 class _InstanceInfo(ctypes.Structure):
-    _fields_ = [("sType", ctypes.c_uint32), ("pNext", ctypes.c_void_p), ("flags", ctypes.c_uint32),
-                ("pApplicationInfo", ctypes.POINTER(_AppInfo)),
-                ("enabledLayerCount", ctypes.c_uint32), ("ppEnabledLayerNames", ctypes.c_void_p),
-                ("enabledExtensionCount", ctypes.c_uint32),
-                ("ppEnabledExtensionNames", ctypes.c_void_p)]
+    _fields_ = [
+        ("sType", ctypes.c_uint32),
+        ("pNext", ctypes.c_void_p),
+        ("flags", ctypes.c_uint32),
+        ("pApplicationInfo", ctypes.POINTER(_AppInfo)),
+        ("enabledLayerCount", ctypes.c_uint32),
+        ("ppEnabledLayerNames", ctypes.c_void_p),
+        ("enabledExtensionCount", ctypes.c_uint32),
+        ("ppEnabledExtensionNames", ctypes.c_void_p),
+    ]
 
 
 class _PropsHead(ctypes.Structure):
     """The leading fields of VkPhysicalDeviceProperties (the rest is read into padding)."""
-    _fields_ = [("apiVersion", ctypes.c_uint32), ("driverVersion", ctypes.c_uint32),
-                ("vendorID", ctypes.c_uint32), ("deviceID", ctypes.c_uint32),
-                ("deviceType", ctypes.c_uint32), ("deviceName", ctypes.c_char * 256)]
+
+    _fields_ = [
+        ("apiVersion", ctypes.c_uint32),
+        ("driverVersion", ctypes.c_uint32),
+        ("vendorID", ctypes.c_uint32),
+        ("deviceID", ctypes.c_uint32),
+        ("deviceType", ctypes.c_uint32),
+        ("deviceName", ctypes.c_char * 256),
+    ]
 
 
 class _Props(ctypes.Structure):
@@ -77,9 +94,14 @@ class _Props(ctypes.Structure):
 
 
 class _DriverProps(ctypes.Structure):  # VkPhysicalDeviceDriverProperties (Vulkan 1.2)
-    _fields_ = [("sType", ctypes.c_uint32), ("pNext", ctypes.c_void_p), ("driverID", ctypes.c_uint32),
-                ("driverName", ctypes.c_char * 256), ("driverInfo", ctypes.c_char * 256),
-                ("conformanceVersion", ctypes.c_uint8 * 4)]
+    _fields_ = [
+        ("sType", ctypes.c_uint32),
+        ("pNext", ctypes.c_void_p),
+        ("driverID", ctypes.c_uint32),
+        ("driverName", ctypes.c_char * 256),
+        ("driverInfo", ctypes.c_char * 256),
+        ("conformanceVersion", ctypes.c_uint8 * 4),
+    ]
 
 
 class _Props2(ctypes.Structure):  # VkPhysicalDeviceProperties2
@@ -91,9 +113,12 @@ _VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO = 1
 _VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2 = 1000059001
 _VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES = 1000196000
 _VK_ERROR_INCOMPATIBLE_DRIVER = -9
-_VK_RESULTS = {-1: "VK_ERROR_OUT_OF_HOST_MEMORY", -3: "VK_ERROR_INITIALIZATION_FAILED",
-               -7: "VK_ERROR_EXTENSION_NOT_PRESENT",
-               -9: "VK_ERROR_INCOMPATIBLE_DRIVER: no Vulkan driver (ICD) found"}
+_VK_RESULTS = {
+    -1: "VK_ERROR_OUT_OF_HOST_MEMORY",
+    -3: "VK_ERROR_INITIALIZATION_FAILED",
+    -7: "VK_ERROR_EXTENSION_NOT_PRESENT",
+    -9: "VK_ERROR_INCOMPATIBLE_DRIVER: no Vulkan driver (ICD) found",
+}
 
 
 def _vk_version(v: int) -> str:
@@ -108,11 +133,13 @@ def _enumerate_vulkan() -> list[dict]:
     """Physical devices in the loader's order (the index is Taichi's TI_VISIBLE_DEVICE)."""
     vk = _load(["libvulkan.so.1", "libvulkan.so", "libvulkan.1.dylib", "vulkan-1.dll"])
     vk.vkCreateInstance.restype = ctypes.c_int32
-    vk.vkCreateInstance.argtypes = [ctypes.POINTER(_InstanceInfo), ctypes.c_void_p,
-                                    ctypes.POINTER(ctypes.c_void_p)]
+    vk.vkCreateInstance.argtypes = [ctypes.POINTER(_InstanceInfo), ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)]
     vk.vkEnumeratePhysicalDevices.restype = ctypes.c_int32
-    vk.vkEnumeratePhysicalDevices.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32),
-                                              ctypes.POINTER(ctypes.c_void_p)]
+    vk.vkEnumeratePhysicalDevices.argtypes = [
+        ctypes.c_void_p,
+        ctypes.POINTER(ctypes.c_uint32),
+        ctypes.POINTER(ctypes.c_void_p),
+    ]
     vk.vkGetPhysicalDeviceProperties.restype = None
     vk.vkGetPhysicalDeviceProperties.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Props)]
     vk.vkGetInstanceProcAddr.restype = ctypes.c_void_p
@@ -121,10 +148,10 @@ def _enumerate_vulkan() -> list[dict]:
     vk.vkDestroyInstance.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
 
     instance = ctypes.c_void_p()
-    app = _AppInfo(_VK_STRUCTURE_TYPE_APPLICATION_INFO, None, b"sphbench device probe", 1,
-                   b"sphbench", 1, _make_version(1, 2))
-    info = _InstanceInfo(_VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO, None, 0, ctypes.pointer(app),
-                         0, None, 0, None)
+    app = _AppInfo(
+        _VK_STRUCTURE_TYPE_APPLICATION_INFO, None, b"sphbench device probe", 1, b"sphbench", 1, _make_version(1, 2)
+    )
+    info = _InstanceInfo(_VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO, None, 0, ctypes.pointer(app), 0, None, 0, None)
     res = vk.vkCreateInstance(ctypes.byref(info), None, ctypes.byref(instance))
     if res == _VK_ERROR_INCOMPATIBLE_DRIVER:  # a Vulkan 1.0 loader: ask for 1.0
         app.apiVersion = _make_version(1, 0)
@@ -150,15 +177,22 @@ def _enumerate_vulkan() -> list[dict]:
             props = _Props()
             vk.vkGetPhysicalDeviceProperties(handles[i], ctypes.byref(props))
             h = props.head
-            dev = {"index": i, "name": h.deviceName.decode(errors="replace"),
-                   "type": VK_DEVICE_TYPES.get(h.deviceType, "other"),
-                   "vendor_id": f"0x{h.vendorID:04x}", "device_id": f"0x{h.deviceID:04x}",
-                   "api_version": _vk_version(h.apiVersion), "driver_version": h.driverVersion,
-                   "driver": None, "driver_info": None}
+            dev = {
+                "index": i,
+                "name": h.deviceName.decode(errors="replace"),
+                "type": VK_DEVICE_TYPES.get(h.deviceType, "other"),
+                "vendor_id": f"0x{h.vendorID:04x}",
+                "device_id": f"0x{h.deviceID:04x}",
+                "api_version": _vk_version(h.apiVersion),
+                "driver_version": h.driverVersion,
+                "driver": None,
+                "driver_info": None,
+            }
             if props2_fn is not None and h.apiVersion >= _make_version(1, 2):
                 drv = _DriverProps(_VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES, None)
-                p2 = _Props2(_VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2,
-                             ctypes.cast(ctypes.pointer(drv), ctypes.c_void_p))
+                p2 = _Props2(
+                    _VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, ctypes.cast(ctypes.pointer(drv), ctypes.c_void_p)
+                )
                 props2_fn(handles[i], ctypes.byref(p2))
                 dev["driver"] = drv.driverName.decode(errors="replace") or None
                 dev["driver_info"] = drv.driverInfo.decode(errors="replace") or None
@@ -188,8 +222,14 @@ def _enumerate_cuda() -> list[dict]:
         total = getattr(cu, "cuDeviceTotalMem_v2", None) or getattr(cu, "cuDeviceTotalMem", None)
         if total is not None:
             total(ctypes.byref(mem), dev)
-        out.append({"index": i, "name": name.value.decode(errors="replace"), "type": "cuda",
-                    "memory_mib": mem.value // 2**20 or None})
+        out.append(
+            {
+                "index": i,
+                "name": name.value.decode(errors="replace"),
+                "type": "cuda",
+                "memory_mib": mem.value // 2**20 or None,
+            }
+        )
     return out
 
 
@@ -208,8 +248,13 @@ def _probe_here() -> dict:
 # the probes, each in a subprocess, cached per process
 # ----------------------------------------------------------------------------
 def _run(args, timeout=PROBE_TIMEOUT_S):
-    return subprocess.run([sys.executable, *args], capture_output=True, text=True,
-                          timeout=timeout, env={**os.environ, "TI_LOG_LEVEL": "error"})
+    return subprocess.run(
+        [sys.executable, *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "TI_LOG_LEVEL": "error"},
+    )
 
 
 @functools.lru_cache(maxsize=1)
@@ -237,7 +282,8 @@ def cuda_devices() -> list[dict]:
 _TAICHI_PROBE = (
     "import taichi as ti, json\n"
     "ti.init(arch=[ti.{arch}], enable_fallback=False, log_level=ti.TRACE)\n"
-    "print('SPHBENCH_ARCH ' + ti.lang.impl.current_cfg().arch.name)\n")
+    "print('SPHBENCH_ARCH ' + ti.lang.impl.current_cfg().arch.name)\n"
+)
 _VK_PICKED = re.compile(r'Vulkan Device "(.*?)" supports Vulkan')
 
 
@@ -249,11 +295,14 @@ def parse_taichi_probe(arch: str, returncode: int, stdout: str, stderr: str) -> 
             used = line.split(None, 1)[1].strip()
     if returncode != 0 or used != arch:
         name = arch.upper() if arch == "cuda" else arch.capitalize()
-        return {"arch": arch, "starts": False, "reason": f"unavailable: no {name} device",
-                "device_name": None}
+        return {"arch": arch, "starts": False, "reason": f"unavailable: no {name} device", "device_name": None}
     picked = _VK_PICKED.findall(stderr + stdout) if arch == "vulkan" else []
-    return {"arch": arch, "starts": True, "reason": f"Taichi {arch} backend",
-            "device_name": picked[-1] if picked else None}
+    return {
+        "arch": arch,
+        "starts": True,
+        "reason": f"Taichi {arch} backend",
+        "device_name": picked[-1] if picked else None,
+    }
 
 
 def device_record(arch: str, device_name: str | None, probed: dict | None = None) -> dict | None:
@@ -284,14 +333,25 @@ def taichi_backend(arch: str) -> dict:
     """
     if arch == "cpu":
         label, is_gpu = arch_label("x64")
-        return {"arch": "cpu", "starts": True, "reason": "Taichi CPU backend", "device_name": None,
-                "device": None, "label": label, "is_gpu": is_gpu}
+        return {
+            "arch": "cpu",
+            "starts": True,
+            "reason": "Taichi CPU backend",
+            "device_name": None,
+            "device": None,
+            "label": label,
+            "is_gpu": is_gpu,
+        }
     try:
         proc = _run(["-c", _TAICHI_PROBE.format(arch=arch)], timeout=120)
         out = parse_taichi_probe(arch, proc.returncode, proc.stdout, proc.stderr)
     except (OSError, subprocess.SubprocessError) as exc:
-        out = {"arch": arch, "starts": False, "reason": f"unavailable: probe of {arch} failed ({exc})",
-               "device_name": None}
+        out = {
+            "arch": arch,
+            "starts": False,
+            "reason": f"unavailable: probe of {arch} failed ({exc})",
+            "device_name": None,
+        }
     device = device_record(arch, out["device_name"]) if out["starts"] else None
     label, is_gpu = arch_label(arch, device) if out["starts"] else (None, False)
     return {**out, "device": device, "label": label, "is_gpu": is_gpu}

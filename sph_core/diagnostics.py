@@ -5,6 +5,7 @@ hundreds of m/s, particles all over the box) or collapses (densities far above
 rho0).  :func:`divergence` looks at all of these and returns the first reason
 found, or ``None`` for a healthy state.
 """
+
 from __future__ import annotations
 
 import math
@@ -67,8 +68,7 @@ def divergence(state, scene: Scene, criteria: Criteria = Criteria()) -> str | No
     if ratio.max() > criteria.rho_max:
         return f"max rho/rho0 = {ratio.max():.3g} exceeds {criteria.rho_max}"
     if ratio.mean() > criteria.rho_mean_max:
-        return (f"mean rho/rho0 = {ratio.mean():.3g} exceeds {criteria.rho_mean_max} "
-                "(no liquid: compressed throughout)")
+        return f"mean rho/rho0 = {ratio.mean():.3g} exceeds {criteria.rho_mean_max} (no liquid: compressed throughout)"
     self_term = physics.self_density(scene) / scene.rho0
     if self_term < criteria.rho_mean_min and ratio.mean() < criteria.rho_mean_min:
         return f"mean rho/rho0 = {ratio.mean():.3g} below {criteria.rho_mean_min} (a gas)"
@@ -86,8 +86,10 @@ def clustering(state, scene: Scene, criteria: Criteria = Criteria()) -> str | No
     d, _ = cKDTree(state.x.astype(np.float64)).query(state.x.astype(np.float64), k=2)
     close = d[:, 1] < criteria.min_distance * scene.spacing
     if close.mean() > criteria.cluster_fraction:
-        return (f"clustering: {close.mean():.1%} of particles within "
-                f"{criteria.min_distance} spacing of a neighbour (min {d[:, 1].min():.3g} m)")
+        return (
+            f"clustering: {close.mean():.1%} of particles within "
+            f"{criteria.min_distance} spacing of a neighbour (min {d[:, 1].min():.3g} m)"
+        )
     return None
 
 
@@ -106,9 +108,17 @@ class Monitor:
     ``initial`` (default the scene's initial state).
     """
 
-    def __init__(self, scene: Scene, still: bool = False, settle_s: float = 1.0,
-                 ke_growth: float = 10.0, ke_fraction: float = 1e-2,
-                 momentum_tol: float = 1e-6, initial=None, criteria: Criteria = Criteria()):
+    def __init__(
+        self,
+        scene: Scene,
+        still: bool = False,
+        settle_s: float = 1.0,
+        ke_growth: float = 10.0,
+        ke_fraction: float = 1e-2,
+        momentum_tol: float = 1e-6,
+        initial=None,
+        criteria: Criteria = Criteria(),
+    ):
         self.scene, self.still, self.settle_s, self.ke_growth = scene, still, settle_s, ke_growth
         self.criteria = criteria
         self.ke_min = math.inf
@@ -121,24 +131,23 @@ class Monitor:
         self.history: list[tuple[float, float]] = []  # (t, kinetic energy J)
 
     def check(self, state, t: float) -> str | None:
-        reason = divergence(state, self.scene, self.criteria) or clustering(
-            state, self.scene, self.criteria)
+        reason = divergence(state, self.scene, self.criteria) or clustering(state, self.scene, self.criteria)
         if reason:
             return reason
         v = state.v.astype(np.float64)
         ke = 0.5 * self.scene.mass * float(np.sum(v * v))
         self.history.append((t, ke))
         if self.still and t >= self.settle_s:
-            if (ke > self.ke_growth * max(self.ke_min, 1e-12) and ke > self.ke_floor
-                    and self.ke_min < math.inf):
-                return (f"kinetic energy grew from {self.ke_min:.3g} J to {ke:.3g} J "
-                        "in a scene that should be at rest")
+            if ke > self.ke_growth * max(self.ke_min, 1e-12) and ke > self.ke_floor and self.ke_min < math.inf:
+                return f"kinetic energy grew from {self.ke_min:.3g} J to {ke:.3g} J in a scene that should be at rest"
             self.ke_min = min(self.ke_min, ke)
         if self.zero_g and not _near_walls(state.x, self.scene):
             drift = float(np.linalg.norm(self.scene.mass * v.sum(axis=0) - self.p0))
             if drift > self.momentum_limit:
-                return (f"total momentum changed by {drift:.3g} kg m/s with no gravity and no "
-                        "wall contact: the internal forces do not conserve momentum")
+                return (
+                    f"total momentum changed by {drift:.3g} kg m/s with no gravity and no "
+                    "wall contact: the internal forces do not conserve momentum"
+                )
         return None
 
 
@@ -146,14 +155,12 @@ def potential_energy(x, scene: Scene) -> float:
     """N m |g| times the mean height above the floor of positions x: the energy scale of
     a column of fluid (what a settled pool's kinetic energy is measured against)."""
     g = float(np.linalg.norm(scene.gravity))
-    return float(scene.n * scene.mass * g * np.mean(np.asarray(x, np.float64)[:, 1]
-                                                   - scene.box_min[1]))
+    return float(scene.n * scene.mass * g * np.mean(np.asarray(x, np.float64)[:, 1] - scene.box_min[1]))
 
 
 def _near_walls(x, scene: Scene) -> bool:
     x = np.asarray(x, np.float64)
-    return bool(np.any(x < np.asarray(scene.box_min) + scene.h)
-                or np.any(x > np.asarray(scene.box_max) - scene.h))
+    return bool(np.any(x < np.asarray(scene.box_min) + scene.h) or np.any(x > np.asarray(scene.box_max) - scene.h))
 
 
 def metrics(state, scene: Scene) -> dict:

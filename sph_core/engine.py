@@ -17,6 +17,7 @@ Worker deaths are Dask's business: the scheduler reschedules the case of a lost
 worker on another one and gives up after ``distributed.scheduler.allowed-failures``
 deaths with ``KilledWorker``, which the sweep records as a crashed case.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -101,8 +102,7 @@ class RecordStore:
                 return rec
         bad = path + ".bad"
         os.replace(path, bad)
-        self.warn(f"sweep: unreadable record {path} ({problem}): moved to {bad}, "
-                  "the case runs again")
+        self.warn(f"sweep: unreadable record {path} ({problem}): moved to {bad}, the case runs again")
         return None
 
     def write(self, rec: dict) -> bool:
@@ -148,8 +148,9 @@ class Serial:
     def __exit__(self, *exc):
         return False
 
-    def run(self, fn: Callable[[dict], dict], todo: Iterable[tuple[str, dict]],
-            status: Callable[[int], None] | None = None) -> Iterator[tuple[str, dict | BaseException]]:
+    def run(
+        self, fn: Callable[[dict], dict], todo: Iterable[tuple[str, dict]], status: Callable[[int], None] | None = None
+    ) -> Iterator[tuple[str, dict | BaseException]]:
         for cid, case in todo:
             if status:
                 status(1)
@@ -164,8 +165,7 @@ def machine_cores() -> int:
         return os.cpu_count() or 1
 
 
-def local_size(workers: int | None = None, threads: int | None = None,
-               cores: int | None = None) -> tuple[int, int]:
+def local_size(workers: int | None = None, threads: int | None = None, cores: int | None = None) -> tuple[int, int]:
     """Workers and Numba threads per worker for a local cluster: workers x threads =
     cores, one thread per worker unless told otherwise."""
     cores = cores or machine_cores()
@@ -226,11 +226,17 @@ class DaskEngine:
         workers, threads = local_size(workers, threads)
         # one case per worker at a time (no case waits behind a busy worker, and a
         # worker that dies takes only its own case with it)
-        with dask.config.set({"distributed.scheduler.allowed-failures": retries,
-                              "distributed.scheduler.worker-saturation": 1.0}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", env=worker_env(threads),
-                                   preload=[__name__])
+        with dask.config.set(
+            {"distributed.scheduler.allowed-failures": retries, "distributed.scheduler.worker-saturation": 1.0}
+        ):
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                env=worker_env(threads),
+                preload=[__name__],
+            )
         try:
             client = Client(cluster)
         except BaseException:
@@ -238,13 +244,16 @@ class DaskEngine:
             raise
         cores = machine_cores()
         over = "" if workers * threads <= cores else ", more threads than cores"
-        label = (f"local Dask cluster: {workers} worker{'s' * (workers > 1)} x {threads} "
-                 f"Numba thread{'s' * (threads > 1)} ({cores} cores{over})")
+        label = (
+            f"local Dask cluster: {workers} worker{'s' * (workers > 1)} x {threads} "
+            f"Numba thread{'s' * (threads > 1)} ({cores} cores{over})"
+        )
         return cls(client, label, cluster, retries)
 
     @classmethod
-    def connect(cls, address: str | None = None, scheduler_file: str | None = None,
-                retries: int = 2, timeout: str | None = None):
+    def connect(
+        cls, address: str | None = None, scheduler_file: str | None = None, retries: int = 2, timeout: str | None = None
+    ):
         """A client of the existing scheduler at ``address`` (or in ``scheduler_file``);
         ``timeout``: Dask's ``distributed.comm.timeouts.connect`` unless given."""
         from distributed import Client
@@ -257,11 +266,9 @@ class DaskEngine:
                 client = Client(address, **kw)
         except (OSError, ValueError) as exc:  # TimeoutError is an OSError
             where = scheduler_file or address
-            raise EngineError(f"cannot reach the Dask scheduler {where}: "
-                              f"{type(exc).__name__}: {exc}") from None
+            raise EngineError(f"cannot reach the Dask scheduler {where}: {type(exc).__name__}: {exc}") from None
         n = len(client.scheduler_info(n_workers=-1).get("workers", {}))
-        return cls(client, f"Dask scheduler {client.scheduler.address} ({n} workers now)",
-                   None, retries)
+        return cls(client, f"Dask scheduler {client.scheduler.address} ({n} workers now)", None, retries)
 
     def __enter__(self):
         return self
@@ -290,8 +297,9 @@ class DaskEngine:
             return 0
         return sum(k in keys for ks in processing.values() for k in ks)
 
-    def run(self, fn: Callable[[dict], dict], todo: Iterable[tuple[str, dict]],
-            status: Callable[[int], None] | None = None) -> Iterator[tuple[str, dict | BaseException]]:
+    def run(
+        self, fn: Callable[[dict], dict], todo: Iterable[tuple[str, dict]], status: Callable[[int], None] | None = None
+    ) -> Iterator[tuple[str, dict | BaseException]]:
         """Yield (case id, record) as cases finish; a case whose task failed (its workers
         died ``retries`` + 1 times, or it raised) yields (case id, the exception)."""
         from distributed import as_completed
@@ -300,8 +308,7 @@ class DaskEngine:
         for cid, case in todo:
             # the key is the case id: two clients of one scheduler share the task; one
             # task group for all cases, so that Dask queues them on the scheduler
-            futures[self.client.submit(fn, case, key=("sweep-case", cid),
-                                       retries=self.retries)] = cid
+            futures[self.client.submit(fn, case, key=("sweep-case", cid), retries=self.retries)] = cid
         keys = {f.key for f in futures}
         done = as_completed(futures)
         try:
@@ -314,8 +321,7 @@ class DaskEngine:
                     elif fut.status == "error":
                         yield cid, fut.exception()
                     else:
-                        raise EngineError(f"case {cid} was {fut.status} on the cluster "
-                                          "(scheduler lost?)")
+                        raise EngineError(f"case {cid} was {fut.status} on the cluster (scheduler lost?)")
                     fut.release()
                 if status:
                     status(self._running(keys))

@@ -17,6 +17,7 @@ sorted object digests, each over everything the object reaches, so a function mo
 another fingerprinted module keeps it).
 A top-level object's own name is kept: callers reach it by that name.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -42,9 +43,19 @@ def _code(co: types.CodeType, out) -> None:
             continue  # the docstring
         else:
             out.update(_canon(c).encode())
-    out.update(repr((co.co_names, co.co_argcount, co.co_posonlyargcount,
-                     co.co_kwonlyargcount, co.co_nlocals, len(co.co_freevars),
-                     co.co_flags)).encode())
+    out.update(
+        repr(
+            (
+                co.co_names,
+                co.co_argcount,
+                co.co_posonlyargcount,
+                co.co_kwonlyargcount,
+                co.co_nlocals,
+                len(co.co_freevars),
+                co.co_flags,
+            )
+        ).encode()
+    )
 
 
 def _has_docstring(co: types.CodeType) -> bool:

@@ -31,6 +31,7 @@ same source is compiled by Numba and by Taichi.  Cell coordinates use
 ``floor(x / h)``, which rounds towards minus infinity, so negative positions
 hash correctly.
 """
+
 from __future__ import annotations
 
 from math import floor  # the Taichi driver compiles these functions with ti.floor instead

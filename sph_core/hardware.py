@@ -1,4 +1,5 @@
 """What ran: CPU, cores, RAM, OS, GPU, versions, Numba threading - recorded with every result."""
+
 from __future__ import annotations
 
 import functools
@@ -39,7 +40,11 @@ def gpus() -> list[dict]:
     try:
         out = subprocess.run(
             [exe, "--query-gpu=name,memory.total,driver_version", "--format=csv,noheader"],
-            capture_output=True, text=True, timeout=20, check=True).stdout
+            capture_output=True,
+            text=True,
+            timeout=20,
+            check=True,
+        ).stdout
     except (OSError, subprocess.SubprocessError):
         return []
     rows = []
@@ -57,8 +62,11 @@ def numba_threads() -> dict:
         layer = numba.threading_layer()
     except ValueError:  # decided on first parallel call
         layer = None
-    return {"threads": numba.get_num_threads(), "threading_layer": layer,
-            "NUMBA_NUM_THREADS": numba.config.NUMBA_NUM_THREADS}
+    return {
+        "threads": numba.get_num_threads(),
+        "threading_layer": layer,
+        "NUMBA_NUM_THREADS": numba.config.NUMBA_NUM_THREADS,
+    }
 
 
 def taichi_backends() -> dict:
@@ -95,8 +103,7 @@ def record(probe_taichi: bool = False) -> dict:
         "gpus": gpus(),
         "vulkan_devices": devices.vulkan_devices(),
         "cuda_devices": devices.cuda_devices(),
-        "env": {k: os.environ[k] for k in sorted(os.environ)
-                if k.startswith(("NUMBA_", "OMP_", "TI_", "SPHBENCH_"))},
+        "env": {k: os.environ[k] for k in sorted(os.environ) if k.startswith(("NUMBA_", "OMP_", "TI_", "SPHBENCH_"))},
     }
     if probe_taichi:
         rec["taichi_backends"] = taichi_backends()
@@ -144,8 +151,12 @@ def identity(rec: dict) -> dict:
     gpu = None
     if isinstance(gpus, list):
         gpu = "; ".join(str(g.get("name", "?")) if isinstance(g, dict) else str(g) for g in gpus) or "none"
-    return {"cpu": str(rec["cpu"]) if rec.get("cpu") else None, "cores": _int(rec.get("cores_logical")),
-            "ram_gib": _number(rec.get("ram_gib")), "gpu": gpu}
+    return {
+        "cpu": str(rec["cpu"]) if rec.get("cpu") else None,
+        "cores": _int(rec.get("cores_logical")),
+        "ram_gib": _number(rec.get("ram_gib")),
+        "gpu": gpu,
+    }
 
 
 def machine_identity(entry: dict) -> dict:
@@ -154,18 +165,24 @@ def machine_identity(entry: dict) -> dict:
     ``gpu`` (sphbench's)."""
     ram = _number(entry.get("ram"))
     cpu = entry.get("cpu_model") or entry.get("cpu")
-    return {"cpu": str(cpu) if cpu else None, "cores": _int(entry.get("num_cpu")),
-            "ram_gib": ram / 2**30 if ram else None,
-            "gpu": str(entry["gpu"]) if entry.get("gpu") else None}
+    return {
+        "cpu": str(cpu) if cpu else None,
+        "cores": _int(entry.get("num_cpu")),
+        "ram_gib": ram / 2**30 if ram else None,
+        "gpu": str(entry["gpu"]) if entry.get("gpu") else None,
+    }
 
 
 def current_identity() -> dict:
     """This machine's identity (as :func:`identity`), without :func:`record`'s device probes."""
     import psutil
 
-    return {"cpu": cpu_model(), "cores": psutil.cpu_count(logical=True),
-            "ram_gib": psutil.virtual_memory().total / 2**30,
-            "gpu": "; ".join(g["name"] for g in gpus()) or "none"}
+    return {
+        "cpu": cpu_model(),
+        "cores": psutil.cpu_count(logical=True),
+        "ram_gib": psutil.virtual_memory().total / 2**30,
+        "gpu": "; ".join(g["name"] for g in gpus()) or "none",
+    }
 
 
 def identity_differences(a: dict, b: dict, fields=tuple(IDENTITY_FIELDS)) -> list[str]:

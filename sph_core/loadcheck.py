@@ -28,22 +28,25 @@ suite's own work (asv runs the protocol runs back to back, each keeping the core
 for up to minutes), so it would call every run after the first loaded.  This module
 imports no driver: the analysis uses it on stored records.
 """
+
 from __future__ import annotations
 
 import os
 import time
 
-OTHERS_MAX = 0.25           # share of the machine's CPU time taken by other processes
-STEAL_MAX = 0.05            # share of the CPU time stolen by the hypervisor
+OTHERS_MAX = 0.25  # share of the machine's CPU time taken by other processes
+STEAL_MAX = 0.05  # share of the CPU time stolen by the hypervisor
 LOADAVG_MAX_PER_CORE = 0.5  # 1-minute load average per logical core (fallback only)
-WINDOW_S = 0.2              # the windows before and after a run
-MIN_TIMED_S = 0.5           # timed steps shorter than this: too few clock ticks for shares
+WINDOW_S = 0.2  # the windows before and after a run
+MIN_TIMED_S = 0.5  # timed steps shorter than this: too few clock ticks for shares
 
-RULE = (f"loaded: other processes used > {OTHERS_MAX:.0%} of the machine's CPU time during the "
-        f"timed steps (timed steps under {MIN_TIMED_S:g} s: in the {WINDOW_S:g} s before them), or "
-        f"steal > {STEAL_MAX:.0%} of the CPU time before, during or after them "
-        f"(where these could not be read: 1-minute load average > {LOADAVG_MAX_PER_CORE:g} x the "
-        "logical cores before the run)")
+RULE = (
+    f"loaded: other processes used > {OTHERS_MAX:.0%} of the machine's CPU time during the "
+    f"timed steps (timed steps under {MIN_TIMED_S:g} s: in the {WINDOW_S:g} s before them), or "
+    f"steal > {STEAL_MAX:.0%} of the CPU time before, during or after them "
+    f"(where these could not be read: 1-minute load average > {LOADAVG_MAX_PER_CORE:g} x the "
+    "logical cores before the run)"
+)
 
 
 def _loadavg() -> float | None:
@@ -65,8 +68,7 @@ def _counters() -> dict | None:
     busy = sum(getattr(t, k, 0.0) for k in ("user", "nice", "system", "irq", "softirq"))
     steal = getattr(t, "steal", None)
     idle = t.idle + getattr(t, "iowait", 0.0)
-    return {"busy": busy, "steal": steal, "total": busy + idle + (steal or 0.0),
-            "own": own.user + own.system}
+    return {"busy": busy, "steal": steal, "total": busy + idle + (steal or 0.0), "own": own.user + own.system}
 
 
 def _shares(a: dict | None, b: dict | None) -> dict:
@@ -76,8 +78,7 @@ def _shares(a: dict | None, b: dict | None) -> dict:
     total = b["total"] - a["total"]
     others = (b["busy"] - a["busy"] - (b["own"] - a["own"])) / total
     steal = (b["steal"] - a["steal"]) / total if a["steal"] is not None and b["steal"] is not None else None
-    return {"steal": None if steal is None else min(max(steal, 0.0), 1.0),
-            "others": min(max(others, 0.0), 1.0)}
+    return {"steal": None if steal is None else min(max(steal, 0.0), 1.0), "others": min(max(others, 0.0), 1.0)}
 
 
 def logical_cores() -> int:
@@ -152,12 +153,17 @@ def load_reasons(load: dict | None, cores: int | None = None) -> list[str]:
     for name in ("before", "during", "after"):
         steal = _num(load.get(name), "steal")
         if steal is not None and steal > STEAL_MAX:
-            why.append(f"steal {steal:.0%} of the CPU time {name} the run"
-                       if name != "during" else f"steal {steal:.0%} of the CPU time during the timed steps")
+            why.append(
+                f"steal {steal:.0%} of the CPU time {name} the run"
+                if name != "during"
+                else f"steal {steal:.0%} of the CPU time during the timed steps"
+            )
     load1 = _num(load.get("before"), "load1")
     if others is None and load1 is not None and cores and load1 > LOADAVG_MAX_PER_CORE * cores:
-        why.append(f"1-minute load average {load1:.2f} on {cores} logical cores before the run "
-                   "(the CPU shares could not be read)")
+        why.append(
+            f"1-minute load average {load1:.2f} on {cores} logical cores before the run "
+            "(the CPU shares could not be read)"
+        )
     return why
 
 
@@ -168,7 +174,7 @@ def is_loaded(load: dict | None, cores: int | None = None) -> bool:
 
 
 def status(load) -> str:
-    """"loaded", "quiet" or "load not recorded"."""
+    """ "loaded", "quiet" or "load not recorded"."""
     if not isinstance(load, dict):
         return "load not recorded"
     return "loaded" if is_loaded(load) else "quiet"

@@ -19,6 +19,7 @@ Callers do the neighbour test (``r2 < h2``) and skip ``r = 0`` for the gradient 
 a coincident pair contributes no force (never NaN).  Vector terms are returned as the
 scalar factor of ``r_ab = x_a - x_b`` and of ``v_b - v_a``.
 """
+
 from __future__ import annotations
 
 import math
@@ -59,8 +60,7 @@ def with_globals(f, **names):
     """
     if not names:
         return f
-    return types.FunctionType(f.__code__, {**f.__globals__, **names}, f.__name__,
-                              f.__defaults__, f.__closure__)
+    return types.FunctionType(f.__code__, {**f.__globals__, **names}, f.__name__, f.__defaults__, f.__closure__)
 
 
 # --------------------------------------------------------------------------
@@ -76,15 +76,15 @@ def pair_density(m_b, r2, h, h2, w_c):
 def pair_pressure(m_b, p_a, rho_a, p_b, rho_b, r, r2, h, h2, grad_c, c6g):
     """Factor of r_ab in the pressure acceleration of a from b (thesis Eq. 8 by
     default).  Requires 0 < r < h."""
-    return pressure_pair(m_b, p_a, rho_a, p_b, rho_b,  # noqa: F821
-                         kernel_grad(r, r2, h, h2, grad_c), r2, h2, c6g)  # noqa: F821
+    g = kernel_grad(r, r2, h, h2, grad_c)  # noqa: F821 - bound by the model
+    return pressure_pair(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g)  # noqa: F821
 
 
 def pair_viscosity(m_b, rho_a, rho_b, r, r2, vr, h, h2, grad_c, visc_c, mu, avc, eta2):
     """``(fr, fv)``: the viscous acceleration of a from b is fr r_ab + fv (v_b - v_a);
     ``vr = v_ab . r_ab``.  Requires 0 < r < h."""
-    return viscosity_pair(m_b, rho_a, rho_b, r, r2, vr,  # noqa: F821
-                          kernel_grad(r, r2, h, h2, grad_c), h, visc_c, mu, avc, eta2)  # noqa: F821
+    g = kernel_grad(r, r2, h, h2, grad_c)  # noqa: F821 - bound by the model
+    return viscosity_pair(m_b, rho_a, rho_b, r, r2, vr, g, h, visc_c, mu, avc, eta2)  # noqa: F821
 
 
 def pair_continuity_rate(m_b, r, r2, vr, h, h2, grad_c):
@@ -111,16 +111,24 @@ def ghost_dp(rho_b, gx, gy, gz, sx, sy, sz, cx, cy, cz):
     """rho_b g . (x_ghost - x_b) for a mirror ghost: ``s`` the image's reflection
     (-1 on a mirrored axis), ``c = x_a + T(x_a) - 2 x_b`` per axis (x_ghost - x_b on a
     mirrored axis; the unmirrored axes drop out)."""
-    return rho_b * (gx * (0.5 - 0.5 * sx) * cx + gy * (0.5 - 0.5 * sy) * cy
-                    + gz * (0.5 - 0.5 * sz) * cz)
+    return rho_b * (gx * (0.5 - 0.5 * sx) * cx + gy * (0.5 - 0.5 * sy) * cy + gz * (0.5 - 0.5 * sz) * cz)
 
 
 # The thesis model's bindings, so the pair terms above run as plain Python too
 globals().update(_model.Model(tuple(_model.PRESETS["thesis"].items())).bindings())
 
-PAIR_TERMS = {f.__name__: f for f in (pair_density, pair_pressure, pair_viscosity,
-                                      pair_continuity_rate, pair_diffusion_rate, pressure,
-                                      ghost_dp)}
+PAIR_TERMS = {
+    f.__name__: f
+    for f in (
+        pair_density,
+        pair_pressure,
+        pair_viscosity,
+        pair_continuity_rate,
+        pair_diffusion_rate,
+        pressure,
+        ghost_dp,
+    )
+}
 
 
 # --------------------------------------------------------------------------
@@ -186,10 +194,29 @@ def collide_axis(x, v, lo, hi, v_box, damping, offset):
 # (``Option.coefficients``: kernel w_c, grad_c; EOS p_min, tait_b; viscosity visc_c, mu,
 # avc; diffusion dcoef; pressure form poly6_grad_c), so an option's new constant is
 # written in its own module only.
-BASE_FIELDS = ("h", "h2", "mass", "rho0", "k", "dt", "gx", "gy", "gz",
-               "lo_x", "lo_y", "lo_z", "hi_x", "hi_y", "hi_z", "vb_x", "vb_y", "vb_z",
-               "damping", "offset",
-               "eta2")  # (0.1 h')^2, regularises the 1/r^2 terms
+BASE_FIELDS = (
+    "h",
+    "h2",
+    "mass",
+    "rho0",
+    "k",
+    "dt",
+    "gx",
+    "gy",
+    "gz",
+    "lo_x",
+    "lo_y",
+    "lo_z",
+    "hi_x",
+    "hi_y",
+    "hi_z",
+    "vb_x",
+    "vb_y",
+    "vb_z",
+    "damping",
+    "offset",
+    "eta2",
+)  # (0.1 h')^2, regularises the 1/r^2 terms
 
 
 def _coefficient_fields() -> tuple:
@@ -238,12 +265,26 @@ def step_params(scene, dtype=None) -> StepParams:
     h = scene.h
     hp = smoothing_length(h)
     values = dict(
-        h=h, h2=h * h, mass=scene.mass, rho0=scene.rho0, k=scene.k, dt=scene.dt,
-        gx=scene.gravity[0], gy=scene.gravity[1], gz=scene.gravity[2],
-        lo_x=scene.box_min[0], lo_y=scene.box_min[1], lo_z=scene.box_min[2],
-        hi_x=scene.box_max[0], hi_y=scene.box_max[1], hi_z=scene.box_max[2],
-        vb_x=scene.box_velocity[0], vb_y=scene.box_velocity[1], vb_z=scene.box_velocity[2],
-        damping=scene.damping, offset=scene.offset,
+        h=h,
+        h2=h * h,
+        mass=scene.mass,
+        rho0=scene.rho0,
+        k=scene.k,
+        dt=scene.dt,
+        gx=scene.gravity[0],
+        gy=scene.gravity[1],
+        gz=scene.gravity[2],
+        lo_x=scene.box_min[0],
+        lo_y=scene.box_min[1],
+        lo_z=scene.box_min[2],
+        hi_x=scene.box_max[0],
+        hi_y=scene.box_max[1],
+        hi_z=scene.box_max[2],
+        vb_x=scene.box_velocity[0],
+        vb_y=scene.box_velocity[1],
+        vb_z=scene.box_velocity[2],
+        damping=scene.damping,
+        offset=scene.offset,
         eta2=0.01 * hp * hp,
     )
     values.update(_model.resolve(scene).coefficients(scene))
@@ -267,8 +308,7 @@ def _numpy_kernel(kernel: str):
     """The kernel's w and gradient factor evaluated on arrays (sqrt = np.sqrt)."""
     opt = _kernel_option(kernel)
     ns = {"sqrt": np.sqrt}
-    return (_model.copy_function(opt.bind["kernel_w"], ns),
-            _model.copy_function(opt.bind["kernel_grad"], ns))
+    return (_model.copy_function(opt.bind["kernel_w"], ns), _model.copy_function(opt.bind["kernel_grad"], ns))
 
 
 def self_density(scene) -> float:
@@ -326,8 +366,7 @@ def initial_density(scene, x: np.ndarray) -> np.ndarray:
     return density_at(scene, scene.rho0 * gn * depth)
 
 
-def time_step_bounds(h: float, k: float, mu: float, rho0: float, v_max: float,
-                     a_max: float) -> dict:
+def time_step_bounds(h: float, k: float, mu: float, rho0: float, v_max: float, a_max: float) -> dict:
     """The three explicit time-step bounds, with h' = h/2 (see :func:`smoothing_length`).
 
     CFL (Monaghan 1992): dt <= 0.25 h' / (c + v_max);
@@ -363,8 +402,7 @@ def step_dt(scene, v_max: float, a_max: float) -> float:
     ``scene.cfl`` times each of :func:`time_step_bounds` (v_max, a_max at this step)."""
     if scene.dt_mode == "fixed":
         return scene.dt
-    bounds = time_step_bounds(scene.h, scene.k, physical_viscosity(scene), scene.rho0,
-                              v_max, a_max)
+    bounds = time_step_bounds(scene.h, scene.k, physical_viscosity(scene), scene.rho0, v_max, a_max)
     return min(scene.dt, scene.cfl * min(bounds.values()))
 
 

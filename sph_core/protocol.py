@@ -9,6 +9,7 @@ is recorded as diverged, never as a timing.  The machine's load before, during
 and after the run goes into the result (``load``, :mod:`sph_core.loadcheck`,
 which also holds the rule that calls a run loaded).
 """
+
 from __future__ import annotations
 
 import time
@@ -47,17 +48,36 @@ class BenchResult:
         if not self.samples_s:
             return dict(mean_ms=None, min_ms=None, max_ms=None, median_ms=None, std_ms=None)
         a = np.asarray(self.samples_s) * 1e3
-        return dict(mean_ms=float(a.mean()), min_ms=float(a.min()), max_ms=float(a.max()),
-                    median_ms=float(np.median(a)), std_ms=float(a.std()))
+        return dict(
+            mean_ms=float(a.mean()),
+            min_ms=float(a.min()),
+            max_ms=float(a.max()),
+            median_ms=float(np.median(a)),
+            std_ms=float(a.std()),
+        )
 
     def to_dict(self, with_hardware: bool = True) -> dict:
-        d = dict(driver=self.driver, n=self.n, steps=self.steps, warmup=self.warmup,
-                 **(self.stats_ms() if not self.diverged else
-                    dict(mean_ms=None, min_ms=None, max_ms=None, median_ms=None, std_ms=None)),
-                 neighbours_mean=self.neighbours_mean, diverged=self.diverged,
-                 divergence=self.divergence, diverged_at_step=self.diverged_at_step,
-                 stages_ms=self.stages_ms, final=self.final, samples_ms=[s * 1e3 for s in self.samples_s],
-                 scene=self.scene, driver_info=self.driver_info, load=self.load)
+        d = dict(
+            driver=self.driver,
+            n=self.n,
+            steps=self.steps,
+            warmup=self.warmup,
+            **(
+                self.stats_ms()
+                if not self.diverged
+                else dict(mean_ms=None, min_ms=None, max_ms=None, median_ms=None, std_ms=None)
+            ),
+            neighbours_mean=self.neighbours_mean,
+            diverged=self.diverged,
+            divergence=self.divergence,
+            diverged_at_step=self.diverged_at_step,
+            stages_ms=self.stages_ms,
+            final=self.final,
+            samples_ms=[s * 1e3 for s in self.samples_s],
+            scene=self.scene,
+            driver_info=self.driver_info,
+            load=self.load,
+        )
         if with_hardware:
             d["hardware"] = hardware.record()
         return d
@@ -70,10 +90,18 @@ def validate_counts(steps: int, warmup: int) -> None:
         raise ValueError(f"warmup must be in [0, steps), got {warmup} with steps={steps}")
 
 
-def run_protocol(driver_name: str, scene: Scene, steps: int = DEFAULT_STEPS,
-                 warmup: int = DEFAULT_WARMUP, check_every: int = 50,
-                 stage_repeats: int = 5, progress=None, driver=None,
-                 options: dict | None = None, monitor: loadcheck.Monitor | None = None) -> BenchResult:
+def run_protocol(
+    driver_name: str,
+    scene: Scene,
+    steps: int = DEFAULT_STEPS,
+    warmup: int = DEFAULT_WARMUP,
+    check_every: int = 50,
+    stage_repeats: int = 5,
+    progress=None,
+    driver=None,
+    options: dict | None = None,
+    monitor: loadcheck.Monitor | None = None,
+) -> BenchResult:
     """Run the protocol for one driver on one scene.
 
     ``progress``: optional callable ``progress(done_steps)`` for a progress bar.
@@ -121,8 +149,19 @@ def run_protocol(driver_name: str, scene: Scene, steps: int = DEFAULT_STEPS,
     nb = drv.neighbours_mean()
     final = metrics(drv.state(), scene)
     monitor.after()
-    return BenchResult(driver=driver_name, n=scene.n, steps=steps, warmup=warmup,
-                       samples_s=samples[warmup:], neighbours_mean=nb,
-                       diverged=reason is not None, divergence=reason, diverged_at_step=at,
-                       scene=scene.to_dict(), driver_info=drv.info(), stages_ms=stages,
-                       final=final, load=monitor.record())
+    return BenchResult(
+        driver=driver_name,
+        n=scene.n,
+        steps=steps,
+        warmup=warmup,
+        samples_s=samples[warmup:],
+        neighbours_mean=nb,
+        diverged=reason is not None,
+        divergence=reason,
+        diverged_at_step=at,
+        scene=scene.to_dict(),
+        driver_info=drv.info(),
+        stages_ms=stages,
+        final=final,
+        load=monitor.record(),
+    )

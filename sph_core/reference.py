@@ -9,6 +9,7 @@ this module verifies everything a driver adds around them: neighbour search,
 images, accumulation, the order of the stages, integration and collisions.
 Memory is O(N^2): keep N at a few thousand.
 """
+
 from __future__ import annotations
 
 import functools
@@ -24,8 +25,7 @@ from .scene import Scene
 @functools.cache
 def terms(model: _model.Model) -> types.SimpleNamespace:
     """The physics pair terms with ``model``'s formulas bound, on NumPy arrays."""
-    ns = _model.namespace(model, dict(physics.PAIR_TERMS), lambda name, f: f,
-                          {**vars(physics), "sqrt": np.sqrt})
+    ns = _model.namespace(model, dict(physics.PAIR_TERMS), lambda name, f: f, {**vars(physics), "sqrt": np.sqrt})
     return types.SimpleNamespace(**ns)
 
 
@@ -46,8 +46,9 @@ def ghosts(x: np.ndarray, scene: Scene):
     idx, sign, pos = [np.zeros(0, np.int64)], [np.zeros((0, 3))], [np.zeros((0, 3))]
     if _model.resolve(scene).flag("MIRROR"):
         for img in range(1, physics.MIRROR_IMAGES + 1):
-            parts = [_mirror_axis(x[:, d], scene.box_min[d], scene.box_max[d], scene.h,
-                                  (img >> d) & 1) for d in range(3)]
+            parts = [
+                _mirror_axis(x[:, d], scene.box_min[d], scene.box_max[d], scene.h, (img >> d) & 1) for d in range(3)
+            ]
             ok = np.all([q[2] for q in parts], axis=0).astype(bool)
             idx.append(np.nonzero(ok)[0])
             sign.append(np.stack([q[1][ok] for q in parts], axis=1))
@@ -66,8 +67,12 @@ def _ghost_values(x, v, rho, p, scene: Scene, t: float):
     # ghost velocity R applied to the image-frame velocity ghost_velocity(v_b, s)
     v_g = gs * T.ghost_velocity(v[gi], gs)
     rho_g = np.broadcast_to(rho_g, rho[gi].shape)
-    return (np.concatenate([x, gx]), np.concatenate([v, v_g]), np.concatenate([rho, rho_g]),
-            np.concatenate([p, np.broadcast_to(p_g, p[gi].shape)]))
+    return (
+        np.concatenate([x, gx]),
+        np.concatenate([v, v_g]),
+        np.concatenate([rho, rho_g]),
+        np.concatenate([p, np.broadcast_to(p_g, p[gi].shape)]),
+    )
 
 
 def density(x: np.ndarray, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -108,15 +113,13 @@ def rates(x, v, rho, p, scene: Scene, t: float = 0.0) -> tuple[np.ndarray, np.nd
     vr = np.einsum("abk,abk->ab", vab, d)
     ra, pa, rb, pb_ = rho[:, None], p[:, None], rhob[None, :], pb[None, :]
     fp = T.pair_pressure(scene.mass, pa, ra, pb_, rb, r, r2, h, h * h, P.grad_c, P.poly6_grad_c)
-    fr, fv = T.pair_viscosity(scene.mass, ra, rb, r, r2, vr, h, h * h, P.grad_c, P.visc_c,
-                              P.mu, P.avc, P.eta2)
+    fr, fv = T.pair_viscosity(scene.mass, ra, rb, r, r2, vr, h, h * h, P.grad_c, P.visc_c, P.mu, P.avc, P.eta2)
     fr = np.where(pair, fr + fp, 0.0)
     fv = np.where(pair, fv, 0.0)
     acc = np.einsum("ab,abk->ak", fr, d) - np.einsum("ab,abk->ak", fv, vab) + g
     drho = np.zeros(len(x))
     if _model.resolve(scene).flag("DIFFUSION"):
-        rate = T.pair_diffusion_rate(scene.mass, ra, rb, r, r2, d @ g, h, h * h, P.grad_c,
-                                     P.rho0, P.k, P.dcoef, P.eta2)
+        rate = T.pair_diffusion_rate(scene.mass, ra, rb, r, r2, d @ g, h, h * h, P.grad_c, P.rho0, P.k, P.dcoef, P.eta2)
         drho = np.where(pair, rate, 0.0).sum(axis=1)
     return acc, drho
 
@@ -132,8 +135,7 @@ def continuity_rate(x, v, rho, p, scene: Scene, t: float = 0.0) -> np.ndarray:
     pair = inside & (r2 > 0)
     r2 = np.where(pair, r2, 1.0)
     vr = np.einsum("abk,abk->ab", v[:, None, :] - vb[None, :, :], d)
-    rate = T.pair_continuity_rate(scene.mass, np.sqrt(r2), r2, vr, scene.h, scene.h ** 2,
-                                  P.grad_c)
+    rate = T.pair_continuity_rate(scene.mass, np.sqrt(r2), r2, vr, scene.h, scene.h**2, P.grad_c)
     return np.where(pair, rate, 0.0).sum(axis=1)
 
 
@@ -167,15 +169,20 @@ def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
     else:
         rho, p = density(x, scene)
     a, drho = rates(x, v, rho, p, scene, t)
-    dt = physics.step_dt(scene, float(np.sqrt((v * v).sum(axis=1).max())),
-                         float(np.sqrt((a * a).sum(axis=1).max())))
-    v_new = v + dt * a                 # symplectic Euler: velocity first,
-    x_new = x + dt * v_new             # then position (and density) with the new velocity
+    dt = physics.step_dt(scene, float(np.sqrt((v * v).sum(axis=1).max())), float(np.sqrt((a * a).sum(axis=1).max())))
+    v_new = v + dt * a  # symplectic Euler: velocity first,
+    x_new = x + dt * v_new  # then position (and density) with the new velocity
     if continuity:
         drho = drho + continuity_rate(x, v_new, rho, p, scene, t)
     for axis in range(3):
         x_new[:, axis], v_new[:, axis] = _collide(
-            x_new[:, axis], v_new[:, axis], scene.box_min[axis], scene.box_max[axis],
-            scene.box_velocity[axis], scene.damping, scene.offset)
+            x_new[:, axis],
+            v_new[:, axis],
+            scene.box_min[axis],
+            scene.box_max[axis],
+            scene.box_velocity[axis],
+            scene.damping,
+            scene.offset,
+        )
     rho_new = rho + dt * drho if continuity else None
     return x_new, v_new, rho, p, dt, rho_new

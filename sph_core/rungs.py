@@ -9,6 +9,7 @@ scenes (at their own h/dx where it is not 2); the thesis model is timed first an
 so drift during the run shows.  Records carry the protocol's samples' statistics, the model and
 the hardware.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,8 +38,7 @@ def rung_models() -> list[tuple[str, dict]]:
     for scene, defaults in scene_models().items():
         if scene == "thesis-cube":
             continue
-        choice = {k: v for k, v in defaults.items() if k in model.CONCEPTS
-                  and v != model.CONCEPTS[k].default}
+        choice = {k: v for k, v in defaults.items() if k in model.CONCEPTS and v != model.CONCEPTS[k].default}
         label = f"{scene} default"
         sf = make_scene(scene).spacing_factor
         if sf != 0.5:  # its own h/dx: the neighbour count is part of its price
@@ -54,14 +54,29 @@ def measure(n: int, steps: int, warmup: int, progress=print) -> list[dict]:
     for label, choice in rung_models():
         # dt small enough that every rung stays stable over the timed steps (a step's
         # cost does not depend on dt; the thesis's 0.005 s diverges at h = 2 spacings)
-        scene = make_scene("thesis-cube", n, hash="linear", dt=5e-4,
-                           **{"spacing_factor": 0.5, **choice})
+        scene = make_scene("thesis-cube", n, hash="linear", dt=5e-4, **{"spacing_factor": 0.5, **choice})
         res = run_protocol("numba-parallel", scene, steps=steps, warmup=warmup)
         d = res.to_dict(with_hardware=False)
         d.pop("samples_ms")
-        row = {"rung": label, "model": {k: getattr(scene, k) for k in model.CONCEPTS},
-               **{k: d[k] for k in ("n", "steps", "warmup", "median_ms", "mean_ms", "min_ms",
-                                    "max_ms", "neighbours_mean", "diverged", "driver_info")}}
+        row = {
+            "rung": label,
+            "model": {k: getattr(scene, k) for k in model.CONCEPTS},
+            **{
+                k: d[k]
+                for k in (
+                    "n",
+                    "steps",
+                    "warmup",
+                    "median_ms",
+                    "mean_ms",
+                    "min_ms",
+                    "max_ms",
+                    "neighbours_mean",
+                    "diverged",
+                    "driver_info",
+                )
+            },
+        }
         rows.append(row)
         progress(f"{label:40s} median {row['median_ms']} ms/step")
     base = [r["median_ms"] for r in rows if r["rung"].startswith("thesis") and r["median_ms"]]
@@ -86,10 +101,21 @@ def main(argv=None) -> int:
         print(f"sph_core.rungs: error: cannot write to {folder}", file=sys.stderr)
         return 2
     rows = measure(args.n, args.steps, args.warmup, progress=lambda s: print(s, file=sys.stderr))
-    doc = {"protocol": {"driver": "numba-parallel", "hash": "linear", "precision": "f32",
-                        "scene": "thesis-cube", "spacing_factor": 0.5, "dt": 5e-4, "n": args.n,
-                        "steps": args.steps, "warmup": args.warmup},
-           "hardware": hardware.record(), "rungs": rows}
+    doc = {
+        "protocol": {
+            "driver": "numba-parallel",
+            "hash": "linear",
+            "precision": "f32",
+            "scene": "thesis-cube",
+            "spacing_factor": 0.5,
+            "dt": 5e-4,
+            "n": args.n,
+            "steps": args.steps,
+            "warmup": args.warmup,
+        },
+        "hardware": hardware.record(),
+        "rungs": rows,
+    }
     fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(args.out) + ".tmp-", dir=folder)
     with os.fdopen(fd, "w") as f:
         json.dump(doc, f, indent=1)
@@ -115,12 +141,16 @@ if __name__ == "__main__":
 THESIS = {name: c.default for name, c in model.CONCEPTS.items()}
 # the validation scenes' old default (summation density, Müller kernel, h = 2 spacings,
 # mirror walls): the ladder's foot
-HYDRO_FOOT = {**THESIS, "boundary": "mirror", "spacing_factor": 0.5, "gravity_ramp_s": 0.5,
-              "dt_mode": "fixed"}
+HYDRO_FOOT = {**THESIS, "boundary": "mirror", "spacing_factor": 0.5, "gravity_ramp_s": 0.5, "dt_mode": "fixed"}
 # continuity density from the hydrostatic start (no ramp), diffusion, hydrostatic ghosts
-HYDRO_CONTINUITY = {**HYDRO_FOOT, "density": "continuity", "diffusion": "fourtakas",
-                    "boundary": "mirror-hydrostatic", "gravity_ramp_s": 0.0,
-                    "dt_mode": "adaptive"}
+HYDRO_CONTINUITY = {
+    **HYDRO_FOOT,
+    "density": "continuity",
+    "diffusion": "fourtakas",
+    "boundary": "mirror-hydrostatic",
+    "gravity_ramp_s": 0.0,
+    "dt_mode": "adaptive",
+}
 WIDE_WENDLAND = {"kernel": "wendland-c2", "spacing_factor": 1.0 / 3.0}
 DAM_FOOT = {**THESIS, "eos": "clamped", "boundary": "mirror"}
 
@@ -131,18 +161,15 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
     hydro = [
         ("summation, Müller, h/dx 2 (foot)", HYDRO_FOOT),
         ("+ hydrostatic ghosts", {**HYDRO_FOOT, "boundary": "mirror-hydrostatic"}),
-        ("+ hydrostatic ghosts, clamped EOS", {**HYDRO_FOOT, "boundary": "mirror-hydrostatic",
-                                              "eos": "clamped"}),
+        ("+ hydrostatic ghosts, clamped EOS", {**HYDRO_FOOT, "boundary": "mirror-hydrostatic", "eos": "clamped"}),
         ("Wendland C2, h/dx 2", {**HYDRO_FOOT, "kernel": "wendland-c2"}),
         ("Wendland C2, h/dx 3", {**HYDRO_FOOT, **WIDE_WENDLAND}),
         ("continuity + Fourtakas, Müller, h/dx 2", HYDRO_CONTINUITY),
         ("continuity + Molteni, Müller, h/dx 2", {**HYDRO_CONTINUITY, "diffusion": "molteni"}),
-        ("continuity + Fourtakas, Wendland, h/dx 2", {**HYDRO_CONTINUITY,
-                                                      "kernel": "wendland-c2"}),
+        ("continuity + Fourtakas, Wendland, h/dx 2", {**HYDRO_CONTINUITY, "kernel": "wendland-c2"}),
         ("continuity + Fourtakas, Wendland, h/dx 3", {**HYDRO_CONTINUITY, **WIDE_WENDLAND}),
         ("... at the fixed dt", {**HYDRO_CONTINUITY, **WIDE_WENDLAND, "dt_mode": "fixed"}),
-        ("... + artificial viscosity", {**HYDRO_CONTINUITY, **WIDE_WENDLAND,
-                                        "viscosity": "artificial"}),
+        ("... + artificial viscosity", {**HYDRO_CONTINUITY, **WIDE_WENDLAND, "viscosity": "artificial"}),
         ("... + Tait EOS", {**HYDRO_CONTINUITY, **WIDE_WENDLAND, "eos": "tait"}),
     ]
     dam = [
@@ -152,9 +179,10 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
         ("Wendland C2", {**DAM_FOOT, "kernel": "wendland-c2"}),
         ("Tait EOS", {**DAM_FOOT, "eos": "tait"}),
         ("artificial viscosity", {**DAM_FOOT, "viscosity": "artificial"}),
-        ("continuity + Fourtakas, hydrostatic ghosts",
-         {**DAM_FOOT, "density": "continuity", "diffusion": "fourtakas",
-          "boundary": "mirror-hydrostatic"}),
+        (
+            "continuity + Fourtakas, hydrostatic ghosts",
+            {**DAM_FOOT, "density": "continuity", "diffusion": "fourtakas", "boundary": "mirror-hydrostatic"},
+        ),
     ]
     if quick:  # the foot and the cheapest rungs only (tests, smoke runs)
         hydro, dam = hydro[:1] + hydro[3:4], dam[:1]
@@ -167,6 +195,14 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
 def ladder_cases(quick: bool = False) -> list[dict]:
     """The ladder as sweep cases (sph_core.sweep, sweep name ``ladder``)."""
     t_end = {"hydrostatic": 1.0 if quick else 2.0, "dam-break": 0.17}
-    return [{"sweep": "ladder", "scene": scene, "driver": "numba-parallel", "t_end": t_end[scene],
-             "params": {**size, **params}, "label": label}
-            for scene, label, size, params in ladder_rungs(quick)]
+    return [
+        {
+            "sweep": "ladder",
+            "scene": scene,
+            "driver": "numba-parallel",
+            "t_end": t_end[scene],
+            "params": {**size, **params},
+            "label": label,
+        }
+        for scene, label, size, params in ladder_rungs(quick)
+    ]

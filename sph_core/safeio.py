@@ -9,6 +9,7 @@ Temporary files and folders are hidden and never match the output's glob
 usual mode (0666 or 0777 less the umask), and an existing output is replaced only
 once the new one is complete.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -50,8 +51,13 @@ def memory_estimate(scene, frames: int = 0, samples: int = 0) -> int:
     """Bytes a run of ``scene`` needs: driver arrays, hash table, runtime, plus
     ``frames`` saved states (x, v, rho, p) and ``samples`` per-step timings."""
     item = 4 if scene.precision == "f32" else 8
-    return (scene.n * BYTES_PER_PARTICLE + scene.table_size * BYTES_PER_SLOT + BYTES_RUNTIME
-            + frames * scene.n * 8 * item + samples * 32)
+    return (
+        scene.n * BYTES_PER_PARTICLE
+        + scene.table_size * BYTES_PER_SLOT
+        + BYTES_RUNTIME
+        + frames * scene.n * 8 * item
+        + samples * 32
+    )
 
 
 def available_memory() -> int:
@@ -74,14 +80,19 @@ def check_run(scene, taichi: bool, frames: int = 0, samples: int = 0, what: str 
         raise CheckFailed(f"{what}: hash table of {scene.table_size} slots overflows {kind} indices")
     cells = grid_cells(scene)
     if cells > width:
-        raise CheckFailed(f"{what}: the container has {cells:.3g} grid cells (box / h per axis), "
-                          f"more than {kind} cell indices hold ({width})")
+        raise CheckFailed(
+            f"{what}: the container has {cells:.3g} grid cells (box / h per axis), "
+            f"more than {kind} cell indices hold ({width})"
+        )
     need, have = memory_estimate(scene, frames, samples), available_memory()
     if need > have:
         extra = (f", {frames:.4g} saved frames" if frames else "") + (
-            f", {samples:.4g} timing samples" if samples else "")
-        raise CheckFailed(f"{what}: needs about {_gib(need)} of memory (estimate for {scene.n} "
-                          f"particles{extra}), {_gib(have)} available")
+            f", {samples:.4g} timing samples" if samples else ""
+        )
+        raise CheckFailed(
+            f"{what}: needs about {_gib(need)} of memory (estimate for {scene.n} "
+            f"particles{extra}), {_gib(have)} available"
+        )
 
 
 class Terminated(BaseException):
@@ -92,6 +103,7 @@ class Terminated(BaseException):
 @contextlib.contextmanager
 def sigterm_raises():
     """Within the block, SIGTERM raises :class:`Terminated` (the main thread only)."""
+
     def handler(signum, frame):
         raise Terminated()
 
@@ -199,10 +211,11 @@ def check_output_folder(path: str, marker: str, marker_start: str = "", option: 
         raise CheckFailed(f"{option}: the folder it goes in does not exist: {parent}")
     if not os.access(parent, os.W_OK):
         raise CheckFailed(f"{option}: the folder it goes in is not writable: {parent}")
-    if os.path.isdir(path) and os.listdir(path) and not _starts_with(os.path.join(path, marker),
-                                                                      marker_start):
-        raise CheckFailed(f"{option} {path} holds files but no {marker} of this tool: not a folder "
-                          "it wrote, so it is not replaced; give a new or empty folder")
+    if os.path.isdir(path) and os.listdir(path) and not _starts_with(os.path.join(path, marker), marker_start):
+        raise CheckFailed(
+            f"{option} {path} holds files but no {marker} of this tool: not a folder "
+            "it wrote, so it is not replaced; give a new or empty folder"
+        )
     return path
 
 

@@ -1,4 +1,5 @@
 """`Scene`: every parameter of a run, in SI units, validated and JSON-serialisable."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -15,8 +16,12 @@ from .grid import HASHES, default_table_size
 PRECISIONS = {"f32": np.float32, "f64": np.float64}
 DT_MODES = ("fixed", "adaptive")
 # scene-specific metadata, stored at the top level of the JSON (e.g. the dam-break column)
-EXTRA_KEYS = {"a": "column width (m)", "wall_x": "x of the wall the column rests on (m)",
-              "depth": "initial water depth (m)", "resolution": "particles across the column"}
+EXTRA_KEYS = {
+    "a": "column width (m)",
+    "wall_x": "x of the wall the column rests on (m)",
+    "depth": "initial water depth (m)",
+    "resolution": "particles across the column",
+}
 
 Vec3 = tuple[float, float, float]
 MAX_N = 2**31 - 1  # particle indices are 32-bit in the Taichi drivers
@@ -92,7 +97,7 @@ class Scene:
     diffusion: str = "none"
     viscosity: str = "laplacian"
     wall_slip: str = "free"
-    delta: float = 0.1   # density diffusion coefficient
+    delta: float = 0.1  # density diffusion coefficient
     alpha: float = 0.02  # artificial viscosity coefficient
     extra: dict = field(default_factory=dict)  # EXTRA_KEYS, flattened into the JSON
 
@@ -106,8 +111,22 @@ class Scene:
                 raise ValueError(f"{name} must be a string, got {getattr(self, name)!r}")
         for name in ("gravity", "box_min", "box_max", "box_velocity", "block_min"):
             put(name, _vec3(name, getattr(self, name)))
-        for name in ("h", "mass", "rho0", "k", "mu", "dt", "damping", "offset",
-                     "spacing_factor", "jitter", "gravity_ramp_s", "cfl", "delta", "alpha"):
+        for name in (
+            "h",
+            "mass",
+            "rho0",
+            "k",
+            "mu",
+            "dt",
+            "damping",
+            "offset",
+            "spacing_factor",
+            "jitter",
+            "gravity_ramp_s",
+            "cfl",
+            "delta",
+            "alpha",
+        ):
             value = getattr(self, name)
             try:
                 value = float(value)
@@ -122,8 +141,11 @@ class Scene:
                 raise ValueError(f"{name} must be an integer, got {value!r}")
             put(name, int(value))
         counts = self.block_counts
-        if (not isinstance(counts, (tuple, list)) or len(counts) != 3
-                or not all(isinstance(c, (int, np.integer)) and c >= 1 for c in counts)):
+        if (
+            not isinstance(counts, (tuple, list))
+            or len(counts) != 3
+            or not all(isinstance(c, (int, np.integer)) and c >= 1 for c in counts)
+        ):
             raise ValueError(f"block_counts must be 3 positive integers, got {counts!r}")
         put("block_counts", tuple(int(c) for c in counts))
 
@@ -152,19 +174,24 @@ class Scene:
         for name in _model.CONCEPTS:
             if not isinstance(getattr(self, name), str):
                 raise ValueError(f"{name} must be a string, got {getattr(self, name)!r}")
-        _model.check({name: getattr(self, name) for name in _model.CONCEPTS},
-                     {name: getattr(self, name) for name in _model.PARAMS})
+        _model.check(
+            {name: getattr(self, name) for name in _model.CONCEPTS},
+            {name: getattr(self, name) for name in _model.PARAMS},
+        )
         model = _model.resolve(self)
         if model.flag("HYDRO_GHOST") and self.k <= 0:
             raise ValueError(f"boundary={self.boundary!r} needs k > 0, got {self.k}")
         if model.flag("MIRROR"):
             extent = min(hi - lo for lo, hi in zip(self.box_min, self.box_max))
             if extent < 2 * self.h:
-                raise ValueError(f"boundary={self.boundary!r} needs a box at least 2 h = {2 * self.h:g} m "
-                                 f"wide on every axis, got {extent:g} m")
+                raise ValueError(
+                    f"boundary={self.boundary!r} needs a box at least 2 h = {2 * self.h:g} m "
+                    f"wide on every axis, got {extent:g} m"
+                )
             if any(self.box_velocity):
-                raise ValueError(f"boundary={self.boundary!r} needs a static box (box_velocity = 0), "
-                                 f"got {self.box_velocity}")
+                raise ValueError(
+                    f"boundary={self.boundary!r} needs a static box (box_velocity = 0), got {self.box_velocity}"
+                )
         unknown = sorted(set(self.extra) - set(EXTRA_KEYS))
         if unknown:
             raise ValueError(f"unknown scene metadata {unknown}; known: {sorted(EXTRA_KEYS)}")
@@ -183,13 +210,15 @@ class Scene:
                 raise ValueError(f"offset {self.offset} does not fit the box (extent {hi - lo} on axis {axis})")
         if math.prod(self.block_counts) < self.n:
             raise ValueError(
-                f"block_counts {self.block_counts} hold {math.prod(self.block_counts)} sites, fewer than n={self.n}")
+                f"block_counts {self.block_counts} hold {math.prod(self.block_counts)} sites, fewer than n={self.n}"
+            )
         lo, hi = self.block_extent()
         for axis in range(3):
             if lo[axis] < self.box_min[axis] or hi[axis] > self.box_max[axis]:
                 raise ValueError(
                     f"the initial block [{lo[axis]:.6g}, {hi[axis]:.6g}] does not fit the box "
-                    f"[{self.box_min[axis]:.6g}, {self.box_max[axis]:.6g}] on axis {axis}")
+                    f"[{self.box_min[axis]:.6g}, {self.box_max[axis]:.6g}] on axis {axis}"
+                )
 
     # --------------------------------------------------------------- derived
     @property
@@ -264,9 +293,11 @@ class Scene:
         if unknown:
             raise ValueError(f"unknown scene keys: {unknown}")
         d["extra"] = extra
-        missing = sorted(f.name for f in dataclasses.fields(cls)
-                         if f.name not in d and f.default is dataclasses.MISSING
-                         and f.default_factory is dataclasses.MISSING)
+        missing = sorted(
+            f.name
+            for f in dataclasses.fields(cls)
+            if f.name not in d and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        )
         if missing:
             raise ValueError(f"missing scene keys: {missing}")
         if "block_counts" in d and isinstance(d["block_counts"], list):

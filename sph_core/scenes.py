@@ -1,4 +1,5 @@
 """Named scenes.  Each factory returns a validated :class:`~sph_core.scene.Scene`."""
+
 from __future__ import annotations
 
 import math
@@ -9,21 +10,21 @@ from .scene import Scene
 
 # Defaults of the thesis cube (thesis 4.1.1 leaves them open; reasons in the README table)
 THESIS_CUBE_DEFAULTS = dict(
-    h=1.0,              # m: support radius; sets the length scale
-    rho0=1000.0,        # kg/m^3: water
-    k=10000.0,          # m^2/s^2: c = 100 m/s, c dt / h = 0.5 at dt = 0.005 s
-    mu=1000.0,          # Pa s: nu = 1 m^2/s, damps the collapse; viscous dt bound 0.03 s
-    dt=0.005,           # s: the thesis's fixed time step
+    h=1.0,  # m: support radius; sets the length scale
+    rho0=1000.0,  # kg/m^3: water
+    k=10000.0,  # m^2/s^2: c = 100 m/s, c dt / h = 0.5 at dt = 0.005 s
+    mu=1000.0,  # Pa s: nu = 1 m^2/s, damps the collapse; viscous dt bound 0.03 s
+    dt=0.005,  # s: the thesis's fixed time step
     gravity=(0.0, -9.81, 0.0),
     box_velocity=(0.0, 0.0, 0.0),
-    damping=0.5,        # fraction of normal speed kept at a wall
-    offset=0.001,       # m: the thesis's collision offset
+    damping=0.5,  # fraction of normal speed kept at a wall
+    offset=0.001,  # m: the thesis's collision offset
     spacing_factor=0.95,
-    jitter=0.01,        # fraction of the spacing
+    jitter=0.01,  # fraction of the spacing
     seed=0,
     precision="f32",
     hash="prime",
-    box_factor=2.0,     # container extent in x and z, in block widths
+    box_factor=2.0,  # container extent in x and z, in block widths
 )
 
 
@@ -35,8 +36,7 @@ def lattice_mass(rho0: float, h: float, spacing: float, kernel: str = "muller") 
 
 # Scene fields a factory passes through unchanged (the rest it derives: box, block, ...):
 # every model concept and parameter of the registry among them
-TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl",
-           *model.CONCEPTS, *model.PARAMS}
+TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", *model.CONCEPTS, *model.PARAMS}
 
 
 def thesis_cube(n: int = 5000, **overrides) -> Scene:
@@ -72,8 +72,16 @@ def thesis_cube(n: int = 5000, **overrides) -> Scene:
     mass = p.pop("mass", None)
     if mass is None:
         mass = lattice_mass(float(p["rho0"]), h, spacing, p.get("kernel", "muller"))
-    return Scene(name="thesis-cube", n=n, mass=mass, box_min=(0.0, 0.0, 0.0),
-                 box_max=(side, height, side), block_min=block_lo, block_counts=(m, m, m), **p)
+    return Scene(
+        name="thesis-cube",
+        n=n,
+        mass=mass,
+        box_min=(0.0, 0.0, 0.0),
+        box_max=(side, height, side),
+        block_min=block_lo,
+        block_counts=(m, m, m),
+        **p,
+    )
 
 
 def _lattice_counts(n: int, nx: int, nz: int) -> int:
@@ -83,9 +91,14 @@ def _lattice_counts(n: int, nx: int, nz: int) -> int:
 
 # The still tank's default model: the cheapest rung of the ladder sweep that meets both
 # of its tolerances (sph_core.rungs.ladder_rungs; the report's cheapest-model table)
-HYDROSTATIC_MODEL = dict(kernel="wendland-c2", spacing_factor=1.0 / 3.0, density="continuity",
-                         diffusion="fourtakas", boundary="mirror-hydrostatic",
-                         gravity_ramp_s=0.0)
+HYDROSTATIC_MODEL = dict(
+    kernel="wendland-c2",
+    spacing_factor=1.0 / 3.0,
+    density="continuity",
+    diffusion="fourtakas",
+    boundary="mirror-hydrostatic",
+    gravity_ramp_s=0.0,
+)
 
 
 def hydrostatic(n: int = 1000, **overrides) -> Scene:
@@ -107,9 +120,12 @@ def hydrostatic(n: int = 1000, **overrides) -> Scene:
     m = cube.block_counts[0]
     width = m * spacing
     depth = _lattice_counts(n, m, m) * spacing
-    return cube.replace(name="hydrostatic", box_max=(width, 2.0 * depth + spacing, width),
-                        block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),
-                        extra={"depth": depth})
+    return cube.replace(
+        name="hydrostatic",
+        box_max=(width, 2.0 * depth + spacing, width),
+        block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),
+        extra={"depth": depth},
+    )
 
 
 MARTIN_MOYCE_A = 0.05715  # m: column width of Martin & Moyce (1952)
@@ -144,8 +160,14 @@ def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
     g = 9.81
     p = dict(THESIS_CUBE_DEFAULTS)
     p.pop("box_factor")
-    p.update(k=(10.0 * math.sqrt(2.0 * g * 2.0 * a)) ** 2, mu=0.1, dt_mode="adaptive",
-             spacing_factor=0.5, eos="clamped", boundary="mirror")
+    p.update(
+        k=(10.0 * math.sqrt(2.0 * g * 2.0 * a)) ** 2,
+        mu=0.1,
+        dt_mode="adaptive",
+        spacing_factor=0.5,
+        eos="clamped",
+        boundary="mirror",
+    )
     unknown = sorted(set(overrides) - set(p) - TUNABLE - {"h"})
     if unknown:
         raise ValueError(f"unknown dam-break parameter(s): {unknown}")
@@ -158,11 +180,17 @@ def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
     mass = p.pop("mass", None)
     if mass is None:
         mass = lattice_mass(float(p["rho0"]), h, spacing, p.get("kernel", "muller"))
-    return Scene(name="dam-break", n=n, mass=mass, box_min=(0.0, 0.0, 0.0),
-                 box_max=(6.0 * a, 3.0 * a, slab * spacing),
-                 block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),
-                 block_counts=counts,
-                 extra={"a": a, "wall_x": 0.0, "resolution": resolution}, **p)
+    return Scene(
+        name="dam-break",
+        n=n,
+        mass=mass,
+        box_min=(0.0, 0.0, 0.0),
+        box_max=(6.0 * a, 3.0 * a, slab * spacing),
+        block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),
+        block_counts=counts,
+        extra={"a": a, "wall_x": 0.0, "resolution": resolution},
+        **p,
+    )
 
 
 SCENES: dict[str, Callable[..., Scene]] = {

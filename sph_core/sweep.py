@@ -16,6 +16,7 @@ local Dask cluster sized to the machine; ``--scheduler tcp://HOST:PORT`` (or
 ``--scheduler-file``) on an existing Dask cluster; ``--serial`` in this process.
 Where the cases run and who writes the records: ``sph_core.engine``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -61,8 +62,7 @@ def code_version() -> str:
     mods = [physics, grid, scene_mod, validation, diagnostics, computing]
     for pkg in (model, drivers):
         mods.append(pkg)
-        mods += [importlib.import_module(f"{pkg.__name__}.{m.name}")
-                 for m in pkgutil.iter_modules(pkg.__path__)]
+        mods += [importlib.import_module(f"{pkg.__name__}.{m.name}") for m in pkgutil.iter_modules(pkg.__path__)]
     return fingerprint.modules_fingerprint(mods)
 
 
@@ -98,9 +98,11 @@ def _metric(scene, state, series, frames, initial_energy):
     """
     if scene.name == "dam-break":
         T, Z, Zb, hc = (list(c) for c in zip(*series))
-        extra = {"front": [[t, z] for t, z in zip(T, Z)],
-                 "front_body": [[t, z] for t, z in zip(T, Zb)],
-                 "column_height": [[t, c] for t, c in zip(T, hc)]}
+        extra = {
+            "front": [[t, z] for t, z in zip(T, Z)],
+            "front_body": [[t, z] for t, z in zip(T, Zb)],
+            "column_height": [[t, c] for t, c in zip(T, hc)],
+        }
         try:
             extra.update(validation.front_errors(T, Z, Zb))
             return extra["front_shifted_rms"], extra
@@ -111,16 +113,17 @@ def _metric(scene, state, series, frames, initial_energy):
         e["profile_error"] = e["pressure_rms"]
         e["particle_error"] = max(validation.particle_pressure_error(f, scene) for f in frames)
         e["particle_error_final"] = validation.particle_pressure_error(state, scene)
-        e["predicted_gradient_error"] = 1.0 / physics.lattice_gradient_sum(
-            scene.h, scene.spacing, scene.kernel) - 1.0
+        e["predicted_gradient_error"] = 1.0 / physics.lattice_gradient_sum(scene.h, scene.spacing, scene.kernel) - 1.0
         return e["particle_error"], e
     m = diagnostics.metrics(state, scene)
     g = float(np.linalg.norm(scene.gravity))
     v_scale = math.sqrt(2 * g * (scene.box_max[1] - scene.box_min[1]))
-    extra = {"rho_dev_max": m["rho_max_deviation"], "rho_mean_ratio": m["rho_mean_ratio"],
-             "kinetic_energy_fraction": m["kinetic_energy_j"] / max(initial_energy, 1e-300),
-             "momentum_drift": float(np.linalg.norm(m["momentum_kg_m_s"]))
-             / (scene.n * scene.mass * v_scale)}
+    extra = {
+        "rho_dev_max": m["rho_max_deviation"],
+        "rho_mean_ratio": m["rho_mean_ratio"],
+        "kinetic_energy_fraction": m["kinetic_energy_j"] / max(initial_energy, 1e-300),
+        "momentum_drift": float(np.linalg.norm(m["momentum_kg_m_s"])) / (scene.n * scene.mass * v_scale),
+    }
     ratio = state.rho.astype(np.float64) / scene.rho0
     return float(np.abs(ratio - 1).mean()), extra
 
@@ -136,8 +139,7 @@ def predicted_bounds(scene) -> dict:
         v_max = math.sqrt(2 * g * 2 * scene.extra["a"])
     else:
         v_max = math.sqrt(2 * g * (scene.box_max[1] - scene.box_min[1]))
-    return physics.time_step_bounds(scene.h, scene.k, physics.physical_viscosity(scene),
-                                    scene.rho0, v_max, g)
+    return physics.time_step_bounds(scene.h, scene.k, physics.physical_viscosity(scene), scene.rho0, v_max, g)
 
 
 def worker_info() -> dict:
@@ -153,8 +155,13 @@ def worker_info() -> dict:
 
 def compute_case(case: dict, check_every: int = 25) -> dict:
     """Run one case and return its record (nothing is written: see ``run_case``)."""
-    rec = {"case": case, "id": case_id(case), "code_version": code_version(), "status": "crashed",
-           "worker": worker_info()}
+    rec = {
+        "case": case,
+        "id": case_id(case),
+        "code_version": code_version(),
+        "status": "crashed",
+        "worker": worker_info(),
+    }
     try:
         params = dict(case["params"])
         scene = make_scene(case["scene"], params.pop("n", None), **params)
@@ -163,16 +170,23 @@ def compute_case(case: dict, check_every: int = 25) -> dict:
         driver.warm_up()
         rec["driver_info"] = driver.info()
         x0, v0 = scene.initial_state()
-        monitor = Monitor(scene, still=scene.name == "hydrostatic",
-                          settle_s=max(2.0 * scene.gravity_ramp_s, 0.5),
-                          initial=State(x0, v0, None, None))
+        monitor = Monitor(
+            scene,
+            still=scene.name == "hydrostatic",
+            settle_s=max(2.0 * scene.gravity_ramp_s, 0.5),
+            initial=State(x0, v0, None, None),
+        )
         series, frames, wall, reason = [], [], 0.0, None
         t_end = case["t_end"]
         a = scene.extra.get("a")
+
         def front(x, t):  # the surge fronts and the column height at time t
-            return (float(validation.dimensionless_time(t, scene)),
-                    validation.surge_front(x, scene), validation.body_front(x, scene),
-                    validation.column_height(x, scene))
+            return (
+                float(validation.dimensionless_time(t, scene)),
+                validation.surge_front(x, scene),
+                validation.body_front(x, scene),
+                validation.column_height(x, scene),
+            )
 
         if a:  # the surge front Z(T), starting from the column at rest
             series.append(front(x0, 0.0))
@@ -189,9 +203,13 @@ def compute_case(case: dict, check_every: int = 25) -> dict:
                 frames.append(state)  # the settled tank: the last third of the run
             if reason:
                 break
-        rec.update(steps=driver.steps_done, t_sim=driver.time, wall_s=wall,
-                   cost_ms_per_sim_s=1e3 * wall / max(driver.time, 1e-300),
-                   dt_mean=driver.time / max(driver.steps_done, 1))
+        rec.update(
+            steps=driver.steps_done,
+            t_sim=driver.time,
+            wall_s=wall,
+            cost_ms_per_sim_s=1e3 * wall / max(driver.time, 1e-300),
+            dt_mean=driver.time / max(driver.steps_done, 1),
+        )
         if reason:
             rec.update(status="diverged", reason=reason, diverged_at_step=driver.steps_done)
         else:
@@ -199,8 +217,9 @@ def compute_case(case: dict, check_every: int = 25) -> dict:
             rec.update(status="ok", error=err, metrics=extra)
         rec["predicted_dt_bounds"] = predicted_bounds(scene)
     except Exception as exc:  # a crashed case is recorded and the sweep goes on
-        rec.update(status="crashed", error_message=f"{type(exc).__name__}: {exc}",
-                   traceback=traceback.format_exc(limit=5))
+        rec.update(
+            status="crashed", error_message=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=5)
+        )
     rec["hardware"] = hardware.record()
     rec["finished_utc"] = _now()
     return rec
@@ -212,9 +231,16 @@ _COMPUTING = (compute_case, _metric, predicted_bounds)
 
 def failure_record(case: dict, message: str) -> dict:
     """The record of a case that left no record of its own (its worker died every time)."""
-    return {"case": case, "id": case_id(case), "code_version": code_version(),
-            "status": "crashed", "error_message": message, "traceback": None, "worker": None,
-            "finished_utc": _now()}
+    return {
+        "case": case,
+        "id": case_id(case),
+        "code_version": code_version(),
+        "status": "crashed",
+        "error_message": message,
+        "traceback": None,
+        "worker": None,
+        "finished_utc": _now(),
+    }
 
 
 def _now() -> str:
@@ -238,8 +264,7 @@ def _grid(sweep, scene, driver, t_end, **axes):
 
     names = list(axes)
     for values in itertools.product(*axes.values()):
-        yield {"sweep": sweep, "scene": scene, "driver": driver, "t_end": t_end,
-               "params": dict(zip(names, values))}
+        yield {"sweep": sweep, "scene": scene, "driver": driver, "t_end": t_end, "params": dict(zip(names, values))}
 
 
 def _case(sweep, scene, driver, t_end, **params):
@@ -261,10 +286,8 @@ LARGE_CANDIDATES = [
     ("hydrostatic", "numba-parallel", {"model": "default"}),
 ]
 # scene -> (size parameter, sizes, simulated seconds); quick: the smoke-test variant
-LARGE_SIZES = {"dam-break": ("resolution", (16, 24, 32, 40), 0.17),
-               "hydrostatic": ("n", (8000, 27000, 64000), 3.0)}
-LARGE_SIZES_QUICK = {"dam-break": ("resolution", (6,), 0.05),
-                     "hydrostatic": ("n", (1000,), 0.5)}
+LARGE_SIZES = {"dam-break": ("resolution", (16, 24, 32, 40), 0.17), "hydrostatic": ("n", (8000, 27000, 64000), 3.0)}
+LARGE_SIZES_QUICK = {"dam-break": ("resolution", (6,), 0.05), "hydrostatic": ("n", (1000,), 0.5)}
 
 
 def large_cases(quick: bool = False) -> list[dict]:
@@ -273,8 +296,7 @@ def large_cases(quick: bool = False) -> list[dict]:
     out = []
     for scene, driver, options in LARGE_CANDIDATES:
         param, values, t_end = sizes[scene]
-        out += _pin_tank([_case("large", scene, driver, t_end, **{param: v}, **options)
-                          for v in values])
+        out += _pin_tank([_case("large", scene, driver, t_end, **{param: v}, **options) for v in values])
     return out
 
 
@@ -327,63 +349,88 @@ def _study_cases(name: str, quick: bool) -> list[dict]:
         # (dt, k): still water in the hydrostatic tank (h = 1 m, h/dx = 2), 1.5 s
         dts = [0.0025, 0.005, 0.01, 0.02, 0.04] if not quick else [0.005, 0.02]
         ks = [1e3, 1e4, 1e5] if not quick else [1e4]
-        out = list(_grid("stability", "hydrostatic", par, 1.5 if not quick else 0.5,
-                         n=[1000], dt=dts, k=ks, spacing_factor=[0.5]))
+        out = list(
+            _grid(
+                "stability", "hydrostatic", par, 1.5 if not quick else 0.5, n=[1000], dt=dts, k=ks, spacing_factor=[0.5]
+            )
+        )
         if not quick:
             # the adaptive step beside them (capped by the thesis's 0.005 s)
-            out += list(_grid("stability", "hydrostatic", par, 1.5, n=[1000], k=ks,
-                              spacing_factor=[0.5], dt_mode=["adaptive"]))
+            out += list(
+                _grid("stability", "hydrostatic", par, 1.5, n=[1000], k=ks, spacing_factor=[0.5], dt_mode=["adaptive"])
+            )
             # (dt, resolution): the dam break at fixed dt, h = a / (resolution * 0.5),
             # and with its default adaptive step
-            out += list(_grid("stability", "dam-break", par, 0.05,
-                              resolution=[8, 12, 16],
-                              dt=[1.25e-5, 2.5e-5, 5e-5, 1e-4, 2e-4, 4e-4, 8e-4, 1.6e-3],
-                              dt_mode=["fixed"]))
+            out += list(
+                _grid(
+                    "stability",
+                    "dam-break",
+                    par,
+                    0.05,
+                    resolution=[8, 12, 16],
+                    dt=[1.25e-5, 2.5e-5, 5e-5, 1e-4, 2e-4, 4e-4, 8e-4, 1.6e-3],
+                    dt_mode=["fixed"],
+                )
+            )
             out += list(_grid("stability", "dam-break", par, 0.05, resolution=[8, 12, 16]))
         return out
     if name == "stiffness":
         ks = [1e2, 3e2, 1e3, 3e3, 1e4, 3e4, 1e5, 3e5, 1e6] if not quick else [1e3, 1e6]
         t_end = 3.0 if not quick else 0.5
-        return (list(_grid("stiffness", "hydrostatic", par, t_end, n=[1000], k=ks,
-                           spacing_factor=[0.5]))
-                + list(_grid("stiffness", "thesis-cube", par, t_end, n=[1000], k=ks)))
+        return list(_grid("stiffness", "hydrostatic", par, t_end, n=[1000], k=ks, spacing_factor=[0.5])) + list(
+            _grid("stiffness", "thesis-cube", par, t_end, n=[1000], k=ks)
+        )
     if name == "accuracy":
         if quick:
-            return [_case("accuracy", "dam-break", par, 0.17, resolution=6),
-                    _case("accuracy", "hydrostatic", par, 1.5, n=1000, spacing_factor=0.5),
-                    _case("accuracy", "thesis-cube", par, 0.5, n=1000)]
+            return [
+                _case("accuracy", "dam-break", par, 0.17, resolution=6),
+                _case("accuracy", "hydrostatic", par, 1.5, n=1000, spacing_factor=0.5),
+                _case("accuracy", "thesis-cube", par, 0.5, n=1000),
+            ]
         db = [_case("accuracy", "dam-break", par, 0.17, resolution=r) for r in (8, 12, 16, 24)]
-        db += [_case("accuracy", "dam-break", par, 0.17, resolution=r, **v)
-               for r in (8, 16)
-               for v in (dict(precision="f64"), dict(boundary="collide"))]
-        db += [_case("accuracy", "dam-break", par, 0.17, resolution=r, spacing_factor=1 / 1.3)
-               for r in (8, 12, 16, 24)]
+        db += [
+            _case("accuracy", "dam-break", par, 0.17, resolution=r, **v)
+            for r in (8, 16)
+            for v in (dict(precision="f64"), dict(boundary="collide"))
+        ]
+        db += [_case("accuracy", "dam-break", par, 0.17, resolution=r, spacing_factor=1 / 1.3) for r in (8, 12, 16, 24)]
         db += [_case("accuracy", "dam-break", "taichi", 0.17, resolution=r) for r in (8, 16)]
         # hydrostatic: h/dx (the pressure gradient converges with it, not with N), then
         # N, dt policy, EOS, walls and driver at h/dx = 2
-        hs = [_case("accuracy", "hydrostatic", par, 3.0, n=8000, spacing_factor=sf)
-              for sf in (0.95, 0.6, 0.5, 0.4, 1 / 3)]
-        hs += [_case("accuracy", "hydrostatic", par, 3.0, n=n, spacing_factor=0.5, **v)
-               for n in (1000, 27000) for v in (dict(), dict(eos="clamped"))]
-        hs += [_case("accuracy", "hydrostatic", par, 3.0, n=8000, spacing_factor=0.5, **v)
-               for v in (dict(dt_mode="adaptive"), dict(eos="clamped"), dict(boundary="collide"),
-                         dict(precision="f64"))]
+        hs = [
+            _case("accuracy", "hydrostatic", par, 3.0, n=8000, spacing_factor=sf) for sf in (0.95, 0.6, 0.5, 0.4, 1 / 3)
+        ]
+        hs += [
+            _case("accuracy", "hydrostatic", par, 3.0, n=n, spacing_factor=0.5, **v)
+            for n in (1000, 27000)
+            for v in (dict(), dict(eos="clamped"))
+        ]
+        hs += [
+            _case("accuracy", "hydrostatic", par, 3.0, n=8000, spacing_factor=0.5, **v)
+            for v in (dict(dt_mode="adaptive"), dict(eos="clamped"), dict(boundary="collide"), dict(precision="f64"))
+        ]
         hs += [_case("accuracy", "hydrostatic", "taichi", 3.0, n=8000, spacing_factor=0.5)]
         # the tank's default model over N
-        hs += [_case("accuracy", "hydrostatic", par, 3.0, n=n, model="default")
-               for n in (1000, 8000, 27000)]
+        hs += [_case("accuracy", "hydrostatic", par, 3.0, n=n, model="default") for n in (1000, 8000, 27000)]
         # the thesis cube (no analytic answer: the density deviation of the settled pool)
-        tc = [_case("accuracy", "thesis-cube", par, 3.0, n=1000, **v)
-              for v in (dict(), dict(precision="f64"), dict(spacing_factor=0.5),
-                        dict(spacing_factor=0.5, boundary="mirror"),
-                        dict(spacing_factor=0.5, boundary="mirror", dt_mode="adaptive"))]
+        tc = [
+            _case("accuracy", "thesis-cube", par, 3.0, n=1000, **v)
+            for v in (
+                dict(),
+                dict(precision="f64"),
+                dict(spacing_factor=0.5),
+                dict(spacing_factor=0.5, boundary="mirror"),
+                dict(spacing_factor=0.5, boundary="mirror", dt_mode="adaptive"),
+            )
+        ]
         tc += [_case("accuracy", "thesis-cube", d, 3.0, n=1000) for d in ("numba-serial", "taichi")]
         return db + hs + tc
     raise ValueError(f"unknown sweep {name!r}; choose from {', '.join(SWEEPS)}")
 
 
-def run_cases(todo: list[dict], out_dir: str, engine_=None, progress: bool | None = True,
-              fn=None, desc: str = "sweep") -> list[dict]:
+def run_cases(
+    todo: list[dict], out_dir: str, engine_=None, progress: bool | None = True, fn=None, desc: str = "sweep"
+) -> list[dict]:
     """Run the cases of ``todo`` that have no record in ``out_dir`` on ``engine_``
     (default: ``engine.Serial()``), one task per case, and return every case's record in
     the order of ``todo``.  ``fn`` computes a record (default ``compute_case``).
@@ -415,30 +462,39 @@ def run_cases(todo: list[dict], out_dir: str, engine_=None, progress: bool | Non
         counts[rec["status"]] += 1
     running = [0]
     # progress: True shows the bar, False hides it, None shows it on a terminal only
-    bar = tqdm(total=len(records) + len(pending), initial=len(records), desc=desc, unit="case",
-               file=sys.stderr, disable=None if progress is None else not progress)
+    bar = tqdm(
+        total=len(records) + len(pending),
+        initial=len(records),
+        desc=desc,
+        unit="case",
+        file=sys.stderr,
+        disable=None if progress is None else not progress,
+    )
 
     def show(n_running):  # the engine reports how many cases run now
         running[0] = n_running
-        bar.set_postfix_str(f"running {n_running}, failed {counts['crashed']}, "
-                            f"diverged {counts['diverged']}, ok {counts['ok']}", refresh=True)
+        bar.set_postfix_str(
+            f"running {n_running}, failed {counts['crashed']}, diverged {counts['diverged']}, ok {counts['ok']}",
+            refresh=True,
+        )
 
     results = engine_.run(fn, pending, show)
     try:
         for cid, result in results:
             if isinstance(result, BaseException):
                 if not engine.is_worker_death(result):  # the cluster's fault, not the case's
-                    raise engine.EngineError(f"case {cid} failed on the cluster: "
-                                             f"{type(result).__name__}: {result}".strip())
-                rec = failure_record(dict(zip(ids, todo))[cid],
-                                     f"{type(result).__name__}: {result}")
+                    raise engine.EngineError(
+                        f"case {cid} failed on the cluster: {type(result).__name__}: {result}".strip()
+                    )
+                rec = failure_record(dict(zip(ids, todo))[cid], f"{type(result).__name__}: {result}")
             else:
                 rec = result
                 if rec.get("code_version") != code_version():
                     where = (rec.get("worker") or {}).get("address") or "in-process"
                     raise engine.EngineError(
                         f"worker {where} runs sphbench code {rec.get('code_version')}, this "
-                        f"client {code_version()}: install the same code on every worker")
+                        f"client {code_version()}: install the same code on every worker"
+                    )
             if not store.write(rec):  # written meanwhile by another run: that one counts
                 rec = store.load(cid) or rec
             records[cid] = rec
@@ -451,8 +507,7 @@ def run_cases(todo: list[dict], out_dir: str, engine_=None, progress: bool | Non
     return [records[cid] for cid in ids]
 
 
-def run_sweep(name: str, out_dir: str, quick: bool = False, progress: bool | None = True,
-              engine_=None) -> list[dict]:
+def run_sweep(name: str, out_dir: str, quick: bool = False, progress: bool | None = True, engine_=None) -> list[dict]:
     """The cases of the sweep ``name`` (see ``cases``) through ``run_cases``."""
     return run_cases(cases(name, quick), out_dir, engine_, progress, desc=f"sweep {name}")
 
@@ -471,18 +526,22 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="the small variant (tests, smoke runs)")
     p.add_argument("--out", default="results/sweeps", help="the folder of the records")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--serial", action="store_true",
-                       help="run every case in this process, one after another")
-    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                       help="an existing Dask scheduler (default: a local cluster)")
-    where.add_argument("--scheduler-file", metavar="FILE",
-                       help="an existing Dask scheduler's file (dask scheduler --scheduler-file)")
-    p.add_argument("--workers", type=int, help="local cluster: worker processes "
-                   "(default: cores / threads)")
-    p.add_argument("--threads", type=int, help="local cluster: Numba threads per worker "
-                   "(default: cores / workers, 1 if neither is given)")
-    p.add_argument("--retries", type=int, default=2,
-                   help="tries after a case's worker died or its task failed (default 2)")
+    where.add_argument("--serial", action="store_true", help="run every case in this process, one after another")
+    where.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler (default: a local cluster)"
+    )
+    where.add_argument(
+        "--scheduler-file", metavar="FILE", help="an existing Dask scheduler's file (dask scheduler --scheduler-file)"
+    )
+    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: cores / threads)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        help="local cluster: Numba threads per worker (default: cores / workers, 1 if neither is given)",
+    )
+    p.add_argument(
+        "--retries", type=int, default=2, help="tries after a case's worker died or its task failed (default 2)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     for opt in ("workers", "threads"):
@@ -495,13 +554,14 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     try:
         engine.RecordStore(args.out)  # an unwritable --out is found before any work
-        done_before = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json"))
-                          for c in todo)
+        done_before = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json")) for c in todo)
         with _engine(args) as eng:
-            print(f"sweep {' '.join(names)}: {len(todo)} cases, {done_before} recorded "
-                  f"before, on {eng.label} -> {args.out}", flush=True)
-            recs = run_cases(todo, args.out, eng, not args.no_progress and None,
-                             desc=f"sweep {' '.join(names)}")
+            print(
+                f"sweep {' '.join(names)}: {len(todo)} cases, {done_before} recorded "
+                f"before, on {eng.label} -> {args.out}",
+                flush=True,
+            )
+            recs = run_cases(todo, args.out, eng, not args.no_progress and None, desc=f"sweep {' '.join(names)}")
     except engine.OutputError as exc:
         print(f"sweep: {exc}", file=sys.stderr)
         return 2
@@ -510,12 +570,13 @@ def main(argv=None) -> int:
         return 1
     except KeyboardInterrupt:
         written = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json")) for c in todo)
-        print(f"sweep: interrupted; {written} of {len(todo)} records in {args.out} are kept, "
-              "the same command resumes", file=sys.stderr)
+        print(
+            f"sweep: interrupted; {written} of {len(todo)} records in {args.out} are kept, the same command resumes",
+            file=sys.stderr,
+        )
         return 130
     counts = {s: sum(r["status"] == s for r in recs) for s in engine.STATUSES}
-    print(f"sweep {' '.join(names)}: {len(recs)} cases {counts} in "
-          f"{time.perf_counter() - t0:.0f} s -> {args.out}")
+    print(f"sweep {' '.join(names)}: {len(recs)} cases {counts} in {time.perf_counter() - t0:.0f} s -> {args.out}")
     return 0
 
 

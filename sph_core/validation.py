@@ -16,6 +16,7 @@
 Everything here works from saved states (``run --save-every``), so the metrics can
 be checked independently of the drivers.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,8 +32,7 @@ G = 9.81
 
 def martin_moyce() -> pd.DataFrame:
     """Martin & Moyce (1952) Table 2: columns T, Z (plus two cross-checks)."""
-    with resources.files("sph_core.data").joinpath(
-            "martin_moyce_1952_surge_front_table2.csv").open() as f:
+    with resources.files("sph_core.data").joinpath("martin_moyce_1952_surge_front_table2.csv").open() as f:
         return pd.read_csv(f, comment="#")
 
 
@@ -51,8 +51,7 @@ def surge_front(x: np.ndarray, scene: Scene) -> float:
 GATE_DELAY_T = 0.175
 
 
-def front_rms(T: np.ndarray, Z: np.ndarray, t_max: float = 3.0, t_min: float = 0.0,
-              shift: float = 0.0) -> float:
+def front_rms(T: np.ndarray, Z: np.ndarray, t_max: float = 3.0, t_min: float = 0.0, shift: float = 0.0) -> float:
     """RMS of our Z(T) (linearly interpolated) minus the experiment over its points with
     t_min <= T - shift <= t_max, the experiment's times taken as T - ``shift``."""
     ref = martin_moyce()
@@ -70,9 +69,11 @@ def front_errors(T, Z, Z_body) -> dict:
     """The dam-break front metrics: ``front_raw_rms`` (furthest particle, T <= 3),
     ``front_body_raw_rms`` (body front, T in [1, 3]) and ``front_shifted_rms`` (body
     front against the experiment shifted by :data:`GATE_DELAY_T`, T in [1, 3])."""
-    return {"front_raw_rms": front_rms(T, Z),
-            "front_body_raw_rms": front_rms(T, Z_body, t_min=1.0),
-            "front_shifted_rms": front_rms(T, Z_body, t_min=1.0, shift=GATE_DELAY_T)}
+    return {
+        "front_raw_rms": front_rms(T, Z),
+        "front_body_raw_rms": front_rms(T, Z_body, t_min=1.0),
+        "front_shifted_rms": front_rms(T, Z_body, t_min=1.0, shift=GATE_DELAY_T),
+    }
 
 
 def _main_body(x: np.ndarray, scene: Scene) -> np.ndarray:
@@ -125,8 +126,7 @@ def particle_pressure_error(state, scene: Scene) -> float:
         side &= (x[:, axis] - lo[axis] >= scene.h) & (hi[axis] - x[:, axis] >= scene.h)
     bulk = side & (d >= 0.1 * H) & (d <= 0.9 * H)
     if not bulk.any():
-        raise ValueError("no bulk particles for the per-particle pressure error: the tank "
-                         "must be wider than 2 h")
+        raise ValueError("no bulk particles for the per-particle pressure error: the tank must be wider than 2 h")
     return float(np.median(np.abs(p[bulk] - scene.rho0 * g * d[bulk])) / (scene.rho0 * g * H))
 
 
@@ -164,11 +164,12 @@ def hydrostatic_errors(frames, scene: Scene) -> dict:
         layers.append(np.floor(depth[bulk] / dx).astype(np.int64))
         pressures.append(np.asarray(f.p, dtype=np.float64)[bulk])
         depths.append(depth[bulk])
-    keys, layer, counts = np.unique(np.concatenate(layers), return_inverse=True,
-                                    return_counts=True)
+    keys, layer, counts = np.unique(np.concatenate(layers), return_inverse=True, return_counts=True)
     if len(keys) < 2:
-        raise ValueError(f"too few bulk layers ({len(keys)}) for the pressure metric: "
-                         "the tank must be deeper than h plus two spacings")
+        raise ValueError(
+            f"too few bulk layers ({len(keys)}) for the pressure metric: "
+            "the tank must be deeper than h plus two spacings"
+        )
     p_mean = np.bincount(layer, weights=np.concatenate(pressures)) / counts
     depth = np.bincount(layer, weights=np.concatenate(depths)) / counts
     H = float(np.mean(heights))
@@ -176,7 +177,12 @@ def hydrostatic_errors(frames, scene: Scene) -> dict:
     slope = np.polyfit(depth, p_mean, 1)[0]
     rho = np.asarray(frames[-1].rho, dtype=np.float64)
     dev = np.abs(rho / scene.rho0 - 1.0)
-    return {"pressure_rms": float(np.sqrt(np.mean(err**2))), "pressure_bias": float(err.mean()),
-            "gradient_error": float(slope / (scene.rho0 * g) - 1.0),
-            "rho_dev_mean": float(dev.mean()), "rho_dev_max": float(dev.max()),
-            "height_m": H, "bulk_particles": int(counts.sum() // len(frames))}
+    return {
+        "pressure_rms": float(np.sqrt(np.mean(err**2))),
+        "pressure_bias": float(err.mean()),
+        "gradient_error": float(slope / (scene.rho0 * g) - 1.0),
+        "rho_dev_mean": float(dev.mean()),
+        "rho_dev_max": float(dev.max()),
+        "height_m": H,
+        "bulk_particles": int(counts.sum() // len(frames)),
+    }

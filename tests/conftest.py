@@ -1,4 +1,5 @@
 """Shared fixtures: small scenes with real neighbours (the helpers are in helpers.py)."""
+
 import pytest
 
 from sph_core.scenes import thesis_cube
@@ -18,8 +19,7 @@ def quick_study(tmp_path_factory):
     from sph_core import sweep
 
     folder = tmp_path_factory.mktemp("quick-study")
-    records = {name: sweep.run_sweep(name, str(folder), quick=True, progress=False)
-               for name in sweep.STUDY}
+    records = {name: sweep.run_sweep(name, str(folder), quick=True, progress=False) for name in sweep.STUDY}
     return folder, records
 
 
@@ -39,8 +39,11 @@ def pytest_collection_modifyitems(items):
     for item in items:
         module = getattr(item, "module", None)
         group = getattr(module, "xdist_group", None)
-        name = "quick-study" if "quick_study" in getattr(item, "fixturenames", ()) else (
-            group(item) if group is not None else None)
+        name = (
+            "quick-study"
+            if "quick_study" in getattr(item, "fixturenames", ())
+            else (group(item) if group is not None else None)
+        )
         if name is not None:
             item.add_marker(pytest.mark.xdist_group(name))
         if name == "quick-study":  # the study runs minutes before its first user

@@ -2,25 +2,43 @@
 
 Imported by the tests as ``from helpers import ...`` (pytest puts tests/ on sys.path).
 """
+
 import numpy as np
 
 from sph_core.scene import Scene
 
 
-def cloud_scene(n=1000, precision="f64", hash="prime", table_size=0, box=(-3.0, 3.0),
-                gravity=(0.0, -9.81, 0.0), **kw):
+def cloud_scene(n=1000, precision="f64", hash="prime", table_size=0, box=(-3.0, 3.0), gravity=(0.0, -9.81, 0.0), **kw):
     """A box around the origin (negative coordinates included) for random clouds.
 
     The lattice fields only make the scene valid; tests set random states.
     """
     lo, hi = box
     m = int(np.ceil(n ** (1 / 3))) + 1
-    params = dict(name="cloud", n=n, h=1.0, mass=600.0, rho0=1000.0, k=1.0e4, mu=1.0e3,
-                  dt=0.005, gravity=gravity, box_min=(lo,) * 3, box_max=(hi,) * 3,
-                  box_velocity=(0.0, 0.0, 0.0), damping=0.5, offset=0.001,
-                  spacing_factor=0.01, jitter=0.0, seed=0, block_min=(lo + 0.1,) * 3,
-                  block_counts=(m, m, m), precision=precision, hash=hash,
-                  table_size=table_size)
+    params = dict(
+        name="cloud",
+        n=n,
+        h=1.0,
+        mass=600.0,
+        rho0=1000.0,
+        k=1.0e4,
+        mu=1.0e3,
+        dt=0.005,
+        gravity=gravity,
+        box_min=(lo,) * 3,
+        box_max=(hi,) * 3,
+        box_velocity=(0.0, 0.0, 0.0),
+        damping=0.5,
+        offset=0.001,
+        spacing_factor=0.01,
+        jitter=0.0,
+        seed=0,
+        block_min=(lo + 0.1,) * 3,
+        block_counts=(m, m, m),
+        precision=precision,
+        hash=hash,
+        table_size=table_size,
+    )
     params.update(kw)
     return Scene(**params)
 

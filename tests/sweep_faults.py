@@ -5,6 +5,7 @@ or kill their own process, wrapped around the real ``sweep.compute_case``.
 case announced (a file ``<SWEEP_FAULTS_DIR>/<case id>.<pid>.started``) and then held
 for ``SWEEP_FAULTS_SLEEP`` seconds, so a test can interrupt a run in the middle.
 """
+
 import os
 import sys
 import time

@@ -1,4 +1,5 @@
 """The analysis package on results from a real asv run (tests/fixtures/make_results.sh)."""
+
 import ast
 import itertools
 import json
@@ -21,8 +22,7 @@ def raw_samples():
         if path.name == "machine.json":
             continue
         data = json.loads(path.read_text())
-        row = dict(zip(data["result_columns"],
-                       data["results"]["bench_protocol.Protocol.track_step_time"]))
+        row = dict(zip(data["result_columns"], data["results"]["bench_protocol.Protocol.track_step_time"]))
         combos = itertools.product(*[[ast.literal_eval(v) for v in p] for p in row["params"]])
         for (driver, n), s in zip(combos, row["samples"]):
             out[(data["commit_hash"], driver, n)] = np.array(s) * 1e3
@@ -61,15 +61,15 @@ def test_tables_hold_the_measured_values(loaded):
     assert t1.loc[1000, "numba-serial max ms"] == pytest.approx(s.max())
     thesis = published.thesis_tables()
     assert t1.loc[75000, "thesis CPU mean ms"] == pytest.approx(
-        thesis.query("implementation == 'cpu' and particles == 75000")["mean_ms"].iloc[0])
+        thesis.query("implementation == 'cpu' and particles == 75000")["mean_ms"].iloc[0]
+    )
     assert list(t1.index) == [1000, 5000, 10000, 25000, 50000, 75000]
     t2 = tables.table_gpu(sel)
     assert "taichi-hostsort [taichi/x64, CPU backend] mean ms" in t2.columns
     sp = tables.speedup(sel)
     expected = s.mean() / raw[(commit, "taichi-hostsort", 1000)].mean()
     # taichi/x64 is not a GPU: its ratio is a labelled column of its own, not the GPU pair
-    assert sp.loc[1000, "numba-serial / taichi-hostsort [taichi/x64, CPU backend]"] == \
-        pytest.approx(expected)
+    assert sp.loc[1000, "numba-serial / taichi-hostsort [taichi/x64, CPU backend]"] == pytest.approx(expected)
     assert "faithful: numba-serial / taichi-hostsort" not in sp
     assert "best: fastest CPU / fastest GPU" not in sp
     assert sp.loc[1000, "thesis speedup"] == pytest.approx(0.80)
@@ -118,10 +118,11 @@ def test_software_vulkan_runs_are_labelled_and_never_a_gpu_pair(loaded, tmp_path
 def test_an_old_vulkan_record_without_its_device_is_not_a_gpu():
     from analysis.load import _arch
 
-    assert _arch("taichi", {"arch": "taichi/vulkan", "is_gpu": True}) == (
-        "taichi/vulkan (device not recorded)", False)
+    assert _arch("taichi", {"arch": "taichi/vulkan", "is_gpu": True}) == ("taichi/vulkan (device not recorded)", False)
     assert _arch("taichi", {"arch": "taichi/vulkan", "is_gpu": True, "device_type": "discrete"}) == (
-        "taichi/vulkan", True)
+        "taichi/vulkan",
+        True,
+    )
     assert _arch("taichi", {"arch": SOFTWARE, "is_gpu": False, "device_type": "cpu"}) == (SOFTWARE, False)
 
 
@@ -197,8 +198,7 @@ def test_a_machine_with_only_shortened_runs_gets_its_own_warned_section(tmp_path
     for path in src.glob("*.json"):  # only the shortened (40-step) run moves over
         if path.name != "machine.json":
             data = json.loads(path.read_text())
-            steps = dict(zip(data["result_columns"],
-                             data["results"]["bench_protocol.Protocol.track_protocol_steps"]))
+            steps = dict(zip(data["result_columns"], data["results"]["bench_protocol.Protocol.track_protocol_steps"]))
             if steps["result"] and steps["result"][0] == 40:
                 shutil.copy(path, short / path.name)
     assert len(list(short.glob("*.json"))) == 2
@@ -228,8 +228,16 @@ def _with_best_config(tmp_path, factor=0.5):
             n_ns = len(row["params"][1])
             idx = [i * n_ns + j for i in keep for j in range(n_ns)]
             new = dict(row, params=[[row["params"][0][i] for i in keep], row["params"][1]])
-            for col in ("result", "samples", "stats_ci_99_a", "stats_ci_99_b", "stats_q_25",
-                        "stats_q_75", "stats_number", "stats_repeat"):
+            for col in (
+                "result",
+                "samples",
+                "stats_ci_99_a",
+                "stats_ci_99_b",
+                "stats_q_25",
+                "stats_q_75",
+                "stats_number",
+                "stats_repeat",
+            ):
                 if isinstance(new.get(col), list):
                     new[col] = [new[col][i] for i in idx]
             if key.endswith("track_step_time"):
@@ -240,8 +248,7 @@ def _with_best_config(tmp_path, factor=0.5):
         rec = json.loads(rec_path.read_text())
         rec["config"] = "best"
         rec["driver_info"] = dict(rec.get("driver_info") or {}, hash="linear")
-        rec_path.with_name(rec_path.name.replace("numba-parallel", "numba-parallel-linear")).write_text(
-            json.dumps(rec))
+        rec_path.with_name(rec_path.name.replace("numba-parallel", "numba-parallel-linear")).write_text(json.dumps(rec))
     return root
 
 
@@ -272,22 +279,45 @@ def test_peers_table_from_a_peers_benchmark_file(tmp_path):
     (mdir / "machine.json").write_text(json.dumps({"machine": "m1", "version": 1}))
     commit = "abcdef0123456789"
     codes, ns = ["numba-parallel-linear", "splishsplash-wcsph", "splishsplash-dfsph"], [1000, 8000]
-    ms = {("numba-parallel-linear", 1000): 2.0, ("numba-parallel-linear", 8000): 10.0,
-          ("splishsplash-wcsph", 1000): 3.0, ("splishsplash-wcsph", 8000): 25.0,
-          ("splishsplash-dfsph", 1000): None, ("splishsplash-dfsph", 8000): 40.0}
+    ms = {
+        ("numba-parallel-linear", 1000): 2.0,
+        ("numba-parallel-linear", 8000): 10.0,
+        ("splishsplash-wcsph", 1000): 3.0,
+        ("splishsplash-wcsph", 8000): 25.0,
+        ("splishsplash-dfsph", 1000): None,
+        ("splishsplash-dfsph", 8000): 40.0,
+    }
     combos = list(itertools.product(codes, ns))
     params = [[repr(c) for c in codes], [str(n) for n in ns]]
-    data = {"version": 2, "commit_hash": commit, "date": 1.7e12, "env_name": "existing",
-            "result_columns": ["result", "params"], "params": {},
-            "results": {f"bench_peers.Peers.track_{k}": [[f(c, n) for c, n in combos], params]
-                        for k, f in (("ms_per_step", lambda c, n: ms[(c, n)]),
-                                     ("neighbours_mean", lambda c, n: 28.0),
-                                     ("threads", lambda c, n: 2), ("steps", lambda c, n: 500))}}
+    data = {
+        "version": 2,
+        "commit_hash": commit,
+        "date": 1.7e12,
+        "env_name": "existing",
+        "result_columns": ["result", "params"],
+        "params": {},
+        "results": {
+            f"bench_peers.Peers.track_{k}": [[f(c, n) for c, n in combos], params]
+            for k, f in (
+                ("ms_per_step", lambda c, n: ms[(c, n)]),
+                ("neighbours_mean", lambda c, n: 28.0),
+                ("threads", lambda c, n: 2),
+                ("steps", lambda c, n: 500),
+            )
+        },
+    }
     (mdir / f"{commit[:8]}-existing.json").write_text(json.dumps(data))
     for c, n in combos:
-        rec = {"code": c, "driver": c, "n": n, "commit": commit, "env_name": None,
-               "diverged": ms[(c, n)] is None, "divergence": "3 particle(s) left the box"
-               if ms[(c, n)] is None else None, "peer": {"version": "2.19.0"} if "splish" in c else None}
+        rec = {
+            "code": c,
+            "driver": c,
+            "n": n,
+            "commit": commit,
+            "env_name": None,
+            "diverged": ms[(c, n)] is None,
+            "divergence": "3 particle(s) left the box" if ms[(c, n)] is None else None,
+            "peer": {"version": "2.19.0"} if "splish" in c else None,
+        }
         (mdir / "sphbench-records" / f"{commit[:8]}-env-peers-{c}-{n}.record").write_text(json.dumps(rec))
     df, problems = peers.load_benchmarks(tmp_path / "results")
     assert not problems and len(df) == 6

@@ -4,6 +4,7 @@ Uses asv's ``existing`` environment (this interpreter, where sphbench is
 installed) so no virtualenv is built; results go to a temporary folder and the
 machine file to a temporary HOME.
 """
+
 import ast
 import json
 import os
@@ -20,8 +21,9 @@ ASV = shutil.which("asv", path=os.path.dirname(sys.executable)) or shutil.which(
 
 def _git_head():
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
-                              text=True, check=True).stdout.strip()
+        return subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return None
 
@@ -32,10 +34,16 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
     if head is None:
         pytest.skip("not a git checkout: asv needs the repository")
     conf = {
-        "version": 1, "project": "sphbench", "repo": str(ROOT), "branches": ["main"],
-        "environment_type": "existing", "benchmark_dir": str(ROOT / "benchmarks"),
-        "results_dir": str(tmp_path / "results"), "html_dir": str(tmp_path / "html"),
-        "env_dir": str(tmp_path / "env"), "default_benchmark_timeout": 600,
+        "version": 1,
+        "project": "sphbench",
+        "repo": str(ROOT),
+        "branches": ["main"],
+        "environment_type": "existing",
+        "benchmark_dir": str(ROOT / "benchmarks"),
+        "results_dir": str(tmp_path / "results"),
+        "html_dir": str(tmp_path / "html"),
+        "env_dir": str(tmp_path / "env"),
+        "default_benchmark_timeout": 600,
     }
     (tmp_path / "asv.conf.json").write_text(json.dumps(conf))
     from sph_core.drivers import numba_cpu
@@ -43,26 +51,52 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
     # the temporary HOME would also move the project's Numba cache (~/.cache/sphbench):
     # the benchmark gets the session's, and loads the kernels other tests compiled
     cache = os.path.dirname(numba_cpu._cache_dir())
-    env = {**os.environ, "HOME": str(tmp_path), "NUMBA_CACHE_DIR": cache,
-           "SPHBENCH_N": "300", "SPHBENCH_STEPS": "12",
-           "SPHBENCH_WARMUP": "2", "SPHBENCH_DRIVERS": "numba-parallel,numba-serial",
-           "SPHBENCH_MACHINE": "ci-machine", "SPHBENCH_COMMIT": head,
-           "SPHBENCH_RESULTS_DIR": str(tmp_path / "results")}
+    env = {
+        **os.environ,
+        "HOME": str(tmp_path),
+        "NUMBA_CACHE_DIR": cache,
+        "SPHBENCH_N": "300",
+        "SPHBENCH_STEPS": "12",
+        "SPHBENCH_WARMUP": "2",
+        "SPHBENCH_DRIVERS": "numba-parallel,numba-serial",
+        "SPHBENCH_MACHINE": "ci-machine",
+        "SPHBENCH_COMMIT": head,
+        "SPHBENCH_RESULTS_DIR": str(tmp_path / "results"),
+    }
     env.pop("PYTHONPATH", None)
-    subprocess.run([sys.executable, "-m", "sph_core.asvsupport", "ci-machine"], cwd=tmp_path,
-                   env={**env, "PATH": os.path.dirname(ASV) + os.pathsep + env["PATH"]},
-                   check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-m", "sph_core.asvsupport", "ci-machine"],
+        cwd=tmp_path,
+        env={**env, "PATH": os.path.dirname(ASV) + os.pathsep + env["PATH"]},
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     proc = subprocess.run(
-        [ASV, "run", "--machine", "ci-machine", "-E", f"existing:{sys.executable}",
-         "--set-commit-hash", head, "--record-samples",
-         "--bench", r"Protocol\.track_(step_time|protocol_steps|rho_max_deviation)"],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+        [
+            ASV,
+            "run",
+            "--machine",
+            "ci-machine",
+            "-E",
+            f"existing:{sys.executable}",
+            "--set-commit-hash",
+            head,
+            "--record-samples",
+            "--bench",
+            r"Protocol\.track_(step_time|protocol_steps|rho_max_deviation)",
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
 
     machine_dir = tmp_path / "results" / "ci-machine"
     machine = json.loads((machine_dir / "machine.json").read_text())
-    for key in ("gpu", "gpu_driver", "taichi_arch", "vulkan_devices", "numba_threading_layer",
-                "cpu_model"):
+    for key in ("gpu", "gpu_driver", "taichi_arch", "vulkan_devices", "numba_threading_layer", "cpu_model"):
         assert key in machine, key
     files = [p for p in machine_dir.glob("*.json") if p.name != "machine.json"]
     assert len(files) == 1
@@ -85,8 +119,8 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
     assert len(records) == 2
     rec = json.loads(records[0].read_text())
     assert rec["settings"]["full_protocol"] is False and rec["settings"]["steps"] == 12
-    assert rec["hardware"]["cores_logical"] >= 1 and rec["driver_info"]["driver"] in (
-        "numba-parallel", "numba-serial")
+    assert rec["hardware"]["cores_logical"] >= 1 and rec["driver_info"]["driver"] in ("numba-parallel", "numba-serial")
     assert len(rec["samples_ms"]) == 10
-    assert rec["samples_ms"] == pytest.approx([t * 1e3 for t in samples[
-        ["numba-parallel", "numba-serial"].index(rec["driver"])]])
+    assert rec["samples_ms"] == pytest.approx(
+        [t * 1e3 for t in samples[["numba-parallel", "numba-serial"].index(rec["driver"])]]
+    )

@@ -1,14 +1,24 @@
 """Device probing and labels: a software Vulkan device is never a GPU, and auto never picks it."""
+
 import pytest
 
 from sph_core import devices, hardware
 from sph_core.drivers import DriverUnavailable, taichi_gpu
 
-LAVAPIPE = {"index": 0, "name": "llvmpipe (LLVM 15.0.6, 256 bits)", "type": "cpu",
-            "driver": "llvmpipe", "driver_info": "Mesa 22.3.6 (LLVM 15.0.6)"}
+LAVAPIPE = {
+    "index": 0,
+    "name": "llvmpipe (LLVM 15.0.6, 256 bits)",
+    "type": "cpu",
+    "driver": "llvmpipe",
+    "driver_info": "Mesa 22.3.6 (LLVM 15.0.6)",
+}
 DISCRETE = {"index": 1, "name": "NVIDIA H100 80GB HBM3", "type": "discrete", "driver": "NVIDIA"}
-INTEGRATED = {"index": 0, "name": "Intel(R) UHD Graphics (ADL GT2)", "type": "integrated",
-              "driver": "Intel open-source Mesa driver"}
+INTEGRATED = {
+    "index": 0,
+    "name": "Intel(R) UHD Graphics (ADL GT2)",
+    "type": "integrated",
+    "driver": "Intel open-source Mesa driver",
+}
 
 
 def test_a_software_vulkan_device_is_never_labelled_a_gpu():
@@ -27,11 +37,13 @@ def test_a_software_vulkan_device_is_never_labelled_a_gpu():
 
 
 def test_taichi_probe_output_names_the_device_it_picked():
-    log = ('[T 12/14/26 05:01:15.480 4739] [vulkan_device_creator.cpp:pick_physical_device@439] '
-           'RHI Debug : Found Vulkan Device 0 (llvmpipe (LLVM 15.0.6, 256 bits))\n'
-           '[T 12/14/26 05:01:15.485 4739] [vulkan_device_creator.cpp:create_logical_device@517] '
-           'RHI Debug : Vulkan Device "llvmpipe (LLVM 15.0.6, 256 bits)" supports Vulkan 0 '
-           'version 1.3.230\n')
+    log = (
+        "[T 12/14/26 05:01:15.480 4739] [vulkan_device_creator.cpp:pick_physical_device@439] "
+        "RHI Debug : Found Vulkan Device 0 (llvmpipe (LLVM 15.0.6, 256 bits))\n"
+        "[T 12/14/26 05:01:15.485 4739] [vulkan_device_creator.cpp:create_logical_device@517] "
+        'RHI Debug : Vulkan Device "llvmpipe (LLVM 15.0.6, 256 bits)" supports Vulkan 0 '
+        "version 1.3.230\n"
+    )
     out = devices.parse_taichi_probe("vulkan", 0, "SPHBENCH_ARCH vulkan\n", log)
     assert out["starts"] and out["device_name"] == LAVAPIPE["name"]
     failed = devices.parse_taichi_probe("vulkan", -11, "", "Segmentation fault")
@@ -39,8 +51,7 @@ def test_taichi_probe_output_names_the_device_it_picked():
     fell_back = devices.parse_taichi_probe("cuda", 0, "SPHBENCH_ARCH x64\n", "")
     assert not fell_back["starts"] and fell_back["reason"] == "unavailable: no CUDA device"
     # the name is matched against the loader's devices: the one Taichi picked, not the first
-    probed = {"vulkan": {"devices": [LAVAPIPE, DISCRETE], "error": None},
-              "cuda": {"devices": [], "error": "none"}}
+    probed = {"vulkan": {"devices": [LAVAPIPE, DISCRETE], "error": None}, "cuda": {"devices": [], "error": "none"}}
     assert devices.device_record("vulkan", DISCRETE["name"], probed) == DISCRETE
     assert devices.device_record("vulkan", LAVAPIPE["name"], probed) == LAVAPIPE
     assert devices.device_record("vulkan", "not there", probed) is None
@@ -48,16 +59,30 @@ def test_taichi_probe_output_names_the_device_it_picked():
 
 def _fake_backends(vulkan_device, cuda=False):
     """taichi_backend as the probe would report it, with Vulkan on ``vulkan_device``."""
+
     def backend(arch):
         if arch == "cpu":
-            return {"arch": "cpu", "starts": True, "reason": "Taichi CPU backend", "device": None,
-                    "label": "taichi/x64", "is_gpu": False}
+            return {
+                "arch": "cpu",
+                "starts": True,
+                "reason": "Taichi CPU backend",
+                "device": None,
+                "label": "taichi/x64",
+                "is_gpu": False,
+            }
         starts = (arch == "vulkan" and vulkan_device is not None) or (arch == "cuda" and cuda)
         device = vulkan_device if arch == "vulkan" else {"name": "NVIDIA H100", "type": "cuda"}
         label, is_gpu = devices.arch_label(arch, device) if starts else (None, False)
-        return {"arch": arch, "starts": starts, "device_name": device["name"] if starts else None,
-                "reason": f"Taichi {arch} backend" if starts else f"unavailable: no {arch} device",
-                "device": device if starts else None, "label": label, "is_gpu": is_gpu}
+        return {
+            "arch": arch,
+            "starts": starts,
+            "device_name": device["name"] if starts else None,
+            "reason": f"Taichi {arch} backend" if starts else f"unavailable: no {arch} device",
+            "device": device if starts else None,
+            "label": label,
+            "is_gpu": is_gpu,
+        }
+
     return backend
 
 

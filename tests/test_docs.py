@@ -3,6 +3,7 @@ the Makefile, every option they give a command line is one its parser accepts, e
 relative link reaches a file (and heading) of the repository, and the README stays
 short.  Each check is a function that returns the problems it finds; the tests below it
 show that each one does find them."""
+
 from __future__ import annotations
 
 import argparse
@@ -22,10 +23,17 @@ PENDING_TARGETS = ("help", "lint", "test-fast")
 # Pages whose bare options (a code span that starts with --) belong to one command line:
 # "sphbench" (any subcommand) or a module's own (python -m MODULE).  protocol.md is left
 # out: it names asv's options beside the report's.
-BARE_OPTIONS_OF = {"README.md": "sphbench", "cli.md": "sphbench", "model.md": "sphbench",
-                   "drivers.md": "sphbench", "accuracy.md": "sphbench", "gpu.md": "sphbench",
-                   "sweeps.md": "sph_core.sweep", "tests.md": "sph_core.sweep",
-                   "peers.md": "sph_core.peers.study"}
+BARE_OPTIONS_OF = {
+    "README.md": "sphbench",
+    "cli.md": "sphbench",
+    "model.md": "sphbench",
+    "drivers.md": "sphbench",
+    "accuracy.md": "sphbench",
+    "gpu.md": "sphbench",
+    "sweeps.md": "sph_core.sweep",
+    "tests.md": "sph_core.sweep",
+    "peers.md": "sph_core.peers.study",
+}
 
 
 def pages() -> dict[str, str]:
@@ -80,8 +88,7 @@ def makefile_targets(text: str) -> set[str]:
     for line in text.splitlines():
         m = re.match(r"^([^\s:#=][^:#=]*?)\s*::?(?!=)", line)
         if m:
-            targets.update(t for t in m.group(1).split()
-                           if not t.startswith(".") and "$" not in t and "%" not in t)
+            targets.update(t for t in m.group(1).split() if not t.startswith(".") and "$" not in t and "%" not in t)
     return targets
 
 
@@ -148,11 +155,10 @@ def sphbench_options() -> dict[str, set[str]]:
 def _options_after(fragment: str, end: int) -> list[str]:
     rest = fragment[end:]
     nxt = ANY_COMMAND.search(rest)
-    return OPTION.findall(rest[:nxt.start()] if nxt else rest)
+    return OPTION.findall(rest[: nxt.start()] if nxt else rest)
 
 
-def cli_problems(texts: dict[str, str], sphbench: dict[str, set[str]],
-                 module_options=None) -> list[str]:
+def cli_problems(texts: dict[str, str], sphbench: dict[str, set[str]], module_options=None) -> list[str]:
     """Options the pages give ``sphbench SUB`` (or ``python -m sph_core[.cli] SUB``) that
     SUB does not accept, unknown subcommands, options given ``python -m MODULE`` that
     MODULE's parser does not accept, and bare options (a span starting with --) on a page
@@ -174,8 +180,11 @@ def cli_problems(texts: dict[str, str], sphbench: dict[str, set[str]],
                 if sub not in sphbench:
                     problems.append(f"{page}: `{fragment}`: no subcommand {sub!r}")
                     continue
-                problems += [f"{page}: `{fragment}`: sphbench {sub} has no option {o}"
-                             for o in _options_after(fragment, m.end()) if o not in sphbench[sub]]
+                problems += [
+                    f"{page}: `{fragment}`: sphbench {sub} has no option {o}"
+                    for o in _options_after(fragment, m.end())
+                    if o not in sphbench[sub]
+                ]
             for m in MODULE.finditer(fragment):
                 module = m.group(1)
                 if module == "sph_core.cli":
@@ -187,8 +196,9 @@ def cli_problems(texts: dict[str, str], sphbench: dict[str, set[str]],
                     except (ImportError, LookupError) as exc:
                         problems.append(f"{page}: `{fragment}`: {exc}")
                         continue
-                    problems += [f"{page}: `{fragment}`: python -m {module} has no option {o}"
-                                 for o in options if o not in ok]
+                    problems += [
+                        f"{page}: `{fragment}`: python -m {module} has no option {o}" for o in options if o not in ok
+                    ]
         owner = BARE_OPTIONS_OF.get(Path(page).name)
         if owner is None:
             continue
@@ -196,8 +206,7 @@ def cli_problems(texts: dict[str, str], sphbench: dict[str, set[str]],
             if not span.startswith("--"):
                 continue
             ok = every if owner == "sphbench" else accepted(owner)
-            problems += [f"{page}: `{span}`: {owner} has no option {o}"
-                         for o in OPTION.findall(span) if o not in ok]
+            problems += [f"{page}: `{span}`: {owner} has no option {o}" for o in OPTION.findall(span) if o not in ok]
     return problems
 
 
@@ -245,8 +254,7 @@ def link_problems(texts: dict[str, str], root: Path) -> list[str]:
                     problems.append(f"{page}: link {target!r}: no such file")
                     continue
                 rel = dest.relative_to(root).as_posix()
-                other = (texts.get(rel) or dest.read_text(encoding="utf-8")
-                         if dest.suffix == ".md" else None)
+                other = texts.get(rel) or dest.read_text(encoding="utf-8") if dest.suffix == ".md" else None
             if anchor and other is not None and anchor not in heading_anchors(other):
                 problems.append(f"{page}: link {target!r}: no heading #{anchor} in {rel}")
     return problems
@@ -267,14 +275,21 @@ def unreported_figures(readme: str, report: str) -> list[str]:
     """Figures (numbers with two decimals) that the README's question and answer quote
     and the committed report (reports/README.md) does not hold."""
     quoted = section(readme, "The question") + section(readme, "The answer so far")
-    return [f for f in re.findall(r"(?<![\d.])\d+\.\d{2}(?![\d.])", quoted)
-            if not re.search(rf"(?<![\d.]){re.escape(f)}(?!\d)", report)]
+    return [
+        f
+        for f in re.findall(r"(?<![\d.])\d+\.\d{2}(?![\d.])", quoted)
+        if not re.search(rf"(?<![\d.]){re.escape(f)}(?!\d)", report)
+    ]
 
 
 def outside_folder_problems(texts: dict[str, str]) -> list[str]:
     """Mentions of a folder beside the repository (``../shared``): users do not have it."""
-    return [f"{page}: line {i}: {line.strip()}" for page, text in texts.items()
-            for i, line in enumerate(text.splitlines(), 1) if re.search(r"\.\./+shared\b", line)]
+    return [
+        f"{page}: line {i}: {line.strip()}"
+        for page, text in texts.items()
+        for i, line in enumerate(text.splitlines(), 1)
+        if re.search(r"\.\./+shared\b", line)
+    ]
 
 
 # ================================================================= the checks
@@ -300,8 +315,7 @@ def test_readme_is_short(texts):
 
 
 def test_every_make_target_named_exists_in_the_makefile(texts, targets):
-    missing = {t: p for t, p in missing_make_targets(texts, targets).items()
-               if t not in PENDING_TARGETS}
+    missing = {t: p for t, p in missing_make_targets(texts, targets).items() if t not in PENDING_TARGETS}
     assert not missing, f"make targets named but not in the Makefile: {missing}"
 
 
@@ -337,14 +351,12 @@ def test_nothing_refers_to_a_folder_outside_the_repository(texts):
 
 # ================================================================= the checks can fail
 def test_makefile_parser_finds_rules_not_variables():
-    text = ("VAR := a: b\nX ?= 1\n.PHONY: a b\n$(STAMP): x\na: b\nb c: ; @true\n"
-            "\tnot: a-rule\nd:: e\nf: VAR = 2\n")
+    text = "VAR := a: b\nX ?= 1\n.PHONY: a b\n$(STAMP): x\na: b\nb c: ; @true\n\tnot: a-rule\nd:: e\nf: VAR = 2\n"
     assert makefile_targets(text) == {"a", "b", "c", "d", "f"}
 
 
 def test_a_make_target_that_does_not_exist_is_found():
-    texts = {"x.md": "Run `make bench-quick MACHINE=m` and `make help lists`\n\n"
-                     "```\nmake frobnicate  # no\n```\n"}
+    texts = {"x.md": "Run `make bench-quick MACHINE=m` and `make help lists`\n\n```\nmake frobnicate  # no\n```\n"}
     assert missing_make_targets(texts, {"bench-quick", "help"}) == {"frobnicate": {"x.md"}}
     assert missing_make_targets(texts, {"bench-quick", "help", "frobnicate"}) == {}
 
@@ -352,12 +364,16 @@ def test_a_make_target_that_does_not_exist_is_found():
 def test_an_option_a_command_line_does_not_accept_is_found():
     sphbench = {"run": {"--driver", "--out", "-h", "--help"}, "models": {"--json"}}
     modules = {"sph_core.sweep": {"--out", "--serial"}}.__getitem__
-    good = {"cli.md": "`sphbench run --driver NAME --out F` and `python -m sph_core models --json`\n"
-                      "`python -m sph_core.sweep stability --serial --out D`, `--driver`"}
+    good = {
+        "cli.md": "`sphbench run --driver NAME --out F` and `python -m sph_core models --json`\n"
+        "`python -m sph_core.sweep stability --serial --out D`, `--driver`"
+    }
     assert cli_problems(good, sphbench, modules) == []
-    bad = {"cli.md": "`sphbench run --drvier NAME`, `python -m sph_core.cli frobnicate`, "
-                     "`python -m sph_core.sweep stability --quick`, `--json`\n"
-                     "```\nsphbench models --json --compact | jq .\n```\n"}
+    bad = {
+        "cli.md": "`sphbench run --drvier NAME`, `python -m sph_core.cli frobnicate`, "
+        "`python -m sph_core.sweep stability --quick`, `--json`\n"
+        "```\nsphbench models --json --compact | jq .\n```\n"
+    }
     problems = cli_problems(bad, sphbench, modules)
     assert len(problems) == 4, problems
     for needle in ("--drvier", "'frobnicate'", "--quick", "--compact"):
@@ -376,8 +392,10 @@ def test_the_real_parsers_are_read():
 def test_a_broken_link_or_anchor_is_found(tmp_path):
     (tmp_path / "docs").mkdir()
     (tmp_path / "docs" / "a.md").write_text("# Title\n\n## The study: `make sweep`\n")
-    good = {"README.md": "[a](docs/a.md) [b](docs/a.md#the-study-make-sweep) [c](#top) "
-                         "[w](https://example.org/x.md) `[not](a-link.md)`\n\n# Top\n"}
+    good = {
+        "README.md": "[a](docs/a.md) [b](docs/a.md#the-study-make-sweep) [c](#top) "
+        "[w](https://example.org/x.md) `[not](a-link.md)`\n\n# Top\n"
+    }
     assert link_problems(good, tmp_path) == []
     bad = {"README.md": "[a](docs/b.md) [b](docs/a.md#nowhere) [c](../shared/x.md) [d](#gone)\n"}
     problems = link_problems(bad, tmp_path)
@@ -391,7 +409,6 @@ def test_a_long_readme_is_found():
 
 
 def test_a_figure_the_report_does_not_hold_is_found():
-    readme = ("## The question\n16.55x\n\n## The answer so far\n32.20 ms, 3.2 s\n\n"
-              "## Two commands\nPython 3.10-3.12\n")
+    readme = "## The question\n16.55x\n\n## The answer so far\n32.20 ms, 3.2 s\n\n## Two commands\nPython 3.10-3.12\n"
     assert unreported_figures(readme, "| 16.55 | 32.20 [1.00, 2.00] |") == []
     assert unreported_figures(readme, "| 16.55 | 132.20 |") == ["32.20"]

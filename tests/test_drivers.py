@@ -1,4 +1,5 @@
 """Every driver step equals the brute-force reference; the drivers agree; physics invariants."""
+
 import numpy as np
 import pytest
 
@@ -112,10 +113,14 @@ def test_default_thesis_scene_is_stable_for_500_steps():
 
 
 @pytest.mark.parametrize("name", CPU_DRIVERS)
-@pytest.mark.parametrize("variant", [
-    dict(dt_mode="adaptive", dt=0.005), dict(gravity_ramp_s=0.5),
-    dict(boundary="mirror", gravity_ramp_s=0.5),
-])
+@pytest.mark.parametrize(
+    "variant",
+    [
+        dict(dt_mode="adaptive", dt=0.005),
+        dict(gravity_ramp_s=0.5),
+        dict(boundary="mirror", gravity_ramp_s=0.5),
+    ],
+)
 def test_model_variants_match_reference(name, variant):
     # the adaptive time step and the gravity ramp (the mirror walls see the ramped
     # gravity too) take the same path through every driver as through the reference;
@@ -163,15 +168,16 @@ def test_compiled_kernels_do_not_depend_on_what_the_cache_holds(tmp_path):
     import sys
 
     def run(driver, cache):
-        code = ("from sph_core.scenes import thesis_cube\n"
-                "from sph_core.drivers import make_driver\n"
-                f"d = make_driver('{driver}', thesis_cube(800)); d.step(200)\n"
-                "print(repr(float(d.state().v.astype(float).sum())))\n")
+        code = (
+            "from sph_core.scenes import thesis_cube\n"
+            "from sph_core.drivers import make_driver\n"
+            f"d = make_driver('{driver}', thesis_cube(800)); d.step(200)\n"
+            "print(repr(float(d.state().v.astype(float).sum())))\n"
+        )
         env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
-        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                              text=True, check=True).stdout
+        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
 
-    run("numba-serial", tmp_path / "a")           # fills cache a with the shared formulas
+    run("numba-serial", tmp_path / "a")  # fills cache a with the shared formulas
     after_other = run("numba-parallel", tmp_path / "a")
     fresh = run("numba-parallel", tmp_path / "b")
     warm = run("numba-parallel", tmp_path / "b")
@@ -188,8 +194,7 @@ def test_mirror_walls_continue_the_lattice_into_the_walls(name):
     from sph_core.scenes import hydrostatic
 
     for boundary, wall_ratio in (("mirror", 1.0), ("collide", None)):
-        scene = hydrostatic(1000, **{**HYDRO_FOOT, "boundary": boundary}, jitter=0.0,
-                            precision="f64")
+        scene = hydrostatic(1000, **{**HYDRO_FOOT, "boundary": boundary}, jitter=0.0, precision="f64")
         s = make_driver(name, scene).state()
         below = s.x[:, 1] < s.x[:, 1].max() - scene.h  # farther than h from the surface
         ratio = s.rho[below] / scene.rho0

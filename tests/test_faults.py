@@ -7,6 +7,7 @@ The report takes any results tree and names what it cannot use.  Faults come fro
 kernel where it can make them (RLIMIT_FSIZE for a full disk, SIGXFSZ for a kill in the
 middle of a write), otherwise from a small prelude run before the entry point.
 """
+
 import json
 import os
 import resource
@@ -33,12 +34,21 @@ def run(args, module="sph_core", prelude=None, env=None, preexec_fn=None, timeou
     if prelude is None:
         cmd = [sys.executable, "-m", module, *args]
     else:
-        entry = {"sph_core": "sph_core.cli", "analysis.report": "analysis.report",
-                 "sph_core.asvsupport": "sph_core.asvsupport"}[module]
-        cmd = [sys.executable, "-c", f"import sys\n{prelude}\nfrom {entry} import main\n"
-               f"sys.exit(main({list(args)!r}))"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT,
-                          env={**os.environ, **(env or {})}, preexec_fn=preexec_fn)
+        entry = {
+            "sph_core": "sph_core.cli",
+            "analysis.report": "analysis.report",
+            "sph_core.asvsupport": "sph_core.asvsupport",
+        }[module]
+        cmd = [sys.executable, "-c", f"import sys\n{prelude}\nfrom {entry} import main\nsys.exit(main({list(args)!r}))"]
+    proc = subprocess.run(
+        cmd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        env={**os.environ, **(env or {})},
+        preexec_fn=preexec_fn,
+    )
     return proc.returncode, proc.stdout, proc.stderr
 
 
@@ -54,18 +64,22 @@ def snapshot(folder: Path) -> dict:
 
 def full_disk(limit):
     """preexec_fn: files may not grow past ``limit`` bytes (EFBIG, as on a full disk)."""
+
     def apply():
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
     return apply
 
 
 def killed_when_writing(limit):
     """preexec_fn: once a file passes ``limit`` bytes the process is killed (SIGXFSZ, which
     the prelude gives back its default action: CPython ignores it), with no cleanup."""
+
     def apply():
         resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
     return apply
 
 
@@ -73,19 +87,22 @@ KILLABLE = "import signal\nsignal.signal(signal.SIGXFSZ, signal.SIG_DFL)"
 
 
 # ------------------------------------------------------------------ CLI input
-@pytest.mark.parametrize("args,needle", [
-    (["--n", "1000000000000"], "--n: must be <= 2147483647"),
-    (["--n", "1" + "0" * 400], "--n: must be <= 2147483647"),
-    (["--n", "1" + "0" * 5000], "--n: expected a positive integer"),
-    (["--n", "2147483647"], "GiB of memory (estimate for 2147483647 particles"),
-    (["--n", "10", "--spacing-factor", "1e10"], "grid cells"),
-    (["--n", "2000", "--save-every", "1", "--steps", "100000000000"], "saved frames"),
-    (["--n", "10", "--seed", "99999999999999999999999"], "--seed: must be <="),
-    (["--n", "10", "--dt", "1e309"], "--dt: must be a finite number"),
-    (["--n", "10", "--steps", "1", "--t-end", "1"], "exactly one of --steps and --t-end"),
-    (["--scene", "dam-break", "--resolution", "100000"], "--resolution: must be <= 65536"),
-    (["--scene", "dam-break", "--resolution", "60000"], "n must be <= 2147483647, got 57600000000"),
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--n", "1000000000000"], "--n: must be <= 2147483647"),
+        (["--n", "1" + "0" * 400], "--n: must be <= 2147483647"),
+        (["--n", "1" + "0" * 5000], "--n: expected a positive integer"),
+        (["--n", "2147483647"], "GiB of memory (estimate for 2147483647 particles"),
+        (["--n", "10", "--spacing-factor", "1e10"], "grid cells"),
+        (["--n", "2000", "--save-every", "1", "--steps", "100000000000"], "saved frames"),
+        (["--n", "10", "--seed", "99999999999999999999999"], "--seed: must be <="),
+        (["--n", "10", "--dt", "1e309"], "--dt: must be a finite number"),
+        (["--n", "10", "--steps", "1", "--t-end", "1"], "exactly one of --steps and --t-end"),
+        (["--scene", "dam-break", "--resolution", "100000"], "--resolution: must be <= 65536"),
+        (["--scene", "dam-break", "--resolution", "60000"], "n must be <= 2147483647, got 57600000000"),
+    ],
+)
 def test_run_rejects_what_cannot_work_before_any_work(tmp_path, args, needle):
     base = ["run", "--driver", "numba-serial", "--out", str(tmp_path / "o.npz")]
     if "--steps" not in args and "--t-end" not in args:
@@ -97,15 +114,15 @@ def test_run_rejects_what_cannot_work_before_any_work(tmp_path, args, needle):
 
 
 def test_taichi_index_width_is_checked_before_taichi_starts(tmp_path):
-    code, _, err = run(["run", "--driver", "taichi", "--n", "1500000000", "--steps", "1",
-                        "--out", str(tmp_path / "o.npz")])
+    code, _, err = run(
+        ["run", "--driver", "taichi", "--n", "1500000000", "--steps", "1", "--out", str(tmp_path / "o.npz")]
+    )
     assert code == 2 and "32-bit (Taichi drivers)" in one_line(err)
     assert os.listdir(tmp_path) == []
 
 
 def test_bench_checks_the_memory_of_its_samples():
-    code, _, err = run(["bench", "--driver", "numba-serial", "--n", "10",
-                        "--steps", "1000000000000000"])
+    code, _, err = run(["bench", "--driver", "numba-serial", "--n", "10", "--steps", "1000000000000000"])
     assert code == 2 and "timing samples" in one_line(err)
 
 
@@ -127,8 +144,9 @@ def test_scene_from_json_of_anything_but_a_scene_is_a_value_error(text):
         Scene.from_json(text)
 
 
-@pytest.mark.parametrize("key,value", [("precision", []), ("pressure_form", {}), ("extra", 5),
-                                       ("n", 2**40), ("boundary", None)])
+@pytest.mark.parametrize(
+    "key,value", [("precision", []), ("pressure_form", {}), ("extra", 5), ("n", 2**40), ("boundary", None)]
+)
 def test_scene_from_dict_with_wrong_types_is_a_value_error(key, value):
     from sph_core.scenes import thesis_cube
 
@@ -160,8 +178,7 @@ def test_full_disk_at_save_keeps_the_old_file(old_output):
 
 def test_killed_in_the_middle_of_the_save_leaves_no_npz_but_the_old_one(old_output):
     out, before = old_output
-    code, _, _ = run(RUN + ["--seed", "1", "--out", str(out)], prelude=KILLABLE,
-                     preexec_fn=killed_when_writing(2048))
+    code, _, _ = run(RUN + ["--seed", "1", "--out", str(out)], prelude=KILLABLE, preexec_fn=killed_when_writing(2048))
     assert code == -signal.SIGXFSZ  # killed, no cleanup ran
     assert out.read_bytes() == before
     assert sorted(p.name for p in out.parent.glob("*.npz")) == [out.name]
@@ -169,24 +186,34 @@ def test_killed_in_the_middle_of_the_save_leaves_no_npz_but_the_old_one(old_outp
     assert left and all(p.startswith(".final.npz.tmp-") for p in left)  # hidden, not *.npz
 
 
-@pytest.mark.parametrize("fault,code,needle", [
-    ("shutil.rmtree(os.path.dirname(path))", 2, "No such file or directory"),
-    ("os.kill(os.getpid(), signal.SIGTERM)", 128 + signal.SIGTERM, "terminated; nothing written"),
-    ("raise KeyboardInterrupt", 130, "interrupted; nothing written"),
-])
+@pytest.mark.parametrize(
+    "fault,code,needle",
+    [
+        ("shutil.rmtree(os.path.dirname(path))", 2, "No such file or directory"),
+        ("os.kill(os.getpid(), signal.SIGTERM)", 128 + signal.SIGTERM, "terminated; nothing written"),
+        ("raise KeyboardInterrupt", 130, "interrupted; nothing written"),
+    ],
+)
 def test_fault_during_the_save_keeps_the_old_file(tmp_path, fault, code, needle):
     out = tmp_path / "sub" / "final.npz"
     out.parent.mkdir()
     out.write_bytes(b"previous result")
-    prelude = ("import os, shutil, signal\nfrom sph_core import safeio\nreal = safeio.atomic_file\n"
-               "def atomic_file(path, *a, **k):\n"
-               f"    {fault}\n"
-               "    return real(path, *a, **k)\n"
-               "safeio.atomic_file = atomic_file\n") if "rmtree" in fault else (
-               "import os, signal\nimport numpy as np\nreal = np.savez\n"
-               "def savez(f, **kw):\n    real(f, **kw)\n"
-               f"    {fault}\n"
-               "np.savez = savez\n")
+    prelude = (
+        (
+            "import os, shutil, signal\nfrom sph_core import safeio\nreal = safeio.atomic_file\n"
+            "def atomic_file(path, *a, **k):\n"
+            f"    {fault}\n"
+            "    return real(path, *a, **k)\n"
+            "safeio.atomic_file = atomic_file\n"
+        )
+        if "rmtree" in fault
+        else (
+            "import os, signal\nimport numpy as np\nreal = np.savez\n"
+            "def savez(f, **kw):\n    real(f, **kw)\n"
+            f"    {fault}\n"
+            "np.savez = savez\n"
+        )
+    )
     rc, _, err = run(RUN + ["--out", str(out)], prelude=prelude)
     assert rc == code
     assert needle in one_line(err)
@@ -228,19 +255,21 @@ def test_a_corrupt_numba_cache_is_rebuilt_not_fatal(tmp_path):
 
 
 # ------------------------------------------------------------------ asv setup
-@pytest.mark.parametrize("env,needle", [
-    ({"SPHBENCH_N": "0"}, "SPHBENCH_N: particle counts must be in"),
-    ({"SPHBENCH_N": "1000,abc"}, "SPHBENCH_N must be comma-separated integers"),
-    ({"SPHBENCH_N": "2147483647", "SPHBENCH_DRIVERS": "numba-serial"}, "GiB of memory"),
-    ({"SPHBENCH_N": "2147483647"}, "32-bit (Taichi drivers)"),
-    ({"SPHBENCH_STEPS": "10", "SPHBENCH_WARMUP": "10"}, "warmup must be in"),
-    ({"SPHBENCH_HASH": "xor"}, "SPHBENCH_HASH must be one of"),
-    ({"SPHBENCH_TAICHI_ARCH": "opengl"}, "SPHBENCH_TAICHI_ARCH must be one of"),
-    ({"SPHBENCH_DRIVERS": "numba-serial,cuda-magic"}, "unknown driver"),
-])
+@pytest.mark.parametrize(
+    "env,needle",
+    [
+        ({"SPHBENCH_N": "0"}, "SPHBENCH_N: particle counts must be in"),
+        ({"SPHBENCH_N": "1000,abc"}, "SPHBENCH_N must be comma-separated integers"),
+        ({"SPHBENCH_N": "2147483647", "SPHBENCH_DRIVERS": "numba-serial"}, "GiB of memory"),
+        ({"SPHBENCH_N": "2147483647"}, "32-bit (Taichi drivers)"),
+        ({"SPHBENCH_STEPS": "10", "SPHBENCH_WARMUP": "10"}, "warmup must be in"),
+        ({"SPHBENCH_HASH": "xor"}, "SPHBENCH_HASH must be one of"),
+        ({"SPHBENCH_TAICHI_ARCH": "opengl"}, "SPHBENCH_TAICHI_ARCH must be one of"),
+        ({"SPHBENCH_DRIVERS": "numba-serial,cuda-magic"}, "unknown driver"),
+    ],
+)
 def test_asv_setup_checks_the_settings_before_registering(tmp_path, env, needle):
-    code, _, err = run(["fault-test-machine"], module="sph_core.asvsupport",
-                       env={**env, "HOME": str(tmp_path)})
+    code, _, err = run(["fault-test-machine"], module="sph_core.asvsupport", env={**env, "HOME": str(tmp_path)})
     assert code == 2 and needle in one_line(err)
     assert os.listdir(tmp_path) == []  # ~/.asv-machine.json not touched
 
@@ -281,12 +310,20 @@ def hostile_tree(tmp_path_factory):
     (m / "0ld0ld00-existing.json").write_text(json.dumps(older))
     # an interrupted write, another suite's results, a JSON list, a bad protocol record
     (m / "deadbeef-truncated.json").write_text(json.dumps(newest)[:300])
-    (m / "f00dfeed-foreign.json").write_text(json.dumps(
-        {"version": 2, "commit_hash": "f00dfeed", "result_columns": ["result"],
-         "results": {"other_suite.TimeSuite.time_x": [1.0]}}))
+    (m / "f00dfeed-foreign.json").write_text(
+        json.dumps(
+            {
+                "version": 2,
+                "commit_hash": "f00dfeed",
+                "result_columns": ["result"],
+                "results": {"other_suite.TimeSuite.time_x": [1.0]},
+            }
+        )
+    )
     (m / "0badf00d-list.json").write_text("[1, 2, 3]")
-    (m / "sphbench-records" / "bad.record").write_text(json.dumps(
-        {"commit": "352934ea", "driver": "numba-serial", "n": 1000, "driver_info": [1]}))
+    (m / "sphbench-records" / "bad.record").write_text(
+        json.dumps({"commit": "352934ea", "driver": "numba-serial", "n": 1000, "driver_info": [1]})
+    )
     # a machine folder without machine.json, and one whose machine.json is not an object
     (res / "no-machine-json").mkdir()
     shutil.copy(FIXTURE / "fixture-machine" / NEWEST, res / "no-machine-json" / NEWEST)
@@ -302,8 +339,11 @@ def hostile_tree(tmp_path_factory):
         shutil.copy(p, sw / p.name)
     good = json.loads(stability[0].read_text())
     bad = {"m1": "[1, 2, 3]", "m5": json.dumps({"status": "ok"}), "m6": json.dumps(good)[:200]}
-    for name, change in (("m2", ("case", {**good["case"], "params": []})), ("m3", ("status", "exploded")),
-                         ("m4", ("scene", {**good["scene"], "n": "many"}))):
+    for name, change in (
+        ("m2", ("case", {**good["case"], "params": []})),
+        ("m3", ("status", "exploded")),
+        ("m4", ("scene", {**good["scene"], "n": "many"})),
+    ):
         bad[name] = json.dumps({**good, change[0]: change[1]})
     for name, text in bad.items():
         (sw / f"{name}.json").write_text(text)
@@ -315,8 +355,7 @@ def hostile_tree(tmp_path_factory):
 def hostile_report(hostile_tree, tmp_path_factory):
     res, sw = hostile_tree
     out = tmp_path_factory.mktemp("report") / "reports"
-    code, stdout, err = run(["--results", str(res), "--sweeps", str(sw), "--out", str(out)],
-                            module="analysis.report")
+    code, stdout, err = run(["--results", str(res), "--sweeps", str(sw), "--out", str(out)], module="analysis.report")
     return code, stdout, err, out
 
 
@@ -329,16 +368,18 @@ def test_report_names_every_unusable_file_and_run_and_reports_the_rest(hostile_r
     assert code == 0 and err == "", err
     readme = (out / "README.md").read_text()
     problems = _problems(readme)
-    for needle in ("taichi N=1000 (commit 352934ea): 3 NaN of 450 per-step samples; run left out",
-                   "0ld0ld00-existing.json: numba-serial N=1000 (commit 0ld0ld00): 450 NaN",
-                   "deadbeef-truncated.json: corrupt results file",
-                   "f00dfeed-foreign.json: no bench_protocol.Protocol.track_step_time",
-                   "0badf00d-list.json: asv results version ?",
-                   "bad.record: unreadable protocol record",
-                   "no-machine-json: no machine.json",
-                   "broken-machine/machine.json: corrupt machine file",
-                   "fixture-machine/352934ea: numba-parallel N=1000: no timing (the benchmark "
-                   "failed, or the run was interrupted); left out of the tables"):
+    for needle in (
+        "taichi N=1000 (commit 352934ea): 3 NaN of 450 per-step samples; run left out",
+        "0ld0ld00-existing.json: numba-serial N=1000 (commit 0ld0ld00): 450 NaN",
+        "deadbeef-truncated.json: corrupt results file",
+        "f00dfeed-foreign.json: no bench_protocol.Protocol.track_step_time",
+        "0badf00d-list.json: asv results version ?",
+        "bad.record: unreadable protocol record",
+        "no-machine-json: no machine.json",
+        "broken-machine/machine.json: corrupt machine file",
+        "fixture-machine/352934ea: numba-parallel N=1000: no timing (the benchmark "
+        "failed, or the run was interrupted); left out of the tables",
+    ):
         assert needle in problems, needle
     # everything else is still reported: the newest commit, with the NaN run left out
     assert "## Results on fixture-machine (commit 352934ea)" in readme
@@ -360,10 +401,15 @@ def test_report_names_partial_missing_and_malformed_sweeps(hostile_report):
     assert "no records of the stiffness sweep" in problems
     assert "no records of the accuracy sweep" in problems
     assert "stability sweep has" in problems and "cases (interrupted?" in problems
-    for name, needle in (("m1", "a JSON list"), ("m2", "case.params is not an object"),
-                         ("m3", "status 'exploded'"), ("m4", "scene.n is not a number"),
-                         ("m5", "missing key 'case'"), ("m6", "unreadable sweep record"),
-                         ("m7", "unreadable sweep record")):
+    for name, needle in (
+        ("m1", "a JSON list"),
+        ("m2", "case.params is not an object"),
+        ("m3", "status 'exploded'"),
+        ("m4", "scene.n is not a number"),
+        ("m5", "missing key 'case'"),
+        ("m6", "unreadable sweep record"),
+        ("m7", "unreadable sweep record"),
+    ):
         assert f"{name}.json: " in problems and needle in problems, (name, needle)
 
 
@@ -373,16 +419,17 @@ def test_report_without_usable_runs_or_sweeps_still_writes_and_says_so(tmp_path)
     for path in res.glob("*/*-*.json"):
         path.write_text(json.dumps(_nan_samples(json.loads(path.read_text()), None, 1)))
     out = tmp_path / "reports"
-    code, _, err = run(["--results", str(res), "--sweeps", str(tmp_path / "no-such-sweeps"),
-                        "--out", str(out)], module="analysis.report")
+    code, _, err = run(
+        ["--results", str(res), "--sweeps", str(tmp_path / "no-such-sweeps"), "--out", str(out)],
+        module="analysis.report",
+    )
     assert code == 0, err
     readme = (out / "README.md").read_text()
     assert "NO USABLE BENCHMARK RUNS" in readme and "No usable sweep records" in readme
     assert "no-such-sweeps: sweep folder does not exist" in _problems(readme)
 
 
-@pytest.mark.parametrize("case", ["missing", "empty", "out-is-file", "out-has-other-files",
-                                  "out-holds-results"])
+@pytest.mark.parametrize("case", ["missing", "empty", "out-is-file", "out-has-other-files", "out-holds-results"])
 def test_report_input_errors_write_nothing(tmp_path, case):
     res, out = FIXTURE, tmp_path / "reports"
     if case == "missing":
@@ -403,12 +450,12 @@ def test_report_input_errors_write_nothing(tmp_path, case):
     assert code == 2
     assert one_line(err).startswith("analysis.report: ")
     assert snapshot(tmp_path) == before and sorted(os.listdir(tmp_path)) == sorted(
-        p for p in os.listdir(tmp_path) if not p.startswith("."))
+        p for p in os.listdir(tmp_path) if not p.startswith(".")
+    )
 
 
 def test_report_into_a_folder_that_cannot_be_written_is_one_line():
-    code, _, err = run(["--results", str(FIXTURE), "--out", "/proc/sphbench-fault-test"],
-                       module="analysis.report")
+    code, _, err = run(["--results", str(FIXTURE), "--out", "/proc/sphbench-fault-test"], module="analysis.report")
     line = one_line(err)
     assert code == 2 and "/proc" in line and ("cannot create a folder" in line or "not writable" in line)
 
@@ -422,27 +469,32 @@ def previous_report(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("fault,code,needle", [
-    ("disk", 2, "File too large"),
-    ("os.kill(os.getpid(), signal.SIGTERM)", 128 + signal.SIGTERM, "terminated; the previous report"),
-    ("raise KeyboardInterrupt", 130, "interrupted; the previous report"),
-])
-def test_a_failed_report_leaves_the_previous_one_intact(previous_report, tmp_path, fault, code,
-                                                        needle):
+@pytest.mark.parametrize(
+    "fault,code,needle",
+    [
+        ("disk", 2, "File too large"),
+        ("os.kill(os.getpid(), signal.SIGTERM)", 128 + signal.SIGTERM, "terminated; the previous report"),
+        ("raise KeyboardInterrupt", 130, "interrupted; the previous report"),
+    ],
+)
+def test_a_failed_report_leaves_the_previous_one_intact(previous_report, tmp_path, fault, code, needle):
     out = tmp_path / "reports"
     shutil.copytree(previous_report, out)
     before = snapshot(out)
     res = tmp_path / "results"
     shutil.copytree(FIXTURE, res)
-    _results_file(res).write_text(json.dumps(_nan_samples(
-        json.loads(_results_file(res).read_text()), 0, 1)))  # a new report would differ
+    _results_file(res).write_text(
+        json.dumps(_nan_samples(json.loads(_results_file(res).read_text()), 0, 1))
+    )  # a new report would differ
     args = ["--results", str(res), "--out", str(out), "--sweeps", str(tmp_path / "none")]
     if fault == "disk":
         rc, _, err = run(args, module="analysis.report", preexec_fn=full_disk(20000))
     else:  # in the middle: after the first figure was written into the new folder
-        prelude = ("import os, signal\nfrom analysis import plots\nreal = plots._save\n"
-                   f"def _save(fig, path):\n    real(fig, path)\n    {fault}\n"
-                   "plots._save = _save\n")
+        prelude = (
+            "import os, signal\nfrom analysis import plots\nreal = plots._save\n"
+            f"def _save(fig, path):\n    real(fig, path)\n    {fault}\n"
+            "plots._save = _save\n"
+        )
         rc, _, err = run(args, module="analysis.report", prelude=prelude)
     assert rc == code
     assert needle in one_line(err)
@@ -452,15 +504,22 @@ def test_a_failed_report_leaves_the_previous_one_intact(previous_report, tmp_pat
 
 def test_a_part_that_fails_on_its_data_is_named_and_the_rest_written(tmp_path):
     out = tmp_path / "reports"
-    prelude = ("from analysis import tables\n"
-               "def scaling(sel, n_min=10000):\n    raise RuntimeError('fit did not converge')\n"
-               "tables.scaling = scaling\n")
-    code, _, err = run(["--results", str(FIXTURE), "--out", str(out), "--sweeps",
-                        str(tmp_path / "none")], module="analysis.report", prelude=prelude)
+    prelude = (
+        "from analysis import tables\n"
+        "def scaling(sel, n_min=10000):\n    raise RuntimeError('fit did not converge')\n"
+        "tables.scaling = scaling\n"
+    )
+    code, _, err = run(
+        ["--results", str(FIXTURE), "--out", str(out), "--sweeps", str(tmp_path / "none")],
+        module="analysis.report",
+        prelude=prelude,
+    )
     assert code == 0, err
     readme = (out / "README.md").read_text()
-    assert "scaling for fixture-machine-352934ea failed on these results (RuntimeError: fit did " \
-           "not converge); left out" in _problems(readme)
+    assert (
+        "scaling for fixture-machine-352934ea failed on these results (RuntimeError: fit did "
+        "not converge); left out" in _problems(readme)
+    )
     assert "### Table 1" in readme and (out / "table1_cpu-fixture-machine-352934ea.csv").exists()
 
 

@@ -1,4 +1,5 @@
 """Sweep case ids follow what the code computes, not its comments or docstrings."""
+
 import importlib.util
 
 from sph_core import fingerprint
@@ -30,8 +31,11 @@ def _fingerprint(tmp_path, text, folder, module="m"):
 
 def test_comments_docstrings_and_layout_do_not_change_the_fingerprint(tmp_path):
     base = _fingerprint(tmp_path, SOURCE, "a")
-    edited = SOURCE.replace("Double x.", "Twice x, see the notes.").replace(
-        "# times the scale", "# scaled").replace('"""A module."""', '"""A module.\n\nMore."""')
+    edited = (
+        SOURCE.replace("Double x.", "Twice x, see the notes.")
+        .replace("# times the scale", "# scaled")
+        .replace('"""A module."""', '"""A module.\n\nMore."""')
+    )
     assert _fingerprint(tmp_path, "\n\n" + edited, "b") == base
 
 
@@ -49,8 +53,16 @@ def test_the_code_version_is_the_same_in_every_process():
     import sys
 
     code = "from sph_core import sweep; print(sweep.code_version())"
-    seen = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                           env={**os.environ, "PYTHONHASHSEED": str(seed)}).stdout for seed in (1, 2)}
+    seen = {
+        subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "PYTHONHASHSEED": str(seed)},
+        ).stdout
+        for seed in (1, 2)
+    }
     assert len(seen) == 1, seen
 
 
@@ -75,7 +87,7 @@ print(before, sweep.code_version())
     assert before == after
 
 
-RENAMES = '''
+RENAMES = """
 SCALE = 2.0
 
 
@@ -84,7 +96,7 @@ def f(x):
         return SCALE * y
     total = inner(x)
     return total + 1.0
-'''
+"""
 
 
 def test_a_module_move_and_local_renames_keep_the_fingerprint(tmp_path):
@@ -93,20 +105,19 @@ def test_a_module_move_and_local_renames_keep_the_fingerprint(tmp_path):
     # keep every stored record
     base = _fingerprint(tmp_path, RENAMES, "a", "m")
     assert _fingerprint(tmp_path, RENAMES, "b", "sph_core.sim.m") == base
-    renamed = RENAMES.replace("total", "s").replace("inner", "scaled").replace("(y)", "(value)") \
-        .replace("* y", "* value")
+    renamed = (
+        RENAMES.replace("total", "s").replace("inner", "scaled").replace("(y)", "(value)").replace("* y", "* value")
+    )
     assert renamed != RENAMES
     assert _fingerprint(tmp_path, renamed, "c") == base
 
 
 def test_a_function_moved_to_another_module_keeps_the_fingerprint(tmp_path):
-    one = _module(tmp_path, "K = 3\n\ndef g(x):\n    return K * x\n\n"
-                            "def f(x):\n    return g(x) + 1\n", "a", "one")
+    one = _module(tmp_path, "K = 3\n\ndef g(x):\n    return K * x\n\ndef f(x):\n    return g(x) + 1\n", "a", "one")
     split_a = _module(tmp_path, "K = 3\n\ndef g(x):\n    return K * x\n", "b", "lib")
     split_b = _module(tmp_path, "def f(x):\n    return g(x) + 1\n", "b", "user")
     split_b.g = split_a.g  # "from lib import g": fingerprinted in lib only
-    assert fingerprint.modules_fingerprint([one]) == \
-        fingerprint.modules_fingerprint([split_b, split_a])
+    assert fingerprint.modules_fingerprint([one]) == fingerprint.modules_fingerprint([split_b, split_a])
 
 
 def test_a_call_to_another_function_or_a_changed_constant_changes_the_fingerprint(tmp_path):

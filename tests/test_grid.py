@@ -1,4 +1,5 @@
 """The spatial-hash grid finds exactly the brute-force neighbour sets."""
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree

@@ -1,5 +1,6 @@
 """The machine's load around a measurement (sph_core/loadcheck.py): the rule that calls a
 run loaded, what the monitor records, and ``sphbench bench`` warning beside a CPU hog."""
+
 import json
 import subprocess
 import sys
@@ -10,9 +11,12 @@ import pytest
 from sph_core import loadcheck
 from sph_core.cli import main
 
-QUIET = {"cores": 2, "before": {"load1": 0.1, "steal": 0.0, "others": 0.01, "window_s": 0.2},
-         "during": {"steal": 0.0, "others": 0.02, "wall_s": 3.0},
-         "after": {"load1": 0.9, "steal": 0.0, "others": 0.01, "window_s": 0.2}}
+QUIET = {
+    "cores": 2,
+    "before": {"load1": 0.1, "steal": 0.0, "others": 0.01, "window_s": 0.2},
+    "during": {"steal": 0.0, "others": 0.02, "wall_s": 3.0},
+    "after": {"load1": 0.9, "steal": 0.0, "others": 0.01, "window_s": 0.2},
+}
 
 
 def _with(part, **values):
@@ -23,7 +27,8 @@ def test_the_rule():
     assert not loadcheck.is_loaded(QUIET) and loadcheck.status(QUIET) == "quiet"
     # other processes during the timed steps, steal in any window
     assert loadcheck.load_reasons(_with("during", others=0.3)) == [
-        "other processes used 30% of the CPU time during the timed steps"]
+        "other processes used 30% of the CPU time during the timed steps"
+    ]
     assert loadcheck.is_loaded(_with("after", steal=0.06))
     assert not loadcheck.is_loaded(_with("during", others=0.25))  # the bound itself is quiet
     # busy just before but not while timed: the timed steps decide
@@ -33,8 +38,11 @@ def test_the_rule():
     assert loadcheck.load_reasons(short) == ["other processes used 50% of the CPU time just before the run"]
     # the load average decides only where the shares are unknown (it counts our own runs)
     assert not loadcheck.is_loaded(_with("before", load1=1.5))
-    unknown = {"cores": 2, "before": {"load1": 1.5, "steal": None, "others": None},
-               "during": {"steal": None, "others": None, "wall_s": 3.0}}
+    unknown = {
+        "cores": 2,
+        "before": {"load1": 1.5, "steal": None, "others": None},
+        "during": {"steal": None, "others": None, "wall_s": 3.0},
+    }
     assert loadcheck.is_loaded(unknown) and "1-minute load average 1.50" in loadcheck.load_reasons(unknown)[0]
     assert not loadcheck.is_loaded({**unknown, "before": {**unknown["before"], "load1": 0.9}})
     # a record from before the load was recorded: not loaded, "load not recorded"
@@ -67,12 +75,14 @@ def test_the_monitor_records_before_during_and_after():
 
 @pytest.mark.skipif(loadcheck.logical_cores() > 16, reason="would take too many CPU hogs")
 def test_bench_warns_beside_a_cpu_hog_and_records_the_run_as_loaded(capsys):
-    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
-            for _ in range(loadcheck.logical_cores() // 2 + 1)]  # over half the machine
+    hogs = [
+        subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(loadcheck.logical_cores() // 2 + 1)
+    ]  # over half the machine
     try:
         time.sleep(0.5)
-        code = main(["bench", "--driver", "numba-serial", "--n", "300", "--steps", "12",
-                     "--warmup", "2", "--json", "--compact"])
+        code = main(
+            ["bench", "--driver", "numba-serial", "--n", "300", "--steps", "12", "--warmup", "2", "--json", "--compact"]
+        )
     finally:
         for p in hogs:
             p.kill()
@@ -81,6 +91,7 @@ def test_bench_warns_beside_a_cpu_hog_and_records_the_run_as_loaded(capsys):
     assert code == 0, err
     warnings = [line for line in err.splitlines() if line.startswith("sphbench: warning:")]
     assert warnings and warnings[0].startswith(
-        "sphbench: warning: the machine is busy before the run, so its timings will be noisy (other processes used")
+        "sphbench: warning: the machine is busy before the run, so its timings will be noisy (other processes used"
+    )
     d = json.loads(out)
     assert loadcheck.is_loaded(d["load"]) and d["load"]["before"]["others"] > loadcheck.OTHERS_MAX

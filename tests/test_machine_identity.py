@@ -1,5 +1,6 @@
 """One machine name, one machine: `make bench-machine` refuses a second machine under a
 name bound to other hardware, and the report takes each run's hardware from its own record."""
+
 import json
 import os
 import shutil
@@ -17,9 +18,17 @@ FIXTURE = Path(__file__).parent / "fixtures" / "results"
 
 def machine_entry(name: str, ident: dict) -> dict:
     """An asv machine entry as `make bench-machine` writes it (asv's fields and ours)."""
-    return {"machine": name, "arch": "x86_64", "os": "Linux 6.1", "cpu": ident["cpu"],
-            "cpu_model": ident["cpu"], "num_cpu": str(ident["cores"]),
-            "ram": str(int(ident["ram_gib"] * 2**30)), "gpu": ident["gpu"], "version": 1}
+    return {
+        "machine": name,
+        "arch": "x86_64",
+        "os": "Linux 6.1",
+        "cpu": ident["cpu"],
+        "cpu_model": ident["cpu"],
+        "num_cpu": str(ident["cores"]),
+        "ram": str(int(ident["ram_gib"] * 2**30)),
+        "gpu": ident["gpu"],
+        "version": 1,
+    }
 
 
 def write_machine_json(results: Path, name: str, ident: dict) -> None:
@@ -53,6 +62,7 @@ REAL_RUN = subprocess.run
 def fake_asv(monkeypatch, home, calls=None):
     """`asv machine` stands in: creates asv's machine file in ``home`` and records the
     command in ``calls``; with ``home`` None it fails the test (a refused name)."""
+
     def run(cmd, *args, **kwargs):
         if "machine" not in cmd[1:2]:
             return REAL_RUN(cmd, *args, **kwargs)  # asv's own probes (uname)
@@ -105,10 +115,14 @@ def test_the_suggested_name_is_free_or_bound_to_this_hardware(bench):
         asvsupport.check_machine("vm", str(results), home_file, AMD)
 
 
-@pytest.mark.parametrize("change,field", [
-    ({"cores": 4}, "core count"), ({"ram_gib": 23.59 * 1.10}, "RAM"),
-    ({"gpu": "NVIDIA H100 80GB HBM3"}, "GPU"),
-])
+@pytest.mark.parametrize(
+    "change,field",
+    [
+        ({"cores": 4}, "core count"),
+        ({"ram_gib": 23.59 * 1.10}, "RAM"),
+        ({"gpu": "NVIDIA H100 80GB HBM3"}, "GPU"),
+    ],
+)
 def test_each_hardware_field_tells_machines_apart(change, field):
     with pytest.raises(ValueError, match=f"{field} differs.*MACHINE=vm-intel-xeon-"):
         asvsupport.check_identity("vm", XEON, {**XEON, **change})

@@ -1,5 +1,6 @@
 """The model registry: every option's own property, and every option in every driver
 agreeing with the brute-force reference (the matrix is generated from the registry)."""
+
 import math
 from types import SimpleNamespace
 
@@ -59,8 +60,9 @@ def test_every_density_kernel_gradient_matches_finite_difference(name):
     for r_vec in (np.array([0.3, -0.2, 0.5]), np.array([0.05, 0.9, -0.1])):
         r = np.linalg.norm(r_vec)
         analytic = grad(r, r * r, h, h * h, cg) * r_vec
-        fd = np.array([(w(np.linalg.norm(r_vec + eps * e)) - w(np.linalg.norm(r_vec - eps * e)))
-                       / (2 * eps) for e in np.eye(3)])
+        fd = np.array(
+            [(w(np.linalg.norm(r_vec + eps * e)) - w(np.linalg.norm(r_vec - eps * e))) / (2 * eps) for e in np.eye(3)]
+        )
         np.testing.assert_allclose(analytic, fd, rtol=1e-6, atol=1e-9 * abs(cg))
 
 
@@ -92,8 +94,9 @@ def test_clamped_eos_has_no_tension():
 
 
 def test_artificial_viscosity_is_zero_for_separating_pairs():
-    args = dict(m_b=2.0, rho_a=1000.0, rho_b=1010.0, r=0.4, r2=0.16, g=-3.0, h=1.0, cv=1.0,
-                mu=0.0, avc=5.0, eta2=0.0025)
+    args = dict(
+        m_b=2.0, rho_a=1000.0, rho_b=1010.0, r=0.4, r2=0.16, g=-3.0, h=1.0, cv=1.0, mu=0.0, avc=5.0, eta2=0.0025
+    )
     fr, fv = viscosity.artificial(vr=+0.3, **args)
     assert fr == 0.0 and fv == 0.0
     fr, fv = viscosity.artificial(vr=-0.3, **args)
@@ -104,13 +107,13 @@ def _still_lattice(**kw):
     # a jitter-free column at rest, continuity density from its hydrostatic start
     from sph_core.scenes import hydrostatic
 
-    return hydrostatic(1000, spacing_factor=0.5, jitter=0.0, precision="f64",
-                       gravity_ramp_s=0.0, density="continuity", **kw)
+    return hydrostatic(
+        1000, spacing_factor=0.5, jitter=0.0, precision="f64", gravity_ramp_s=0.0, density="continuity", **kw
+    )
 
 
 def test_continuity_density_is_exact_for_a_rigid_translation():
-    scene = thesis_cube(1000, precision="f64", spacing_factor=0.6, density="continuity",
-                        gravity=(0.0, 0.0, 0.0))
+    scene = thesis_cube(1000, precision="f64", spacing_factor=0.6, density="continuity", gravity=(0.0, 0.0, 0.0))
     x, _ = scene.initial_state()
     v = np.tile([0.3, -0.1, 0.2], (scene.n, 1))
     rho = physics.initial_density(scene, x)
@@ -146,8 +149,7 @@ def test_hydrostatic_ghosts_continue_the_pressure_field_below_the_floor():
     assert rho_g == pytest.approx(rho_b + rho_b * g * 0.6 / 1.0e4)
     assert boundary.same_state(rho_b, p_b, dp, 1.0e4) == (rho_b, p_b)
     # the drivers' form: c = x_a + T(x_a) - 2 x_b on the mirrored axis (x_a = 0.2)
-    assert physics.ghost_dp(rho_b, 0.0, -g, 0.0, 1.0, -1.0, 1.0, 7.0, 0.2 - 0.2 - 2 * y_b,
-                            5.0) == pytest.approx(dp)
+    assert physics.ghost_dp(rho_b, 0.0, -g, 0.0, 1.0, -1.0, 1.0, 7.0, 0.2 - 0.2 - 2 * y_b, 5.0) == pytest.approx(dp)
 
 
 def test_no_slip_ghosts_reverse_the_whole_velocity():
@@ -172,8 +174,11 @@ def test_the_registry_self_check_names_a_broken_option(monkeypatch):
     def uses_unbound(r, r2, h, h2, c):
         return c * undefined_helper(r)  # noqa: F821 - the breach under test
 
-    bad = model.Option("broken", bind=dict(kernel_w=bumpy, kernel_grad=uses_unbound),
-                       coefficients=dict(w_c=lambda s: 1.0, grad_c=lambda s: 1.0, extra=lambda s: 0))
+    bad = model.Option(
+        "broken",
+        bind=dict(kernel_w=bumpy, kernel_grad=uses_unbound),
+        coefficients=dict(w_c=lambda s: 1.0, grad_c=lambda s: 1.0, extra=lambda s: 0),
+    )
     monkeypatch.setitem(model.CONCEPTS["kernel"].options, "broken", bad)
     found = "\n".join(model.self_check())
     assert "kernel=broken: formula kernel_w (bumpy) branches" in found
@@ -182,14 +187,15 @@ def test_the_registry_self_check_names_a_broken_option(monkeypatch):
     assert "kernel=broken: not zero at r = h" in found
 
 
-@pytest.mark.parametrize("options, message, with_effect", [
-    (dict(wall_slip="no-slip"), "wall_slip='no-slip' needs boundary in", dict(boundary="mirror")),
-    (dict(alpha=0.5), "alpha=0.5 needs viscosity='artificial'", dict(viscosity="artificial")),
-    (dict(density="continuity", delta=0.3), "delta=0.3 needs diffusion in",
-     dict(diffusion="molteni")),
-    (dict(diffusion="fourtakas"), "diffusion='fourtakas' needs density='continuity'",
-     dict(density="continuity")),
-])
+@pytest.mark.parametrize(
+    "options, message, with_effect",
+    [
+        (dict(wall_slip="no-slip"), "wall_slip='no-slip' needs boundary in", dict(boundary="mirror")),
+        (dict(alpha=0.5), "alpha=0.5 needs viscosity='artificial'", dict(viscosity="artificial")),
+        (dict(density="continuity", delta=0.3), "delta=0.3 needs diffusion in", dict(diffusion="molteni")),
+        (dict(diffusion="fourtakas"), "diffusion='fourtakas' needs density='continuity'", dict(density="continuity")),
+    ],
+)
 def test_an_option_or_parameter_that_has_no_effect_is_refused(options, message, with_effect):
     # derived from the registry (Concept.requires, Param.requires): a no-slip ghost
     # velocity without ghosts would be recorded as the model that ran, yet change nothing
@@ -260,8 +266,9 @@ def test_the_covering_models_contain_every_option():
 
 
 @pytest.mark.slow  # compiles every covering model in every driver
-@pytest.mark.parametrize("choice", COVER, ids=lambda c: "+".join(
-    v for k, v in c.items() if v != model.CONCEPTS[k].default) or "thesis")
+@pytest.mark.parametrize(
+    "choice", COVER, ids=lambda c: "+".join(v for k, v in c.items() if v != model.CONCEPTS[k].default) or "thesis"
+)
 @pytest.mark.parametrize("driver", DRIVERS)
 def test_every_option_matches_the_reference_in_every_driver(choice, driver):
     # one step, f64, the floor within h of the lowest layer (wall contact for the mirror
@@ -306,17 +313,56 @@ def test_cli_model_options_come_from_the_registry(tmp_path):
     # kernels are those the matrix above compiled)
     choice = COVER[1]
     options = [a for name, c in model.CONCEPTS.items() for a in (c.cli, choice[name])]
-    assert main(["run", "--driver", "numba-serial", "--n", "64", "--steps", "1", *options,
-                 "--alpha", "0.05", "--precision", "f64", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--driver",
+                "numba-serial",
+                "--n",
+                "64",
+                "--steps",
+                "1",
+                *options,
+                "--alpha",
+                "0.05",
+                "--precision",
+                "f64",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     scene = __import__("json").loads(str(np.load(out)["scene"]))
     assert {k: scene[k] for k in choice} == choice and scene["alpha"] == 0.05
     assert all(choice[k] != c.default for k, c in model.CONCEPTS.items())
-    assert main(["run", "--driver", "numba-serial", "--scene", "hydrostatic", "--n", "1000",
-                 "--preset", "thesis", "--steps", "1", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--driver",
+                "numba-serial",
+                "--scene",
+                "hydrostatic",
+                "--n",
+                "1000",
+                "--preset",
+                "thesis",
+                "--steps",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     scene = __import__("json").loads(str(np.load(out)["scene"]))
     assert all(scene[k] == c.default for k, c in model.CONCEPTS.items())
-    assert main(["run", "--driver", "numba-serial", "--n", "64", "--steps", "1",
-                 "--kernel", "gauss", "--out", str(out)]) == 2
+    assert (
+        main(["run", "--driver", "numba-serial", "--n", "64", "--steps", "1", "--kernel", "gauss", "--out", str(out)])
+        == 2
+    )
 
 
 def test_the_flag_placeholders_are_the_registry_flags():

@@ -1,5 +1,6 @@
 """Peers (sph_core.peers): the scene translation, the state reader, the log parser, and a
 small real SPlisHSPlasH run where the optional extra is installed."""
+
 import json
 import struct
 
@@ -17,8 +18,10 @@ def _obj_vertices(path):
         return np.array([[float(c) for c in line.split()[1:]] for line in f if line.startswith("v ")])
 
 
-@pytest.mark.parametrize("name,kw", [("hydrostatic", {"n": 1000}), ("dam-break", {"resolution": 6}),
-                                     ("thesis-cube", {"n": 500, "eos": "tait"})])
+@pytest.mark.parametrize(
+    "name,kw",
+    [("hydrostatic", {"n": 1000}), ("dam-break", {"resolution": 6}), ("thesis-cube", {"n": 500, "eos": "tait"})],
+)
 def test_scene_file_round_trip_keeps_every_particle_and_parameter(tmp_path, name, kw):
     n = kw.pop("n", None)
     scene = make_scene(name, n, **kw)
@@ -64,13 +67,22 @@ def test_fixed_dt_of_an_adaptive_scene_is_within_its_bounds():
 
 def _vtk_bytes(x, ids, v, rho, p, k):
     n = len(x)
-    out = [b"# vtk DataFile Version 4.1\nSPlisHSPlasH particle data\nBINARY\nDATASET UNSTRUCTURED_GRID\n",
-           f"POINTS {n} float\n".encode(), np.asarray(x, ">f4").tobytes(), b"\n",
-           f"CELLS {n} {2 * n}\n".encode(),
-           b"".join(struct.pack(">ii", 1, i) for i in range(n)), b"\n",
-           f"CELL_TYPES {n}\n".encode(), struct.pack(f">{n}i", *([1] * n)), b"\n",
-           f"POINT_DATA {n}\nSCALARS id unsigned_int 1\nLOOKUP_TABLE id_table\n".encode(),
-           np.asarray(ids, ">u4").tobytes(), b"\n", b"FIELD FieldData 4\n"]
+    out = [
+        b"# vtk DataFile Version 4.1\nSPlisHSPlasH particle data\nBINARY\nDATASET UNSTRUCTURED_GRID\n",
+        f"POINTS {n} float\n".encode(),
+        np.asarray(x, ">f4").tobytes(),
+        b"\n",
+        f"CELLS {n} {2 * n}\n".encode(),
+        b"".join(struct.pack(">ii", 1, i) for i in range(n)),
+        b"\n",
+        f"CELL_TYPES {n}\n".encode(),
+        struct.pack(f">{n}i", *([1] * n)),
+        b"\n",
+        f"POINT_DATA {n}\nSCALARS id unsigned_int 1\nLOOKUP_TABLE id_table\n".encode(),
+        np.asarray(ids, ">u4").tobytes(),
+        b"\n",
+        b"FIELD FieldData 4\n",
+    ]
     for name, a in (("velocity", v), ("density", rho), ("pressure", p), ("p_/_rho^2", k)):
         a = np.asarray(a, ">f4")
         comps = 3 if a.ndim == 2 else 1
@@ -105,10 +117,12 @@ def test_vtk_reader_and_particle_order(tmp_path):
 
 
 def test_log_parser_reads_the_timers():
-    log = ("SPlisHSPlasH version: 2.19.0\nNumber of fluid particles: 216\n"
-           "Average time: SimStep: 1.15833 ms\nAverage time: neighborhood_search: 0.5 ms\n"
-           "Time sum: SimStep: 4.6333 ms\nAverage number: Time step size: 0.001\n"
-           "Total number: Time step size: 0.004\n")
+    log = (
+        "SPlisHSPlasH version: 2.19.0\nNumber of fluid particles: 216\n"
+        "Average time: SimStep: 1.15833 ms\nAverage time: neighborhood_search: 0.5 ms\n"
+        "Time sum: SimStep: 4.6333 ms\nAverage number: Time step size: 0.001\n"
+        "Total number: Time step size: 0.004\n"
+    )
     got = ss.parse_log(log)
     assert got["particles"] == 216 and got["version"] == "2.19.0"
     assert got["timers_ms"] == {"SimStep": 1.15833, "neighborhood_search": 0.5}
@@ -122,8 +136,7 @@ def test_a_missing_peer_is_unavailable_not_a_crash(monkeypatch, capsys):
     from sph_core import cli
 
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name == ss.PACKAGE else real(name, *a))
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == ss.PACKAGE else real(name, *a))
     ss.availability.cache_clear()
     try:
         ok, why = peers.availability("splishsplash-wcsph")

@@ -1,4 +1,5 @@
 """The kernels and pair terms of physics.py against analytic and numerical facts."""
+
 import math
 
 import numpy as np
@@ -34,9 +35,16 @@ def test_spiky_gradient_matches_finite_difference(h):
         r_vec *= rng.uniform(0.05, 0.95) * h / np.linalg.norm(r_vec)
         r = np.linalg.norm(r_vec)
         analytic = physics.spiky_gradient(r, r * r, h, h * h, cg) * r_vec
-        fd = np.array([(physics.spiky(np.linalg.norm(r_vec + eps * e), h, cw)
-                        - physics.spiky(np.linalg.norm(r_vec - eps * e), h, cw)) / (2 * eps)
-                       for e in np.eye(3)])
+        fd = np.array(
+            [
+                (
+                    physics.spiky(np.linalg.norm(r_vec + eps * e), h, cw)
+                    - physics.spiky(np.linalg.norm(r_vec - eps * e), h, cw)
+                )
+                / (2 * eps)
+                for e in np.eye(3)
+            ]
+        )
         # central differences are O(eps^2); 1e-6 relative is far above round-off here
         np.testing.assert_allclose(analytic, fd, rtol=1e-6, atol=1e-9 * abs(cg) * h**2)
 
@@ -89,10 +97,9 @@ def test_lattice_mass_gives_rest_density():
         assert rho[centre] == pytest.approx(scene.rho0, rel=1e-12)
 
 
-
 def test_mirror_axis_images_in_the_wall_within_h():
     h, lo, hi = 1.0, 0.0, 5.0
-    assert physics.mirror_axis(0.3, lo, hi, h, 0) == (0.3, 1.0, 1)   # no flip: itself
+    assert physics.mirror_axis(0.3, lo, hi, h, 0) == (0.3, 1.0, 1)  # no flip: itself
     assert physics.mirror_axis(0.3, lo, hi, h, 1) == (-0.3, -1.0, 1)  # image in the wall at lo
     assert physics.mirror_axis(4.6, lo, hi, h, 1) == pytest.approx((5.4, -1.0, 1))
     assert physics.mirror_axis(2.0, lo, hi, h, 1)[2] == 0  # no wall within h: no image

@@ -1,4 +1,5 @@
 """Scene validation, JSON round trip, and the thesis cube's layout."""
+
 import json
 import math
 
@@ -14,31 +15,50 @@ def test_json_round_trip_is_exact():
     again = Scene.from_json(scene.to_json())
     assert again == scene
     keys = json.loads(scene.to_json())
-    for k in ("n", "h", "mass", "rho0", "k", "mu", "dt", "gravity", "box_min", "box_max",
-              "box_velocity", "damping", "offset", "spacing_factor", "jitter", "seed",
-              "precision"):
+    for k in (
+        "n",
+        "h",
+        "mass",
+        "rho0",
+        "k",
+        "mu",
+        "dt",
+        "gravity",
+        "box_min",
+        "box_max",
+        "box_velocity",
+        "damping",
+        "offset",
+        "spacing_factor",
+        "jitter",
+        "seed",
+        "precision",
+    ):
         assert k in keys
     assert len(keys["gravity"]) == 3
 
 
-@pytest.mark.parametrize("field,value,match", [
-    ("n", 0, "n must be >= 1, got 0"),
-    ("h", 0.0, "h must be > 0, got 0.0"),
-    ("h", -1.0, "h must be > 0, got -1.0"),
-    ("dt", 0.0, "dt must be > 0, got 0.0"),
-    ("dt", float("nan"), "dt must be finite, got nan"),
-    ("k", float("inf"), "k must be finite, got inf"),
-    ("mass", -2.0, "mass must be > 0"),
-    ("mu", -1.0, "mu must be >= 0"),
-    ("damping", 1.5, "damping must be in"),
-    ("precision", "f16", "precision must be one of"),
-    ("hash", "xor", "hash must be one of"),
-    ("table_size", 3, "table_size must be a power of two"),
-    ("gravity", (0.0, 1.0), "gravity must have 3 components"),
-    ("box_min", (0.0, float("nan"), 0.0), "box_min must be finite"),
-    ("jitter", 0.6, "jitter must be in"),
-    ("seed", -1, "seed must be >= 0"),
-])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("n", 0, "n must be >= 1, got 0"),
+        ("h", 0.0, "h must be > 0, got 0.0"),
+        ("h", -1.0, "h must be > 0, got -1.0"),
+        ("dt", 0.0, "dt must be > 0, got 0.0"),
+        ("dt", float("nan"), "dt must be finite, got nan"),
+        ("k", float("inf"), "k must be finite, got inf"),
+        ("mass", -2.0, "mass must be > 0"),
+        ("mu", -1.0, "mu must be >= 0"),
+        ("damping", 1.5, "damping must be in"),
+        ("precision", "f16", "precision must be one of"),
+        ("hash", "xor", "hash must be one of"),
+        ("table_size", 3, "table_size must be a power of two"),
+        ("gravity", (0.0, 1.0), "gravity must have 3 components"),
+        ("box_min", (0.0, float("nan"), 0.0), "box_min must be finite"),
+        ("jitter", 0.6, "jitter must be in"),
+        ("seed", -1, "seed must be >= 0"),
+    ],
+)
 def test_bad_fields_raise_value_error_naming_them(field, value, match):
     base = thesis_cube(100).to_dict()
     base[field] = value
@@ -83,6 +103,7 @@ def test_thesis_cube_layout(n):
     # nearest-neighbour spacing 0.95 h (jitter 1%)
     if n > 1:
         from scipy.spatial import cKDTree
+
         d, _ = cKDTree(x).query(x, k=2)
         assert np.median(d[:, 1]) == pytest.approx(0.95 * scene.h, rel=0.03)
 

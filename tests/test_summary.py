@@ -6,6 +6,7 @@ would have written them: the runs relabelled to N = 75,000 (the summary's N), a 
 machine whose Taichi runs ran on a CUDA GPU, a run whose record says it was taken under
 load.  The timings stay the fixture's real samples.
 """
+
 import json
 import re
 import shutil
@@ -27,9 +28,12 @@ def NO_CHANGE(commit):  # a git check that finds nothing changed
     return "", None
 
 
-QUIET = {"cores": 2, "before": {"load1": 0.1, "steal": 0.0, "others": 0.01, "window_s": 0.2},
-         "during": {"steal": 0.0, "others": 0.02, "wall_s": 3.0},
-         "after": {"load1": 0.9, "steal": 0.0, "others": 0.01, "window_s": 0.2}}
+QUIET = {
+    "cores": 2,
+    "before": {"load1": 0.1, "steal": 0.0, "others": 0.01, "window_s": 0.2},
+    "during": {"steal": 0.0, "others": 0.02, "wall_s": 3.0},
+    "after": {"load1": 0.9, "steal": 0.0, "others": 0.01, "window_s": 0.2},
+}
 LOADED = {**QUIET, "during": {"steal": 0.0, "others": 0.61, "wall_s": 3.0}}
 
 
@@ -61,13 +65,17 @@ def _add_gpu_machine(root: Path, name="gpu-machine") -> Path:
     """A second machine: the fixture's runs, its Taichi runs recorded on a CUDA GPU."""
     shutil.copytree(root / MACHINE, root / name)
     mfile = root / name / "machine.json"
-    mfile.write_text(json.dumps({**json.loads(mfile.read_text()), "machine": name,
-                                 "gpu": "NVIDIA H100 80GB HBM3"}))
+    mfile.write_text(json.dumps({**json.loads(mfile.read_text()), "machine": name, "gpu": "NVIDIA H100 80GB HBM3"}))
 
     def on_cuda(rec):
         if rec["driver"].startswith("taichi"):
-            rec["driver_info"] = {**rec["driver_info"], "arch": "taichi/cuda", "is_gpu": True,
-                                  "device": "NVIDIA H100 80GB HBM3", "device_type": "discrete"}
+            rec["driver_info"] = {
+                **rec["driver_info"],
+                "arch": "taichi/cuda",
+                "is_gpu": True,
+                "device": "NVIDIA H100 80GB HBM3",
+                "device_type": "discrete",
+            }
 
     _edit_records(root, on_cuda, name)
     return root / name
@@ -112,8 +120,8 @@ def test_summary_of_a_machine_with_a_gpu_and_one_without(tmp_path):
     loaded = load_results(root)
     lines = summary.summary(loaded.frame, loaded.machines, changes=NO_CHANGE)
     text = _text(lines)
-    cpu_part = text[text.index(f"**{MACHINE}**"):text.index("**gpu-machine**")]
-    gpu_part = text[text.index("**gpu-machine**"):text.index("- Accuracy")]
+    cpu_part = text[text.index(f"**{MACHINE}**") : text.index("**gpu-machine**")]
+    gpu_part = text[text.index("**gpu-machine**") : text.index("- Accuracy")]
     f = tables.headline(loaded.frame)[0]
     g = f[(f["machine"] == "gpu-machine") & (f["n"] == 75000)]
     cpu_ms = g[g["kind"] == "cpu"]["mean_ms"].min()
@@ -152,17 +160,16 @@ def test_a_loaded_run_is_marked_and_kept_out_of_the_headline(tmp_path):
     assert "1 run(s) taken under load are kept out" in text
     report.build(root, tmp_path / "out")
     readme = (tmp_path / "out" / "README.md").read_text()
-    problems = readme[readme.index("## Problems found"):]
+    problems = readme[readme.index("## Problems found") :]
     assert f"taken under load, so kept out of the tables and the summary: {fastest} N=75000" in problems
-    section = readme[readme.index(f"## Results on {MACHINE}"):readme.index("## Hardware")]
+    section = readme[readme.index(f"## Results on {MACHINE}") : readme.index("## Hardware")]
     assert f"**Taken under load, so left out of this section:** {fastest} N=75000" in section
-    table1 = section[section.index("### Table 1"):section.index("### Table 2")]
+    table1 = section[section.index("### Table 1") : section.index("### Table 2")]
     assert f"| {fastest} ms" not in table1 and f"| {second} ms" in table1
 
 
 def _git(repo, *args):
-    return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True,
-                          text=True).stdout.strip()
+    return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True).stdout.strip()
 
 
 @pytest.mark.skipif(shutil.which("git") is None, reason="git is not installed")
@@ -181,8 +188,9 @@ def test_code_changed_since_the_results_is_warned(tmp_path, monkeypatch):
     frame = loaded.frame.assign(commit=measured)  # the fixture's runs, of that commit
 
     def text():
-        return _text(summary.summary(frame, loaded.machines, n=1000,
-                                     changes=lambda c: summary.code_changes(c, repo=repo)))
+        return _text(
+            summary.summary(frame, loaded.machines, n=1000, changes=lambda c: summary.code_changes(c, repo=repo))
+        )
 
     (repo / "README.md").write_text("other words\n")  # not the timed code: no warning
     _git(repo, "commit", "-qam", "docs")
@@ -233,6 +241,8 @@ def test_md_writes_a_dash_and_a_note_for_a_missing_value():
 
 def test_slug_is_the_anchor_of_the_heading():
     assert summary.slug("Results on vm-lavapipe (commit 0f3d1ccc)") == "results-on-vm-lavapipe-commit-0f3d1ccc"
-    assert summary.slug("The cheapest configuration that meets each tolerance") == \
-        "the-cheapest-configuration-that-meets-each-tolerance"
+    assert (
+        summary.slug("The cheapest configuration that meets each tolerance")
+        == "the-cheapest-configuration-that-meets-each-tolerance"
+    )
     assert summary.machine_title("vm", "31045843abcdef") == "Results on vm (commit 31045843)"

@@ -1,4 +1,5 @@
 """Sweeps run as independent, resumable jobs; crashes and divergences are recorded."""
+
 import json
 import os
 import shutil
@@ -20,7 +21,8 @@ def test_quick_stability_sweep_records_every_case_and_resumes(tmp_path, quick_st
     assert bad["case"]["params"]["dt"] == 0.02 and "max speed" in bad["reason"]
     # one file per case, nothing else
     assert sorted(p.name for p in folder.iterdir()) == sorted(
-        f"{r['id']}.json" for sweep_recs in study.values() for r in sweep_recs)
+        f"{r['id']}.json" for sweep_recs in study.values() for r in sweep_recs
+    )
     files = [folder / f"{r['id']}.json" for r in recs]
     rec = json.loads(files[0].read_text())
     for key in ("scene", "driver_info", "hardware", "cost_ms_per_sim_s", "predicted_dt_bounds"):
@@ -42,8 +44,13 @@ def test_quick_stability_sweep_records_every_case_and_resumes(tmp_path, quick_st
 
 
 def test_a_crashing_case_is_recorded_and_does_not_stop_anything(tmp_path):
-    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 0.1,
-            "params": {"n": 100, "dt": -1.0}}
+    case = {
+        "sweep": "test",
+        "scene": "hydrostatic",
+        "driver": "numba-parallel",
+        "t_end": 0.1,
+        "params": {"n": 100, "dt": -1.0},
+    }
     rec = sweep.run_case(case, str(tmp_path))
     assert rec["status"] == "crashed" and "dt must be > 0" in rec["error_message"]
     assert (tmp_path / f"{rec['id']}.json").exists()
@@ -61,8 +68,7 @@ def test_quick_accuracy_sweep_measures_every_scene(quick_study):
 
 
 def test_a_record_of_other_code_is_not_taken_for_a_finished_case(tmp_path, monkeypatch):
-    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 0.05,
-            "params": {"n": 100}}
+    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 0.05, "params": {"n": 100}}
     first = sweep.run_case(case, str(tmp_path))
     monkeypatch.setattr(sweep, "code_version", lambda: "another-version")
     assert sweep.case_id(case) != first["id"]  # a rerun with changed code runs it again
@@ -75,8 +81,7 @@ QUICK = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t
 
 
 def test_an_unreadable_record_is_named_moved_aside_and_its_case_rerun(tmp_path, capsys):
-    todo = [dict(QUICK, params={"n": 343}), dict(QUICK, params={"n": 512}),
-            dict(QUICK, params={"n": 729})]
+    todo = [dict(QUICK, params={"n": 343}), dict(QUICK, params={"n": 512}), dict(QUICK, params={"n": 729})]
     first = sweep.run_cases(todo, str(tmp_path), progress=False)
     truncated, empty, kept = (tmp_path / f"{r['id']}.json" for r in first)
     truncated.write_text(truncated.read_text()[:40])
@@ -93,7 +98,8 @@ def test_an_unreadable_record_is_named_moved_aside_and_its_case_rerun(tmp_path, 
         assert json.loads(path.read_text())["status"] == rec["status"] == "ok"
     assert kept.stat().st_mtime_ns == stamp  # the readable one was not rerun
     assert sorted(p.name for p in tmp_path.glob("*.json")) == sorted(
-        f"{r['id']}.json" for r in first)  # .bad files are not records
+        f"{r['id']}.json" for r in first
+    )  # .bad files are not records
 
 
 @pytest.mark.parametrize("problem", ["a file in the path", "a read-only folder"])
@@ -107,9 +113,13 @@ def test_an_unwritable_out_is_one_line_and_exit_2_before_any_work(tmp_path, prob
         out = tmp_path / "ro"
         out.mkdir()
         out.chmod(0o500)
-    run = subprocess.run([sys.executable, "-m", "sph_core.sweep", "stiffness", "--quick",
-                          "--out", str(out)], cwd=ROOT, capture_output=True, text=True,
-                         timeout=120)
+    run = subprocess.run(
+        [sys.executable, "-m", "sph_core.sweep", "stiffness", "--quick", "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 2
     assert run.stderr.count("\n") == 1 and str(out) in run.stderr and "Traceback" not in run.stderr
     assert run.stdout == ""  # no cluster started, no case run
@@ -122,14 +132,11 @@ def test_an_unwritable_out_runs_no_case(tmp_path, monkeypatch):
     monkeypatch.setattr(sweep, "compute_case", must_not_run)
     (tmp_path / "file").write_text("")
     with pytest.raises(engine.OutputError, match="file"):
-        sweep.run_cases([dict(QUICK, params={"n": 100})], str(tmp_path / "file" / "x"),
-                        progress=False)
-    assert sweep.main(["stiffness", "--quick", "--serial", "--out",
-                       str(tmp_path / "file" / "x")]) == 2
+        sweep.run_cases([dict(QUICK, params={"n": 100})], str(tmp_path / "file" / "x"), progress=False)
+    assert sweep.main(["stiffness", "--quick", "--serial", "--out", str(tmp_path / "file" / "x")]) == 2
 
 
-def test_records_are_written_through_hidden_temporary_files_with_the_umask_mode(
-        tmp_path, monkeypatch):
+def test_records_are_written_through_hidden_temporary_files_with_the_umask_mode(tmp_path, monkeypatch):
     store = engine.RecordStore(str(tmp_path))
     seen = []
     real_link = os.link
@@ -146,7 +153,7 @@ def test_records_are_written_through_hidden_temporary_files_with_the_umask_mode(
         assert store.write(rec)
     finally:
         os.umask(old)
-    (tmp_name, visible), = seen
+    ((tmp_name, visible),) = seen
     assert tmp_name.startswith(".test-1.json.tmp-") and visible == []  # hidden, not *.json
     assert os.stat(tmp_path / "test-1.json").st_mode & 0o777 == 0o640
     assert [p.name for p in tmp_path.iterdir()] == ["test-1.json"]  # no temporary file left

@@ -4,6 +4,7 @@ a scheduler and worker started as processes; worker deaths and Ctrl-C.
 Loopback addresses only; every wait is bounded; every process and cluster started here
 is stopped by a finalizer, also when a test fails.
 """
+
 import functools
 import json
 import os
@@ -23,9 +24,22 @@ from sph_core import engine, sweep
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 # same-process results, field by field (the cost is a wall time, the worker differs)
-COMPARED = ("id", "case", "code_version", "status", "error", "metrics", "reason", "steps",
-            "t_sim", "dt_mean", "diverged_at_step", "error_message", "scene",
-            "predicted_dt_bounds")
+COMPARED = (
+    "id",
+    "case",
+    "code_version",
+    "status",
+    "error",
+    "metrics",
+    "reason",
+    "steps",
+    "t_sim",
+    "dt_mean",
+    "diverged_at_step",
+    "error_message",
+    "scene",
+    "predicted_dt_bounds",
+)
 # one Numba thread per process here: no spinning threads on the shared 2-core machine
 ENV = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT / "tests"))
 
@@ -34,7 +48,8 @@ def quick_cases():
     """The quick stiffness sweep (still tank and thesis cube, ok and diverged) and the
     quick dam break (a front series)."""
     return sweep.cases("stiffness", quick=True) + [
-        c for c in sweep.cases("accuracy", quick=True) if c["scene"] == "dam-break"]
+        c for c in sweep.cases("accuracy", quick=True) if c["scene"] == "dam-break"
+    ]
 
 
 def records(folder):
@@ -110,11 +125,9 @@ def test_local_cluster_gives_the_serial_records(tmp_path, local_cluster, one_num
     assert records(tmp_path / "dask") == as_json(dist)
 
 
-def test_a_killed_worker_retries_its_case_and_a_poisoned_case_is_recorded_failed(
-        tmp_path, local_cluster):
+def test_a_killed_worker_retries_its_case_and_a_poisoned_case_is_recorded_failed(tmp_path, local_cluster):
     todo = sweep.cases("stiffness", quick=True)
-    poison = sweep._case("test", "hydrostatic", "numba-parallel", 0.1, n=100,
-                         **{sweep_faults.POISON: True})
+    poison = sweep._case("test", "hydrostatic", "numba-parallel", 0.1, n=100, **{sweep_faults.POISON: True})
     marks = tmp_path / "started"
     marks.mkdir()
     fn = functools.partial(sweep_faults.announced, folder=str(marks), sleep=1.0)
@@ -123,16 +136,14 @@ def test_a_killed_worker_retries_its_case_and_a_poisoned_case_is_recorded_failed
 
     def run():
         try:
-            result["records"] = sweep.run_cases(todo + [poison], str(out), local_cluster,
-                                                progress=False, fn=fn)
+            result["records"] = sweep.run_cases(todo + [poison], str(out), local_cluster, progress=False, fn=fn)
         except BaseException as exc:  # reported by the test thread
             result["error"] = exc
 
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
     victim_id = sweep.case_id(todo[0])
-    mark = wait_for(lambda: list(marks.glob(f"{victim_id}.*.started")), 300,
-                    "the first case to start")[0]
+    mark = wait_for(lambda: list(marks.glob(f"{victim_id}.*.started")), 300, "the first case to start")[0]
     pid = int(mark.read_text())
     assert pid != os.getpid()
     os.kill(pid, signal.SIGKILL)  # the worker dies in the middle of the case
@@ -159,16 +170,36 @@ def scheduler_and_worker(tmp_path):
     info = tmp_path / "scheduler.json"
     procs = []
     try:
-        procs.append(subprocess.Popen(
-            [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-             "--scheduler-file", str(info)], env=ENV, start_new_session=True,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [
+                    dask,
+                    "scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--scheduler-file",
+                    str(info),
+                ],
+                env=ENV,
+                start_new_session=True,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         wait_for(lambda: info.exists() and info.stat().st_size, 120, "the scheduler file")
         address = json.loads(info.read_text())["address"]
-        procs.append(subprocess.Popen(
-            [dask, "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
-             "--no-dashboard"], env=ENV, start_new_session=True,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [dask, "worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard"],
+                env=ENV,
+                start_new_session=True,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         yield address
     finally:
         for p in reversed(procs):
@@ -177,9 +208,14 @@ def scheduler_and_worker(tmp_path):
 
 def test_a_sweep_on_an_existing_scheduler_writes_every_record(tmp_path, scheduler_and_worker):
     out = tmp_path / "records"
-    run = subprocess.run([PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out", str(out),
-                          "--scheduler", scheduler_and_worker], cwd=ROOT, env=ENV,
-                         capture_output=True, text=True, timeout=600)
+    run = subprocess.run(
+        [PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out", str(out), "--scheduler", scheduler_and_worker],
+        cwd=ROOT,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert run.returncode == 0, run.stderr
     assert f"Dask scheduler {scheduler_and_worker}" in run.stdout
     recs = records(out)
@@ -190,10 +226,24 @@ def test_a_sweep_on_an_existing_scheduler_writes_every_record(tmp_path, schedule
 
 
 def test_no_scheduler_is_one_line_and_exit_1(tmp_path):
-    run = subprocess.run([PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out",
-                          str(tmp_path), "--scheduler", "tcp://127.0.0.1:9"], cwd=ROOT,
-                         env=dict(ENV, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="2s"),
-                         capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        [
+            PY,
+            "-m",
+            "sph_core.sweep",
+            "stiffness",
+            "--quick",
+            "--out",
+            str(tmp_path),
+            "--scheduler",
+            "tcp://127.0.0.1:9",
+        ],
+        cwd=ROOT,
+        env=dict(ENV, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="2s"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 1
     assert run.stderr.count("\n") == 1 and "tcp://127.0.0.1:9" in run.stderr
     assert "Traceback" not in run.stderr and not list(tmp_path.iterdir())
@@ -206,10 +256,15 @@ def test_ctrl_c_keeps_finished_records_and_a_rerun_resumes(tmp_path, where):
     out, marks = tmp_path / "records", tmp_path / "started"
     marks.mkdir()
     env = dict(ENV, SWEEP_FAULTS_DIR=str(marks), SWEEP_FAULTS_SLEEP="1.0")
-    proc = subprocess.Popen([PY, str(ROOT / "tests" / "sweep_faults.py"), "stiffness", "--quick",
-                             "--out", str(out), *where], cwd=ROOT, env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        [PY, str(ROOT / "tests" / "sweep_faults.py"), "stiffness", "--quick", "--out", str(out), *where],
+        cwd=ROOT,
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     try:
         wait_for(lambda: list(out.glob("*.json")), 300, "the first record")
         os.killpg(proc.pid, signal.SIGINT)
@@ -222,17 +277,21 @@ def test_ctrl_c_keeps_finished_records_and_a_rerun_resumes(tmp_path, where):
     assert 1 <= len(kept) < 4  # finished ones kept, complete; the sweep did not finish
     assert not list(out.glob(".*"))
     stamps = {p.name: p.stat().st_mtime_ns for p in out.glob("*.json")}
-    rerun = subprocess.run([PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out",
-                            str(out), "--serial"], cwd=ROOT, env=ENV, capture_output=True,
-                           text=True, timeout=600)
+    rerun = subprocess.run(
+        [PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out", str(out), "--serial"],
+        cwd=ROOT,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert rerun.returncode == 0, rerun.stderr
     assert f"{len(kept)} recorded before" in rerun.stdout
     assert len(records(out)) == 4
     assert {n: (out / n).stat().st_mtime_ns for n in stamps} == stamps  # kept, not rerun
 
 
-def test_the_report_reads_serial_and_distributed_records_together(tmp_path, local_cluster,
-                                                                  one_numba_thread):
+def test_the_report_reads_serial_and_distributed_records_together(tmp_path, local_cluster, one_numba_thread):
     from analysis.accuracy import load_sweeps
 
     todo = sweep.cases("stiffness", quick=True)

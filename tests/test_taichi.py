@@ -7,6 +7,7 @@ on Mesa's lavapipe (``apt-get install mesa-vulkan-drivers libvulkan1``, as ``.ci
 does) that is the GPU code path (SPIR-V, the Vulkan runtime, device-side scans) run
 on the CPU.
 """
+
 import os
 
 import numpy as np
@@ -27,8 +28,10 @@ def _vulkan_skip_reason():
         return None
     loader = devices.probe()["vulkan"]
     found = ", ".join(f"{d['name']} ({d['type']})" for d in loader["devices"]) or "no devices"
-    return (f"no Vulkan device for Taichi ({b['reason']}; loader: "
-            f"{loader['error'] or found}); apt-get install mesa-vulkan-drivers libvulkan1 gives one")
+    return (
+        f"no Vulkan device for Taichi ({b['reason']}; loader: "
+        f"{loader['error'] or found}); apt-get install mesa-vulkan-drivers libvulkan1 gives one"
+    )
 
 
 VULKAN_SKIP = _vulkan_skip_reason()
@@ -51,8 +54,7 @@ def order_key(item):
     if item.originalname == "test_reinitialising_for_another_precision_invalidates_old_drivers":
         return RUNTIMES.index("switches")  # float32, then float64: after the float32 tests
     params = item.callspec.params if hasattr(item, "callspec") else {}
-    runtime = (params.get("arch", ARCH),
-               params.get("precision", PRECISION.get(item.originalname, "f32")))
+    runtime = (params.get("arch", ARCH), params.get("precision", PRECISION.get(item.originalname, "f32")))
     return RUNTIMES.index(runtime) if runtime in RUNTIMES else len(RUNTIMES)
 
 
@@ -80,8 +82,9 @@ def stepped(name, scene, steps, x=None, v=None, arch=ARCH):
 
 # float64 on Vulkan is left to SPHBENCH_TAICHI_ARCH=vulkan: a second cold compile
 # of every kernel for lavapipe costs more than the rest of this module
-@pytest.mark.parametrize("arch,precision", [(ARCH, "f32"), (ARCH, "f64")] + [
-    pytest.param(a, "f32", marks=ON_VULKAN) for a in EXTRA])
+@pytest.mark.parametrize(
+    "arch,precision", [(ARCH, "f32"), (ARCH, "f64")] + [pytest.param(a, "f32", marks=ON_VULKAN) for a in EXTRA]
+)
 @pytest.mark.parametrize("name", TAICHI)
 def test_one_step_agrees_with_numba_serial(name, arch, precision):
     scene = dense_scene(precision=precision)
@@ -187,13 +190,17 @@ def test_unknown_arch_is_a_value_error():
 
 
 @pytest.mark.parametrize("name", TAICHI)
-@pytest.mark.parametrize("variant", [
-    dict(dt_mode="adaptive"), dict(gravity_ramp_s=0.5),
-    # the ramp with the covering models of tests/test_model.py (compiled there already):
-    # mirror walls and clamped EOS, and the hydrostatic ghosts and the diffusion term,
-    # which see the ramped gravity
-    *(dict(choice, gravity_ramp_s=0.5) for choice in model.covering_choices()[1:]),
-])
+@pytest.mark.parametrize(
+    "variant",
+    [
+        dict(dt_mode="adaptive"),
+        dict(gravity_ramp_s=0.5),
+        # the ramp with the covering models of tests/test_model.py (compiled there already):
+        # mirror walls and clamped EOS, and the hydrostatic ghosts and the diffusion term,
+        # which see the ramped gravity
+        *(dict(choice, gravity_ramp_s=0.5) for choice in model.covering_choices()[1:]),
+    ],
+)
 def test_model_variants_agree_with_numba_serial(name, variant):
     # the time-step policy and the gravity ramp; every model option is checked against
     # the reference in all drivers by tests/test_model.py

@@ -1,4 +1,5 @@
 """Validation scenes, their metrics, and the failure detectors."""
+
 import json
 import math
 
@@ -46,8 +47,26 @@ def test_dam_break_scene_geometry_and_json():
 
 def test_run_saves_a_time_series_the_front_can_be_computed_from(tmp_path):
     out = tmp_path / "db.npz"
-    assert main(["run", "--driver", "numba-parallel", "--scene", "dam-break", "--resolution", "6",
-                 "--t-end", "0.03", "--save-every", "50", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--driver",
+                "numba-parallel",
+                "--scene",
+                "dam-break",
+                "--resolution",
+                "6",
+                "--t-end",
+                "0.03",
+                "--save-every",
+                "50",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     with np.load(out) as f:
         t, x, rho = f["t"], f["x"], f["rho"]
         scene = json.loads(str(f["scene"]))
@@ -105,8 +124,7 @@ def _sweep_case(scene, t_end, **params):
     """One numba-parallel sweep case of ``scene`` (its record, written nowhere), finished."""
     from sph_core.sweep import compute_case
 
-    rec = compute_case({"sweep": "test", "scene": scene, "driver": "numba-parallel",
-                        "t_end": t_end, "params": params})
+    rec = compute_case({"sweep": "test", "scene": scene, "driver": "numba-parallel", "t_end": t_end, "params": params})
     assert rec["status"] == "ok", rec.get("reason") or rec.get("error_message")
     return rec
 
@@ -198,12 +216,11 @@ def test_divergence_reports_nan_escape_and_gas():
     assert divergence(State(x, v, rho, rho * 0), sc) is None
 
 
-
-
 # --- the failure modes of the thesis (4.1), each against its detector ------------------
 # the tank in the model the failures were found in (summation density, Müller kernel,
 # h = 2 spacings, mirror walls, gravity ramp, fixed dt): the foot of the ladder
 FOOT = HYDRO_FOOT
+
 
 def _first_alarm(scene, steps=500, every=25, **monitor):
     d = make_driver("numba-parallel", scene)
@@ -222,18 +239,15 @@ def test_poly6_gradient_pressure_clusters_and_the_default_does_not():
     # 0 -> 2 % (step 200) -> 21 % (300) -> 54 % (500); with the Spiky gradient it stays 0.
     quiet = _first_alarm(hydrostatic(1000, **{**FOOT, "eos": "clamped"}), still=True)
     assert quiet is None, quiet
-    fired = _first_alarm(hydrostatic(1000, **{**FOOT, "eos": "clamped",
-                                                "pressure_form": "poly6-gradient"}), still=True)
+    fired = _first_alarm(hydrostatic(1000, **{**FOOT, "eos": "clamped", "pressure_form": "poly6-gradient"}), still=True)
     assert fired is not None and "clustering" in fired[1], fired
 
 
 def _free_droplet(**kw):
     """A cube of fluid at h = 2 spacings floating in zero gravity, 2.5 h from every wall."""
-    sc = thesis_cube(1000, spacing_factor=0.5, gravity=(0.0, 0.0, 0.0), box_factor=3.0,
-                     k=100.0, **kw)
+    sc = thesis_cube(1000, spacing_factor=0.5, gravity=(0.0, 0.0, 0.0), box_factor=3.0, k=100.0, **kw)
     w = sc.block_counts[0] * sc.spacing
-    return sc.replace(block_min=(w + 0.5 * sc.spacing, 0.5 * w + 0.5 * sc.spacing,
-                                 w + 0.5 * sc.spacing))
+    return sc.replace(block_min=(w + 0.5 * sc.spacing, 0.5 * w + 0.5 * sc.spacing, w + 0.5 * sc.spacing))
 
 
 def test_muller_eq10_does_not_conserve_momentum_and_is_detected():

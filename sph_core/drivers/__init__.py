@@ -1,4 +1,5 @@
 """Driver registry: every backend by name, whether it can run here, and why not."""
+
 from __future__ import annotations
 
 import importlib

@@ -1,4 +1,5 @@
 """The driver interface every backend implements (see DESIGN.md)."""
+
 from __future__ import annotations
 
 import abc
@@ -59,7 +60,7 @@ class Driver(abc.ABC):
             raise ValueError(f"scene must be a Scene, got {type(scene).__name__}")
         self.scene = scene
         self.steps_done = 0
-        self.time = 0.0       # simulated seconds
+        self.time = 0.0  # simulated seconds
         self.last_dt = scene.dt
 
     # ---------------------------------------------- time-dependent parameters
@@ -78,8 +79,12 @@ class Driver(abc.ABC):
     # ------------------------------------------------------------ interface
     def stages(self) -> list[tuple[str, Callable[[], None]]]:
         """The stages of one step, in order, as (name, callable) pairs."""
-        return [("grid", self._grid), ("density", self._density),
-                ("forces", self._forces), ("integrate", self._integrate)]
+        return [
+            ("grid", self._grid),
+            ("density", self._density),
+            ("forces", self._forces),
+            ("integrate", self._integrate),
+        ]
 
     @abc.abstractmethod
     def _grid(self) -> None:

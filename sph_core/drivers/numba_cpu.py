@@ -23,6 +23,7 @@ with ``numba.njit``; nothing here retypes a formula.  A candidate found
 through a key is accepted only if its stored cell id is the visited cell's
 (see :mod:`sph_core.grid`), so hash collisions never produce wrong neighbours.
 """
+
 from __future__ import annotations
 
 import functools
@@ -77,14 +78,16 @@ def _cache_dir() -> str:
     h = hashlib.sha1()
     folder = os.path.dirname(_model_pkg.__file__)
     paths = [_phys.__file__, _grid.__file__, __file__] + sorted(
-        os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".py"))
+        os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".py")
+    )
     for path in paths:
         with open(path, "rb") as f:
             h.update(f.read())
     h.update(numba.__version__.encode())
     name = "numba-" + h.hexdigest()[:16]
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "sphbench")
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "sphbench"
+    )
     for folder in (os.path.join(base, name), os.path.join(tempfile.gettempdir(), "sphbench-" + name)):
         try:  # a read-only home must not stop the drivers: fall back to the temp folder
             os.makedirs(folder, exist_ok=True)
@@ -113,9 +116,11 @@ _SOURCES: dict = {}
 
 def _compiled(**options):
     """Mark a function for :func:`build` (compiled per model with ``options``)."""
+
     def mark(f):
         _SOURCES[f.__name__] = (f, options)
         return f
+
     return mark
 
 
@@ -199,9 +204,18 @@ def _neighbour(x, v, rho, p, P, i, j, q, u, s, ghost):
     if MIRROR:
         if ghost:
             if HYDRO_GHOST:
-                dp = ghost_dp(rho[j], P.gx, P.gy, P.gz, s[0], s[1], s[2],
-                              x[i, 0] + q[0] - 2.0 * x[j, 0], x[i, 1] + q[1] - 2.0 * x[j, 1],
-                              x[i, 2] + q[2] - 2.0 * x[j, 2])
+                dp = ghost_dp(
+                    rho[j],
+                    P.gx,
+                    P.gy,
+                    P.gz,
+                    s[0],
+                    s[1],
+                    s[2],
+                    x[i, 0] + q[0] - 2.0 * x[j, 0],
+                    x[i, 1] + q[1] - 2.0 * x[j, 1],
+                    x[i, 2] + q[2] - 2.0 * x[j, 2],
+                )
                 rho_j, p_j = ghost_state(rho[j], p[j], dp, P.k)
             vx = ghost_velocity(v[j, 0], s[0])
             vy = ghost_velocity(v[j, 1], s[1])
@@ -210,8 +224,9 @@ def _neighbour(x, v, rho, p, P, i, j, q, u, s, ghost):
 
 
 @inline
-def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of, hi_off,
-          i, q, u, s, self_j, what):
+def _walk(
+    x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of, hi_off, i, q, u, s, self_j, what
+):
     """Visit every particle b within h of the point q (27 cells); sum ``what`` for a = i.
 
     q, u: the query point and velocity, x[i] and v[i] for the particle itself (then
@@ -261,23 +276,22 @@ def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of,
                     if j == self_j or r2 == 0:
                         continue  # no self term; a coincident pair exerts no force
                     r = np.sqrt(r2)
-                    rx, ry, rz, rho_j, p_j, vx, vy, vz = _neighbour(x, v, rho, p, P, i, j, q, u,
-                                                                    s, ghost)
+                    rx, ry, rz, rho_j, p_j, vx, vy, vz = _neighbour(x, v, rho, p, P, i, j, q, u, s, ghost)
                     if what == 1:
-                        f = pair_pressure(P.mass, p[i], rho[i], p_j, rho_j, r, r2, P.h, P.h2,
-                                          P.grad_c, P.poly6_grad_c)
+                        f = pair_pressure(P.mass, p[i], rho[i], p_j, rho_j, r, r2, P.h, P.h2, P.grad_c, P.poly6_grad_c)
                         s0 += f * rx
                         s1 += f * ry
                         s2 += f * rz
                         if DIFFUSION:
                             gr = s[0] * P.gx * rx + s[1] * P.gy * ry + s[2] * P.gz * rz
-                            s3 += pair_diffusion_rate(P.mass, rho[i], rho_j, r, r2, gr, P.h,
-                                                      P.h2, P.grad_c, P.rho0, P.k, P.dcoef,
-                                                      P.eta2)
+                            s3 += pair_diffusion_rate(
+                                P.mass, rho[i], rho_j, r, r2, gr, P.h, P.h2, P.grad_c, P.rho0, P.k, P.dcoef, P.eta2
+                            )
                     elif what == 2:
                         vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
-                        fr, fv = pair_viscosity(P.mass, rho[i], rho_j, r, r2, vr, P.h, P.h2,
-                                                P.grad_c, P.visc_c, P.mu, P.avc, P.eta2)
+                        fr, fv = pair_viscosity(
+                            P.mass, rho[i], rho_j, r, r2, vr, P.h, P.h2, P.grad_c, P.visc_c, P.mu, P.avc, P.eta2
+                        )
                         if VISCOSITY_ALONG_R:
                             s0 += fr * rx
                             s1 += fr * ry
@@ -292,8 +306,7 @@ def _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of,
 
 
 @inline
-def _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of,
-                hi_off, i, what):
+def _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of, hi_off, i, what):
     """The mirror ghosts' share of ``what`` for particle i (mirror boundaries).
 
     Walks the neighbours of each of i's images T(x_i) in the walls (physics.mirror_axis)
@@ -310,10 +323,28 @@ def _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, 
         qz, sz, okz = mirror_axis(x[i, 2], P.lo_z, P.hi_z, P.h, (img >> 2) & 1)
         if okx == 0 or oky == 0 or okz == 0:
             continue
-        s0, s1, s2, s3, _ = _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order,
-                                  indirect, lo_of, hi_of, hi_off, i, (qx, qy, qz),
-                                  (sx * v[i, 0], sy * v[i, 1], sz * v[i, 2]), (sx, sy, sz),
-                                  -1, what)
+        s0, s1, s2, s3, _ = _walk(
+            x,
+            v,
+            rho,
+            p,
+            P,
+            hash_id,
+            layout,
+            mask,
+            cells,
+            order,
+            indirect,
+            lo_of,
+            hi_of,
+            hi_off,
+            i,
+            (qx, qy, qz),
+            (sx * v[i, 0], sy * v[i, 1], sz * v[i, 2]),
+            (sx, sy, sz),
+            -1,
+            what,
+        )
         if what == 0:
             t0 += s0
         else:
@@ -325,37 +356,55 @@ def _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, 
 
 
 @inline
-def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
-                 i, what):
+def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, i, what):
     """numba-serial: ``what`` for particle i from its own neighbours."""
     one = P.h2 / P.h2
-    return _walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, True, cell_start,
-                 cell_end, 0, i, (x[i, 0], x[i, 1], x[i, 2]), (v[i, 0], v[i, 1], v[i, 2]),
-                 (one, one, one), i, what)
+    return _walk(
+        x,
+        v,
+        rho,
+        p,
+        P,
+        hash_id,
+        layout,
+        mask,
+        cells,
+        order,
+        True,
+        cell_start,
+        cell_end,
+        0,
+        i,
+        (x[i, 0], x[i, 1], x[i, 2]),
+        (v[i, 0], v[i, 1], v[i, 2]),
+        (one, one, one),
+        i,
+        what,
+    )
 
 
 @_compiled(**_opts)
-def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end,
-                   counts):
+def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, counts):
     """Summation density (self term included; mirror ghosts in a second pass) and the
     neighbour counts, then pressure (EOS), particle by particle.  Continuity density:
     the counts and the pressure of the carried density."""
     for i in range(x.shape[0]):
-        rho_i, _, _, _, counts[i] = _serial_walk(x, v, rho, p, P, hash_id, layout, mask,
-                                                 cells, order, cell_start, cell_end, i, 0)
+        rho_i, _, _, _, counts[i] = _serial_walk(
+            x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, i, 0
+        )
         if not CONTINUITY:
             rho[i] = rho_i
     if MIRROR and not CONTINUITY:
         for i in range(x.shape[0]):
-            rho[i] += _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, True,
-                                  cell_start, cell_end, 0, i, 0)[0]
+            rho[i] += _ghost_sums(
+                x, v, rho, p, P, hash_id, layout, mask, cells, order, True, cell_start, cell_end, 0, i, 0
+            )[0]
     for i in range(x.shape[0]):
         p[i] = pressure(rho[i], P.rho0, P.k, P.p_min, P.tait_b)
 
 
 @_compiled(**_opts)
-def serial_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, cells, order, cell_start,
-                  cell_end):
+def serial_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, cells, order, cell_start, cell_end):
     """Accelerations: cleared to gravity, then the pressure walk (with the density
     diffusion, continuity density), then the viscosity walk (each followed, for mirror
     walls, by a pass over the ghosts)."""
@@ -367,8 +416,9 @@ def serial_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, cells, orde
         drho[i] = 0.0
     for what in (1, 2):
         for i in range(n):
-            s0, s1, s2, s3, _ = _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells,
-                                             order, cell_start, cell_end, i, what)
+            s0, s1, s2, s3, _ = _serial_walk(
+                x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, i, what
+            )
             acc[i, 0] += s0
             acc[i, 1] += s1
             acc[i, 2] += s2
@@ -376,8 +426,9 @@ def serial_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, cells, orde
                 drho[i] += s3
         if MIRROR:
             for i in range(n):
-                t0, t1, t2, t3 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells,
-                                             order, True, cell_start, cell_end, 0, i, what)
+                t0, t1, t2, t3 = _ghost_sums(
+                    x, v, rho, p, P, hash_id, layout, mask, cells, order, True, cell_start, cell_end, 0, i, what
+                )
                 acc[i, 0] += t0
                 acc[i, 1] += t1
                 acc[i, 2] += t2
@@ -392,17 +443,16 @@ def serial_integrate(x, v, acc, rho, drho, P):
 
 
 @_compiled(**_opts)
-def serial_continuity(x, v, rho, p, drho, P, hash_id, layout, mask, cells, order, cell_start,
-                      cell_end):
+def serial_continuity(x, v, rho, p, drho, P, hash_id, layout, mask, cells, order, cell_start, cell_end):
     """Continuity density: adds sum_b m_b v_ab . grad W (the velocities after the kick)
     to drho, with the ghosts' share for mirror walls."""
     for i in range(x.shape[0]):
-        drho[i] += _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order,
-                                cell_start, cell_end, i, 3)[3]
+        drho[i] += _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, i, 3)[3]
     if MIRROR:
         for i in range(x.shape[0]):
-            drho[i] += _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, True,
-                                   cell_start, cell_end, 0, i, 3)[3]
+            drho[i] += _ghost_sums(
+                x, v, rho, p, P, hash_id, layout, mask, cells, order, True, cell_start, cell_end, 0, i, 3
+            )[3]
 
 
 @inline
@@ -515,14 +565,12 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
                 k0 = row & mask
                 if hash_id == LINEAR and k0 + 2 <= mask:
                     # keys k0, k0+1, k0+2 are the row's three cells: one range
-                    count, rho_i = _scan(x, P, cells, i, start[k0], start[k0 + 3],
-                                         row, row + 2, nbr, count, rho_i)
+                    count, rho_i = _scan(x, P, cells, i, start[k0], start[k0 + 3], row, row + 2, nbr, count, rho_i)
                 else:
                     for dx in range(-1, 2):
                         k = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
                         target = row + dx + 1
-                        count, rho_i = _scan(x, P, cells, i, start[k], start[k + 1],
-                                             target, target, nbr, count, rho_i)
+                        count, rho_i = _scan(x, P, cells, i, start[k], start[k + 1], target, target, nbr, count, rho_i)
         nbr_count[i] = count
         if not CONTINUITY:
             rho[i] = rho_i
@@ -533,8 +581,7 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
 def parallel_ghost_density(x, rho, p, P, hash_id, layout, mask, start, cells):
     """Mirror walls: the ghosts' density, then the EOS again; x is sorted by key."""
     for i in prange(x.shape[0]):
-        rho[i] += _ghost_sums(x, x, rho, p, P, hash_id, layout, mask, cells, cells, False,
-                              start, start, 1, i, 0)[0]
+        rho[i] += _ghost_sums(x, x, rho, p, P, hash_id, layout, mask, cells, cells, False, start, start, 1, i, 0)[0]
         p[i] = pressure(rho[i], P.rho0, P.k, P.p_min, P.tait_b)
 
 
@@ -556,12 +603,11 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
             if r2 == 0:
                 continue  # a coincident pair exerts no force
             r = np.sqrt(r2)
-            vr = ((v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry
-                  + (v[i, 2] - v[j, 2]) * rz)
-            fp = pair_pressure(P.mass, p[i], rho[i], p[j], rho[j], r, r2, P.h, P.h2,
-                               P.grad_c, P.poly6_grad_c)
-            fr, fv = pair_viscosity(P.mass, rho[i], rho[j], r, r2, vr, P.h, P.h2, P.grad_c,
-                                    P.visc_c, P.mu, P.avc, P.eta2)
+            vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
+            fp = pair_pressure(P.mass, p[i], rho[i], p[j], rho[j], r, r2, P.h, P.h2, P.grad_c, P.poly6_grad_c)
+            fr, fv = pair_viscosity(
+                P.mass, rho[i], rho[j], r, r2, vr, P.h, P.h2, P.grad_c, P.visc_c, P.mu, P.avc, P.eta2
+            )
             if VISCOSITY_ALONG_R:
                 fp = fp + fr
             ax += fp * rx + fv * (v[j, 0] - v[i, 0])
@@ -569,8 +615,9 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
             az += fp * rz + fv * (v[j, 2] - v[i, 2])
             if DIFFUSION:
                 gr = P.gx * rx + P.gy * ry + P.gz * rz
-                dr += pair_diffusion_rate(P.mass, rho[i], rho[j], r, r2, gr, P.h, P.h2,
-                                          P.grad_c, P.rho0, P.k, P.dcoef, P.eta2)
+                dr += pair_diffusion_rate(
+                    P.mass, rho[i], rho[j], r, r2, gr, P.h, P.h2, P.grad_c, P.rho0, P.k, P.dcoef, P.eta2
+                )
         acc[i, 0] = ax
         acc[i, 1] = ay
         acc[i, 2] = az
@@ -583,8 +630,9 @@ def parallel_ghost_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, sta
     """Mirror walls: add the ghosts' pressure and viscosity accelerations (and diffusion)."""
     for i in prange(x.shape[0]):
         for what in (1, 2):
-            t0, t1, t2, t3 = _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells,
-                                         False, start, start, 1, i, what)
+            t0, t1, t2, t3 = _ghost_sums(
+                x, v, rho, p, P, hash_id, layout, mask, cells, cells, False, start, start, 1, i, what
+            )
             acc[i, 0] += t0
             acc[i, 1] += t1
             acc[i, 2] += t2
@@ -618,8 +666,7 @@ def parallel_continuity(x, v, drho, P, nbr, nbr_count):
             r2 = rx * rx + ry * ry + rz * rz
             if r2 == 0:
                 continue
-            vr = ((v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry
-                  + (v[i, 2] - v[j, 2]) * rz)
+            vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
             dr += pair_continuity_rate(P.mass, np.sqrt(r2), r2, vr, P.h, P.h2, P.grad_c)
         drho[i] += dr
 
@@ -628,8 +675,7 @@ def parallel_continuity(x, v, drho, P, nbr, nbr_count):
 def parallel_ghost_continuity(x, v, rho, p, drho, P, hash_id, layout, mask, start, cells):
     """Mirror walls: the ghosts' share of the continuity rate."""
     for i in prange(x.shape[0]):
-        drho[i] += _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells, False,
-                               start, start, 1, i, 3)[3]
+        drho[i] += _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells, False, start, start, 1, i, 3)[3]
 
 
 @_compiled(parallel=True, **_fast)
@@ -653,8 +699,7 @@ def max_norms(v, acc):
 # ============================================================================
 # One compiled set of kernels per model
 # ============================================================================
-_GRID = {f.__name__: f for f in (_grid.cell_coordinate, _grid.cell_id, _grid.prime_key,
-                                 _grid.linear_key)}
+_GRID = {f.__name__: f for f in (_grid.cell_coordinate, _grid.cell_id, _grid.prime_key, _grid.linear_key)}
 
 
 @functools.cache
@@ -722,8 +767,13 @@ class _NumbaDriver(Driver):
 
     def info(self) -> dict:
         d = super().info()
-        d.update(backend="numba", arch="cpu", numba_version=numba.__version__,
-                 threads=self.threads(), table_size=self.table_size)
+        d.update(
+            backend="numba",
+            arch="cpu",
+            numba_version=numba.__version__,
+            threads=self.threads(),
+            table_size=self.table_size,
+        )
         try:
             d["threading_layer"] = numba.threading_layer()
         except ValueError:  # no parallel function has run in this process
@@ -773,21 +823,29 @@ class NumbaSerial(_NumbaDriver):
         self.rho = self._initial_rho(x, rho)
 
     def _grid(self):
-        self.order = self.kern.serial_grid(self.x, self.P, self.hash_id, self.layout,
-                                           self.mask, self.keys, self.cells, self.cell_start,
-                                           self.cell_end)
+        self.order = self.kern.serial_grid(
+            self.x, self.P, self.hash_id, self.layout, self.mask, self.keys, self.cells, self.cell_start, self.cell_end
+        )
 
     def _walk_args(self, P=None):
-        return (P or self.P, self.hash_id, self.layout, self.mask, self.cells, self.order,
-                self.cell_start, self.cell_end)
+        return (
+            P or self.P,
+            self.hash_id,
+            self.layout,
+            self.mask,
+            self.cells,
+            self.order,
+            self.cell_start,
+            self.cell_end,
+        )
 
     def _density(self):
-        self.kern.serial_density(self.x, self.v, self.rho, self.p, *self._walk_args(),
-                                 self.counts)
+        self.kern.serial_density(self.x, self.v, self.rho, self.p, *self._walk_args(), self.counts)
 
     def _forces(self):
-        self.kern.serial_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho,
-                                *self._walk_args(self._forces_params()))
+        self.kern.serial_forces(
+            self.x, self.v, self.rho, self.p, self.acc, self.drho, *self._walk_args(self._forces_params())
+        )
 
     def _integrate(self):
         P = self._integrate_params()
@@ -825,8 +883,13 @@ class NumbaParallel(_NumbaDriver):
         self.perm = np.zeros(n, np.int64)
         self.nbr = np.zeros((n, 32), np.int32)  # grows if a particle has more neighbours
         self.nbr_count = np.zeros(n, np.int64)
-        self._spare = (np.empty_like(self.x), np.empty_like(self.v), np.empty_like(self.rho),
-                       np.empty_like(self.ids), np.empty_like(self.cells))
+        self._spare = (
+            np.empty_like(self.x),
+            np.empty_like(self.v),
+            np.empty_like(self.rho),
+            np.empty_like(self.ids),
+            np.empty_like(self.cells),
+        )
 
     def threads(self) -> int:
         return numba.get_num_threads()
@@ -840,12 +903,10 @@ class NumbaParallel(_NumbaDriver):
 
     def _grid(self):
         k = self.kern
-        k.parallel_keys(self.x, self.P, self.hash_id, self.layout, self.mask, self.keys,
-                        self.cells)
+        k.parallel_keys(self.x, self.P, self.hash_id, self.layout, self.mask, self.keys, self.cells)
         k.counting_sort(self.keys, self.start, self.perm)
         x2, v2, rho2, ids2, cells2 = self._spare
-        k.parallel_gather(self.perm, self.x, self.v, self.rho, self.ids, self.cells, x2, v2,
-                          rho2, ids2, cells2)
+        k.parallel_gather(self.perm, self.x, self.v, self.rho, self.ids, self.cells, x2, v2, rho2, ids2, cells2)
         if self.continuity:  # else the summation density is recomputed: nothing to carry
             self.rho, rho2 = rho2, self.rho
         self._spare = (self.x, self.v, rho2, self.ids, self.cells)
@@ -854,26 +915,48 @@ class NumbaParallel(_NumbaDriver):
     def _density(self):
         k = self.kern
         while True:
-            k.parallel_density(self.x, self.rho, self.p, self.P, self.hash_id, self.layout,
-                               self.mask, self.start, self.cells, self.nbr, self.nbr_count)
+            k.parallel_density(
+                self.x,
+                self.rho,
+                self.p,
+                self.P,
+                self.hash_id,
+                self.layout,
+                self.mask,
+                self.start,
+                self.cells,
+                self.nbr,
+                self.nbr_count,
+            )
             most = int(self.nbr_count.max())
             if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
                 break
             # the list overflowed: grow it and redo the pass (rare: it only grows)
             self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
         if self.mirror and not self.continuity:
-            k.parallel_ghost_density(self.x, self.rho, self.p, self.P, self.hash_id,
-                                     self.layout, self.mask, self.start, self.cells)
+            k.parallel_ghost_density(
+                self.x, self.rho, self.p, self.P, self.hash_id, self.layout, self.mask, self.start, self.cells
+            )
 
     def _forces(self):
         P = self._forces_params()
         k = self.kern
-        k.parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, self.nbr,
-                          self.nbr_count)
+        k.parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, self.nbr, self.nbr_count)
         if self.mirror:
-            k.parallel_ghost_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P,
-                                    self.hash_id, self.layout, self.mask, self.start,
-                                    self.cells)
+            k.parallel_ghost_forces(
+                self.x,
+                self.v,
+                self.rho,
+                self.p,
+                self.acc,
+                self.drho,
+                P,
+                self.hash_id,
+                self.layout,
+                self.mask,
+                self.start,
+                self.cells,
+            )
 
     def _integrate(self):
         P = self._integrate_params()
@@ -884,9 +967,19 @@ class NumbaParallel(_NumbaDriver):
         k.parallel_kick(self.v, self.acc, P)
         k.parallel_continuity(self.x, self.v, self.drho, P, self.nbr, self.nbr_count)
         if self.mirror:
-            k.parallel_ghost_continuity(self.x, self.v, self.rho, self.p, self.drho, P,
-                                        self.hash_id, self.layout, self.mask, self.start,
-                                        self.cells)
+            k.parallel_ghost_continuity(
+                self.x,
+                self.v,
+                self.rho,
+                self.p,
+                self.drho,
+                P,
+                self.hash_id,
+                self.layout,
+                self.mask,
+                self.start,
+                self.cells,
+            )
         k.parallel_drift(self.x, self.v, self.rho, self.drho, P)
 
     def state(self) -> State:
@@ -901,7 +994,7 @@ class NumbaParallel(_NumbaDriver):
         """Neighbours (0 < r < h) of every particle from the last density pass, particle order."""
         lists = [None] * self.scene.n
         for s in range(self.scene.n):
-            lists[self.ids[s]] = np.sort(self.ids[self.nbr[s, :self.nbr_count[s]]])
+            lists[self.ids[s]] = np.sort(self.ids[self.nbr[s, : self.nbr_count[s]]])
         return lists
 
 
@@ -929,9 +1022,11 @@ def _rebuild_unreadable_cache(namespace: dict) -> None:
                 folder = cache._cache_path
                 if folder not in warned:
                     warned.add(folder)
-                    print(f"sphbench: warning: unreadable Numba cache in {folder} "
-                          f"({type(exc).__name__}: {' '.join(str(exc).split())}); rebuilding it",
-                          file=sys.stderr)
+                    print(
+                        f"sphbench: warning: unreadable Numba cache in {folder} "
+                        f"({type(exc).__name__}: {' '.join(str(exc).split())}); rebuilding it",
+                        file=sys.stderr,
+                    )
                 cache.flush()  # Numba's own reset of this function's entry
                 return load(sig, target_context)
 
@@ -941,4 +1036,3 @@ def _rebuild_unreadable_cache(namespace: dict) -> None:
         cache = getattr(obj, "_cache", None)
         if isinstance(obj, Dispatcher) and hasattr(cache, "_cache_path"):
             guard(cache)
-

@@ -132,9 +132,14 @@ def ensure_runtime(arch: str, precision: str) -> int:
         if _runtime.key is not None:
             ti.reset()
         with contextlib.redirect_stdout(sys.stderr):  # its "Starting on arch" line
-            ti.init(arch=getattr(ti, arch), default_fp=ti.f32 if precision == "f32" else ti.f64,
-                    default_ip=ti.i32, enable_fallback=False, log_level=ti.WARN,
-                    random_seed=0)
+            ti.init(
+                arch=getattr(ti, arch),
+                default_fp=ti.f32 if precision == "f32" else ti.f64,
+                default_ip=ti.i32,
+                enable_fallback=False,
+                log_level=ti.WARN,
+                random_seed=0,
+            )
         _runtime.key = key
         _runtime.generation += 1
     return _runtime.generation
@@ -168,8 +173,14 @@ def _key(c, g: ti.template(), hash_id: ti.template()):
 
 
 @ti.kernel
-def k_keys(x: ti.types.ndarray(), h: float, g: ti.types.ndarray(), hash_id: ti.template(),
-           keys: ti.types.ndarray(), cells: ti.types.ndarray()):
+def k_keys(
+    x: ti.types.ndarray(),
+    h: float,
+    g: ti.types.ndarray(),
+    hash_id: ti.template(),
+    keys: ti.types.ndarray(),
+    cells: ti.types.ndarray(),
+):
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
     for i in x:
         c = _cell_of(x[i], h)
@@ -184,8 +195,9 @@ def k_clear_cell_start(cell_start: ti.types.ndarray()):
 
 
 @ti.kernel
-def k_build_cell_start(order: ti.types.ndarray(), keys: ti.types.ndarray(),
-                       cell_start: ti.types.ndarray(), cell_end: ti.types.ndarray()):
+def k_build_cell_start(
+    order: ti.types.ndarray(), keys: ti.types.ndarray(), cell_start: ti.types.ndarray(), cell_end: ti.types.ndarray()
+):
     n = order.shape[0]
     for s in order:
         k = keys[order[s]]
@@ -247,8 +259,7 @@ def k_add_block_offsets(a: ti.types.ndarray(), block_sums: ti.types.ndarray()):
 
 
 @ti.kernel
-def k_scatter(keys: ti.types.ndarray(), start: ti.types.ndarray(), fill: ti.types.ndarray(),
-              perm: ti.types.ndarray()):
+def k_scatter(keys: ti.types.ndarray(), start: ti.types.ndarray(), fill: ti.types.ndarray(), perm: ti.types.ndarray()):
     for i in keys:
         k = keys[i]
         slot = start[k] + ti.atomic_add(fill[k], 1)
@@ -318,11 +329,32 @@ def _image(xi, vi, img, lo: ti.template(), hi: ti.template(), h):
 
 
 @_func
-def _walk(i, q, u, s, self_j, x: ti.template(), v: ti.template(), rho: ti.template(),
-          p: ti.template(), order: ti.template(), cells: ti.template(), start: ti.template(),
-          end: ti.template(), gg, prm: ti.template(), gx, gy, gz, hash_id: ti.template(),
-          counting: ti.template(), density: ti.template(), with_pressure: ti.template(),
-          with_viscosity: ti.template(), with_continuity: ti.template()):
+def _walk(
+    i,
+    q,
+    u,
+    s,
+    self_j,
+    x: ti.template(),
+    v: ti.template(),
+    rho: ti.template(),
+    p: ti.template(),
+    order: ti.template(),
+    cells: ti.template(),
+    start: ti.template(),
+    end: ti.template(),
+    gg,
+    prm: ti.template(),
+    gx,
+    gy,
+    gz,
+    hash_id: ti.template(),
+    counting: ti.template(),
+    density: ti.template(),
+    with_pressure: ti.template(),
+    with_viscosity: ti.template(),
+    with_continuity: ti.template(),
+):
     """The particles within h of the point q (27 cells) seen from particle i: returns
     (rho, neighbours, 0, 0) for ``density``, else the pressure and/or viscosity
     acceleration in the image frame and, in the 4th component, the density diffusion
@@ -360,42 +392,80 @@ def _walk(i, q, u, s, self_j, x: ti.template(), v: ti.template(), rho: ti.templa
                         if self_j < 0:
                             if ti.static(HYDRO_GHOST):
                                 cv = x[i] + q - 2.0 * x[j]
-                                dp = ghost_dp(rho[j], gx, gy, gz, s[0], s[1], s[2], cv[0],
-                                              cv[1], cv[2])
+                                dp = ghost_dp(rho[j], gx, gy, gz, s[0], s[1], s[2], cv[0], cv[1], cv[2])
                                 rho_j, p_j = ghost_state(rho[j], p[j], dp, prm[P_K])
                             for d in ti.static(range(3)):
                                 vj[d] = ghost_velocity(v[j][d], s[d])
                     a = ti.Vector([0.0, 0.0, 0.0])
                     dr = 0.0
                     if ti.static(with_pressure):
-                        a += pair_pressure(mass, p[i], rho[i], p_j, rho_j, rl, r2, h, h2,
-                                           prm[P_GRAD_C], prm[P_POLY6_GRAD_C]) * r
+                        a += (
+                            pair_pressure(
+                                mass, p[i], rho[i], p_j, rho_j, rl, r2, h, h2, prm[P_GRAD_C], prm[P_POLY6_GRAD_C]
+                            )
+                            * r
+                        )
                         if ti.static(DIFFUSION):
                             gr = s[0] * gx * r[0] + s[1] * gy * r[1] + s[2] * gz * r[2]
-                            dr += pair_diffusion_rate(mass, rho[i], rho_j, rl, r2, gr, h, h2,
-                                                      prm[P_GRAD_C], prm[P_RHO0], prm[P_K],
-                                                      prm[P_DCOEF], prm[P_ETA2])
+                            dr += pair_diffusion_rate(
+                                mass,
+                                rho[i],
+                                rho_j,
+                                rl,
+                                r2,
+                                gr,
+                                h,
+                                h2,
+                                prm[P_GRAD_C],
+                                prm[P_RHO0],
+                                prm[P_K],
+                                prm[P_DCOEF],
+                                prm[P_ETA2],
+                            )
                     if ti.static(with_viscosity):
                         vr = (u - vj).dot(r)
-                        fr, fv = pair_viscosity(mass, rho[i], rho_j, rl, r2, vr, h, h2,
-                                                prm[P_GRAD_C], prm[P_VISC_C], prm[P_MU],
-                                                prm[P_AVC], prm[P_ETA2])
+                        fr, fv = pair_viscosity(
+                            mass,
+                            rho[i],
+                            rho_j,
+                            rl,
+                            r2,
+                            vr,
+                            h,
+                            h2,
+                            prm[P_GRAD_C],
+                            prm[P_VISC_C],
+                            prm[P_MU],
+                            prm[P_AVC],
+                            prm[P_ETA2],
+                        )
                         if ti.static(VISCOSITY_ALONG_R):
                             a += fr * r
                         a += fv * (vj - u)
                     if ti.static(with_continuity):
-                        dr += pair_continuity_rate(mass, rl, r2, (u - vj).dot(r), h, h2,
-                                                   prm[P_GRAD_C])
+                        dr += pair_continuity_rate(mass, rl, r2, (u - vj).dot(r), h, h2, prm[P_GRAD_C])
                     out += ti.Vector([a[0], a[1], a[2], dr])
     return out
 
 
 @_kernel
-def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarray(),
-              nb: ti.types.ndarray(), order: ti.types.ndarray(), cells: ti.types.ndarray(),
-              start: ti.types.ndarray(), end: ti.types.ndarray(), g: ti.types.ndarray(),
-              lo: ti.types.ndarray(), hi: ti.types.ndarray(), images: ti.i32,
-              prm: ti.types.ndarray(), hash_id: ti.template(), counting: ti.template()):
+def k_density(
+    x: ti.types.ndarray(),
+    rho: ti.types.ndarray(),
+    p: ti.types.ndarray(),
+    nb: ti.types.ndarray(),
+    order: ti.types.ndarray(),
+    cells: ti.types.ndarray(),
+    start: ti.types.ndarray(),
+    end: ti.types.ndarray(),
+    g: ti.types.ndarray(),
+    lo: ti.types.ndarray(),
+    hi: ti.types.ndarray(),
+    images: ti.i32,
+    prm: ti.types.ndarray(),
+    hash_id: ti.template(),
+    counting: ti.template(),
+):
     """Summation density (self term included) over the 27 cells around the particle
     and, for mirror walls (``images`` = 1 + 7), around its images; then the pressure
     (EOS).  Continuity density: the neighbour counts and the carried density's pressure."""
@@ -408,9 +478,32 @@ def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarra
         for img in range(images):
             q, _u, _s, ok = _image(x[i], x[i], img, lo, hi, h)
             if ok:
-                w = _walk(i, q, x[i], one, i if img == 0 else -1, x, x, rho, p, order, cells,
-                          start, end, gg, prm, 0.0, 0.0, 0.0, hash_id, counting, True, False,
-                          False, False)
+                w = _walk(
+                    i,
+                    q,
+                    x[i],
+                    one,
+                    i if img == 0 else -1,
+                    x,
+                    x,
+                    rho,
+                    p,
+                    order,
+                    cells,
+                    start,
+                    end,
+                    gg,
+                    prm,
+                    0.0,
+                    0.0,
+                    0.0,
+                    hash_id,
+                    counting,
+                    True,
+                    False,
+                    False,
+                    False,
+                )
                 acc += w[0]
                 if img == 0:
                     count = ti.cast(w[1], ti.i32)
@@ -421,13 +514,30 @@ def k_density(x: ti.types.ndarray(), rho: ti.types.ndarray(), p: ti.types.ndarra
 
 
 @_kernel
-def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(),
-             p: ti.types.ndarray(), acc: ti.types.ndarray(), drho: ti.types.ndarray(),
-             order: ti.types.ndarray(), cells: ti.types.ndarray(), start: ti.types.ndarray(),
-             end: ti.types.ndarray(), g: ti.types.ndarray(), lo: ti.types.ndarray(),
-             hi: ti.types.ndarray(), images: ti.i32, prm: ti.types.ndarray(), gx: float,
-             gy: float, gz: float, hash_id: ti.template(), counting: ti.template(),
-             with_pressure: ti.template(), with_viscosity: ti.template()):
+def k_forces(
+    x: ti.types.ndarray(),
+    v: ti.types.ndarray(),
+    rho: ti.types.ndarray(),
+    p: ti.types.ndarray(),
+    acc: ti.types.ndarray(),
+    drho: ti.types.ndarray(),
+    order: ti.types.ndarray(),
+    cells: ti.types.ndarray(),
+    start: ti.types.ndarray(),
+    end: ti.types.ndarray(),
+    g: ti.types.ndarray(),
+    lo: ti.types.ndarray(),
+    hi: ti.types.ndarray(),
+    images: ti.i32,
+    prm: ti.types.ndarray(),
+    gx: float,
+    gy: float,
+    gz: float,
+    hash_id: ti.template(),
+    counting: ti.template(),
+    with_pressure: ti.template(),
+    with_viscosity: ti.template(),
+):
     """Adds the pressure and/or viscosity accelerations (thesis Eqs. 8-9 by default) to
     acc, and with the pressure sets drho to the density diffusion; for mirror walls
     also those of the ghosts, walked around the images and reflected back."""
@@ -439,9 +549,32 @@ def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray
         for img in range(images):
             q, u, sgn, ok = _image(x[i], v[i], img, lo, hi, h)
             if ok:
-                w = _walk(i, q, u, sgn, i if img == 0 else -1, x, v, rho, p, order, cells,
-                          start, end, gg, prm, gx, gy, gz, hash_id, counting, False,
-                          with_pressure, with_viscosity, False)
+                w = _walk(
+                    i,
+                    q,
+                    u,
+                    sgn,
+                    i if img == 0 else -1,
+                    x,
+                    v,
+                    rho,
+                    p,
+                    order,
+                    cells,
+                    start,
+                    end,
+                    gg,
+                    prm,
+                    gx,
+                    gy,
+                    gz,
+                    hash_id,
+                    counting,
+                    False,
+                    with_pressure,
+                    with_viscosity,
+                    False,
+                )
                 a += sgn * ti.Vector([w[0], w[1], w[2]])  # x_i - T x_b = R (T x_i - x_b)
                 dr += w[3]
         acc[i] += a
@@ -450,12 +583,24 @@ def k_forces(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray
 
 
 @_kernel
-def k_continuity(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(),
-                 p: ti.types.ndarray(), drho: ti.types.ndarray(), order: ti.types.ndarray(),
-                 cells: ti.types.ndarray(), start: ti.types.ndarray(), end: ti.types.ndarray(),
-                 g: ti.types.ndarray(), lo: ti.types.ndarray(), hi: ti.types.ndarray(),
-                 images: ti.i32, prm: ti.types.ndarray(), hash_id: ti.template(),
-                 counting: ti.template()):
+def k_continuity(
+    x: ti.types.ndarray(),
+    v: ti.types.ndarray(),
+    rho: ti.types.ndarray(),
+    p: ti.types.ndarray(),
+    drho: ti.types.ndarray(),
+    order: ti.types.ndarray(),
+    cells: ti.types.ndarray(),
+    start: ti.types.ndarray(),
+    end: ti.types.ndarray(),
+    g: ti.types.ndarray(),
+    lo: ti.types.ndarray(),
+    hi: ti.types.ndarray(),
+    images: ti.i32,
+    prm: ti.types.ndarray(),
+    hash_id: ti.template(),
+    counting: ti.template(),
+):
     """Continuity density: adds sum_b m_b v_ab . grad W (the velocities after the kick)
     to drho, the mirror ghosts' share included."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
@@ -465,18 +610,50 @@ def k_continuity(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.nda
         for img in range(images):
             q, u, sgn, ok = _image(x[i], v[i], img, lo, hi, h)
             if ok:
-                w = _walk(i, q, u, sgn, i if img == 0 else -1, x, v, rho, p, order, cells,
-                          start, end, gg, prm, 0.0, 0.0, 0.0, hash_id, counting, False, False,
-                          False, True)
+                w = _walk(
+                    i,
+                    q,
+                    u,
+                    sgn,
+                    i if img == 0 else -1,
+                    x,
+                    v,
+                    rho,
+                    p,
+                    order,
+                    cells,
+                    start,
+                    end,
+                    gg,
+                    prm,
+                    0.0,
+                    0.0,
+                    0.0,
+                    hash_id,
+                    counting,
+                    False,
+                    False,
+                    False,
+                    True,
+                )
                 dr += w[3]
         drho[i] += dr
 
 
 @_kernel
-def k_gather(perm: ti.types.ndarray(), x: ti.types.ndarray(), v: ti.types.ndarray(),
-             rho: ti.types.ndarray(), ids: ti.types.ndarray(), cells: ti.types.ndarray(),
-             x2: ti.types.ndarray(), v2: ti.types.ndarray(), rho2: ti.types.ndarray(),
-             ids2: ti.types.ndarray(), cells2: ti.types.ndarray()):
+def k_gather(
+    perm: ti.types.ndarray(),
+    x: ti.types.ndarray(),
+    v: ti.types.ndarray(),
+    rho: ti.types.ndarray(),
+    ids: ti.types.ndarray(),
+    cells: ti.types.ndarray(),
+    x2: ti.types.ndarray(),
+    v2: ti.types.ndarray(),
+    rho2: ti.types.ndarray(),
+    ids2: ti.types.ndarray(),
+    cells2: ti.types.ndarray(),
+):
     """Particle data into key order (the density too where it is carried: continuity)."""
     for s in perm:
         i = perm[s]
@@ -492,6 +669,7 @@ def k_gather(perm: ti.types.ndarray(), x: ti.types.ndarray(), v: ti.types.ndarra
 def build(model):
     """The kernels above compiled for ``model``: its formulas bound in (as ti.func), its
     flags as compile-time constants (``ti.static``)."""
+
     def wrap(name, f):
         return ti.kernel(f) if name in _KERNELS else ti.func(f)
 
@@ -515,8 +693,7 @@ def k_max_norms(v: ti.types.ndarray(), acc: ti.types.ndarray(), out: ti.types.nd
 
 
 @ti.kernel
-def k_integrate(x: ti.types.ndarray(), v: ti.types.ndarray(), acc: ti.types.ndarray(),
-                dt: float):
+def k_integrate(x: ti.types.ndarray(), v: ti.types.ndarray(), acc: ti.types.ndarray(), dt: float):
     """Symplectic Euler: v += dt a; x += dt v."""
     for i in x:
         v[i] += dt * acc[i]
@@ -531,8 +708,7 @@ def k_kick(v: ti.types.ndarray(), acc: ti.types.ndarray(), dt: float):
 
 
 @ti.kernel
-def k_drift(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(),
-            drho: ti.types.ndarray(), dt: float):
+def k_drift(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(), drho: ti.types.ndarray(), dt: float):
     """Continuity density, after the continuity pass: x += dt v; rho += dt drho/dt."""
     for i in x:
         x[i] += dt * v[i]
@@ -540,8 +716,15 @@ def k_drift(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(
 
 
 @ti.kernel
-def k_collide(x: ti.types.ndarray(), v: ti.types.ndarray(), lo: ti.types.ndarray(),
-              hi: ti.types.ndarray(), vb: ti.types.ndarray(), damping: float, offset: float):
+def k_collide(
+    x: ti.types.ndarray(),
+    v: ti.types.ndarray(),
+    lo: ti.types.ndarray(),
+    hi: ti.types.ndarray(),
+    vb: ti.types.ndarray(),
+    damping: float,
+    offset: float,
+):
     """Box collisions per axis (physics.collide_axis)."""
     for i in x:
         for d in ti.static(range(3)):
@@ -567,9 +750,11 @@ class _TaichiDriver(Driver):
             vk = _devices.taichi_backend("vulkan")
             if arch == "auto" and vk["starts"] and not vk["is_gpu"]:
                 name = (vk["device"] or {}).get("name") or "an unidentified device"
-                why = (f"available on Taichi's CPU backend (taichi/x64): no GPU here (Vulkan only on "
-                       f"{'the software device ' if _devices.is_software(vk['device']) else ''}{name}, "
-                       "which auto does not pick; --arch vulkan runs there, not as a GPU)")
+                why = (
+                    f"available on Taichi's CPU backend (taichi/x64): no GPU here (Vulkan only on "
+                    f"{'the software device ' if _devices.is_software(vk['device']) else ''}{name}, "
+                    "which auto does not pick; --arch vulkan runs there, not as a GPU)"
+                )
             return True, why
         b = _devices.taichi_backend(used)
         if not b["is_gpu"]:
@@ -627,7 +812,8 @@ class _TaichiDriver(Driver):
         if self.generation != _runtime.generation:
             raise RuntimeError(
                 f"{self.name}: Taichi was re-initialised for another arch/precision "
-                f"({_runtime.key}) after this driver was built; build it again")
+                f"({_runtime.key}) after this driver was built; build it again"
+            )
 
     def set_state(self, x, v, rho=None):
         self._check_runtime()
@@ -647,9 +833,23 @@ class _TaichiDriver(Driver):
 
     # the stages -------------------------------------------------------------
     def _density(self):
-        self.kern.k_density(self.x, self.rho, self.p, self.nb, self.order, self.cells,
-                            self.start, self.end, self.g, self.box[0], self.box[1],
-                            self.density_images, self.prm, self.hash_id, self.counting)
+        self.kern.k_density(
+            self.x,
+            self.rho,
+            self.p,
+            self.nb,
+            self.order,
+            self.cells,
+            self.start,
+            self.end,
+            self.g,
+            self.box[0],
+            self.box[1],
+            self.density_images,
+            self.prm,
+            self.hash_id,
+            self.counting,
+        )
 
     def _integrate(self):
         P = self.P
@@ -661,10 +861,24 @@ class _TaichiDriver(Driver):
             dt = self.dt_now(float(np.sqrt(v2)), float(np.sqrt(a2)))
         if self.continuity:
             k_kick(self.v, self.acc, dt)
-            self.kern.k_continuity(self.x, self.v, self.rho, self.p, self.drho, self.order,
-                                   self.cells, self.start, self.end, self.g, self.box[0],
-                                   self.box[1], self.images, self.prm, self.hash_id,
-                                   self.counting)
+            self.kern.k_continuity(
+                self.x,
+                self.v,
+                self.rho,
+                self.p,
+                self.drho,
+                self.order,
+                self.cells,
+                self.start,
+                self.end,
+                self.g,
+                self.box[0],
+                self.box[1],
+                self.images,
+                self.prm,
+                self.hash_id,
+                self.counting,
+            )
             k_drift(self.x, self.v, self.rho, self.drho, dt)
         else:
             k_integrate(self.x, self.v, self.acc, dt)
@@ -675,9 +889,26 @@ class _TaichiDriver(Driver):
         k_clear_forces(self.acc, *self.gravity_now())
 
     def _forces_args(self):
-        return (self.x, self.v, self.rho, self.p, self.acc, self.drho, self.order, self.cells,
-                self.start, self.end, self.g, self.box[0], self.box[1], self.images, self.prm,
-                *self.gravity_now(), self.hash_id, self.counting)
+        return (
+            self.x,
+            self.v,
+            self.rho,
+            self.p,
+            self.acc,
+            self.drho,
+            self.order,
+            self.cells,
+            self.start,
+            self.end,
+            self.g,
+            self.box[0],
+            self.box[1],
+            self.images,
+            self.prm,
+            *self.gravity_now(),
+            self.hash_id,
+            self.counting,
+        )
 
     def step(self, n: int = 1) -> None:
         self._check_runtime()
@@ -691,8 +922,7 @@ class _TaichiDriver(Driver):
         self._grid()
         self._density()
         ti.sync()
-        return State(*in_particle_order(self._ids(), *(a.to_numpy() for a in
-                                                       (self.x, self.v, self.rho, self.p))))
+        return State(*in_particle_order(self._ids(), *(a.to_numpy() for a in (self.x, self.v, self.rho, self.p))))
 
     def neighbours_mean(self) -> float:
         return float(self.nb.to_numpy().mean())
@@ -709,13 +939,19 @@ class _TaichiDriver(Driver):
                 # libcuda did not name it: nvidia-smi's first GPU
                 device = {**(device or {}), "name": _hardware.gpus()[0]["name"], "type": "cuda"}
         label, is_gpu = _devices.arch_label(used, device)
-        d.update(backend="taichi", arch=label, arch_backend=f"taichi/{used}",
-                 arch_requested=self.arch_requested, is_gpu=is_gpu,
-                 taichi_version=".".join(map(str, ti.__version__)),
-                 table_size=self.scene.table_size,
-                 threads=cfg.cpu_max_num_threads if self.arch == "cpu" else None,
-                 device=(device or {}).get("name"), device_type=(device or {}).get("type"),
-                 device_driver=(device or {}).get("driver_info") or (device or {}).get("driver"))
+        d.update(
+            backend="taichi",
+            arch=label,
+            arch_backend=f"taichi/{used}",
+            arch_requested=self.arch_requested,
+            is_gpu=is_gpu,
+            taichi_version=".".join(map(str, ti.__version__)),
+            table_size=self.scene.table_size,
+            threads=cfg.cpu_max_num_threads if self.arch == "cpu" else None,
+            device=(device or {}).get("name"),
+            device_type=(device or {}).get("type"),
+            device_driver=(device or {}).get("driver_info") or (device or {}).get("driver"),
+        )
         return d
 
 
@@ -728,15 +964,15 @@ class TaichiHostSort(_TaichiDriver):
 
     def _grid(self):
         k_keys(self.x, self.P.h, self.g, self.hash_id, self.keys, self.cells)
-        keys = self.keys.to_numpy()                            # device -> host
+        keys = self.keys.to_numpy()  # device -> host
         self.order.from_numpy(np.argsort(keys, kind="stable").astype(np.int32))  # host -> device
         k_clear_cell_start(self.start)
         k_build_cell_start(self.order, self.keys, self.start, self.end)
 
     def _forces(self):
         self._clear_forces()
-        self.kern.k_forces(*self._forces_args(), True, False)   # pressure force kernel
-        self.kern.k_forces(*self._forces_args(), False, True)   # viscosity kernel
+        self.kern.k_forces(*self._forces_args(), True, False)  # pressure force kernel
+        self.kern.k_forces(*self._forces_args(), False, True)  # viscosity kernel
 
 
 class TaichiDevice(_TaichiDriver):
@@ -768,15 +1004,26 @@ class TaichiDevice(_TaichiDriver):
     def _grid(self):
         k_keys(self.x, self.P.h, self.g, self.hash_id, self.keys, self.cells)
         k_fill(self.start, 0)
-        k_count(self.keys, self.start)                  # start[k+1] = count of key k
-        k_scan_blocks(self.start, self.block_sums)      # inclusive scan = exclusive starts
+        k_count(self.keys, self.start)  # start[k+1] = count of key k
+        k_scan_blocks(self.start, self.block_sums)  # inclusive scan = exclusive starts
         k_scan_block_sums(self.block_sums)
         k_add_block_offsets(self.start, self.block_sums)
         k_fill(self.fill, 0)
         k_scatter(self.keys, self.start, self.fill, self.order)
         k_order_buckets(self.start, self.order)
-        self.kern.k_gather(self.order, self.x, self.v, self.rho, self.ids_dev, self.cells,
-                           self.x2, self.v2, self.rho2, self.ids2, self.cells2)
+        self.kern.k_gather(
+            self.order,
+            self.x,
+            self.v,
+            self.rho,
+            self.ids_dev,
+            self.cells,
+            self.x2,
+            self.v2,
+            self.rho2,
+            self.ids2,
+            self.cells2,
+        )
         if self.continuity:
             self.rho, self.rho2 = self.rho2, self.rho
         self.x, self.x2 = self.x2, self.x

@@ -24,6 +24,7 @@ Nothing outside this package compares an option's name: callers read its flags
 (``Model.flag``), coefficients (``Model.coefficients``) and host functions
 (``Model.host``).
 """
+
 from __future__ import annotations
 
 import types
@@ -55,10 +56,10 @@ from . import boundary, density, eos, kernels, pressure, viscosity  # noqa: E402
 
 @dataclass(frozen=True)
 class Concept:
-    field: str          # Scene field (JSON key); CLI option --field-with-dashes
+    field: str  # Scene field (JSON key); CLI option --field-with-dashes
     help: str
-    options: dict       # option name -> Option
-    default: str        # the thesis's choice
+    options: dict  # option name -> Option
+    default: str  # the thesis's choice
     requires: str = ""  # a flag another concept's option must set for this concept's
     #                     non-default options to have any effect (refused otherwise)
 
@@ -67,20 +68,21 @@ class Concept:
         return "--" + self.field.replace("_", "-")
 
 
-CONCEPTS: dict[str, Concept] = {c.field: c for c in (
-    Concept("kernel", "smoothing kernel", kernels.OPTIONS, "muller"),
-    Concept("eos", "equation of state", eos.OPTIONS, "linear"),
-    Concept("density", "density: summation or continuity equation", density.DENSITY,
-            "summation"),
-    Concept("diffusion", "density diffusion (with continuity density)", density.DIFFUSION,
-            "none", requires="CONTINUITY"),
-    Concept("viscosity", "viscosity model", viscosity.OPTIONS, "laplacian"),
-    Concept("boundary", "walls", boundary.OPTIONS, "collide"),
-    Concept("wall_slip", "velocity of mirror-wall ghosts", boundary.SLIP, "free",
-            requires="MIRROR"),
-    Concept("pressure_form", "pressure term (the others reproduce failures)",
-            pressure.OPTIONS, "symmetric"),
-)}
+CONCEPTS: dict[str, Concept] = {
+    c.field: c
+    for c in (
+        Concept("kernel", "smoothing kernel", kernels.OPTIONS, "muller"),
+        Concept("eos", "equation of state", eos.OPTIONS, "linear"),
+        Concept("density", "density: summation or continuity equation", density.DENSITY, "summation"),
+        Concept(
+            "diffusion", "density diffusion (with continuity density)", density.DIFFUSION, "none", requires="CONTINUITY"
+        ),
+        Concept("viscosity", "viscosity model", viscosity.OPTIONS, "laplacian"),
+        Concept("boundary", "walls", boundary.OPTIONS, "collide"),
+        Concept("wall_slip", "velocity of mirror-wall ghosts", boundary.SLIP, "free", requires="MIRROR"),
+        Concept("pressure_form", "pressure term (the others reproduce failures)", pressure.OPTIONS, "symmetric"),
+    )
+}
 
 
 @dataclass(frozen=True)
@@ -99,12 +101,20 @@ class Param:
         return "--" + self.field.replace("_", "-")
 
 
-PARAMS: dict[str, Param] = {p.field: p for p in (
-    Param("delta", 0.1, 0.0, 1.0, "density diffusion coefficient delta (diffusion != none)",
-          requires="DIFFUSION"),
-    Param("alpha", 0.02, 0.0, 1.0, "artificial viscosity alpha (viscosity = artificial)",
-          requires="ARTIFICIAL_VISCOSITY"),
-)}
+PARAMS: dict[str, Param] = {
+    p.field: p
+    for p in (
+        Param("delta", 0.1, 0.0, 1.0, "density diffusion coefficient delta (diffusion != none)", requires="DIFFUSION"),
+        Param(
+            "alpha",
+            0.02,
+            0.0,
+            1.0,
+            "artificial viscosity alpha (viscosity = artificial)",
+            requires="ARTIFICIAL_VISCOSITY",
+        ),
+    )
+}
 
 # Presets: named complete models.  "thesis" is Moraitou (2026) / Müller et al. (2003).
 PRESETS: dict[str, dict] = {
@@ -144,15 +154,16 @@ def check(choice: dict, params: dict | None = None) -> None:
     for name, concept in CONCEPTS.items():
         value = choice.get(name, concept.default)
         if concept.requires and value != concept.default and not flags.get(concept.requires):
-            raise ValueError(f"{name}={value!r} needs {setters(concept.requires)} "
-                             f"(it has no effect otherwise)")
+            raise ValueError(f"{name}={value!r} needs {setters(concept.requires)} (it has no effect otherwise)")
     for name, value in (params or {}).items():
         par = PARAMS[name]
         if not par.low <= value <= par.high:
             raise ValueError(f"{name} must be in [{par.low:g}, {par.high:g}], got {value}")
         if par.requires and value != par.default and not flags.get(par.requires):
-            raise ValueError(f"{name}={value:g} needs {setters(par.requires)} "
-                             f"(it has no effect otherwise; the default is {par.default:g})")
+            raise ValueError(
+                f"{name}={value:g} needs {setters(par.requires)} "
+                f"(it has no effect otherwise; the default is {par.default:g})"
+            )
 
 
 def prerequisites(concept: str, option: str) -> dict:
@@ -277,15 +288,27 @@ def describe(scene_defaults: dict | None = None) -> list[dict]:
     ``scene_defaults``: scene name -> {concept: option} to show each scene's default."""
     rows = []
     for name, c in CONCEPTS.items():
-        rows.append({
-            "concept": name, "cli": c.cli, "help": c.help, "thesis": c.default,
-            "defaults": {s: d.get(name) for s, d in (scene_defaults or {}).items()},
-            "options": [{"name": o, "description": opt.description}
-                        for o, opt in c.options.items()]})
+        rows.append(
+            {
+                "concept": name,
+                "cli": c.cli,
+                "help": c.help,
+                "thesis": c.default,
+                "defaults": {s: d.get(name) for s, d in (scene_defaults or {}).items()},
+                "options": [{"name": o, "description": opt.description} for o, opt in c.options.items()],
+            }
+        )
     for name, p in PARAMS.items():
-        rows.append({"parameter": name, "cli": p.cli, "help": p.help, "default": p.default,
-                     "range": [p.low, p.high],
-                     "defaults": {s: d.get(name) for s, d in (scene_defaults or {}).items()}})
+        rows.append(
+            {
+                "parameter": name,
+                "cli": p.cli,
+                "help": p.help,
+                "default": p.default,
+                "range": [p.low, p.high],
+                "defaults": {s: d.get(name) for s, d in (scene_defaults or {}).items()},
+            }
+        )
     return rows
 
 
@@ -317,25 +340,26 @@ def self_check() -> list[str]:
         common = set.intersection(*(set(opt.bind) for opt in opts.values()))
         if not common:
             out.append(f"{cname}: its options bind no name in common")
-        if concept.requires and not any(opt.flags.get(concept.requires)
-                                        for c in CONCEPTS.values() for opt in c.options.values()):
+        if concept.requires and not any(
+            opt.flags.get(concept.requires) for c in CONCEPTS.values() for opt in c.options.values()
+        ):
             out.append(f"{cname}: requires flag {concept.requires!r}, which no option sets")
         for oname, opt in opts.items():
             where = f"{cname}={oname}"
             called = set()
             for bname, f in opt.bind.items():
                 if _branches(f):
-                    out.append(f"{where}: formula {bname} ({f.__name__}) branches: "
-                               f"{sorted(set(_branches(f)))}")
+                    out.append(f"{where}: formula {bname} ({f.__name__}) branches: {sorted(set(_branches(f)))}")
                 called |= set(f.__code__.co_names)
                 unknown = set(f.__code__.co_names) - set(opt.bind) - BACKEND_NAMES
                 if unknown:
-                    out.append(f"{where}: formula {bname} calls {sorted(unknown)}, which the "
-                               f"option does not bind")
+                    out.append(f"{where}: formula {bname} calls {sorted(unknown)}, which the option does not bind")
             helpers = set(opt.bind) - common - called
             if helpers:
-                out.append(f"{where}: binds {sorted(helpers)}, which no formula of it calls "
-                           f"and its concept's other options do not bind")
+                out.append(
+                    f"{where}: binds {sorted(helpers)}, which no formula of it calls "
+                    f"and its concept's other options do not bind"
+                )
     for oname, opt in CONCEPTS["kernel"].options.items():
         if not {"w_c", "grad_c"} <= set(opt.coefficients):
             out.append(f"kernel={oname}: needs the coefficients w_c and grad_c")
@@ -345,8 +369,7 @@ def self_check() -> list[str]:
         at = types.SimpleNamespace(h=h)
         w = copy_function(opt.bind["kernel_w"], ns)(h * h, h, h * h, opt.coefficients["w_c"](at))
         try:
-            g = copy_function(opt.bind["kernel_grad"], ns)(h, h * h, h, h * h,
-                                                            opt.coefficients["grad_c"](at))
+            g = copy_function(opt.bind["kernel_grad"], ns)(h, h * h, h, h * h, opt.coefficients["grad_c"](at))
         except NameError as exc:  # a helper it does not bind (named above)
             out.append(f"kernel={oname}: its gradient cannot be evaluated ({exc})")
             g = 0.0
@@ -355,7 +378,8 @@ def self_check() -> list[str]:
     for pname, par in PARAMS.items():
         if not par.low <= par.default <= par.high:
             out.append(f"parameter {pname}: default {par.default} outside [{par.low}, {par.high}]")
-        if par.requires and not any(opt.flags.get(par.requires)
-                                    for c in CONCEPTS.values() for opt in c.options.values()):
+        if par.requires and not any(
+            opt.flags.get(par.requires) for c in CONCEPTS.values() for opt in c.options.values()
+        ):
             out.append(f"parameter {pname}: requires flag {par.requires!r}, which no option sets")
     return out

@@ -9,6 +9,7 @@ to the pressure, and dp / k to the density (linearised EOS).  The ghost's veloci
 per axis in the image frame, is ``ghost_velocity(v_b, s)`` (s = -1 on a mirrored axis):
 free slip reverses the normal component, no slip every component (a wall at rest).
 """
+
 from __future__ import annotations
 
 from . import Option
@@ -35,19 +36,24 @@ def no_slip(vb, s):
 
 
 OPTIONS = {
-    "collide": Option("box collisions only (the thesis's)",
-                      flags=dict(MIRROR=0, HYDRO_GHOST=0), bind=dict(ghost_state=same_state)),
-    "mirror": Option("ghost particles mirrored in the walls, carrying b's density and "
-                     "pressure", flags=dict(MIRROR=1, HYDRO_GHOST=0),
-                     bind=dict(ghost_state=same_state)),
-    "mirror-hydrostatic": Option("mirror ghosts with the hydrostatic pressure of their "
-                                 "depth (Adami et al. 2012)", flags=dict(MIRROR=1, HYDRO_GHOST=1),
-                                 bind=dict(ghost_state=hydrostatic_state)),
+    "collide": Option(
+        "box collisions only (the thesis's)", flags=dict(MIRROR=0, HYDRO_GHOST=0), bind=dict(ghost_state=same_state)
+    ),
+    "mirror": Option(
+        "ghost particles mirrored in the walls, carrying b's density and pressure",
+        flags=dict(MIRROR=1, HYDRO_GHOST=0),
+        bind=dict(ghost_state=same_state),
+    ),
+    "mirror-hydrostatic": Option(
+        "mirror ghosts with the hydrostatic pressure of their depth (Adami et al. 2012)",
+        flags=dict(MIRROR=1, HYDRO_GHOST=1),
+        bind=dict(ghost_state=hydrostatic_state),
+    ),
 }
 
 SLIP = {
-    "free": Option("free-slip mirror walls: the ghost's normal velocity reversed",
-                   bind=dict(ghost_velocity=free_slip)),
-    "no-slip": Option("no-slip mirror walls: the ghost's whole velocity reversed "
-                      "(floor friction)", bind=dict(ghost_velocity=no_slip)),
+    "free": Option("free-slip mirror walls: the ghost's normal velocity reversed", bind=dict(ghost_velocity=free_slip)),
+    "no-slip": Option(
+        "no-slip mirror walls: the ghost's whole velocity reversed (floor friction)", bind=dict(ghost_velocity=no_slip)
+    ),
 }

@@ -6,6 +6,7 @@ velocities; it starts from the scene's initial density (hydrostatic under gravit
 ``diffusion_rate(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2)`` adds to d rho_a/dt
 (``g`` the kernel gradient factor, ``gr = gravity . r_ab``, ``dcoef = 2 delta h' c0``).
 """
+
 from __future__ import annotations
 
 from . import Option
@@ -35,12 +36,18 @@ def fourtakas(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2):
 
 
 DENSITY = {
-    "summation": Option("rho = sum_b m_b W_ab every step (the thesis's)",
-                        flags=dict(CONTINUITY=0), bind=dict(continuity_rate=continuity_rate)),
-    "continuity": Option("d rho/dt = sum_b m_b v_ab . grad W, from the hydrostatic initial "
-                         "density; exact at rest", flags=dict(CONTINUITY=1),
-                         bind=dict(continuity_rate=continuity_rate)),
+    "summation": Option(
+        "rho = sum_b m_b W_ab every step (the thesis's)",
+        flags=dict(CONTINUITY=0),
+        bind=dict(continuity_rate=continuity_rate),
+    ),
+    "continuity": Option(
+        "d rho/dt = sum_b m_b v_ab . grad W, from the hydrostatic initial density; exact at rest",
+        flags=dict(CONTINUITY=1),
+        bind=dict(continuity_rate=continuity_rate),
+    ),
 }
+
 
 def diffusion_coefficient(scene) -> float:
     """2 delta h' c0 (m^2/s), the ``dcoef`` of the diffusion formulas."""
@@ -48,12 +55,22 @@ def diffusion_coefficient(scene) -> float:
 
 
 DIFFUSION = {
-    "none": Option("no density diffusion", bind=dict(diffusion_rate=no_diffusion),
-                   flags=dict(DIFFUSION=0), coefficients=dict(dcoef=diffusion_coefficient)),
-    "molteni": Option("Molteni & Colagrossi (2009) density diffusion, delta = --delta "
-                      "(continuity only)", bind=dict(diffusion_rate=molteni),
-                      flags=dict(DIFFUSION=1), coefficients=dict(dcoef=diffusion_coefficient)),
-    "fourtakas": Option("Fourtakas et al. (2019): Molteni less its hydrostatic part "
-                        "(continuity only)", bind=dict(diffusion_rate=fourtakas),
-                        flags=dict(DIFFUSION=1), coefficients=dict(dcoef=diffusion_coefficient)),
+    "none": Option(
+        "no density diffusion",
+        bind=dict(diffusion_rate=no_diffusion),
+        flags=dict(DIFFUSION=0),
+        coefficients=dict(dcoef=diffusion_coefficient),
+    ),
+    "molteni": Option(
+        "Molteni & Colagrossi (2009) density diffusion, delta = --delta (continuity only)",
+        bind=dict(diffusion_rate=molteni),
+        flags=dict(DIFFUSION=1),
+        coefficients=dict(dcoef=diffusion_coefficient),
+    ),
+    "fourtakas": Option(
+        "Fourtakas et al. (2019): Molteni less its hydrostatic part (continuity only)",
+        bind=dict(diffusion_rate=fourtakas),
+        flags=dict(DIFFUSION=1),
+        coefficients=dict(dcoef=diffusion_coefficient),
+    ),
 }

@@ -6,6 +6,7 @@ runs elementwise on arrays.  The host function ``density_at_pressure(scene, p)``
 the EOS (the hydrostatic initial density of continuity density); the flag ``EOS_GAMMA``
 is the exponent of its density ratio (1 for the linear forms).
 """
+
 from __future__ import annotations
 
 from . import Option
@@ -53,16 +54,25 @@ def tait_density(scene, p):
 
 
 OPTIONS = {
-    "linear": Option("p = k (rho - rho0), tension allowed (the thesis's)",
-                     bind=dict(eos_pressure=linear), flags=dict(EOS_GAMMA=1),
-                     coefficients=dict(p_min=no_floor, tait_b=tait_b),
-                     host=dict(density_at_pressure=linear_density)),
-    "clamped": Option("p = max(k (rho - rho0), 0): no tension at free surfaces and walls",
-                      bind=dict(eos_pressure=linear), flags=dict(EOS_GAMMA=1),
-                      coefficients=dict(p_min=zero_floor, tait_b=tait_b),
-                      host=dict(density_at_pressure=linear_density)),
-    "tait": Option("Tait, gamma = 7, B = rho0 k / 7 (Monaghan 1994)",
-                   bind=dict(eos_pressure=tait), flags=dict(EOS_GAMMA=TAIT_GAMMA),
-                   coefficients=dict(p_min=no_floor, tait_b=tait_b),
-                   host=dict(density_at_pressure=tait_density)),
+    "linear": Option(
+        "p = k (rho - rho0), tension allowed (the thesis's)",
+        bind=dict(eos_pressure=linear),
+        flags=dict(EOS_GAMMA=1),
+        coefficients=dict(p_min=no_floor, tait_b=tait_b),
+        host=dict(density_at_pressure=linear_density),
+    ),
+    "clamped": Option(
+        "p = max(k (rho - rho0), 0): no tension at free surfaces and walls",
+        bind=dict(eos_pressure=linear),
+        flags=dict(EOS_GAMMA=1),
+        coefficients=dict(p_min=zero_floor, tait_b=tait_b),
+        host=dict(density_at_pressure=linear_density),
+    ),
+    "tait": Option(
+        "Tait, gamma = 7, B = rho0 k / 7 (Monaghan 1994)",
+        bind=dict(eos_pressure=tait),
+        flags=dict(EOS_GAMMA=TAIT_GAMMA),
+        coefficients=dict(p_min=no_floor, tait_b=tait_b),
+        host=dict(density_at_pressure=tait_density),
+    ),
 }

@@ -7,6 +7,7 @@ constants as coefficients of the scene that read its support radius ``scene.h`` 
 Scalar arithmetic only (compiled by Numba and Taichi, evaluated on arrays by the
 reference); ``sqrt`` is bound by the backend.
 """
+
 from __future__ import annotations
 
 import math
@@ -100,15 +101,19 @@ def wendland_c2_gradient(r, r2, h, h2, c):
 
 OPTIONS = {
     "muller": Option(
-        "Poly6 density, Spiky pressure gradient, Müller's viscosity Laplacian "
-        "(Müller et al. 2003, the thesis's)",
+        "Poly6 density, Spiky pressure gradient, Müller's viscosity Laplacian (Müller et al. 2003, the thesis's)",
         bind=dict(kernel_w=poly6, kernel_grad=spiky_gradient),
-        coefficients=dict(w_c=lambda scene: poly6_coefficient(scene.h),
-                          grad_c=lambda scene: spiky_gradient_coefficient(scene.h))),
+        coefficients=dict(
+            w_c=lambda scene: poly6_coefficient(scene.h), grad_c=lambda scene: spiky_gradient_coefficient(scene.h)
+        ),
+    ),
     "wendland-c2": Option(
         "Wendland C2 for density and gradient: no pairing instability, a gradient "
         "moment closer to 1 on the lattice (Wendland 1995)",
         bind=dict(kernel_w=wendland_c2, kernel_grad=wendland_c2_gradient),
-        coefficients=dict(w_c=lambda scene: wendland_c2_coefficient(scene.h),
-                          grad_c=lambda scene: wendland_c2_gradient_coefficient(scene.h))),
+        coefficients=dict(
+            w_c=lambda scene: wendland_c2_coefficient(scene.h),
+            grad_c=lambda scene: wendland_c2_gradient_coefficient(scene.h),
+        ),
+    ),
 }

@@ -5,6 +5,7 @@ in (:func:`sph_core.model.namespace`), where the model's values replace these.  
 drivers import them so that a linter can check every other name; a test keeps this list
 equal to the flags of the registry.
 """
+
 ARTIFICIAL_VISCOSITY = 0
 CONTINUITY = 0
 DIFFUSION = 0

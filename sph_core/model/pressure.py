@@ -3,6 +3,7 @@
 r_ab in the acceleration of a from b; ``g`` is the kernel gradient factor.
 The non-default forms reproduce the failures the thesis discusses.
 """
+
 from __future__ import annotations
 
 from . import Option
@@ -31,11 +32,19 @@ def poly6_gradient_form(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g):
 
 
 OPTIONS = {
-    "symmetric": Option("symmetric WCSPH pressure term (thesis Eq. 8), momentum-conserving",
-                        bind=dict(pressure_pair=symmetric), coefficients=COEFFICIENTS),
-    "muller-eq10": Option("Müller's Eq. 10, not symmetric (failure study: self-propulsion)",
-                          bind=dict(pressure_pair=muller_eq10), coefficients=COEFFICIENTS),
-    "poly6-gradient": Option("symmetric with the Poly6 gradient (failure study: clustering)",
-                             bind=dict(pressure_pair=poly6_gradient_form, poly6_gradient=poly6_gradient),
-                             coefficients=COEFFICIENTS),
+    "symmetric": Option(
+        "symmetric WCSPH pressure term (thesis Eq. 8), momentum-conserving",
+        bind=dict(pressure_pair=symmetric),
+        coefficients=COEFFICIENTS,
+    ),
+    "muller-eq10": Option(
+        "Müller's Eq. 10, not symmetric (failure study: self-propulsion)",
+        bind=dict(pressure_pair=muller_eq10),
+        coefficients=COEFFICIENTS,
+    ),
+    "poly6-gradient": Option(
+        "symmetric with the Poly6 gradient (failure study: clustering)",
+        bind=dict(pressure_pair=poly6_gradient_form, poly6_gradient=poly6_gradient),
+        coefficients=COEFFICIENTS,
+    ),
 }

@@ -4,6 +4,7 @@
 formulas of Monaghan (1992) and Morris et al. (1997) are written in the smoothing length
 h' of kernels with support 2 h'.  ``k`` (m^2/s^2) is the stiffness of the linear EOS.
 """
+
 from __future__ import annotations
 
 import math

@@ -6,6 +6,7 @@ The flag ``VISCOSITY_ALONG_R`` says whether fr can be non-zero (drivers skip it 
 ``physical_viscosity(scene)`` is the dynamic viscosity (Pa s) the viscous time-step bound
 sees: 0 for the artificial viscosity, whose own bound is the CFL one.
 """
+
 from __future__ import annotations
 
 from . import Option
@@ -33,19 +34,23 @@ def artificial_coefficient(scene) -> float:
 
 
 # the coefficients every viscosity formula receives (each option reads its own)
-COEFFICIENTS = dict(visc_c=lambda scene: viscosity_laplacian_coefficient(scene.h),
-                    mu=lambda scene: scene.mu, avc=artificial_coefficient)
+COEFFICIENTS = dict(
+    visc_c=lambda scene: viscosity_laplacian_coefficient(scene.h), mu=lambda scene: scene.mu, avc=artificial_coefficient
+)
 
 OPTIONS = {
-    "laplacian": Option("Müller's Laplacian of the viscosity kernel with the scene's mu "
-                        "(the thesis's)", bind=dict(viscosity_pair=laplacian,
-                                                    viscosity_laplacian=viscosity_laplacian),
-                        flags=dict(VISCOSITY_ALONG_R=0, ARTIFICIAL_VISCOSITY=0),
-                        coefficients=COEFFICIENTS,
-                        host=dict(physical_viscosity=lambda scene: scene.mu)),
-    "artificial": Option("Monaghan (1992) artificial viscosity, alpha = --alpha; mu unused",
-                         bind=dict(viscosity_pair=artificial),
-                         flags=dict(VISCOSITY_ALONG_R=1, ARTIFICIAL_VISCOSITY=1),
-                         coefficients=COEFFICIENTS,
-                         host=dict(physical_viscosity=lambda scene: 0.0)),
+    "laplacian": Option(
+        "Müller's Laplacian of the viscosity kernel with the scene's mu (the thesis's)",
+        bind=dict(viscosity_pair=laplacian, viscosity_laplacian=viscosity_laplacian),
+        flags=dict(VISCOSITY_ALONG_R=0, ARTIFICIAL_VISCOSITY=0),
+        coefficients=COEFFICIENTS,
+        host=dict(physical_viscosity=lambda scene: scene.mu),
+    ),
+    "artificial": Option(
+        "Monaghan (1992) artificial viscosity, alpha = --alpha; mu unused",
+        bind=dict(viscosity_pair=artificial),
+        flags=dict(VISCOSITY_ALONG_R=1, ARTIFICIAL_VISCOSITY=1),
+        coefficients=COEFFICIENTS,
+        host=dict(physical_viscosity=lambda scene: 0.0),
+    ),
 }

@@ -9,6 +9,7 @@ own per-step timers and exports particle states, which are read back into our
 Peers are optional (``pip install -e ".[peers]"``); without one, ``availability``
 says why and nothing crashes.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -28,10 +29,12 @@ class Peer:
 
 
 PEERS: dict[str, Peer] = {
-    "splishsplash-wcsph": Peer(splishsplash, "wcsph",
-                               "SPlisHSPlasH (C++/OpenMP): weakly compressible SPH, Becker & Teschner 2007"),
-    "splishsplash-dfsph": Peer(splishsplash, "dfsph",
-                               "SPlisHSPlasH (C++/OpenMP): divergence-free SPH, Bender & Koschier 2017"),
+    "splishsplash-wcsph": Peer(
+        splishsplash, "wcsph", "SPlisHSPlasH (C++/OpenMP): weakly compressible SPH, Becker & Teschner 2007"
+    ),
+    "splishsplash-dfsph": Peer(
+        splishsplash, "dfsph", "SPlisHSPlasH (C++/OpenMP): divergence-free SPH, Bender & Koschier 2017"
+    ),
 }
 
 

@@ -4,6 +4,7 @@ in its own process (with the GL dispatch library preloaded and OMP_NUM_THREADS s
 ``python -m sph_core.peers._splishsplash_worker SCENE_JSON OUTPUT_DIR STOP_AT``; the
 simulator prints its log and timers on stdout.
 """
+
 import sys
 
 
@@ -12,8 +13,10 @@ def main(argv: list[str]) -> int:
     import pysplishsplash
 
     base = pysplishsplash.Exec.SimulatorBase()
-    base.init(["splishsplash", "--no-gui", "--no-initial-pause", "--stopAt", stop_at,
-               "--output-dir", out_dir, scene], "sphbench peer")
+    base.init(
+        ["splishsplash", "--no-gui", "--no-initial-pause", "--stopAt", stop_at, "--output-dir", out_dir, scene],
+        "sphbench peer",
+    )
     base.run()
     return 0
 

@@ -24,6 +24,7 @@ reads the simulator's own timers from its log (``Average time: SimStep``) and it
 exports (legacy binary, big-endian float32) back into our state arrays, in our
 particle order (their ``id`` field).
 """
+
 from __future__ import annotations
 
 import functools
@@ -47,11 +48,11 @@ from ..scene import Scene
 
 PACKAGE = "pysplishsplash"
 PINNED = "2.19.0"
-METHODS = {"wcsph": 0, "dfsph": 4}        # Configuration.simulationMethod
-BOUNDARY_AKINCI2012 = 0                     # Configuration.boundaryHandlingMethod
-VISCOSITY_STANDARD = 1                      # Materials[].viscosityMethod
-CFL_NONE, CFL_STANDARD = 0, 1               # Configuration.cflMethod
-WALL_SHIFT = 0.6                            # faces moved out by this many spacings
+METHODS = {"wcsph": 0, "dfsph": 4}  # Configuration.simulationMethod
+BOUNDARY_AKINCI2012 = 0  # Configuration.boundaryHandlingMethod
+VISCOSITY_STANDARD = 1  # Materials[].viscosityMethod
+CFL_NONE, CFL_STANDARD = 0, 1  # Configuration.cflMethod
+WALL_SHIFT = 0.6  # faces moved out by this many spacings
 ATTRIBUTES = "id;velocity;density;pressure;p / rho^2"
 _GL_DISPATCH = "libGLdispatch.so.0"
 
@@ -102,11 +103,14 @@ def availability() -> tuple[bool, str]:
     if importlib.util.find_spec(PACKAGE) is None:
         return False, f'{PACKAGE} is not installed (pip install -e ".[peers]")'
     if sys.platform.startswith("linux") and gl_dispatch_library() is None:
-        return False, (f"no system {_GL_DISPATCH} to preload (the wheel's own copy crashes "
-                       "its import on Linux): install libglvnd (e.g. apt-get install libglvnd0)")
+        return False, (
+            f"no system {_GL_DISPATCH} to preload (the wheel's own copy crashes "
+            "its import on Linux): install libglvnd (e.g. apt-get install libglvnd0)"
+        )
     try:
-        probe = subprocess.run([sys.executable, "-c", f"import {PACKAGE}"], env=_env(1),
-                               capture_output=True, text=True, timeout=300)
+        probe = subprocess.run(
+            [sys.executable, "-c", f"import {PACKAGE}"], env=_env(1), capture_output=True, text=True, timeout=300
+        )
     except (OSError, subprocess.SubprocessError) as exc:
         return False, f"import {PACKAGE} could not be probed: {exc}"
     if probe.returncode != 0:
@@ -129,9 +133,11 @@ def write_geo(path: str, x: np.ndarray) -> None:
     """Particle positions as a Houdini ASCII geometry file (partio's ``.geo`` reader,
     which SPlisHSPlasH loads for a ``FluidModels`` entry): zero initial velocity."""
     with open(path, "w") as f:
-        f.write(f"PGEOMETRY V5\nNPoints {len(x)} NPrims 0\nNPointGroups 0 NPrimGroups 0\n"
-                "NPointAttrib 1 NVertexAttrib 0 NPrimAttrib 0 NAttrib 0\n"
-                "PointAttrib\nvelocity 3 vector 0 0 0\n")
+        f.write(
+            f"PGEOMETRY V5\nNPoints {len(x)} NPrims 0\nNPointGroups 0 NPrimGroups 0\n"
+            "NPointAttrib 1 NVertexAttrib 0 NPrimAttrib 0 NAttrib 0\n"
+            "PointAttrib\nvelocity 3 vector 0 0 0\n"
+        )
         np.savetxt(f, np.asarray(x, np.float64), fmt="%.9g %.9g %.9g 1 ( 0 0 0 )")
         f.write("beginExtra\nendExtra\n")
 
@@ -142,17 +148,28 @@ def read_geo(path: str) -> np.ndarray:
         lines = f.read().splitlines()
     n = int(lines[1].split()[1])
     start = lines.index("velocity 3 vector 0 0 0") + 1
-    rows = [line.split()[:3] for line in lines[start:start + n]]
+    rows = [line.split()[:3] for line in lines[start : start + n]]
     return np.array(rows, dtype=np.float64).reshape(n, 3)
 
 
 def write_box_obj(path: str, lo, hi) -> None:
     """The closed box [lo, hi] as a triangle mesh (outward counter-clockwise faces)."""
     (x0, y0, z0), (x1, y1, z1) = lo, hi
-    v = [(x0, y0, z0), (x1, y0, z0), (x1, y1, z0), (x0, y1, z0),
-         (x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1)]
-    faces = [(1, 4, 3), (1, 3, 2), (5, 6, 7), (5, 7, 8), (1, 2, 6), (1, 6, 5),
-             (4, 8, 7), (4, 7, 3), (1, 5, 8), (1, 8, 4), (2, 3, 7), (2, 7, 6)]
+    v = [(x0, y0, z0), (x1, y0, z0), (x1, y1, z0), (x0, y1, z0), (x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1)]
+    faces = [
+        (1, 4, 3),
+        (1, 3, 2),
+        (5, 6, 7),
+        (5, 7, 8),
+        (1, 2, 6),
+        (1, 6, 5),
+        (4, 8, 7),
+        (4, 7, 3),
+        (1, 5, 8),
+        (1, 8, 4),
+        (2, 3, 7),
+        (2, 7, 6),
+    ]
     with open(path, "w") as f:
         f.writelines(f"v {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in v)
         f.writelines(f"f {a} {b} {c}\n" for a, b, c in faces)
@@ -184,8 +201,9 @@ def fixed_dt(scene: Scene) -> float:
     return min(scene.dt, scene.cfl * min(predicted_bounds(scene).values()))
 
 
-def scene_config(scene: Scene, method: str, fluid_file: str, box_file: str,
-                 export_fps: float) -> tuple[dict, list[str]]:
+def scene_config(
+    scene: Scene, method: str, fluid_file: str, box_file: str, export_fps: float
+) -> tuple[dict, list[str]]:
     """The SPlisHSPlasH scene (a JSON-ready dict) for ``scene`` and ``method``, and the
     list of what could not be matched, each a sentence."""
     if method not in METHODS:
@@ -195,31 +213,44 @@ def scene_config(scene: Scene, method: str, fluid_file: str, box_file: str,
     r = 0.5 * scene.spacing
     unmatched = []
     if not np.isclose(scene.h, 4 * r, rtol=1e-9):
-        unmatched.append(f"support radius: theirs 4 r = 2 spacings = {4 * r:.6g} m, ours h = "
-                         f"{scene.h:.6g} m ({scene.h / scene.spacing:.3g} spacings)")
+        unmatched.append(
+            f"support radius: theirs 4 r = 2 spacings = {4 * r:.6g} m, ours h = "
+            f"{scene.h:.6g} m ({scene.h / scene.spacing:.3g} spacings)"
+        )
     unmatched.append(f"kernel: their cubic spline, ours {scene.kernel}")
-    unmatched.append(f"particle mass: theirs 0.8 rho0 (2 r)^3 = {0.8 * scene.rho0 * (2 * r) ** 3:.6g} kg, "
-                     f"ours {scene.mass:.6g} kg (lattice-calibrated)")
-    unmatched.append(f"walls: boundary particles (Akinci 2012) on the box faces, each moved out by "
-                     f"{WALL_SHIFT:g} spacing; ours: {scene.boundary}")
+    unmatched.append(
+        f"particle mass: theirs 0.8 rho0 (2 r)^3 = {0.8 * scene.rho0 * (2 * r) ** 3:.6g} kg, "
+        f"ours {scene.mass:.6g} kg (lattice-calibrated)"
+    )
+    unmatched.append(
+        f"walls: boundary particles (Akinci 2012) on the box faces, each moved out by "
+        f"{WALL_SHIFT:g} spacing; ours: {scene.boundary}"
+    )
     ours = _model.resolve(scene)
     if not ours.flag("MIRROR") and scene.damping != 1.0:
-        unmatched.append(f"wall restitution: none at their walls, ours keeps {scene.damping:g} of "
-                         "the normal speed")
+        unmatched.append(f"wall restitution: none at their walls, ours keeps {scene.damping:g} of the normal speed")
     if scene.gravity_ramp_s > 0:
         unmatched.append(f"gravity ramp: theirs none, ours {scene.gravity_ramp_s:g} s")
     if ours.flag("ARTIFICIAL_VISCOSITY"):
-        unmatched.append(f"viscosity: their standard (physical) viscosity nu = mu/rho0, ours "
-                         f"{scene.viscosity} (alpha {scene.alpha:g})")
+        unmatched.append(
+            f"viscosity: their standard (physical) viscosity nu = mu/rho0, ours "
+            f"{scene.viscosity} (alpha {scene.alpha:g})"
+        )
     if scene.wall_slip != _model.CONCEPTS["wall_slip"].default:
         unmatched.append("wall slip: theirs free (no boundary viscosity), ours no-slip")
     if ours.flag("CONTINUITY") or ours.flag("DIFFUSION"):
-        unmatched.append(f"density: their summation, ours {scene.density} with "
-                         f"{scene.diffusion} diffusion")
-    config = {"particleRadius": r, "simulationMethod": METHODS[method],
-              "gravitation": list(scene.gravity), "boundaryHandlingMethod": BOUNDARY_AKINCI2012,
-              "enableVTKExport": True, "enablePartioExport": False, "dataExportFPS": export_fps,
-              "particleAttributes": ATTRIBUTES, "numberOfStepsPerRenderUpdate": 1}
+        unmatched.append(f"density: their summation, ours {scene.density} with {scene.diffusion} diffusion")
+    config = {
+        "particleRadius": r,
+        "simulationMethod": METHODS[method],
+        "gravitation": list(scene.gravity),
+        "boundaryHandlingMethod": BOUNDARY_AKINCI2012,
+        "enableVTKExport": True,
+        "enablePartioExport": False,
+        "dataExportFPS": export_fps,
+        "particleAttributes": ATTRIBUTES,
+        "numberOfStepsPerRenderUpdate": 1,
+    }
     if method == "wcsph":
         gamma = ours.flags()["EOS_GAMMA"]  # p = B ((rho/rho0)^gamma - 1), B = rho0 k / gamma
         config["WCSPH"] = {"stiffness": scene.rho0 * scene.k / float(gamma), "exponent": gamma}
@@ -227,29 +258,45 @@ def scene_config(scene: Scene, method: str, fluid_file: str, box_file: str,
             unmatched.append("EOS: their WCSPH clamps rho >= rho0 (p >= 0); ours is linear")
         config.update(timeStepSize=fixed_dt(scene), cflMethod=CFL_NONE)
         if scene.dt_mode != "fixed":
-            unmatched.append(f"time step: theirs fixed at {fixed_dt(scene):.4g} s (our bounds at the "
-                             "scene's speed scale), ours adaptive")
+            unmatched.append(
+                f"time step: theirs fixed at {fixed_dt(scene):.4g} s (our bounds at the "
+                "scene's speed scale), ours adaptive"
+            )
     else:
         unmatched.append("pressure: their divergence-free solver (default tolerances), no EOS; k unused")
         if scene.dt_mode == "fixed":
             config.update(timeStepSize=scene.dt, cflMethod=CFL_NONE)
         else:
-            config.update(timeStepSize=scene.dt, cflMethod=CFL_STANDARD, cflFactor=1.0,
-                          cflMaxTimeStepSize=scene.dt)
-            unmatched.append(f"time step: their CFL (factor 1, at most {scene.dt:g} s), ours adaptive "
-                             "with the acoustic bound")
+            config.update(timeStepSize=scene.dt, cflMethod=CFL_STANDARD, cflFactor=1.0, cflMaxTimeStepSize=scene.dt)
+            unmatched.append(
+                f"time step: their CFL (factor 1, at most {scene.dt:g} s), ours adaptive with the acoustic bound"
+            )
     lo, hi = wall_box(scene)
     doc = {
         "Configuration": config,
-        "Materials": [{"id": "Fluid", "density0": scene.rho0, "viscosityMethod": VISCOSITY_STANDARD,
-                       "Standard viscosity": {"viscosity": scene.mu / scene.rho0,
-                                              "viscosityBoundary": 0.0}}],
-        "RigidBodies": [{"geometryFile": box_file, "translation": [0, 0, 0], "scale": [1, 1, 1],
-                         "rotationAxis": [1, 0, 0], "rotationAngle": 0, "isDynamic": False,
-                         "isWall": True, "mapInvert": True, "mapThickness": 0.0,
-                         "mapResolution": [20, 20, 20]}],
-        "FluidModels": [{"id": "Fluid", "particleFile": fluid_file, "translation": [0, 0, 0],
-                         "scale": [1, 1, 1]}],
+        "Materials": [
+            {
+                "id": "Fluid",
+                "density0": scene.rho0,
+                "viscosityMethod": VISCOSITY_STANDARD,
+                "Standard viscosity": {"viscosity": scene.mu / scene.rho0, "viscosityBoundary": 0.0},
+            }
+        ],
+        "RigidBodies": [
+            {
+                "geometryFile": box_file,
+                "translation": [0, 0, 0],
+                "scale": [1, 1, 1],
+                "rotationAxis": [1, 0, 0],
+                "rotationAngle": 0,
+                "isDynamic": False,
+                "isWall": True,
+                "mapInvert": True,
+                "mapThickness": 0.0,
+                "mapResolution": [20, 20, 20],
+            }
+        ],
+        "FluidModels": [{"id": "Fluid", "particleFile": fluid_file, "translation": [0, 0, 0], "scale": [1, 1, 1]}],
     }
     return doc, unmatched
 
@@ -302,13 +349,14 @@ def read_vtk(path: str) -> dict[str, np.ndarray]:
                 comps, count = int(comps), int(count)
                 a = take(">f4" if typ == "float" else ">f8", comps * count, (count, comps))
                 out[name] = a[:, 0] if comps == 1 else a
-                if b[pos:pos + 1] == b"\n":
+                if b[pos : pos + 1] == b"\n":
                     pos += 1
     return out
 
 
-def to_state(arrays: dict, method: str, n: int, dtype=np.float32, rho0: float | None = None,
-             dt: float | None = None) -> State:
+def to_state(
+    arrays: dict, method: str, n: int, dtype=np.float32, rho0: float | None = None, dt: float | None = None
+) -> State:
     """A peer frame as our :class:`State`, in our particle order (their ``id``).
 
     WCSPH exports its EOS pressure.  DFSPH has no EOS; its pressure acceleration is
@@ -343,8 +391,7 @@ _NUMBER = re.compile(r"^(Average|Total) number: Time step size: ([-+\d.eE]+)$")
 def parse_log(text: str) -> dict:
     """The simulator's counts and timers from its log: ``particles``, ``version``,
     ``timers_ms`` (averages per call), ``sums_ms``, ``dt_mean``, ``t_sim``."""
-    out = {"timers_ms": {}, "sums_ms": {}, "particles": None, "version": None,
-           "dt_mean": None, "t_sim": None}
+    out = {"timers_ms": {}, "sums_ms": {}, "particles": None, "version": None, "dt_mean": None, "t_sim": None}
     for raw in text.splitlines():
         line = raw.strip()
         if line.startswith("Number of fluid particles:"):
@@ -374,10 +421,10 @@ class PeerRun:
     steps: int
     t_sim: float
     dt_mean: float
-    ms_per_step: float            # their SimStep timer, mean over every step
-    step_total_ms: float          # their SimStep timer, sum over every step
+    ms_per_step: float  # their SimStep timer, mean over every step
+    step_total_ms: float  # their SimStep timer, sum over every step
     timers_ms: dict
-    wall_s: float                 # the whole child process, set-up included
+    wall_s: float  # the whole child process, set-up included
     unmatched: list
     config: dict = field(repr=False)
     frames: list = field(repr=False, default_factory=list)  # [(t, State)]
@@ -397,16 +444,36 @@ class PeerRun:
 
     def record(self) -> dict:
         """Everything but the frames, JSON-ready."""
-        return {"peer": self.peer, "method": self.method, "version": self.version,
-                "threads": self.threads, "n": self.n, "steps": self.steps, "t_sim": self.t_sim,
-                "dt_mean": self.dt_mean, "ms_per_step": self.ms_per_step,
-                "step_total_ms": self.step_total_ms, "timers_ms": self.timers_ms,
-                "wall_s": self.wall_s, "unmatched": self.unmatched, "config": self.config}
+        return {
+            "peer": self.peer,
+            "method": self.method,
+            "version": self.version,
+            "threads": self.threads,
+            "n": self.n,
+            "steps": self.steps,
+            "t_sim": self.t_sim,
+            "dt_mean": self.dt_mean,
+            "ms_per_step": self.ms_per_step,
+            "step_total_ms": self.step_total_ms,
+            "timers_ms": self.timers_ms,
+            "wall_s": self.wall_s,
+            "unmatched": self.unmatched,
+            "config": self.config,
+        }
 
 
-def run(scene: Scene, method: str, *, peer_name: str = "", t_end: float | None = None,
-        steps: int | None = None, threads: int | None = None, export_fps: float | None = None,
-        timeout_s: float = 3600.0, workdir: str | None = None) -> PeerRun:
+def run(
+    scene: Scene,
+    method: str,
+    *,
+    peer_name: str = "",
+    t_end: float | None = None,
+    steps: int | None = None,
+    threads: int | None = None,
+    export_fps: float | None = None,
+    timeout_s: float = 3600.0,
+    workdir: str | None = None,
+) -> PeerRun:
     """Simulate ``scene`` with SPlisHSPlasH's ``method`` for ``t_end`` simulated seconds
     or ``steps`` fixed steps (exactly one); export frames ``export_fps`` times per
     simulated second (default: the first and the last only).
@@ -450,17 +517,14 @@ def run(scene: Scene, method: str, *, peer_name: str = "", t_end: float | None =
                 stop_at -= 0.5 * probe["Configuration"]["timeStepSize"]
         fps = export_fps if export_fps is not None else 1.0 / stop_at
         doc, unmatched = scene_config(scene, method, fluid, box, fps)
-        fixed = (doc["Configuration"]["timeStepSize"]
-                 if doc["Configuration"]["cflMethod"] == CFL_NONE else None)
+        fixed = doc["Configuration"]["timeStepSize"] if doc["Configuration"]["cflMethod"] == CFL_NONE else None
         scene_path = os.path.join(work, "scene.json")
         with open(scene_path, "w") as f:
             json.dump(doc, f, indent=1)
         out_dir = os.path.join(work, "out")
-        cmd = [sys.executable, "-m", "sph_core.peers._splishsplash_worker", scene_path, out_dir,
-               repr(stop_at)]
+        cmd = [sys.executable, "-m", "sph_core.peers._splishsplash_worker", scene_path, out_dir, repr(stop_at)]
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, env=_env(threads), cwd=work, capture_output=True, text=True,
-                              timeout=timeout_s)
+        proc = subprocess.run(cmd, env=_env(threads), cwd=work, capture_output=True, text=True, timeout=timeout_s)
         wall = time.perf_counter() - t0
         log = parse_log(proc.stdout)
         if proc.returncode != 0:
@@ -469,24 +533,37 @@ def run(scene: Scene, method: str, *, peer_name: str = "", t_end: float | None =
         if log["particles"] != scene.n:
             raise RuntimeError(f"SPlisHSPlasH loaded {log['particles']} particles, the scene has {scene.n}")
         vtk = os.path.join(out_dir, "vtk")
-        names = sorted((f for f in os.listdir(vtk) if f.startswith("ParticleData_Fluid_")),
-                       key=lambda f: int(f.rsplit("_", 1)[1].split(".")[0]))
+        names = sorted(
+            (f for f in os.listdir(vtk) if f.startswith("ParticleData_Fluid_")),
+            key=lambda f: int(f.rsplit("_", 1)[1].split(".")[0]),
+        )
         if not names:
             raise RuntimeError("SPlisHSPlasH exported no particle data")
         frames = []
         t_sim = log["t_sim"]
         for k, name in enumerate(names):
             t = min(max(k / fps, log["dt_mean"]), t_sim)
-            state = to_state(read_vtk(os.path.join(vtk, name)), method, scene.n, scene.dtype,
-                             rho0=scene.rho0, dt=fixed)
+            state = to_state(read_vtk(os.path.join(vtk, name)), method, scene.n, scene.dtype, rho0=scene.rho0, dt=fixed)
             frames.append((t, state))
         frames[-1] = (t_sim, frames[-1][1])
         n_steps = int(round(t_sim / log["dt_mean"]))
-        return PeerRun(peer=peer_name, method=method, version=version() or "unknown",
-                       threads=threads, n=scene.n, steps=n_steps, t_sim=t_sim,
-                       dt_mean=log["dt_mean"], ms_per_step=log["timers_ms"]["SimStep"],
-                       step_total_ms=log["sums_ms"]["SimStep"], timers_ms=log["timers_ms"],
-                       wall_s=wall, unmatched=unmatched, config=doc, frames=frames)
+        return PeerRun(
+            peer=peer_name,
+            method=method,
+            version=version() or "unknown",
+            threads=threads,
+            n=scene.n,
+            steps=n_steps,
+            t_sim=t_sim,
+            dt_mean=log["dt_mean"],
+            ms_per_step=log["timers_ms"]["SimStep"],
+            step_total_ms=log["sums_ms"]["SimStep"],
+            timers_ms=log["timers_ms"],
+            wall_s=wall,
+            unmatched=unmatched,
+            config=doc,
+            frames=frames,
+        )
     finally:
         if owned:
             shutil.rmtree(work, ignore_errors=True)

@@ -7,6 +7,7 @@ sweep record (``sph_core.sweep``), with ``case.sweep = "peers"`` and the peer's 
 ``case.driver``: the report puts them on the same speed-vs-accuracy charts.  A rerun
 skips finished cases.  Without the peer installed it says why and writes nothing.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,10 +26,8 @@ from . import PEERS, PeerUnavailable, availability, run_peer
 from .splishsplash import judged
 
 # scene -> (size parameter, sizes, simulated seconds, frames per simulated second)
-SIZES = {"hydrostatic": ("n", (1000, 8000), 3.0, 10.0),
-         "dam-break": ("resolution", (8, 16, 24), 0.17, 400.0)}
-SIZES_QUICK = {"hydrostatic": ("n", (1000,), 0.5, 10.0),
-               "dam-break": ("resolution", (8,), 0.05, 400.0)}
+SIZES = {"hydrostatic": ("n", (1000, 8000), 3.0, 10.0), "dam-break": ("resolution", (8, 16, 24), 0.17, 400.0)}
+SIZES_QUICK = {"hydrostatic": ("n", (1000,), 0.5, 10.0), "dam-break": ("resolution", (8,), 0.05, 400.0)}
 
 
 def cases(quick: bool = False) -> list[dict]:
@@ -36,28 +35,49 @@ def cases(quick: bool = False) -> list[dict]:
     out = []
     for peer in PEERS:
         for scene, (param, values, t_end, fps) in (SIZES_QUICK if quick else SIZES).items():
-            out += [{"sweep": "peers", "scene": scene, "driver": peer, "t_end": t_end,
-                     "export_fps": fps, "params": {param: v}} for v in values]
+            out += [
+                {
+                    "sweep": "peers",
+                    "scene": scene,
+                    "driver": peer,
+                    "t_end": t_end,
+                    "export_fps": fps,
+                    "params": {param: v},
+                }
+                for v in values
+            ]
     return out
 
 
 def compute_case(case: dict, threads: int | None = None) -> dict:
     """Run one peer case; the record of ``sweep.compute_case``'s layout plus ``peer``."""
-    rec = {"case": case, "id": sweep.case_id(case), "code_version": sweep.code_version(),
-           "status": "crashed", "worker": sweep.worker_info()}
+    rec = {
+        "case": case,
+        "id": sweep.case_id(case),
+        "code_version": sweep.code_version(),
+        "status": "crashed",
+        "worker": sweep.worker_info(),
+    }
     try:
         params = dict(case["params"])
         scene = make_scene(case["scene"], params.pop("n", None), **params)
         rec["scene"] = scene.to_dict()
-        run = run_peer(case["driver"], scene, t_end=case["t_end"], export_fps=case["export_fps"],
-                       threads=threads)
+        run = run_peer(case["driver"], scene, t_end=case["t_end"], export_fps=case["export_fps"], threads=threads)
         rec["peer"] = run.record()
-        rec["driver_info"] = {"driver": case["driver"], "backend": f"SPlisHSPlasH {run.version}",
-                              "arch": "cpu (OpenMP)", "threads": run.threads,
-                              "precision": "their build's"}
+        rec["driver_info"] = {
+            "driver": case["driver"],
+            "backend": f"SPlisHSPlasH {run.version}",
+            "arch": "cpu (OpenMP)",
+            "threads": run.threads,
+            "precision": "their build's",
+        }
         x0, v0 = scene.initial_state()
-        monitor = Monitor(judged(scene, run.final)[0], still=scene.name == "hydrostatic", settle_s=1.0,
-                          initial=State(x0, v0, None, None))
+        monitor = Monitor(
+            judged(scene, run.final)[0],
+            still=scene.name == "hydrostatic",
+            settle_s=1.0,
+            initial=State(x0, v0, None, None),
+        )
         series, frames, reason = [], [], None
         if scene.extra.get("a"):
             series.append(_front(x0, 0.0, scene))
@@ -71,30 +91,43 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
                 series.append(_front(state.x, t, scene))
             if scene.name == "hydrostatic" and t >= 2.0 * case["t_end"] / 3.0:
                 frames.append(state)
-        rec.update(steps=run.steps, t_sim=run.t_sim, wall_s=run.step_total_ms / 1e3,
-                   cost_ms_per_sim_s=run.step_total_ms / max(run.t_sim, 1e-300),
-                   dt_mean=run.dt_mean, neighbours_mean=run.neighbours_mean())
+        rec.update(
+            steps=run.steps,
+            t_sim=run.t_sim,
+            wall_s=run.step_total_ms / 1e3,
+            cost_ms_per_sim_s=run.step_total_ms / max(run.t_sim, 1e-300),
+            dt_mean=run.dt_mean,
+            neighbours_mean=run.neighbours_mean(),
+        )
         if reason:
             pass
         elif no_pressure and scene.name == "hydrostatic":
-            rec.update(status="ok", error=None, metrics={
-                "note": "no pressure to judge: DFSPH's pressure needs a fixed step (splishsplash.to_state)"})
+            rec.update(
+                status="ok",
+                error=None,
+                metrics={"note": "no pressure to judge: DFSPH's pressure needs a fixed step (splishsplash.to_state)"},
+            )
         else:
             err, extra = sweep._metric(scene, run.final, series, frames, monitor.potential_energy)
             rec.update(status="ok", error=err, metrics=extra)
     except PeerUnavailable as exc:
         rec.update(status="crashed", error_message=f"unavailable: {exc}")
     except Exception as exc:  # a crashed case is recorded and the study goes on
-        rec.update(status="crashed", error_message=f"{type(exc).__name__}: {exc}",
-                   traceback=traceback.format_exc(limit=5))
+        rec.update(
+            status="crashed", error_message=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=5)
+        )
     rec["hardware"] = hardware.record()
     rec["finished_utc"] = sweep._now()
     return rec
 
 
 def _front(x, t, scene):
-    return (float(validation.dimensionless_time(t, scene)), validation.surge_front(x, scene),
-            validation.body_front(x, scene), validation.column_height(x, scene))
+    return (
+        float(validation.dimensionless_time(t, scene)),
+        validation.surge_front(x, scene),
+        validation.body_front(x, scene),
+        validation.column_height(x, scene),
+    )
 
 
 def main(argv=None) -> int:
@@ -120,11 +153,13 @@ def main(argv=None) -> int:
         with safeio.atomic_file(path, "w") as f:
             json.dump(rec, f, indent=1, default=_plain)
         err = rec.get("error")
-        print(f"[{i}/{len(todo)}] {what}: {rec['status']}"
-              + (f", error {err:.4g}" if isinstance(err, float) else "")
-              + (f", {rec['cost_ms_per_sim_s']:.4g} ms per simulated s" if "cost_ms_per_sim_s" in rec else "")
-              + (f" ({rec.get('reason') or rec.get('error_message')})" if rec["status"] != "ok" else ""),
-              flush=True)
+        print(
+            f"[{i}/{len(todo)}] {what}: {rec['status']}"
+            + (f", error {err:.4g}" if isinstance(err, float) else "")
+            + (f", {rec['cost_ms_per_sim_s']:.4g} ms per simulated s" if "cost_ms_per_sim_s" in rec else "")
+            + (f" ({rec.get('reason') or rec.get('error_message')})" if rec["status"] != "ok" else ""),
+            flush=True,
+        )
     return 0
 
 
