@@ -29,6 +29,10 @@ PREFIX = "bench_protocol.Protocol."
 # the same protocol in each driver's best configuration (sph_core.asvsupport.BEST_CONFIG):
 # its rows are labelled "<driver> (<hash> hash)"
 BEST_PREFIX = "bench_protocol.BestConfig."
+# numba-parallel in its best configuration on 1, 2, ... threads (params: threads, n): its
+# rows go into Loaded.threads, never into the frame the protocol tables read
+THREADS_PREFIX = "bench_protocol.Threads."
+PROTOCOL_CLASSES = ((PREFIX, "thesis"), (BEST_PREFIX, "best"))  # (prefix, config): the frame's rows
 PEERS_PREFIX = "bench_peers.Peers."
 RECORD_DIR = "sphbench-records"
 
@@ -38,6 +42,7 @@ class Loaded:
     frame: pd.DataFrame
     machines: dict = field(default_factory=dict)  # machine name -> machine.json (+ record hardware)
     problems: list = field(default_factory=list)  # "path: what is wrong"
+    threads: pd.DataFrame = field(default_factory=pd.DataFrame)  # the Threads benchmark's rows
 
 
 def _combos(params):
@@ -50,7 +55,7 @@ def _combos(params):
 
 def _records(machine_dir: Path, problems: list) -> dict:
     """Protocol records by (commit[:8], driver or peer code, n, config) -> {env_name: record};
-    config: "thesis", "best" or "peers"."""
+    config: "thesis", "best", "peers" or "threads-<k>" (the Threads benchmark at k threads)."""
     out: dict = {}
     for path in sorted((machine_dir / RECORD_DIR).glob("*.record")):
         try:
@@ -58,6 +63,8 @@ def _records(machine_dir: Path, problems: list) -> dict:
             if not isinstance(rec, dict):
                 raise TypeError(f"a JSON {type(rec).__name__}, not an object")
             config = "peers" if "code" in rec else str(rec.get("config", "thesis"))
+            if config == "threads":
+                config = f"threads-{int(rec['threads_requested'])}"
             name = str(rec["code"] if "code" in rec else rec["driver"])
             key = str(rec.get("commit") or "")[:8], name, int(rec["n"]), config
             for name in ("driver_info", "hardware"):
@@ -218,7 +225,7 @@ def _runs_hardware(mdir: Path, machine: dict, rows: list, records: dict, problem
 
 def load_results(results_dir) -> Loaded:
     results_dir = Path(results_dir)
-    rows, machines, problems = [], {}, []
+    rows, threads, machines, problems = [], [], {}, []
     if not results_dir.is_dir():
         return Loaded(pd.DataFrame(), machines, [f"{results_dir}: no results folder"])
     for mdir in sorted(p for p in results_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
@@ -244,10 +251,13 @@ def load_results(results_dir) -> Loaded:
                 continue
             try:
                 found = _rows(name, data, records, path, problems)
+                threaded = _rows(name, data, records, path, problems, classes=((THREADS_PREFIX, "threads"),))
             except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
                 problems.append(f"{path}: unexpected layout ({_why(exc)}); skipped")
                 continue
-            if found is None and not any(k.startswith(PEERS_PREFIX) for k in data.get("results", {})):
+            threads.extend(threaded or [])
+            peers = any(k.startswith(PEERS_PREFIX) for k in data.get("results", {}))
+            if found is None and threaded is None and not peers:
                 problems.append(
                     f"{path}: no {PREFIX}track_step_time in it (results of another benchmark suite?); skipped"
                 )
@@ -275,7 +285,29 @@ def load_results(results_dir) -> Loaded:
         for (m, c), g in loaded.groupby(["machine", "commit"]):
             runs = "; ".join(f"{d} N={n} ({w})" for d, n, w in sorted(zip(g["driver"], g["n"], g["load_why"])))
             problems.append(f"{m}/{c[:8]}: taken under load, so kept out of the tables and the summary: {runs}")
-    return Loaded(frame, machines, problems)
+    threads = pd.DataFrame(threads)
+    _threads_problems(threads, problems)
+    return Loaded(frame, machines, problems, threads)
+
+
+def _threads_problems(threads: pd.DataFrame, problems: list) -> None:
+    """The Threads benchmark's runs the thread-scaling table leaves out, and why: no
+    timing, taken under load, or run on another thread count than asked for."""
+    if threads.empty:
+        return
+    for (m, c), g in threads.groupby(["machine", "commit"]):
+        lost = g[g["status"].isin(["failed", "diverged", "bad samples"]) | g["status"].str.startswith("no samples")]
+        loaded = g[g["status"].eq("ok") & g["load_status"].eq("loaded")]
+        ran = pd.to_numeric(g["threads"], errors="coerce")
+        other = g[g["status"].eq("ok") & ran.notna() & (ran != g["threads_requested"])]
+        for what, sel, why in (
+            ("no timing", lost, lambda r: r["status"]),
+            ("taken under load", loaded, lambda r: r["load_why"]),
+            ("ran on another thread count than asked for", other, lambda r: f"recorded {int(r['threads'])}"),
+        ):
+            if len(sel):
+                runs = "; ".join(f"{int(r['threads_requested'])} threads ({why(r)})" for _, r in sel.iterrows())
+                problems.append(f"{m}/{c[:8]}: Threads benchmark, {what}, left out of the thread-scaling table: {runs}")
 
 
 def benchmark_results(data: dict, prefix: str) -> dict:
@@ -285,12 +317,15 @@ def benchmark_results(data: dict, prefix: str) -> dict:
     return {k[len(prefix) :]: dict(zip(cols, v)) for k, v in data["results"].items() if k.startswith(prefix)}
 
 
-def _rows(machine: str, data: dict, records: dict, path=None, problems=None) -> list[dict] | None:
-    """The runs of one results file (None: not a sphbench results file); runs whose
-    samples cannot be used are kept with status "bad samples" and named in ``problems``."""
+def _rows(
+    machine: str, data: dict, records: dict, path=None, problems=None, classes=PROTOCOL_CLASSES
+) -> list[dict] | None:
+    """The runs of one results file (None: not a sphbench results file, or none of
+    ``classes``, (benchmark prefix, config) pairs, in it); runs whose samples cannot be
+    used are kept with status "bad samples" and named in ``problems``."""
     problems = [] if problems is None else problems
     out, found = [], False
-    for prefix, config in ((PREFIX, "thesis"), (BEST_PREFIX, "best")):
+    for prefix, config in classes:
         results = benchmark_results(data, prefix)
         if "track_step_time" in results:
             found = True
@@ -299,7 +334,9 @@ def _rows(machine: str, data: dict, records: dict, path=None, problems=None) -> 
 
 
 def _class_rows(machine, data, results, records, config, path, problems) -> list[dict]:
-    from sph_core.asvsupport import BEST_CONFIG
+    """One row per parameter combination of a benchmark class: (driver, n), or for the
+    Threads benchmark (config "threads") (threads, n) of ``THREADS_DRIVER``."""
+    from sph_core.asvsupport import BEST_CONFIG, THREADS_DRIVER
 
     commit = data["commit_hash"]
     if not isinstance(commit, str):
@@ -316,8 +353,9 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
         return v if _is_number(v) else None
 
     out = []
-    for i, (driver, n) in enumerate(combos):
-        rec = _record_for(records, commit, env, driver, n, config)
+    for i, combo in enumerate(combos):
+        driver, n = (THREADS_DRIVER, combo[1]) if config == "threads" else combo
+        rec = _record_for(records, commit, env, driver, n, f"threads-{combo[0]}" if config == "threads" else config)
         info = rec.get("driver_info") or {}
         samples, bad = None, None
         if base.get("samples") and i < len(base["samples"]) and base["samples"][i]:
@@ -349,7 +387,7 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
             kind=DRIVERS[driver].kind if driver in DRIVERS else "?",
             driver=(
                 f"{driver} ({BEST_CONFIG[driver]['hash']} hash)"
-                if config == "best" and driver in BEST_CONFIG
+                if config in ("best", "threads") and driver in BEST_CONFIG
                 else driver
             ),
             config=config,
@@ -359,7 +397,7 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
             device_type=info.get("device_type"),
             precision=info.get("precision"),
             hash=info.get("hash"),
-            threads=info.get("threads"),
+            threads=info.get("threads", value("track_threads", i)),
             steps=int(steps) if steps is not None else None,
             warmup=int(warmup) if warmup is not None else None,
             status=status,
@@ -381,6 +419,8 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
                 std_ms=samples.std(),
                 n_samples=samples.size,
             )
+        if config == "threads":
+            row["threads_requested"] = int(combo[0])
         row["full_protocol"] = row["steps"] == DEFAULT_STEPS and row["warmup"] == DEFAULT_WARMUP
         row["hardware"] = rec.get("hardware")
         # the machine's load around the run (sph_core.loadcheck's rule): "loaded", "quiet",

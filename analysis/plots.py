@@ -145,3 +145,29 @@ def commits(table: pd.DataFrame, title: str, path):
         ax.set_title(title)
         ax.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(1.01, 0.5))
         return _save(fig, path)
+
+
+def thread_scaling(table: pd.DataFrame, title: str, path):
+    """Thread scaling (:func:`analysis.tables.thread_scaling`): median ms per step (left)
+    and the speedup over 1 thread beside the ideal one (right, log-log), against the threads."""
+    with plt.rc_context(STYLE):
+        fig, (left, right) = plt.subplots(1, 2, figsize=(9.0, 4.2))
+        k = table.index.to_numpy()
+        left.plot(k, table["median ms per step"], marker="o", label="measured (median)")
+        left.set_ylabel("time per step [ms] (median)")
+        left.set_ylim(bottom=0)
+        speedup = table["speedup over 1 thread"]
+        if speedup.notna().any():
+            right.plot(k, speedup, marker="o", label="measured")
+        right.plot(k, k, color="0.4", ls="--", lw=1, label="ideal (speedup = threads)")
+        right.set_ylabel("speedup over 1 thread")
+        right.set_yscale("log", base=2)  # log-log: the ideal speedup is a straight line
+        right.set_yticks(k, [str(t) for t in k])
+        for ax in (left, right):
+            ax.set_xscale("log", base=2)
+            ax.set_xticks(k, [str(t) for t in k])
+            ax.minorticks_off()
+            ax.set_xlabel("threads")
+            ax.legend(loc="best")
+        fig.suptitle(textwrap.fill(title, 90), fontsize=11)  # a long machine name: two lines
+        return _save(fig, path)

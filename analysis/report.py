@@ -619,7 +619,40 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
         _md(sc, ".3f"),
         "",
     ]
-    return lines + [f"![{f.stem}]({f.name})" for f in figs if f is not None] + [""]
+    lines += [f"![{f.stem}]({f.name})" for f in figs if f is not None] + [""]
+    return lines + _guard(
+        problems, f"the thread scaling for {tag}", _thread_scaling, loaded, machine, commit, tag, out, default=[]
+    )
+
+
+def _thread_scaling(loaded, machine, commit, tag, out) -> list[str]:
+    """A machine's thread-scaling table and figure (the Threads benchmark's runs,
+    :func:`tables.thread_runs`), or a line saying there are none yet."""
+    lines = ["### Thread scaling: numba-parallel in its best configuration (linear hash)", ""]
+    runs = tables.thread_runs(loaded.threads, machine)
+    table = tables.thread_scaling(runs)
+    if table.empty:
+        return lines + ["No thread-scaling results yet: `make bench` runs them (the `Threads` benchmark).", ""]
+    n, at = int(runs["n"].iloc[0]), runs["commit"].iloc[0][:8]
+    where = f"N = {n:,}, commit `{at}`" + (f" (not `{commit}`, the commit of the tables above)" if at != commit else "")
+    if not runs["full_protocol"].all():
+        where += f", SHORTENED protocol (steps {sorted(set(runs['steps']))}, warmup {sorted(set(runs['warmup']))})"
+    table.to_csv(out / f"thread_scaling-{tag}.csv")
+    title = f"numba-parallel (linear hash), N = {n:,}: thread scaling - {machine} @ {at}"
+    fig = plots.thread_scaling(table, title, out / f"fig_threads-{tag}.png")
+    return lines + [
+        f"The `Threads` benchmark ({where}): the median ms per step over the kept steps at each thread "
+        "count (`numba.set_num_threads`; the count each run recorded), the speedup over 1 thread (median "
+        "at 1 / median at k) and the parallel efficiency (speedup / k). Counts above this machine's "
+        "logical cores are not run.",
+        "",
+        _md(table, note="no 1-thread run to divide by"),
+        "",
+        _csv(out, f"thread_scaling-{tag}.csv"),
+        "",
+        f"![{fig.stem}]({fig.name})",
+        "",
+    ]
 
 
 # the statistics table's columns in the report (every column: its CSV)

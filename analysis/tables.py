@@ -328,3 +328,34 @@ def across_machines(sel: pd.DataFrame, n: int = 75000) -> pd.DataFrame:
     return g.assign(driver_arch=[label(d, a) for d, a in zip(g["driver"], g["arch"])]).pivot_table(
         index="driver_arch", columns="machine", values="mean_ms"
     )
+
+
+def thread_runs(threads: pd.DataFrame, machine: str) -> pd.DataFrame:
+    """The Threads benchmark's runs a machine's thread-scaling table shows: its newest
+    commit's timed runs not taken under load that ran on the thread count asked for;
+    full-protocol runs where it has any, else its shortened ones (``full_protocol``
+    False says so)."""
+    if threads.empty:
+        return threads
+    sel = quiet(threads[(threads["machine"] == machine) & threads["status"].eq("ok")])
+    ran = pd.to_numeric(sel["threads"], errors="coerce")
+    sel = sel[ran.isna() | (ran == sel["threads_requested"])]
+    full = sel[sel["full_protocol"].astype(bool)]
+    return latest(full if len(full) else sel)
+
+
+def thread_scaling(runs: pd.DataFrame) -> pd.DataFrame:
+    """Thread scaling (runs: :func:`thread_runs`): per thread count k, the median ms per
+    step, the speedup over 1 thread (median at 1 / median at k) and the parallel
+    efficiency (speedup / k), indexed by the threads; the last two are empty without a
+    1-thread run."""
+    if runs.empty:
+        return pd.DataFrame()
+    g = runs.sort_values(["threads_requested", "date"]).drop_duplicates("threads_requested", keep="last")
+    k = g["threads_requested"].astype(int).to_numpy()
+    ms = g["median_ms"].astype(float).to_numpy()
+    one = ms[k == 1][0] if (k == 1).any() else np.nan
+    return pd.DataFrame(
+        {"median ms per step": ms, "speedup over 1 thread": one / ms, "parallel efficiency": one / ms / k},
+        index=pd.Index(k, name="threads"),
+    )

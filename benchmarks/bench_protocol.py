@@ -23,9 +23,15 @@ its reason; a Taichi driver on Taichi's CPU backend runs and its record says
 ``BestConfig``: the same benchmarks for the drivers whose best configuration differs
 from the thesis's (``sph_core.asvsupport.BEST_CONFIG``: the linear cell key), labelled
 as such in the report.
+
+``Threads``: the same benchmarks for numba-parallel in its best configuration at the
+protocol's largest N (75,000; ``SPHBENCH_THREADS_N``) on 1, 2, 4, ... threads and the
+machine's logical core count (``SPHBENCH_THREADS``; ``sph_core.asvsupport.threads_run``);
+a count above the machine's cores (or Numba's ``NUMBA_NUM_THREADS``) is skipped with the
+reason.  ``track_threads``: the thread count the driver recorded it ran on.
 """
 
-from sph_core.asvsupport import BEST_CONFIG, Settings, protocol_run
+from sph_core.asvsupport import BEST_CONFIG, Settings, protocol_run, thread_counts, threads_n, threads_run
 
 SETTINGS = Settings.from_env()
 
@@ -125,3 +131,18 @@ class Protocol:
 class BestConfig(Protocol):
     params = ([d for d in SETTINGS.drivers if d in BEST_CONFIG], list(SETTINGS.n))
     best = True
+
+
+class Threads(Protocol):
+    params = (thread_counts(), [threads_n(SETTINGS)])
+    param_names = ["threads", "n"]
+
+    def setup(self, threads, n):
+        self.run = threads_run(threads, n, SETTINGS)
+        if "unavailable" in self.run:
+            raise NotImplementedError(self.run["unavailable"])
+
+    def track_threads(self, threads, n):
+        return self.run["driver_info"].get("threads")
+
+    track_threads.unit = "threads"

@@ -18,6 +18,8 @@ variable                    meaning                                default
 ``SPHBENCH_HASH``           cell key (prime or linear)             prime
 ``SPHBENCH_PEERS_N``        particle counts of the peers benchmark ``SPHBENCH_N``
 ``SPHBENCH_PEERS_THREADS``  a peer's OpenMP threads                every core
+``SPHBENCH_THREADS``        thread counts of the Threads benchmark 1,2,4,...,128 + cores
+``SPHBENCH_THREADS_N``      its particle count                     largest ``SPHBENCH_N``
 ``SPHBENCH_TAICHI_ARCH``    Taichi arch                            auto
 ``SPHBENCH_MACHINE``        asv machine name (for the record path) hostname
 ``SPHBENCH_COMMIT``         commit, for asv ``existing`` envs      (ASV_COMMIT)
@@ -27,6 +29,7 @@ variable                    meaning                                default
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -193,7 +196,9 @@ def best_label(driver: str) -> str:
     return f"{driver}-{BEST_CONFIG[driver]['hash']}"
 
 
-def protocol_run(driver: str, n: int, settings: Settings | None = None, best: bool = False) -> dict:
+def protocol_run(
+    driver: str, n: int, settings: Settings | None = None, best: bool = False, threads: int | None = None
+) -> dict:
     """One protocol run per (driver, N) per asv run, as a plain dict.
 
     The first benchmark of an (asv run, driver, N) runs the protocol and stores
@@ -202,12 +207,15 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None, best: bo
     folder (:func:`record_path`); the other benchmarks of the same run read that
     record instead of simulating again.  ``{"unavailable": reason}`` where the
     driver cannot run here.  ``best``: the driver's :data:`BEST_CONFIG` instead of
-    the settings' hash.
+    the settings' hash.  ``threads``: a Numba driver's thread count for this run
+    (``numba.set_num_threads``; the record's ``config`` is then ``"threads"``, its
+    ``threads_requested`` the count, and ``driver_info.threads`` what the driver ran on).
     """
     settings = settings or Settings.from_env()
     if best:
         settings = replace(settings, **BEST_CONFIG[driver])
-    path = record_path(best_label(driver) if best else driver, n)
+    label = best_label(driver) if best else driver
+    path = record_path(label if threads is None else f"{label}-threads-{threads}", n)
     rid = run_id()
     cached = _cached(path, rid, settings)
     if cached is not None:
@@ -217,14 +225,117 @@ def protocol_run(driver: str, n: int, settings: Settings | None = None, best: bo
         return {"unavailable": why}
     scene = thesis_cube(n, hash=settings.hash)
     try:
-        result = run_protocol(
-            driver, scene, steps=settings.steps, warmup=settings.warmup, options=driver_options(driver, settings)
-        )
+        with _numba_threads(threads):
+            result = run_protocol(
+                driver, scene, steps=settings.steps, warmup=settings.warmup, options=driver_options(driver, settings)
+            )
     except DriverUnavailable as exc:
         return {"unavailable": str(exc)}
     out = result.to_dict()
     out["config"] = "best" if best else "thesis"
+    if threads is not None:
+        out.update(config="threads", threads_requested=threads)
     return _store(out, path, rid, settings)
+
+
+@contextlib.contextmanager
+def _numba_threads(threads: int | None):
+    """``with _numba_threads(k):`` the Numba parallel regions started from this thread
+    run on ``k`` threads, the previous count restored after; ``None``: left as it is."""
+    if threads is None:
+        yield
+        return
+    import numba
+
+    previous = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
+
+
+# The Threads benchmark: numba-parallel in its best configuration at the protocol's
+# largest N, on 1, 2, 4, ... threads and the machine's logical core count
+THREADS_DRIVER = "numba-parallel"
+THREAD_COUNTS = (1, 2, 4, 8, 16, 32, 64, 128)
+
+
+def logical_cores() -> int:
+    import psutil
+
+    return psutil.cpu_count(logical=True) or os.cpu_count() or 1
+
+
+def thread_counts(env=None, cores: int | None = None) -> list:
+    """The Threads benchmark's thread counts: ``SPHBENCH_THREADS`` (comma-separated),
+    else :data:`THREAD_COUNTS` and this machine's logical core count; those above the
+    cores are skipped by :func:`threads_unavailable`, so one list serves every machine."""
+    env = os.environ if env is None else env
+    raw = env.get("SPHBENCH_THREADS")
+    if raw:
+        try:
+            counts = {int(v) for v in raw.split(",") if v.strip()}
+        except ValueError:
+            raise ValueError(f"SPHBENCH_THREADS must be comma-separated integers, got {raw!r}") from None
+        if not counts or min(counts) < 1:
+            raise ValueError(f"SPHBENCH_THREADS: thread counts must be >= 1, got {raw!r}")
+        return sorted(counts)
+    return sorted({*THREAD_COUNTS, cores or logical_cores()})
+
+
+def threads_n(settings: Settings, env=None) -> int:
+    """The Threads benchmark's particle count: ``SPHBENCH_THREADS_N``, else the largest
+    of the settings' (75,000 in the full protocol)."""
+    env = os.environ if env is None else env
+    raw = env.get("SPHBENCH_THREADS_N")
+    if not raw:
+        return max(settings.n)
+    try:
+        return int(raw)
+    except ValueError:
+        raise ValueError(f"SPHBENCH_THREADS_N must be an integer, got {raw!r}") from None
+
+
+def check_threads(settings: Settings, env=None) -> None:
+    """``ValueError`` (one line, naming the variable) unless the Threads benchmark's
+    settings can work here: its thread counts, and its N as :meth:`Settings.check` checks one."""
+    thread_counts(env)
+    n = threads_n(settings, env)
+    if n != max(settings.n):
+        try:
+            replace(settings, n=(n,), drivers=(THREADS_DRIVER,)).check()
+        except ValueError as exc:
+            raise ValueError(str(exc).replace("SPHBENCH_N", "SPHBENCH_THREADS_N")) from None
+
+
+def threads_unavailable(threads: int, settings: Settings, cores: int | None = None, numba_max: int | None = None):
+    """Why the Threads benchmark cannot run ``threads`` threads here (None: it can):
+    more than the machine's logical cores, more than Numba's ``NUMBA_NUM_THREADS``
+    (``numba.set_num_threads`` cannot go above it), or its driver not in the settings."""
+    if THREADS_DRIVER not in settings.drivers:
+        return f"{THREADS_DRIVER} is not in SPHBENCH_DRIVERS ({', '.join(settings.drivers)})"
+    cores = cores or logical_cores()
+    if threads > cores:
+        return f"{threads} threads: this machine has {cores} logical core{'s' * (cores > 1)}"
+    if numba_max is None:
+        import numba
+
+        numba_max = numba.config.NUMBA_NUM_THREADS
+    if threads > numba_max:
+        return f"{threads} threads: NUMBA_NUM_THREADS is {numba_max} here (numba.set_num_threads cannot go above it)"
+    return None
+
+
+def threads_run(threads: int, n: int, settings: Settings | None = None) -> dict:
+    """One protocol run of the Threads benchmark (:func:`protocol_run` of
+    :data:`THREADS_DRIVER` in its best configuration on ``threads`` threads, cached and
+    recorded the same way), or ``{"unavailable": reason}`` (:func:`threads_unavailable`)."""
+    settings = settings or Settings.from_env()
+    why = threads_unavailable(threads, settings)
+    if why is not None:
+        return {"unavailable": why}
+    return protocol_run(THREADS_DRIVER, n, settings, best=True, threads=threads)
 
 
 # The peers benchmark: each peer and our best CPU driver on the same scene, the thesis
@@ -508,7 +619,7 @@ def main(argv=None) -> int:
 
     argv = sys.argv[1:] if argv is None else argv
     try:
-        Settings.from_env().check()
+        check_threads(Settings.from_env().check())
         print(json.dumps(register_machine(argv[0] if argv else None), indent=2))
     except subprocess.CalledProcessError as exc:
         print(f"sph_core.asvsupport: `{' '.join(exc.cmd)}` failed (exit {exc.returncode})", file=sys.stderr)
