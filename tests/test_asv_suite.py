@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # runs asv itself
+
 ROOT = Path(__file__).resolve().parents[1]
 ASV = shutil.which("asv", path=os.path.dirname(sys.executable)) or shutil.which("asv")
 

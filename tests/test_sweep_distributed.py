@@ -21,6 +21,8 @@ import sweep_faults
 
 from sph_core import engine, sweep
 
+pytestmark = pytest.mark.slow  # each test starts a Dask cluster
+
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 # same-process results, field by field (the cost is a wall time, the worker differs)

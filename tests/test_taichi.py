@@ -18,6 +18,8 @@ from sph_core.diagnostics import divergence
 from sph_core.drivers import DriverUnavailable, make_driver, taichi_gpu
 from sph_core.scenes import thesis_cube
 
+pytestmark = pytest.mark.slow  # every Taichi runtime (arch, precision) compiles the kernels afresh
+
 ARCH = os.environ.get("SPHBENCH_TAICHI_ARCH", "cpu")
 TAICHI = ["taichi-hostsort", "taichi"]
 
