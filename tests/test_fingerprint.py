@@ -120,6 +120,20 @@ def test_a_function_moved_to_another_module_keeps_the_fingerprint(tmp_path):
     assert fingerprint.modules_fingerprint([one]) == fingerprint.modules_fingerprint([split_b, split_a])
 
 
+def test_an_import_inside_a_function_from_a_moved_module_keeps_the_fingerprint(tmp_path):
+    def body(import_line):
+        return f"def f(x):\n    {import_line}\n    return sqrt(x) + 1\n"
+
+    # the module is "m" (its package): where in m a helper lives is not what f computes
+    base = _fingerprint(tmp_path, body("from m.sim.formulas import sqrt"), "a")
+    assert _fingerprint(tmp_path, body("from m.formulas import sqrt"), "b") == base
+    assert _fingerprint(tmp_path, body("from . import sqrt"), "c") == base
+    assert _fingerprint(tmp_path, body("from m.sim.formulas import exp as sqrt"), "d") != base
+    # another library's module is part of what the code computes
+    lib = _fingerprint(tmp_path, body("from math import sqrt"), "e")
+    assert _fingerprint(tmp_path, body("from cmath import sqrt"), "f") != lib
+
+
 def test_a_call_to_another_function_or_a_changed_constant_changes_the_fingerprint(tmp_path):
     base = _fingerprint(tmp_path, RENAMES, "a")
     assert _fingerprint(tmp_path, RENAMES.replace("SCALE = 2.0", "SCALE = 2.000001"), "b") != base

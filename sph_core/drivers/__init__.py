@@ -13,16 +13,16 @@ __all__ = ["Driver", "DriverUnavailable", "State", "DRIVERS", "make_driver", "av
 
 @dataclass(frozen=True)
 class _Entry:
-    module: str
+    module: str  # relative to this package, so the registry does not name where it lives
     cls: str
     kind: str  # "cpu" or "gpu": which thesis table the driver belongs to
 
 
 DRIVERS: dict[str, _Entry] = {
-    "numba-serial": _Entry("sph_core.drivers.numba_cpu", "NumbaSerial", "cpu"),
-    "numba-parallel": _Entry("sph_core.drivers.numba_cpu", "NumbaParallel", "cpu"),
-    "taichi-hostsort": _Entry("sph_core.drivers.taichi_gpu", "TaichiHostSort", "gpu"),
-    "taichi": _Entry("sph_core.drivers.taichi_gpu", "TaichiDevice", "gpu"),
+    "numba-serial": _Entry(".numba_cpu", "NumbaSerial", "cpu"),
+    "numba-parallel": _Entry(".numba_cpu", "NumbaParallel", "cpu"),
+    "taichi-hostsort": _Entry(".taichi_gpu", "TaichiHostSort", "gpu"),
+    "taichi": _Entry(".taichi_gpu", "TaichiDevice", "gpu"),
 }
 
 
@@ -31,7 +31,7 @@ def _class(name: str):
         raise ValueError(f"unknown driver {name!r}; choose from {', '.join(DRIVERS)}")
     entry = DRIVERS[name]
     try:
-        module = importlib.import_module(entry.module)
+        module = importlib.import_module(entry.module, __package__)
     except ImportError as exc:
         raise DriverUnavailable(f"{name}: cannot import {entry.module}: {exc}") from exc
     return getattr(module, entry.cls)
