@@ -130,46 +130,87 @@ def _completeness(df: pd.DataFrame, folder) -> list[str]:
     return problems
 
 
-def load_sweeps(folder, study: bool = True) -> tuple[pd.DataFrame, list[str]]:
-    """Every case record under ``folder`` as one row; unreadable or malformed files are
-    reported and skipped, only the records of the newest code version are kept (the
-    others are counted), and (``study``) sweeps that are missing or partly run are named."""
+def _impossible(row: dict) -> str | None:
+    """What in a record's row no run can give (a negative or NaN error or cost); None if
+    nothing."""
+    for key, what in (("error", "error"), ("cost_ms_per_sim_s", "cost")):
+        v = row.get(key)
+        if v is not None and not (math.isfinite(v) and v >= 0):
+            return f"impossible {what} {v!r} (a finite number >= 0 or none)"
+    return None
+
+
+def _current(df: pd.DataFrame, folder, what: str, refresh: str) -> tuple[pd.DataFrame, list[str]]:
+    """The records of the checked-out code (``sweep.code_version()``), the others named and
+    left out; where none is of that code, the newest version's records, said to be of
+    other code (``refresh`` makes them again)."""
+    from sph_core import sweep
+
+    current = sweep.code_version()
+    versions = df["code_version"].map(str)
+    if (versions == current).any():
+        keep, problems = current, []
+    else:
+        keep = str(df.sort_values("finished_utc", na_position="first")["code_version"].iloc[-1])
+        problems = [
+            f"{folder}: no {what} record is of the checked-out code: the {int((versions == keep).sum())} "
+            f"shown were made by code version {keep} while the checked-out code is {current}; "
+            f"`{refresh}` refreshes them"
+        ]
+    old = df[versions != keep]
+    if len(old):
+        problems.append(
+            f"{folder}: {len(old)} {what} record(s) of other code left out "
+            f"(versions {', '.join(sorted(set(old['code_version'].map(str))))}); "
+            f"delete them or rerun `{refresh}`"
+        )
+    return df[versions == keep].reset_index(drop=True), problems
+
+
+def load_sweeps(
+    folder, study: bool = True, what: str = "sweep", refresh: str = "make sweep", empty: str | None = None
+) -> tuple[pd.DataFrame, list[str]]:
+    """Every case record under ``folder`` as one row; unreadable or malformed files, and
+    records with impossible values, are reported and skipped; only the records of the
+    checked-out code are kept (the others are counted; where there are none, the newest
+    code version's, named as such: see :func:`_current`), and (``study``) sweeps that are
+    missing or partly run are named.  ``what``, ``refresh``: the records' name and the
+    command that makes them, in the problems; ``empty``: the problem of a folder with
+    no usable record (default: the accuracy section's)."""
     rows, problems = [], []
     folder = Path(folder)
+    empty = empty or f"{folder}: no {what} records; accuracy section empty"
     if not folder.is_dir():
         why = "is not a folder" if folder.exists() else "does not exist"
-        return pd.DataFrame(), [f"{folder}: sweep folder {why}; accuracy section empty"]
+        return pd.DataFrame(), [f"{folder}: {what} folder {why}; accuracy section empty" if what == "sweep" else empty]
     for path in sorted(folder.glob("*.json")):
         try:
             r = json.loads(path.read_text())
         except (OSError, ValueError, UnicodeDecodeError) as exc:
-            problems.append(f"{path}: unreadable sweep record ({type(exc).__name__}: {exc}); skipped")
+            problems.append(f"{path}: unreadable {what} record ({type(exc).__name__}: {exc}); skipped")
             continue
         try:
             row = _row(r)
         except KeyError as exc:
-            problems.append(f"{path}: malformed sweep record (missing key {exc}); skipped")
+            problems.append(f"{path}: malformed {what} record (missing key {exc}); skipped")
             continue
         except (TypeError, ValueError, IndexError, AttributeError) as exc:
-            problems.append(f"{path}: malformed sweep record ({exc}); skipped")
+            problems.append(f"{path}: malformed {what} record ({exc}); skipped")
+            continue
+        bad = _impossible(row)
+        if bad:
+            problems.append(f"{path}: {bad}; left out of the tables and charts")
             continue
         row["case"] = r["case"]
         rows.append(row)
     df = pd.DataFrame(rows)
     if df.empty:
-        return df, problems + [f"{folder}: no sweep records; accuracy section empty"]
+        return df, problems + [empty]
     for col in PARAM_COLUMNS:
         if col not in df.columns:
             df[col] = np.nan
-    if df["code_version"].nunique(dropna=False) > 1:
-        newest = df.sort_values("finished_utc", na_position="first")["code_version"].iloc[-1]
-        old = df[df["code_version"] != newest]
-        problems.append(
-            f"{folder}: {len(old)} sweep record(s) of older code left out "
-            f"(versions {', '.join(sorted(map(str, set(old['code_version']))))}); "
-            "delete them or rerun `make sweep`"
-        )
-        df = df[df["code_version"] == newest].reset_index(drop=True)
+    df, stale = _current(df, folder, what, refresh)
+    problems += stale
     if study:
         problems += _completeness(df, folder)
     return df.drop(columns="case"), problems
@@ -654,21 +695,51 @@ def ladder_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows).sort_values(["scene", "cost ms/sim s"]).reset_index(drop=True)
 
 
-def rung_costs(path) -> pd.DataFrame:
+RUNG_NUMBERS = {"median_ms": "median ms/step", "ratio_to_thesis": "ratio to thesis", "neighbours_mean": "neighbours"}
+
+
+def rung_costs(path, problems: list | None = None) -> pd.DataFrame:
     """The price of each rung (``make rung-costs``): ms per step at the file's N and the
-    ratio to the thesis model, from one run; empty where the file is absent."""
+    ratio to the thesis model, from one run; empty where the file is absent.  A file that
+    cannot be read, and a rung whose numbers are not finite numbers >= 0, are named in
+    ``problems`` and left out (the file: the whole price table)."""
     path = Path(path)
+    problems = [] if problems is None else problems
     if not path.exists():
         return pd.DataFrame()
-    doc = json.loads(path.read_text())
-    rows = [
-        {
-            "rung": r["rung"],
-            "median ms/step": r["median_ms"],
-            "ratio to thesis": r["ratio_to_thesis"],
-            "neighbours": r["neighbours_mean"],
-            "arch": (r.get("driver_info") or {}).get("arch"),
-        }
-        for r in doc["rungs"]
-    ]
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        rungs = doc["rungs"]
+        if not isinstance(rungs, list):
+            raise TypeError(f"rungs is a {type(rungs).__name__}, not a list")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        why = f"missing key {exc}" if isinstance(exc, KeyError) else f"{type(exc).__name__}: {exc}"
+        problems.append(f"{path}: corrupt rung costs file ({why}); the price of each rung is left out")
+        return pd.DataFrame()
+    rows = []
+    for i, r in enumerate(rungs):
+        name = r.get("rung") if isinstance(r, dict) else None
+        if not isinstance(name, str):
+            problems.append(f"{path}: rung {i} has no name; left out of the price table")
+            continue
+        bad = [
+            f"{key} {r.get(key)!r}"
+            for key in RUNG_NUMBERS
+            if isinstance(r.get(key), bool)
+            or not isinstance(r.get(key), (int, float))
+            or not (math.isfinite(r[key]) and r[key] >= 0)
+        ]
+        if bad:
+            problems.append(
+                f"{path}: rung {name!r}: {', '.join(bad)} not a finite number >= 0; left out of the price table"
+            )
+            continue
+        info = r.get("driver_info")
+        rows.append(
+            {
+                "rung": name,
+                **{col: r[key] for key, col in RUNG_NUMBERS.items()},
+                "arch": info.get("arch") if isinstance(info, dict) else None,
+            }
+        )
     return pd.DataFrame(rows)

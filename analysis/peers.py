@@ -106,12 +106,9 @@ def peers_table(df: pd.DataFrame) -> pd.DataFrame:
 def load_study(folder) -> tuple[pd.DataFrame, list[str]]:
     """The peer study's records (``python -m sph_core.peers.study``) as sweep rows."""
     folder = Path(folder)
-    if not folder.is_dir():
-        return pd.DataFrame(), [
-            f"{folder}: no peer study records (run `make peers-study` with the "
-            "extra installed); the peers are not on the charts"
-        ]
-    return accuracy.load_sweeps(folder, study=False)
+    why = "no peer study records" if folder.is_dir() else "no peer study folder"
+    empty = f"{folder}: {why} (run `make peers-study` with the extra installed); the peers are not on the charts"
+    return accuracy.load_sweeps(folder, study=False, what="peer study", refresh="make peers-study", empty=empty)
 
 
 def peer_label(r) -> str:

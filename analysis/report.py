@@ -13,6 +13,7 @@ table and of the summary that opens the page (``analysis.summary``).
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 from pathlib import Path
@@ -254,7 +255,7 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
         _csv(out, "cheapest.csv", " (with the runner-up of each)"),
         "",
     ]
-    lines += _guard(problems, "the ladder table", _ladder, df, out, sweeps, default=[])
+    lines += _guard(problems, "the ladder table", _ladder, df, out, sweeps, problems, default=[])
     lines += _guard(problems, "the speed-accuracy table", _speed_accuracy, df, out, default=[])
     lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
     return lines
@@ -297,7 +298,7 @@ def _ladder_inline(lad: pd.DataFrame) -> pd.DataFrame:
     return out.fillna({"reason": ""}) if "reason" in out else out
 
 
-def _ladder(df, out, sweeps) -> list[str]:
+def _ladder(df, out, sweeps, problems) -> list[str]:
     lines = []
     lad = accuracy.ladder_table(df)
     if not lad.empty:
@@ -314,7 +315,7 @@ def _ladder(df, out, sweeps) -> list[str]:
             _csv(out, "ladder.csv", " (with each metric met or not)"),
             "",
         ]
-    rc = accuracy.rung_costs(Path(sweeps).parent / "rung_costs.json")
+    rc = accuracy.rung_costs(Path(sweeps).parent / "rung_costs.json", problems)
     if not rc.empty:
         rc.to_csv(out / "rung_costs.csv", index=False)
         lines += [
@@ -412,6 +413,21 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
     if study.empty:
         lines += ["No peer study records: `make peers-study`.", ""]
         return lines
+    # a part of its own: sweeps with nothing to compare never cost the Peers table above
+    return lines + _guard(
+        problems,
+        "the peer study table",
+        _peer_study,
+        sweeps,
+        study,
+        out,
+        problems,
+        default=['_(left out: see "Problems found")_', ""],
+    )
+
+
+def _peer_study(sweeps, study, out, problems) -> list[str]:
+    lines = []
     sw, _ = accuracy.load_sweeps(sweeps, study=False) if sweeps is not None else (pd.DataFrame(), [])
     cmp_ = _guard(problems, "the peers-vs-ours table", peers.against_ours, sw, study, default=pd.DataFrame())
     threads = sorted({str(int(t)) for t in study["threads"].dropna()}) if "threads" in study else []
@@ -425,7 +441,8 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
     ]
     if not cmp_.empty:
         cmp_.to_csv(out / "peers_vs_ours.csv", index=False)
-        judged = cmp_.dropna(subset=["peer cost / ours"]) if "peer cost / ours" in cmp_ else cmp_.iloc[:0]
+        col = "peer cost / ours"  # absent where no case of ours is comparable
+        judged = cmp_.dropna(subset=[col]) if col in cmp_ else pd.DataFrame({col: pd.Series(dtype=float)})
         ahead = judged[judged["peer cost / ours"] > 1]
         behind = judged[judged["peer cost / ours"] <= 1]
         ours_threads = sorted({str(int(t)) for t in sw["threads"].dropna()}) if "threads" in sw else []
@@ -460,12 +477,22 @@ def build(results: Path, out: Path, sweeps: Path | None = None, peer_dir: Path |
     it was.  Raises :class:`ReportError` (one line) when no report can be made.
     """
     results, out = Path(results), Path(out)
-    if not results.is_dir():
-        raise ReportError(f"no benchmark results under {results}: {results}: no results folder")
+    problem = safeio.folder_problem(results)
+    if problem == "does not exist":
+        raise ReportError(f"no benchmark results under {safeio.show(results)}: no results folder")
+    if problem:
+        raise ReportError(f"--results {safeio.show(results)}: {problem}")
     try:
         target = Path(safeio.check_output_folder(str(out), "README.md", marker_start=TITLE))
     except safeio.CheckFailed as exc:
         raise ReportError(str(exc)) from None
+    foreign = _foreign(target)
+    if foreign:
+        shown = ", ".join(safeio.show(n) for n in foreign[:3]) + (", ..." if len(foreign) > 3 else "")
+        raise ReportError(
+            f"--out {safeio.show(out)} holds {len(foreign)} file(s) the report did not write ({shown}): "
+            "replacing the folder would delete them; move them out or give another folder"
+        )
     for what, folder in (("--results", results), ("--sweeps", sweeps), ("--peers", peer_dir)):
         if folder is not None and Path(folder).exists() and _inside(Path(folder), target):
             raise ReportError(f"--out {out} would replace {what} {folder}: choose another folder")
@@ -481,6 +508,23 @@ def build(results: Path, out: Path, sweeps: Path | None = None, peer_dir: Path |
     except safeio.CheckFailed as exc:
         raise ReportError(f"--out {out}: {exc}") from None
     return problems
+
+
+MANIFEST = ".report-files.json"  # the names of the files the report wrote, beside them
+
+
+def _foreign(folder: Path) -> list[str]:
+    """The entries of an earlier report in ``folder`` that the report did not write (its
+    manifest's names; for a report written before the manifest, its kinds of file:
+    README.md, the figures and the tables), which replacing the folder would delete."""
+    if not folder.is_dir():
+        return []
+    try:
+        wrote = set(json.loads((folder / MANIFEST).read_text(encoding="utf-8")))
+        ours = lambda p: p.name in wrote  # noqa: E731
+    except (OSError, ValueError, TypeError):
+        ours = lambda p: p.name == "README.md" or p.suffix in (".png", ".csv")  # noqa: E731
+    return sorted(p.name for p in folder.iterdir() if p.name != MANIFEST and not (p.is_file() and ours(p)))
 
 
 def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str]:
@@ -789,7 +833,9 @@ def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]
     lines += ["## Problems found in the results", ""]
     lines += [f"- {p}" for p in problems] or ["- none"]
     lines += ["", "Thesis figures: " + published.citation("thesis_tables.csv"), ""]
-    (out / "README.md").write_text("\n".join(lines))
+    # a path holding bytes that are not UTF-8 is written escaped, never fails the page
+    (out / "README.md").write_text("\n".join(lines), encoding="utf-8", errors="backslashreplace")
+    (out / MANIFEST).write_text(json.dumps(sorted(p.name for p in out.iterdir())), encoding="utf-8")
     return problems
 
 
@@ -811,6 +857,7 @@ def main(argv=None) -> int:
         "--peers", default="results/peers", type=Path, help="peer study records (python -m sph_core.peers.study)"
     )
     args = p.parse_args(argv)
+    safeio.printable_streams()
     try:
         with safeio.sigterm_raises():
             problems = build(args.results, args.out, args.sweeps, args.peers)

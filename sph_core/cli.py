@@ -143,10 +143,24 @@ def _scene_from(args):
     if args.scene == "dam-break":
         if args.n is not None:
             raise UsageError("--n: dam-break takes --resolution (the count follows from it)")
-        return make_scene(args.scene, resolution=args.resolution or 20, **overrides)
+        return _build(args, make_scene, args.scene, resolution=args.resolution or 20, **overrides)
     if args.resolution is not None:
         raise UsageError(f"--resolution applies to dam-break only, not {args.scene}")
-    return make_scene(args.scene, args.n, **overrides)  # no --n: the scene's default
+    return _build(args, make_scene, args.scene, args.n, **overrides)  # no --n: the scene's default
+
+
+def _build(args, make_scene, *a, **kw):
+    """``make_scene(*a, **kw)``; a spacing so far from h that the scene's constants over-
+    or underflow (its kernel's h^9, its lattice sums) is one line naming the option."""
+    with np.errstate(all="ignore"):  # the lattice sums of an absurd spacing overflow
+        try:
+            return make_scene(*a, **kw)
+        except ArithmeticError as exc:
+            what = f"--spacing-factor {args.spacing_factor:g}" if args.spacing_factor is not None else args.scene
+            raise UsageError(
+                f"{what}: too large for the {args.scene} box, its constants cannot be computed "
+                f"({type(exc).__name__}: {exc})"
+            ) from None
 
 
 def _driver_options(args) -> dict:
@@ -186,8 +200,11 @@ def _check_fits(args, scene, frames: int = 0, samples: int = 0) -> None:
         what = f"--save-every {args.save_every}"
     if samples * 32 > scene.n * safeio.BYTES_PER_PARTICLE:
         what = f"--steps {args.steps}"
+    # the grid: box / h per axis, which the spacing factor scales in every scene (the
+    # thesis cube's box grows with the spacing, the dam break's h shrinks with it)
+    grid = f"--spacing-factor {args.spacing_factor:g} (with {what})" if args.spacing_factor is not None else what
     try:
-        safeio.check_run(scene, taichi=_is_taichi(args), frames=frames, samples=samples, what=what)
+        safeio.check_run(scene, taichi=_is_taichi(args), frames=frames, samples=samples, what=what, what_grid=grid)
     except safeio.CheckFailed as exc:
         raise UsageError(str(exc)) from None
 
@@ -458,6 +475,7 @@ def _one_line(exc) -> str:
 def main(argv=None) -> int:
     from .drivers import DriverUnavailable
 
+    safeio.printable_streams()
     try:
         with safeio.sigterm_raises():
             args = build_parser().parse_args(argv)

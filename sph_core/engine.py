@@ -21,8 +21,10 @@ deaths with ``KilledWorker``, which the sweep records as a crashed case.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
+import stat
 import sys
 import tempfile
 import time
@@ -37,6 +39,11 @@ class OutputError(Exception):
 
 class EngineError(Exception):
     """The engine cannot go on (no scheduler, a worker running other code, ...)."""
+
+
+class InputError(EngineError):
+    """A Dask-facing input that cannot work (a scheduler file, an address that does not
+    answer, more workers than cores): found before anything waits."""
 
 
 def _umask() -> int:
@@ -90,43 +97,76 @@ class RecordStore:
         its case runs again."""
         path = self.path(case_id)
         try:
+            if not stat.S_ISREG(os.stat(path).st_mode):  # a folder, a FIFO (which would block)
+                raise IsADirectoryError(errno.EISDIR, "a folder or other non-file where the record should be")
             with open(path, encoding="utf-8") as f:
                 rec = json.load(f)
         except FileNotFoundError:
             return None
         except (OSError, ValueError) as exc:
-            problem = f"{type(exc).__name__}: {exc}"
+            problem = f"{type(exc).__name__}: {exc.strerror if isinstance(exc, OSError) else exc}"
         else:
             problem = record_problem(rec, case_id)
             if problem is None:
                 return rec
-        bad = path + ".bad"
-        os.replace(path, bad)
+        bad = self._aside(path)
         self.warn(f"sweep: unreadable record {path} ({problem}): moved to {bad}, the case runs again")
         return None
+
+    def _aside(self, path: str) -> str:
+        """Move the unusable ``path`` (a file or a folder) to a free ``.bad`` name beside
+        it (``.bad``, ``.bad.1``, ...: whatever already holds one of those names, a file or a
+        folder, is kept); ``OutputError`` where it cannot be moved."""
+        for i in range(1000):
+            bad = path + (".bad" if i == 0 else f".bad.{i}")
+            if os.path.lexists(bad):
+                continue
+            try:
+                os.rename(path, bad)
+                return bad
+            except FileNotFoundError:
+                if not os.path.lexists(path):  # moved meanwhile by another run
+                    return bad
+                raise
+            except OSError as exc:
+                if exc.errno in (errno.EEXIST, errno.ENOTEMPTY, errno.EISDIR, errno.ENOTDIR):
+                    continue  # taken meanwhile
+                raise OutputError(f"cannot move the unreadable record {path} aside: {exc.strerror}") from None
+        raise OutputError(f"cannot move the unreadable record {path} aside: {path}.bad ... .bad.999 all exist")
 
     def write(self, rec: dict) -> bool:
         """Put ``rec`` in place atomically, unless a record of its case exists already
         (then nothing is written and False is returned)."""
         path = self.path(rec["id"])
-        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.tmp-", dir=self.folder)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.tmp-", dir=self.folder)
+        except OSError as exc:  # the folder was removed, or the disk is full
+            raise OutputError(f"cannot write the record {path}: {exc.strerror or exc}") from None
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as f:
                 json.dump(rec, f)
                 f.flush()
                 os.fsync(f.fileno())
             os.chmod(tmp, self.mode)
-            try:
-                os.link(tmp, path)  # fails if the record exists: written once
-            except FileExistsError:
-                return False
-            except OSError:  # a file system without hard links
-                if os.path.exists(path):
-                    return False
-                os.replace(tmp, path)
-            return True
+            for _ in range(2):
+                try:
+                    os.link(tmp, path)  # fails if the record exists: written once
+                    return True
+                except FileExistsError:
+                    # a record of the case (written meanwhile by another run) counts; a
+                    # folder or a broken file there is moved aside, and the link tried again
+                    if self.load(rec["id"]) is not None:
+                        return False
+                except OSError:  # a file system without hard links
+                    if os.path.exists(path):
+                        return False
+                    os.replace(tmp, path)
+                    return True
+            return False
+        except OSError as exc:
+            raise OutputError(f"cannot write the record {path}: {exc.strerror or exc}") from None
         finally:
-            with contextlib.suppress(FileNotFoundError):
+            with contextlib.suppress(OSError):
                 os.unlink(tmp)
 
 
@@ -178,14 +218,55 @@ def local_size(workers: int | None = None, threads: int | None = None, cores: in
     return workers, threads
 
 
+LOG_ENV = "SPHBENCH_DASK_LOG"  # a local cluster's workers write their output there
+
+
 def dask_setup(worker) -> None:
     """Dask preload hook of a local cluster's workers: Ctrl-C in the terminal reaches
-    the whole process group, and the client alone handles it (it closes the cluster)."""
+    the whole process group, and the client alone handles it (it closes the cluster);
+    the worker's output (its log, a dying worker's traceback) goes to the sweep's Dask
+    log (``LOG_ENV``), not to the terminal."""
     import signal
     import threading
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    log = os.environ.get(LOG_ENV)
+    if log:
+        with contextlib.suppress(OSError):
+            fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666)
+            for target in (1, 2):
+                os.dup2(fd, target)
+            os.close(fd)
+
+
+# the loggers of Dask and of what it runs on (the client's, a local cluster's scheduler and
+# nannies', asyncio's and tornado's unretrieved errors, warnings)
+LOGGERS = ("distributed", "tornado", "bokeh", "asyncio", "py.warnings")
+
+
+def log_to(path: str) -> None:
+    """From now on Dask's log records in this process go to ``path`` (created at the
+    first record), not to the terminal; ``LOG_ENV`` sends a local cluster's workers'
+    output there too."""
+    import logging
+
+    import distributed  # noqa: F401 - its import installs the handlers replaced here
+
+    handler = logging.FileHandler(path, delay=True, encoding="utf-8")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(process)d %(name)s %(levelname)s: %(message)s"))
+    for name in list(logging.root.manager.loggerDict):
+        if name.split(".")[0] in LOGGERS:
+            logger = logging.getLogger(name)
+            for h in list(logger.handlers):
+                logger.removeHandler(h)
+            logger.propagate = True  # Dask's own loggers stop at their handlers: now at the file
+    for name in LOGGERS:
+        logger = logging.getLogger(name)
+        logger.addHandler(handler)
+        logger.propagate = False
+    logging.captureWarnings(True)
+    os.environ[LOG_ENV] = path
 
 
 def _quiet() -> None:
@@ -198,7 +279,44 @@ def _quiet() -> None:
 def worker_env(threads: int) -> dict:
     """The environment of a worker process that runs cases with ``threads`` threads."""
     t = str(threads)
-    return {"NUMBA_NUM_THREADS": t, "TI_CPU_MAX_NUM_THREADS": t, "OMP_NUM_THREADS": t}
+    env = {"NUMBA_NUM_THREADS": t, "TI_CPU_MAX_NUM_THREADS": t, "OMP_NUM_THREADS": t}
+    if os.environ.get(LOG_ENV):
+        env[LOG_ENV] = os.environ[LOG_ENV]
+    return env
+
+
+def check_local_size(workers: int | None, threads: int | None, cores: int | None = None) -> None:
+    """``InputError`` for more worker processes, or more Numba threads per worker, than
+    this machine has cores (a local cluster is this machine's)."""
+    cores = cores or machine_cores()
+    for opt, value, what in (("--workers", workers, "worker processes"), ("--threads", threads, "Numba threads")):
+        if value is not None and value > cores:
+            raise InputError(f"{opt} {value}: more {what} than the {cores} cores this machine gives this process")
+
+
+CONNECT_TIMEOUT_S = 10.0  # how long a scheduler has to answer (sweep --connect-timeout)
+
+
+def scheduler_address(scheduler_file: str) -> str:
+    """The address in a Dask scheduler file (``dask scheduler --scheduler-file``), read
+    once: ``InputError`` for a file that does not exist, is not JSON, or has no address
+    (Dask itself would wait for the file to appear, silently, for ever)."""
+    where = f"--scheduler-file {scheduler_file}"
+    try:
+        with open(scheduler_file, encoding="utf-8") as f:
+            info = json.load(f)
+    except FileNotFoundError:
+        raise InputError(
+            f"{where}: no such file (is the scheduler started, with `dask scheduler --scheduler-file FILE`?)"
+        ) from None
+    except OSError as exc:
+        raise InputError(f"{where}: cannot be read: {exc.strerror or exc}") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise InputError(f"{where}: not a scheduler file (not JSON: {exc})") from None
+    address = info.get("address") if isinstance(info, dict) else None
+    if not isinstance(address, str) or not address:
+        raise InputError(f'{where}: not a scheduler file (no "address")')
+    return address
 
 
 class DaskEngine:
@@ -223,6 +341,7 @@ class DaskEngine:
         import dask
         from distributed import Client, LocalCluster
 
+        check_local_size(workers, threads)
         workers, threads = local_size(workers, threads)
         # one case per worker at a time (no case waits behind a busy worker, and a
         # worker that dies takes only its own case with it)
@@ -252,21 +371,27 @@ class DaskEngine:
 
     @classmethod
     def connect(
-        cls, address: str | None = None, scheduler_file: str | None = None, retries: int = 2, timeout: str | None = None
+        cls,
+        address: str | None = None,
+        scheduler_file: str | None = None,
+        retries: int = 2,
+        timeout: float = CONNECT_TIMEOUT_S,
     ):
-        """A client of the existing scheduler at ``address`` (or in ``scheduler_file``);
-        ``timeout``: Dask's ``distributed.comm.timeouts.connect`` unless given."""
+        """A client of the existing scheduler at ``address`` (or in ``scheduler_file``, see
+        :func:`scheduler_address`).  ``InputError`` where no scheduler answers there within
+        ``timeout`` seconds, which also bounds the wait for a scheduler lost later."""
         from distributed import Client
 
-        kw = {} if timeout is None else {"timeout": timeout}
+        if scheduler_file:
+            address = scheduler_address(scheduler_file)
+        where = f"{address}" + (f" (from {scheduler_file})" if scheduler_file else "")
         try:
-            if scheduler_file:
-                client = Client(scheduler_file=scheduler_file, **kw)
-            else:
-                client = Client(address, **kw)
-        except (OSError, ValueError) as exc:  # TimeoutError is an OSError
-            where = scheduler_file or address
-            raise EngineError(f"cannot reach the Dask scheduler {where}: {type(exc).__name__}: {exc}") from None
+            client = Client(address, timeout=f"{timeout}s")
+        except (OSError, ValueError, TypeError) as exc:  # TimeoutError is an OSError
+            why = " ".join(f"{type(exc).__name__}: {exc}".split())
+            raise InputError(
+                f"no Dask scheduler answered at {where} within {timeout:g} s (--connect-timeout): {why}"
+            ) from None
         n = len(client.scheduler_info(n_workers=-1).get("workers", {}))
         return cls(client, f"Dask scheduler {client.scheduler.address} ({n} workers now)", None, retries)
 
@@ -274,7 +399,8 @@ class DaskEngine:
         return self
 
     def __exit__(self, exc_type, *exc):
-        self.close(quiet=exc_type is KeyboardInterrupt)
+        # Ctrl-C, SIGTERM (safeio.Terminated): without the warnings of the cases cut short
+        self.close(quiet=exc_type is not None and not issubclass(exc_type, Exception))
         return False
 
     def close(self, quiet: bool = False):

@@ -18,6 +18,8 @@ import os
 import secrets
 import shutil
 import signal
+import stat
+import sys
 
 # 32-bit particle, key and cell indices (the Taichi drivers' ti.i32 fields)
 INT32_MAX = 2**31 - 1
@@ -66,11 +68,21 @@ def available_memory() -> int:
     return int(psutil.virtual_memory().available)
 
 
-def check_run(scene, taichi: bool, frames: int = 0, samples: int = 0, what: str = "") -> None:
+def _count(n: int) -> str:
+    """A count in three significant digits, however large (a float cannot hold every int)."""
+    try:
+        return f"{n:.3g}"
+    except OverflowError:
+        return f"about 1e{len(str(n)) - 1}"
+
+
+def check_run(scene, taichi: bool, frames: int = 0, samples: int = 0, what: str = "", what_grid: str = "") -> None:
     """Raise :class:`CheckFailed` if a run of ``scene`` cannot work here: indices that
     overflow the drivers' integer types, or more memory than is available.
 
-    ``what`` names the input at fault in the message (e.g. ``"--n 100000000000"``).
+    ``what`` names the input at fault in the message (e.g. ``"--n 100000000000"``);
+    ``what_grid`` the one at fault when the container has too many grid cells (default
+    ``what``).
     """
     what = what or f"n={scene.n}"
     width, kind = (INT32_MAX, "32-bit (Taichi drivers)") if taichi else (INT64_MAX, "64-bit")
@@ -81,7 +93,7 @@ def check_run(scene, taichi: bool, frames: int = 0, samples: int = 0, what: str 
     cells = grid_cells(scene)
     if cells > width:
         raise CheckFailed(
-            f"{what}: the container has {cells:.3g} grid cells (box / h per axis), "
+            f"{what_grid or what}: the container has {_count(cells)} grid cells (box / h per axis), "
             f"more than {kind} cell indices hold ({width})"
         )
     need, have = memory_estimate(scene, frames, samples), available_memory()
@@ -130,6 +142,50 @@ def _hidden_name(folder: str, name: str) -> str:
     return os.path.join(folder, f".{stem}.tmp-{secrets.token_hex(4)}")
 
 
+def show(path) -> str:
+    """A path in one printable line: control characters and bytes that are not UTF-8
+    (a name may hold any byte but / and NUL) escaped, a path longer than 300 characters
+    shortened in the middle."""
+    text = os.fsdecode(path) if isinstance(path, bytes) else str(path)
+    text = "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
+    return text if len(text) <= 300 else f"{text[:160]}...{text[-120:]} ({len(text)} characters)"
+
+
+def printable_streams() -> None:
+    """stdout and stderr write any path: a character the terminal's encoding cannot take
+    (a file name's bytes that are not UTF-8, under a strict UTF-8 locale) is escaped
+    instead of failing the print, and so the command, after its work is done."""
+    for stream in (sys.stdout, sys.stderr):
+        if getattr(stream, "errors", None) == "strict" and hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="backslashreplace")
+
+
+def folder_problem(folder) -> str | None:
+    """Why ``folder`` cannot be used as a folder, in words that are true of it (a folder
+    that exists is never said not to); None where it is a folder."""
+    try:
+        st = os.stat(folder)
+    except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG:
+            parts = os.fsencode(folder).split(b"/")
+            longest = max(parts, key=len)
+            try:
+                limit = os.pathconf(os.path.dirname(os.path.abspath(folder)) or "/", "PC_NAME_MAX")
+            except (OSError, ValueError):
+                limit = 255
+            if len(longest) > limit:
+                return f"has a name too long: a part of it is {len(longest)} bytes, the limit is {limit}"
+            return f"has a name too long: the path is {len(os.fsencode(folder))} bytes, more than the system takes"
+        if exc.errno == errno.ENOENT:
+            return "does not exist"
+        if exc.errno == errno.ENOTDIR:
+            return "does not exist (a part of its path is a file)"
+        return f"cannot be reached ({exc.strerror or exc})"
+    if not stat.S_ISDIR(st.st_mode):
+        return "is a file, not a folder"
+    return None
+
+
 def check_output_file(path: str, suffix: str = "", option: str = "--out") -> str:
     """The absolute path of a file output that can be written, else :class:`CheckFailed`.
 
@@ -139,26 +195,27 @@ def check_output_file(path: str, suffix: str = "", option: str = "--out") -> str
     """
     path = os.path.abspath(path)
     if suffix and not path.endswith(suffix):
-        raise CheckFailed(f"{option} must end in {suffix}, got {path}")
+        raise CheckFailed(f"{option} must end in {suffix}, got {show(path)}")
     folder, name = os.path.split(path)
-    if not os.path.isdir(folder):
-        raise CheckFailed(f"{option} folder does not exist: {folder}")
+    problem = folder_problem(folder)
+    if problem:
+        raise CheckFailed(f"{option} folder {problem}: {show(folder)}")
     if os.path.isdir(path):
-        raise CheckFailed(f"{option} is a directory: {path}")
+        raise CheckFailed(f"{option} is a directory: {show(path)}")
     if not os.access(folder, os.W_OK):
-        raise CheckFailed(f"{option} folder is not writable: {folder}")
+        raise CheckFailed(f"{option} folder is not writable: {show(folder)}")
     try:
         limit = os.pathconf(folder, "PC_NAME_MAX")
     except (OSError, ValueError):
         limit = 255
     if len(os.fsencode(name)) > limit:
-        raise CheckFailed(f"{option} file name is longer than {limit} bytes: {name[:40]}...")
+        raise CheckFailed(f"{option} file name is longer than {limit} bytes: {show(name[:40])}...")
     probe = _hidden_name(folder, name)
     try:
         os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
         os.unlink(probe)
     except OSError as exc:
-        raise CheckFailed(f"{option}: cannot write in {folder}: {exc.strerror}") from None
+        raise CheckFailed(f"{option}: cannot write in {show(folder)}: {exc.strerror}") from None
     return path
 
 
@@ -167,7 +224,7 @@ def describe(exc: OSError, path: str) -> str:
     reason = exc.strerror or str(exc)
     if exc.errno == errno.EFBIG:
         reason += " (file size limit)"
-    return f"cannot write {path}: {reason}"
+    return f"cannot write {show(path)}: {reason}"
 
 
 @contextlib.contextmanager
@@ -206,17 +263,29 @@ def check_output_folder(path: str, marker: str, marker_start: str = "", option: 
     path = os.path.realpath(path)
     parent = os.path.dirname(path)
     if os.path.exists(path) and not os.path.isdir(path):
-        raise CheckFailed(f"{option} is a file, not a folder: {path}")
-    if not os.path.isdir(parent):
-        raise CheckFailed(f"{option}: the folder it goes in does not exist: {parent}")
+        raise CheckFailed(f"{option} is a file, not a folder: {show(path)}")
+    problem = folder_problem(parent)
+    if problem:
+        raise CheckFailed(f"{option}: the folder it goes in {problem}: {show(parent)}")
     if not os.access(parent, os.W_OK):
-        raise CheckFailed(f"{option}: the folder it goes in is not writable: {parent}")
+        raise CheckFailed(f"{option}: the folder it goes in is not writable: {show(parent)}")
+    if len(os.fsencode(os.path.basename(path))) > _name_max(parent):
+        raise CheckFailed(
+            f"{option} has a name too long (over {_name_max(parent)} bytes): {show(os.path.basename(path)[:40])}..."
+        )
     if os.path.isdir(path) and os.listdir(path) and not _starts_with(os.path.join(path, marker), marker_start):
         raise CheckFailed(
-            f"{option} {path} holds files but no {marker} of this tool: not a folder "
+            f"{option} {show(path)} holds files but no {marker} of this tool: not a folder "
             "it wrote, so it is not replaced; give a new or empty folder"
         )
     return path
+
+
+def _name_max(folder: str) -> int:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
 
 
 def _starts_with(path: str, text: str) -> bool:
@@ -242,7 +311,7 @@ def atomic_folder(path: str):
         except FileExistsError:
             continue
         except OSError as exc:
-            raise CheckFailed(f"cannot create a folder in {parent}: {exc.strerror}") from None
+            raise CheckFailed(f"cannot create a folder in {show(parent)}: {exc.strerror}") from None
     old = None
     try:
         yield tmp

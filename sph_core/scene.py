@@ -27,13 +27,21 @@ Vec3 = tuple[float, float, float]
 MAX_N = 2**31 - 1  # particle indices are 32-bit in the Taichi drivers
 
 
+def _is_number(value: Any) -> bool:
+    """A real number as JSON or NumPy gives it: not a bool, not a string."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_integer(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
 def _vec3(name: str, value: Any) -> Vec3:
-    try:
-        vec = tuple(float(c) for c in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a 3-vector of numbers, got {value!r}") from None
-    if len(vec) != 3:
+    if not isinstance(value, (tuple, list, np.ndarray)) or not all(_is_number(c) for c in value):
+        raise ValueError(f"{name} must be a 3-vector of numbers, got {value!r}")
+    if len(value) != 3:
         raise ValueError(f"{name} must have 3 components, got {value!r}")
+    vec = tuple(float(c) for c in value)
     if not all(math.isfinite(c) for c in vec):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return vec  # type: ignore[return-value]
@@ -128,23 +136,22 @@ class Scene:
             "alpha",
         ):
             value = getattr(self, name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name} must be a number, got {value!r}") from None
+            if not _is_number(value):  # strictly: "0.1" or True is not a number
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            value = float(value)
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value!r}")
             put(name, value)
         for name in ("n", "seed", "table_size"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            if not _is_integer(value):
                 raise ValueError(f"{name} must be an integer, got {value!r}")
             put(name, int(value))
         counts = self.block_counts
         if (
             not isinstance(counts, (tuple, list))
             or len(counts) != 3
-            or not all(isinstance(c, (int, np.integer)) and c >= 1 for c in counts)
+            or not all(_is_integer(c) and c >= 1 for c in counts)
         ):
             raise ValueError(f"block_counts must be 3 positive integers, got {counts!r}")
         put("block_counts", tuple(int(c) for c in counts))
@@ -192,9 +199,15 @@ class Scene:
                 raise ValueError(
                     f"boundary={self.boundary!r} needs a static box (box_velocity = 0), got {self.box_velocity}"
                 )
+        if not isinstance(self.extra, dict):
+            raise ValueError(f"extra must be an object, got {self.extra!r}")
         unknown = sorted(set(self.extra) - set(EXTRA_KEYS))
         if unknown:
             raise ValueError(f"unknown scene metadata {unknown}; known: {sorted(EXTRA_KEYS)}")
+        for name, value in self.extra.items():
+            whole = name == "resolution"
+            if not (_is_integer(value) if whole else _is_number(value)) or not math.isfinite(value):
+                raise ValueError(f"{name} must be {'an integer' if whole else 'a finite number'}, got {value!r}")
         if self.hash not in HASHES:
             raise ValueError(f"hash must be one of {list(HASHES)}, got {self.hash!r}")
         if self.table_size == 0:

@@ -20,6 +20,7 @@ Where the cases run and who writes the records: ``sph_core.engine``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import functools
 import hashlib
@@ -27,14 +28,16 @@ import json
 import math
 import os
 import platform
+import signal
 import sys
+import tempfile
 import time
 import traceback
 import types
 
 import numpy as np
 
-from . import diagnostics, engine, hardware, physics, validation
+from . import diagnostics, engine, hardware, physics, safeio, validation
 from .diagnostics import Monitor
 from .drivers import State, make_driver
 from .scenes import make_scene
@@ -516,12 +519,39 @@ def _engine(args):
     if args.serial:
         return engine.Serial()
     if args.scheduler or args.scheduler_file:
-        return engine.DaskEngine.connect(args.scheduler, args.scheduler_file, args.retries)
+        return engine.DaskEngine.connect(args.scheduler, args.scheduler_file, args.retries, args.connect_timeout)
     return engine.DaskEngine.local(args.workers, args.threads, args.retries)
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, not the usage and the message
+        print(f"{self.prog}: error: {' '.join(message.split())}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _check_inputs(p, args) -> None:
+    """Every input checked before anything waits: counts, the options that apply to the
+    chosen engine only, and the scheduler file (``engine.scheduler_address``)."""
+    for opt in ("workers", "threads"):
+        if getattr(args, opt) is not None and getattr(args, opt) < 1:
+            p.error(f"--{opt} must be >= 1")
+        if getattr(args, opt) is not None and (args.serial or args.scheduler or args.scheduler_file):
+            where = "--serial" if args.serial else "an existing scheduler (its workers have their own)"
+            p.error(f"--{opt} sizes a local cluster; it does nothing with {where}")
+    if args.retries < 0:
+        p.error("--retries must be >= 0")
+    if not (math.isfinite(args.connect_timeout) and 0 < args.connect_timeout <= 3600):
+        p.error(f"--connect-timeout must be in (0, 3600] seconds, got {args.connect_timeout:g}")
+    if not (args.scheduler or args.scheduler_file) and args.connect_timeout != engine.CONNECT_TIMEOUT_S:
+        p.error("--connect-timeout applies to --scheduler and --scheduler-file only")
+    if args.scheduler_file:
+        engine.scheduler_address(args.scheduler_file)
+    if not args.serial and not (args.scheduler or args.scheduler_file):
+        engine.check_local_size(args.workers, args.threads)
+
+
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="sph_core.sweep", description=__doc__.splitlines()[0])
+    p = _Parser(prog="sph_core.sweep", description=__doc__.splitlines()[0])
     p.add_argument("name", nargs="+", choices=SWEEPS, help="one or more sweeps, run together")
     p.add_argument("--quick", action="store_true", help="the small variant (tests, smoke runs)")
     p.add_argument("--out", default="results/sweeps", help="the folder of the records")
@@ -533,50 +563,93 @@ def main(argv=None) -> int:
     where.add_argument(
         "--scheduler-file", metavar="FILE", help="an existing Dask scheduler's file (dask scheduler --scheduler-file)"
     )
-    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: cores / threads)")
+    p.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=engine.CONNECT_TIMEOUT_S,
+        metavar="S",
+        help=f"seconds an existing scheduler has to answer, at the start and after a lost connection "
+        f"(default {engine.CONNECT_TIMEOUT_S:g}); then one line and exit 2",
+    )
+    p.add_argument(
+        "--workers", type=int, help="local cluster: worker processes, at most the cores (default: cores / threads)"
+    )
     p.add_argument(
         "--threads",
         type=int,
-        help="local cluster: Numba threads per worker (default: cores / workers, 1 if neither is given)",
+        help="local cluster: Numba threads per worker, at most the cores "
+        "(default: cores / workers, 1 if neither is given)",
     )
     p.add_argument(
         "--retries", type=int, default=2, help="tries after a case's worker died or its task failed (default 2)"
     )
+    p.add_argument(
+        "--log",
+        metavar="FILE",
+        help="Dask's log: the client's, a local cluster's and its workers' (default: a file in the "
+        "temporary folder, named by any message about the cluster)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
-    for opt in ("workers", "threads"):
-        if getattr(args, opt) is not None and getattr(args, opt) < 1:
-            p.error(f"--{opt} must be >= 1")
-    if args.retries < 0:
-        p.error("--retries must be >= 0")
-    names = list(dict.fromkeys(args.name))
-    todo = [c for name in names for c in cases(name, args.quick)]
-    t0 = time.perf_counter()
+    safeio.printable_streams()
     try:
-        engine.RecordStore(args.out)  # an unwritable --out is found before any work
-        done_before = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json")) for c in todo)
-        with _engine(args) as eng:
-            print(
-                f"sweep {' '.join(names)}: {len(todo)} cases, {done_before} recorded "
-                f"before, on {eng.label} -> {args.out}",
-                flush=True,
-            )
-            recs = run_cases(todo, args.out, eng, not args.no_progress and None, desc=f"sweep {' '.join(names)}")
-    except engine.OutputError as exc:
+        _check_inputs(p, args)
+    except engine.InputError as exc:
         print(f"sweep: {exc}", file=sys.stderr)
         return 2
+    names = list(dict.fromkeys(args.name))
+    todo = [c for name in names for c in cases(name, args.quick)]
+    log = args.log or os.path.join(tempfile.gettempdir(), f"sph_core.sweep-{os.getpid()}.log")
+    if not args.serial:
+        engine.log_to(log)  # no Dask traceback on the terminal: the message names this file
+
+    def kept() -> str:
+        if not os.path.isdir(args.out):
+            return f"{safeio.show(args.out)} is gone, with every record; the same command starts again"
+        n = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json")) for c in todo)
+        return f"{n} of {len(todo)} records in {safeio.show(args.out)} are kept, the same command resumes"
+
+    def logged() -> str:
+        return f" (Dask's log: {safeio.show(log)})" if os.path.isfile(log) and os.path.getsize(log) else ""
+
+    t0 = time.perf_counter()
+    started = False
+    try:
+        with safeio.sigterm_raises():
+            engine.RecordStore(args.out)  # an unwritable --out is found before any work
+            done_before = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json")) for c in todo)
+            with _engine(args) as eng:
+                started = True
+                print(
+                    f"sweep {' '.join(names)}: {len(todo)} cases, {done_before} recorded "
+                    f"before, on {eng.label} -> {safeio.show(args.out)}",
+                    flush=True,
+                )
+                recs = run_cases(todo, args.out, eng, not args.no_progress and None, desc=f"sweep {' '.join(names)}")
+    except engine.OutputError as exc:
+        print(f"sweep: {' '.join(str(exc).split())}" + (f"; {kept()}" if started else ""), file=sys.stderr)
+        return 2
+    except engine.InputError as exc:
+        print(f"sweep: {' '.join(str(exc).split())}{logged()}", file=sys.stderr)
+        return 2
     except engine.EngineError as exc:
-        print(f"sweep: {exc}", file=sys.stderr)
+        print(f"sweep: {' '.join(str(exc).split())}; {kept()}{logged()}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        written = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json")) for c in todo)
-        print(
-            f"sweep: interrupted; {written} of {len(todo)} records in {args.out} are kept, the same command resumes",
-            file=sys.stderr,
-        )
+        print(f"sweep: interrupted; {kept()}", file=sys.stderr)
         return 130
+    except safeio.Terminated:
+        print(f"sweep: terminated; {kept()}", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    finally:
+        with contextlib.suppress(OSError):
+            if os.path.isfile(log) and not os.path.getsize(log) and not args.log:
+                os.unlink(log)  # nothing was logged
     counts = {s: sum(r["status"] == s for r in recs) for s in engine.STATUSES}
-    print(f"sweep {' '.join(names)}: {len(recs)} cases {counts} in {time.perf_counter() - t0:.0f} s -> {args.out}")
+    print(
+        f"sweep {' '.join(names)}: {len(recs)} cases {counts} in {time.perf_counter() - t0:.0f} s "
+        f"-> {safeio.show(args.out)}{logged()}"
+    )
     return 0
 
 

@@ -3,9 +3,12 @@ or kill their own process, wrapped around the real ``sweep.compute_case``.
 
 ``python tests/sweep_faults.py ARGS`` is ``python -m sph_core.sweep ARGS`` with every
 case announced (a file ``<SWEEP_FAULTS_DIR>/<case id>.<pid>.started``) and then held
-for ``SWEEP_FAULTS_SLEEP`` seconds, so a test can interrupt a run in the middle.
+for ``SWEEP_FAULTS_SLEEP`` seconds, so a test can interrupt a run in the middle; with
+``SWEEP_FAULTS_FULL_AFTER=K`` the disk is full after K records (every later ``fsync`` of
+the client fails with ENOSPC, as on a full disk).
 """
 
+import errno
 import os
 import sys
 import time
@@ -30,6 +33,21 @@ def announced(case, folder=None, sleep=None):
     return _compute(case)
 
 
+def full_after(k: int):
+    """``os.fsync`` that fails with ENOSPC after ``k`` calls."""
+    real, calls = os.fsync, [0]
+
+    def fsync(fd):
+        calls[0] += 1
+        if calls[0] > k:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(fd)
+
+    return fsync
+
+
 if __name__ == "__main__":
     sweep.compute_case = announced  # run_cases looks it up when it starts
+    if os.environ.get("SWEEP_FAULTS_FULL_AFTER"):
+        os.fsync = full_after(int(os.environ["SWEEP_FAULTS_FULL_AFTER"]))
     sys.exit(sweep.main())

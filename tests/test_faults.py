@@ -101,6 +101,11 @@ KILLABLE = "import signal\nsignal.signal(signal.SIGXFSZ, signal.SIG_DFL)"
         (["--n", "10", "--steps", "1", "--t-end", "1"], "exactly one of --steps and --t-end"),
         (["--scene", "dam-break", "--resolution", "100000"], "--resolution: must be <= 65536"),
         (["--scene", "dam-break", "--resolution", "60000"], "n must be <= 2147483647, got 57600000000"),
+        # a spacing too large for the box: the option is named, however large
+        (["--n", "10", "--spacing-factor", "1e300"], "--spacing-factor 1e+300 (with --n 10): the container has about"),
+        (["--n", "10", "--spacing-factor", "1e30"], "--spacing-factor 1e+30 (with --n 10): the container has"),
+        (["--scene", "dam-break", "--resolution", "4", "--spacing-factor", "1e300"], "--spacing-factor 1e+300: too"),
+        (["--scene", "dam-break", "--resolution", "4", "--spacing-factor", "1e12"], "--spacing-factor 1e+12 (with"),
     ],
 )
 def test_run_rejects_what_cannot_work_before_any_work(tmp_path, args, needle):
@@ -132,6 +137,44 @@ def test_file_name_too_long_is_refused_before_the_run(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
+def deep_folder(root: Path, levels: int = 20) -> Path:
+    """An existing folder whose path is longer than PATH_MAX (4096 bytes): made level by
+    level through folder descriptors, as no single path may name it."""
+    name = "d" * 250
+    fd = os.open(root, os.O_RDONLY)
+    try:
+        for _ in range(levels):
+            os.mkdir(name, dir_fd=fd)
+            fd, old = os.open(name, os.O_RDONLY, dir_fd=fd), fd
+            os.close(old)
+    finally:
+        os.close(fd)
+    return root.joinpath(*[name] * levels)
+
+
+@pytest.mark.parametrize("case", ["deeper-than-path-max", "name-over-name-max"])
+def test_a_path_too_long_is_said_so_not_that_the_folder_is_missing(tmp_path, case):
+    folder = deep_folder(tmp_path) if case == "deeper-than-path-max" else tmp_path / ("a" * 300)
+    code, _, err = run(RUN + ["--out", str(folder / "o.npz")])
+    line = one_line(err)
+    assert code == 2 and "--out folder has a name too long" in line and "does not exist" not in line
+
+
+def test_any_bytes_in_a_path_work_under_a_strict_utf8_terminal(tmp_path):
+    folder = tmp_path / os.fsdecode(b"x\xff\xfe")  # not UTF-8: a surrogate-escaped str
+    folder.mkdir()
+    code, out, err = run(RUN + ["--out", str(folder / "o.npz")], env={"PYTHONIOENCODING": "utf-8"})
+    assert code == 0 and err == "", err
+    assert (folder / "o.npz").exists() and "wrote " in out and "\\udcff" in out
+
+
+def test_a_path_with_a_newline_is_one_line(tmp_path):
+    code, _, err = run(
+        ["--results", str(FIXTURE), "--out", str(tmp_path / "a\nb" / "reports")], module="analysis.report"
+    )
+    assert code == 2 and "a\\nb: " not in err and "the folder it goes in does not exist" in one_line(err)
+
+
 def test_an_output_folder_that_cannot_be_written_is_refused_before_the_run():
     code, _, err = run(RUN + ["--out", "/proc/sphbench-fault-test.npz"])
     line = one_line(err)
@@ -142,6 +185,29 @@ def test_an_output_folder_that_cannot_be_written_is_refused_before_the_run():
 def test_scene_from_json_of_anything_but_a_scene_is_a_value_error(text):
     with pytest.raises(ValueError):
         Scene.from_json(text)
+
+
+@pytest.mark.parametrize(
+    "key,value,needle",
+    [
+        ("h", "0.1", "h must be a number, got '0.1'"),
+        ("mass", True, "mass must be a number, got True"),
+        ("jitter", "0.01", "jitter must be a number, got '0.01'"),
+        ("gravity", "123", "gravity must be a 3-vector of numbers"),
+        ("gravity", ["0", "-9.81", "0"], "gravity must be a 3-vector of numbers"),
+        ("box_max", [1.0, 2.0, True], "box_max must be a 3-vector of numbers"),
+        ("block_counts", [True, 5, 5], "block_counts must be 3 positive integers"),
+        ("depth", "deep", "depth must be a finite number"),
+        ("resolution", 2.5, "resolution must be an integer"),
+    ],
+)
+def test_scene_json_types_are_checked_strictly_for_every_field(key, value, needle):
+    from sph_core.scenes import thesis_cube
+
+    d = thesis_cube(100).to_dict()
+    d[key] = value
+    with pytest.raises(ValueError, match=needle.replace("(", r"\(").replace("[", r"\[")):
+        Scene.from_json(json.dumps(d))
 
 
 @pytest.mark.parametrize(
@@ -454,6 +520,52 @@ def test_report_input_errors_write_nothing(tmp_path, case):
     )
 
 
+@pytest.mark.parametrize("case", ["notes-beside-a-report", "a-subfolder", "notes-beside-an-old-report"])
+def test_report_refuses_an_out_holding_files_it_did_not_write(previous_report, tmp_path, case):
+    out = tmp_path / "reports"
+    shutil.copytree(previous_report, out)
+    if case == "notes-beside-an-old-report":  # written before the report named its files
+        (out / ".report-files.json").unlink()
+    if case == "a-subfolder":
+        (out / "drafts").mkdir()
+        (out / "drafts" / "fig.png").write_bytes(b"mine")
+    else:
+        (out / "notes.txt").write_text("mine")
+    before = snapshot(tmp_path)
+    code, _, err = run(["--results", str(FIXTURE), "--out", str(out)], module="analysis.report")
+    line = one_line(err)
+    assert (
+        code == 2
+        and "the report did not write" in line
+        and ("drafts" if case == "a-subfolder" else "notes.txt") in line
+    )
+    assert snapshot(tmp_path) == before
+
+
+def test_report_rewrites_its_own_earlier_report(previous_report, tmp_path):
+    out = tmp_path / "reports"
+    shutil.copytree(previous_report, out)
+    (out / ".report-files.json").unlink()  # a report of before the manifest: its kinds of file
+    code, _, err = run(["--results", str(FIXTURE), "--out", str(out)], module="analysis.report")
+    assert code == 0, err
+    names = sorted(p.name for p in out.iterdir() if p.name != ".report-files.json")
+    assert json.loads((out / ".report-files.json").read_text()) == names and "README.md" in names
+
+
+def test_report_takes_paths_with_any_bytes_and_any_length(tmp_path):
+    odd = tmp_path / os.fsdecode(b"r\xff")
+    odd.mkdir()
+    shutil.copytree(FIXTURE, odd / "results")
+    env = {"PYTHONIOENCODING": "utf-8"}  # a strict UTF-8 terminal
+    args = ["--results", str(odd / "results"), "--sweeps", str(odd / "none"), "--peers", str(odd / "none")]
+    code, out, err = run([*args, "--out", str(odd / "reports")], module="analysis.report", env=env)
+    assert code == 0 and err == "", err
+    assert "r\\udcff/none: sweep folder does not exist" in (odd / "reports" / "README.md").read_text()
+    deep = deep_folder(tmp_path)
+    code, _, err = run(["--results", str(deep), "--out", str(tmp_path / "o")], module="analysis.report")
+    assert code == 2 and "has a name too long" in one_line(err)
+
+
 def test_report_into_a_folder_that_cannot_be_written_is_one_line():
     code, _, err = run(["--results", str(FIXTURE), "--out", "/proc/sphbench-fault-test"], module="analysis.report")
     line = one_line(err)
@@ -529,3 +641,187 @@ def test_saved_time_series_round_trip_through_the_atomic_write(tmp_path):
     assert code == 0, err
     with np.load(out) as f:
         assert f["x"].shape == (3, 50, 3) and Scene.from_json(str(f["scene"])).n == 50
+
+
+# -------------------------------------------------------------------- records
+def _copies(folder: Path, pattern: str, version: str | None = None, count: int | None = None) -> list[Path]:
+    """Committed sweep records matching ``pattern`` copied into ``folder``, made by code
+    ``version`` (default: the checked-out code's)."""
+    from sph_core import sweep
+
+    folder.mkdir(exist_ok=True)
+    out = []
+    for p in sorted(SWEEPS.glob(pattern))[:count]:
+        rec = json.loads(p.read_text())
+        rec["code_version"] = version or sweep.code_version()
+        (folder / p.name).write_text(json.dumps(rec))
+        out.append(folder / p.name)
+    return out
+
+
+def test_a_folder_where_a_record_or_its_bad_should_be_never_breaks_a_rerun(tmp_path):
+    from sph_core import engine, sweep
+
+    todo = sweep.cases("stiffness", quick=True)
+    ids = [sweep.case_id(c) for c in todo]
+    out = tmp_path / "records"
+    out.mkdir()
+    (out / f"{ids[0]}.json").mkdir()  # a folder where the record should be
+    (out / f"{ids[0]}.json" / "x").write_text("x")
+    (out / f"{ids[1]}.json").write_text("{trunc")  # a broken record, and a folder where its .bad goes
+    (out / f"{ids[1]}.json.bad").mkdir()
+    (out / f"{ids[1]}.json.bad" / "y").write_text("y")
+    (out / f"{ids[2]}.json.bad").mkdir()  # a .bad folder beside a case that has no record
+
+    def fake(case):  # a record at once; the last case finds a folder in its place meanwhile
+        cid = sweep.case_id(case)
+        if cid == ids[3]:
+            (out / f"{cid}.json").mkdir()
+        return {"case": case, "id": cid, "code_version": sweep.code_version(), "status": "ok", "error": 0.0}
+
+    recs = sweep.run_cases(todo, str(out), engine.Serial(), progress=False, fn=fake)
+    assert [r["id"] for r in recs] == ids
+    for cid in ids:  # every record written, as a file, whatever held its names
+        assert json.loads((out / f"{cid}.json").read_text())["id"] == cid
+    assert (out / f"{ids[1]}.json.bad" / "y").read_text() == "y"  # kept
+    assert (out / f"{ids[1]}.json.bad.1").read_text() == "{trunc"  # moved beside it
+    assert (out / f"{ids[0]}.json.bad" / "x").exists() and (out / f"{ids[3]}.json.bad").is_dir()
+    assert not list(out.glob(".*"))
+
+
+def test_the_report_keeps_the_checked_out_codes_records_beside_a_foreign_one(tmp_path):
+    from analysis import accuracy
+
+    sw = tmp_path / "sweeps"
+    current = _copies(sw, "stability-*.json")
+    foreign = json.loads(current[0].read_text())
+    foreign.update(id="stability-f0f0f0f0f0f0", code_version="f0f0f0f0f0f0", finished_utc="2099-01-01T00:00:00+00:00")
+    (sw / "stability-f0f0f0f0f0f0.json").write_text(json.dumps(foreign))  # the newest to finish
+    df, problems = accuracy.load_sweeps(sw, study=False)
+    assert len(df) == len(current) and "f0f0f0f0f0f0" not in set(df["code_version"])
+    assert problems == [
+        f"{sw}: 1 sweep record(s) of other code left out (versions f0f0f0f0f0f0); delete them or rerun `make sweep`"
+    ]
+
+
+def test_records_of_other_code_only_are_shown_and_said_to_be_of_other_code(tmp_path):
+    from analysis import accuracy
+    from sph_core import sweep
+
+    sw = tmp_path / "sweeps"
+    old = _copies(sw, "stability-*.json", version="0ld0ld0ld0ld")
+    _copies(sw, "stiffness-*.json", version="01de501de500", count=2)  # older still
+    for p in sw.glob("stiffness-*.json"):
+        rec = json.loads(p.read_text())
+        p.write_text(json.dumps({**rec, "finished_utc": "2000-01-01T00:00:00+00:00"}))
+    df, problems = accuracy.load_sweeps(sw, study=False)
+    assert len(df) == len(old) and set(df["code_version"]) == {"0ld0ld0ld0ld"}
+    assert (
+        f"{sw}: no sweep record is of the checked-out code: the {len(old)} shown were made by code "
+        f"version 0ld0ld0ld0ld while the checked-out code is {sweep.code_version()}; `make sweep` refreshes them"
+    ) in problems
+    assert f"{sw}: 2 sweep record(s) of other code left out (versions 01de501de500)" in problems[1]
+
+
+def test_impossible_record_values_are_named_and_kept_out_of_the_tables(tmp_path):
+    from analysis import accuracy
+
+    sw = tmp_path / "sweeps"
+    paths = _copies(sw, "accuracy-*.json")
+    ok = [p for p in paths if json.loads(p.read_text())["status"] == "ok"]
+    faults = {ok[0]: ("error", -0.5), ok[1]: ("error", float("nan")), ok[2]: ("cost_ms_per_sim_s", -3.0)}
+    for p, (key, value) in faults.items():
+        p.write_text(json.dumps({**json.loads(p.read_text()), key: value}))  # NaN: JSON's NaN
+    df, problems = accuracy.load_sweeps(sw, study=False)
+    assert len(df) == len(paths) - 3 and not set(df["id"]) & {p.stem for p in faults}
+    for p, (key, value) in faults.items():
+        what = "error" if key == "error" else "cost"
+        assert f"{p}: impossible {what} {value!r} (a finite number >= 0 or none); left out" in " ".join(problems)
+    assert (df["error"].dropna() >= 0).all() and (df["cost_ms_per_sim_s"].dropna() >= 0).all()
+    assert not accuracy.pareto(df).index.difference(df.index).size
+
+
+def test_non_numeric_rung_costs_are_named_and_left_out(tmp_path):
+    from analysis import accuracy
+
+    path = tmp_path / "rung_costs.json"
+    good = {"rung": "thesis", "median_ms": 10.0, "ratio_to_thesis": 1.0, "neighbours_mean": 30.0}
+    bad = {**good, "rung": "fast", "median_ms": "quick", "ratio_to_thesis": float("nan")}
+    path.write_text(json.dumps({"rungs": [good, bad, [1]]}))
+    problems = []
+    table = accuracy.rung_costs(path, problems)
+    assert list(table["rung"]) == ["thesis"]
+    assert problems == [
+        f"{path}: rung 'fast': median_ms 'quick', ratio_to_thesis nan not a finite number >= 0; "
+        "left out of the price table",
+        f"{path}: rung 2 has no name; left out of the price table",
+    ]
+
+
+def test_a_corrupt_rung_costs_file_leaves_out_its_price_table_only(tmp_path):
+    from analysis import report
+
+    sw = tmp_path / "sweeps"
+    _copies(sw, "ladder-*.json")
+    (tmp_path / "rung_costs.json").write_text('{"rungs": [')  # cut short
+    out = tmp_path / "out"
+    out.mkdir()
+    problems = []
+    text = "\n".join(report.accuracy_section(sw, out, problems))
+    assert "### The model ladder" in text and "### The price of each rung" not in text
+    assert [p for p in problems if "rung_costs.json" in p or "failed" in p] == [
+        f"{tmp_path / 'rung_costs.json'}: corrupt rung costs file (JSONDecodeError: Expecting value: line 1 "
+        "column 12 (char 11)); the price of each rung is left out"
+    ]
+
+
+@pytest.mark.parametrize("case", ["empty", "only-unreadable"])
+def test_an_empty_peers_folder_is_said_of_the_peers_not_the_sweeps(tmp_path, case):
+    from analysis import peers
+
+    folder = tmp_path / "peers"
+    folder.mkdir()
+    if case == "only-unreadable":
+        (folder / "peers-0.json").write_text("{")
+    df, problems = peers.load_study(folder)
+    assert df.empty and len(problems) == (1 if case == "empty" else 2)
+    assert problems[-1].startswith(f"{folder}: no peer study records (run `make peers-study`")
+    assert not [p for p in problems if "sweep" in p or "accuracy section" in p]
+
+
+def _peers_benchmark(root: Path) -> Path:
+    """A results tree with one Peers benchmark run (ours and SPlisHSPlasH WCSPH at N = 1000)."""
+    mdir = root / "m1"
+    (mdir / "sphbench-records").mkdir(parents=True)
+    (mdir / "machine.json").write_text(json.dumps({"machine": "m1", "version": 1}))
+    codes = ["numba-parallel-linear", "splishsplash-wcsph"]
+    params = [[repr(c) for c in codes], ["1000"]]
+    values = {"ms_per_step": [2.0, 5.0], "neighbours_mean": [28.0, 28.0], "threads": [2, 2], "steps": [500, 500]}
+    data = {
+        "version": 2,
+        "commit_hash": "abcdef0123456789",
+        "date": 1.7e12,
+        "env_name": "existing",
+        "result_columns": ["result", "params"],
+        "params": {},
+        "results": {f"bench_peers.Peers.track_{k}": [v, params] for k, v in values.items()},
+    }
+    (mdir / "abcdef01-existing.json").write_text(json.dumps(data))
+    return root
+
+
+def test_a_sweep_folder_with_nothing_comparable_keeps_the_peers_table(tmp_path):
+    from analysis import peers, report
+
+    results = _peers_benchmark(tmp_path / "results")
+    sw = tmp_path / "sweeps"
+    _copies(sw, "stability-*.json")  # no accuracy or ladder case: nothing to set a peer against
+    study, _ = peers.load_study(ROOT / "results" / "peers")
+    assert not study.empty
+    out = tmp_path / "out"
+    out.mkdir()
+    problems = []
+    text = "\n".join(report.peers_section(results, sw, study, out, problems))
+    assert "| splishsplash-wcsph" in text and (out / "peers.csv").exists()  # the Peers table
+    assert "none of our cases is this accurate" in text and "0 can be compared" in text
+    assert not [p for p in problems if "failed" in p]

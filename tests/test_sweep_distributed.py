@@ -8,6 +8,7 @@ is stopped by a finalizer, also when a test fails.
 import functools
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -42,8 +43,9 @@ COMPARED = (
     "scene",
     "predicted_dt_bounds",
 )
-# one Numba thread per process here: no spinning threads on the shared 2-core machine
-ENV = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT / "tests"))
+# one Numba thread per process here: no spinning threads on the shared 2-core machine;
+# every process (a script in tests/, a `dask worker`) imports this checkout's code
+ENV = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=os.pathsep.join([str(ROOT), str(ROOT / "tests")]))
 
 
 def quick_cases():
@@ -166,8 +168,9 @@ def test_a_killed_worker_retries_its_case_and_a_poisoned_case_is_recorded_failed
 
 
 @pytest.fixture
-def scheduler_and_worker(tmp_path):
-    """``dask scheduler`` and one ``dask worker`` as processes on 127.0.0.1."""
+def cluster_processes(tmp_path):
+    """``dask scheduler`` and one ``dask worker`` as processes on 127.0.0.1: (the
+    scheduler's address, the scheduler process, the worker process)."""
     dask = str(Path(PY).with_name("dask"))
     info = tmp_path / "scheduler.json"
     procs = []
@@ -202,10 +205,16 @@ def scheduler_and_worker(tmp_path):
                 stderr=subprocess.DEVNULL,
             )
         )
-        yield address
+        yield address, *procs
     finally:
         for p in reversed(procs):
             stop(p)
+
+
+@pytest.fixture
+def scheduler_and_worker(cluster_processes):
+    """The address of a ``dask scheduler`` with one ``dask worker``, processes on 127.0.0.1."""
+    return cluster_processes[0]
 
 
 def test_a_sweep_on_an_existing_scheduler_writes_every_record(tmp_path, scheduler_and_worker):
@@ -227,28 +236,159 @@ def test_a_sweep_on_an_existing_scheduler_writes_every_record(tmp_path, schedule
     assert len(addresses) == 1 and addresses.pop().startswith("tcp://127.0.0.1:")
 
 
-def test_no_scheduler_is_one_line_and_exit_1(tmp_path):
-    run = subprocess.run(
-        [
-            PY,
-            "-m",
-            "sph_core.sweep",
-            "stiffness",
-            "--quick",
-            "--out",
-            str(tmp_path),
-            "--scheduler",
-            "tcp://127.0.0.1:9",
-        ],
+def sweep_cli(args, timeout=60, env=None, script=False):
+    """``python -m sph_core.sweep ARGS`` (``script``: through tests/sweep_faults.py) in a
+    session of its own: (exit status, stdout, stderr, seconds); the status is None where
+    it ran past ``timeout`` (it is then stopped)."""
+    cmd = [PY, str(ROOT / "tests" / "sweep_faults.py")] if script else [PY, "-m", "sph_core.sweep"]
+    t0 = time.monotonic()
+    proc = subprocess.Popen(
+        [*cmd, *args],
         cwd=ROOT,
-        env=dict(ENV, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="2s"),
-        capture_output=True,
+        env=env or ENV,
         text=True,
-        timeout=120,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
     )
-    assert run.returncode == 1
-    assert run.stderr.count("\n") == 1 and "tcp://127.0.0.1:9" in run.stderr
-    assert "Traceback" not in run.stderr and not list(tmp_path.iterdir())
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        stop(proc)
+        out, err = proc.communicate()
+        return None, out, err, timeout
+    finally:
+        stop(proc)
+    return proc.returncode, out, err, time.monotonic() - t0
+
+
+@pytest.mark.parametrize(
+    "case,needle",
+    [
+        ("no-answer", "no Dask scheduler answered at tcp://127.0.0.1:9 within 2 s (--connect-timeout): "),
+        ("file-missing", "scheduler.json: no such file (is the scheduler started"),
+        ("file-not-json", "scheduler.json: not a scheduler file (not JSON: "),
+        ("file-a-list", 'scheduler.json: not a scheduler file (no "address")'),
+        ("file-no-address", 'scheduler.json: not a scheduler file (no "address")'),
+        ("too-many-workers", "more worker processes than the"),
+        ("too-many-threads", "more Numba threads than the"),
+        ("workers-for-a-scheduler", "--workers sizes a local cluster; it does nothing with an existing scheduler"),
+        ("threads-in-process", "--threads sizes a local cluster; it does nothing with --serial"),
+        ("no-timeout", "--connect-timeout must be in (0, 3600] seconds, got inf"),
+    ],
+)
+def test_dask_facing_inputs_are_one_line_and_exit_2_within_seconds(tmp_path, case, needle):
+    """Checked before anything waits: no cluster starts, nothing is written, no wait for
+    a scheduler file to appear or a scheduler to answer beyond the stated timeout."""
+    out, info = tmp_path / "records", tmp_path / "scheduler.json"
+    more = str(engine.machine_cores() + 1)
+    args = {
+        "no-answer": ["--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "2"],
+        "too-many-workers": ["--workers", more],
+        "too-many-threads": ["--threads", more],
+        "workers-for-a-scheduler": ["--scheduler", "tcp://127.0.0.1:9", "--workers", "1"],
+        "threads-in-process": ["--serial", "--threads", "1"],
+        "no-timeout": ["--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "inf"],
+    }.get(case, ["--scheduler-file", str(info)])
+    text = {"file-not-json": "{'address': ", "file-a-list": "[1, 2]", "file-no-address": '{"type": "Scheduler"}'}
+    if case in text:
+        info.write_text(text[case])
+    code, _, err, took = sweep_cli(["stiffness", "--quick", "--out", str(out), *args])
+    assert code == 2 and took < 30, (code, took, err)
+    assert err.count("\n") == 1 and needle in err and "Traceback" not in err, err
+    assert not out.exists() or not list(out.iterdir())
+
+
+def test_a_lost_scheduler_is_one_line_with_the_finished_records_kept(tmp_path, cluster_processes):
+    address, scheduler, _ = cluster_processes
+    out, marks, log = tmp_path / "records", tmp_path / "started", tmp_path / "dask.log"
+    marks.mkdir()
+    args = ["stiffness", "--quick", "--out", str(out), "--scheduler", address, "--connect-timeout", "2"]
+    env = dict(ENV, SWEEP_FAULTS_DIR=str(marks), SWEEP_FAULTS_SLEEP="2.0")
+    proc = subprocess.Popen(
+        [PY, str(ROOT / "tests" / "sweep_faults.py"), *args, "--log", str(log)],
+        cwd=ROOT,
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        wait_for(lambda: list(out.glob("*.json")), 300, "the first record")
+        os.killpg(scheduler.pid, signal.SIGKILL)  # the scheduler is lost, the worker on its own
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        stop(proc)
+    kept = records(out)  # every finished record, complete
+    assert proc.returncode == 1, stderr
+    assert stderr.count("\n") == 1 and stderr.startswith("sweep: ") and "Traceback" not in stderr, stderr
+    assert f"{len(kept)} of 4 records in {out} are kept, the same command resumes (Dask's log: {log})" in stderr
+    assert 1 <= len(kept) < 4 and not list(out.glob(".*"))
+    assert "distributed.client" in log.read_text()  # the client's side of it, in the log
+
+
+@pytest.mark.parametrize("where", [["--serial"], ["--workers", "2", "--threads", "1"]])
+def test_sigterm_keeps_finished_records_and_is_one_line_exit_143(tmp_path, where):
+    """SIGTERM to the whole process group (a batch system's cancel; a local cluster's
+    workers included)."""
+    out, marks = tmp_path / "records", tmp_path / "started"
+    marks.mkdir()
+    env = dict(ENV, SWEEP_FAULTS_DIR=str(marks), SWEEP_FAULTS_SLEEP="1.0")
+    proc = subprocess.Popen(
+        [PY, str(ROOT / "tests" / "sweep_faults.py"), "stiffness", "--quick", "--out", str(out), *where],
+        cwd=ROOT,
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        wait_for(lambda: list(out.glob("*.json")), 300, "the first record")
+        os.killpg(proc.pid, signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        stop(proc)
+    kept = records(out)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    assert stderr.count("\n") == 1 and stderr.startswith("sweep: terminated; ") and "Traceback" not in stderr
+    assert f"{len(kept)} of 4 records in {out} are kept, the same command resumes" in stderr
+    assert 1 <= len(kept) < 4 and not list(out.glob(".*"))
+
+
+@pytest.mark.parametrize("fault", ["full", "removed"])
+def test_a_full_or_removed_out_during_a_sweep_is_one_line(tmp_path, fault):
+    out, marks = tmp_path / "records", tmp_path / "started"
+    marks.mkdir()
+    env = dict(ENV, SWEEP_FAULTS_DIR=str(marks), SWEEP_FAULTS_SLEEP="1.0")
+    if fault == "full":
+        env["SWEEP_FAULTS_FULL_AFTER"] = "1"  # the disk is full after the first record
+    proc = subprocess.Popen(
+        [PY, str(ROOT / "tests" / "sweep_faults.py"), "stiffness", "--quick", "--out", str(out), "--serial"],
+        cwd=ROOT,
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        wait_for(lambda: list(out.glob("*.json")), 300, "the first record")
+        if fault == "removed":
+            shutil.rmtree(out)
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        stop(proc)
+    assert proc.returncode == 2, stderr
+    assert (
+        stderr.count("\n") == 1 and stderr.startswith("sweep: cannot write the record ") and "Traceback" not in stderr
+    )
+    if fault == "full":
+        assert "No space left on device; 1 of 4 records in" in stderr and len(records(out)) == 1
+        assert not list(out.glob(".*"))  # no temporary file left
+    else:
+        assert f"No such file or directory; {out} is gone, with every record" in stderr
 
 
 @pytest.mark.parametrize("where", [["--serial"], ["--workers", "2", "--threads", "1"]])
