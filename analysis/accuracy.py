@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from sph_core import model as _model
-from sph_core import physics
+from sph_core import physics, safeio
 
 # Every tolerance a scene must meet: (scene, metric key in the record, tolerance, what)
 TOLERANCES = (
@@ -180,8 +181,8 @@ def load_sweeps(
     rows, problems = [], []
     folder = Path(folder)
     empty = empty or f"{folder}: no {what} records; accuracy section empty"
-    if not folder.is_dir():
-        why = "is not a folder" if folder.exists() else "does not exist"
+    why = safeio.folder_problem(folder)  # true of a folder that exists (a path too long, ...)
+    if why:
         return pd.DataFrame(), [f"{folder}: {what} folder {why}; accuracy section empty" if what == "sweep" else empty]
     for path in sorted(folder.glob("*.json")):
         try:
@@ -705,7 +706,7 @@ def rung_costs(path, problems: list | None = None) -> pd.DataFrame:
     ``problems`` and left out (the file: the whole price table)."""
     path = Path(path)
     problems = [] if problems is None else problems
-    if not path.exists():
+    if not os.path.exists(path):
         return pd.DataFrame()
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))

@@ -6,6 +6,7 @@ the validation scenes judged by the sweeps' metrics, on the speed-vs-accuracy ch
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -106,7 +107,7 @@ def peers_table(df: pd.DataFrame) -> pd.DataFrame:
 def load_study(folder) -> tuple[pd.DataFrame, list[str]]:
     """The peer study's records (``python -m sph_core.peers.study``) as sweep rows."""
     folder = Path(folder)
-    why = "no peer study records" if folder.is_dir() else "no peer study folder"
+    why = "no peer study records" if os.path.isdir(folder) else "no peer study folder"
     empty = f"{folder}: {why} (run `make peers-study` with the extra installed); the peers are not on the charts"
     return accuracy.load_sweeps(folder, study=False, what="peer study", refresh="make peers-study", empty=empty)
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -494,7 +495,7 @@ def build(results: Path, out: Path, sweeps: Path | None = None, peer_dir: Path |
             "replacing the folder would delete them; move them out or give another folder"
         )
     for what, folder in (("--results", results), ("--sweeps", sweeps), ("--peers", peer_dir)):
-        if folder is not None and Path(folder).exists() and _inside(Path(folder), target):
+        if folder is not None and os.path.exists(folder) and _inside(Path(folder), target):
             raise ReportError(f"--out {out} would replace {what} {folder}: choose another folder")
     files = [p for p in results.glob("*/*.json") if p.name != "machine.json"]
     if not files:
@@ -721,7 +722,7 @@ def _summary(loaded, results: Path, sweeps) -> list[str]:
     """The summary (analysis.summary) from the results, the sweeps and the Peers benchmark;
     their problems are named by their own sections."""
     sw = (
-        accuracy.load_sweeps(sweeps, study=False)[0] if sweeps is not None and Path(sweeps).is_dir() else pd.DataFrame()
+        accuracy.load_sweeps(sweeps, study=False)[0] if sweeps is not None and os.path.isdir(sweeps) else pd.DataFrame()
     )
     bench, _ = peers.load_benchmarks(results)
     return summary.summary(loaded.frame, loaded.machines, sw, bench)
@@ -840,7 +841,7 @@ def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]
 
 
 def _kept(out: Path) -> str:
-    return f"the previous report in {out} is kept" if out.is_dir() else "nothing written"
+    return f"the previous report in {safeio.show(out)} is kept" if os.path.isdir(out) else "nothing written"
 
 
 def main(argv=None) -> int:

@@ -30,6 +30,8 @@ import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator
 
+from .safeio import show
+
 STATUSES = ("ok", "diverged", "crashed")
 
 
@@ -83,7 +85,7 @@ class RecordStore:
             os.close(fd)
             os.unlink(probe)
         except OSError as exc:
-            raise OutputError(f"cannot write to {folder}: {exc.strerror or exc}") from None
+            raise OutputError(f"cannot write to {show(folder)}: {exc.strerror or exc}") from None
         self.mode = 0o666 & ~_umask()
 
     def path(self, case_id: str) -> str:
@@ -141,7 +143,7 @@ class RecordStore:
         try:
             fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.tmp-", dir=self.folder)
         except OSError as exc:  # the folder was removed, or the disk is full
-            raise OutputError(f"cannot write the record {path}: {exc.strerror or exc}") from None
+            raise OutputError(f"cannot write the record {show(path)}: {exc.strerror or exc}") from None
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as f:
                 json.dump(rec, f)
@@ -164,7 +166,7 @@ class RecordStore:
                     return True
             return False
         except OSError as exc:
-            raise OutputError(f"cannot write the record {path}: {exc.strerror or exc}") from None
+            raise OutputError(f"cannot write the record {show(path)}: {exc.strerror or exc}") from None
         finally:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)

@@ -564,6 +564,11 @@ def test_report_takes_paths_with_any_bytes_and_any_length(tmp_path):
     deep = deep_folder(tmp_path)
     code, _, err = run(["--results", str(deep), "--out", str(tmp_path / "o")], module="analysis.report")
     assert code == 2 and "has a name too long" in one_line(err)
+    code, _, err = run(
+        ["--results", str(FIXTURE), "--sweeps", str(deep), "--out", str(tmp_path / "o")], module="analysis.report"
+    )
+    assert code == 0, err
+    assert "sweep folder has a name too long: the path is" in _problems((tmp_path / "o" / "README.md").read_text())
 
 
 def test_report_into_a_folder_that_cannot_be_written_is_one_line():
