@@ -636,10 +636,10 @@ def main(argv=None) -> int:
         print(f"sweep: {' '.join(str(exc).split())}; {kept()}{logged()}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"sweep: interrupted; {kept()}", file=sys.stderr)
+        print(f"sweep: interrupted; {kept()}{logged()}", file=sys.stderr)
         return 130
     except safeio.Terminated:
-        print(f"sweep: terminated; {kept()}", file=sys.stderr)
+        print(f"sweep: terminated; {kept()}{logged()}", file=sys.stderr)
         return 128 + signal.SIGTERM
     finally:
         with contextlib.suppress(OSError):

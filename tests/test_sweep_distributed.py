@@ -334,9 +334,10 @@ def test_sigterm_keeps_finished_records_and_is_one_line_exit_143(tmp_path, where
     workers included)."""
     out, marks = tmp_path / "records", tmp_path / "started"
     marks.mkdir()
+    log = [] if "--serial" in where else ["--log", str(tmp_path / "dask.log")]  # not in /tmp
     env = dict(ENV, SWEEP_FAULTS_DIR=str(marks), SWEEP_FAULTS_SLEEP="1.0")
     proc = subprocess.Popen(
-        [PY, str(ROOT / "tests" / "sweep_faults.py"), "stiffness", "--quick", "--out", str(out), *where],
+        [PY, str(ROOT / "tests" / "sweep_faults.py"), "stiffness", "--quick", "--out", str(out), *where, *log],
         cwd=ROOT,
         env=env,
         text=True,
@@ -397,9 +398,10 @@ def test_ctrl_c_keeps_finished_records_and_a_rerun_resumes(tmp_path, where):
     workers included)."""
     out, marks = tmp_path / "records", tmp_path / "started"
     marks.mkdir()
+    log = [] if "--serial" in where else ["--log", str(tmp_path / "dask.log")]  # not in /tmp
     env = dict(ENV, SWEEP_FAULTS_DIR=str(marks), SWEEP_FAULTS_SLEEP="1.0")
     proc = subprocess.Popen(
-        [PY, str(ROOT / "tests" / "sweep_faults.py"), "stiffness", "--quick", "--out", str(out), *where],
+        [PY, str(ROOT / "tests" / "sweep_faults.py"), "stiffness", "--quick", "--out", str(out), *where, *log],
         cwd=ROOT,
         env=env,
         text=True,
