@@ -41,6 +41,12 @@ PRIME_Y = 19349663
 PRIME_Z = 83492791
 
 HASHES = ("prime", "linear")
+PRIME, LINEAR = 0, 1  # the drivers' compile-time id of each key function (hash_id)
+
+
+def key_id(name: str) -> int:
+    """The drivers' id of key function ``name`` (``Scene.hash``): PRIME or LINEAR."""
+    return HASHES.index(name)
 
 
 def cell_coordinate(x, h):
@@ -88,3 +94,11 @@ def grid_layout(box_min, box_max, h):
     o = [cell_coordinate(lo, h) - 2 for lo in box_min]
     n = [cell_coordinate(hi, h) + 2 - o_ + 1 for hi, o_ in zip(box_max, o)]
     return (*o, *n)
+
+
+def grid_params(box_min, box_max, h, table_size):
+    """``(ox, oy, oz, nx, ny, mask)``: what the drivers' kernels need to key and identify
+    cells: the origin cell and the first two cell counts of :func:`grid_layout` (a
+    :func:`cell_id` needs no third) and the table's mask, ``table_size - 1``."""
+    ox, oy, oz, nx, ny, _nz = grid_layout(box_min, box_max, h)
+    return ox, oy, oz, nx, ny, table_size - 1

@@ -15,9 +15,16 @@ compiles them with those names bound to the options of its scene
 by the brute-force oracle :mod:`sph_core.reference`.  At import they are bound to the
 thesis model, so they can also be called directly.
 
+Constants reach the formulas in one argument, ``P``: the step's :class:`StepParams`
+(a NamedTuple for Numba and the reference, a struct kernel argument for Taichi), read
+by name (``P.h``, ``P.k``, ``P.w_c``, ...).  Its fields are :data:`BASE_FIELDS` and every
+coefficient an option of the registry gives, so a new option's constant is written in
+its own module and reaches every backend unchanged.
+
 Callers do the neighbour test (``r2 < h2``) and skip ``r = 0`` for the gradient terms:
 a coincident pair contributes no force (never NaN).  Vector terms are returned as the
-scalar factor of ``r_ab = x_a - x_b`` and of ``v_b - v_a``.
+scalar factor of ``r_ab = x_a - x_b`` and of ``v_b - v_a``: :func:`pair_rates` is the
+one place a pair's accelerations and density diffusion are composed.
 """
 
 from __future__ import annotations
@@ -68,67 +75,51 @@ def with_globals(f, **names):
 # --------------------------------------------------------------------------
 
 
-def pair_density(m_b, r2, h, h2, w_c):
+def pair_density(m_b, r2, P):
     """m_b W(r_ab, h): b's share of the summation density rho_a (self term included)."""
-    return m_b * kernel_w(r2, h, h2, w_c)  # noqa: F821 - bound by the model
+    return m_b * kernel_w(r2, P)  # noqa: F821 - bound by the model
 
 
-def pair_pressure(m_b, p_a, rho_a, p_b, rho_b, r, r2, h, h2, grad_c, c6g):
-    """Factor of r_ab in the pressure acceleration of a from b (thesis Eq. 8 by
-    default).  Requires 0 < r < h."""
-    g = kernel_grad(r, r2, h, h2, grad_c)  # noqa: F821 - bound by the model
-    return pressure_pair(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g)  # noqa: F821
+def pair_rates(P, m_b, rho_a, p_a, rho_b, p_b, r, r2, vr, gr):
+    """b's share of a's rates, ``(fp, fr, fv, drho)``: the pressure acceleration of a
+    from b is fp r_ab (thesis Eq. 8 by default), the viscous one fr r_ab + fv (v_b - v_a)
+    (fr is zero unless the model's ``VISCOSITY_ALONG_R``), and drho is b's share of the
+    density diffusion added to d rho_a / dt (zero without ``DIFFUSION``).
+
+    ``vr = v_ab . r_ab``, ``gr = gravity . r_ab``; the kernel gradient is evaluated once
+    for all three terms.  Every driver and the reference take a pair's rates from here;
+    a caller that needs only some of them leaves the others unused (compiled away).
+    Requires 0 < r < h."""
+    g = kernel_grad(r, r2, P)  # noqa: F821 - bound by the model
+    fp = pressure_pair(m_b, p_a, rho_a, p_b, rho_b, g, r2, P)  # noqa: F821
+    fr, fv = viscosity_pair(m_b, rho_a, rho_b, r, r2, vr, g, P)  # noqa: F821
+    return fp, fr, fv, diffusion_rate(m_b, rho_a, rho_b, g, r2, gr, P)  # noqa: F821
 
 
-def pair_viscosity(m_b, rho_a, rho_b, r, r2, vr, h, h2, grad_c, visc_c, mu, avc, eta2):
-    """``(fr, fv)``: the viscous acceleration of a from b is fr r_ab + fv (v_b - v_a);
-    ``vr = v_ab . r_ab``.  Requires 0 < r < h."""
-    g = kernel_grad(r, r2, h, h2, grad_c)  # noqa: F821 - bound by the model
-    return viscosity_pair(m_b, rho_a, rho_b, r, r2, vr, g, h, visc_c, mu, avc, eta2)  # noqa: F821
-
-
-def pair_continuity_rate(m_b, r, r2, vr, h, h2, grad_c):
+def pair_continuity_rate(m_b, r, r2, vr, P):
     """b's share of d rho_a / dt by the continuity equation, m_b v_ab . grad W
     (``vr = v_ab . r_ab``).  Drivers evaluate it with the velocities after this step's
     kick, so that (v, rho) advance by symplectic Euler like (v, x): with the old
     velocities the pair is forward Euler, whose sound waves grow.  Requires 0 < r < h."""
-    return continuity_rate(m_b, kernel_grad(r, r2, h, h2, grad_c), vr)  # noqa: F821
+    return continuity_rate(m_b, kernel_grad(r, r2, P), vr)  # noqa: F821
 
 
-def pair_diffusion_rate(m_b, rho_a, rho_b, r, r2, gr, h, h2, grad_c, rho0, k, dcoef, eta2):
-    """b's share of the density diffusion added to d rho_a / dt (``gr = gravity . r_ab``).
-    Requires 0 < r < h."""
-    g = kernel_grad(r, r2, h, h2, grad_c)  # noqa: F821
-    return diffusion_rate(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2)  # noqa: F821
-
-
-def pressure(rho, rho0, k, p_min, b):
+def pressure(rho, P):
     """The model's equation of state (Pa)."""
-    return eos_pressure(rho, rho0, k, p_min, b)  # noqa: F821
+    return eos_pressure(rho, P)  # noqa: F821
 
 
-def ghost_dp(rho_b, gx, gy, gz, sx, sy, sz, cx, cy, cz):
-    """rho_b g . (x_ghost - x_b) for a mirror ghost: ``s`` the image's reflection
-    (-1 on a mirrored axis), ``c = x_a + T(x_a) - 2 x_b`` per axis (x_ghost - x_b on a
-    mirrored axis; the unmirrored axes drop out)."""
-    return rho_b * (gx * (0.5 - 0.5 * sx) * cx + gy * (0.5 - 0.5 * sy) * cy + gz * (0.5 - 0.5 * sz) * cz)
+def ghost_dp(rho_b, sx, sy, sz, cx, cy, cz, P):
+    """rho_b g . (x_ghost - x_b) for a mirror ghost (g = ``P.gx, P.gy, P.gz``): ``s`` the
+    image's reflection (-1 on a mirrored axis), ``c = x_a + T(x_a) - 2 x_b`` per axis
+    (x_ghost - x_b on a mirrored axis; the unmirrored axes drop out)."""
+    return rho_b * (P.gx * (0.5 - 0.5 * sx) * cx + P.gy * (0.5 - 0.5 * sy) * cy + P.gz * (0.5 - 0.5 * sz) * cz)
 
 
 # The thesis model's bindings, so the pair terms above run as plain Python too
 globals().update(_model.Model(tuple(_model.PRESETS["thesis"].items())).bindings())
 
-PAIR_TERMS = {
-    f.__name__: f
-    for f in (
-        pair_density,
-        pair_pressure,
-        pair_viscosity,
-        pair_continuity_rate,
-        pair_diffusion_rate,
-        pressure,
-        ghost_dp,
-    )
-}
+PAIR_TERMS = {f.__name__: f for f in (pair_density, pair_rates, pair_continuity_rate, pressure, ghost_dp)}
 
 
 # --------------------------------------------------------------------------
@@ -191,9 +182,8 @@ def collide_axis(x, v, lo, hi, v_box, damping, offset):
 
 
 # The fields every model has (scene geometry and base constants); the options add theirs
-# (``Option.coefficients``: kernel w_c, grad_c; EOS p_min, tait_b; viscosity visc_c, mu,
-# avc; diffusion dcoef; pressure form poly6_grad_c), so an option's new constant is
-# written in its own module only.
+# (``Option.coefficients``, e.g. a kernel's w_c and grad_c), so an option's new constant
+# is written in its own module only.
 BASE_FIELDS = (
     "h",
     "h2",
@@ -231,8 +221,11 @@ StepParams = NamedTuple("StepParams", [(f, float) for f in BASE_FIELDS + _coeffi
 StepParams.__doc__ = """Every number the step needs, already cast to the driver's float type:
 the :data:`BASE_FIELDS` and every coefficient the registry's options give.
 
-A NamedTuple so that Numba receives it as one typed tuple argument.  The model's
-choices are not here: they are compile-time constants of the compiled step."""
+The one argument that carries constants to every formula and pair term (``P.h``,
+``P.k``, ...): Numba receives the NamedTuple as one typed tuple, the reference one of
+float64, and the Taichi kernels a struct argument with these fields
+(``ti.types.struct``).  The model's choices are not here: they are compile-time
+constants of the compiled step."""
 
 
 def pressure_floor(scene) -> float:
@@ -304,8 +297,16 @@ def _lattice_offsets(h: float, spacing: float) -> np.ndarray:
     return np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
+def kernel_params(kernel: str, h: float) -> types.SimpleNamespace:
+    """The step parameters a kernel reads at support radius h, to evaluate it outside a
+    step: ``h``, ``h2`` and its coefficients (``w_c``, ``grad_c``)."""
+    at = types.SimpleNamespace(h=h)
+    return types.SimpleNamespace(h=h, h2=h * h, **{f: c(at) for f, c in _kernel_option(kernel).coefficients.items()})
+
+
 def _numpy_kernel(kernel: str):
-    """The kernel's w and gradient factor evaluated on arrays (sqrt = np.sqrt)."""
+    """The kernel's w(r2, P) and gradient factor(r, r2, P) evaluated on arrays
+    (sqrt = np.sqrt)."""
     opt = _kernel_option(kernel)
     ns = {"sqrt": np.sqrt}
     return (_model.copy_function(opt.bind["kernel_w"], ns), _model.copy_function(opt.bind["kernel_grad"], ns))
@@ -315,8 +316,7 @@ def self_density(scene) -> float:
     """m W(0, h): a particle's own share of its summation density (kg/m^3), in the
     scene's kernel (float64)."""
     w, _ = _numpy_kernel(scene.kernel)
-    h = scene.h
-    return float(scene.mass * w(0.0, h, h * h, kernel_coefficients(scene.kernel, h)[0]))
+    return float(scene.mass * w(0.0, kernel_params(scene.kernel, scene.h)))
 
 
 def lattice_density_sum(h: float, spacing: float, kernel: str = "muller") -> float:
@@ -329,7 +329,7 @@ def lattice_density_sum(h: float, spacing: float, kernel: str = "muller") -> flo
     r2 = np.sum(offsets**2, axis=1)
     r2 = r2[r2 < h * h]
     w, _ = _numpy_kernel(kernel)
-    return float(np.sum(w(r2, h, h * h, kernel_coefficients(kernel, h)[0])))
+    return float(np.sum(w(r2, kernel_params(kernel, h))))
 
 
 def lattice_gradient_sum(h: float, spacing: float, kernel: str = "muller") -> float:
@@ -346,7 +346,7 @@ def lattice_gradient_sum(h: float, spacing: float, kernel: str = "muller") -> fl
     y = offsets[:, 1]
     inside = (r > 0) & (r < h)
     _, grad = _numpy_kernel(kernel)
-    f = grad(r[inside], r2[inside], h, h * h, kernel_coefficients(kernel, h)[1])
+    f = grad(r[inside], r2[inside], kernel_params(kernel, h))
     return float(-np.sum(f * y[inside] ** 2) / lattice_density_sum(h, spacing, kernel))
 
 

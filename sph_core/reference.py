@@ -63,7 +63,7 @@ def _ghost_values(x, v, rho, p, scene: Scene, t: float):
     gi, gs, gx = ghosts(x, scene)
     g = np.asarray(physics.gravity_at(scene, t))
     dp = rho[gi] * ((gx - x[gi]) @ g)  # rho_b g . (x_ghost - x_b)
-    rho_g, p_g = T.ghost_state(rho[gi], p[gi], dp, scene.k)
+    rho_g, p_g = T.ghost_state(rho[gi], p[gi], dp, physics.step_params(scene, np.float64))
     # ghost velocity R applied to the image-frame velocity ghost_velocity(v_b, s)
     v_g = gs * T.ghost_velocity(v[gi], gs)
     rho_g = np.broadcast_to(rho_g, rho[gi].shape)
@@ -79,11 +79,10 @@ def density(x: np.ndarray, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     """Summation density (kernel sum with the ghosts, self term included) and the EOS
     pressure at positions x."""
     x = np.asarray(x, dtype=np.float64)
-    h = scene.h
     T = terms(_model.resolve(scene))
     P = physics.step_params(scene, np.float64)
-    _, r2, inside = _pairs(x, h, np.concatenate([x, ghosts(x, scene)[2]]))
-    w = np.where(inside, T.pair_density(scene.mass, np.minimum(r2, h * h), h, h * h, P.w_c), 0.0)
+    _, r2, inside = _pairs(x, scene.h, np.concatenate([x, ghosts(x, scene)[2]]))
+    w = np.where(inside, T.pair_density(P.mass, np.minimum(r2, P.h2), P), 0.0)
     rho = w.sum(axis=1)
     return rho, pressure(rho, scene)
 
@@ -91,7 +90,7 @@ def density(x: np.ndarray, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
 def pressure(rho: np.ndarray, scene: Scene) -> np.ndarray:
     """The scene's EOS at densities rho."""
     P = physics.step_params(scene, np.float64)
-    return terms(_model.resolve(scene)).pressure(rho, P.rho0, P.k, P.p_min, P.tait_b)
+    return terms(_model.resolve(scene)).pressure(rho, P)
 
 
 def rates(x, v, rho, p, scene: Scene, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -100,26 +99,22 @@ def rates(x, v, rho, p, scene: Scene, t: float = 0.0) -> tuple[np.ndarray, np.nd
     :func:`continuity_rate`, taken with the velocities after the kick."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    h = scene.h
     T = terms(_model.resolve(scene))
-    P = physics.step_params(scene, np.float64)
     g = np.asarray(physics.gravity_at(scene, t))
+    P = physics.step_params(scene, np.float64)._replace(gx=g[0], gy=g[1], gz=g[2])
     xb, vb, rhob, pb = _ghost_values(x, v, rho, p, scene, t)
-    d, r2, inside = _pairs(x, h, xb)
+    d, r2, inside = _pairs(x, scene.h, xb)
     pair = inside & (r2 > 0)  # coincident pairs (and the self pair) contribute nothing
     r = np.sqrt(np.where(pair, r2, 1.0))
     r2 = np.where(pair, r2, 1.0)
     vab = v[:, None, :] - vb[None, :, :]
     vr = np.einsum("abk,abk->ab", vab, d)
-    ra, pa, rb, pb_ = rho[:, None], p[:, None], rhob[None, :], pb[None, :]
-    fp = T.pair_pressure(scene.mass, pa, ra, pb_, rb, r, r2, h, h * h, P.grad_c, P.poly6_grad_c)
-    fr, fv = T.pair_viscosity(scene.mass, ra, rb, r, r2, vr, h, h * h, P.grad_c, P.visc_c, P.mu, P.avc, P.eta2)
+    fp, fr, fv, rate = T.pair_rates(P, P.mass, rho[:, None], p[:, None], rhob[None, :], pb[None, :], r, r2, vr, d @ g)
     fr = np.where(pair, fr + fp, 0.0)
     fv = np.where(pair, fv, 0.0)
     acc = np.einsum("ab,abk->ak", fr, d) - np.einsum("ab,abk->ak", fv, vab) + g
     drho = np.zeros(len(x))
     if _model.resolve(scene).flag("DIFFUSION"):
-        rate = T.pair_diffusion_rate(scene.mass, ra, rb, r, r2, d @ g, h, h * h, P.grad_c, P.rho0, P.k, P.dcoef, P.eta2)
         drho = np.where(pair, rate, 0.0).sum(axis=1)
     return acc, drho
 
@@ -135,7 +130,7 @@ def continuity_rate(x, v, rho, p, scene: Scene, t: float = 0.0) -> np.ndarray:
     pair = inside & (r2 > 0)
     r2 = np.where(pair, r2, 1.0)
     vr = np.einsum("abk,abk->ab", v[:, None, :] - vb[None, :, :], d)
-    rate = T.pair_continuity_rate(scene.mass, np.sqrt(r2), r2, vr, scene.h, scene.h**2, P.grad_c)
+    rate = T.pair_continuity_rate(P.mass, np.sqrt(r2), r2, vr, P)
     return np.where(pair, rate, 0.0).sum(axis=1)
 
 

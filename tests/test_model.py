@@ -35,10 +35,10 @@ def _numpy(f):
 def test_every_kernel_integrates_to_one(name, h):
     opt = model.CONCEPTS["kernel"].options[name]
     w = _numpy(opt.bind["kernel_w"])
-    c = opt.coefficients["w_c"](SimpleNamespace(h=h))
-    total, _ = integrate.quad(lambda r: 4 * math.pi * r * r * w(r * r, h, h * h, c), 0, h)
+    P = physics.kernel_params(name, h)
+    total, _ = integrate.quad(lambda r: 4 * math.pi * r * r * w(r * r, P), 0, h)
     assert total == pytest.approx(1.0, rel=1e-10)
-    assert w(h * h, h, h * h, c) == pytest.approx(0.0, abs=1e-15)  # zero at the support
+    assert w(h * h, P) == pytest.approx(0.0, abs=1e-15)  # zero at the support
 
 
 @pytest.mark.parametrize("name", KERNELS)
@@ -48,18 +48,18 @@ def test_every_density_kernel_gradient_matches_finite_difference(name):
     h = 1.3
     opt = model.CONCEPTS["kernel"].options[name]
     grad = _numpy(opt.bind["kernel_grad"])
-    cg = opt.coefficients["grad_c"](SimpleNamespace(h=h))
+    P = physics.kernel_params(name, h)
+    cg = P.grad_c
     if name == "muller":
         cw = kernels.spiky_coefficient(h)
         w = lambda r: kernels.spiky(r, h, cw)  # noqa: E731
     else:
         fw = _numpy(opt.bind["kernel_w"])
-        cw = opt.coefficients["w_c"](SimpleNamespace(h=h))
-        w = lambda r: fw(r * r, h, h * h, cw)  # noqa: E731
+        w = lambda r: fw(r * r, P)  # noqa: E731
     eps = 1e-6
     for r_vec in (np.array([0.3, -0.2, 0.5]), np.array([0.05, 0.9, -0.1])):
         r = np.linalg.norm(r_vec)
-        analytic = grad(r, r * r, h, h * h, cg) * r_vec
+        analytic = grad(r, r * r, P) * r_vec
         fd = np.array(
             [(w(np.linalg.norm(r_vec + eps * e)) - w(np.linalg.norm(r_vec - eps * e))) / (2 * eps) for e in np.eye(3)]
         )
@@ -76,27 +76,34 @@ def test_wendland_lattice_gradient_moment_approaches_one_with_wider_support():
     assert abs(1 - s3) < 0.005 < abs(1 - m3)  # Wendland at h = 3 spacings: < 0.5 %
 
 
+def _eos_params(rho0=1000.0, k=1.0e4, p_min=eos.NO_PRESSURE_FLOOR):
+    # the StepParams fields an EOS reads: rho0, k and every EOS option's coefficients
+    at = SimpleNamespace(rho0=rho0, k=k)
+    fields = {f: c(at) for f, c in model.CONCEPTS["eos"].options["linear"].coefficients.items()}
+    return SimpleNamespace(**{**fields, "rho0": rho0, "k": k, "p_min": p_min})
+
+
 def test_tait_reduces_to_linear_for_small_compression():
     rho0, k = 1000.0, 1.0e4
-    b = rho0 * k / eos.TAIT_GAMMA
+    P = _eos_params(rho0, k)
+    assert P.tait_b == rho0 * k / eos.TAIT_GAMMA
     for d in (1e-3, 1e-4, 1e-5):
         rho = rho0 * (1 + d)
-        lin = eos.linear(rho, rho0, k, eos.NO_PRESSURE_FLOOR, b)
-        tait = eos.tait(rho, rho0, k, eos.NO_PRESSURE_FLOOR, b)
+        lin = eos.linear(rho, P)
+        tait = eos.tait(rho, P)
         # p_tait = p_lin (1 + (gamma - 1) d / 2 + O(d^2))
         assert tait / lin - 1 == pytest.approx(3 * d, rel=0.01)
-    assert eos.tait(rho0, rho0, k, 0.0, b) == 0.0
+    assert eos.tait(rho0, _eos_params(rho0, k, p_min=0.0)) == 0.0
 
 
 def test_clamped_eos_has_no_tension():
-    assert eos.linear(990.0, 1000.0, 50.0, 0.0, 0.0) == 0.0
-    assert eos.linear(990.0, 1000.0, 50.0, eos.NO_PRESSURE_FLOOR, 0.0) == pytest.approx(-500.0)
+    assert eos.linear(990.0, _eos_params(1000.0, 50.0, p_min=0.0)) == 0.0
+    assert eos.linear(990.0, _eos_params(1000.0, 50.0)) == pytest.approx(-500.0)
 
 
 def test_artificial_viscosity_is_zero_for_separating_pairs():
-    args = dict(
-        m_b=2.0, rho_a=1000.0, rho_b=1010.0, r=0.4, r2=0.16, g=-3.0, h=1.0, cv=1.0, mu=0.0, avc=5.0, eta2=0.0025
-    )
+    P = SimpleNamespace(h=1.0, visc_c=1.0, mu=0.0, avc=5.0, eta2=0.0025)
+    args = dict(m_b=2.0, rho_a=1000.0, rho_b=1010.0, r=0.4, r2=0.16, g=-3.0, P=P)
     fr, fv = viscosity.artificial(vr=+0.3, **args)
     assert fr == 0.0 and fv == 0.0
     fr, fv = viscosity.artificial(vr=-0.3, **args)
@@ -144,12 +151,13 @@ def test_hydrostatic_ghosts_continue_the_pressure_field_below_the_floor():
     rho_b, p_b, g = 1000.0, 500.0, 9.81
     y_b, y_ghost = 0.3, -0.3  # b above the floor at y = 0, its image below
     dp = rho_b * (0.0 * 0 + (-g) * (y_ghost - y_b))  # rho_b g . (x_ghost - x_b)
-    rho_g, p_g = boundary.hydrostatic_state(rho_b, p_b, dp, 1.0e4)
+    P = SimpleNamespace(k=1.0e4, gx=0.0, gy=-g, gz=0.0)
+    rho_g, p_g = boundary.hydrostatic_state(rho_b, p_b, dp, P)
     assert p_g == pytest.approx(p_b + rho_b * g * 0.6)  # deeper: more pressure
     assert rho_g == pytest.approx(rho_b + rho_b * g * 0.6 / 1.0e4)
-    assert boundary.same_state(rho_b, p_b, dp, 1.0e4) == (rho_b, p_b)
+    assert boundary.same_state(rho_b, p_b, dp, P) == (rho_b, p_b)
     # the drivers' form: c = x_a + T(x_a) - 2 x_b on the mirrored axis (x_a = 0.2)
-    assert physics.ghost_dp(rho_b, 0.0, -g, 0.0, 1.0, -1.0, 1.0, 7.0, 0.2 - 0.2 - 2 * y_b, 5.0) == pytest.approx(dp)
+    assert physics.ghost_dp(rho_b, 1.0, -1.0, 1.0, 7.0, 0.2 - 0.2 - 2 * y_b, 5.0, P) == pytest.approx(dp)
 
 
 def test_no_slip_ghosts_reverse_the_whole_velocity():
@@ -166,13 +174,16 @@ def test_every_option_follows_the_registry_rules():
 
 
 def test_the_registry_self_check_names_a_broken_option(monkeypatch):
-    def bumpy(r2, h, h2, c):  # branches, and not zero at r = h
-        if r2 < h2:
-            return c
-        return c * 0.5
+    def bumpy(r2, P):  # branches, and not zero at r = h
+        if r2 < P.h2:
+            return P.w_c
+        return P.w_c * 0.5
 
-    def uses_unbound(r, r2, h, h2, c):
-        return c * undefined_helper(r)  # noqa: F821 - the breach under test
+    def uses_unbound(r, r2, P):
+        return P.grad_c * undefined_helper(r) * P.grad_cc  # noqa: F821 - the breaches under test
+
+    def other_arguments(r, r2, h, c):
+        return c * (h - r)
 
     bad = model.Option(
         "broken",
@@ -183,8 +194,19 @@ def test_the_registry_self_check_names_a_broken_option(monkeypatch):
     found = "\n".join(model.self_check())
     assert "kernel=broken: formula kernel_w (bumpy) branches" in found
     assert "calls ['undefined_helper']" in found
+    assert "kernel=broken: formula kernel_grad reads P.grad_cc: no StepParams field" in found
     assert "kernel: its options give different coefficients" in found
     assert "kernel=broken: not zero at r = h" in found
+    # a formula with another signature than its concept's (constants not through P)
+    other = model.Option(
+        "positional",
+        bind=dict(kernel_w=model.CONCEPTS["kernel"].options["muller"].bind["kernel_w"], kernel_grad=other_arguments),
+        coefficients=dict(model.CONCEPTS["kernel"].options["muller"].coefficients),
+    )
+    monkeypatch.delitem(model.CONCEPTS["kernel"].options, "broken")
+    monkeypatch.setitem(model.CONCEPTS["kernel"].options, "positional", other)
+    found = "\n".join(model.self_check())
+    assert "kernel: its options' kernel_grad take different arguments" in found
 
 
 @pytest.mark.parametrize(

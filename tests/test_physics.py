@@ -1,6 +1,7 @@
 """The kernels and pair terms of physics.py against analytic and numerical facts."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,8 +13,8 @@ from sph_core import physics
 @pytest.mark.parametrize("h", [0.05, 1.0, 3.0])
 def test_poly6_integrates_to_one(h):
     # int_0^h 4 pi r^2 W(r) dr = 1: the normalisation of Eq. 20
-    c = physics.poly6_coefficient(h)
-    total, _ = integrate.quad(lambda r: 4 * math.pi * r * r * physics.poly6(r * r, h, h * h, c), 0, h)
+    P = SimpleNamespace(h=h, h2=h * h, w_c=physics.poly6_coefficient(h))
+    total, _ = integrate.quad(lambda r: 4 * math.pi * r * r * physics.poly6(r * r, P), 0, h)
     assert total == pytest.approx(1.0, rel=1e-10)
 
 
@@ -29,12 +30,13 @@ def test_spiky_gradient_matches_finite_difference(h):
     # grad W(r_ab) = g * r_ab; compare each component with a central difference of W(|r|)
     rng = np.random.default_rng(0)
     cw, cg = physics.spiky_coefficient(h), physics.spiky_gradient_coefficient(h)
+    P = SimpleNamespace(h=h, h2=h * h, grad_c=cg)
     eps = 1e-6 * h
     for _ in range(50):
         r_vec = rng.normal(size=3)
         r_vec *= rng.uniform(0.05, 0.95) * h / np.linalg.norm(r_vec)
         r = np.linalg.norm(r_vec)
-        analytic = physics.spiky_gradient(r, r * r, h, h * h, cg) * r_vec
+        analytic = physics.spiky_gradient(r, r * r, P) * r_vec
         fd = np.array(
             [
                 (
@@ -52,27 +54,31 @@ def test_spiky_gradient_matches_finite_difference(h):
 def test_viscosity_laplacian_is_non_negative_on_support():
     h = 0.7
     r = np.linspace(0, h, 1001)
-    lap = physics.viscosity_laplacian(r, h, physics.viscosity_laplacian_coefficient(h))
+    lap = physics.viscosity_laplacian(r, SimpleNamespace(h=h, visc_c=physics.viscosity_laplacian_coefficient(h)))
     assert np.all(lap >= 0)
     assert lap[-1] == 0 and lap[0] > 0
 
 
 def test_pressure_is_linear_eos():
-    free = physics.NO_PRESSURE_FLOOR
-    assert physics.pressure(1010.0, 1000.0, 50.0, free, 0.0) == pytest.approx(500.0)
-    assert physics.pressure(990.0, 1000.0, 50.0, free, 0.0) == pytest.approx(-500.0)
-    assert physics.pressure(990.0, 1000.0, 50.0, 0.0, 0.0) == 0.0  # clamped EOS
-    assert physics.pressure(1010.0, 1000.0, 50.0, 0.0, 0.0) == pytest.approx(500.0)
+    free = SimpleNamespace(rho0=1000.0, k=50.0, p_min=physics.NO_PRESSURE_FLOOR)
+    clamped = SimpleNamespace(rho0=1000.0, k=50.0, p_min=0.0)
+    assert physics.pressure(1010.0, free) == pytest.approx(500.0)
+    assert physics.pressure(990.0, free) == pytest.approx(-500.0)
+    assert physics.pressure(990.0, clamped) == 0.0  # clamped EOS
+    assert physics.pressure(1010.0, clamped) == pytest.approx(500.0)
 
 
 def test_pressure_pair_term_is_antisymmetric():
     # swapping a and b flips r_ab, so the factor must be the same for both orders
     r, h = 0.4, 1.0
-    c = physics.spiky_gradient_coefficient(h)
-    f_ab = physics.pair_pressure(2.0, 30.0, 1010.0, 70.0, 1030.0, r, r * r, h, h * h, c, 0.0)
-    f_ba = physics.pair_pressure(2.0, 70.0, 1030.0, 30.0, 1010.0, r, r * r, h, h * h, c, 0.0)
+    c, cv = physics.spiky_gradient_coefficient(h), physics.viscosity_laplacian_coefficient(h)
+    P = SimpleNamespace(h=h, h2=h * h, grad_c=c, visc_c=cv, mu=1.0)
+    f_ab, _, fv_ab, _ = physics.pair_rates(P, 2.0, 1010.0, 30.0, 1030.0, 70.0, r, r * r, 0.1, 0.0)
+    f_ba, _, fv_ba, _ = physics.pair_rates(P, 2.0, 1030.0, 70.0, 1010.0, 30.0, r, r * r, 0.1, 0.0)
     assert f_ab == pytest.approx(f_ba)
     assert f_ab > 0  # positive pressures push a away from b (along r_ab)
+    # the viscous factor of v_b - v_a: m_b mu lap W / (rho_a rho_b), the same both ways
+    assert fv_ab == pytest.approx(fv_ba) and fv_ab > 0
 
 
 def test_collision_reflects_and_damps_relative_to_container():

@@ -29,6 +29,7 @@ from __future__ import annotations
 import functools
 import os
 import types
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -41,7 +42,7 @@ from .. import physics as _phys
 # The names bound in each model's compiled namespace (sph_core.model.namespace): the
 # model's flags and formulas, the pair terms and the grid's functions.  Imported so that
 # the linter checks every other name; the compiled copies read the namespace's own.
-from ..grid import cell_coordinate, cell_id, linear_key, prime_key
+from ..grid import LINEAR, cell_coordinate, cell_id, linear_key, prime_key
 from ..model import Model
 from ..model.placeholders import CONTINUITY, DIFFUSION, HYDRO_GHOST, MIRROR, VISCOSITY_ALONG_R
 from ..physics import (
@@ -52,9 +53,7 @@ from ..physics import (
     mirror_axis,
     pair_continuity_rate,
     pair_density,
-    pair_diffusion_rate,
-    pair_pressure,
-    pair_viscosity,
+    pair_rates,
     pressure,
 )
 from .base import Driver, State, in_particle_order
@@ -112,6 +111,8 @@ _inline = dict(_opts, inline="always")
 
 # Every function of this module that build() compiles, with its Numba options
 _SOURCES: dict = {}
+_SERIAL = _opts  # numba-serial: one thread, strict IEEE order
+_PARALLEL = dict(parallel=True, **_fast)  # numba-parallel: prange on all cores, fastmath
 
 
 def _compiled(**options):
@@ -124,9 +125,40 @@ def _compiled(**options):
     return mark
 
 
+def _both(f):
+    """Mark a function (a loop over ``prange``) for :func:`build` twice, as the two drivers'
+    ``serial_<name>`` (without ``parallel``, where ``prange`` is ``range``) and
+    ``parallel_<name>``: one source for both."""
+    _SOURCES["serial_" + f.__name__] = (f, _SERIAL)
+    _SOURCES["parallel_" + f.__name__] = (f, _PARALLEL)
+    return f
+
+
 inline = _compiled(**_inline)
-PRIME, LINEAR = 0, 1
 MIRROR_IMAGES = _phys.MIRROR_IMAGES
+DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE = 0, 1, 2, 3  # what a neighbour walk sums
+
+
+class Table(NamedTuple):
+    """What a neighbour walk reads of the grid, in one argument.
+
+    The key function and the container's cell grid (``hash_id``: grid.PRIME or
+    grid.LINEAR, ``layout`` = (ox, oy, oz, nx, ny), ``mask``), each particle's cell id
+    (``cells``, per slot), the bucket of each key, slots ``lo_of[key] ..
+    hi_of[key + hi_off]``, and how a slot maps to a particle: through ``order`` where
+    ``indirect`` (numba-serial's argsort; its data stay in particle order), the slot
+    itself otherwise (numba-parallel's data are sorted by key).
+    """
+
+    hash_id: int
+    layout: np.ndarray
+    mask: int
+    cells: np.ndarray
+    order: np.ndarray
+    lo_of: np.ndarray
+    hi_of: np.ndarray
+    hi_off: int
+    indirect: bool
 
 
 @inline
@@ -153,8 +185,13 @@ def _cells_and_keys(x, i, P, hash_id, layout, mask):
     return _id(cx, cy, cz, layout), _key(cx, cy, cz, hash_id, layout, mask)
 
 
+# ============================================================================
+# The integration, shared by both drivers (serial_* and parallel_*)
+# ============================================================================
+
+
 @inline
-def _integrate_one(x, v, acc, rho, drho, i, P):
+def _integrate_one(x, v, acc, i, P):
     """Symplectic Euler (v += dt a; x += dt v), then box collisions, for particle i
     (summation density; continuity density splits it: kick, continuity pass, drift)."""
     lo = (P.lo_x, P.lo_y, P.lo_z)
@@ -166,6 +203,204 @@ def _integrate_one(x, v, acc, rho, drho, i, P):
         xd, vd = collide_axis(xd, vd, lo[d], hi[d], vb[d], P.damping, P.offset)
         x[i, d] = xd
         v[i, d] = vd
+
+
+@_both
+def integrate(x, v, acc, P):
+    for i in prange(x.shape[0]):
+        _integrate_one(x, v, acc, i, P)
+
+
+@_both
+def kick(v, acc, P):
+    """Continuity density, first part of the step: v += dt a."""
+    for i in prange(v.shape[0]):
+        for d in range(3):
+            v[i, d] += P.dt * acc[i, d]
+
+
+@_both
+def drift(x, v, rho, drho, P):
+    """Continuity density, after the kick and the continuity pass: x += dt v, box
+    collisions, rho += dt drho/dt."""
+    lo = (P.lo_x, P.lo_y, P.lo_z)
+    hi = (P.hi_x, P.hi_y, P.hi_z)
+    vb = (P.vb_x, P.vb_y, P.vb_z)
+    for i in prange(x.shape[0]):
+        for d in range(3):
+            xd = x[i, d] + P.dt * v[i, d]
+            xd, vd = collide_axis(xd, v[i, d], lo[d], hi[d], vb[d], P.damping, P.offset)
+            x[i, d] = xd
+            v[i, d] = vd
+        rho[i] += P.dt * drho[i]
+
+
+# ============================================================================
+# The neighbour walk around a point and the ghosts' share, shared by both drivers
+# ============================================================================
+
+
+@inline
+def _neighbour(x, v, rho, p, P, i, j, q, s, ghost):
+    """What a (with image point q and reflection s) sees of b = j: the pair vector
+    q - x_b, b's (or its ghost's) density, pressure and image-frame velocity."""
+    rx = q[0] - x[j, 0]
+    ry = q[1] - x[j, 1]
+    rz = q[2] - x[j, 2]
+    rho_j = rho[j]
+    p_j = p[j]
+    vx = v[j, 0]
+    vy = v[j, 1]
+    vz = v[j, 2]
+    if MIRROR:
+        if ghost:
+            if HYDRO_GHOST:
+                cx = x[i, 0] + q[0] - 2.0 * x[j, 0]
+                cy = x[i, 1] + q[1] - 2.0 * x[j, 1]
+                cz = x[i, 2] + q[2] - 2.0 * x[j, 2]
+                dp = ghost_dp(rho[j], s[0], s[1], s[2], cx, cy, cz, P)
+                rho_j, p_j = ghost_state(rho[j], p[j], dp, P)
+            vx = ghost_velocity(v[j, 0], s[0])
+            vy = ghost_velocity(v[j, 1], s[1])
+            vz = ghost_velocity(v[j, 2], s[2])
+    return rx, ry, rz, rho_j, p_j, vx, vy, vz
+
+
+@inline
+def _walk(x, v, rho, p, P, G, i, q, u, s, self_j, what):
+    """Visit every particle b within h of the point q (27 cells of table G); sum
+    ``what`` for a = i: DENSITY, the PRESSURE acceleration (and the density diffusion),
+    the VISCOSITY acceleration, or the CONTINUITY_RATE d rho/dt.
+
+    q, u: the query point and velocity, x[i] and v[i] for the particle itself (then
+    ``self_j = i``), or an image of them in the walls with reflection s (``self_j = -1``:
+    b stands for its ghost, and the particle's own ghost counts).
+    Returns (s0, s1, s2, s3, neighbours): the density in s0, or the acceleration
+    vector in the image frame and d rho/dt in s3.
+    """
+    cx = cell_coordinate(q[0], P.h)
+    cy = cell_coordinate(q[1], P.h)
+    cz = cell_coordinate(q[2], P.h)
+    s0 = P.h2 - P.h2  # zeros in the driver's precision
+    s1 = s0
+    s2 = s0
+    s3 = s0
+    count = 0
+    ghost = self_j < 0
+    for dz in range(-1, 2):
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                key = _key(cx + dx, cy + dy, cz + dz, G.hash_id, G.layout, G.mask)
+                first = G.lo_of[key]
+                if first < 0:
+                    continue
+                target = _id(cx + dx, cy + dy, cz + dz, G.layout)
+                for jj in range(first, G.hi_of[key + G.hi_off]):
+                    j = jj
+                    if G.indirect:
+                        j = G.order[jj]
+                    if G.cells[j] != target:
+                        continue  # another cell sharing this key
+                    rx = q[0] - x[j, 0]
+                    ry = q[1] - x[j, 1]
+                    rz = q[2] - x[j, 2]
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= P.h2:
+                        continue
+                    if what == DENSITY:
+                        s0 += pair_density(P.mass, r2, P)
+                        if j != self_j:
+                            count += 1
+                        continue
+                    if j == self_j or r2 == 0:
+                        continue  # no self term; a coincident pair exerts no force
+                    r = np.sqrt(r2)
+                    rx, ry, rz, rho_j, p_j, vx, vy, vz = _neighbour(x, v, rho, p, P, i, j, q, s, ghost)
+                    vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
+                    if what == CONTINUITY_RATE:
+                        s3 += pair_continuity_rate(P.mass, r, r2, vr, P)
+                        continue
+                    gr = s[0] * P.gx * rx + s[1] * P.gy * ry + s[2] * P.gz * rz
+                    # pair_rates in each branch: a walk computes only the terms it sums
+                    if what == PRESSURE:
+                        fp, _, _, dr = pair_rates(P, P.mass, rho[i], p[i], rho_j, p_j, r, r2, vr, gr)
+                        s0 += fp * rx
+                        s1 += fp * ry
+                        s2 += fp * rz
+                        if DIFFUSION:
+                            s3 += dr
+                    else:
+                        _, fr, fv, _ = pair_rates(P, P.mass, rho[i], p[i], rho_j, p_j, r, r2, vr, gr)
+                        if VISCOSITY_ALONG_R:
+                            s0 += fr * rx
+                            s1 += fr * ry
+                            s2 += fr * rz
+                        s0 += fv * (vx - u[0])
+                        s1 += fv * (vy - u[1])
+                        s2 += fv * (vz - u[2])
+    return s0, s1, s2, s3, count
+
+
+@inline
+def _own_walk(x, v, rho, p, P, G, i, what):
+    """``what`` for particle i from its own neighbours (:func:`_walk` around x[i])."""
+    one = P.h2 / P.h2
+    return _walk(
+        x, v, rho, p, P, G, i, (x[i, 0], x[i, 1], x[i, 2]), (v[i, 0], v[i, 1], v[i, 2]), (one, one, one), i, what
+    )
+
+
+@inline
+def _ghost_sums(x, v, rho, p, P, G, i, what):
+    """The mirror ghosts' share of ``what`` for particle i (mirror boundaries).
+
+    Walks the neighbours of each of i's images T(x_i) in the walls (physics.mirror_axis)
+    with the mirrored velocity, and reflects the vectors back: x_i - T x_b = R (T x_i - x_b).
+    Returns (t0, t1, t2, t3) as :func:`_walk` (d rho/dt is a scalar: not reflected).
+    """
+    t0 = P.h2 - P.h2
+    t1 = t0
+    t2 = t0
+    t3 = t0
+    for img in range(1, MIRROR_IMAGES + 1):
+        qx, sx, okx = mirror_axis(x[i, 0], P.lo_x, P.hi_x, P.h, img & 1)
+        qy, sy, oky = mirror_axis(x[i, 1], P.lo_y, P.hi_y, P.h, (img >> 1) & 1)
+        qz, sz, okz = mirror_axis(x[i, 2], P.lo_z, P.hi_z, P.h, (img >> 2) & 1)
+        if okx == 0 or oky == 0 or okz == 0:
+            continue
+        u = (sx * v[i, 0], sy * v[i, 1], sz * v[i, 2])
+        s0, s1, s2, s3, _ = _walk(x, v, rho, p, P, G, i, (qx, qy, qz), u, (sx, sy, sz), -1, what)
+        if what == DENSITY:
+            t0 += s0
+        else:
+            t0 += sx * s0
+            t1 += sy * s1
+            t2 += sz * s2
+            t3 += s3
+    return t0, t1, t2, t3
+
+
+@inline
+def _add_ghosts(x, v, rho, p, acc, drho, P, G, what):
+    """Mirror walls: adds the ghosts' share of ``what`` to every particle's density (then
+    the EOS again), acceleration or d rho/dt: the one ghost pass of both drivers
+    (:func:`add_ghosts`)."""
+    for i in prange(x.shape[0]):
+        t0, t1, t2, t3 = _ghost_sums(x, v, rho, p, P, G, i, what)
+        if what == DENSITY:
+            rho[i] += t0
+            p[i] = pressure(rho[i], P)
+        else:
+            if what != CONTINUITY_RATE:
+                acc[i, 0] += t0
+                acc[i, 1] += t1
+                acc[i, 2] += t2
+            if CONTINUITY:
+                drho[i] += t3
+
+
+# numba-parallel's ghost pass, called by the host (numba-serial's passes inline it)
+_SOURCES["parallel_add_ghosts"] = (_add_ghosts, _PARALLEL)
 
 
 # ============================================================================
@@ -189,222 +424,24 @@ def serial_grid(x, P, hash_id, layout, mask, keys, cells, cell_start, cell_end):
     return order
 
 
-@inline
-def _neighbour(x, v, rho, p, P, i, j, q, u, s, ghost):
-    """What a (with image point q, velocity u, reflection s) sees of b = j: the pair
-    vector q - x_b, r2, b's (or its ghost's) density, pressure and image-frame velocity."""
-    rx = q[0] - x[j, 0]
-    ry = q[1] - x[j, 1]
-    rz = q[2] - x[j, 2]
-    rho_j = rho[j]
-    p_j = p[j]
-    vx = v[j, 0]
-    vy = v[j, 1]
-    vz = v[j, 2]
-    if MIRROR:
-        if ghost:
-            if HYDRO_GHOST:
-                dp = ghost_dp(
-                    rho[j],
-                    P.gx,
-                    P.gy,
-                    P.gz,
-                    s[0],
-                    s[1],
-                    s[2],
-                    x[i, 0] + q[0] - 2.0 * x[j, 0],
-                    x[i, 1] + q[1] - 2.0 * x[j, 1],
-                    x[i, 2] + q[2] - 2.0 * x[j, 2],
-                )
-                rho_j, p_j = ghost_state(rho[j], p[j], dp, P.k)
-            vx = ghost_velocity(v[j, 0], s[0])
-            vy = ghost_velocity(v[j, 1], s[1])
-            vz = ghost_velocity(v[j, 2], s[2])
-    return rx, ry, rz, rho_j, p_j, vx, vy, vz
-
-
-@inline
-def _walk(
-    x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of, hi_off, i, q, u, s, self_j, what
-):
-    """Visit every particle b within h of the point q (27 cells); sum ``what`` for a = i.
-
-    q, u: the query point and velocity, x[i] and v[i] for the particle itself (then
-    ``self_j = i``), or an image of them in the walls with reflection s (``self_j = -1``:
-    b stands for its ghost, and the particle's own ghost counts).  Cell buckets:
-    ``lo_of[key] .. hi_of[key + hi_off]``, slots mapped through ``order`` where
-    ``indirect`` (numba-serial's argsort), the slot itself otherwise (sorted data).
-    what: 0 density, 1 pressure acceleration (and the density diffusion), 2 viscosity
-    acceleration, 3 the continuity equation's d rho/dt.
-    Returns (s0, s1, s2, s3, neighbours): the density in s0, or the acceleration
-    vector in the image frame and d rho/dt in s3.
-    """
-    cx = cell_coordinate(q[0], P.h)
-    cy = cell_coordinate(q[1], P.h)
-    cz = cell_coordinate(q[2], P.h)
-    s0 = P.h2 - P.h2  # zeros in the driver's precision
-    s1 = s0
-    s2 = s0
-    s3 = s0
-    count = 0
-    ghost = self_j < 0
-    for dz in range(-1, 2):
-        for dy in range(-1, 2):
-            for dx in range(-1, 2):
-                key = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
-                first = lo_of[key]
-                if first < 0:
-                    continue
-                target = _id(cx + dx, cy + dy, cz + dz, layout)
-                for jj in range(first, hi_of[key + hi_off]):
-                    j = jj
-                    if indirect:
-                        j = order[jj]
-                    if cells[j] != target:
-                        continue  # another cell sharing this key
-                    rx = q[0] - x[j, 0]
-                    ry = q[1] - x[j, 1]
-                    rz = q[2] - x[j, 2]
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= P.h2:
-                        continue
-                    if what == 0:
-                        s0 += pair_density(P.mass, r2, P.h, P.h2, P.w_c)
-                        if j != self_j:
-                            count += 1
-                        continue
-                    if j == self_j or r2 == 0:
-                        continue  # no self term; a coincident pair exerts no force
-                    r = np.sqrt(r2)
-                    rx, ry, rz, rho_j, p_j, vx, vy, vz = _neighbour(x, v, rho, p, P, i, j, q, u, s, ghost)
-                    if what == 1:
-                        f = pair_pressure(P.mass, p[i], rho[i], p_j, rho_j, r, r2, P.h, P.h2, P.grad_c, P.poly6_grad_c)
-                        s0 += f * rx
-                        s1 += f * ry
-                        s2 += f * rz
-                        if DIFFUSION:
-                            gr = s[0] * P.gx * rx + s[1] * P.gy * ry + s[2] * P.gz * rz
-                            s3 += pair_diffusion_rate(
-                                P.mass, rho[i], rho_j, r, r2, gr, P.h, P.h2, P.grad_c, P.rho0, P.k, P.dcoef, P.eta2
-                            )
-                    elif what == 2:
-                        vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
-                        fr, fv = pair_viscosity(
-                            P.mass, rho[i], rho_j, r, r2, vr, P.h, P.h2, P.grad_c, P.visc_c, P.mu, P.avc, P.eta2
-                        )
-                        if VISCOSITY_ALONG_R:
-                            s0 += fr * rx
-                            s1 += fr * ry
-                            s2 += fr * rz
-                        s0 += fv * (vx - u[0])
-                        s1 += fv * (vy - u[1])
-                        s2 += fv * (vz - u[2])
-                    else:
-                        vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
-                        s3 += pair_continuity_rate(P.mass, r, r2, vr, P.h, P.h2, P.grad_c)
-    return s0, s1, s2, s3, count
-
-
-@inline
-def _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, order, indirect, lo_of, hi_of, hi_off, i, what):
-    """The mirror ghosts' share of ``what`` for particle i (mirror boundaries).
-
-    Walks the neighbours of each of i's images T(x_i) in the walls (physics.mirror_axis)
-    with the mirrored velocity, and reflects the vectors back: x_i - T x_b = R (T x_i - x_b).
-    Returns (t0, t1, t2, t3) as :func:`_walk` (d rho/dt is a scalar: not reflected).
-    """
-    t0 = P.h2 - P.h2
-    t1 = t0
-    t2 = t0
-    t3 = t0
-    for img in range(1, MIRROR_IMAGES + 1):
-        qx, sx, okx = mirror_axis(x[i, 0], P.lo_x, P.hi_x, P.h, img & 1)
-        qy, sy, oky = mirror_axis(x[i, 1], P.lo_y, P.hi_y, P.h, (img >> 1) & 1)
-        qz, sz, okz = mirror_axis(x[i, 2], P.lo_z, P.hi_z, P.h, (img >> 2) & 1)
-        if okx == 0 or oky == 0 or okz == 0:
-            continue
-        s0, s1, s2, s3, _ = _walk(
-            x,
-            v,
-            rho,
-            p,
-            P,
-            hash_id,
-            layout,
-            mask,
-            cells,
-            order,
-            indirect,
-            lo_of,
-            hi_of,
-            hi_off,
-            i,
-            (qx, qy, qz),
-            (sx * v[i, 0], sy * v[i, 1], sz * v[i, 2]),
-            (sx, sy, sz),
-            -1,
-            what,
-        )
-        if what == 0:
-            t0 += s0
-        else:
-            t0 += sx * s0
-            t1 += sy * s1
-            t2 += sz * s2
-            t3 += s3
-    return t0, t1, t2, t3
-
-
-@inline
-def _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, i, what):
-    """numba-serial: ``what`` for particle i from its own neighbours."""
-    one = P.h2 / P.h2
-    return _walk(
-        x,
-        v,
-        rho,
-        p,
-        P,
-        hash_id,
-        layout,
-        mask,
-        cells,
-        order,
-        True,
-        cell_start,
-        cell_end,
-        0,
-        i,
-        (x[i, 0], x[i, 1], x[i, 2]),
-        (v[i, 0], v[i, 1], v[i, 2]),
-        (one, one, one),
-        i,
-        what,
-    )
-
-
 @_compiled(**_opts)
-def serial_density(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, counts):
+def serial_density(x, v, rho, p, acc, drho, P, G, counts):
     """Summation density (self term included; mirror ghosts in a second pass) and the
     neighbour counts, then pressure (EOS), particle by particle.  Continuity density:
     the counts and the pressure of the carried density."""
     for i in range(x.shape[0]):
-        rho_i, _, _, _, counts[i] = _serial_walk(
-            x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, i, 0
-        )
+        rho_i, _, _, _, counts[i] = _own_walk(x, v, rho, p, P, G, i, DENSITY)
         if not CONTINUITY:
             rho[i] = rho_i
     if MIRROR and not CONTINUITY:
+        _add_ghosts(x, v, rho, p, acc, drho, P, G, DENSITY)  # and the EOS
+    else:
         for i in range(x.shape[0]):
-            rho[i] += _ghost_sums(
-                x, v, rho, p, P, hash_id, layout, mask, cells, order, True, cell_start, cell_end, 0, i, 0
-            )[0]
-    for i in range(x.shape[0]):
-        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min, P.tait_b)
+            p[i] = pressure(rho[i], P)
 
 
 @_compiled(**_opts)
-def serial_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, cells, order, cell_start, cell_end):
+def serial_forces(x, v, rho, p, acc, drho, P, G):
     """Accelerations: cleared to gravity, then the pressure walk (with the density
     diffusion, continuity density), then the viscosity walk (each followed, for mirror
     walls, by a pass over the ghosts)."""
@@ -414,72 +451,26 @@ def serial_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, cells, orde
         acc[i, 1] = P.gy
         acc[i, 2] = P.gz
         drho[i] = 0.0
-    for what in (1, 2):
+    for what in (PRESSURE, VISCOSITY):
         for i in range(n):
-            s0, s1, s2, s3, _ = _serial_walk(
-                x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, i, what
-            )
+            s0, s1, s2, s3, _ = _own_walk(x, v, rho, p, P, G, i, what)
             acc[i, 0] += s0
             acc[i, 1] += s1
             acc[i, 2] += s2
             if CONTINUITY:
                 drho[i] += s3
         if MIRROR:
-            for i in range(n):
-                t0, t1, t2, t3 = _ghost_sums(
-                    x, v, rho, p, P, hash_id, layout, mask, cells, order, True, cell_start, cell_end, 0, i, what
-                )
-                acc[i, 0] += t0
-                acc[i, 1] += t1
-                acc[i, 2] += t2
-                if CONTINUITY:
-                    drho[i] += t3
+            _add_ghosts(x, v, rho, p, acc, drho, P, G, what)
 
 
 @_compiled(**_opts)
-def serial_integrate(x, v, acc, rho, drho, P):
-    for i in range(x.shape[0]):
-        _integrate_one(x, v, acc, rho, drho, i, P)
-
-
-@_compiled(**_opts)
-def serial_continuity(x, v, rho, p, drho, P, hash_id, layout, mask, cells, order, cell_start, cell_end):
+def serial_continuity(x, v, rho, p, acc, drho, P, G):
     """Continuity density: adds sum_b m_b v_ab . grad W (the velocities after the kick)
     to drho, with the ghosts' share for mirror walls."""
     for i in range(x.shape[0]):
-        drho[i] += _serial_walk(x, v, rho, p, P, hash_id, layout, mask, cells, order, cell_start, cell_end, i, 3)[3]
+        drho[i] += _own_walk(x, v, rho, p, P, G, i, CONTINUITY_RATE)[3]
     if MIRROR:
-        for i in range(x.shape[0]):
-            drho[i] += _ghost_sums(
-                x, v, rho, p, P, hash_id, layout, mask, cells, order, True, cell_start, cell_end, 0, i, 3
-            )[3]
-
-
-@inline
-def _drift_one(x, v, rho, drho, i, P):
-    """Continuity density, after the kick: x += dt v, box collisions, rho += dt drho/dt."""
-    lo = (P.lo_x, P.lo_y, P.lo_z)
-    hi = (P.hi_x, P.hi_y, P.hi_z)
-    vb = (P.vb_x, P.vb_y, P.vb_z)
-    for d in range(3):
-        xd = x[i, d] + P.dt * v[i, d]
-        xd, vd = collide_axis(xd, v[i, d], lo[d], hi[d], vb[d], P.damping, P.offset)
-        x[i, d] = xd
-        v[i, d] = vd
-    rho[i] += P.dt * drho[i]
-
-
-@_compiled(**_opts)
-def serial_kick(v, acc, P):
-    for i in range(v.shape[0]):
-        for d in range(3):
-            v[i, d] += P.dt * acc[i, d]
-
-
-@_compiled(**_opts)
-def serial_drift(x, v, rho, drho, P):
-    for i in range(x.shape[0]):
-        _drift_one(x, v, rho, drho, i, P)
+        _add_ghosts(x, v, rho, p, acc, drho, P, G, CONTINUITY_RATE)
 
 
 # ============================================================================
@@ -487,7 +478,7 @@ def serial_drift(x, v, rho, drho, P):
 # ============================================================================
 
 
-@_compiled(parallel=True, **_fast)
+@_compiled(**_PARALLEL)
 def parallel_keys(x, P, hash_id, layout, mask, keys, cells):
     for i in prange(x.shape[0]):
         cells[i], keys[i] = _cells_and_keys(x, i, P, hash_id, layout, mask)
@@ -512,7 +503,7 @@ def counting_sort(keys, start, perm):
         fill[k] += 1
 
 
-@_compiled(parallel=True, **_fast)
+@_compiled(**_PARALLEL)
 def parallel_gather(perm, x, v, rho, ids, cells, x_out, v_out, rho_out, ids_out, cells_out):
     """Particle data into key order (the density too where it is carried: continuity)."""
     for s in prange(perm.shape[0]):
@@ -546,13 +537,13 @@ def _scan(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count, rho_i):
         ry = xi1 - x[j, 1]
         rz = xi2 - x[j, 2]
         r2 = min(rx * rx + ry * ry + rz * rz, P.h2)
-        rho_i += pair_density(P.mass, r2, P.h, P.h2, P.w_c)
+        rho_i += pair_density(P.mass, r2, P)
         nbr[i, min(count, last)] = j
         count += (r2 < P.h2) & (j != i)
     return count, rho_i
 
 
-@_compiled(parallel=True, **_fast)
+@_compiled(**_PARALLEL)
 def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr_count):
     """Density (summation) + pressure, recording the neighbour list; x is sorted by key."""
     for i in prange(x.shape[0]):
@@ -574,18 +565,10 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
         nbr_count[i] = count
         if not CONTINUITY:
             rho[i] = rho_i
-        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min, P.tait_b)
+        p[i] = pressure(rho[i], P)
 
 
-@_compiled(parallel=True, **_fast)
-def parallel_ghost_density(x, rho, p, P, hash_id, layout, mask, start, cells):
-    """Mirror walls: the ghosts' density, then the EOS again; x is sorted by key."""
-    for i in prange(x.shape[0]):
-        rho[i] += _ghost_sums(x, x, rho, p, P, hash_id, layout, mask, cells, cells, False, start, start, 1, i, 0)[0]
-        p[i] = pressure(rho[i], P.rho0, P.k, P.p_min, P.tait_b)
-
-
-@_compiled(parallel=True, **_fast)
+@_compiled(**_PARALLEL)
 def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
     """Gravity + pressure + viscosity accelerations (and the density diffusion for
     continuity density) over the neighbour list."""
@@ -604,20 +587,15 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
                 continue  # a coincident pair exerts no force
             r = np.sqrt(r2)
             vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
-            fp = pair_pressure(P.mass, p[i], rho[i], p[j], rho[j], r, r2, P.h, P.h2, P.grad_c, P.poly6_grad_c)
-            fr, fv = pair_viscosity(
-                P.mass, rho[i], rho[j], r, r2, vr, P.h, P.h2, P.grad_c, P.visc_c, P.mu, P.avc, P.eta2
-            )
+            gr = P.gx * rx + P.gy * ry + P.gz * rz
+            fp, fr, fv, drj = pair_rates(P, P.mass, rho[i], p[i], rho[j], p[j], r, r2, vr, gr)
             if VISCOSITY_ALONG_R:
                 fp = fp + fr
             ax += fp * rx + fv * (v[j, 0] - v[i, 0])
             ay += fp * ry + fv * (v[j, 1] - v[i, 1])
             az += fp * rz + fv * (v[j, 2] - v[i, 2])
             if DIFFUSION:
-                gr = P.gx * rx + P.gy * ry + P.gz * rz
-                dr += pair_diffusion_rate(
-                    P.mass, rho[i], rho[j], r, r2, gr, P.h, P.h2, P.grad_c, P.rho0, P.k, P.dcoef, P.eta2
-                )
+                dr += drj
         acc[i, 0] = ax
         acc[i, 1] = ay
         acc[i, 2] = az
@@ -625,35 +603,7 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
             drho[i] = dr
 
 
-@_compiled(parallel=True, **_fast)
-def parallel_ghost_forces(x, v, rho, p, acc, drho, P, hash_id, layout, mask, start, cells):
-    """Mirror walls: add the ghosts' pressure and viscosity accelerations (and diffusion)."""
-    for i in prange(x.shape[0]):
-        for what in (1, 2):
-            t0, t1, t2, t3 = _ghost_sums(
-                x, v, rho, p, P, hash_id, layout, mask, cells, cells, False, start, start, 1, i, what
-            )
-            acc[i, 0] += t0
-            acc[i, 1] += t1
-            acc[i, 2] += t2
-            if CONTINUITY:
-                drho[i] += t3
-
-
-@_compiled(parallel=True, **_fast)
-def parallel_integrate(x, v, acc, rho, drho, P):
-    for i in prange(x.shape[0]):
-        _integrate_one(x, v, acc, rho, drho, i, P)
-
-
-@_compiled(parallel=True, **_fast)
-def parallel_kick(v, acc, P):
-    for i in prange(v.shape[0]):
-        for d in range(3):
-            v[i, d] += P.dt * acc[i, d]
-
-
-@_compiled(parallel=True, **_fast)
+@_compiled(**_PARALLEL)
 def parallel_continuity(x, v, drho, P, nbr, nbr_count):
     """Continuity density: adds sum_b m_b v_ab . grad W (after the kick) to drho."""
     for i in prange(x.shape[0]):
@@ -667,24 +617,11 @@ def parallel_continuity(x, v, drho, P, nbr, nbr_count):
             if r2 == 0:
                 continue
             vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
-            dr += pair_continuity_rate(P.mass, np.sqrt(r2), r2, vr, P.h, P.h2, P.grad_c)
+            dr += pair_continuity_rate(P.mass, np.sqrt(r2), r2, vr, P)
         drho[i] += dr
 
 
-@_compiled(parallel=True, **_fast)
-def parallel_ghost_continuity(x, v, rho, p, drho, P, hash_id, layout, mask, start, cells):
-    """Mirror walls: the ghosts' share of the continuity rate."""
-    for i in prange(x.shape[0]):
-        drho[i] += _ghost_sums(x, v, rho, p, P, hash_id, layout, mask, cells, cells, False, start, start, 1, i, 3)[3]
-
-
-@_compiled(parallel=True, **_fast)
-def parallel_drift(x, v, rho, drho, P):
-    for i in prange(x.shape[0]):
-        _drift_one(x, v, rho, drho, i, P)
-
-
-@_compiled(parallel=True, **_fast)
+@_compiled(**_PARALLEL)
 def max_norms(v, acc):
     """(max |v|, max |a|) over all particles, for the adaptive time step."""
     n = v.shape[0]
@@ -709,10 +646,19 @@ def build(model: Model) -> types.SimpleNamespace:
     (``<cache>/<model key hash>``), since Numba keys its cache on the source only."""
     import hashlib
 
-    folder = os.path.join(_cache_dir(), hashlib.sha1(model.key.encode()).hexdigest()[:12])
+    digest = hashlib.sha1(model.key.encode()).hexdigest()[:12]
+    folder = os.path.join(_cache_dir(), digest)
     options = {name: opts for name, (_f, opts) in _SOURCES.items()}
 
     def wrap(name, f):
+        # A qualified name of its own for every compiled function of every model.  Numba
+        # names a function's cache files after it (the variants of one source,
+        # serial_integrate and parallel_integrate, get one entry each), and its runtime
+        # environment (the constants a compiled function reads, e.g. the dtype of the array
+        # it returns) after it and a counter of the compiling process: two models' copies
+        # under one name, compiled by two processes and loaded by a third, shared one
+        # environment ("NRT_adapt_ndarray_to_python: 'descr' is NULL").
+        f.__qualname__ = f"{name}__{digest}"
         return njit(**options.get(name, _inline))(f)
 
     base = {**vars(_grid), **vars(_phys), **globals()}
@@ -742,11 +688,11 @@ class _NumbaDriver(Driver):
         self.continuity = self.model.flag("CONTINUITY")
         self.mirror = self.model.flag("MIRROR")
         self.P = _phys.step_params(scene)
-        self.hash_id = LINEAR if scene.hash == "linear" else PRIME
-        ox, oy, oz, nx, ny, _nz = _grid.grid_layout(scene.box_min, scene.box_max, scene.h)
-        self.layout = np.array([ox, oy, oz, nx, ny], dtype=np.int64)
+        self.hash_id = _grid.key_id(scene.hash)
+        *layout, mask = _grid.grid_params(scene.box_min, scene.box_max, scene.h, scene.table_size)
+        self.layout = np.array(layout, dtype=np.int64)
         self.table_size = scene.table_size
-        self.mask = np.int64(scene.table_size - 1)
+        self.mask = np.int64(mask)
         n = scene.n
         self.acc = np.zeros((n, 3), self.dtype)
         self.drho = np.zeros(n, self.dtype)
@@ -827,34 +773,29 @@ class NumbaSerial(_NumbaDriver):
             self.x, self.P, self.hash_id, self.layout, self.mask, self.keys, self.cells, self.cell_start, self.cell_end
         )
 
-    def _walk_args(self, P=None):
-        return (
-            P or self.P,
-            self.hash_id,
-            self.layout,
-            self.mask,
-            self.cells,
-            self.order,
-            self.cell_start,
-            self.cell_end,
+    def _table(self):
+        """The grid as the walks read it: argsorted slots, buckets cell_start .. cell_end."""
+        return Table(
+            self.hash_id, self.layout, self.mask, self.cells, self.order, self.cell_start, self.cell_end, 0, True
         )
+
+    def _arrays(self):
+        return self.x, self.v, self.rho, self.p, self.acc, self.drho
 
     def _density(self):
-        self.kern.serial_density(self.x, self.v, self.rho, self.p, *self._walk_args(), self.counts)
+        self.kern.serial_density(*self._arrays(), self.P, self._table(), self.counts)
 
     def _forces(self):
-        self.kern.serial_forces(
-            self.x, self.v, self.rho, self.p, self.acc, self.drho, *self._walk_args(self._forces_params())
-        )
+        self.kern.serial_forces(*self._arrays(), self._forces_params(), self._table())
 
     def _integrate(self):
         P = self._integrate_params()
         k = self.kern
         if not self.continuity:
-            k.serial_integrate(self.x, self.v, self.acc, self.rho, self.drho, P)
+            k.serial_integrate(self.x, self.v, self.acc, P)
             return
         k.serial_kick(self.v, self.acc, P)
-        k.serial_continuity(self.x, self.v, self.rho, self.p, self.drho, *self._walk_args(P))
+        k.serial_continuity(*self._arrays(), P, self._table())
         k.serial_drift(self.x, self.v, self.rho, self.drho, P)
 
     def state(self) -> State:
@@ -934,52 +875,32 @@ class NumbaParallel(_NumbaDriver):
             # the list overflowed: grow it and redo the pass (rare: it only grows)
             self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
         if self.mirror and not self.continuity:
-            k.parallel_ghost_density(
-                self.x, self.rho, self.p, self.P, self.hash_id, self.layout, self.mask, self.start, self.cells
-            )
+            self._add_ghosts(self.P, DENSITY)  # and the EOS again
+
+    def _add_ghosts(self, P, what):
+        """Mirror walls: the ghosts' share of ``what``, walked around each particle's
+        images in the key-sorted data (buckets start[key] .. start[key + 1])."""
+        table = Table(self.hash_id, self.layout, self.mask, self.cells, self.cells, self.start, self.start, 1, False)
+        self.kern.parallel_add_ghosts(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, table, what)
 
     def _forces(self):
         P = self._forces_params()
         k = self.kern
         k.parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, self.nbr, self.nbr_count)
         if self.mirror:
-            k.parallel_ghost_forces(
-                self.x,
-                self.v,
-                self.rho,
-                self.p,
-                self.acc,
-                self.drho,
-                P,
-                self.hash_id,
-                self.layout,
-                self.mask,
-                self.start,
-                self.cells,
-            )
+            self._add_ghosts(P, PRESSURE)
+            self._add_ghosts(P, VISCOSITY)
 
     def _integrate(self):
         P = self._integrate_params()
         k = self.kern
         if not self.continuity:
-            k.parallel_integrate(self.x, self.v, self.acc, self.rho, self.drho, P)
+            k.parallel_integrate(self.x, self.v, self.acc, P)
             return
         k.parallel_kick(self.v, self.acc, P)
         k.parallel_continuity(self.x, self.v, self.drho, P, self.nbr, self.nbr_count)
         if self.mirror:
-            k.parallel_ghost_continuity(
-                self.x,
-                self.v,
-                self.rho,
-                self.p,
-                self.drho,
-                P,
-                self.hash_id,
-                self.layout,
-                self.mask,
-                self.start,
-                self.cells,
-            )
+            self._add_ghosts(P, CONTINUITY_RATE)
         k.parallel_drift(self.x, self.v, self.rho, self.drho, P)
 
     def state(self) -> State:

@@ -27,6 +27,7 @@ Compilation happens in ``warm_up`` (outside any clock); ``sync`` is ``ti.sync()`
 """
 # no "from __future__ import annotations": Taichi reads kernel annotations as objects
 
+import collections
 import contextlib
 import functools
 import os
@@ -56,9 +57,7 @@ from ..physics import (
     mirror_axis,
     pair_continuity_rate,
     pair_density,
-    pair_diffusion_rate,
-    pair_pressure,
-    pair_viscosity,
+    pair_rates,
     pressure,
 )
 from .base import Driver, DriverUnavailable, State, in_particle_order
@@ -81,13 +80,27 @@ cell_id = _tifunc(_grid.cell_id)
 prime_key = _tifunc(_grid.prime_key)
 linear_key = _tifunc(_grid.linear_key, cell_id=cell_id)
 
-# indices of the step parameters in the parameter array every model kernel takes
-_P = {name: i for i, name in enumerate(_phys.StepParams._fields)}
-P_H, P_H2, P_MASS, P_RHO0, P_K, P_MU, P_ETA2 = (_P[f] for f in ("h", "h2", "mass", "rho0", "k", "mu", "eta2"))
-P_W_C, P_GRAD_C, P_VISC_C, P_POLY6_GRAD_C = (_P[f] for f in ("w_c", "grad_c", "visc_c", "poly6_grad_c"))
-P_P_MIN, P_TAIT_B, P_DCOEF, P_AVC = (_P[f] for f in ("p_min", "tait_b", "dcoef", "avc"))
+PRIME, LINEAR = _grid.PRIME, _grid.LINEAR
+MIRROR_IMAGES = _phys.MIRROR_IMAGES
+# what a neighbour walk sums (bits: a force walk may sum pressure and viscosity at once)
+DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE = 0, 1, 2, 4
 
-PRIME, LINEAR = 0, 1
+
+class StepStruct:
+    """The annotation of a model kernel's ``P``: :func:`build` puts in its place the
+    struct type of :class:`~sph_core.physics.StepParams` in the runtime's precision, so
+    every constant reaches the kernels as one struct argument."""
+
+
+# The compile-time choices of a neighbour-walk kernel (a ti.template() argument): the key
+# function (PRIME or LINEAR), the buckets (counting sort, or the host sort's cell
+# start/end table) and the terms it sums (DENSITY, PRESSURE | VISCOSITY, ...)
+Walk = collections.namedtuple("Walk", "hash_id counting terms")
+# What a walk reads, grouped at compile time (ti.static) so the ti.funcs take one
+# argument for each: the particle arrays, and the grid (the arrays of its buckets, the
+# layout vector (ox, oy, oz, nx, ny, mask), the key function and the bucket kind)
+Particles = collections.namedtuple("Particles", "x v rho p")
+Cells = collections.namedtuple("Cells", "order cells start end layout hash_id counting")
 
 
 # ----------------------------------------------------------------------------
@@ -312,15 +325,17 @@ def _kernel(f):
 
 
 @_func
-def _image(xi, vi, img, lo: ti.template(), hi: ti.template(), h):
+def _image(xi, vi, img, P):
     """Image ``img`` of a particle in the walls (physics.mirror_axis per axis; img = 0:
     the particle itself): returns (point, velocity, reflection, exists)."""
+    lo = ti.Vector([P.lo_x, P.lo_y, P.lo_z])
+    hi = ti.Vector([P.hi_x, P.hi_y, P.hi_z])
     q = xi
     u = vi
     s = ti.Vector([1.0, 1.0, 1.0])
     ok = 1
     for d in ti.static(range(3)):
-        c, sd, okd = mirror_axis(xi[d], lo[d], hi[d], h, (img >> d) & 1)
+        c, sd, okd = mirror_axis(xi[d], lo[d], hi[d], P.h, (img >> d) & 1)
         q[d] = c
         s[d] = sd
         u[d] = sd * vi[d]
@@ -329,122 +344,83 @@ def _image(xi, vi, img, lo: ti.template(), hi: ti.template(), h):
 
 
 @_func
-def _walk(
-    i,
-    q,
-    u,
-    s,
-    self_j,
-    x: ti.template(),
-    v: ti.template(),
-    rho: ti.template(),
-    p: ti.template(),
-    order: ti.template(),
-    cells: ti.template(),
-    start: ti.template(),
-    end: ti.template(),
-    gg,
-    prm: ti.template(),
-    gx,
-    gy,
-    gz,
-    hash_id: ti.template(),
-    counting: ti.template(),
-    density: ti.template(),
-    with_pressure: ti.template(),
-    with_viscosity: ti.template(),
-    with_continuity: ti.template(),
-):
-    """The particles within h of the point q (27 cells) seen from particle i: returns
-    (rho, neighbours, 0, 0) for ``density``, else the pressure and/or viscosity
-    acceleration in the image frame and, in the 4th component, the density diffusion
-    (with the pressure) and the continuity rate (``with_continuity``).  q, u, s: x[i],
+def _walk(i, q, u, s, self_j, D: ti.template(), T: ti.template(), P, what: ti.template()):
+    """The particles within h of the point q (27 cells of the grid T) seen from particle
+    i (arrays D): returns (rho, neighbours, 0, 0) for ``what`` = DENSITY, else the
+    PRESSURE and/or VISCOSITY acceleration in the image frame and, in the 4th component,
+    the density diffusion (with the pressure) or the CONTINUITY_RATE.  q, u, s: x[i],
     v[i] and (1, 1, 1) (self_j = i), or one of i's images in the walls with its
     reflection (self_j = -1: b stands for its ghost, and the particle's own ghost
     counts)."""
     out = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    h = prm[P_H]
-    h2 = prm[P_H2]
-    mass = prm[P_MASS]
-    c = _cell_of(q, h)
+    c = _cell_of(q, P.h)
     for dz, dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
         cc = c + ti.Vector([dx, dy, dz])
-        target = _id(cc, gg)
-        b0, b1 = _bucket(_key(cc, gg, hash_id), start, end, counting)
+        target = _id(cc, T.layout)
+        b0, b1 = _bucket(_key(cc, T.layout, T.hash_id), T.start, T.end, T.counting)
         for sl in range(b0, b1):
             j = sl
-            if ti.static(not counting):
-                j = order[sl]
-            if cells[j] == target:
-                r = q - x[j]
+            if ti.static(not T.counting):
+                j = T.order[sl]
+            if T.cells[j] == target:
+                r = q - D.x[j]
                 r2 = r.dot(r)
-                if ti.static(density):
-                    if r2 < h2:
-                        out[0] += pair_density(mass, r2, h, h2, prm[P_W_C])
+                if ti.static(what == DENSITY):
+                    if r2 < P.h2:
+                        out[0] += pair_density(P.mass, r2, P)
                         if j != self_j:
                             out[1] += 1.0
-                elif j != self_j and 0 < r2 < h2:
+                elif j != self_j and 0 < r2 < P.h2:
                     rl = ti.sqrt(r2)
-                    rho_j = rho[j]
-                    p_j = p[j]
-                    vj = v[j]
+                    rho_j = D.rho[j]
+                    p_j = D.p[j]
+                    vj = D.v[j]
                     if ti.static(MIRROR):
                         if self_j < 0:
                             if ti.static(HYDRO_GHOST):
-                                cv = x[i] + q - 2.0 * x[j]
-                                dp = ghost_dp(rho[j], gx, gy, gz, s[0], s[1], s[2], cv[0], cv[1], cv[2])
-                                rho_j, p_j = ghost_state(rho[j], p[j], dp, prm[P_K])
+                                cv = D.x[i] + q - 2.0 * D.x[j]
+                                dp = ghost_dp(D.rho[j], s[0], s[1], s[2], cv[0], cv[1], cv[2], P)
+                                rho_j, p_j = ghost_state(D.rho[j], D.p[j], dp, P)
                             for d in ti.static(range(3)):
-                                vj[d] = ghost_velocity(v[j][d], s[d])
+                                vj[d] = ghost_velocity(D.v[j][d], s[d])
+                    vr = (u - vj).dot(r)
                     a = ti.Vector([0.0, 0.0, 0.0])
                     dr = 0.0
-                    if ti.static(with_pressure):
-                        a += (
-                            pair_pressure(
-                                mass, p[i], rho[i], p_j, rho_j, rl, r2, h, h2, prm[P_GRAD_C], prm[P_POLY6_GRAD_C]
-                            )
-                            * r
-                        )
-                        if ti.static(DIFFUSION):
-                            gr = s[0] * gx * r[0] + s[1] * gy * r[1] + s[2] * gz * r[2]
-                            dr += pair_diffusion_rate(
-                                mass,
-                                rho[i],
-                                rho_j,
-                                rl,
-                                r2,
-                                gr,
-                                h,
-                                h2,
-                                prm[P_GRAD_C],
-                                prm[P_RHO0],
-                                prm[P_K],
-                                prm[P_DCOEF],
-                                prm[P_ETA2],
-                            )
-                    if ti.static(with_viscosity):
-                        vr = (u - vj).dot(r)
-                        fr, fv = pair_viscosity(
-                            mass,
-                            rho[i],
-                            rho_j,
-                            rl,
-                            r2,
-                            vr,
-                            h,
-                            h2,
-                            prm[P_GRAD_C],
-                            prm[P_VISC_C],
-                            prm[P_MU],
-                            prm[P_AVC],
-                            prm[P_ETA2],
-                        )
-                        if ti.static(VISCOSITY_ALONG_R):
-                            a += fr * r
-                        a += fv * (vj - u)
-                    if ti.static(with_continuity):
-                        dr += pair_continuity_rate(mass, rl, r2, (u - vj).dot(r), h, h2, prm[P_GRAD_C])
+                    if ti.static(what & (PRESSURE | VISCOSITY)):
+                        gr = s[0] * P.gx * r[0] + s[1] * P.gy * r[1] + s[2] * P.gz * r[2]
+                        fp, fr, fv, diffusion = pair_rates(P, P.mass, D.rho[i], D.p[i], rho_j, p_j, rl, r2, vr, gr)
+                        if ti.static(what & PRESSURE):
+                            a += fp * r
+                            if ti.static(DIFFUSION):
+                                dr += diffusion
+                        if ti.static(what & VISCOSITY):
+                            if ti.static(VISCOSITY_ALONG_R):
+                                a += fr * r
+                            a += fv * (vj - u)
+                    if ti.static(what & CONTINUITY_RATE):
+                        dr += pair_continuity_rate(P.mass, rl, r2, vr, P)
                     out += ti.Vector([a[0], a[1], a[2], dr])
+    return out
+
+
+@_func
+def _sum_images(i, D: ti.template(), T: ti.template(), P, what: ti.template()):
+    """``what`` for particle i from its own neighbours and, for mirror walls, from the
+    ghosts: walked around each of i's images in the walls and reflected back
+    (x_i - T x_b = R (T x_i - x_b)).  The one image walk of the Taichi kernels: returns
+    (rho, neighbours, 0, 0) for DENSITY (the ghosts only for summation density), else
+    (acceleration, d rho/dt)."""
+    out = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    for img in range(ti.static(1 + MIRROR_IMAGES * MIRROR * (1 - CONTINUITY * (what == DENSITY)))):
+        q, u, sgn, ok = _image(D.x[i], D.v[i], img, P)
+        if ok:
+            w = _walk(i, q, u, sgn, i if img == 0 else -1, D, T, P, what)
+            if ti.static(what == DENSITY):
+                out[0] += w[0]
+                if img == 0:
+                    out[1] = w[1]
+            else:
+                out += ti.Vector([sgn[0] * w[0], sgn[1] * w[1], sgn[2] * w[2], w[3]])
     return out
 
 
@@ -459,58 +435,21 @@ def k_density(
     start: ti.types.ndarray(),
     end: ti.types.ndarray(),
     g: ti.types.ndarray(),
-    lo: ti.types.ndarray(),
-    hi: ti.types.ndarray(),
-    images: ti.i32,
-    prm: ti.types.ndarray(),
-    hash_id: ti.template(),
-    counting: ti.template(),
+    P: StepStruct,
+    how: ti.template(),
 ):
     """Summation density (self term included) over the 27 cells around the particle
-    and, for mirror walls (``images`` = 1 + 7), around its images; then the pressure
-    (EOS).  Continuity density: the neighbour counts and the carried density's pressure."""
+    and, for mirror walls, around its images; then the pressure (EOS).  Continuity
+    density: the neighbour counts and the carried density's pressure."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
-    h = prm[P_H]
+    D = ti.static(Particles(x, x, rho, p))
+    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
     for i in x:
-        acc = 0.0
-        count = 0
-        one = ti.Vector([1.0, 1.0, 1.0])
-        for img in range(images):
-            q, _u, _s, ok = _image(x[i], x[i], img, lo, hi, h)
-            if ok:
-                w = _walk(
-                    i,
-                    q,
-                    x[i],
-                    one,
-                    i if img == 0 else -1,
-                    x,
-                    x,
-                    rho,
-                    p,
-                    order,
-                    cells,
-                    start,
-                    end,
-                    gg,
-                    prm,
-                    0.0,
-                    0.0,
-                    0.0,
-                    hash_id,
-                    counting,
-                    True,
-                    False,
-                    False,
-                    False,
-                )
-                acc += w[0]
-                if img == 0:
-                    count = ti.cast(w[1], ti.i32)
+        w = _sum_images(i, D, T, P, DENSITY)
         if ti.static(not CONTINUITY):
-            rho[i] = acc
-        p[i] = pressure(rho[i], prm[P_RHO0], prm[P_K], prm[P_P_MIN], prm[P_TAIT_B])
-        nb[i] = count
+            rho[i] = w[0]
+        p[i] = pressure(rho[i], P)
+        nb[i] = ti.cast(w[1], ti.i32)
 
 
 @_kernel
@@ -526,60 +465,20 @@ def k_forces(
     start: ti.types.ndarray(),
     end: ti.types.ndarray(),
     g: ti.types.ndarray(),
-    lo: ti.types.ndarray(),
-    hi: ti.types.ndarray(),
-    images: ti.i32,
-    prm: ti.types.ndarray(),
-    gx: float,
-    gy: float,
-    gz: float,
-    hash_id: ti.template(),
-    counting: ti.template(),
-    with_pressure: ti.template(),
-    with_viscosity: ti.template(),
+    P: StepStruct,
+    how: ti.template(),
 ):
-    """Adds the pressure and/or viscosity accelerations (thesis Eqs. 8-9 by default) to
-    acc, and with the pressure sets drho to the density diffusion; for mirror walls
-    also those of the ghosts, walked around the images and reflected back."""
+    """Adds the pressure and/or viscosity accelerations (``how.terms``; thesis Eqs. 8-9 by
+    default) to acc, and with the pressure sets drho to the density diffusion; for
+    mirror walls also those of the ghosts."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
-    h = prm[P_H]
+    D = ti.static(Particles(x, v, rho, p))
+    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
     for i in x:
-        a = ti.Vector([0.0, 0.0, 0.0])
-        dr = 0.0
-        for img in range(images):
-            q, u, sgn, ok = _image(x[i], v[i], img, lo, hi, h)
-            if ok:
-                w = _walk(
-                    i,
-                    q,
-                    u,
-                    sgn,
-                    i if img == 0 else -1,
-                    x,
-                    v,
-                    rho,
-                    p,
-                    order,
-                    cells,
-                    start,
-                    end,
-                    gg,
-                    prm,
-                    gx,
-                    gy,
-                    gz,
-                    hash_id,
-                    counting,
-                    False,
-                    with_pressure,
-                    with_viscosity,
-                    False,
-                )
-                a += sgn * ti.Vector([w[0], w[1], w[2]])  # x_i - T x_b = R (T x_i - x_b)
-                dr += w[3]
-        acc[i] += a
-        if ti.static(CONTINUITY and with_pressure):
-            drho[i] = dr
+        w = _sum_images(i, D, T, P, how.terms)
+        acc[i] += ti.Vector([w[0], w[1], w[2]])
+        if ti.static(CONTINUITY and how.terms & PRESSURE):
+            drho[i] = w[3]
 
 
 @_kernel
@@ -594,50 +493,16 @@ def k_continuity(
     start: ti.types.ndarray(),
     end: ti.types.ndarray(),
     g: ti.types.ndarray(),
-    lo: ti.types.ndarray(),
-    hi: ti.types.ndarray(),
-    images: ti.i32,
-    prm: ti.types.ndarray(),
-    hash_id: ti.template(),
-    counting: ti.template(),
+    P: StepStruct,
+    how: ti.template(),
 ):
     """Continuity density: adds sum_b m_b v_ab . grad W (the velocities after the kick)
     to drho, the mirror ghosts' share included."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
-    h = prm[P_H]
+    D = ti.static(Particles(x, v, rho, p))
+    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
     for i in x:
-        dr = 0.0
-        for img in range(images):
-            q, u, sgn, ok = _image(x[i], v[i], img, lo, hi, h)
-            if ok:
-                w = _walk(
-                    i,
-                    q,
-                    u,
-                    sgn,
-                    i if img == 0 else -1,
-                    x,
-                    v,
-                    rho,
-                    p,
-                    order,
-                    cells,
-                    start,
-                    end,
-                    gg,
-                    prm,
-                    0.0,
-                    0.0,
-                    0.0,
-                    hash_id,
-                    counting,
-                    False,
-                    False,
-                    False,
-                    True,
-                )
-                dr += w[3]
-        drho[i] += dr
+        drho[i] += _sum_images(i, D, T, P, CONTINUITY_RATE)[3]
 
 
 @_kernel
@@ -666,16 +531,24 @@ def k_gather(
 
 
 @functools.cache
-def build(model):
+def build(model, precision):
     """The kernels above compiled for ``model``: its formulas bound in (as ti.func), its
-    flags as compile-time constants (``ti.static``)."""
+    flags as compile-time constants (``ti.static``), and ``params``, the struct type of
+    :class:`~sph_core.physics.StepParams` in ``precision`` that their ``P`` is."""
+    fp = ti.f32 if precision == "f32" else ti.f64
+    params = ti.types.struct(**{f: fp for f in _phys.StepParams._fields})
 
     def wrap(name, f):
-        return ti.kernel(f) if name in _KERNELS else ti.func(f)
+        if name in _KERNELS:
+            f.__annotations__ = {k: params if a is StepStruct else a for k, a in f.__annotations__.items()}
+            return ti.kernel(f)
+        if "P" in f.__code__.co_varnames[: f.__code__.co_argcount]:
+            f.__annotations__["P"] = ti.template()  # the kernel's struct, by reference
+        return ti.func(f)
 
     functions = {**_phys.COMPILED, **_FUNCS, **_KERNELS}
     ns = _model.namespace(model, functions, wrap, {**globals(), "sqrt": ti.sqrt})
-    return types.SimpleNamespace(**{n: ns[n] for n in _KERNELS})
+    return types.SimpleNamespace(**{n: ns[n] for n in _KERNELS}, params=params)
 
 
 @ti.kernel
@@ -770,27 +643,22 @@ class _TaichiDriver(Driver):
         self.dtype = np.dtype(scene.dtype)
         fp = ti.f32 if scene.precision == "f32" else ti.f64
         n = scene.n
-        P = _phys.step_params(scene)
-        self.P = P
+        self.P = _phys.step_params(scene)
         self.model = _model.resolve(scene)
-        self.kern = build(self.model)
+        self.kern = build(self.model, scene.precision)
+        self.params = self.kern.params(**self.P._asdict())  # P as the kernels' struct argument
         self.continuity = self.model.flag("CONTINUITY")
-        mirror = self.model.flag("MIRROR")
-        self.images = 1 + _phys.MIRROR_IMAGES * mirror  # walks per particle: itself + images
-        # the density pass walks the images for the ghosts' summation density only
-        self.density_images = 1 if self.continuity else self.images
-        self.hash_id = LINEAR if scene.hash == "linear" else PRIME
-        ox, oy, oz, nx, ny, _nz = _grid.grid_layout(scene.box_min, scene.box_max, scene.h)
+        self.hash_id = _grid.key_id(scene.hash)
         self.g = ti.ndarray(ti.i32, 6)
-        self.g.from_numpy(np.array([ox, oy, oz, nx, ny, scene.table_size - 1], np.int32))
+        self.g.from_numpy(
+            np.array(_grid.grid_params(scene.box_min, scene.box_max, scene.h, scene.table_size), np.int32)
+        )
         vec = ti.types.vector(3, fp)
         self.x = ti.ndarray(vec, n)
         self.v = ti.ndarray(vec, n)
         self.acc = ti.ndarray(vec, n)
         self.rho = ti.ndarray(fp, n)
         self.drho = ti.ndarray(fp, n)
-        self.prm = ti.ndarray(fp, len(P))
-        self.prm.from_numpy(np.array(P, dtype=self.dtype))
         self.p = ti.ndarray(fp, n)
         self.nb = ti.ndarray(ti.i32, n)
         self.keys = ti.ndarray(ti.i32, n)
@@ -832,24 +700,24 @@ class _TaichiDriver(Driver):
         return np.arange(self.scene.n)
 
     # the stages -------------------------------------------------------------
+    def _how(self, terms):
+        """The compile-time choices of a walk kernel summing ``terms``."""
+        return Walk(self.hash_id, self.counting, terms)
+
+    def _params(self):
+        """The kernels' P with the gravity of the current time (ramp)."""
+        if self.scene.gravity_ramp_s <= 0:
+            return self.params
+        t = self.dtype.type
+        gx, gy, gz = self.gravity_now()
+        return self.kern.params(**self.P._replace(gx=t(gx), gy=t(gy), gz=t(gz))._asdict())
+
+    def _table(self):
+        """The grid arrays a walk kernel reads (after the particle arrays)."""
+        return self.order, self.cells, self.start, self.end, self.g
+
     def _density(self):
-        self.kern.k_density(
-            self.x,
-            self.rho,
-            self.p,
-            self.nb,
-            self.order,
-            self.cells,
-            self.start,
-            self.end,
-            self.g,
-            self.box[0],
-            self.box[1],
-            self.density_images,
-            self.prm,
-            self.hash_id,
-            self.counting,
-        )
+        self.kern.k_density(self.x, self.rho, self.p, self.nb, *self._table(), self.params, self._how(DENSITY))
 
     def _integrate(self):
         P = self.P
@@ -867,17 +735,9 @@ class _TaichiDriver(Driver):
                 self.rho,
                 self.p,
                 self.drho,
-                self.order,
-                self.cells,
-                self.start,
-                self.end,
-                self.g,
-                self.box[0],
-                self.box[1],
-                self.images,
-                self.prm,
-                self.hash_id,
-                self.counting,
+                *self._table(),
+                self.params,
+                self._how(CONTINUITY_RATE),
             )
             k_drift(self.x, self.v, self.rho, self.drho, dt)
         else:
@@ -888,27 +748,10 @@ class _TaichiDriver(Driver):
     def _clear_forces(self):
         k_clear_forces(self.acc, *self.gravity_now())
 
-    def _forces_args(self):
-        return (
-            self.x,
-            self.v,
-            self.rho,
-            self.p,
-            self.acc,
-            self.drho,
-            self.order,
-            self.cells,
-            self.start,
-            self.end,
-            self.g,
-            self.box[0],
-            self.box[1],
-            self.images,
-            self.prm,
-            *self.gravity_now(),
-            self.hash_id,
-            self.counting,
-        )
+    def _add_forces(self, terms):
+        """acc += the ``terms`` (PRESSURE, VISCOSITY or both) of every particle."""
+        arrays = (self.x, self.v, self.rho, self.p, self.acc, self.drho)
+        self.kern.k_forces(*arrays, *self._table(), self._params(), self._how(terms))
 
     def step(self, n: int = 1) -> None:
         self._check_runtime()
@@ -971,8 +814,8 @@ class TaichiHostSort(_TaichiDriver):
 
     def _forces(self):
         self._clear_forces()
-        self.kern.k_forces(*self._forces_args(), True, False)  # pressure force kernel
-        self.kern.k_forces(*self._forces_args(), False, True)  # viscosity kernel
+        self._add_forces(PRESSURE)  # pressure force kernel
+        self._add_forces(VISCOSITY)  # viscosity kernel
 
 
 class TaichiDevice(_TaichiDriver):
@@ -1033,7 +876,7 @@ class TaichiDevice(_TaichiDriver):
 
     def _forces(self):
         self._clear_forces()
-        self.kern.k_forces(*self._forces_args(), True, True)
+        self._add_forces(PRESSURE | VISCOSITY)  # one fused walk
 
     def _ids(self):
         return self.ids_dev.to_numpy()

@@ -15,6 +15,11 @@ option follows (checked by :func:`self_check`, run by the test suite):
 
 - every option of a concept binds the same names, sets the same flags and gives the
   same coefficients and host functions, so no caller needs to know which one it has;
+- the formulas an option binds under a name take the same arguments as every other
+  option's: the per-pair values, then ``P``, the step's constants
+  (:class:`~sph_core.physics.StepParams`: its base fields and every option's
+  coefficients, read as ``P.h``, ``P.k``, ``P.w_c``, ...; every field read exists), so
+  a new constant reaches the formulas without a new argument;
 - a formula is scalar arithmetic with no ``if`` on its arguments (it runs elementwise
   on NumPy arrays in the reference, and is compiled by Numba and Taichi);
 - a formula that calls another formula calls it by a name that some option binds;
@@ -39,7 +44,8 @@ class Option:
     ``bind``: name -> scalar formula the physics calls under that name;
     ``flags``: name -> int, compile-time constants of the step;
     ``coefficients``: StepParams field -> function of the scene (SI units; a kernel's
-    read ``scene.h`` only), so a new constant is written in its option's module alone;
+    read ``scene.h`` only), so a new constant is written in its option's module alone
+    (the formulas read it as ``P.<field>``);
     ``host``: name -> plain-Python function of the option that the host calls (never
     compiled), e.g. an EOS's inverse for the initial density.
     """
@@ -316,6 +322,30 @@ def describe(scene_defaults: dict | None = None) -> list[dict]:
 BACKEND_NAMES = frozenset({"sqrt"})
 
 
+def _arguments(f: Callable) -> tuple:
+    """The names of ``f``'s arguments, in order."""
+    return f.__code__.co_varnames[: f.__code__.co_argcount]
+
+
+def _globals_read(f: Callable) -> set:
+    """The global names ``f`` reads (the formulas it calls; ``P.h`` is an attribute)."""
+    import dis
+
+    return {i.argval for i in dis.get_instructions(f) if i.opname in ("LOAD_GLOBAL", "LOAD_NAME")}
+
+
+def _params_read(f: Callable) -> set:
+    """The fields ``f`` reads of its argument ``P`` (``P.h`` -> "h")."""
+    import dis
+
+    ins = list(dis.get_instructions(f))
+    return {
+        b.argval
+        for a, b in zip(ins, ins[1:])
+        if a.opname == "LOAD_FAST" and a.argval == "P" and b.opname == "LOAD_ATTR"
+    }
+
+
 def _branches(f: Callable) -> list[str]:
     """The jump instructions of ``f``'s bytecode (an ``if``, ``and``/``or``, a loop)."""
     import dis
@@ -328,6 +358,9 @@ def self_check() -> list[str]:
     in words (empty when all hold).  Run by the test suite."""
     import math
 
+    from ..physics import StepParams
+
+    fields = set(StepParams._fields)
     out = []
     for cname, concept in CONCEPTS.items():
         opts = concept.options
@@ -340,6 +373,10 @@ def self_check() -> list[str]:
         common = set.intersection(*(set(opt.bind) for opt in opts.values()))
         if not common:
             out.append(f"{cname}: its options bind no name in common")
+        for bname in sorted(common):
+            args = {o: _arguments(opt.bind[bname]) for o, opt in opts.items()}
+            if len(set(args.values())) > 1:
+                out.append(f"{cname}: its options' {bname} take different arguments: {args}")
         if concept.requires and not any(
             opt.flags.get(concept.requires) for c in CONCEPTS.values() for opt in c.options.values()
         ):
@@ -350,10 +387,13 @@ def self_check() -> list[str]:
             for bname, f in opt.bind.items():
                 if _branches(f):
                     out.append(f"{where}: formula {bname} ({f.__name__}) branches: {sorted(set(_branches(f)))}")
-                called |= set(f.__code__.co_names)
-                unknown = set(f.__code__.co_names) - set(opt.bind) - BACKEND_NAMES
+                called |= _globals_read(f)
+                unknown = _globals_read(f) - set(opt.bind) - BACKEND_NAMES
                 if unknown:
                     out.append(f"{where}: formula {bname} calls {sorted(unknown)}, which the option does not bind")
+                missing = _params_read(f) - fields
+                if missing:
+                    out.append(f"{where}: formula {bname} reads P.{', P.'.join(sorted(missing))}: no StepParams field")
             helpers = set(opt.bind) - common - called
             if helpers:
                 out.append(
@@ -367,12 +407,13 @@ def self_check() -> list[str]:
         ns = {"sqrt": math.sqrt}
         h = 0.7
         at = types.SimpleNamespace(h=h)
-        w = copy_function(opt.bind["kernel_w"], ns)(h * h, h, h * h, opt.coefficients["w_c"](at))
+        P = types.SimpleNamespace(h=h, h2=h * h, **{f: c(at) for f, c in opt.coefficients.items()})
+        w = g = 0.0
         try:
-            g = copy_function(opt.bind["kernel_grad"], ns)(h, h * h, h, h * h, opt.coefficients["grad_c"](at))
-        except NameError as exc:  # a helper it does not bind (named above)
-            out.append(f"kernel={oname}: its gradient cannot be evaluated ({exc})")
-            g = 0.0
+            w = copy_function(opt.bind["kernel_w"], ns)(h * h, P)
+            g = copy_function(opt.bind["kernel_grad"], ns)(h, h * h, P)
+        except (NameError, TypeError, AttributeError) as exc:  # a breach named above
+            out.append(f"kernel={oname}: cannot be evaluated ({exc})")
         if abs(w) > 1e-12 or abs(g) > 1e-12:
             out.append(f"kernel={oname}: not zero at r = h (W = {w:g}, grad factor = {g:g})")
     for pname, par in PARAMS.items():

@@ -3,7 +3,8 @@
 ``collide``: box collisions only (thesis 4.1).  ``mirror``: also ghost particles, the
 mirror images of the particles within h of a wall (edges and corners: images in two
 and three walls), in every pair sum.  A ghost of particle b carries
-``ghost_state(rho_b, p_b, dp, k)``; ``mirror-hydrostatic`` adds the hydrostatic
+``ghost_state(rho_b, p_b, dp, P)`` (``P`` the step's
+:class:`~sph_core.physics.StepParams`); ``mirror-hydrostatic`` adds the hydrostatic
 difference between the ghost and b, dp = rho_b g . (x_ghost - x_b) (Adami et al. 2012),
 to the pressure, and dp / k to the density (linearised EOS).  The ghost's velocity,
 per axis in the image frame, is ``ghost_velocity(v_b, s)`` (s = -1 on a mirrored axis):
@@ -15,13 +16,13 @@ from __future__ import annotations
 from . import Option
 
 
-def same_state(rho_b, p_b, dp, k):
+def same_state(rho_b, p_b, dp, P):
     return rho_b, p_b
 
 
-def hydrostatic_state(rho_b, p_b, dp, k):
+def hydrostatic_state(rho_b, p_b, dp, P):
     """(rho_b + dp / k, p_b + dp): the ghost continues the hydrostatic field."""
-    return rho_b + dp / k, p_b + dp
+    return rho_b + dp / P.k, p_b + dp
 
 
 def free_slip(vb, s):

@@ -3,8 +3,10 @@
 ``summation``: rho_a = sum_b m_b W_ab over the neighbours (self term included), every step.
 ``continuity``: d rho_a / dt = sum_b m_b v_ab . grad_a W_ab, integrated with the
 velocities; it starts from the scene's initial density (hydrostatic under gravity).
-``diffusion_rate(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2)`` adds to d rho_a/dt
-(``g`` the kernel gradient factor, ``gr = gravity . r_ab``, ``dcoef = 2 delta h' c0``).
+``diffusion_rate(m_b, rho_a, rho_b, g, r2, gr, P)`` adds to d rho_a/dt (``g`` the kernel
+gradient factor, ``gr = gravity . r_ab``; of the step's
+:class:`~sph_core.physics.StepParams` ``P`` it reads ``P.dcoef = 2 delta h' c0``,
+``P.eta2``, ``P.rho0``, ``P.k``).
 """
 
 from __future__ import annotations
@@ -18,21 +20,21 @@ def continuity_rate(m_b, g, vr):
     return m_b * g * vr
 
 
-def no_diffusion(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2):
+def no_diffusion(m_b, rho_a, rho_b, g, r2, gr, P):
     return g - g
 
 
-def molteni(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2):
+def molteni(m_b, rho_a, rho_b, g, r2, gr, P):
     """Molteni & Colagrossi (2009): delta h' c0 sum_b V_b psi_ab . grad W,
     psi_ab = 2 (rho_a - rho_b) r_ab / (r^2 + eta^2), eta = 0.1 h'."""
-    return dcoef * m_b / rho_b * (rho_a - rho_b) * g * r2 / (r2 + eta2)
+    return P.dcoef * m_b / rho_b * (rho_a - rho_b) * g * r2 / (r2 + P.eta2)
 
 
-def fourtakas(m_b, rho_a, rho_b, g, r2, gr, rho0, k, dcoef, eta2):
+def fourtakas(m_b, rho_a, rho_b, g, r2, gr, P):
     """Fourtakas et al. (2019): Molteni's term less its hydrostatic part,
     rho_a - rho_b -> rho_a - rho_b - rho0 g . r_ab / c0^2 (linearised EOS), so a
     hydrostatic column does not diffuse."""
-    return dcoef * m_b / rho_b * (rho_a - rho_b - rho0 * gr / k) * g * r2 / (r2 + eta2)
+    return P.dcoef * m_b / rho_b * (rho_a - rho_b - P.rho0 * gr / P.k) * g * r2 / (r2 + P.eta2)
 
 
 DENSITY = {
@@ -50,7 +52,7 @@ DENSITY = {
 
 
 def diffusion_coefficient(scene) -> float:
-    """2 delta h' c0 (m^2/s), the ``dcoef`` of the diffusion formulas."""
+    """2 delta h' c0 (m^2/s), the ``P.dcoef`` of the diffusion formulas."""
     return 2.0 * scene.delta * smoothing_length(scene.h) * sound_speed(scene.k)
 
 

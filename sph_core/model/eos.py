@@ -1,10 +1,12 @@
-"""Equations of state (concept ``eos``): ``eos_pressure(rho, rho0, k, p_min, b)`` in Pa.
+"""Equations of state (concept ``eos``): ``eos_pressure(rho, P)`` in Pa.
 
-``k`` is in m^2/s^2 (the speed of sound c0 = sqrt(k) for every option); ``p_min`` the
-pressure floor, ``b`` the Tait constant B = rho0 k / 7.  Branch-free, so that it also
-runs elementwise on arrays.  The host function ``density_at_pressure(scene, p)`` inverts
-the EOS (the hydrostatic initial density of continuity density); the flag ``EOS_GAMMA``
-is the exponent of its density ratio (1 for the linear forms).
+``P`` is the step's :class:`~sph_core.physics.StepParams`: ``P.rho0``, ``P.k`` (m^2/s^2;
+the speed of sound c0 = sqrt(k) for every option), the pressure floor ``P.p_min`` and the
+Tait constant ``P.tait_b`` = B = rho0 k / 7 (every option receives every EOS coefficient
+and reads its own).  Branch-free, so that it also runs elementwise on arrays.  The host
+function ``density_at_pressure(scene, p)`` inverts the EOS (the hydrostatic initial
+density of continuity density); the flag ``EOS_GAMMA`` is the exponent of its density
+ratio (1 for the linear forms).
 """
 
 from __future__ import annotations
@@ -15,19 +17,19 @@ NO_PRESSURE_FLOOR = -1.0e30  # Pa: "no floor" (finite, so 0 * (floor - p) stays 
 TAIT_GAMMA = 7
 
 
-def linear(rho, rho0, k, p_min, b):
-    """p = k (rho - rho0) (thesis Eq. 7; Müller Eq. 12), not below ``p_min``."""
-    q = k * (rho - rho0)
-    return q + (p_min - q) * (q < p_min)
+def linear(rho, P):
+    """p = k (rho - rho0) (thesis Eq. 7; Müller Eq. 12), not below ``P.p_min``."""
+    q = P.k * (rho - P.rho0)
+    return q + (P.p_min - q) * (q < P.p_min)
 
 
-def tait(rho, rho0, k, p_min, b):
+def tait(rho, P):
     """p = B ((rho/rho0)^7 - 1), B = rho0 c0^2 / 7 (Monaghan 1994): to first order in
     rho - rho0 the linear EOS; stiffer under compression."""
-    s = rho / rho0
+    s = rho / P.rho0
     s2 = s * s
     s4 = s2 * s2
-    return b * (s4 * s2 * s - 1.0)
+    return P.tait_b * (s4 * s2 * s - 1.0)
 
 
 def no_floor(scene) -> float:
@@ -39,7 +41,7 @@ def zero_floor(scene) -> float:
 
 
 def tait_b(scene) -> float:
-    """B = rho0 k / 7 (Pa), the Tait constant (the ``b`` every EOS formula receives)."""
+    """B = rho0 k / 7 (Pa), the Tait constant (``P.tait_b``)."""
     return scene.rho0 * scene.k / TAIT_GAMMA
 
 
@@ -53,26 +55,29 @@ def tait_density(scene, p):
     return scene.rho0 * (1.0 + p / tait_b(scene)) ** (1.0 / TAIT_GAMMA)
 
 
+# the coefficients every EOS formula receives besides its floor (each option reads its own)
+COEFFICIENTS = dict(tait_b=tait_b)
+
 OPTIONS = {
     "linear": Option(
         "p = k (rho - rho0), tension allowed (the thesis's)",
         bind=dict(eos_pressure=linear),
         flags=dict(EOS_GAMMA=1),
-        coefficients=dict(p_min=no_floor, tait_b=tait_b),
+        coefficients=dict(p_min=no_floor, **COEFFICIENTS),
         host=dict(density_at_pressure=linear_density),
     ),
     "clamped": Option(
         "p = max(k (rho - rho0), 0): no tension at free surfaces and walls",
         bind=dict(eos_pressure=linear),
         flags=dict(EOS_GAMMA=1),
-        coefficients=dict(p_min=zero_floor, tait_b=tait_b),
+        coefficients=dict(p_min=zero_floor, **COEFFICIENTS),
         host=dict(density_at_pressure=linear_density),
     ),
     "tait": Option(
         "Tait, gamma = 7, B = rho0 k / 7 (Monaghan 1994)",
         bind=dict(eos_pressure=tait),
         flags=dict(EOS_GAMMA=TAIT_GAMMA),
-        coefficients=dict(p_min=no_floor, tait_b=tait_b),
+        coefficients=dict(p_min=no_floor, **COEFFICIENTS),
         host=dict(density_at_pressure=tait_density),
     ),
 }

@@ -1,9 +1,10 @@
 """Smoothing kernels (concept ``kernel``).
 
-Each option gives the density kernel ``w(r2, h, h2, c)`` and the factor ``g`` of its
-gradient, ``grad_a W(r_ab) = g(r, r2, h, h2, c) * r_ab``, with their normalisation
-constants as coefficients of the scene that read its support radius ``scene.h`` only
-(Müller's convention: W = 0 for r >= h).
+Each option gives the density kernel ``kernel_w(r2, P)`` and the factor ``g`` of its
+gradient, ``grad_a W(r_ab) = kernel_grad(r, r2, P) * r_ab``; ``P`` is the step's
+:class:`~sph_core.physics.StepParams` (a kernel reads ``P.h``, ``P.h2`` and its own
+normalisation constants ``P.w_c``, ``P.grad_c``, coefficients of the scene that read its
+support radius ``scene.h`` only; Müller's convention: W = 0 for r >= h).
 Scalar arithmetic only (compiled by Numba and Taichi, evaluated on arrays by the
 reference); ``sqrt`` is bound by the backend.
 """
@@ -40,11 +41,11 @@ def viscosity_laplacian_coefficient(h: float) -> float:
     return 45.0 / (math.pi * h**6)
 
 
-def poly6(r2, h, h2, c):
-    """W_poly6 = 315/(64 pi h^9) (h^2 - r^2)^3 for r <= h (Müller Eq. 20); ``c`` its
+def poly6(r2, P):
+    """W_poly6 = 315/(64 pi h^9) (h^2 - r^2)^3 for r <= h (Müller Eq. 20); ``P.w_c`` its
     coefficient.  Valid for r2 <= h2; the caller masks pairs outside the support."""
-    d = h2 - r2
-    return c * d * d * d
+    d = P.h2 - r2
+    return P.w_c * d * d * d
 
 
 def spiky(r, h, c):
@@ -54,23 +55,26 @@ def spiky(r, h, c):
     return c * d * d * d
 
 
-def spiky_gradient(r, r2, h, h2, c):
+def spiky_gradient(r, r2, P):
     """grad W_spiky = -45/(pi h^6) (h - r)^2 r_ab / r (Müller Eq. 21): the factor of
-    r_ab.  Requires 0 < r <= h (the caller skips coincident pairs)."""
-    d = h - r
-    return c * d * d / r
+    r_ab (``P.grad_c`` = -45/(pi h^6)).  Requires 0 < r <= h (the caller skips
+    coincident pairs)."""
+    d = P.h - r
+    return P.grad_c * d * d / r
 
 
-def poly6_gradient(r2, h2, c):
-    """grad W_poly6 = -945/(32 pi h^9) (h^2 - r^2)^2 r_ab: the factor of r_ab.  It
-    vanishes as r -> 0 (the ``poly6-gradient`` pressure form's failure)."""
-    d = h2 - r2
-    return c * d * d
+def poly6_gradient(r2, P):
+    """grad W_poly6 = -945/(32 pi h^9) (h^2 - r^2)^2 r_ab: the factor of r_ab
+    (``P.poly6_grad_c`` = -945/(32 pi h^9)).  It vanishes as r -> 0 (the
+    ``poly6-gradient`` pressure form's failure)."""
+    d = P.h2 - r2
+    return P.poly6_grad_c * d * d
 
 
-def viscosity_laplacian(r, h, c):
-    """lap W_viscosity = 45/(pi h^6) (h - r) for r <= h (Müller Eq. 22): >= 0 on [0, h]."""
-    return c * (h - r)
+def viscosity_laplacian(r, P):
+    """lap W_viscosity = 45/(pi h^6) (h - r) for r <= h (Müller Eq. 22): >= 0 on [0, h]
+    (``P.visc_c`` = 45/(pi h^6))."""
+    return P.visc_c * (P.h - r)
 
 
 def wendland_c2_coefficient(h: float) -> float:
@@ -83,20 +87,20 @@ def wendland_c2_gradient_coefficient(h: float) -> float:
     return -210.0 / (math.pi * h**5)
 
 
-def wendland_c2(r2, h, h2, c):
+def wendland_c2(r2, P):
     """W = 21/(2 pi h^3) (1 - q)^4 (1 + 4 q), q = r/h <= 1 (Wendland 1995; Dehnen &
     Aly 2012, 3D, support h).  Zero at r = h, so it may be evaluated at min(r2, h2)."""
-    q = sqrt(r2) / h  # noqa: F821 - bound by the backend
+    q = sqrt(r2) / P.h  # noqa: F821 - bound by the backend
     d = 1.0 - q
     d2 = d * d
-    return c * d2 * d2 * (1.0 + 4.0 * q)
+    return P.w_c * d2 * d2 * (1.0 + 4.0 * q)
 
 
-def wendland_c2_gradient(r, r2, h, h2, c):
+def wendland_c2_gradient(r, r2, P):
     """grad W = -210/(pi h^5) (1 - q)^3 r_ab (dW/dr = -210/(pi h^4) q (1 - q)^3):
     the factor of r_ab; finite at r = 0."""
-    d = 1.0 - r / h
-    return c * d * d * d
+    d = 1.0 - r / P.h
+    return P.grad_c * d * d * d
 
 
 OPTIONS = {

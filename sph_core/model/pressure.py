@@ -1,6 +1,7 @@
 """How the pressure acceleration is formed (concept ``pressure_form``):
-``pressure_pair(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g)`` returns the factor of
-r_ab in the acceleration of a from b; ``g`` is the kernel gradient factor.
+``pressure_pair(m_b, p_a, rho_a, p_b, rho_b, g, r2, P)`` returns the factor of r_ab in the
+acceleration of a from b; ``g`` is the kernel gradient factor, ``P`` the step's
+:class:`~sph_core.physics.StepParams`.
 The non-default forms reproduce the failures the thesis discusses.
 """
 
@@ -9,26 +10,27 @@ from __future__ import annotations
 from . import Option
 from .kernels import poly6_gradient, poly6_gradient_coefficient
 
-# the coefficient every pressure form receives (``c6g``; the poly6-gradient form reads it)
+# the coefficient every pressure form receives (``P.poly6_grad_c``; the poly6-gradient form
+# reads it)
 COEFFICIENTS = dict(poly6_grad_c=lambda scene: poly6_gradient_coefficient(scene.h))
 
 
-def symmetric(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g):
+def symmetric(m_b, p_a, rho_a, p_b, rho_b, g, r2, P):
     """a = -sum_b m_b (p_a/rho_a^2 + p_b/rho_b^2) grad W (thesis Eq. 8): pair forces
     cancel exactly, so linear momentum is conserved."""
     return -m_b * (p_a / (rho_a * rho_a) + p_b / (rho_b * rho_b)) * g
 
 
-def muller_eq10(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g):
+def muller_eq10(m_b, p_a, rho_a, p_b, rho_b, g, r2, P):
     """Müller's first, non-symmetric form (his Eq. 10): a = -(1/rho_a) sum_b m_b p_b /
     rho_b grad W; pair forces do not cancel (a free droplet self-propels)."""
     return -m_b * p_b / (rho_b * rho_a) * g
 
 
-def poly6_gradient_form(m_b, p_a, rho_a, p_b, rho_b, g, r2, h2, c6g):
+def poly6_gradient_form(m_b, p_a, rho_a, p_b, rho_b, g, r2, P):
     """The symmetric form with grad W_poly6, which vanishes as r -> 0: nothing keeps
     particles apart (clustering)."""
-    return -m_b * (p_a / (rho_a * rho_a) + p_b / (rho_b * rho_b)) * poly6_gradient(r2, h2, c6g)
+    return -m_b * (p_a / (rho_a * rho_a) + p_b / (rho_b * rho_b)) * poly6_gradient(r2, P)
 
 
 OPTIONS = {
