@@ -101,6 +101,33 @@ def test_clamped_eos_has_no_tension():
     assert eos.linear(990.0, _eos_params(1000.0, 50.0)) == pytest.approx(-500.0)
 
 
+def test_background_pressure_changes_the_pressure_but_not_the_force_inside_a_lattice():
+    # linear-background: p = k (rho - rho0) + p_b, p_b = 0.05 rho0 k.  A uniform background
+    # has no gradient: inside a uniform lattice (every neighbour's neighbourhood full, more
+    # than 2 h from the block's faces) it adds no force, while the outer layer, with no
+    # pressure outside, is pushed out (why the option is for confined flows)
+    base = dict(precision="f64", jitter=0.0, gravity=(0.0, 0.0, 0.0), spacing_factor=0.6)
+    linear, background = thesis_cube(1000, **base), thesis_cube(1000, eos="linear-background", **base)
+    P = physics.step_params(background, np.float64)
+    assert P.p_background == 0.05 * background.rho0 * background.k
+    assert eos.linear_background(background.rho0, P) == P.p_background  # p(rho0) = p_b
+    x, _ = background.initial_state()
+    v = np.zeros_like(x)
+    rho, p = reference.density(x, background)
+    rho_l, p_l = reference.density(x, linear)
+    np.testing.assert_array_equal(rho, rho_l)
+    np.testing.assert_allclose(p - p_l, P.p_background, rtol=1e-12)
+    extra = reference.accelerations(x, v, rho, p, background) - reference.accelerations(x, v, rho_l, p_l, linear)
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    inner = np.all((x - lo > 2 * background.h) & (hi - x > 2 * background.h), axis=1)
+    outer = np.any(np.isclose(x, lo) | np.isclose(x, hi), axis=1)
+    scale = P.p_background / (background.rho0 * background.h)  # a pressure p_b over h
+    assert inner.sum() == 8
+    assert np.linalg.norm(extra[inner], axis=1).max() < 1e-12 * scale
+    assert np.all(np.einsum("ak,ak->a", extra, x - x.mean(axis=0))[outer] > 0)  # outwards
+    assert np.linalg.norm(extra[outer], axis=1).max() > scale
+
+
 def test_artificial_viscosity_is_zero_for_separating_pairs():
     P = SimpleNamespace(h=1.0, visc_c=1.0, mu=0.0, avc=5.0, eta2=0.0025)
     args = dict(m_b=2.0, rho_a=1000.0, rho_b=1010.0, r=0.4, r2=0.16, g=-3.0, P=P)
@@ -230,12 +257,13 @@ def test_an_option_or_parameter_that_has_no_effect_is_refused(options, message, 
 
 
 def test_option_properties_reach_callers_through_the_registry():
-    # the initial density inverts each EOS; the self term is W(0) of the scene's kernel
+    # the initial density inverts each EOS: hydrostatic above its pressure at rho0 (a
+    # background pressure's); the self term is W(0) of the scene's kernel
     for eos_name in model.CONCEPTS["eos"].options:
         scene = thesis_cube(100, eos=eos_name, density="continuity", precision="f64")
         x, _ = scene.initial_state()
         rho = physics.initial_density(scene, x)
-        p = reference.pressure(rho, scene)
+        p = reference.pressure(rho, scene) - reference.pressure(np.array([scene.rho0]), scene)
         depth = x[:, 1].max() + 0.5 * scene.spacing - x[:, 1]
         assert np.allclose(p, scene.rho0 * 9.81 * depth, rtol=1e-9, atol=1e-6), eos_name
     for kernel in model.CONCEPTS["kernel"].options:
