@@ -653,12 +653,13 @@ def build(model: Model) -> types.SimpleNamespace:
     def wrap(name, f):
         # A qualified name of its own for every compiled function of every model.  Numba
         # names a function's cache files after it (the variants of one source,
-        # serial_integrate and parallel_integrate, get one entry each), and its runtime
-        # environment (the constants a compiled function reads, e.g. the dtype of the array
-        # it returns) after it and a counter of the compiling process: two models' copies
-        # under one name, compiled by two processes and loaded by a third, shared one
-        # environment ("NRT_adapt_ndarray_to_python: 'descr' is NULL").
-        f.__qualname__ = f"{name}__{digest}"
+        # serial_integrate and parallel_integrate, get one entry each: files
+        # numba_cpu.<name>-<model>-<line>.*), and its runtime environment (the constants a
+        # compiled function reads, e.g. the dtype of the array it returns) after it and a
+        # counter of the compiling process: two models' copies under one name, compiled by
+        # two processes and loaded by a third, shared one environment
+        # ("NRT_adapt_ndarray_to_python: 'descr' is NULL").
+        f.__qualname__ = f"{name}-{digest}"
         return njit(**options.get(name, _inline))(f)
 
     base = {**vars(_grid), **vars(_phys), **globals()}
