@@ -254,8 +254,11 @@ def scene_config(
     if method == "wcsph":
         gamma = ours.flags()["EOS_GAMMA"]  # p = B ((rho/rho0)^gamma - 1), B = rho0 k / gamma
         config["WCSPH"] = {"stiffness": scene.rho0 * scene.k / float(gamma), "exponent": gamma}
-        if gamma == 1 and ours.coefficients(scene)["p_min"] < 0:
+        coefficients = ours.coefficients(scene)
+        if gamma == 1 and coefficients["p_min"] < 0:
             unmatched.append("EOS: their WCSPH clamps rho >= rho0 (p >= 0); ours is linear")
+        if coefficients.get("p_background", 0.0):
+            unmatched.append(f"EOS: theirs has no background pressure, ours {coefficients['p_background']:g} Pa")
         config.update(timeStepSize=fixed_dt(scene), cflMethod=CFL_NONE)
         if scene.dt_mode != "fixed":
             unmatched.append(
