@@ -49,7 +49,7 @@ lint: $(STAMP) ## ruff: the checks and the formatting (ruff format . fixes the l
 # record (.asv/results/$(MACHINE)/machine.json, ~/.asv-machine.json) is other hardware
 # is refused (exit 2, nothing written), with a free MACHINE=<name>-<cpu> to use instead.
 bench-machine: $(STAMP) ## register this machine with asv (refuses a name bound to other hardware)
-	$(BIN)/python -m sph_core.asvsupport $(MACHINE)
+	$(BIN)/python -m benchmarks.common $(MACHINE)
 
 # The full thesis protocol (500 steps, first 50 dropped, N = 1k ... 75k, every driver
 # that runs here) on the current commit, per-step samples recorded.
@@ -83,20 +83,20 @@ SWEEP_ARGS ?=
 SWEEPS_LARGE := results/sweeps-large
 
 sweep: $(STAMP) ## the accuracy and stability study (results/sweeps, resumable, Dask)
-	$(BIN)/python -m sph_core.sweep stability stiffness accuracy ladder --out $(SWEEPS) $(SWEEP_ARGS)
+	$(BIN)/python -m sph_core.study.sweep stability stiffness accuracy ladder --out $(SWEEPS) $(SWEEP_ARGS)
 
 sweep-quick: $(STAMP) ## the study's quick variant
-	$(BIN)/python -m sph_core.sweep stability stiffness accuracy ladder --quick --out $(SWEEPS)-quick $(SWEEP_ARGS)
+	$(BIN)/python -m sph_core.study.sweep stability stiffness accuracy ladder --quick --out $(SWEEPS)-quick $(SWEEP_ARGS)
 
 # The cheapest model candidates at the dam break's finest resolutions and the largest
-# still tanks (sph_core.sweep.LARGE_CANDIDATES, LARGE_SIZES): meant for a cluster.
+# still tanks (sph_core.study.sweep.LARGE_CANDIDATES, LARGE_SIZES): meant for a cluster.
 sweep-large: $(STAMP) ## the study's largest cases, for a cluster
-	$(BIN)/python -m sph_core.sweep large --out $(SWEEPS_LARGE) $(SWEEP_ARGS)
+	$(BIN)/python -m sph_core.study.sweep large --out $(SWEEPS_LARGE) $(SWEEP_ARGS)
 
 # The price of each model rung: ms per step at 75,000 particles (numba-parallel, linear
 # hash, f32), every option alone on the thesis model, in one run; the report reads it.
 rung-costs: $(STAMP) ## ms per step of every model rung at 75,000 particles
-	$(BIN)/python -m sph_core.rungs --n 75000 --out results/rung_costs.json
+	$(BIN)/python -m sph_core.bench.rungs --n 75000 --out results/rung_costs.json
 
 # The main job: asv results -> reports/ (README.md, PNG, CSV). From stored results only;
 # with no results at all it first runs the quick benchmark, and says so.

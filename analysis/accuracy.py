@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sph_core import model as _model
-from sph_core import physics, safeio
+from sph_core import safeio
+from sph_core.sim import model as _model
+from sph_core.sim import physics
 
 # Every tolerance a scene must meet: (scene, metric key in the record, tolerance, what)
 TOLERANCES = (
@@ -109,8 +110,8 @@ def _row(r: dict) -> dict:
 
 
 def _completeness(df: pd.DataFrame, folder) -> list[str]:
-    """Sweeps of ``sph_core.sweep`` that are missing or partly run in ``df``."""
-    from sph_core import sweep
+    """Sweeps of ``sph_core.study.sweep`` that are missing or partly run in ``df``."""
+    from sph_core.study import sweep
 
     problems = []
     have = {json.dumps(c, sort_keys=True) for c in df["case"]} if not df.empty else set()
@@ -145,7 +146,7 @@ def _current(df: pd.DataFrame, folder, what: str, refresh: str) -> tuple[pd.Data
     """The records of the checked-out code (``sweep.code_version()``), the others named and
     left out; where none is of that code, the newest version's records, said to be of
     other code (``refresh`` makes them again)."""
-    from sph_core import sweep
+    from sph_core.study import sweep
 
     current = sweep.code_version()
     versions = df["code_version"].map(str)
@@ -547,9 +548,9 @@ SERIES_AXES = ("p_n", "p_spacing_factor", "p_resolution")
 def _series(df, scene):
     """The accuracy cases of a scene's convergence series (numba-parallel, only N, h/dx
     or the resolution swept): in its default configuration (no other parameter given)
-    and, for the still tank, on the ladder's foot (``rungs.HYDRO_FOOT``, which the
+    and, for the still tank, on the ladder's foot (``ladder.HYDRO_FOOT``, which the
     sweep pins its other tank cases to); column ``series``: "default" or "foot"."""
-    from sph_core.rungs import HYDRO_FOOT
+    from sph_core.study.ladder import HYDRO_FOOT
 
     acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene) & (df["driver"] == "numba-parallel")]
     others = [c for c in acc.columns if c.startswith("p_") and c not in SERIES_AXES]
@@ -573,7 +574,7 @@ def _dam_break_series(df):
 def dam_break_convergence(df: pd.DataFrame) -> pd.DataFrame:
     """Front RMS against the experiment, and against the finest run (the discretisation
     error left), for the default dam break at each resolution."""
-    from sph_core import validation
+    from sph_core.study import validation
 
     acc = _dam_break_series(df)
     if acc.empty:
@@ -631,7 +632,7 @@ def hydrostatic_convergence(df: pd.DataFrame) -> pd.DataFrame:
 def plot_convergence(df: pd.DataFrame, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
-    from sph_core import validation
+    from sph_core.study import validation
 
     from .plots import STYLE, _save
 

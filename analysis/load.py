@@ -20,13 +20,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sph_core import loadcheck
-from sph_core.drivers import DRIVERS
-from sph_core.protocol import DEFAULT_STEPS, DEFAULT_WARMUP
+from sph_core.bench.protocol import DEFAULT_STEPS, DEFAULT_WARMUP
+from sph_core.machine import loadcheck
+from sph_core.sim.drivers import DRIVERS
 
 ASV_RESULTS_VERSION = 2
 PREFIX = "bench_protocol.Protocol."
-# the same protocol in each driver's best configuration (sph_core.asvsupport.BEST_CONFIG):
+# the same protocol in each driver's best configuration (sph_core.bench.protocol.BEST_CONFIG):
 # its rows are labelled "<driver> (<hash> hash)"
 BEST_PREFIX = "bench_protocol.BestConfig."
 # numba-parallel in its best configuration on 1, 2, ... threads (params: threads, n): its
@@ -151,12 +151,12 @@ def _machine(mdir: Path, result_files: list, problems: list) -> dict | None:
 
 
 def record_hardware(hw) -> dict:
-    """A run's hardware record (:func:`sph_core.hardware.record`) as machine.json keys:
+    """A run's hardware record (:func:`sph_core.machine.hardware.record`) as machine.json keys:
     ``cpu_model``/``cpu``, ``num_cpu``, ``ram`` (bytes), ``gpu``, ``gpu_memory``,
     ``gpu_driver`` (those it records; {} for no record)."""
     if not isinstance(hw, dict) or not hw.get("cpu"):
         return {}
-    from sph_core import hardware
+    from sph_core.machine import hardware
 
     ident = hardware.identity(hw)
     out = {"cpu_model": ident["cpu"], "cpu": ident["cpu"]}
@@ -177,7 +177,7 @@ def _runs_hardware(mdir: Path, machine: dict, rows: list, records: dict, problem
     machine that came later under the same name.  Names in ``problems`` a machine.json
     whose CPU model or core count is not that of the runs, and runs of more than one
     machine under one name."""
-    from sph_core import hardware
+    from sph_core.machine import hardware
 
     seen: dict = {}  # (CPU, cores) -> (identity, commits)
     for (commit, *_), by_env in sorted(records.items()):
@@ -280,7 +280,7 @@ def load_results(results_dir) -> Loaded:
         for (m, c, status), g in lost.groupby(["machine", "commit", "status"]):
             runs = ", ".join(f"{d} N={n}" for d, n in sorted(zip(g["driver"], g["n"])))
             problems.append(f"{m}/{c[:8]}: {runs}: {why.get(status, status)}; left out of the tables")
-        # runs taken under load (sph_core.loadcheck.RULE): named with the reason, kept out
+        # runs taken under load (sph_core.machine.loadcheck.RULE): named with the reason, kept out
         loaded = frame[frame["status"].eq("ok") & frame["load_status"].eq("loaded")]
         for (m, c), g in loaded.groupby(["machine", "commit"]):
             runs = "; ".join(f"{d} N={n} ({w})" for d, n, w in sorted(zip(g["driver"], g["n"], g["load_why"])))
@@ -336,7 +336,7 @@ def _rows(
 def _class_rows(machine, data, results, records, config, path, problems) -> list[dict]:
     """One row per parameter combination of a benchmark class: (driver, n), or for the
     Threads benchmark (config "threads") (threads, n) of ``THREADS_DRIVER``."""
-    from sph_core.asvsupport import BEST_CONFIG, THREADS_DRIVER
+    from sph_core.bench.protocol import BEST_CONFIG, THREADS_DRIVER
 
     commit = data["commit_hash"]
     if not isinstance(commit, str):
@@ -423,7 +423,7 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
             row["threads_requested"] = int(combo[0])
         row["full_protocol"] = row["steps"] == DEFAULT_STEPS and row["warmup"] == DEFAULT_WARMUP
         row["hardware"] = rec.get("hardware")
-        # the machine's load around the run (sph_core.loadcheck's rule): "loaded", "quiet",
+        # the machine's load around the run (sph_core.machine.loadcheck's rule): "loaded", "quiet",
         # or "load not recorded" (a record from before the load was recorded, or none)
         load = rec.get("load") if isinstance(rec.get("load"), dict) else None
         row.update(load=load, load_status=loadcheck.status(load), load_why="; ".join(loadcheck.load_reasons(load)))

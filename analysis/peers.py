@@ -15,7 +15,7 @@ import pandas as pd
 from . import accuracy
 from .load import PEERS_PREFIX, _combos, _records, _why, benchmark_results
 
-OURS = "numba-parallel-linear"  # sph_core.asvsupport.best_label(OUR_BEST_CPU)
+OURS = "numba-parallel-linear"  # benchmarks.common.best_label(OUR_BEST_CPU)
 
 
 def load_benchmarks(results_dir) -> tuple[pd.DataFrame, list[str]]:

@@ -5,7 +5,7 @@ Generated from stored results only; it never simulates.  Full-protocol runs
 report and, for a machine without any full-protocol run, shown under a
 warning that they are not comparable with the thesis.  Runs of the GPU drivers
 on a CPU (Taichi's CPU backend, a software Vulkan device) are labelled so and
-never enter a GPU speedup.  Runs taken under load (``sph_core.loadcheck``'s rule on
+never enter a GPU speedup.  Runs taken under load (``sph_core.machine.loadcheck``'s rule on
 the load their records hold) are named under "Problems found" and left out of every
 table and of the summary that opens the page (``analysis.summary``).
 """
@@ -21,8 +21,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from sph_core import loadcheck, safeio
-from sph_core.devices import is_software_label
+from sph_core import safeio
+from sph_core.machine import loadcheck
+from sph_core.machine.devices import is_software_label
 
 from . import accuracy, peers, plots, published, summary, tables
 from .load import load_results, record_hardware
@@ -118,7 +119,7 @@ def _arch_note(sel: pd.DataFrame) -> str:
 def accuracy_section(
     sweeps: Path | None, out: Path, problems: list, peer_study: pd.DataFrame | None = None
 ) -> list[str]:
-    """The accuracy and stability study, from the sweep records (``python -m sph_core.sweep``);
+    """The accuracy and stability study, from the sweep records (``python -m sph_core.study.sweep``);
     ``peer_study``: the peers' points for the speed-accuracy charts."""
     lines = ["## Accuracy and stability", ""]
     if sweeps is None:
@@ -307,7 +308,7 @@ def _ladder(df, out, sweeps, problems) -> list[str]:
         lines += [
             "### The model ladder",
             "",
-            "Each rung a complete model (`sph_core/rungs.py`, `make sweep` runs them as the "
+            "Each rung a complete model (`sph_core/study/ladder.py`, `make sweep` runs them as the "
             "`ladder` sweep), cheapest first per scene, with every metric the scene's "
             "tolerances judge. Costs are wall ms per simulated second, stepping only.",
             "",
@@ -852,7 +853,7 @@ def main(argv=None) -> int:
         "--sweeps",
         default="results/sweeps",
         type=Path,
-        help="accuracy/stability sweep records (python -m sph_core.sweep)",
+        help="accuracy/stability sweep records (python -m sph_core.study.sweep)",
     )
     p.add_argument(
         "--peers", default="results/peers", type=Path, help="peer study records (python -m sph_core.peers.study)"

@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from sph_core.devices import is_software_label
-from sph_core.protocol import PROTOCOL_N
+from sph_core.bench.protocol import PROTOCOL_N
+from sph_core.machine.devices import is_software_label
 
 from . import published
 
@@ -42,7 +42,7 @@ def ok_rows(frame: pd.DataFrame, full: bool = True) -> pd.DataFrame:
 
 
 def quiet(frame: pd.DataFrame) -> pd.DataFrame:
-    """The runs not taken under load (``load_status``, :func:`sph_core.loadcheck.status`):
+    """The runs not taken under load (``load_status``, :func:`sph_core.machine.loadcheck.status`):
     quiet ones and those whose load was not recorded (older results)."""
     if frame.empty or "load_status" not in frame:
         return frame

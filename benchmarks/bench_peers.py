@@ -2,7 +2,7 @@
 
 Each peer (``sph_core.peers``) and our best CPU driver (numba-parallel with the linear
 cell key) on the thesis cube at h = 2 spacings, the peers' support radius, so N and
-the neighbour count match (``sph_core.asvsupport.PEER_SCENE``: dt 2.5 ms, half the
+the neighbour count match (``benchmarks.common.PEER_SCENE``: dt 2.5 ms, half the
 thesis's, at which the thesis model is stable there): ``SPHBENCH_STEPS`` fixed steps per (code, N),
 ``SPHBENCH_PEERS_N`` (default ``SPHBENCH_N``) particle counts.  A peer is timed by its
 own per-step timer (the mean over every step: it gives no per-step samples and has no
@@ -12,7 +12,7 @@ installed is skipped with its reason.
 
 import os
 
-from sph_core.asvsupport import Settings, peer_codes, peer_run
+from benchmarks.common import Settings, peer_codes, peer_run
 
 SETTINGS = Settings.from_env()
 _N = os.environ.get("SPHBENCH_PEERS_N")

@@ -1,6 +1,6 @@
 """The thesis protocol per (driver, N), as asv benchmarks.
 
-One protocol run per (driver, N) per asv run (``sph_core.asvsupport.protocol_run``,
+One protocol run per (driver, N) per asv run (``benchmarks.common.protocol_run``,
 the same ``run_protocol`` as ``sphbench bench``); every benchmark below reads a
 number from that run:
 
@@ -14,24 +14,24 @@ number from that run:
   (``make bench-quick``) is never mistaken for the full protocol;
 * ``track_load_others_percent`` / ``_steal_percent``: the share of the machine's CPU
   time that other processes and the hypervisor took during the timed steps (the
-  record's ``load``, ``sph_core.loadcheck``, which holds the rule the report applies).
+  record's ``load``, ``sph_core.machine.loadcheck``, which holds the rule the report applies).
 
 A driver that cannot run here is skipped (``NotImplementedError`` in setup) with
 its reason; a Taichi driver on Taichi's CPU backend runs and its record says
 ``taichi/x64``.
 
 ``BestConfig``: the same benchmarks for the drivers whose best configuration differs
-from the thesis's (``sph_core.asvsupport.BEST_CONFIG``: the linear cell key), labelled
+from the thesis's (``sph_core.bench.protocol.BEST_CONFIG``: the linear cell key), labelled
 as such in the report.
 
 ``Threads``: the same benchmarks for numba-parallel in its best configuration at the
 protocol's largest N (75,000; ``SPHBENCH_THREADS_N``) on 1, 2, 4, ... threads and the
-machine's logical core count (``SPHBENCH_THREADS``; ``sph_core.asvsupport.threads_run``);
+machine's logical core count (``SPHBENCH_THREADS``; ``benchmarks.common.threads_run``);
 a count above the machine's cores (or Numba's ``NUMBA_NUM_THREADS``) is skipped with the
 reason.  ``track_threads``: the thread count the driver recorded it ran on.
 """
 
-from sph_core.asvsupport import BEST_CONFIG, Settings, protocol_run, thread_counts, threads_n, threads_run
+from benchmarks.common import BEST_CONFIG, Settings, protocol_run, thread_counts, threads_n, threads_run
 
 SETTINGS = Settings.from_env()
 

@@ -4,7 +4,7 @@ run once per asv run in ``setup_cache``."""
 
 import tempfile
 
-from sph_core.sweep import run_case
+from sph_core.study.sweep import run_case
 
 CASES = {
     "dam-break": {

@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from . import safeio
+from sph_core import safeio
 
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
@@ -60,8 +60,8 @@ _count = _number(int, 1, False, "a positive integer", safeio.INT32_MAX)
 
 
 def _add_scene_args(p):
-    from .drivers import DRIVERS
-    from .scenes import SCENES
+    from sph_core.sim.drivers import DRIVERS
+    from sph_core.sim.scenes import SCENES
 
     p.add_argument(
         "--driver", required=True, choices=list(DRIVERS), metavar="NAME", help=f"one of: {', '.join(DRIVERS)}"
@@ -106,8 +106,8 @@ def _add_scene_args(p):
 
 
 def _add_model_args(p):
-    """One option per concept and parameter of the model registry (sph_core.model)."""
-    from . import model
+    """One option per concept and parameter of the model registry (sph_core.sim.model)."""
+    from sph_core.sim import model
 
     for name, c in model.CONCEPTS.items():
         p.add_argument(
@@ -134,8 +134,8 @@ def _add_model_args(p):
 
 
 def _scene_from(args):
-    from . import model
-    from .scenes import make_scene
+    from sph_core.sim import model
+    from sph_core.sim.scenes import make_scene
 
     keys = ("dt", "seed", "precision", "hash", "k", "dt_mode", "spacing_factor", *model.CONCEPTS, *model.PARAMS)
     overrides = dict(model.PRESETS[args.preset]) if getattr(args, "preset", None) else {}
@@ -164,7 +164,7 @@ def _build(args, make_scene, *a, **kw):
 
 
 def _driver_options(args) -> dict:
-    from .drivers import DRIVERS
+    from sph_core.sim.drivers import DRIVERS
 
     if DRIVERS[args.driver].module.endswith("taichi_gpu"):
         return {"arch": args.arch or "auto"}
@@ -181,7 +181,7 @@ def _check_writable(path: str) -> str:
 
 
 def _is_taichi(args) -> bool:
-    from .drivers import DRIVERS
+    from sph_core.sim.drivers import DRIVERS
 
     return DRIVERS[args.driver].module.endswith("taichi_gpu")
 
@@ -224,8 +224,8 @@ def _progress(total, desc, unit="step"):
 
 
 def cmd_run(args) -> int:
-    from .diagnostics import divergence
-    from .drivers import make_driver
+    from sph_core.sim.diagnostics import divergence
+    from sph_core.sim.drivers import make_driver
 
     if (args.steps is None) == (args.t_end is None):
         raise UsageError("give exactly one of --steps and --t-end")
@@ -307,7 +307,7 @@ def cmd_run(args) -> int:
 def _warn_if_loaded(load: dict, what: str) -> None:
     """One line on stderr where the load rule (:func:`loadcheck.load_reasons`) calls the
     machine busy; ``what``: the start of the line."""
-    from . import loadcheck
+    from sph_core.machine import loadcheck
 
     why = loadcheck.load_reasons(load)
     if why:
@@ -315,8 +315,8 @@ def _warn_if_loaded(load: dict, what: str) -> None:
 
 
 def cmd_bench(args) -> int:
-    from . import loadcheck
-    from .protocol import run_protocol, validate_counts
+    from sph_core.bench.protocol import run_protocol, validate_counts
+    from sph_core.machine import loadcheck
 
     try:
         validate_counts(args.steps, args.warmup)
@@ -367,7 +367,7 @@ def cmd_bench(args) -> int:
 
 
 def cmd_drivers(args) -> int:
-    from .drivers import DRIVERS, availability
+    from sph_core.sim.drivers import DRIVERS, availability
 
     rows = []
     for name, entry in DRIVERS.items():
@@ -376,7 +376,7 @@ def cmd_drivers(args) -> int:
         if args.arch != "auto" and not taichi:
             why += " (--arch applies to the Taichi drivers only)"
         rows.append({"driver": name, "kind": entry.kind, "available": ok, "reason": why})
-    from . import peers  # the codes a user would pick instead (optional extra "peers")
+    from sph_core import peers  # the codes a user would pick instead (optional extra "peers")
 
     for name in peers.PEERS:
         ok, why = peers.availability(name)
@@ -390,8 +390,8 @@ def cmd_drivers(args) -> int:
 
 
 def cmd_models(args) -> int:
-    from . import model
-    from .scenes import scene_models
+    from sph_core.sim import model
+    from sph_core.sim.scenes import scene_models
 
     rows = model.describe(scene_models())
     if args.json:
@@ -409,14 +409,14 @@ def cmd_models(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from . import hardware
+    from sph_core.machine import hardware
 
     print(json.dumps(hardware.record(probe_taichi=True), indent=2))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .protocol import DEFAULT_STEPS, DEFAULT_WARMUP
+    from sph_core.bench.protocol import DEFAULT_STEPS, DEFAULT_WARMUP
 
     parser = _Parser(prog="sphbench", description="SPH benchmark suite (thesis re-run).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -473,7 +473,7 @@ def _one_line(exc) -> str:
 
 
 def main(argv=None) -> int:
-    from .drivers import DriverUnavailable
+    from sph_core.sim.drivers import DriverUnavailable
 
     safeio.printable_streams()
     try:

@@ -43,7 +43,7 @@ def _gib(n: float) -> str:
 
 def grid_cells(scene) -> int:
     """Cells of the container's grid (``grid.grid_layout``): the range of a cell id."""
-    from .grid import grid_layout
+    from sph_core.sim.grid import grid_layout
 
     *_, nx, ny, nz = grid_layout(scene.box_min, scene.box_max, scene.h)
     return nx * ny * nz

@@ -2,7 +2,7 @@
 
 import pytest
 
-from sph_core.scenes import thesis_cube
+from sph_core.sim.scenes import thesis_cube
 
 
 @pytest.fixture
@@ -16,7 +16,7 @@ def quick_study(tmp_path_factory):
     """The quick variant of the study the report is about (``sweep.STUDY``, as ``make
     sweep-quick`` runs it), run once for the session: (its folder, {sweep: records}).
     Read only: a test that writes copies the records it needs."""
-    from sph_core import sweep
+    from sph_core.study import sweep
 
     folder = tmp_path_factory.mktemp("quick-study")
     records = {name: sweep.run_sweep(name, str(folder), quick=True, progress=False) for name in sweep.STUDY}

@@ -5,7 +5,7 @@ Imported by the tests as ``from helpers import ...`` (pytest puts tests/ on sys.
 
 import numpy as np
 
-from sph_core.scene import Scene
+from sph_core.sim.scene import Scene
 
 
 def cloud_scene(n=1000, precision="f64", hash="prime", table_size=0, box=(-3.0, 3.0), gravity=(0.0, -9.81, 0.0), **kw):

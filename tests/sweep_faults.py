@@ -1,7 +1,7 @@
 """Fault injection for the sweep tests: case functions that announce themselves, wait,
 or kill their own process, wrapped around the real ``sweep.compute_case``.
 
-``python tests/sweep_faults.py ARGS`` is ``python -m sph_core.sweep ARGS`` with every
+``python tests/sweep_faults.py ARGS`` is ``python -m sph_core.study.sweep ARGS`` with every
 case announced (a file ``<SWEEP_FAULTS_DIR>/<case id>.<pid>.started``) and then held
 for ``SWEEP_FAULTS_SLEEP`` seconds, so a test can interrupt a run in the middle; with
 ``SWEEP_FAULTS_FULL_AFTER=K`` the disk is full after K records (every later ``fsync`` of
@@ -13,7 +13,7 @@ import os
 import sys
 import time
 
-from sph_core import sweep
+from sph_core.study import sweep
 
 POISON = "poison"  # a case with this parameter kills its worker every time
 _compute = sweep.compute_case

@@ -48,7 +48,7 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
         "default_benchmark_timeout": 600,
     }
     (tmp_path / "asv.conf.json").write_text(json.dumps(conf))
-    from sph_core.drivers import numba_cpu
+    from sph_core.sim.drivers import numba_cpu
 
     # the temporary HOME would also move the project's Numba cache (~/.cache/sphbench):
     # the benchmark gets the session's, and loads the kernels other tests compiled
@@ -67,7 +67,7 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
     }
     env.pop("PYTHONPATH", None)
     subprocess.run(
-        [sys.executable, "-m", "sph_core.asvsupport", "ci-machine"],
+        [sys.executable, "-m", "benchmarks.common", "ci-machine"],
         cwd=tmp_path,
         env={**env, "PATH": os.path.dirname(ASV) + os.pathsep + env["PATH"]},
         check=True,

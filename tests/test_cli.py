@@ -8,9 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from sph_core import reference, scenes
 from sph_core.cli import main
-from sph_core.scene import Scene
+from sph_core.sim import reference, scenes
+from sph_core.sim.scene import Scene
 
 
 def run_cli(*args):
@@ -194,7 +194,7 @@ def test_run_takes_the_wall_model(tmp_path):
 
 
 def test_drivers_and_run_label_a_software_vulkan_device(tmp_path):
-    from sph_core import devices
+    from sph_core.machine import devices
 
     b = devices.taichi_backend("vulkan")
     code, out, _ = run_cli("drivers", "--json", "--arch", "vulkan")

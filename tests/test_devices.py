@@ -2,8 +2,8 @@
 
 import pytest
 
-from sph_core import devices, hardware
-from sph_core.drivers import DriverUnavailable, taichi_gpu
+from sph_core.machine import devices, hardware
+from sph_core.sim.drivers import DriverUnavailable, taichi_gpu
 
 LAVAPIPE = {
     "index": 0,

@@ -30,8 +30,8 @@ BARE_OPTIONS_OF = {
     "drivers.md": "sphbench",
     "accuracy.md": "sphbench",
     "gpu.md": "sphbench",
-    "sweeps.md": "sph_core.sweep",
-    "tests.md": "sph_core.sweep",
+    "sweeps.md": "sph_core.study.sweep",
+    "tests.md": "sph_core.study.sweep",
     "peers.md": "sph_core.peers.study",
 }
 
@@ -363,15 +363,15 @@ def test_a_make_target_that_does_not_exist_is_found():
 
 def test_an_option_a_command_line_does_not_accept_is_found():
     sphbench = {"run": {"--driver", "--out", "-h", "--help"}, "models": {"--json"}}
-    modules = {"sph_core.sweep": {"--out", "--serial"}}.__getitem__
+    modules = {"sph_core.study.sweep": {"--out", "--serial"}}.__getitem__
     good = {
         "cli.md": "`sphbench run --driver NAME --out F` and `python -m sph_core models --json`\n"
-        "`python -m sph_core.sweep stability --serial --out D`, `--driver`"
+        "`python -m sph_core.study.sweep stability --serial --out D`, `--driver`"
     }
     assert cli_problems(good, sphbench, modules) == []
     bad = {
         "cli.md": "`sphbench run --drvier NAME`, `python -m sph_core.cli frobnicate`, "
-        "`python -m sph_core.sweep stability --quick`, `--json`\n"
+        "`python -m sph_core.study.sweep stability --quick`, `--json`\n"
         "```\nsphbench models --json --compact | jq .\n```\n"
     }
     problems = cli_problems(bad, sphbench, modules)
@@ -386,7 +386,7 @@ def test_the_real_parsers_are_read():
     options = sphbench_options()
     assert {"run", "bench", "drivers", "models", "info"} <= set(options)
     assert "--driver" in options["run"] and "--driver" not in options["models"]
-    assert "--scheduler" in module_parser("sph_core.sweep")._option_string_actions
+    assert "--scheduler" in module_parser("sph_core.study.sweep")._option_string_actions
 
 
 def test_a_broken_link_or_anchor_is_found(tmp_path):

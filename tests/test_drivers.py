@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from sph_core import reference
-from sph_core.diagnostics import divergence
-from sph_core.drivers import make_driver
-from sph_core.scenes import thesis_cube
+from sph_core.sim import reference
+from sph_core.sim.diagnostics import divergence
+from sph_core.sim.drivers import make_driver
+from sph_core.sim.scenes import thesis_cube
 
 from helpers import cloud_scene, random_state, rel_err
 
@@ -146,8 +146,8 @@ def test_numba_cache_folder_follows_the_physics_source_and_the_model():
     # an edited formula or another model can never be served from a stale kernel
     import numba
 
-    from sph_core import model
-    from sph_core.drivers import numba_cpu
+    from sph_core.sim import model
+    from sph_core.sim.drivers import numba_cpu
 
     folder = numba_cpu._cache_dir()
     assert "numba-" in folder
@@ -169,8 +169,8 @@ def test_compiled_kernels_do_not_depend_on_what_the_cache_holds(tmp_path):
 
     def run(driver, cache):
         code = (
-            "from sph_core.scenes import thesis_cube\n"
-            "from sph_core.drivers import make_driver\n"
+            "from sph_core.sim.scenes import thesis_cube\n"
+            "from sph_core.sim.drivers import make_driver\n"
             f"d = make_driver('{driver}', thesis_cube(800)); d.step(200)\n"
             "print(repr(float(d.state().v.astype(float).sum())))\n"
         )
@@ -190,8 +190,8 @@ def test_mirror_walls_continue_the_lattice_into_the_walls(name):
     # the lattice continued: every particle away from the free surface then has the
     # infinite-lattice density rho0 (the mass is calibrated on it), corners included.
     # With collisions only, the layer at a wall misses a fifth of its kernel.
-    from sph_core.rungs import HYDRO_FOOT
-    from sph_core.scenes import hydrostatic
+    from sph_core.sim.scenes import hydrostatic
+    from sph_core.study.ladder import HYDRO_FOOT
 
     for boundary, wall_ratio in (("mirror", 1.0), ("collide", None)):
         scene = hydrostatic(1000, **{**HYDRO_FOOT, "boundary": boundary}, jitter=0.0, precision="f64")

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sph_core.scene import Scene
+from sph_core.sim.scene import Scene
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
@@ -37,7 +37,7 @@ def run(args, module="sph_core", prelude=None, env=None, preexec_fn=None, timeou
         entry = {
             "sph_core": "sph_core.cli",
             "analysis.report": "analysis.report",
-            "sph_core.asvsupport": "sph_core.asvsupport",
+            "benchmarks.common": "benchmarks.common",
         }[module]
         cmd = [sys.executable, "-c", f"import sys\n{prelude}\nfrom {entry} import main\nsys.exit(main({list(args)!r}))"]
     proc = subprocess.run(
@@ -202,7 +202,7 @@ def test_scene_from_json_of_anything_but_a_scene_is_a_value_error(text):
     ],
 )
 def test_scene_json_types_are_checked_strictly_for_every_field(key, value, needle):
-    from sph_core.scenes import thesis_cube
+    from sph_core.sim.scenes import thesis_cube
 
     d = thesis_cube(100).to_dict()
     d[key] = value
@@ -214,7 +214,7 @@ def test_scene_json_types_are_checked_strictly_for_every_field(key, value, needl
     "key,value", [("precision", []), ("pressure_form", {}), ("extra", 5), ("n", 2**40), ("boundary", None)]
 )
 def test_scene_from_dict_with_wrong_types_is_a_value_error(key, value):
-    from sph_core.scenes import thesis_cube
+    from sph_core.sim.scenes import thesis_cube
 
     d = thesis_cube(100).to_dict()
     d[key] = value
@@ -297,7 +297,7 @@ def test_outputs_get_the_usual_umask_mode(tmp_path, umask, mode):
 
 
 def test_a_corrupt_numba_cache_is_rebuilt_not_fatal(tmp_path):
-    from sph_core.drivers import numba_cpu
+    from sph_core.sim.drivers import numba_cpu
 
     warm = Path(numba_cpu._cache_dir())
     cache = tmp_path / "cache"
@@ -335,7 +335,7 @@ def test_a_corrupt_numba_cache_is_rebuilt_not_fatal(tmp_path):
     ],
 )
 def test_asv_setup_checks_the_settings_before_registering(tmp_path, env, needle):
-    code, _, err = run(["fault-test-machine"], module="sph_core.asvsupport", env={**env, "HOME": str(tmp_path)})
+    code, _, err = run(["fault-test-machine"], module="benchmarks.common", env={**env, "HOME": str(tmp_path)})
     assert code == 2 and needle in one_line(err)
     assert os.listdir(tmp_path) == []  # ~/.asv-machine.json not touched
 
@@ -652,7 +652,7 @@ def test_saved_time_series_round_trip_through_the_atomic_write(tmp_path):
 def _copies(folder: Path, pattern: str, version: str | None = None, count: int | None = None) -> list[Path]:
     """Committed sweep records matching ``pattern`` copied into ``folder``, made by code
     ``version`` (default: the checked-out code's)."""
-    from sph_core import sweep
+    from sph_core.study import sweep
 
     folder.mkdir(exist_ok=True)
     out = []
@@ -665,7 +665,7 @@ def _copies(folder: Path, pattern: str, version: str | None = None, count: int |
 
 
 def test_a_folder_where_a_record_or_its_bad_should_be_never_breaks_a_rerun(tmp_path):
-    from sph_core import engine, sweep
+    from sph_core.study import engine, sweep
 
     todo = sweep.cases("stiffness", quick=True)
     ids = [sweep.case_id(c) for c in todo]
@@ -711,7 +711,7 @@ def test_the_report_keeps_the_checked_out_codes_records_beside_a_foreign_one(tmp
 
 def test_records_of_other_code_only_are_shown_and_said_to_be_of_other_code(tmp_path):
     from analysis import accuracy
-    from sph_core import sweep
+    from sph_core.study import sweep
 
     sw = tmp_path / "sweeps"
     old = _copies(sw, "stability-*.json", version="0ld0ld0ld0ld")

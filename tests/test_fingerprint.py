@@ -2,7 +2,7 @@
 
 import importlib.util
 
-from sph_core import fingerprint
+from sph_core.study import fingerprint
 
 SOURCE = '''
 """A module."""
@@ -52,7 +52,7 @@ def test_the_code_version_is_the_same_in_every_process():
     import subprocess
     import sys
 
-    code = "from sph_core import sweep; print(sweep.code_version())"
+    code = "from sph_core.study import sweep; print(sweep.code_version())"
     seen = {
         subprocess.run(
             [sys.executable, "-c", code],
@@ -73,9 +73,9 @@ def test_running_the_drivers_does_not_change_the_code_version():
     import sys
 
     code = """
-from sph_core import sweep
-from sph_core.drivers import make_driver
-from sph_core.scenes import thesis_cube
+from sph_core.study import sweep
+from sph_core.sim.drivers import make_driver
+from sph_core.sim.scenes import thesis_cube
 before = sweep.code_version()
 for name, opts in (("numba-serial", {}), ("taichi", {"arch": "cpu"})):
     make_driver(name, thesis_cube(100), **opts).step(1)

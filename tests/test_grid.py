@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from sph_core import grid
-from sph_core.drivers import make_driver
+from sph_core.sim import grid
+from sph_core.sim.drivers import make_driver
 
 from helpers import cloud_scene, random_state
 

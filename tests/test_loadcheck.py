@@ -1,4 +1,4 @@
-"""The machine's load around a measurement (sph_core/loadcheck.py): the rule that calls a
+"""The machine's load around a measurement (sph_core/machine/loadcheck.py): the rule that calls a
 run loaded, what the monitor records, and ``sphbench bench`` warning beside a CPU hog."""
 
 import json
@@ -8,8 +8,8 @@ import time
 
 import pytest
 
-from sph_core import loadcheck
 from sph_core.cli import main
+from sph_core.machine import loadcheck
 
 QUIET = {
     "cores": 2,

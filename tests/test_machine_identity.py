@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from sph_core import asvsupport, hardware
+from benchmarks import common
+from sph_core.machine import hardware
 
 XEON = {"cpu": "Intel(R) Xeon(R) Processor", "cores": 2, "ram_gib": 23.59, "gpu": "none"}
 AMD = {"cpu": "AMD EPYC 7763 64-Core Processor", "cores": 2, "ram_gib": 7.75, "gpu": "none"}
@@ -71,7 +72,7 @@ def fake_asv(monkeypatch, home, calls=None):
         (home / ".asv-machine.json").write_text(json.dumps({"version": 1}))
         return subprocess.CompletedProcess(cmd, 0)
 
-    monkeypatch.setattr(asvsupport.subprocess, "run", run)
+    monkeypatch.setattr(common.subprocess, "run", run)
 
 
 def here(monkeypatch, ident: dict) -> None:
@@ -88,14 +89,14 @@ def test_a_second_machine_under_the_name_is_refused_in_one_line(bench, monkeypat
         (home / ".asv-machine.json").write_text(json.dumps({"vm": machine_entry("vm", XEON), "version": 1}))
     before = snapshot(home.parent)
     here(monkeypatch, AMD)
-    assert asvsupport.main(["vm"]) == 2
+    assert common.main(["vm"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert "AMD EPYC 7763" in err and "Intel(R) Xeon(R) Processor" in err and "CPU model" in err
     assert "MACHINE=vm-amd-epyc-7763" in err
     assert snapshot(home.parent) == before  # nothing written, nothing removed
     # the suggested name is free
-    asvsupport.check_machine("vm-amd-epyc-7763", str(results), str(home / ".asv-machine.json"), AMD)
+    common.check_machine("vm-amd-epyc-7763", str(results), str(home / ".asv-machine.json"), AMD)
 
 
 def test_the_suggested_name_is_free_or_bound_to_this_hardware(bench):
@@ -105,14 +106,14 @@ def test_the_suggested_name_is_free_or_bound_to_this_hardware(bench):
     # the plain CPU slug is taken by another AMD machine (64 cores)
     write_machine_json(results, "vm-amd-epyc-7763", {**AMD, "cores": 64})
     with pytest.raises(ValueError) as exc:
-        asvsupport.check_machine("vm", str(results), home_file, AMD)
+        common.check_machine("vm", str(results), home_file, AMD)
     suggested = str(exc.value).rsplit("MACHINE=", 1)[1]
     assert suggested.startswith("vm-amd-epyc-7763-") and " " not in suggested
-    asvsupport.check_machine(suggested, str(results), home_file, AMD)  # free
+    common.check_machine(suggested, str(results), home_file, AMD)  # free
     # a name already bound to this very hardware is suggested as it is
     write_machine_json(results, "vm-amd-epyc-7763", AMD)
     with pytest.raises(ValueError, match=r"MACHINE=vm-amd-epyc-7763$"):
-        asvsupport.check_machine("vm", str(results), home_file, AMD)
+        common.check_machine("vm", str(results), home_file, AMD)
 
 
 @pytest.mark.parametrize(
@@ -125,14 +126,14 @@ def test_the_suggested_name_is_free_or_bound_to_this_hardware(bench):
 )
 def test_each_hardware_field_tells_machines_apart(change, field):
     with pytest.raises(ValueError, match=f"{field} differs.*MACHINE=vm-intel-xeon-"):
-        asvsupport.check_identity("vm", XEON, {**XEON, **change})
+        common.check_identity("vm", XEON, {**XEON, **change})
 
 
 def test_the_same_hardware_is_accepted_within_the_ram_drift():
     drifted = {**XEON, "ram_gib": 23.59 * 0.97, "cpu": "Intel Xeon  Processor"}
-    assert asvsupport.check_identity("vm", XEON, drifted) is None
+    assert common.check_identity("vm", XEON, drifted) is None
     # a field one side did not record is not a difference
-    assert asvsupport.check_identity("vm", {**XEON, "gpu": None, "cores": None}, XEON) is None
+    assert common.check_identity("vm", {**XEON, "gpu": None, "cores": None}, XEON) is None
 
 
 @pytest.mark.parametrize("name", ["vm", "new-machine"])
@@ -142,8 +143,8 @@ def test_a_matching_or_new_name_registers_as_before(bench, monkeypatch, capsys, 
     here(monkeypatch, {**XEON, "ram_gib": 23.54})
     calls = []
     fake_asv(monkeypatch, home, calls)
-    monkeypatch.setattr(asvsupport, "machine_extras", lambda: {"cpu_model": XEON["cpu"], "gpu": "none"})
-    assert asvsupport.main([name]) == 0, capsys.readouterr().err
+    monkeypatch.setattr(common, "machine_extras", lambda: {"cpu_model": XEON["cpu"], "gpu": "none"})
+    assert common.main([name]) == 0, capsys.readouterr().err
     assert len(calls) == 1 and calls[0][-2:] == ["--machine", name]
     data = json.loads((home / ".asv-machine.json").read_text())
     assert data[name]["machine"] == name and data[name]["cpu_model"] == XEON["cpu"]

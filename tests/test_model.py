@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from sph_core import model, physics, reference
-from sph_core.drivers import make_driver
-from sph_core.model import boundary, eos, kernels, viscosity
-from sph_core.scenes import thesis_cube
+from sph_core.sim import model, physics, reference
+from sph_core.sim.drivers import make_driver
+from sph_core.sim.model import boundary, eos, kernels, viscosity
+from sph_core.sim.scenes import thesis_cube
 
 from helpers import rel_err
 
@@ -139,7 +139,7 @@ def test_artificial_viscosity_is_zero_for_separating_pairs():
 
 def _still_lattice(**kw):
     # a jitter-free column at rest, continuity density from its hydrostatic start
-    from sph_core.scenes import hydrostatic
+    from sph_core.sim.scenes import hydrostatic
 
     return hydrostatic(
         1000, spacing_factor=0.5, jitter=0.0, precision="f64", gravity_ramp_s=0.0, density="continuity", **kw
@@ -277,7 +277,7 @@ OPTION_FIELDS = tuple(model.CONCEPTS)
 
 def test_no_option_name_is_compared_outside_the_registry():
     # callers read flags, coefficients and host functions: a string test on an option
-    # name outside sph_core/model/ would mishandle the next option of that concept
+    # name outside sph_core/sim/model/ would mishandle the next option of that concept
     import re
     from pathlib import Path
 
@@ -416,9 +416,9 @@ def test_cli_model_options_come_from_the_registry(tmp_path):
 
 
 def test_the_flag_placeholders_are_the_registry_flags():
-    # the drivers import sph_core.model.placeholders so the linter can check their other
+    # the drivers import sph_core.sim.model.placeholders so the linter can check their other
     # names; a flag missing there, or one no option sets, would hide a misspelt name
-    from sph_core.model import placeholders
+    from sph_core.sim.model import placeholders
 
     registry = {f for c in model.CONCEPTS.values() for o in c.options.values() for f in o.flags}
     assert {n for n in vars(placeholders) if n.isupper()} == registry

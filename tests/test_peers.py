@@ -9,8 +9,8 @@ import pytest
 
 from sph_core import peers
 from sph_core.peers import splishsplash as ss
-from sph_core.rungs import HYDRO_FOOT
-from sph_core.scenes import make_scene
+from sph_core.sim.scenes import make_scene
+from sph_core.study.ladder import HYDRO_FOOT
 
 
 def _obj_vertices(path):

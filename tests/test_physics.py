@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from sph_core import physics
+from sph_core.sim import physics
 
 
 @pytest.mark.parametrize("h", [0.05, 1.0, 3.0])
@@ -92,8 +92,8 @@ def test_collision_reflects_and_damps_relative_to_container():
 
 def test_lattice_mass_gives_rest_density():
     # independent check: sum the lattice directly with the reference density
-    from sph_core import reference
-    from sph_core.scenes import thesis_cube
+    from sph_core.sim import reference
+    from sph_core.sim.scenes import thesis_cube
 
     for factor in (0.95, 0.6):
         scene = thesis_cube(1000, spacing_factor=factor, precision="f64", jitter=0.0)

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from sph_core.scene import Scene
-from sph_core.scenes import make_scene, thesis_cube
+from sph_core.sim.scene import Scene
+from sph_core.sim.scenes import make_scene, thesis_cube
 
 
 def test_json_round_trip_is_exact():
@@ -116,7 +116,7 @@ def test_initial_state_is_seeded():
 
 
 def test_mirror_walls_need_a_static_box_at_least_2h_wide():
-    from sph_core.scenes import hydrostatic
+    from sph_core.sim.scenes import hydrostatic
 
     with pytest.raises(ValueError, match="at least 2 h"):
         hydrostatic(8, h=1.0, spacing_factor=0.95)  # a 2-particle-wide tank: 1.9 m < 2 h

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from sph_core import spheric
-from sph_core.scenes import thesis_cube
+from sph_core.sim import spheric
+from sph_core.sim.scenes import thesis_cube
 
 
 # ---------------------------------------------------------------------------

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from sph_core import engine, sweep
+from sph_core.study import engine, sweep
 
 
 def test_quick_stability_sweep_records_every_case_and_resumes(tmp_path, quick_study, monkeypatch):
@@ -114,7 +114,7 @@ def test_an_unwritable_out_is_one_line_and_exit_2_before_any_work(tmp_path, prob
         out.mkdir()
         out.chmod(0o500)
     run = subprocess.run(
-        [sys.executable, "-m", "sph_core.sweep", "stiffness", "--quick", "--out", str(out)],
+        [sys.executable, "-m", "sph_core.study.sweep", "stiffness", "--quick", "--out", str(out)],
         cwd=ROOT,
         capture_output=True,
         text=True,

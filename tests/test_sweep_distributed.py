@@ -20,7 +20,7 @@ import cloudpickle
 import pytest
 import sweep_faults
 
-from sph_core import engine, sweep
+from sph_core.study import engine, sweep
 
 pytestmark = pytest.mark.slow  # each test starts a Dask cluster
 
@@ -220,7 +220,17 @@ def scheduler_and_worker(cluster_processes):
 def test_a_sweep_on_an_existing_scheduler_writes_every_record(tmp_path, scheduler_and_worker):
     out = tmp_path / "records"
     run = subprocess.run(
-        [PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out", str(out), "--scheduler", scheduler_and_worker],
+        [
+            PY,
+            "-m",
+            "sph_core.study.sweep",
+            "stiffness",
+            "--quick",
+            "--out",
+            str(out),
+            "--scheduler",
+            scheduler_and_worker,
+        ],
         cwd=ROOT,
         env=ENV,
         capture_output=True,
@@ -237,10 +247,10 @@ def test_a_sweep_on_an_existing_scheduler_writes_every_record(tmp_path, schedule
 
 
 def sweep_cli(args, timeout=60, env=None, script=False):
-    """``python -m sph_core.sweep ARGS`` (``script``: through tests/sweep_faults.py) in a
+    """``python -m sph_core.study.sweep ARGS`` (``script``: through tests/sweep_faults.py) in a
     session of its own: (exit status, stdout, stderr, seconds); the status is None where
     it ran past ``timeout`` (it is then stopped)."""
-    cmd = [PY, str(ROOT / "tests" / "sweep_faults.py")] if script else [PY, "-m", "sph_core.sweep"]
+    cmd = [PY, str(ROOT / "tests" / "sweep_faults.py")] if script else [PY, "-m", "sph_core.study.sweep"]
     t0 = time.monotonic()
     proc = subprocess.Popen(
         [*cmd, *args],
@@ -422,7 +432,7 @@ def test_ctrl_c_keeps_finished_records_and_a_rerun_resumes(tmp_path, where):
     assert not list(out.glob(".*"))
     stamps = {p.name: p.stat().st_mtime_ns for p in out.glob("*.json")}
     rerun = subprocess.run(
-        [PY, "-m", "sph_core.sweep", "stiffness", "--quick", "--out", str(out), "--serial"],
+        [PY, "-m", "sph_core.study.sweep", "stiffness", "--quick", "--out", str(out), "--serial"],
         cwd=ROOT,
         env=ENV,
         capture_output=True,

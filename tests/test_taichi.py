@@ -13,10 +13,11 @@ import os
 import numpy as np
 import pytest
 
-from sph_core import devices, model
-from sph_core.diagnostics import divergence
-from sph_core.drivers import DriverUnavailable, make_driver, taichi_gpu
-from sph_core.scenes import thesis_cube
+from sph_core.machine import devices
+from sph_core.sim import model
+from sph_core.sim.diagnostics import divergence
+from sph_core.sim.drivers import DriverUnavailable, make_driver, taichi_gpu
+from sph_core.sim.scenes import thesis_cube
 
 pytestmark = pytest.mark.slow  # every Taichi runtime (arch, precision) compiles the kernels afresh
 

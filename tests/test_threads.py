@@ -19,8 +19,8 @@ import pytest
 
 from analysis import plots, report, tables
 from analysis.load import load_results
-from sph_core import asvsupport
-from sph_core.asvsupport import Settings, thread_counts, threads_n, threads_unavailable
+from benchmarks import common
+from benchmarks.common import Settings, thread_counts, threads_n, threads_unavailable
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
@@ -59,9 +59,7 @@ def test_a_thread_count_the_machine_cannot_run_is_skipped_with_its_reason():
     why = threads_unavailable(2, s, cores=4, numba_max=1)
     assert "NUMBA_NUM_THREADS is 1" in why
     assert "not in SPHBENCH_DRIVERS" in threads_unavailable(1, Settings(drivers=("numba-serial",)))
-    assert asvsupport.threads_run(10**6, 300, s) == {
-        "unavailable": threads_unavailable(10**6, s)
-    }  # no protocol run at all
+    assert common.threads_run(10**6, 300, s) == {"unavailable": threads_unavailable(10**6, s)}  # no protocol run at all
 
 
 def _bench_module(monkeypatch, tmp_path, **env):
@@ -88,7 +86,7 @@ def _bench_module(monkeypatch, tmp_path, **env):
 
 def test_threads_benchmark_runs_the_protocol_on_the_threads_asked_for(monkeypatch, tmp_path):
     bench = _bench_module(monkeypatch, tmp_path)
-    cores = asvsupport.logical_cores()
+    cores = common.logical_cores()
     assert bench.Threads.param_names == ["threads", "n"]
     assert bench.Threads.params == (thread_counts(), [300])  # N: the largest SPHBENCH_N
     assert 1 in bench.Threads.params[0] and cores in bench.Threads.params[0]
@@ -267,6 +265,6 @@ def test_make_bench_machine_checks_the_threads_settings_before_registering(monke
         monkeypatch.delenv(key, raising=False)
     for key, value in {**env, "HOME": str(tmp_path)}.items():
         monkeypatch.setenv(key, value)
-    assert asvsupport.main(["threads-test-machine"]) == 2
+    assert common.main(["threads-test-machine"]) == 2
     assert needle in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []  # ~/.asv-machine.json not touched

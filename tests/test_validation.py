@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from sph_core import validation
 from sph_core.cli import main
-from sph_core.diagnostics import Monitor, clustering, divergence
-from sph_core.drivers import State, make_driver
-from sph_core.rungs import HYDRO_FOOT
-from sph_core.scene import Scene
-from sph_core.scenes import dam_break, hydrostatic, thesis_cube
+from sph_core.sim.diagnostics import Monitor, clustering, divergence
+from sph_core.sim.drivers import State, make_driver
+from sph_core.sim.scene import Scene
+from sph_core.sim.scenes import dam_break, hydrostatic, thesis_cube
+from sph_core.study import validation
+from sph_core.study.ladder import HYDRO_FOOT
 
 
 def test_martin_moyce_data_is_shipped_with_its_citation():
@@ -114,7 +114,7 @@ def test_hydrostatic_scene_fills_the_tank_and_the_metric_sees_a_wrong_pressure()
 
 def test_lattice_gradient_sum_predicts_the_hydrostatic_gradient_error():
     # S -> 1 as the kernel covers more of the lattice; the thesis's 0.95 h sees ~4 %
-    from sph_core import physics
+    from sph_core.sim import physics
 
     s = {sf: physics.lattice_gradient_sum(1.0, sf) for sf in (0.95, 0.5, 1 / 3)}
     assert 0.04 < s[0.95] < 0.05 and 0.94 < s[0.5] < 0.95 and 0.98 < s[1 / 3] < 1.0
@@ -122,7 +122,7 @@ def test_lattice_gradient_sum_predicts_the_hydrostatic_gradient_error():
 
 def _sweep_case(scene, t_end, **params):
     """One numba-parallel sweep case of ``scene`` (its record, written nowhere), finished."""
-    from sph_core.sweep import compute_case
+    from sph_core.study.sweep import compute_case
 
     rec = compute_case({"sweep": "test", "scene": scene, "driver": "numba-parallel", "t_end": t_end, "params": params})
     assert rec["status"] == "ok", rec.get("reason") or rec.get("error_message")
@@ -135,7 +135,7 @@ def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
     # gradient error 1/S - 1 = 0.056); the accuracy sweep's convergence runs spread
     # around it, and the tolerance here is that spread plus half again: pressure RMS
     # < 0.15, gradient error in [-0.1, 0.2].
-    from sph_core.rungs import HYDRO_FOOT
+    from sph_core.study.ladder import HYDRO_FOOT
 
     m = _sweep_case("hydrostatic", 3.0, n=1000, **HYDRO_FOOT)["metrics"]
     assert m["pressure_rms"] < 0.15 and -0.1 < m["gradient_error"] < 0.2, m

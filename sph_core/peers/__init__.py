@@ -1,10 +1,10 @@
 """Peers: the SPH codes a user would pick instead, run on our scenes and judged by our
 metrics.
 
-A peer is not a :class:`~sph_core.drivers.Driver`: it runs a whole simulation in its
+A peer is not a :class:`~sph_core.sim.drivers.Driver`: it runs a whole simulation in its
 own process (its Python bindings cannot be stepped from outside), times itself with its
 own per-step timers and exports particle states, which are read back into our
-:class:`~sph_core.drivers.State` arrays.  ``run_peer`` returns a :class:`PeerRun`.
+:class:`~sph_core.sim.drivers.State` arrays.  ``run_peer`` returns a :class:`PeerRun`.
 
 Peers are optional (``pip install -e ".[peers]"``); without one, ``availability``
 says why and nothing crashes.
@@ -14,9 +14,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..scene import Scene
-from . import splishsplash
-from .splishsplash import PeerRun, PeerUnavailable
+from sph_core.peers import splishsplash
+from sph_core.peers.splishsplash import PeerRun, PeerUnavailable
+from sph_core.sim.scene import Scene
 
 __all__ = ["PEERS", "PeerRun", "PeerUnavailable", "availability", "run_peer"]
 

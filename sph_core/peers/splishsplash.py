@@ -1,6 +1,6 @@
 """SPlisHSPlasH (the ``pysplishsplash`` wheel, C++ with OpenMP) on our scenes.
 
-Translation of a :class:`~sph_core.scene.Scene` into a SPlisHSPlasH scene file
+Translation of a :class:`~sph_core.sim.scene.Scene` into a SPlisHSPlasH scene file
 (:func:`scene_config`): the same initial particles (our lattice with its jitter, as a
 Houdini ASCII ``.geo`` particle file), particle radius r = spacing / 2 (their support
 radius is 4 r = 2 spacings, so only scenes with h = 2 spacings match exactly), rest
@@ -42,9 +42,9 @@ from importlib import metadata
 
 import numpy as np
 
-from .. import model as _model
-from ..drivers.base import State
-from ..scene import Scene
+from sph_core.sim import model as _model
+from sph_core.sim.drivers.base import State
+from sph_core.sim.scene import Scene
 
 PACKAGE = "pysplishsplash"
 PINNED = "2.19.0"
@@ -196,7 +196,7 @@ def fixed_dt(scene: Scene) -> float:
     scale (``sweep.predicted_bounds``) times its cfl factor, capped at ``scene.dt``."""
     if scene.dt_mode == "fixed":
         return scene.dt
-    from ..sweep import predicted_bounds
+    from sph_core.study.sweep import predicted_bounds
 
     return min(scene.dt, scene.cfl * min(predicted_bounds(scene).values()))
 

@@ -3,7 +3,7 @@
 ``python -m sph_core.peers.study --out results/peers`` runs every case of
 :func:`cases` (each peer on the still tank and the dam break, the sizes and simulated
 times of the accuracy sweep) and writes one JSON record per case in the layout of a
-sweep record (``sph_core.sweep``), with ``case.sweep = "peers"`` and the peer's name as
+sweep record (``sph_core.study.sweep``), with ``case.sweep = "peers"`` and the peer's name as
 ``case.driver``: the report puts them on the same speed-vs-accuracy charts.  A rerun
 skips finished cases.  Without the peer installed it says why and writes nothing.
 """
@@ -18,12 +18,14 @@ import traceback
 
 import numpy as np
 
-from .. import hardware, safeio, sweep, validation
-from ..diagnostics import Monitor
-from ..drivers.base import State
-from ..scenes import make_scene
-from . import PEERS, PeerUnavailable, availability, run_peer
-from .splishsplash import judged
+from sph_core import safeio
+from sph_core.machine import hardware
+from sph_core.peers import PEERS, PeerUnavailable, availability, run_peer
+from sph_core.peers.splishsplash import judged
+from sph_core.sim.diagnostics import Monitor
+from sph_core.sim.drivers.base import State
+from sph_core.sim.scenes import make_scene
+from sph_core.study import judges, sweep
 
 # scene -> (size parameter, sizes, simulated seconds, frames per simulated second)
 SIZES = {"hydrostatic": ("n", (1000, 8000), 3.0, 10.0), "dam-break": ("resolution", (8, 16, 24), 0.17, 400.0)}
@@ -72,24 +74,25 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
             "precision": "their build's",
         }
         x0, v0 = scene.initial_state()
+        judge = judges.judge(scene)
         monitor = Monitor(
             judged(scene, run.final)[0],
-            still=scene.name == "hydrostatic",
+            still=judge.still,
             settle_s=1.0,
             initial=State(x0, v0, None, None),
         )
         series, frames, reason = [], [], None
-        if scene.extra.get("a"):
-            series.append(_front(x0, 0.0, scene))
+        if judge.series:
+            series.append(judge.series(x0, 0.0, scene))
         no_pressure = not np.isfinite(run.final.p).any()  # DFSPH: splishsplash.to_state
         for t, state in run.frames:
             reason = monitor.check(judged(scene, state)[1], t)
             if reason:
                 rec.update(status="diverged", reason=reason, diverged_at_t=t)
                 break
-            if scene.extra.get("a"):
-                series.append(_front(state.x, t, scene))
-            if scene.name == "hydrostatic" and t >= 2.0 * case["t_end"] / 3.0:
+            if judge.series:
+                series.append(judge.series(state.x, t, scene))
+            if judge.keeps_frame(t, case["t_end"]):
                 frames.append(state)
         rec.update(
             steps=run.steps,
@@ -101,14 +104,14 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
         )
         if reason:
             pass
-        elif no_pressure and scene.name == "hydrostatic":
+        elif no_pressure and judge.still:  # the still tank's metric is its pressure
             rec.update(
                 status="ok",
                 error=None,
                 metrics={"note": "no pressure to judge: DFSPH's pressure needs a fixed step (splishsplash.to_state)"},
             )
         else:
-            err, extra = sweep._metric(scene, run.final, series, frames, monitor.potential_energy)
+            err, extra = judge.metric(scene, run.final, series, frames, monitor.potential_energy)
             rec.update(status="ok", error=err, metrics=extra)
     except PeerUnavailable as exc:
         rec.update(status="crashed", error_message=f"unavailable: {exc}")
@@ -119,15 +122,6 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
     rec["hardware"] = hardware.record()
     rec["finished_utc"] = sweep._now()
     return rec
-
-
-def _front(x, t, scene):
-    return (
-        float(validation.dimensionless_time(t, scene)),
-        validation.surge_front(x, scene),
-        validation.body_front(x, scene),
-        validation.column_height(x, scene),
-    )
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,172 @@
+"""The measurement protocol (thesis 3.1 / 4.3, done properly).
+
+Per (driver, scene): build and compile outside the clock; run ``steps`` steps,
+timing each with a monotonic clock between two device syncs; drop the first
+``warmup`` samples (the thesis reports steps 51-500); report mean, min, max,
+median and std with the raw per-step samples.  Every ``check_every`` steps the
+state is checked for divergence (outside the clock); a diverged run stops and
+is recorded as diverged, never as a timing.  The machine's load before, during
+and after the run goes into the result (``load``, :mod:`sph_core.machine.loadcheck`,
+which also holds the rule that calls a run loaded).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sph_core.machine import hardware, loadcheck
+from sph_core.sim.diagnostics import divergence, metrics
+from sph_core.sim.drivers import make_driver
+from sph_core.sim.scene import Scene
+
+DEFAULT_STEPS = 500
+DEFAULT_WARMUP = 50
+PROTOCOL_N = (1000, 5000, 10000, 25000, 50000, 75000)
+# The best configuration of each driver where it differs from the thesis's: the linear
+# (locality-preserving) cell key; the protocol runs it beside the thesis-faithful one
+BEST_CONFIG = {"numba-parallel": {"hash": "linear"}, "taichi": {"hash": "linear"}}
+# the driver of the thread-scaling benchmark (asv's Threads), in its best configuration
+THREADS_DRIVER = "numba-parallel"
+
+
+@dataclass
+class BenchResult:
+    driver: str
+    n: int
+    steps: int
+    warmup: int
+    samples_s: list = field(repr=False)  # kept per-step wall times (s), steps warmup+1..steps
+    neighbours_mean: float
+    diverged: bool
+    divergence: str | None
+    diverged_at_step: int | None
+    scene: dict = field(repr=False)
+    driver_info: dict = field(repr=False)
+    stages_ms: dict = field(default_factory=dict)
+    final: dict = field(default_factory=dict)  # diagnostics.metrics of the last state
+    load: dict | None = field(default=None, repr=False)  # loadcheck.Monitor.record()
+
+    def stats_ms(self) -> dict:
+        if not self.samples_s:
+            return dict(mean_ms=None, min_ms=None, max_ms=None, median_ms=None, std_ms=None)
+        a = np.asarray(self.samples_s) * 1e3
+        return dict(
+            mean_ms=float(a.mean()),
+            min_ms=float(a.min()),
+            max_ms=float(a.max()),
+            median_ms=float(np.median(a)),
+            std_ms=float(a.std()),
+        )
+
+    def to_dict(self, with_hardware: bool = True) -> dict:
+        d = dict(
+            driver=self.driver,
+            n=self.n,
+            steps=self.steps,
+            warmup=self.warmup,
+            **(
+                self.stats_ms()
+                if not self.diverged
+                else dict(mean_ms=None, min_ms=None, max_ms=None, median_ms=None, std_ms=None)
+            ),
+            neighbours_mean=self.neighbours_mean,
+            diverged=self.diverged,
+            divergence=self.divergence,
+            diverged_at_step=self.diverged_at_step,
+            stages_ms=self.stages_ms,
+            final=self.final,
+            samples_ms=[s * 1e3 for s in self.samples_s],
+            scene=self.scene,
+            driver_info=self.driver_info,
+            load=self.load,
+        )
+        if with_hardware:
+            d["hardware"] = hardware.record()
+        return d
+
+
+def validate_counts(steps: int, warmup: int) -> None:
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    if warmup < 0 or warmup >= steps:
+        raise ValueError(f"warmup must be in [0, steps), got {warmup} with steps={steps}")
+
+
+def run_protocol(
+    driver_name: str,
+    scene: Scene,
+    steps: int = DEFAULT_STEPS,
+    warmup: int = DEFAULT_WARMUP,
+    check_every: int = 50,
+    stage_repeats: int = 5,
+    progress=None,
+    driver=None,
+    options: dict | None = None,
+    monitor: loadcheck.Monitor | None = None,
+) -> BenchResult:
+    """Run the protocol for one driver on one scene.
+
+    ``progress``: optional callable ``progress(done_steps)`` for a progress bar.
+    ``options``: driver options (e.g. ``{"arch": "cpu"}`` for Taichi drivers).
+    ``stage_repeats``: after the timed run, this many extra steps are timed
+    stage by stage (sync after each stage) for the breakdown; they are not in
+    the samples.
+    ``monitor``: a :class:`loadcheck.Monitor` whose window before the run was already
+    taken (``sphbench bench`` warns from it); by default a new one.  The result's
+    ``load``: the load before the run, during the timed steps and after it.
+    """
+    validate_counts(steps, warmup)
+    if check_every < 1:
+        raise ValueError(f"check_every must be >= 1, got {check_every}")
+    monitor = monitor if monitor is not None else loadcheck.Monitor()
+    if monitor.load["before"] is None:
+        monitor.before()
+    drv = driver if driver is not None else make_driver(driver_name, scene, **(options or {}))
+    drv.warm_up()  # JIT / kernel compilation outside the clock
+    samples = []
+    reason, at = None, None
+    clock = time.perf_counter
+    monitor.start()
+    for s in range(1, steps + 1):
+        drv.sync()
+        t0 = clock()
+        drv.step(1)
+        drv.sync()
+        samples.append(clock() - t0)
+        if progress is not None:
+            progress(s)
+        if s % check_every == 0 or s == steps:
+            reason = divergence(drv.state(), scene)
+            if reason is not None:
+                at = s
+                break
+    monitor.stop()
+    stages: dict = {}
+    if reason is None and stage_repeats > 0:
+        runs = [drv.timed_stages() for _ in range(stage_repeats)]
+        stages = {k: float(np.median([r[k] for r in runs]) * 1e3) for k in runs[0]}
+        reason = divergence(drv.state(), scene)
+        if reason is not None:
+            at = steps + stage_repeats
+    nb = drv.neighbours_mean()
+    final = metrics(drv.state(), scene)
+    monitor.after()
+    return BenchResult(
+        driver=driver_name,
+        n=scene.n,
+        steps=steps,
+        warmup=warmup,
+        samples_s=samples[warmup:],
+        neighbours_mean=nb,
+        diverged=reason is not None,
+        divergence=reason,
+        diverged_at_step=at,
+        scene=scene.to_dict(),
+        driver_info=drv.info(),
+        stages_ms=stages,
+        final=final,
+        load=monitor.record(),
+    )

@@ -1,0 +1,960 @@
+"""Numba CPU drivers.
+
+``numba-serial``
+    The thesis's CPU version, made faithful: single-threaded loops in the
+    thesis's kernel order (keys, sort, cell-start table, density, pressure,
+    pressure force, viscosity, integrate, collisions), particle indices sorted
+    by cell key with a comparison sort (``np.argsort``, the thesis's
+    ``Array.Sort``), particle data left in its original order, every
+    neighbour pass walking the 27 cells again.
+
+``numba-parallel``
+    The optimised CPU version the thesis did not have: ``prange`` over particles
+    on all cores; the grid built by a counting sort (count per key, prefix sum,
+    stable scatter) instead of a comparison sort; particle data reordered by
+    key every step so neighbours are close in memory; the neighbour list found
+    in the density pass is reused by the force pass.  With the locality-
+    preserving ``linear`` key, the three x-adjacent cells of a row have
+    consecutive keys and are read as one contiguous range: 9 ranges per
+    particle instead of 27 cells.
+
+Both compile the formulas of :mod:`sph_core.sim.physics` and :mod:`sph_core.sim.grid`
+with ``numba.njit``; nothing here retypes a formula.  A candidate found
+through a key is accepted only if its stored cell id is the visited cell's
+(see :mod:`sph_core.sim.grid`), so hash collisions never produce wrong neighbours.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import types
+from typing import NamedTuple
+
+import numba
+import numpy as np
+from numba import njit, prange  # noqa: F401 - prange: in the compiled namespace
+
+from sph_core.sim import grid as _grid
+from sph_core.sim import model as _model
+from sph_core.sim import physics as _phys
+from sph_core.sim.drivers.base import Driver, State, in_particle_order
+
+# The names bound in each model's compiled namespace (sph_core.sim.model.namespace): the
+# model's flags and formulas, the pair terms and the grid's functions.  Imported so that
+# the linter checks every other name; the compiled copies read the namespace's own.
+from sph_core.sim.grid import LINEAR, cell_coordinate, cell_id, linear_key, prime_key
+from sph_core.sim.model import Model
+from sph_core.sim.model.placeholders import CONTINUITY, DIFFUSION, HYDRO_GHOST, MIRROR, VISCOSITY_ALONG_R
+from sph_core.sim.physics import (
+    collide_axis,
+    ghost_dp,
+    ghost_state,
+    ghost_velocity,
+    mirror_axis,
+    pair_continuity_rate,
+    pair_density,
+    pair_rates,
+    pressure,
+)
+
+
+def _cache_dir() -> str:
+    """The root of this code's Numba cache: one folder per version of the sources the
+    kernels are built from, with one subfolder per model (:func:`build`).
+
+    Numba keys a cached function on its own source file only: a kernel here that
+    inlined a formula of physics.py would be reused unchanged after that file changed.
+    The folder name is a hash of every module the compiled code comes from, so any
+    change there compiles afresh.  Under $NUMBA_CACHE_DIR if set, else
+    ~/.cache/sphbench (the temp folder where that is not writable).
+    """
+    import hashlib
+    import tempfile
+
+    from sph_core.sim import model as _model_pkg
+
+    h = hashlib.sha1()
+    folder = os.path.dirname(_model_pkg.__file__)
+    paths = [_phys.__file__, _grid.__file__, __file__] + sorted(
+        os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".py")
+    )
+    for path in paths:
+        with open(path, "rb") as f:
+            h.update(f.read())
+    h.update(numba.__version__.encode())
+    name = "numba-" + h.hexdigest()[:16]
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "sphbench"
+    )
+    for folder in (os.path.join(base, name), os.path.join(tempfile.gettempdir(), "sphbench-" + name)):
+        try:  # a read-only home must not stop the drivers: fall back to the temp folder
+            os.makedirs(folder, exist_ok=True)
+            if os.access(folder, os.W_OK):
+                return folder
+        except OSError:
+            pass
+    return os.path.join(base, name)
+
+
+# error_model="numpy": no zero-division checks in the hot loops (a zero density
+# would give inf/NaN, which the divergence guard reports, instead of raising)
+_opts = dict(cache=True, nogil=True, error_model="numpy")
+# the optimised driver also lets LLVM reassociate float sums (fastmath); the
+# serial one keeps strict IEEE order as the faithful baseline
+_fast = dict(_opts, fastmath=True)
+# Formulas and helpers are inlined into each kernel at Numba's IR level, so the kernel's
+# own flags apply to them and the machine code does not depend on whether a callee
+# was compiled in this process or loaded from the cache: without this, cold and warm
+# caches gave trajectories that differ in the last bit and then chaotically.
+_inline = dict(_opts, inline="always")
+
+# Every function of this module that build() compiles, with its Numba options
+_SOURCES: dict = {}
+_SERIAL = _opts  # numba-serial: one thread, strict IEEE order
+_PARALLEL = dict(parallel=True, **_fast)  # numba-parallel: prange on all cores, fastmath
+
+
+def _compiled(**options):
+    """Mark a function for :func:`build` (compiled per model with ``options``)."""
+
+    def mark(f):
+        _SOURCES[f.__name__] = (f, options)
+        return f
+
+    return mark
+
+
+def _both(f):
+    """Mark a function (a loop over ``prange``) for :func:`build` twice, as the two drivers'
+    ``serial_<name>`` (without ``parallel``, where ``prange`` is ``range``) and
+    ``parallel_<name>``: one source for both."""
+    _SOURCES["serial_" + f.__name__] = (f, _SERIAL)
+    _SOURCES["parallel_" + f.__name__] = (f, _PARALLEL)
+    return f
+
+
+inline = _compiled(**_inline)
+MIRROR_IMAGES = _phys.MIRROR_IMAGES
+DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE = 0, 1, 2, 3  # what a neighbour walk sums
+
+
+class Table(NamedTuple):
+    """What a neighbour walk reads of the grid, in one argument.
+
+    The key function and the container's cell grid (``hash_id``: grid.PRIME or
+    grid.LINEAR, ``layout`` = (ox, oy, oz, nx, ny), ``mask``), each particle's cell id
+    (``cells``, per slot), the bucket of each key, slots ``lo_of[key] ..
+    hi_of[key + hi_off]``, and how a slot maps to a particle: through ``order`` where
+    ``indirect`` (numba-serial's argsort; its data stay in particle order), the slot
+    itself otherwise (numba-parallel's data are sorted by key).
+    """
+
+    hash_id: int
+    layout: np.ndarray
+    mask: int
+    cells: np.ndarray
+    order: np.ndarray
+    lo_of: np.ndarray
+    hi_of: np.ndarray
+    hi_off: int
+    indirect: bool
+
+
+@inline
+def _cell(x, i, h):
+    return cell_coordinate(x[i, 0], h), cell_coordinate(x[i, 1], h), cell_coordinate(x[i, 2], h)
+
+
+@inline
+def _id(cx, cy, cz, layout):
+    return cell_id(cx, cy, cz, layout[0], layout[1], layout[2], layout[3], layout[4])
+
+
+@inline
+def _key(cx, cy, cz, hash_id, layout, mask):
+    """The cell's key: grid.linear_key or grid.prime_key, masked to the table."""
+    if hash_id == LINEAR:
+        return linear_key(cx, cy, cz, layout[0], layout[1], layout[2], layout[3], layout[4], mask)
+    return prime_key(cx, cy, cz, mask)
+
+
+@inline
+def _cells_and_keys(x, i, P, hash_id, layout, mask):
+    cx, cy, cz = _cell(x, i, P.h)
+    return _id(cx, cy, cz, layout), _key(cx, cy, cz, hash_id, layout, mask)
+
+
+# ============================================================================
+# The integration, shared by both drivers (serial_* and parallel_*)
+# ============================================================================
+
+
+@inline
+def _integrate_one(x, v, acc, i, P):
+    """Symplectic Euler (v += dt a; x += dt v), then box collisions, for particle i
+    (summation density; continuity density splits it: kick, continuity pass, drift)."""
+    lo = (P.lo_x, P.lo_y, P.lo_z)
+    hi = (P.hi_x, P.hi_y, P.hi_z)
+    vb = (P.vb_x, P.vb_y, P.vb_z)
+    for d in range(3):
+        vd = v[i, d] + P.dt * acc[i, d]
+        xd = x[i, d] + P.dt * vd
+        xd, vd = collide_axis(xd, vd, lo[d], hi[d], vb[d], P.damping, P.offset)
+        x[i, d] = xd
+        v[i, d] = vd
+
+
+@_both
+def integrate(x, v, acc, P):
+    for i in prange(x.shape[0]):
+        _integrate_one(x, v, acc, i, P)
+
+
+@_both
+def kick(v, acc, P):
+    """Continuity density, first part of the step: v += dt a."""
+    for i in prange(v.shape[0]):
+        for d in range(3):
+            v[i, d] += P.dt * acc[i, d]
+
+
+@_both
+def drift(x, v, rho, drho, P):
+    """Continuity density, after the kick and the continuity pass: x += dt v, box
+    collisions, rho += dt drho/dt."""
+    lo = (P.lo_x, P.lo_y, P.lo_z)
+    hi = (P.hi_x, P.hi_y, P.hi_z)
+    vb = (P.vb_x, P.vb_y, P.vb_z)
+    for i in prange(x.shape[0]):
+        for d in range(3):
+            xd = x[i, d] + P.dt * v[i, d]
+            xd, vd = collide_axis(xd, v[i, d], lo[d], hi[d], vb[d], P.damping, P.offset)
+            x[i, d] = xd
+            v[i, d] = vd
+        rho[i] += P.dt * drho[i]
+
+
+# ============================================================================
+# The neighbour walk around a point and the ghosts' share, shared by both drivers
+# ============================================================================
+
+
+@inline
+def _neighbour(x, v, rho, p, P, i, j, q, s, ghost):
+    """What a (with image point q and reflection s) sees of b = j: the pair vector
+    q - x_b, b's (or its ghost's) density, pressure and image-frame velocity."""
+    rx = q[0] - x[j, 0]
+    ry = q[1] - x[j, 1]
+    rz = q[2] - x[j, 2]
+    rho_j = rho[j]
+    p_j = p[j]
+    vx = v[j, 0]
+    vy = v[j, 1]
+    vz = v[j, 2]
+    if MIRROR:
+        if ghost:
+            if HYDRO_GHOST:
+                cx = x[i, 0] + q[0] - 2.0 * x[j, 0]
+                cy = x[i, 1] + q[1] - 2.0 * x[j, 1]
+                cz = x[i, 2] + q[2] - 2.0 * x[j, 2]
+                dp = ghost_dp(rho[j], s[0], s[1], s[2], cx, cy, cz, P)
+                rho_j, p_j = ghost_state(rho[j], p[j], dp, P)
+            vx = ghost_velocity(v[j, 0], s[0])
+            vy = ghost_velocity(v[j, 1], s[1])
+            vz = ghost_velocity(v[j, 2], s[2])
+    return rx, ry, rz, rho_j, p_j, vx, vy, vz
+
+
+@inline
+def _walk(x, v, rho, p, P, G, i, q, u, s, self_j, what):
+    """Visit every particle b within h of the point q (27 cells of table G); sum
+    ``what`` for a = i: DENSITY, the PRESSURE acceleration (and the density diffusion),
+    the VISCOSITY acceleration, or the CONTINUITY_RATE d rho/dt.
+
+    q, u: the query point and velocity, x[i] and v[i] for the particle itself (then
+    ``self_j = i``), or an image of them in the walls with reflection s (``self_j = -1``:
+    b stands for its ghost, and the particle's own ghost counts).
+    Returns (s0, s1, s2, s3, neighbours): the density in s0, or the acceleration
+    vector in the image frame and d rho/dt in s3.
+    """
+    cx = cell_coordinate(q[0], P.h)
+    cy = cell_coordinate(q[1], P.h)
+    cz = cell_coordinate(q[2], P.h)
+    s0 = P.h2 - P.h2  # zeros in the driver's precision
+    s1 = s0
+    s2 = s0
+    s3 = s0
+    count = 0
+    ghost = self_j < 0
+    for dz in range(-1, 2):
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                key = _key(cx + dx, cy + dy, cz + dz, G.hash_id, G.layout, G.mask)
+                first = G.lo_of[key]
+                if first < 0:
+                    continue
+                target = _id(cx + dx, cy + dy, cz + dz, G.layout)
+                for jj in range(first, G.hi_of[key + G.hi_off]):
+                    j = jj
+                    if G.indirect:
+                        j = G.order[jj]
+                    if G.cells[j] != target:
+                        continue  # another cell sharing this key
+                    rx = q[0] - x[j, 0]
+                    ry = q[1] - x[j, 1]
+                    rz = q[2] - x[j, 2]
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= P.h2:
+                        continue
+                    if what == DENSITY:
+                        s0 += pair_density(P.mass, r2, P)
+                        if j != self_j:
+                            count += 1
+                        continue
+                    if j == self_j or r2 == 0:
+                        continue  # no self term; a coincident pair exerts no force
+                    r = np.sqrt(r2)
+                    rx, ry, rz, rho_j, p_j, vx, vy, vz = _neighbour(x, v, rho, p, P, i, j, q, s, ghost)
+                    vr = (u[0] - vx) * rx + (u[1] - vy) * ry + (u[2] - vz) * rz
+                    if what == CONTINUITY_RATE:
+                        s3 += pair_continuity_rate(P.mass, r, r2, vr, P)
+                        continue
+                    gr = s[0] * P.gx * rx + s[1] * P.gy * ry + s[2] * P.gz * rz
+                    # pair_rates in each branch: a walk computes only the terms it sums
+                    if what == PRESSURE:
+                        fp, _, _, dr = pair_rates(P, P.mass, rho[i], p[i], rho_j, p_j, r, r2, vr, gr)
+                        s0 += fp * rx
+                        s1 += fp * ry
+                        s2 += fp * rz
+                        if DIFFUSION:
+                            s3 += dr
+                    else:
+                        _, fr, fv, _ = pair_rates(P, P.mass, rho[i], p[i], rho_j, p_j, r, r2, vr, gr)
+                        if VISCOSITY_ALONG_R:
+                            s0 += fr * rx
+                            s1 += fr * ry
+                            s2 += fr * rz
+                        s0 += fv * (vx - u[0])
+                        s1 += fv * (vy - u[1])
+                        s2 += fv * (vz - u[2])
+    return s0, s1, s2, s3, count
+
+
+@inline
+def _own_walk(x, v, rho, p, P, G, i, what):
+    """``what`` for particle i from its own neighbours (:func:`_walk` around x[i])."""
+    one = P.h2 / P.h2
+    return _walk(
+        x, v, rho, p, P, G, i, (x[i, 0], x[i, 1], x[i, 2]), (v[i, 0], v[i, 1], v[i, 2]), (one, one, one), i, what
+    )
+
+
+@inline
+def _ghost_sums(x, v, rho, p, P, G, i, what):
+    """The mirror ghosts' share of ``what`` for particle i (mirror boundaries).
+
+    Walks the neighbours of each of i's images T(x_i) in the walls (physics.mirror_axis)
+    with the mirrored velocity, and reflects the vectors back: x_i - T x_b = R (T x_i - x_b).
+    Returns (t0, t1, t2, t3) as :func:`_walk` (d rho/dt is a scalar: not reflected).
+    """
+    t0 = P.h2 - P.h2
+    t1 = t0
+    t2 = t0
+    t3 = t0
+    for img in range(1, MIRROR_IMAGES + 1):
+        qx, sx, okx = mirror_axis(x[i, 0], P.lo_x, P.hi_x, P.h, img & 1)
+        qy, sy, oky = mirror_axis(x[i, 1], P.lo_y, P.hi_y, P.h, (img >> 1) & 1)
+        qz, sz, okz = mirror_axis(x[i, 2], P.lo_z, P.hi_z, P.h, (img >> 2) & 1)
+        if okx == 0 or oky == 0 or okz == 0:
+            continue
+        u = (sx * v[i, 0], sy * v[i, 1], sz * v[i, 2])
+        s0, s1, s2, s3, _ = _walk(x, v, rho, p, P, G, i, (qx, qy, qz), u, (sx, sy, sz), -1, what)
+        if what == DENSITY:
+            t0 += s0
+        else:
+            t0 += sx * s0
+            t1 += sy * s1
+            t2 += sz * s2
+            t3 += s3
+    return t0, t1, t2, t3
+
+
+@inline
+def _add_ghosts(x, v, rho, p, acc, drho, P, G, what):
+    """Mirror walls: adds the ghosts' share of ``what`` to every particle's density (then
+    the EOS again), acceleration or d rho/dt: the one ghost pass of both drivers
+    (:func:`add_ghosts`)."""
+    for i in prange(x.shape[0]):
+        t0, t1, t2, t3 = _ghost_sums(x, v, rho, p, P, G, i, what)
+        if what == DENSITY:
+            rho[i] += t0
+            p[i] = pressure(rho[i], P)
+        else:
+            if what != CONTINUITY_RATE:
+                acc[i, 0] += t0
+                acc[i, 1] += t1
+                acc[i, 2] += t2
+            if CONTINUITY:
+                drho[i] += t3
+
+
+# numba-parallel's ghost pass, called by the host (numba-serial's passes inline it)
+_SOURCES["parallel_add_ghosts"] = (_add_ghosts, _PARALLEL)
+
+
+# ============================================================================
+# numba-serial: the thesis's sequence, one thread
+# ============================================================================
+
+
+@_compiled(**_opts)
+def serial_grid(x, P, hash_id, layout, mask, keys, cells, cell_start, cell_end):
+    """Keys per particle, indices sorted by key (comparison sort), cell start/end table."""
+    n = x.shape[0]
+    for i in range(n):
+        cells[i], keys[i] = _cells_and_keys(x, i, P, hash_id, layout, mask)
+    order = np.argsort(keys)
+    cell_start[:] = -1
+    for s in range(n):
+        k = keys[order[s]]
+        if cell_start[k] < 0:
+            cell_start[k] = s
+        cell_end[k] = s + 1
+    return order
+
+
+@_compiled(**_opts)
+def serial_density(x, v, rho, p, acc, drho, P, G, counts):
+    """Summation density (self term included; mirror ghosts in a second pass) and the
+    neighbour counts, then pressure (EOS), particle by particle.  Continuity density:
+    the counts and the pressure of the carried density."""
+    for i in range(x.shape[0]):
+        rho_i, _, _, _, counts[i] = _own_walk(x, v, rho, p, P, G, i, DENSITY)
+        if not CONTINUITY:
+            rho[i] = rho_i
+    if MIRROR and not CONTINUITY:
+        _add_ghosts(x, v, rho, p, acc, drho, P, G, DENSITY)  # and the EOS
+    else:
+        for i in range(x.shape[0]):
+            p[i] = pressure(rho[i], P)
+
+
+@_compiled(**_opts)
+def serial_forces(x, v, rho, p, acc, drho, P, G):
+    """Accelerations: cleared to gravity, then the pressure walk (with the density
+    diffusion, continuity density), then the viscosity walk (each followed, for mirror
+    walls, by a pass over the ghosts)."""
+    n = x.shape[0]
+    for i in range(n):
+        acc[i, 0] = P.gx
+        acc[i, 1] = P.gy
+        acc[i, 2] = P.gz
+        drho[i] = 0.0
+    for what in (PRESSURE, VISCOSITY):
+        for i in range(n):
+            s0, s1, s2, s3, _ = _own_walk(x, v, rho, p, P, G, i, what)
+            acc[i, 0] += s0
+            acc[i, 1] += s1
+            acc[i, 2] += s2
+            if CONTINUITY:
+                drho[i] += s3
+        if MIRROR:
+            _add_ghosts(x, v, rho, p, acc, drho, P, G, what)
+
+
+@_compiled(**_opts)
+def serial_continuity(x, v, rho, p, acc, drho, P, G):
+    """Continuity density: adds sum_b m_b v_ab . grad W (the velocities after the kick)
+    to drho, with the ghosts' share for mirror walls."""
+    for i in range(x.shape[0]):
+        drho[i] += _own_walk(x, v, rho, p, P, G, i, CONTINUITY_RATE)[3]
+    if MIRROR:
+        _add_ghosts(x, v, rho, p, acc, drho, P, G, CONTINUITY_RATE)
+
+
+# ============================================================================
+# numba-parallel: counting sort, reordered data, neighbour list, prange
+# ============================================================================
+
+
+@_compiled(**_PARALLEL)
+def parallel_keys(x, P, hash_id, layout, mask, keys, cells):
+    for i in prange(x.shape[0]):
+        cells[i], keys[i] = _cells_and_keys(x, i, P, hash_id, layout, mask)
+
+
+@_compiled(**_opts)
+def counting_sort(keys, start, perm):
+    """Stable counting sort by key: sorted slots start[k] .. start[k+1] hold key k.
+
+    ``start`` has table_size + 1 entries (exclusive prefix sum of the counts),
+    so an empty key has an empty range and consecutive keys are adjacent ranges.
+    """
+    start[:] = 0
+    for i in range(keys.shape[0]):
+        start[keys[i] + 1] += 1
+    for k in range(1, start.shape[0]):
+        start[k] += start[k - 1]
+    fill = start[:-1].copy()
+    for i in range(keys.shape[0]):
+        k = keys[i]
+        perm[fill[k]] = i
+        fill[k] += 1
+
+
+@_compiled(**_PARALLEL)
+def parallel_gather(perm, x, v, rho, ids, cells, x_out, v_out, rho_out, ids_out, cells_out):
+    """Particle data into key order (the density too where it is carried: continuity)."""
+    for s in prange(perm.shape[0]):
+        i = perm[s]
+        for d in range(3):
+            x_out[s, d] = x[i, d]
+            v_out[s, d] = v[i, d]
+        ids_out[s] = ids[i]
+        cells_out[s] = cells[i]
+        if CONTINUITY:
+            rho_out[s] = rho[i]
+
+
+@inline
+def _scan(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count, rho_i):
+    """Sorted particles j0..j1-1 whose cell id is in [id_lo, id_hi]: add to rho_i and the list.
+
+    Branch-free in the common case: the candidate is written to the list slot
+    unconditionally and the count advances only for a neighbour; the kernel is
+    evaluated at min(r^2, h^2), where every kernel is exactly zero.
+    """
+    xi0 = x[i, 0]
+    xi1 = x[i, 1]
+    xi2 = x[i, 2]
+    last = nbr.shape[1] - 1
+    for j in range(j0, j1):
+        c = cells[j]
+        if c < id_lo or c > id_hi:
+            continue
+        rx = xi0 - x[j, 0]
+        ry = xi1 - x[j, 1]
+        rz = xi2 - x[j, 2]
+        r2 = min(rx * rx + ry * ry + rz * rz, P.h2)
+        rho_i += pair_density(P.mass, r2, P)
+        nbr[i, min(count, last)] = j
+        count += (r2 < P.h2) & (j != i)
+    return count, rho_i
+
+
+@_compiled(**_PARALLEL)
+def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr_count):
+    """Density (summation) + pressure, recording the neighbour list; x is sorted by key."""
+    for i in prange(x.shape[0]):
+        cx, cy, cz = _cell(x, i, P.h)
+        count = 0
+        rho_i = P.h2 - P.h2  # zero in the driver's precision
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                row = _id(cx - 1, cy + dy, cz + dz, layout)  # leftmost cell of the row
+                k0 = row & mask
+                if hash_id == LINEAR and k0 + 2 <= mask:
+                    # keys k0, k0+1, k0+2 are the row's three cells: one range
+                    count, rho_i = _scan(x, P, cells, i, start[k0], start[k0 + 3], row, row + 2, nbr, count, rho_i)
+                else:
+                    for dx in range(-1, 2):
+                        k = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
+                        target = row + dx + 1
+                        count, rho_i = _scan(x, P, cells, i, start[k], start[k + 1], target, target, nbr, count, rho_i)
+        nbr_count[i] = count
+        if not CONTINUITY:
+            rho[i] = rho_i
+        p[i] = pressure(rho[i], P)
+
+
+@_compiled(**_PARALLEL)
+def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
+    """Gravity + pressure + viscosity accelerations (and the density diffusion for
+    continuity density) over the neighbour list."""
+    for i in prange(x.shape[0]):
+        ax = P.gx
+        ay = P.gy
+        az = P.gz
+        dr = P.h2 - P.h2
+        for q in range(nbr_count[i]):
+            j = nbr[i, q]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            rz = x[i, 2] - x[j, 2]
+            r2 = rx * rx + ry * ry + rz * rz
+            if r2 == 0:
+                continue  # a coincident pair exerts no force
+            r = np.sqrt(r2)
+            vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
+            gr = P.gx * rx + P.gy * ry + P.gz * rz
+            fp, fr, fv, drj = pair_rates(P, P.mass, rho[i], p[i], rho[j], p[j], r, r2, vr, gr)
+            if VISCOSITY_ALONG_R:
+                fp = fp + fr
+            ax += fp * rx + fv * (v[j, 0] - v[i, 0])
+            ay += fp * ry + fv * (v[j, 1] - v[i, 1])
+            az += fp * rz + fv * (v[j, 2] - v[i, 2])
+            if DIFFUSION:
+                dr += drj
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+        acc[i, 2] = az
+        if CONTINUITY:
+            drho[i] = dr
+
+
+@_compiled(**_PARALLEL)
+def parallel_continuity(x, v, drho, P, nbr, nbr_count):
+    """Continuity density: adds sum_b m_b v_ab . grad W (after the kick) to drho."""
+    for i in prange(x.shape[0]):
+        dr = P.h2 - P.h2
+        for q in range(nbr_count[i]):
+            j = nbr[i, q]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            rz = x[i, 2] - x[j, 2]
+            r2 = rx * rx + ry * ry + rz * rz
+            if r2 == 0:
+                continue
+            vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
+            dr += pair_continuity_rate(P.mass, np.sqrt(r2), r2, vr, P)
+        drho[i] += dr
+
+
+@_compiled(**_PARALLEL)
+def max_norms(v, acc):
+    """(max |v|, max |a|) over all particles, for the adaptive time step."""
+    n = v.shape[0]
+    vm = np.zeros(n, np.float64)
+    am = np.zeros(n, np.float64)
+    for i in prange(n):
+        vm[i] = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+        am[i] = acc[i, 0] * acc[i, 0] + acc[i, 1] * acc[i, 1] + acc[i, 2] * acc[i, 2]
+    return np.sqrt(vm.max()), np.sqrt(am.max())
+
+
+# ============================================================================
+# One compiled set of kernels per model
+# ============================================================================
+_GRID = {f.__name__: f for f in (_grid.cell_coordinate, _grid.cell_id, _grid.prime_key, _grid.linear_key)}
+
+
+@functools.cache
+def build(model: Model) -> types.SimpleNamespace:
+    """The kernels of this module compiled for ``model``: its formulas bound in, its
+    flags as compile-time constants, cached on disk in a folder of the model's own
+    (``<cache>/<model key hash>``), since Numba keys its cache on the source only."""
+    import hashlib
+
+    digest = hashlib.sha1(model.key.encode()).hexdigest()[:12]
+    folder = os.path.join(_cache_dir(), digest)
+    options = {name: opts for name, (_f, opts) in _SOURCES.items()}
+
+    def wrap(name, f):
+        # A qualified name of its own for every compiled function of every model.  Numba
+        # names a function's cache files after it (the variants of one source,
+        # serial_integrate and parallel_integrate, get one entry each: files
+        # numba_cpu.<name>-<model>-<line>.*), and its runtime environment (the constants a
+        # compiled function reads, e.g. the dtype of the array it returns) after it and a
+        # counter of the compiling process: two models' copies under one name, compiled by
+        # two processes and loaded by a third, shared one environment
+        # ("NRT_adapt_ndarray_to_python: 'descr' is NULL").
+        f.__qualname__ = f"{name}-{digest}"
+        return njit(**options.get(name, _inline))(f)
+
+    base = {**vars(_grid), **vars(_phys), **globals()}
+    functions = {**_GRID, **_phys.COMPILED, **{n: f for n, (f, _o) in _SOURCES.items()}}
+    saved = numba.config.CACHE_DIR
+    # Numba picks a function's cache folder when it is decorated
+    numba.config.CACHE_DIR = folder
+    try:
+        ns = _model.namespace(model, functions, wrap, base)
+    finally:
+        numba.config.CACHE_DIR = saved
+    _rebuild_unreadable_cache(ns)
+    return types.SimpleNamespace(**{n: ns[n] for n in _SOURCES}, cache_dir=folder)
+
+
+# ============================================================================
+# Driver classes
+# ============================================================================
+
+
+class _NumbaDriver(Driver):
+    def __init__(self, scene):
+        super().__init__(scene)
+        self.dtype = np.dtype(scene.dtype)
+        self.model = _model.resolve(scene)
+        self.kern = build(self.model)
+        self.continuity = self.model.flag("CONTINUITY")
+        self.mirror = self.model.flag("MIRROR")
+        self.P = _phys.step_params(scene)
+        self.hash_id = _grid.key_id(scene.hash)
+        *layout, mask = _grid.grid_params(scene.box_min, scene.box_max, scene.h, scene.table_size)
+        self.layout = np.array(layout, dtype=np.int64)
+        self.table_size = scene.table_size
+        self.mask = np.int64(mask)
+        n = scene.n
+        self.acc = np.zeros((n, 3), self.dtype)
+        self.drho = np.zeros(n, self.dtype)
+        self.p = np.zeros(n, self.dtype)
+        self.keys = np.zeros(n, np.int64)
+        self.cells = np.zeros(n, np.int64)
+        x, v = scene.initial_state()
+        self.set_state(x, v)
+
+    def _initial_rho(self, x, rho):
+        """The carried density: given, or the scene's initial density (continuity);
+        zeros to be filled by the density pass (summation)."""
+        if rho is not None:
+            return np.array(rho, dtype=self.dtype)
+        if self.continuity:
+            return _phys.initial_density(self.scene, x).astype(self.dtype)
+        return np.zeros(self.scene.n, self.dtype)
+
+    def info(self) -> dict:
+        d = super().info()
+        d.update(
+            backend="numba",
+            arch="cpu",
+            numba_version=numba.__version__,
+            threads=self.threads(),
+            table_size=self.table_size,
+        )
+        try:
+            d["threading_layer"] = numba.threading_layer()
+        except ValueError:  # no parallel function has run in this process
+            d["threading_layer"] = None
+        return d
+
+    def threads(self) -> int:
+        return 1
+
+    def _forces_params(self):
+        """Step parameters with the gravity of the current time (ramp)."""
+        if self.scene.gravity_ramp_s <= 0:
+            return self.P
+        t = self.dtype.type
+        gx, gy, gz = self.gravity_now()
+        return self.P._replace(gx=t(gx), gy=t(gy), gz=t(gz))
+
+    def _integrate_params(self):
+        """Step parameters with this step's dt (adaptive mode); advances the clock."""
+        P, dt = self.P, self.scene.dt
+        if self.scene.dt_mode == "adaptive":
+            v_max, a_max = self.kern.max_norms(self.v, self.acc)
+            dt = self.dt_now(float(v_max), float(a_max))
+            P = P._replace(dt=self.dtype.type(dt))
+        # the clock in float64, as the Taichi drivers keep it: a float32 dt would take
+        # 401 steps of 0.005 s to reach t = 2 s where they take 400
+        self._advance_clock(float(dt))
+        return P
+
+
+class NumbaSerial(_NumbaDriver):
+    """Thesis-faithful CPU baseline: one thread, comparison sort, three neighbour walks."""
+
+    name = "numba-serial"
+    description = "single-threaded Numba, thesis kernel order, argsort of cell keys"
+
+    def __init__(self, scene):
+        super().__init__(scene)
+        self.cell_start = np.full(self.table_size, -1, np.int64)
+        self.cell_end = np.zeros(self.table_size, np.int64)
+        self.counts = np.zeros(scene.n, np.int64)
+        self.order = np.arange(scene.n)
+
+    def set_state(self, x, v, rho=None):
+        self.x = np.array(x, dtype=self.dtype, order="C")
+        self.v = np.array(v, dtype=self.dtype, order="C")
+        self.rho = self._initial_rho(x, rho)
+
+    def _grid(self):
+        self.order = self.kern.serial_grid(
+            self.x, self.P, self.hash_id, self.layout, self.mask, self.keys, self.cells, self.cell_start, self.cell_end
+        )
+
+    def _table(self):
+        """The grid as the walks read it: argsorted slots, buckets cell_start .. cell_end."""
+        return Table(
+            self.hash_id, self.layout, self.mask, self.cells, self.order, self.cell_start, self.cell_end, 0, True
+        )
+
+    def _arrays(self):
+        return self.x, self.v, self.rho, self.p, self.acc, self.drho
+
+    def _density(self):
+        self.kern.serial_density(*self._arrays(), self.P, self._table(), self.counts)
+
+    def _forces(self):
+        self.kern.serial_forces(*self._arrays(), self._forces_params(), self._table())
+
+    def _integrate(self):
+        P = self._integrate_params()
+        k = self.kern
+        if not self.continuity:
+            k.serial_integrate(self.x, self.v, self.acc, P)
+            return
+        k.serial_kick(self.v, self.acc, P)
+        k.serial_continuity(*self._arrays(), P, self._table())
+        k.serial_drift(self.x, self.v, self.rho, self.drho, P)
+
+    def state(self) -> State:
+        self._grid()
+        self._density()
+        return State(self.x.copy(), self.v.copy(), self.rho.copy(), self.p.copy())
+
+    def neighbours_mean(self) -> float:
+        return float(self.counts.mean())
+
+    def neighbour_counts(self) -> np.ndarray:
+        """Neighbours (0 < r < h) per particle from the last density pass, particle order."""
+        return self.counts.copy()
+
+
+class NumbaParallel(_NumbaDriver):
+    """Optimised CPU: prange, counting sort, key-ordered data, neighbour list."""
+
+    name = "numba-parallel"
+    description = "multi-threaded Numba (prange), counting sort, reordered data, neighbour list"
+
+    def __init__(self, scene):
+        super().__init__(scene)
+        n = scene.n
+        self.start = np.zeros(self.table_size + 1, np.int64)
+        self.perm = np.zeros(n, np.int64)
+        self.nbr = np.zeros((n, 32), np.int32)  # grows if a particle has more neighbours
+        self.nbr_count = np.zeros(n, np.int64)
+        self._spare = (
+            np.empty_like(self.x),
+            np.empty_like(self.v),
+            np.empty_like(self.rho),
+            np.empty_like(self.ids),
+            np.empty_like(self.cells),
+        )
+
+    def threads(self) -> int:
+        return numba.get_num_threads()
+
+    def set_state(self, x, v, rho=None):
+        # data is kept in key order internally; ids[s] is the particle in sorted slot s
+        self.x = np.array(x, dtype=self.dtype, order="C")
+        self.v = np.array(v, dtype=self.dtype, order="C")
+        self.rho = self._initial_rho(x, rho)
+        self.ids = np.arange(self.scene.n, dtype=np.int64)
+
+    def _grid(self):
+        k = self.kern
+        k.parallel_keys(self.x, self.P, self.hash_id, self.layout, self.mask, self.keys, self.cells)
+        k.counting_sort(self.keys, self.start, self.perm)
+        x2, v2, rho2, ids2, cells2 = self._spare
+        k.parallel_gather(self.perm, self.x, self.v, self.rho, self.ids, self.cells, x2, v2, rho2, ids2, cells2)
+        if self.continuity:  # else the summation density is recomputed: nothing to carry
+            self.rho, rho2 = rho2, self.rho
+        self._spare = (self.x, self.v, rho2, self.ids, self.cells)
+        self.x, self.v, self.ids, self.cells = x2, v2, ids2, cells2
+
+    def _density(self):
+        k = self.kern
+        while True:
+            k.parallel_density(
+                self.x,
+                self.rho,
+                self.p,
+                self.P,
+                self.hash_id,
+                self.layout,
+                self.mask,
+                self.start,
+                self.cells,
+                self.nbr,
+                self.nbr_count,
+            )
+            most = int(self.nbr_count.max())
+            if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
+                break
+            # the list overflowed: grow it and redo the pass (rare: it only grows)
+            self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
+        if self.mirror and not self.continuity:
+            self._add_ghosts(self.P, DENSITY)  # and the EOS again
+
+    def _add_ghosts(self, P, what):
+        """Mirror walls: the ghosts' share of ``what``, walked around each particle's
+        images in the key-sorted data (buckets start[key] .. start[key + 1])."""
+        table = Table(self.hash_id, self.layout, self.mask, self.cells, self.cells, self.start, self.start, 1, False)
+        self.kern.parallel_add_ghosts(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, table, what)
+
+    def _forces(self):
+        P = self._forces_params()
+        k = self.kern
+        k.parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, self.nbr, self.nbr_count)
+        if self.mirror:
+            self._add_ghosts(P, PRESSURE)
+            self._add_ghosts(P, VISCOSITY)
+
+    def _integrate(self):
+        P = self._integrate_params()
+        k = self.kern
+        if not self.continuity:
+            k.parallel_integrate(self.x, self.v, self.acc, P)
+            return
+        k.parallel_kick(self.v, self.acc, P)
+        k.parallel_continuity(self.x, self.v, self.drho, P, self.nbr, self.nbr_count)
+        if self.mirror:
+            self._add_ghosts(P, CONTINUITY_RATE)
+        k.parallel_drift(self.x, self.v, self.rho, self.drho, P)
+
+    def state(self) -> State:
+        self._grid()
+        self._density()
+        return State(*in_particle_order(self.ids, self.x, self.v, self.rho, self.p))
+
+    def neighbours_mean(self) -> float:
+        return float(self.nbr_count.mean())
+
+    def neighbour_lists(self) -> list[np.ndarray]:
+        """Neighbours (0 < r < h) of every particle from the last density pass, particle order."""
+        lists = [None] * self.scene.n
+        for s in range(self.scene.n):
+            lists[self.ids[s]] = np.sort(self.ids[self.nbr[s, : self.nbr_count[s]]])
+        return lists
+
+
+def _rebuild_unreadable_cache(namespace: dict) -> None:
+    """A cache entry that cannot be read (truncated, garbage) is rebuilt, not fatal.
+
+    Wraps the cache of every compiled function in ``namespace`` (one model's, :func:`build`): a failed load prints
+    one warning line (once per cache folder), resets that function's entry
+    (``Cache.flush``) and loads once more, which now misses, so Numba compiles the
+    function afresh and saves a good entry.
+    """
+    import sys
+
+    from numba.core.dispatcher import Dispatcher
+
+    warned = set()
+
+    def guard(cache):
+        load = cache.load_overload
+
+        def load_overload(sig, target_context):
+            try:
+                return load(sig, target_context)
+            except Exception as exc:  # noqa: BLE001 - any unreadable entry
+                folder = cache._cache_path
+                if folder not in warned:
+                    warned.add(folder)
+                    print(
+                        f"sphbench: warning: unreadable Numba cache in {folder} "
+                        f"({type(exc).__name__}: {' '.join(str(exc).split())}); rebuilding it",
+                        file=sys.stderr,
+                    )
+                cache.flush()  # Numba's own reset of this function's entry
+                return load(sig, target_context)
+
+        cache.load_overload = load_overload
+
+    for obj in list(namespace.values()):
+        cache = getattr(obj, "_cache", None)
+        if isinstance(obj, Dispatcher) and hasattr(cache, "_cache_path"):
+            guard(cache)

@@ -1,0 +1,60 @@
+"""Walls (concepts ``boundary`` and ``wall_slip``).
+
+``collide``: box collisions only (thesis 4.1).  ``mirror``: also ghost particles, the
+mirror images of the particles within h of a wall (edges and corners: images in two
+and three walls), in every pair sum.  A ghost of particle b carries
+``ghost_state(rho_b, p_b, dp, P)`` (``P`` the step's
+:class:`~sph_core.sim.physics.StepParams`); ``mirror-hydrostatic`` adds the hydrostatic
+difference between the ghost and b, dp = rho_b g . (x_ghost - x_b) (Adami et al. 2012),
+to the pressure, and dp / k to the density (linearised EOS).  The ghost's velocity,
+per axis in the image frame, is ``ghost_velocity(v_b, s)`` (s = -1 on a mirrored axis):
+free slip reverses the normal component, no slip every component (a wall at rest).
+"""
+
+from __future__ import annotations
+
+from sph_core.sim.model import Option
+
+
+def same_state(rho_b, p_b, dp, P):
+    return rho_b, p_b
+
+
+def hydrostatic_state(rho_b, p_b, dp, P):
+    """(rho_b + dp / k, p_b + dp): the ghost continues the hydrostatic field."""
+    return rho_b + dp / P.k, p_b + dp
+
+
+def free_slip(vb, s):
+    """Image-frame velocity of a free-slip ghost: b's own (its normal part reverses
+    when reflected back)."""
+    return vb
+
+
+def no_slip(vb, s):
+    """Image-frame velocity of a no-slip ghost: -R v_b, i.e. every component reversed."""
+    return -s * vb
+
+
+OPTIONS = {
+    "collide": Option(
+        "box collisions only (the thesis's)", flags=dict(MIRROR=0, HYDRO_GHOST=0), bind=dict(ghost_state=same_state)
+    ),
+    "mirror": Option(
+        "ghost particles mirrored in the walls, carrying b's density and pressure",
+        flags=dict(MIRROR=1, HYDRO_GHOST=0),
+        bind=dict(ghost_state=same_state),
+    ),
+    "mirror-hydrostatic": Option(
+        "mirror ghosts with the hydrostatic pressure of their depth (Adami et al. 2012)",
+        flags=dict(MIRROR=1, HYDRO_GHOST=1),
+        bind=dict(ghost_state=hydrostatic_state),
+    ),
+}
+
+SLIP = {
+    "free": Option("free-slip mirror walls: the ghost's normal velocity reversed", bind=dict(ghost_velocity=free_slip)),
+    "no-slip": Option(
+        "no-slip mirror walls: the ghost's whole velocity reversed (floor friction)", bind=dict(ghost_velocity=no_slip)
+    ),
+}

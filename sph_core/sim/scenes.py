@@ -1,0 +1,215 @@
+"""Named scenes.  Each factory returns a validated :class:`~sph_core.sim.scene.Scene`."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from sph_core.sim import model, physics
+from sph_core.sim.scene import Scene
+
+# Defaults of the thesis cube (thesis 4.1.1 leaves them open; reasons in the README table)
+THESIS_CUBE_DEFAULTS = dict(
+    h=1.0,  # m: support radius; sets the length scale
+    rho0=1000.0,  # kg/m^3: water
+    k=10000.0,  # m^2/s^2: c = 100 m/s, c dt / h = 0.5 at dt = 0.005 s
+    mu=1000.0,  # Pa s: nu = 1 m^2/s, damps the collapse; viscous dt bound 0.03 s
+    dt=0.005,  # s: the thesis's fixed time step
+    gravity=(0.0, -9.81, 0.0),
+    box_velocity=(0.0, 0.0, 0.0),
+    damping=0.5,  # fraction of normal speed kept at a wall
+    offset=0.001,  # m: the thesis's collision offset
+    spacing_factor=0.95,
+    jitter=0.01,  # fraction of the spacing
+    seed=0,
+    precision="f32",
+    hash="prime",
+    box_factor=2.0,  # container extent in x and z, in block widths
+)
+
+
+def lattice_mass(rho0: float, h: float, spacing: float, kernel: str = "muller") -> float:
+    """Particle mass that gives the cubic lattice density rho0 with ``kernel`` (self term
+    included)."""
+    return rho0 / physics.lattice_density_sum(h, spacing, kernel)
+
+
+# Scene fields a factory passes through unchanged (the rest it derives: box, block, ...):
+# every model concept and parameter of the registry among them
+TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", *model.CONCEPTS, *model.PARAMS}
+
+
+def thesis_cube(n: int = 5000, **overrides) -> Scene:
+    """The thesis's timing scene (4.1.1): a cube of fluid resting on the container floor.
+
+    ``m = ceil(n^(1/3))`` lattice sites per axis at ``spacing_factor * h``,
+    centred in x and z; the lowest layer half a spacing above the floor.  The
+    container grows with n: in x and z it spans ``box_factor`` block widths,
+    in y twice the block height, so the block always fits and has room to
+    spread.  The mass is calibrated so the lattice density is rho0.
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    p = dict(THESIS_CUBE_DEFAULTS)
+    unknown = sorted(set(overrides) - set(p) - TUNABLE)
+    if unknown:
+        raise ValueError(f"unknown thesis-cube parameter(s): {unknown}")
+    p.update(overrides)
+    box_factor = float(p.pop("box_factor"))
+    if not box_factor >= 1.0:
+        raise ValueError(f"box_factor must be >= 1, got {box_factor}")
+    h = float(p["h"])
+    if not h > 0:
+        raise ValueError(f"h must be > 0, got {h}")
+    spacing = float(p["spacing_factor"]) * h
+    m = math.ceil(round(n ** (1.0 / 3.0), 9))
+    while m**3 < n:
+        m += 1
+    width = m * spacing  # block width incl. half a spacing each side
+    side = box_factor * width
+    height = 2.0 * width
+    block_lo = (0.5 * (side - width) + 0.5 * spacing, 0.5 * spacing, 0.5 * (side - width) + 0.5 * spacing)
+    mass = p.pop("mass", None)
+    if mass is None:
+        mass = lattice_mass(float(p["rho0"]), h, spacing, p.get("kernel", "muller"))
+    return Scene(
+        name="thesis-cube",
+        n=n,
+        mass=mass,
+        box_min=(0.0, 0.0, 0.0),
+        box_max=(side, height, side),
+        block_min=block_lo,
+        block_counts=(m, m, m),
+        **p,
+    )
+
+
+def _lattice_counts(n: int, nx: int, nz: int) -> int:
+    """Layers needed to hold n particles at nx * nz per layer."""
+    return -(-n // (nx * nz))
+
+
+# The still tank's default model: the cheapest rung of the ladder sweep that meets both
+# of its tolerances (sph_core.study.ladder.ladder_rungs; the report's cheapest-model table)
+HYDROSTATIC_MODEL = dict(
+    kernel="wendland-c2",
+    spacing_factor=1.0 / 3.0,
+    density="continuity",
+    diffusion="fourtakas",
+    boundary="mirror-hydrostatic",
+    gravity_ramp_s=0.0,
+)
+
+
+def hydrostatic(n: int = 1000, **overrides) -> Scene:
+    """Water at rest in a tank (validation: analytic pressure p = rho0 g depth).
+
+    A cubic lattice of ``m = ceil(n^(1/3))`` sites per side fills the tank's
+    floor from wall to wall (x and z walls half a spacing from the outer
+    particles), so the water cannot spread; the tank is twice as high as the
+    water.  The default model is :data:`HYDROSTATIC_MODEL`: the Wendland C2 kernel at
+    h = 3 spacings, continuity density from the hydrostatic initial density with
+    Fourtakas diffusion, hydrostatic mirror ghosts, full gravity from the start, the
+    thesis's fixed dt.  Other parameters as the thesis cube; any of them can be
+    overridden.
+    """
+    for key, value in HYDROSTATIC_MODEL.items():
+        overrides.setdefault(key, value)
+    cube = thesis_cube(n, **overrides)
+    spacing = cube.spacing
+    m = cube.block_counts[0]
+    width = m * spacing
+    depth = _lattice_counts(n, m, m) * spacing
+    return cube.replace(
+        name="hydrostatic",
+        box_max=(width, 2.0 * depth + spacing, width),
+        block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),
+        extra={"depth": depth},
+    )
+
+
+MARTIN_MOYCE_A = 0.05715  # m: column width of Martin & Moyce (1952)
+
+
+def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
+    """The Martin & Moyce (1952) collapse of a water column a wide and 2a high.
+
+    ``resolution`` particles across the width a = 0.05715 m, 2 x resolution up,
+    ``slab`` (default 8) layers in z between two walls: a thick slab with walls
+    standing in for the 2D experiment.  The column rests against the wall at
+    x = 0 (``wall_x``); the flow runs towards +x, y is up with the bed at y = 0;
+    the tank is 6a long and 3a high.  Spacing a / resolution, h = spacing /
+    spacing_factor.  Defaults differ from the thesis cube where the scene needs it:
+    spacing_factor 0.5 (h = 2 spacings, ~30 neighbours); ``eos="clamped"``
+    (p >= 0: with the linear EOS the kernel deficit at the walls and the free
+    surface puts the column's corners in tension); k such that
+    c = 10 sqrt(2 g 2a) (compression (v/c)^2 ~ 1 % at the collapse speed);
+    mu = 0.1 Pa s; adaptive time step (the fixed 0.005 s is far above the CFL
+    bound at this h); mirror walls (ghost particles, ``boundary="mirror"``).
+    ``n`` follows from the resolution (resolution * 2 resolution * slab) and may not
+    be given.
+    """
+    if n is not None:
+        raise ValueError("dam-break: the particle count follows from --resolution; do not give n")
+    if isinstance(resolution, bool) or not isinstance(resolution, int) or resolution < 2:
+        raise ValueError(f"resolution must be an integer >= 2, got {resolution!r}")
+    slab = overrides.pop("slab", 8)
+    if not isinstance(slab, int) or slab < 1:
+        raise ValueError(f"slab must be a positive integer, got {slab!r}")
+    a = MARTIN_MOYCE_A
+    g = 9.81
+    p = dict(THESIS_CUBE_DEFAULTS)
+    p.pop("box_factor")
+    p.update(
+        k=(10.0 * math.sqrt(2.0 * g * 2.0 * a)) ** 2,
+        mu=0.1,
+        dt_mode="adaptive",
+        spacing_factor=0.5,
+        eos="clamped",
+        boundary="mirror",
+    )
+    unknown = sorted(set(overrides) - set(p) - TUNABLE - {"h"})
+    if unknown:
+        raise ValueError(f"unknown dam-break parameter(s): {unknown}")
+    p.update(overrides)
+    spacing = a / resolution
+    h = spacing / float(p["spacing_factor"])
+    p["h"] = h
+    counts = (resolution, 2 * resolution, slab)
+    n = counts[0] * counts[1] * counts[2]
+    mass = p.pop("mass", None)
+    if mass is None:
+        mass = lattice_mass(float(p["rho0"]), h, spacing, p.get("kernel", "muller"))
+    return Scene(
+        name="dam-break",
+        n=n,
+        mass=mass,
+        box_min=(0.0, 0.0, 0.0),
+        box_max=(6.0 * a, 3.0 * a, slab * spacing),
+        block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),
+        block_counts=counts,
+        extra={"a": a, "wall_x": 0.0, "resolution": resolution},
+        **p,
+    )
+
+
+SCENES: dict[str, Callable[..., Scene]] = {
+    "thesis-cube": thesis_cube,
+    "hydrostatic": hydrostatic,
+    "dam-break": dam_break,
+}
+
+
+def make_scene(name: str, n: int | None = None, **overrides) -> Scene:
+    """Build scene ``name``; ``ValueError`` for an unknown name or parameter."""
+    if name not in SCENES:
+        raise ValueError(f"unknown scene {name!r}; choose from {', '.join(SCENES)}")
+    if n is None:
+        return SCENES[name](**overrides)
+    return SCENES[name](n, **overrides)
+
+
+def scene_models() -> dict[str, dict]:
+    """Each named scene's default model: scene -> {concept or parameter: value}."""
+    keys = (*model.CONCEPTS, *model.PARAMS)
+    return {name: {k: getattr(factory(), k) for k in keys} for name, factory in SCENES.items()}

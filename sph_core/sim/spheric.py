@@ -1,0 +1,347 @@
+"""SPHERIC benchmark Test 2: the MARIN dam break with a box obstacle (Kleefsman et al. 2005).
+
+A 0.55 m deep water column at the far end of a 3.22 x 1 x 1 m tank collapses onto a box
+on the floor; four gauges measure the water height and pressure sensors on the box's face
+toward the water measure the impact.  This module holds the case's geometry, the
+experiment's series (shipped in ``sph_core/data/`` with their citation), the two
+measurements made in an SPH state (water height at a gauge, pressure at a probe) and the
+metrics against the experiment, each a function of the saved series.
+
+Frames: the experiment's (x along the tank, y across, z up) is used for every constant
+here; :func:`to_scene` maps a point once into the project's y-up frame (x, z, y).
+
+The measurements follow the established codes (DualSPHysics' gauges and probes):
+
+* height at a gauge: on the gauge's vertical line, sampled every ``dz``, the fluid-only
+  kernel sum S(z) = sum_f (m_f / rho_f) W(|x - x_f|); scanning upward from ``z_start``,
+  the surface is where S first falls below 0.5, linearly interpolated.  Where S < 0.5
+  already at ``z_start`` the gauge reads dry (0): a film thinner than about 0.7 of the
+  support radius never reaches 0.5.
+* pressure at a probe: the Shepard-normalised kernel interpolation
+  sum_b (m_b / rho_b) p_b W / sum_b (m_b / rho_b) W at a point, NaN where the kernel sum is
+  below 0.5.  For fluid-only interpolation the point is moved 1.5 h' (h' the smoothing
+  length, h / 2) into the fluid along the face's normal; over fluid and wall particles
+  (walls with extrapolated pressures) it may lie on the face itself.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+import pandas as pd
+from scipy.spatial import cKDTree
+
+from sph_core.sim import physics
+
+# ---------------------------------------------------------------------------
+# The case (experiment's frame: x along the tank, y across, z up; metres)
+# ---------------------------------------------------------------------------
+TANK = (3.22, 1.0, 1.0)
+COLUMN = ((1.992, 0.0, 0.0), (3.22, 1.0, 0.55))  # the water at rest, min and max corners
+BOX = ((0.6635, 0.2955, 0.0), (0.8245, 0.6985, 0.161))  # the obstacle
+GAUGE_Y = 0.5
+GAUGES_X = (0.496, 0.992, 1.488, 2.638)  # by x: the record's labels are not the test's order
+PROBES = {  # on the box face toward the water, normal +x
+    "P1": (0.8245, 0.471, 0.021),
+    "P2": (0.8245, 0.471, 0.061),
+    "P3": (0.8245, 0.471, 0.101),
+    "P4": (0.8245, 0.471, 0.141),
+}
+PROBE_NORMAL = (1.0, 0.0, 0.0)
+RHO0 = 1000.0  # kg/m^3
+G = 9.81  # m/s^2
+
+# What the metrics compare (the done-when of the case): filter, windows, thresholds
+FILTER_S = 0.005  # centred moving average applied to simulation and experiment alike
+PLATEAU_S = (0.6, 1.0)  # P1's plateau after the impact
+OFFSET_WINDOW_S = (0.0, 0.1)  # before any water reaches a sensor: its zero offset
+ARRIVAL_M = 0.01  # a gauge is wet from the first time its height reaches this
+ARRIVAL_GAUGES = (1.488, 0.992)  # the gauges whose arrival time is judged
+
+# Tolerances at the default resolution (each metric's bound; a ratio's is |ratio - 1|)
+TOLERANCES = {
+    "height_rms_m": {0.496: 0.05, 0.992: 0.03, 1.488: 0.05, 2.638: 0.03},
+    "arrival_s": 0.03,
+    "peak_ratio": {"P1": 0.25},
+    "peak_time_s": {"P1": 0.02},
+    "plateau_ratio": {"P1": 0.20},
+}
+
+
+def to_scene(point) -> tuple:
+    """A point of the experiment's frame (x, y, z up) in the project's y-up frame."""
+    x, y, z = point
+    return (x, z, y)
+
+
+def from_scene(point) -> tuple:
+    """The inverse of :func:`to_scene`."""
+    x, y, z = point
+    return (x, z, y)
+
+
+# ---------------------------------------------------------------------------
+# The experiment
+# ---------------------------------------------------------------------------
+def _csv(name: str) -> pd.DataFrame:
+    with resources.files("sph_core.data").joinpath(name).open() as f:
+        return pd.read_csv(f, comment="#")
+
+
+def experiment_heights() -> pd.DataFrame:
+    """The experiment's water heights (m): column ``t`` (s) and one column per gauge x."""
+    df = _csv("spheric_test2_kleefsman2005_water_heights.csv")
+    out = pd.DataFrame({"t": df["t"]})
+    for x in GAUGES_X:
+        (col,) = [c for c in df.columns if c.startswith(f"h_x{x:.3f}".replace(".", "p"))]
+        out[x] = df[col]
+    return out
+
+
+def experiment_pressures() -> pd.DataFrame:
+    """The experiment's front-face pressures (Pa, sensor offsets still in): ``t``, P1..P4."""
+    return _csv("spheric_test2_kleefsman2005_pressures_front.csv")
+
+
+# ---------------------------------------------------------------------------
+# Measurements in an SPH state (any driver: positions, densities, pressures)
+# ---------------------------------------------------------------------------
+def _kernel(scene):
+    """W(r^2) of the scene's kernel on arrays (1/m^3), zero outside the support."""
+    w, _ = physics._numpy_kernel(scene.kernel)
+    P = physics.kernel_params(scene.kernel, scene.h)
+
+    def at(r2):
+        r2 = np.asarray(r2, dtype=np.float64)
+        return np.where(r2 < P.h2, w(np.minimum(r2, P.h2), P), 0.0)
+
+    return at
+
+
+def kernel_sums(points, x, rho, mass, scene, p=None):
+    """(S, Sp) at each of ``points`` (M, 3): S = sum_b (m_b / rho_b) W(|point - x_b|) and,
+    with pressures ``p``, Sp = sum_b (m_b / rho_b) p_b W (Sp None otherwise)."""
+    points = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    x = np.asarray(x, dtype=np.float64)
+    vol = float(mass) / np.asarray(rho, dtype=np.float64)
+    w = _kernel(scene)
+    tree = cKDTree(x)
+    s = np.zeros(len(points))
+    sp = None if p is None else np.zeros(len(points))
+    for i, near in enumerate(tree.query_ball_point(points, scene.h)):
+        if not near:
+            continue
+        near = np.asarray(near)
+        d = x[near] - points[i]
+        wv = vol[near] * w(np.einsum("ij,ij->i", d, d))
+        s[i] = wv.sum()
+        if sp is not None:
+            sp[i] = float(wv @ np.asarray(p, dtype=np.float64)[near])
+    return s, sp
+
+
+def gauge_height(x, rho, mass, scene, gauge, floor=0.0, top=None, dz=None, z_start=None):
+    """Water height (m) above ``floor`` at a gauge, from a state in the scene's y-up frame.
+
+    ``gauge``: its horizontal position (x, z) in the scene's frame; the line is sampled
+    every ``dz`` (default a quarter of the support radius) from ``z_start`` (default
+    floor + h / 2) to ``top`` (default the scene's box top).  Returns 0 for a dry gauge.
+    """
+    h = scene.h
+    dz = 0.25 * h if dz is None else dz
+    z0 = floor + 0.5 * h if z_start is None else z_start
+    top = scene.box_max[1] if top is None else top
+    zs = np.arange(z0, top + 0.5 * dz, dz)
+    pts = np.column_stack([np.full(len(zs), gauge[0]), zs, np.full(len(zs), gauge[1])])
+    s, _ = kernel_sums(pts, x, rho, mass, scene)
+    return surface_height(zs, s) - floor
+
+
+def surface_height(zs, s, level: float = 0.5) -> float:
+    """The first height where the kernel sum ``s`` (sampled at ``zs``, upward) falls below
+    ``level``, linearly interpolated: 0 if it is below already at ``zs[0]`` (dry), the
+    last height if it never falls (the line is full)."""
+    zs = np.asarray(zs, dtype=np.float64)
+    s = np.asarray(s, dtype=np.float64)
+    if s[0] < level:
+        return 0.0
+    below = np.nonzero(s < level)[0]
+    if len(below) == 0:
+        return float(zs[-1])
+    j = below[0]
+    f = (s[j - 1] - level) / (s[j - 1] - s[j])
+    return float(zs[j - 1] + f * (zs[j] - zs[j - 1]))
+
+
+def probe_pressure(points, x, rho, p, mass, scene, normal=None, offset=None):
+    """Shepard-normalised pressure (Pa) at ``points`` (M, 3, scene frame), NaN where the
+    kernel sum is below 0.5.  With ``normal`` (unit, into the fluid) each point is first
+    moved ``offset`` (default 1.5 h' = 0.75 h) along it: the fluid-only probe."""
+    points = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    if normal is not None:
+        shift = 1.5 * physics.smoothing_length(scene.h) if offset is None else offset
+        points = points + shift * np.asarray(normal, dtype=np.float64)
+    s, sp = kernel_sums(points, x, rho, mass, scene, p=p)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(s >= 0.5, sp / np.where(s > 0, s, 1.0), np.nan)
+
+
+# ---------------------------------------------------------------------------
+# Metrics of saved series against the experiment (each a pure function)
+# ---------------------------------------------------------------------------
+def _series(t, y):
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if t.ndim != 1 or t.shape != y.shape or len(t) < 2:
+        raise ValueError(f"a series needs matching 1-D t and values of length >= 2, got {t.shape} and {y.shape}")
+    if not np.all(np.diff(t) > 0):
+        raise ValueError("a series' times must increase")
+    return t, y
+
+
+def rms_error(t, y, t_ref, y_ref, t_end: float, t_start: float = 0.0) -> float:
+    """RMS of the series (linearly interpolated) minus the reference over the reference's
+    points in [t_start, t_end] that the series covers."""
+    t, y = _series(t, y)
+    t_ref, y_ref = _series(t_ref, y_ref)
+    keep = (t_ref >= t_start) & (t_ref <= t_end) & (t_ref >= t[0]) & (t_ref <= t[-1])
+    if not keep.any():
+        raise ValueError(f"no reference point in [{t_start}, {t_end}] s within the series' {t[0]}-{t[-1]} s")
+    diff = np.interp(t_ref[keep], t, y) - y_ref[keep]
+    return float(np.sqrt(np.mean(diff * diff)))
+
+
+def arrival_time(t, y, threshold: float = ARRIVAL_M) -> float:
+    """The first time the series reaches ``threshold`` (linearly interpolated); NaN if never."""
+    t, y = _series(t, y)
+    at = np.nonzero(y >= threshold)[0]
+    if len(at) == 0:
+        return math.nan
+    j = at[0]
+    if j == 0:
+        return float(t[0])
+    f = (threshold - y[j - 1]) / (y[j] - y[j - 1])
+    return float(t[j - 1] + f * (t[j] - t[j - 1]))
+
+
+def moving_average(t, y, window_s: float = FILTER_S, dt: float = 0.001):
+    """The series on a uniform grid of step ``dt`` (linear interpolation) through a centred
+    moving average over ``window_s`` (an odd number of samples, at least one): simulation
+    and experiment go through exactly the same filter.  Returns (grid, filtered); the
+    ends, where the window does not fit, are dropped."""
+    t, y = _series(t, y)
+    grid = np.arange(t[0], t[-1] + 0.5 * dt, dt)
+    grid = grid[grid <= t[-1]]
+    values = np.interp(grid, t, y)
+    k = max(1, 2 * int(round(0.5 * window_s / dt)) + 1)
+    if k > len(values):
+        raise ValueError(f"a {window_s} s window is longer than the series")
+    half = k // 2
+    kernel = np.full(k, 1.0 / k)
+    return grid[half : len(grid) - half], np.convolve(values, kernel, mode="valid")
+
+
+def remove_offset(t, y, window=OFFSET_WINDOW_S):
+    """The series less its mean over ``window`` (a sensor's zero offset)."""
+    t, y = _series(t, y)
+    keep = (t >= window[0]) & (t <= window[1])
+    if not keep.any():
+        raise ValueError(f"no sample in the offset window {window} s")
+    return y - y[keep].mean()
+
+
+def peak(t, y, t_min: float = -math.inf, t_max: float = math.inf) -> tuple[float, float]:
+    """(largest value, its time) within [t_min, t_max]."""
+    t, y = _series(t, y)
+    keep = (t >= t_min) & (t <= t_max)
+    if not keep.any():
+        raise ValueError(f"no sample in [{t_min}, {t_max}] s")
+    i = int(np.argmax(np.where(keep, y, -np.inf)))
+    return float(y[i]), float(t[i])
+
+
+def window_mean(t, y, window=PLATEAU_S) -> float:
+    """Mean of the series over [window[0], window[1]]."""
+    t, y = _series(t, y)
+    keep = (t >= window[0]) & (t <= window[1])
+    if not keep.any():
+        raise ValueError(f"no sample in {window} s")
+    return float(y[keep].mean())
+
+
+@dataclass(frozen=True)
+class ProbeMetrics:
+    """One probe against the experiment, both series offset-free and filtered alike."""
+
+    peak_pa: float
+    peak_t: float
+    exp_peak_pa: float
+    exp_peak_t: float
+    plateau_pa: float
+    exp_plateau_pa: float
+
+    @property
+    def peak_ratio(self) -> float:
+        return self.peak_pa / self.exp_peak_pa
+
+    @property
+    def peak_time_error(self) -> float:
+        return self.peak_t - self.exp_peak_t
+
+    @property
+    def plateau_ratio(self) -> float:
+        return self.plateau_pa / self.exp_plateau_pa
+
+
+def probe_metrics(t, p, t_exp, p_exp, window_s: float = FILTER_S, plateau=PLATEAU_S) -> ProbeMetrics:
+    """Peak (value and time) and plateau mean of a simulated probe series and of the
+    experiment's, each with its zero offset removed and through the same
+    :func:`moving_average`."""
+    t, p = _series(t, p)
+    t_exp, p_exp = _series(t_exp, p_exp)
+    tf, pf = moving_average(t, remove_offset(t, p), window_s)
+    te, pe = moving_average(t_exp, remove_offset(t_exp, p_exp), window_s)
+    end = min(tf[-1], te[-1])
+    sim_peak = peak(tf, pf, t_max=end)
+    exp_peak = peak(te, pe, t_max=end)
+    return ProbeMetrics(
+        sim_peak[0], sim_peak[1], exp_peak[0], exp_peak[1], window_mean(tf, pf, plateau), window_mean(te, pe, plateau)
+    )
+
+
+def gauge_metrics(t, heights: dict, t_end: float) -> dict:
+    """Per gauge x: RMS height error over [0, t_end] against the experiment, and for the
+    :data:`ARRIVAL_GAUGES` the arrival time error (simulation minus experiment)."""
+    exp = experiment_heights()
+    out = {}
+    for x, h in heights.items():
+        row = {"height_rms_m": rms_error(t, h, exp["t"], exp[x], t_end)}
+        if x in ARRIVAL_GAUGES:
+            row["arrival_s"] = arrival_time(t, h) - arrival_time(exp["t"], exp[x])
+        out[x] = row
+    return out
+
+
+def judge(gauges: dict, probes: dict) -> dict:
+    """Each tolerance met or not: {"height_rms_m@0.992": True, "peak_ratio@P1": ...}; a
+    metric that could not be computed (NaN) is not met."""
+    tol = TOLERANCES
+    out = {}
+    for x, row in gauges.items():
+        out[f"height_rms_m@{x}"] = bool(row["height_rms_m"] <= tol["height_rms_m"][x])
+        if "arrival_s" in row:
+            out[f"arrival_s@{x}"] = bool(abs(row["arrival_s"]) <= tol["arrival_s"])
+    for name, m in probes.items():
+        if name in tol["peak_ratio"]:
+            out[f"peak_ratio@{name}"] = bool(abs(m.peak_ratio - 1.0) <= tol["peak_ratio"][name])
+            out[f"peak_time_s@{name}"] = bool(abs(m.peak_time_error) <= tol["peak_time_s"][name])
+            out[f"plateau_ratio@{name}"] = bool(abs(m.plateau_ratio - 1.0) <= tol["plateau_ratio"][name])
+    return out
+
+
+def hydrostatic_pressure(depth) -> np.ndarray:
+    """rho0 g depth (Pa): the column's pressure at rest."""
+    return RHO0 * G * np.asarray(depth, dtype=np.float64)
