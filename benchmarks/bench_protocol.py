@@ -29,9 +29,17 @@ protocol's largest N (75,000; ``SPHBENCH_THREADS_N``) on 1, 2, 4, ... threads an
 machine's logical core count (``SPHBENCH_THREADS``; ``benchmarks.common.threads_run``);
 a count above the machine's cores (or Numba's ``NUMBA_NUM_THREADS``) is skipped with the
 reason.  ``track_threads``: the thread count the driver recorded it ran on.
+
+``Floor``: numba-parallel's floor at the protocol's largest N (``SPHBENCH_N``), linear
+hash: one density and one force pass over a fixed neighbour list with the driver's own
+compiled formulas, no search (``sph_core.bench.floor``); ``track_floor_ms`` (median ms per
+step of the two passes), ``track_pair_interactions_per_s``, and ``track_step_over_floor``:
+the best configuration's protocol median (the ``BestConfig`` record of the same asv run)
+as a multiple of the floor.
 """
 
 from benchmarks.common import BEST_CONFIG, Settings, protocol_run, thread_counts, threads_n, threads_run
+from sph_core.bench.floor import DRIVER as FLOOR_DRIVER
 
 SETTINGS = Settings.from_env()
 
@@ -146,3 +154,37 @@ class Threads(Protocol):
         return self.run["driver_info"].get("threads")
 
     track_threads.unit = "threads"
+
+
+class Floor:
+    params = ([max(SETTINGS.n)],)
+    param_names = ["n"]
+    timeout = 3600  # track_step_over_floor may run the protocol
+
+    def setup(self, n):
+        from sph_core.bench.floor import measure_floor
+        from sph_core.sim.drivers import availability
+        from sph_core.sim.scenes import thesis_cube
+
+        ok, why = availability(FLOOR_DRIVER)
+        if not ok:
+            raise NotImplementedError(why)
+        self.floor = measure_floor(thesis_cube(n, **BEST_CONFIG[FLOOR_DRIVER]))
+
+    def track_floor_ms(self, n):
+        return self.floor["step_ms"]
+
+    track_floor_ms.unit = "ms per step (density + force pass over a fixed list)"
+
+    def track_pair_interactions_per_s(self, n):
+        return self.floor["pairs_per_s"]
+
+    track_pair_interactions_per_s.unit = "pair interactions per second"
+
+    def track_step_over_floor(self, n):
+        run = protocol_run(FLOOR_DRIVER, n, SETTINGS, best=True)
+        if "unavailable" in run or run["diverged"]:
+            return None
+        return run["median_ms"] / self.floor["step_ms"]
+
+    track_step_over_floor.unit = "ms per step / floor"

@@ -323,6 +323,11 @@ def cmd_bench(args) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     scene = _scene_from(args)
+    if (args.floor or args.skin is not None) and args.driver != "numba-parallel":
+        flag = "--floor" if args.floor else "--skin"
+        raise UsageError(f"{flag} applies to numba-parallel only, not {args.driver}")
+    if args.skin is not None:
+        scene = scene.replace(skin=args.skin)
     options = _driver_options(args)
     _check_fits(args, scene, samples=args.steps)
     monitor = loadcheck.Monitor()  # warns, does not refuse: the run goes on
@@ -338,6 +343,13 @@ def cmd_bench(args) -> int:
     finally:
         bar.close()
     d = result.to_dict()
+    if args.floor and not d["diverged"]:
+        from sph_core.bench.floor import measure_floor
+
+        floor = measure_floor(scene)
+        d["floor"] = floor
+        d["floor_ms"] = floor["step_ms"]
+        d["floor_ratio"] = d["median_ms"] / floor["step_ms"]
     _warn_if_loaded(d["load"], "this run was taken under load; its record says so (`load`)")
     if args.json:
         if not args.samples:
@@ -358,6 +370,16 @@ def cmd_bench(args) -> int:
                 f"median {d['median_ms']:.3f}"
             )
             print("stages ms  " + "  ".join(f"{k} {v:.3f}" for k, v in d["stages_ms"].items()))
+            if "floor" in d:
+                f, st = d["floor"], d["stages_ms"]
+                print(
+                    f"floor ms  {f['step_ms']:.3f} (density {f['density_ms']:.3f}, forces {f['forces_ms']:.3f}; "
+                    f"{f['pairs']} pairs, {f['pairs_per_s']:.3g} pair interactions/s)"
+                )
+                print(
+                    f"ms per step = {d['floor_ratio']:.2f} times its floor (density stage "
+                    f"{st['density'] / f['density_ms']:.2f}x, forces stage {st['forces'] / f['forces_ms']:.2f}x)"
+                )
         print(f"neighbours per particle (mean) {d['neighbours_mean']:.2f}")
         print(
             f"machine load: before {loadcheck.describe(d['load']['before'])}; timed steps "
@@ -443,6 +465,18 @@ def build_parser() -> argparse.ArgumentParser:
         type=_nonneg_int,
         default=DEFAULT_WARMUP,
         help="first steps dropped from the statistics (default 50)",
+    )
+    p.add_argument(
+        "--floor",
+        action="store_true",
+        help="numba-parallel: also time the floor (density + force pass over a fixed neighbour "
+        "list, sph_core.bench.floor) and report the step as a multiple of it",
+    )
+    p.add_argument(
+        "--skin",
+        type=_number(float, 0, False, "a number"),
+        help="numba-parallel: Verlet-list skin in m (list of pairs within h + skin, rebuilt when "
+        "a particle has moved more than skin/2; default 0: a new list every step)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--samples", action="store_true", help="with --json: include per-step samples")

@@ -69,7 +69,8 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
     subprocess.run(
         [sys.executable, "-m", "benchmarks.common", "ci-machine"],
         cwd=tmp_path,
-        env={**env, "PATH": os.path.dirname(ASV) + os.pathsep + env["PATH"]},
+        # the asv glue is the benchmark folder's, not the installed package's
+        env={**env, "PYTHONPATH": str(ROOT), "PATH": os.path.dirname(ASV) + os.pathsep + env["PATH"]},
         check=True,
         capture_output=True,
         timeout=300,

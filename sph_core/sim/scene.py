@@ -59,7 +59,8 @@ class Scene:
     coordinate.  Particles start at rest.
 
     Model options (defaults = the thesis's algorithm): ``hash`` (cell key),
-    ``table_size``, ``gravity_ramp_s``, ``dt_mode``/``cfl`` (adaptive time step),
+    ``table_size``, ``skin`` (numba-parallel's Verlet-list skin, m; 0 = a new
+    neighbour list every step), ``gravity_ramp_s``, ``dt_mode``/``cfl`` (adaptive time step),
     and one option per concept of the model registry (:mod:`sph_core.sim.model`:
     ``kernel``, ``eos``, ``density``, ``diffusion``, ``viscosity``, ``boundary``,
     ``wall_slip``, ``pressure_form``) with its parameters ``delta`` (density
@@ -96,6 +97,9 @@ class Scene:
     gravity_ramp_s: float = 0.0  # gravity grows linearly from 0 over this time (0: at once)
     dt_mode: str = "fixed"  # "adaptive": min(dt, CFL, viscous, force bounds) every step
     cfl: float = 1.0  # multiplies the three time-step bounds in adaptive mode
+    # numba-parallel: Verlet-list skin in m (pairs within h + skin, the list rebuilt only when
+    # a particle has moved more than skin / 2 since the last build); 0: rebuilt every step
+    skin: float = 0.0
     # the model (sph_core.sim.model.CONCEPTS; `sphbench models` lists the options)
     pressure_form: str = "symmetric"
     eos: str = "linear"
@@ -132,6 +136,7 @@ class Scene:
             "jitter",
             "gravity_ramp_s",
             "cfl",
+            "skin",
             "delta",
             "alpha",
         ):
@@ -163,7 +168,7 @@ class Scene:
         for name in ("h", "mass", "rho0", "dt", "spacing_factor"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("k", "mu", "offset", "gravity_ramp_s"):
+        for name in ("k", "mu", "offset", "gravity_ramp_s", "skin"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.damping <= 1.0:

@@ -147,7 +147,10 @@ class Table(NamedTuple):
     (``cells``, per slot), the bucket of each key, slots ``lo_of[key] ..
     hi_of[key + hi_off]``, and how a slot maps to a particle: through ``order`` where
     ``indirect`` (numba-serial's argsort; its data stay in particle order), the slot
-    itself otherwise (numba-parallel's data are sorted by key).
+    itself otherwise (numba-parallel's data are sorted by key).  ``cell``: the size of
+    the cells (h; h + skin for numba-parallel's Verlet list, whose grid is that of the
+    last build: a particle has moved at most skin / 2 since, so every particle within
+    h of a point still lies in the 27 cells around it).
     """
 
     hash_id: int
@@ -159,6 +162,7 @@ class Table(NamedTuple):
     hi_of: np.ndarray
     hi_off: int
     indirect: bool
+    cell: float  # the cells' size: h, or numba-parallel's Verlet reach h + skin
 
 
 @inline
@@ -278,9 +282,9 @@ def _walk(x, v, rho, p, P, G, i, q, u, s, self_j, what):
     Returns (s0, s1, s2, s3, neighbours): the density in s0, or the acceleration
     vector in the image frame and d rho/dt in s3.
     """
-    cx = cell_coordinate(q[0], P.h)
-    cy = cell_coordinate(q[1], P.h)
-    cz = cell_coordinate(q[2], P.h)
+    cx = cell_coordinate(q[0], G.cell)
+    cy = cell_coordinate(q[1], G.cell)
+    cz = cell_coordinate(q[2], G.cell)
     s0 = P.h2 - P.h2  # zeros in the driver's precision
     s1 = s0
     s2 = s0
@@ -568,10 +572,110 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
         p[i] = pressure(rho[i], P)
 
 
+@inline
+def _scan_list(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count):
+    """:func:`_scan` without the density: sorted particles j0..j1-1 whose cell id is in
+    [id_lo, id_hi] and within P.h of particle i (P: the Verlet list's reach, h + skin)
+    go into i's list."""
+    xi0 = x[i, 0]
+    xi1 = x[i, 1]
+    xi2 = x[i, 2]
+    last = nbr.shape[1] - 1
+    for j in range(j0, j1):
+        c = cells[j]
+        if c < id_lo or c > id_hi:
+            continue
+        rx = xi0 - x[j, 0]
+        ry = xi1 - x[j, 1]
+        rz = xi2 - x[j, 2]
+        r2 = rx * rx + ry * ry + rz * rz
+        nbr[i, min(count, last)] = j
+        count += (r2 < P.h2) & (j != i)
+    return count
+
+
+@_compiled(**_PARALLEL)
+def parallel_list(x, R, cell, split, hash_id, layout, mask, start, cells, nbr, nbr_count):
+    """The Verlet list: every pair within R.h (h + skin), x sorted by the keys of cells of
+    size ``cell`` = R.h / ``split``.  Of the (2 split + 1)^3 cells around a particle only
+    the rows (y, z) whose nearest point lies within R.h are walked, each over the x
+    cells that reach within R.h (one key range with the linear key): smaller cells, fewer
+    candidates."""
+    reach2 = R.h2
+    for i in prange(x.shape[0]):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        cx, cy, cz = _cell(x, i, cell)
+        x_lo = max(cell_coordinate(xi - R.h, cell), cx - split)
+        x_hi = min(cell_coordinate(xi + R.h, cell), cx + split)
+        count = 0
+        for dz in range(-split, split + 1):
+            z0 = (cz + dz) * cell  # the row's nearest z to the particle
+            ez = max(z0 - zi, zi - (z0 + cell), 0.0)
+            for dy in range(-split, split + 1):
+                y0 = (cy + dy) * cell
+                ey = max(y0 - yi, yi - (y0 + cell), 0.0)
+                if ey * ey + ez * ez >= reach2:
+                    continue  # the whole row is out of reach
+                first = _id(x_lo, cy + dy, cz + dz, layout)
+                last = first + (x_hi - x_lo)
+                k0 = first & mask
+                if hash_id == LINEAR and k0 + (x_hi - x_lo) <= mask:
+                    count = _scan_list(x, R, cells, i, start[k0], start[k0 + x_hi - x_lo + 1], first, last, nbr, count)
+                else:
+                    for cxx in range(x_lo, x_hi + 1):
+                        k = _key(cxx, cy + dy, cz + dz, hash_id, layout, mask)
+                        target = first + cxx - x_lo
+                        count = _scan_list(x, R, cells, i, start[k], start[k + 1], target, target, nbr, count)
+        nbr_count[i] = count
+
+
+@_compiled(**_PARALLEL)
+def parallel_list_density(x, rho, p, P, nbr, nbr_count, near, near_count, compact):
+    """Density (summation: the self term, then the list) + pressure over a given neighbour
+    list; with ``compact``, its pairs within h (0 < r < h) into ``near`` / ``near_count``,
+    the list the force passes read (a Verlet list also holds the skin's pairs, where the
+    kernel, evaluated at min(r^2, h^2), is exactly zero).  Branch-free like :func:`_scan`."""
+    last = near.shape[1] - 1
+    for i in prange(x.shape[0]):
+        rho_i = pair_density(P.mass, P.h2 - P.h2, P)
+        count = 0
+        for q in range(nbr_count[i]):
+            j = nbr[i, q]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            rz = x[i, 2] - x[j, 2]
+            r2 = min(rx * rx + ry * ry + rz * rz, P.h2)
+            rho_i += pair_density(P.mass, r2, P)
+            if compact:
+                near[i, min(count, last)] = j
+                count += r2 < P.h2
+        if compact:
+            near_count[i] = count
+        if not CONTINUITY:
+            rho[i] = rho_i
+        p[i] = pressure(rho[i], P)
+
+
+@_compiled(**_PARALLEL)
+def max_moved2(x, x_built):
+    """The largest squared displacement of any particle since the list was built (f64)."""
+    n = x.shape[0]
+    d2 = np.zeros(n, np.float64)
+    for i in prange(n):
+        s = 0.0
+        for d in range(3):
+            e = np.float64(x[i, d]) - np.float64(x_built[i, d])
+            s += e * e
+        d2[i] = s
+    return d2.max() if n else 0.0
+
+
 @_compiled(**_PARALLEL)
 def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
     """Gravity + pressure + viscosity accelerations (and the density diffusion for
-    continuity density) over the neighbour list."""
+    continuity density) over the neighbour list (every pair within h)."""
     for i in prange(x.shape[0]):
         ax = P.gx
         ay = P.gy
@@ -777,7 +881,16 @@ class NumbaSerial(_NumbaDriver):
     def _table(self):
         """The grid as the walks read it: argsorted slots, buckets cell_start .. cell_end."""
         return Table(
-            self.hash_id, self.layout, self.mask, self.cells, self.order, self.cell_start, self.cell_end, 0, True
+            self.hash_id,
+            self.layout,
+            self.mask,
+            self.cells,
+            self.order,
+            self.cell_start,
+            self.cell_end,
+            0,
+            True,
+            self.P.h,
         )
 
     def _arrays(self):
@@ -813,7 +926,15 @@ class NumbaSerial(_NumbaDriver):
 
 
 class NumbaParallel(_NumbaDriver):
-    """Optimised CPU: prange, counting sort, key-ordered data, neighbour list."""
+    """Optimised CPU: prange, counting sort, key-ordered data, neighbour list.
+
+    With ``scene.skin`` > 0 the neighbour list is a Verlet list: every pair within
+    h + skin, found in cells of that size; the sort, the reorder and the list are
+    redone (in the ``grid`` stage) only when some particle has moved more than skin / 2
+    since the last build, and between builds the density and force passes read the
+    same list (the kernels are zero beyond h: the same pairs as a new list every step).
+    ``info()["list_rebuilds"]``: the lists built since the last :meth:`set_state`.
+    """
 
     name = "numba-parallel"
     description = "multi-threaded Numba (prange), counting sort, reordered data, neighbour list"
@@ -832,9 +953,32 @@ class NumbaParallel(_NumbaDriver):
             np.empty_like(self.ids),
             np.empty_like(self.cells),
         )
+        self.skin = float(scene.skin)
+        if self.skin > 0:
+            t = self.dtype.type
+            # the list's reach and cell size: h + skin, widened by a relative 1e-5 so that a
+            # pair's round-off at the edge of the reach cannot drop a neighbour
+            reach = (scene.h + self.skin) * (1.0 + 1e-5)
+            self.R = self.P._replace(h=t(reach), h2=t(reach * reach))
+            # the list's cells: half the reach (fewer candidates per particle); the reach
+            # itself under mirror walls, whose ghost walks visit the 27 cells around an image
+            self.split = 1 if self.mirror else 2
+            self.list_cell = t(reach / self.split)
+            self.C = self.P._replace(h=self.list_cell, h2=self.list_cell * self.list_cell)
+            *layout, _mask = _grid.grid_params(scene.box_min, scene.box_max, reach / self.split, scene.table_size)
+            self.list_layout = np.array(layout, dtype=np.int64)
+            self.x_built = np.zeros_like(self.x)
+            # the Verlet list's pairs within h at the current positions (the density pass's)
+            self.near = np.zeros_like(self.nbr)
+            self.near_count = np.zeros(n, np.int64)
 
     def threads(self) -> int:
         return numba.get_num_threads()
+
+    def info(self) -> dict:
+        d = super().info()
+        d.update(skin=self.skin, list_rebuilds=self.list_rebuilds)
+        return d
 
     def set_state(self, x, v, rho=None):
         # data is kept in key order internally; ids[s] is the particle in sorted slot s
@@ -842,10 +986,23 @@ class NumbaParallel(_NumbaDriver):
         self.v = np.array(v, dtype=self.dtype, order="C")
         self.rho = self._initial_rho(x, rho)
         self.ids = np.arange(self.scene.n, dtype=np.int64)
+        self._built = False  # a new state needs a new list
+        self.list_rebuilds = 0
 
     def _grid(self):
+        if self.skin <= 0:
+            self._sort(self.P, self.layout)
+            self.list_rebuilds += 1  # the density pass builds the list afresh
+            return
+        if self._built and self.kern.max_moved2(self.x, self.x_built) <= (0.5 * self.skin) ** 2:
+            return  # no particle has moved more than skin / 2: the list still holds
+        self._sort(self.C, self.list_layout)
+        self._build_list()
+
+    def _sort(self, P, layout):
+        """Keys (cells of size P.h), counting sort, particle data into key order."""
         k = self.kern
-        k.parallel_keys(self.x, self.P, self.hash_id, self.layout, self.mask, self.keys, self.cells)
+        k.parallel_keys(self.x, P, self.hash_id, layout, self.mask, self.keys, self.cells)
         k.counting_sort(self.keys, self.start, self.perm)
         x2, v2, rho2, ids2, cells2 = self._spare
         k.parallel_gather(self.perm, self.x, self.v, self.rho, self.ids, self.cells, x2, v2, rho2, ids2, cells2)
@@ -854,7 +1011,46 @@ class NumbaParallel(_NumbaDriver):
         self._spare = (self.x, self.v, rho2, self.ids, self.cells)
         self.x, self.v, self.ids, self.cells = x2, v2, ids2, cells2
 
+    def _build_list(self):
+        """The Verlet list (pairs within h + skin) of the sorted data, and where they were."""
+        k = self.kern
+        while True:
+            k.parallel_list(
+                self.x,
+                self.R,
+                self.list_cell,
+                self.split,
+                self.hash_id,
+                self.list_layout,
+                self.mask,
+                self.start,
+                self.cells,
+                self.nbr,
+                self.nbr_count,
+            )
+            most = int(self.nbr_count.max())
+            if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
+                break
+            self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
+        np.copyto(self.x_built, self.x)
+        self._built = True
+        self.list_rebuilds += 1
+
     def _density(self):
+        k = self.kern
+        if self.skin > 0:  # over the Verlet list of the grid stage
+            if self.near.shape[1] < self.nbr.shape[1]:  # the Verlet list grew
+                self.near = np.zeros_like(self.nbr)
+            k.parallel_list_density(
+                self.x, self.rho, self.p, self.P, self.nbr, self.nbr_count, self.near, self.near_count, True
+            )
+        else:
+            self._search_density()
+        if self.mirror and not self.continuity:
+            self._add_ghosts(self.P, DENSITY)  # and the EOS again
+
+    def _search_density(self):
+        """Density and pressure, and the neighbour list (within h) found on the way."""
         k = self.kern
         while True:
             k.parallel_density(
@@ -875,19 +1071,24 @@ class NumbaParallel(_NumbaDriver):
                 break
             # the list overflowed: grow it and redo the pass (rare: it only grows)
             self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
-        if self.mirror and not self.continuity:
-            self._add_ghosts(self.P, DENSITY)  # and the EOS again
+
+    def _pairs(self):
+        """The neighbour list the force passes read: every pair 0 < r < h (of a Verlet
+        list, its pairs within h that the density pass found)."""
+        return (self.near, self.near_count) if self.skin > 0 else (self.nbr, self.nbr_count)
 
     def _add_ghosts(self, P, what):
         """Mirror walls: the ghosts' share of ``what``, walked around each particle's
         images in the key-sorted data (buckets start[key] .. start[key + 1])."""
-        table = Table(self.hash_id, self.layout, self.mask, self.cells, self.cells, self.start, self.start, 1, False)
+        verlet = self.skin > 0
+        layout, cell = (self.list_layout, self.list_cell) if verlet else (self.layout, self.P.h)
+        table = Table(self.hash_id, layout, self.mask, self.cells, self.cells, self.start, self.start, 1, False, cell)
         self.kern.parallel_add_ghosts(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, table, what)
 
     def _forces(self):
         P = self._forces_params()
         k = self.kern
-        k.parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, self.nbr, self.nbr_count)
+        k.parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, *self._pairs())
         if self.mirror:
             self._add_ghosts(P, PRESSURE)
             self._add_ghosts(P, VISCOSITY)
@@ -899,7 +1100,7 @@ class NumbaParallel(_NumbaDriver):
             k.parallel_integrate(self.x, self.v, self.acc, P)
             return
         k.parallel_kick(self.v, self.acc, P)
-        k.parallel_continuity(self.x, self.v, self.drho, P, self.nbr, self.nbr_count)
+        k.parallel_continuity(self.x, self.v, self.drho, P, *self._pairs())
         if self.mirror:
             self._add_ghosts(P, CONTINUITY_RATE)
         k.parallel_drift(self.x, self.v, self.rho, self.drho, P)
@@ -910,13 +1111,15 @@ class NumbaParallel(_NumbaDriver):
         return State(*in_particle_order(self.ids, self.x, self.v, self.rho, self.p))
 
     def neighbours_mean(self) -> float:
-        return float(self.nbr_count.mean())
+        return float(self._pairs()[1].mean())
 
     def neighbour_lists(self) -> list[np.ndarray]:
-        """Neighbours (0 < r < h) of every particle from the last density pass, particle order."""
+        """Neighbours (0 < r < h) of every particle from the last density pass, particle order
+        (of a Verlet list, the pairs within h at the current positions)."""
         lists = [None] * self.scene.n
+        near, count = self._pairs()
         for s in range(self.scene.n):
-            lists[self.ids[s]] = np.sort(self.ids[self.nbr[s, : self.nbr_count[s]]])
+            lists[self.ids[s]] = np.sort(self.ids[near[s, : count[s]]])
         return lists
 
 

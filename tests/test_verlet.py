@@ -1,0 +1,95 @@
+"""numba-parallel's Verlet list (``Scene.skin``): pairs within h + skin, rebuilt only when a
+particle has moved more than skin / 2 since the last build; the same physics as a new list
+every step (skin 0) up to summation order."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from sph_core.sim.drivers import make_driver
+from sph_core.sim.scenes import dam_break, thesis_cube
+
+from helpers import cloud_scene, random_state, rel_err
+
+
+def brute_force_sets(x, h):
+    tree = cKDTree(x)
+    pairs = tree.query_ball_point(x, r=h * (1 - 1e-12))
+    return [np.array(sorted(set(p) - {i})) for i, p in enumerate(pairs)]
+
+
+def test_skin_is_validated_and_off_by_default():
+    scene = thesis_cube(100)
+    assert scene.skin == 0.0
+    with pytest.raises(ValueError, match="skin must be >= 0, got -0.5"):
+        scene.replace(skin=-0.5)
+    with pytest.raises(ValueError, match="skin must be a number"):
+        scene.replace(skin="wide")
+    assert make_driver("numba-parallel", scene).info()["skin"] == 0.0
+
+
+@pytest.mark.parametrize(
+    "make, steps",
+    [
+        # mirror walls (their ghost walks read the last build's grid), ~24 neighbours
+        (lambda: dam_break(resolution=10, precision="f64"), 20),
+        # collide walls, the thesis lattice falling onto the floor (0.5 g t^2 > skin / 2)
+        (lambda: thesis_cube(2000, precision="f64"), 40),
+    ],
+    ids=["dam-break", "thesis-cube"],
+)
+def test_skin_gives_the_same_trajectory_as_a_new_list_every_step(make, steps):
+    scene = make()
+    ref = make_driver("numba-parallel", scene)
+    ver = make_driver("numba-parallel", scene.replace(skin=0.2 * scene.h))
+    ref.step(steps)
+    ver.step(steps)
+    rebuilds = ver.info()["list_rebuilds"]
+    assert ref.info()["list_rebuilds"] == steps
+    a, b = ref.state(), ver.state()
+    for field in ("x", "v", "rho", "p"):  # f64: summation order only
+        assert rel_err(getattr(b, field), getattr(a, field)) < 1e-9, field
+    assert ver.neighbours_mean() == ref.neighbours_mean()
+    assert 1 <= rebuilds < steps
+
+
+def test_rebuilds_are_fewer_than_steps_but_follow_the_movement():
+    scene = cloud_scene(n=800, gravity=(0.0, 0.0, 0.0), k=10.0, mu=1.0)  # soft: the velocities rule
+    x, v = random_state(scene, seed=5, speed=2.0)
+    drv = make_driver("numba-parallel", scene.replace(skin=0.3))
+    drv.set_state(x, v)  # |v| ~ 3.5 m/s, dt 5 ms: skin / 2 = 0.15 m in ~10 steps for the fastest
+    drv.step(1)
+    assert drv.info()["list_rebuilds"] == 1
+    drv.step(39)
+    rebuilds = drv.info()["list_rebuilds"]
+    assert 2 <= rebuilds < 40
+    still = make_driver("numba-parallel", scene.replace(skin=0.3))
+    still.set_state(x, 0.01 * v)  # no gravity, nearly at rest
+    still.step(5)
+    assert still.info()["list_rebuilds"] <= 2
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_the_list_between_rebuilds_holds_every_neighbour_of_a_fresh_search(precision):
+    scene = cloud_scene(n=800, precision=precision, gravity=(0.0, 0.0, 0.0), hash="linear", k=10.0, mu=1.0)
+    x, v = random_state(scene, seed=9, speed=1.0)
+    drv = make_driver("numba-parallel", scene.replace(skin=0.4))
+    drv.set_state(x, v)
+    checked = 0
+    for _ in range(30):
+        drv.step(1)
+        before = drv.list_rebuilds
+        drv._grid()  # the next step's grid stage: a rebuild only if one is due
+        if drv.list_rebuilds != before or np.array_equal(drv.x, drv.x_built):
+            continue  # just rebuilt: nothing to check between rebuilds
+        checked += 1
+        drv._density()
+        xs = np.empty_like(drv.x)
+        xs[drv.ids] = drv.x  # particle order
+        expected = brute_force_sets(xs.astype(np.float64), scene.h)
+        got = drv.neighbour_lists()
+        assert all(np.array_equal(g, e) for g, e in zip(got, expected))
+        counts = np.empty_like(drv.near_count)
+        counts[drv.ids] = drv.near_count
+        np.testing.assert_array_equal(counts, [len(e) for e in expected])
+    assert checked >= 5
