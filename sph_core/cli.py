@@ -7,6 +7,7 @@ nothing partially written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -180,6 +181,24 @@ def _check_writable(path: str) -> str:
         raise UsageError(str(exc)) from None
 
 
+def _check_vtk(path: str, out: str) -> str:
+    """The --vtk folder, checked before any work (sph_core.vtkio.check_folder), and not
+    holding --out (the folder is replaced whole)."""
+    from sph_core import vtkio
+
+    try:
+        folder = vtkio.check_folder(path)
+    except safeio.CheckFailed as exc:
+        raise UsageError(str(exc)) from None
+    real_out = os.path.realpath(out)
+    if real_out == folder or os.path.commonpath([folder, real_out]) == folder:
+        raise UsageError(
+            f"--out {safeio.show(out)} lies in the --vtk folder {safeio.show(folder)}, which is replaced whole: "
+            "give it another place"
+        )
+    return folder
+
+
 def _is_taichi(args) -> bool:
     from sph_core.sim.drivers import DRIVERS
 
@@ -230,6 +249,7 @@ def cmd_run(args) -> int:
     if (args.steps is None) == (args.t_end is None):
         raise UsageError("give exactly one of --steps and --t-end")
     out = _check_writable(args.out)
+    vtk = _check_vtk(args.vtk, out) if args.vtk is not None else None
     scene = _scene_from(args)
     frames = 0
     if args.save_every:
@@ -287,14 +307,28 @@ def cmd_run(args) -> int:
     else:
         arrays = dict(x=state.x, v=state.v, rho=state.rho, p=state.p, t=np.array(driver.time))
     info = driver.info()
+    saved = frames if args.save_every else [(driver.time, state)]
+    target, wrote = vtk or out, False  # what is being written, for the message of a failure
     try:
-        with safeio.atomic_file(out) as f:
-            np.savez(
-                f, **arrays, scene=np.array(scene.to_json()), driver=np.array(json.dumps(info)), steps=np.array(done)
-            )
+        # the --vtk folder is built first, in a hidden sibling, and swapped in after the .npz
+        with _vtk_series(vtk, saved, scene, args):
+            target = out
+            with safeio.atomic_file(out) as f:
+                np.savez(
+                    f,
+                    **arrays,
+                    scene=np.array(scene.to_json()),
+                    driver=np.array(json.dumps(info)),
+                    steps=np.array(done),
+                )
+            target, wrote = vtk or out, True
     except OSError as exc:
+        if wrote:  # only the folder's final swap failed
+            raise UsageError(f"{safeio.describe(exc, target)}; wrote {safeio.show(out)} but not the series") from None
         kept = "; the old file is kept" if os.path.exists(out) else ""
-        raise UsageError(f"{safeio.describe(exc, out)}; nothing written{kept}") from None
+        raise UsageError(f"{safeio.describe(exc, target)}; nothing written{kept}") from None
+    if vtk:
+        print(f"wrote {safeio.show(vtk)} (run.pvd and {len(saved)} .vtu frame{'s' if len(saved) > 1 else ''})")
     print(
         f"wrote {out} ({scene.n} particles, {done} steps, t = {driver.time:.4g} s"
         + (f", {len(frames)} frames" if args.save_every else "")
@@ -302,6 +336,17 @@ def cmd_run(args) -> int:
         + ")"
     )
     return 0
+
+
+def _vtk_series(vtk, frames, scene, args):
+    """The context that writes ``frames`` ((t, State) each) as the --vtk series, or
+    nothing without --vtk.  Every particle is fluid (kind 0) until a driver has walls."""
+    if vtk is None:
+        return contextlib.nullcontext()
+    from sph_core import vtkio
+
+    rows = [(t, s.x, s.v, s.rho, s.p, None) for t, s in frames]
+    return vtkio.series_folder(vtk, rows, note=f"scene {scene.name}, n {scene.n}, driver {args.driver}")
 
 
 def _warn_if_loaded(load: dict, what: str) -> None:
@@ -455,6 +500,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="save a time series: every K steps (arrays t, x, v, rho, p with a time axis)",
     )
     p.add_argument("--out", required=True, help="output file (.npz)")
+    p.add_argument(
+        "--vtk",
+        metavar="DIR",
+        help="also write the run as a ParaView time series: DIR/run.pvd and one .vtu per saved frame "
+        "(those of --save-every, else the final state); an existing DIR must be empty or an earlier --vtk's",
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("bench", help="time the thesis protocol for one driver and N")

@@ -20,6 +20,7 @@ LAYERS = {
     "sim": 1,
     "api": 1.5,
     "safeio": 1.5,
+    "vtkio": 1.5,  # the --vtk writer: atomic folders through safeio
     "bench": 2,
     "study": 2,
     "peers": 3,

@@ -124,3 +124,89 @@ def test_mirror_walls_need_a_static_box_at_least_2h_wide():
         thesis_cube(100, boundary="mirror", box_velocity=(1.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="boundary must be one of"):
         thesis_cube(100, boundary="ghosts")
+
+
+# ---------------------------------------------------------------- obstacles
+@pytest.fixture
+def particle_boundary(monkeypatch):
+    """A boundary option made of particles (flag PARTICLE_WALLS), as DBC will be: the one
+    kind that may hold obstacles.  Removed from the registry after the test."""
+    from sph_core.sim import model
+    from sph_core.sim.model import Option, boundary
+
+    option = Option(
+        "test: walls made of particles",
+        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=1),
+        bind=dict(ghost_state=boundary.same_state),
+    )
+    monkeypatch.setitem(model.CONCEPTS["boundary"].options, "test-particles", option)
+    return "test-particles"
+
+
+# thesis_cube(8, box_factor=4): a 7.6 x 3.8 x 7.6 m box; the block's cells x, z in
+# [2.85, 4.75], y in [0, 1.9]
+CORNER = [[0.0, 0.0, 0.0], [1.9, 2.85, 1.9]]
+
+
+def test_obstacles_round_trip_through_json(particle_boundary):
+    scene = thesis_cube(8, box_factor=4.0, boundary=particle_boundary).replace(
+        obstacles=(CORNER, [[5.0, 0.0, 5.0], [6.0, 3.8, 7.6]])
+    )
+    assert scene.obstacles == (((0.0, 0.0, 0.0), (1.9, 2.85, 1.9)), ((5.0, 0.0, 5.0), (6.0, 3.8, 7.6)))
+    assert all(isinstance(c, float) for box in scene.obstacles for corner in box for c in corner)
+    assert json.loads(scene.to_json())["obstacles"] == [CORNER, [[5.0, 0.0, 5.0], [6.0, 3.8, 7.6]]]
+    assert Scene.from_json(scene.to_json()) == scene
+    # none by default, and a scene's JSON without the key (an older record) reads as none
+    d = thesis_cube(8).to_dict()
+    assert d.pop("obstacles") == []
+    assert Scene.from_dict(d).obstacles == ()
+
+
+@pytest.mark.parametrize(
+    "value,match",
+    [
+        ("box", "obstacles must be a list of boxes"),
+        ([[0.0, 0.0, 0.0]], r"obstacles\[0\] must be a box"),
+        ([[[0, 0, 0], [1, 1]]], r"obstacles\[0\] max corner must have 3 components, got \[1, 1\]"),
+        ([[[0, 0, 0], [1, 1, "1"]]], r"obstacles\[0\] max corner must be a 3-vector of numbers, got \[1, 1, '1'\]"),
+        ([[[0, 0, True], [1, 1, 1]]], r"obstacles\[0\] min corner must be a 3-vector of numbers"),
+        ([[[0, 0, 0], [1, float("inf"), 1]]], r"obstacles\[0\] max corner must be finite"),
+        (
+            [CORNER, [[1, 1, 1], [1, 2, 2]]],
+            r"obstacles\[1\] must have min < max on every axis, got \[\[1.0, 1.0, 1.0\]",
+        ),
+        (
+            [[[0, 0, 0], [1, 4.0, 1]]],
+            r"obstacles\[0\] \[\[0.0, 0.0, 0.0\], \[1.0, 4.0, 1.0\]\] is not inside the container",
+        ),
+        ([[[-0.1, 0, 0], [1, 1, 1]]], r"obstacles\[0\] .* is not inside the container .* on axis 0"),
+        ([[[2.0, 0, 2.0], [3.0, 1.0, 3.0]]], r"obstacles\[0\] .* overlaps the initial fluid block"),
+        ([[[2.0, 1.8, 2.0], [3.0, 3.0, 3.0]]], r"overlaps the initial fluid block"),
+    ],
+)
+def test_bad_obstacles_raise_value_error_naming_them(particle_boundary, value, match):
+    d = thesis_cube(8, box_factor=4.0, boundary=particle_boundary).to_dict()
+    d["obstacles"] = value
+    with pytest.raises(ValueError, match=match):
+        Scene.from_dict(d)
+
+
+def test_an_obstacle_may_touch_the_fluid_block_and_the_walls(particle_boundary):
+    # resting on the floor and against a wall, touching the block's cells at x = 2.85
+    scene = thesis_cube(8, box_factor=4.0, boundary=particle_boundary).replace(
+        obstacles=([[0.0, 0.0, 0.0], [2.85, 1.9, 7.6]], [[2.85, 1.9, 2.85], [4.75, 3.8, 4.75]])
+    )
+    assert len(scene.obstacles) == 2
+
+
+@pytest.mark.parametrize("boundary", ["collide", "mirror", "mirror-hydrostatic"])
+def test_obstacles_need_a_boundary_made_of_particles(boundary):
+    from sph_core.sim import model
+
+    assert not model.CONCEPTS["boundary"].options[boundary].flags["PARTICLE_WALLS"]
+    with pytest.raises(ValueError) as err:
+        thesis_cube(8, box_factor=4.0, boundary=boundary).replace(obstacles=(CORNER,))
+    message = str(err.value)
+    assert "\n" not in message
+    assert message.startswith("obstacles (1 box) need a boundary made of particles")
+    assert f"boundary={boundary!r} cannot hold them" in message

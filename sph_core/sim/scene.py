@@ -24,6 +24,7 @@ EXTRA_KEYS = {
 }
 
 Vec3 = tuple[float, float, float]
+Box = tuple[Vec3, Vec3]  # (min corner, max corner)
 MAX_N = 2**31 - 1  # particle indices are 32-bit in the Taichi drivers
 
 
@@ -47,6 +48,27 @@ def _vec3(name: str, value: Any) -> Vec3:
     return vec  # type: ignore[return-value]
 
 
+def _boxes(name: str, value: Any) -> tuple[Box, ...]:
+    """``value`` as a tuple of boxes ((x0, y0, z0), (x1, y1, z1)) of floats, each with
+    min < max on every axis; ``ValueError`` naming ``name`` (and the box) otherwise."""
+    shape = "a list of boxes [[x0, y0, z0], [x1, y1, z1]]"
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, (tuple, list)):
+        raise ValueError(f"{name} must be {shape}, got {value!r}")
+    boxes = []
+    for i, box in enumerate(value):
+        if isinstance(box, np.ndarray):
+            box = box.tolist()
+        if not isinstance(box, (tuple, list)) or len(box) != 2:
+            raise ValueError(f"{name}[{i}] must be a box [[x0, y0, z0], [x1, y1, z1]], got {box!r}")
+        lo, hi = _vec3(f"{name}[{i}] min corner", box[0]), _vec3(f"{name}[{i}] max corner", box[1])
+        if not all(a < b for a, b in zip(lo, hi)):
+            raise ValueError(f"{name}[{i}] must have min < max on every axis, got {[list(lo), list(hi)]}")
+        boxes.append((lo, hi))
+    return tuple(boxes)
+
+
 @dataclass(frozen=True)
 class Scene:
     """A complete, validated description of one simulation.
@@ -67,6 +89,13 @@ class Scene:
     diffusion) and ``alpha`` (artificial viscosity).
     ``extra`` holds scene metadata (``a``, ``wall_x``, ...) stored at the top
     level of the JSON.
+
+    ``obstacles``: solid axis-aligned boxes ((x0, y0, z0), (x1, y1, z1)) in the
+    container (m, the scene's y-up frame), each inside it and clear of the initial
+    fluid block (its lattice cells: every site with half a spacing around it); default
+    none.  Only a boundary option made of particles can hold them (its registry flag
+    ``PARTICLE_WALLS``; :mod:`sph_core.sim.walls` places the particles), so any other
+    boundary with obstacles is refused.
 
     Construction validates every field and raises ``ValueError`` naming the
     field and the offending value.
@@ -111,6 +140,8 @@ class Scene:
     wall_slip: str = "free"
     delta: float = 0.1  # density diffusion coefficient
     alpha: float = 0.02  # artificial viscosity coefficient
+    # solid boxes ((x0, y0, z0), (x1, y1, z1)) in the container, m; need PARTICLE_WALLS
+    obstacles: tuple[Box, ...] = ()
     extra: dict = field(default_factory=dict)  # EXTRA_KEYS, flattened into the JSON
 
     # ------------------------------------------------------------------ checks
@@ -237,6 +268,40 @@ class Scene:
                     f"the initial block [{lo[axis]:.6g}, {hi[axis]:.6g}] does not fit the box "
                     f"[{self.box_min[axis]:.6g}, {self.box_max[axis]:.6g}] on axis {axis}"
                 )
+        put("obstacles", _boxes("obstacles", self.obstacles))
+        self._check_obstacles(model)
+
+    def _check_obstacles(self, model) -> None:
+        """Each obstacle inside the container and clear of the fluid block's cells; then
+        the boundary option must be made of particles (flag ``PARTICLE_WALLS``)."""
+        if not self.obstacles:
+            return
+        cells_lo, cells_hi = self.block_cells()
+        for i, (lo, hi) in enumerate(self.obstacles):
+            shown = [list(lo), list(hi)]
+            for axis in range(3):
+                if lo[axis] < self.box_min[axis] or hi[axis] > self.box_max[axis]:
+                    box = [list(self.box_min), list(self.box_max)]
+                    raise ValueError(f"obstacles[{i}] {shown} is not inside the container {box} on axis {axis}")
+            # the open boxes overlap where they overlap on every axis (touching is allowed)
+            tol = 1e-9 * max(1.0, *map(abs, self.box_min), *map(abs, self.box_max))
+            if all(max(lo[a], cells_lo[a]) < min(hi[a], cells_hi[a]) - tol for a in range(3)):
+                raise ValueError(
+                    f"obstacles[{i}] {shown} overlaps the initial fluid block "
+                    f"{[list(map(float, cells_lo)), list(map(float, cells_hi))]} (its lattice cells)"
+                )
+        if not model.flag("PARTICLE_WALLS"):
+            can = [
+                f"{name}={option!r}"
+                for name, concept in _model.CONCEPTS.items()
+                for option, opt in concept.options.items()
+                if opt.flags.get("PARTICLE_WALLS")
+            ]
+            which = f"options that can: {', '.join(can)}" if can else "no option is made of particles yet"
+            raise ValueError(
+                f"obstacles ({len(self.obstacles)} box{'es' if len(self.obstacles) > 1 else ''}) need a "
+                f"boundary made of particles; boundary={self.boundary!r} cannot hold them ({which})"
+            )
 
     # --------------------------------------------------------------- derived
     @property
@@ -256,6 +321,14 @@ class Scene:
         hi = lo + (np.array(used) - 1) * self.spacing
         pad = self.jitter * self.spacing
         return lo - pad, hi + pad
+
+    def block_cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """The region the initial fluid occupies: the bounding box of its lattice sites
+        grown by half a spacing on every side (each site's cell; jitter moves a particle
+        less than half a spacing, so it stays in its cell)."""
+        lo = np.array(self.block_min)
+        hi = lo + (np.array(self._used_counts()) - 1) * self.spacing
+        return lo - 0.5 * self.spacing, hi + 0.5 * self.spacing
 
     def _used_counts(self) -> tuple[int, int, int]:
         """Lattice sites used per axis (x, y, z) by the fill order x, then z, then y."""
@@ -289,6 +362,7 @@ class Scene:
         for key, value in d.items():
             if isinstance(value, tuple):
                 d[key] = list(value)
+        d["obstacles"] = [[list(lo), list(hi)] for lo, hi in self.obstacles]
         d.update(d.pop("extra"))  # metadata at the top level (e.g. "a", "wall_x")
         return d
 

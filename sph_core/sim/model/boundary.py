@@ -9,6 +9,13 @@ difference between the ghost and b, dp = rho_b g . (x_ghost - x_b) (Adami et al.
 to the pressure, and dp / k to the density (linearised EOS).  The ghost's velocity,
 per axis in the image frame, is ``ghost_velocity(v_b, s)`` (s = -1 on a mirrored axis):
 free slip reverses the normal component, no slip every component (a wall at rest).
+
+Flag ``PARTICLE_WALLS``: 1 for an option whose walls are particles (fixed wall particles
+filling the container's walls and every obstacle, :mod:`sph_core.sim.walls`), so that it
+can hold a scene's ``obstacles``; the Scene refuses obstacles under any option that sets
+it to 0.  Every option here is 0: the box is the only geometry they know (collisions and
+mirror images in its six planes).  A particle option (DBC, Adami) sets it to 1 and
+nothing else has to change for the Scene to accept its obstacles.
 """
 
 from __future__ import annotations
@@ -38,16 +45,18 @@ def no_slip(vb, s):
 
 OPTIONS = {
     "collide": Option(
-        "box collisions only (the thesis's)", flags=dict(MIRROR=0, HYDRO_GHOST=0), bind=dict(ghost_state=same_state)
+        "box collisions only (the thesis's)",
+        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=0),
+        bind=dict(ghost_state=same_state),
     ),
     "mirror": Option(
         "ghost particles mirrored in the walls, carrying b's density and pressure",
-        flags=dict(MIRROR=1, HYDRO_GHOST=0),
+        flags=dict(MIRROR=1, HYDRO_GHOST=0, PARTICLE_WALLS=0),
         bind=dict(ghost_state=same_state),
     ),
     "mirror-hydrostatic": Option(
         "mirror ghosts with the hydrostatic pressure of their depth (Adami et al. 2012)",
-        flags=dict(MIRROR=1, HYDRO_GHOST=1),
+        flags=dict(MIRROR=1, HYDRO_GHOST=1, PARTICLE_WALLS=0),
         bind=dict(ghost_state=hydrostatic_state),
     ),
 }

@@ -1,0 +1,129 @@
+"""Wall particles: the container's walls and the scene's obstacles as fixed particles.
+
+A boundary made of particles (DBC, Adami; the registry flag ``PARTICLE_WALLS``) needs
+the walls as particles on the fluid's own lattice.  :func:`wall_particles` places them.
+
+The lattice.  Along each axis the sites are ``box_min + (i + 1/2) dx`` for every integer
+``i``: the centres of the cells of side ``dx`` that tile the container from its low
+corner.  The project's scenes start their fluid block half a spacing off the walls
+(``block_min = box_min + spacing / 2``), so at ``dx = scene.spacing`` the fluid's sites
+are lattice sites and the walls continue the fluid's lattice.
+
+The walls.  The first wall layer lies ``dx / 2`` outside each wall plane, the next at
+``3 dx / 2``, and so on: the plane lies halfway between the outermost fluid layer and
+the first wall layer, every wall particle is ``dx`` from its fluid neighbour (the
+fluid's own spacing, not the ``dx / 2`` of particles on the plane), and the wall
+particles' volumes (``dx^3`` each) fill the wall region exactly, so a kernel sum over
+fluid and wall continues the fluid's density across the plane.  That is the usual
+choice for extrapolated-pressure walls (Adami et al. 2012) and works for DBC too.  The
+floor, the four side walls and (with ``open_top=False``) the lid each get ``layers``
+layers, edges and corners included.  The project's frame is y-up: the lid is the wall at
+``box_max[1]``, and with an open top the side walls end at that height.  Where a box
+extent is not a whole number of ``dx`` the lattice stays aligned with the low walls and
+the high walls' layers start ``dx / 2`` outside their own plane (the last gap is then
+between ``dx / 2`` and ``3 dx / 2``).
+
+The layers.  By default ``ceil(h / dx)``: ``h`` is the support radius (every kernel of
+the registry is zero for r >= h), and a fluid particle at its rest distance ``dx / 2``
+from a wall then finds wall particles wherever its support reaches (the deepest layer
+lies at ``(layers - 1/2) dx >= h - dx / 2`` beyond the plane).
+
+The obstacles.  Each obstacle is filled solid: every lattice site inside the box (faces
+included, to a rounding tolerance).  A face on a cell boundary (``box_min + i dx``) thus
+has its first layer ``dx / 2`` inside, as the container walls have theirs ``dx / 2``
+outside.  An obstacle that holds no site (thinner than ``dx``, between two sites) is
+refused.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# a site this close to a face (in units of dx) counts as on it: rounding, not geometry
+_EPS = 1e-9
+
+
+def default_layers(scene, dx: float) -> int:
+    """``ceil(h / dx)``: the layers that fill the support (``scene.h``) of a fluid
+    particle half a spacing from the wall."""
+    return max(1, math.ceil(scene.h / dx - _EPS))
+
+
+def _check(scene, dx, layers) -> tuple[float, int]:
+    if isinstance(dx, bool) or not isinstance(dx, (int, float, np.integer, np.floating)) or not dx > 0:
+        raise ValueError(f"dx must be a number > 0, got {dx!r}")
+    dx = float(dx)
+    if not math.isfinite(dx):
+        raise ValueError(f"dx must be finite, got {dx!r}")
+    if layers is None:
+        layers = default_layers(scene, dx)
+    if isinstance(layers, bool) or not isinstance(layers, (int, np.integer)) or layers < 1:
+        raise ValueError(f"layers must be an integer >= 1, got {layers!r}")
+    extent = np.asarray(scene.box_max) - np.asarray(scene.box_min)
+    sites = int(np.prod(extent / dx + 2 * layers + 1))
+    if sites > 2**31:
+        raise ValueError(f"dx = {dx:g} m makes a lattice of about {sites:.3g} sites around the container: too many")
+    return dx, int(layers)
+
+
+def inside_sites(lo: float, hi: float, origin: float, dx: float) -> np.ndarray:
+    """The integers i with ``lo <= origin + (i + 1/2) dx <= hi`` (to a rounding tolerance)."""
+    first = math.ceil((lo - origin) / dx - 0.5 - _EPS)
+    last = math.floor((hi - origin) / dx - 0.5 + _EPS)
+    return np.arange(first, last + 1)
+
+
+def _axis(scene, axis: int, dx: float, layers: int, high_wall: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(coordinates, inside) of the lattice along ``axis``: ``layers`` wall sites below
+    the low wall, the sites inside the container, and (``high_wall``) ``layers`` wall
+    sites beyond the high wall; ``inside`` marks the container's own sites."""
+    lo, hi = scene.box_min[axis], scene.box_max[axis]
+    wall = (np.arange(layers) + 0.5) * dx
+    interior = lo + (inside_sites(lo, hi, lo, dx) + 0.5) * dx
+    if interior.size == 0:  # a box thinner than dx: one site at its middle
+        interior = np.array([0.5 * (lo + hi)])
+    parts = [lo - wall[::-1], interior] + ([hi + wall] if high_wall else [])
+    inside = [np.zeros(layers, bool), np.ones(interior.size, bool)] + ([np.zeros(layers, bool)] if high_wall else [])
+    return np.concatenate(parts), np.concatenate(inside)
+
+
+def container_particles(scene, dx: float, layers: int | None = None, open_top: bool = True) -> np.ndarray:
+    """The container's wall particles (M, 3): ``layers`` layers outside the floor and the
+    four side walls (and the lid unless ``open_top``), edges and corners included."""
+    dx, layers = _check(scene, dx, layers)
+    axes = [_axis(scene, a, dx, layers, high_wall=not (open_top and a == 1)) for a in range(3)]
+    grids = np.meshgrid(*(c for c, _ in axes), indexing="ij")
+    inside = np.logical_and.reduce(np.meshgrid(*(m for _, m in axes), indexing="ij"))
+    return np.stack([g[~inside] for g in grids], axis=1)
+
+
+def obstacle_particles(scene, dx: float) -> np.ndarray:
+    """Every lattice site inside the scene's obstacles (M, 3), each site once (boxes may
+    overlap); ``ValueError`` for an obstacle that holds no site."""
+    dx, _ = _check(scene, dx, 1)
+    index = []
+    for k, (lo, hi) in enumerate(scene.obstacles):
+        per_axis = [inside_sites(lo[a], hi[a], scene.box_min[a], dx) for a in range(3)]
+        if any(s.size == 0 for s in per_axis):
+            raise ValueError(
+                f"obstacles[{k}] {[list(lo), list(hi)]} holds no lattice site at dx = {dx:g} m: "
+                "thinner than the spacing on some axis"
+            )
+        grids = np.meshgrid(*per_axis, indexing="ij")
+        index.append(np.stack([g.ravel() for g in grids], axis=1))
+    if not index:
+        return np.zeros((0, 3))
+    index = np.unique(np.concatenate(index), axis=0)
+    return np.asarray(scene.box_min) + (index + 0.5) * dx
+
+
+def wall_particles(scene, dx: float | None = None, layers: int | None = None, open_top: bool = True) -> np.ndarray:
+    """Fixed wall particles of ``scene`` on a lattice of spacing ``dx`` (default the
+    scene's spacing): ``layers`` layers (default :func:`default_layers`) outside the
+    container's floor and side walls (and lid unless ``open_top``), then every obstacle
+    filled solid.  float64, shape (M, 3), container walls first."""
+    dx = scene.spacing if dx is None else dx
+    walls = container_particles(scene, dx, layers, open_top)
+    return np.concatenate([walls, obstacle_particles(scene, dx)])
