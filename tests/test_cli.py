@@ -161,6 +161,7 @@ def test_drivers_and_info_commands():
     assert code == 0 and info["packages"]["numba"] and "threads" in info["numba"]
 
 
+@pytest.mark.slow
 def test_run_takes_the_wall_model(tmp_path):
     out = tmp_path / "tank.npz"
     # the tank's default walls are mirror walls; the Müller kernel makes it the thesis model
@@ -193,6 +194,7 @@ def test_run_takes_the_wall_model(tmp_path):
     assert scenes.hydrostatic().boundary != "collide"
 
 
+@pytest.mark.slow
 def test_drivers_and_run_label_a_software_vulkan_device(tmp_path):
     from sph_core.machine import devices
 

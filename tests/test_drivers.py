@@ -112,6 +112,7 @@ def test_default_thesis_scene_is_stable_for_500_steps():
     assert s.rho.max() / scene.rho0 < 2.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", CPU_DRIVERS)
 @pytest.mark.parametrize(
     "variant",
@@ -158,6 +159,7 @@ def test_numba_cache_folder_follows_the_physics_source_and_the_model():
     assert numba.config.CACHE_DIR != folder  # the user's setting is left as it was
 
 
+@pytest.mark.slow
 def test_compiled_kernels_do_not_depend_on_what_the_cache_holds(tmp_path):
     # Formulas are inlined at Numba's IR level.  Without that, a kernel compiled while
     # its callees came from the cache (filled by another driver in another process)

@@ -542,6 +542,7 @@ def test_report_refuses_an_out_holding_files_it_did_not_write(previous_report, t
     assert snapshot(tmp_path) == before
 
 
+@pytest.mark.slow
 def test_report_rewrites_its_own_earlier_report(previous_report, tmp_path):
     out = tmp_path / "reports"
     shutil.copytree(previous_report, out)
@@ -552,6 +553,7 @@ def test_report_rewrites_its_own_earlier_report(previous_report, tmp_path):
     assert json.loads((out / ".report-files.json").read_text()) == names and "README.md" in names
 
 
+@pytest.mark.slow
 def test_report_takes_paths_with_any_bytes_and_any_length(tmp_path):
     odd = tmp_path / os.fsdecode(b"r\xff")
     odd.mkdir()
@@ -619,6 +621,7 @@ def test_a_failed_report_leaves_the_previous_one_intact(previous_report, tmp_pat
     assert sorted(os.listdir(tmp_path)) == ["reports", "results"]  # no temporary folder left
 
 
+@pytest.mark.slow
 def test_a_part_that_fails_on_its_data_is_named_and_the_rest_written(tmp_path):
     out = tmp_path / "reports"
     prelude = (
@@ -640,6 +643,7 @@ def test_a_part_that_fails_on_its_data_is_named_and_the_rest_written(tmp_path):
     assert "### Table 1" in readme and (out / "table1_cpu-fixture-machine-352934ea.csv").exists()
 
 
+@pytest.mark.slow
 def test_saved_time_series_round_trip_through_the_atomic_write(tmp_path):
     out = tmp_path / "series.npz"
     code, _, err = run(RUN + ["--save-every", "1", "--out", str(out)])

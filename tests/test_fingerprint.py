@@ -2,6 +2,8 @@
 
 import importlib.util
 
+import pytest
+
 from sph_core.study import fingerprint
 
 SOURCE = '''
@@ -66,6 +68,7 @@ def test_the_code_version_is_the_same_in_every_process():
     assert len(seen) == 1, seen
 
 
+@pytest.mark.slow
 def test_running_the_drivers_does_not_change_the_code_version():
     # a process that has stepped a driver (Taichi initialised, kernels compiled) must key
     # its records as a fresh process does: a sweep client checks its workers against it

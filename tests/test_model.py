@@ -355,6 +355,7 @@ def test_models_command_lists_every_concept_option_and_scene_default(capsys):
     assert {r["parameter"] for r in rows if "parameter" in r} == set(model.PARAMS)
 
 
+@pytest.mark.slow
 def test_cli_model_options_come_from_the_registry(tmp_path):
     from sph_core.cli import main
 

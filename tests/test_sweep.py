@@ -80,6 +80,7 @@ ROOT = Path(__file__).resolve().parents[1]
 QUICK = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 0.05}
 
 
+@pytest.mark.slow
 def test_an_unreadable_record_is_named_moved_aside_and_its_case_rerun(tmp_path, capsys):
     todo = [dict(QUICK, params={"n": 343}), dict(QUICK, params={"n": 512}), dict(QUICK, params={"n": 729})]
     first = sweep.run_cases(todo, str(tmp_path), progress=False)

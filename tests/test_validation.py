@@ -45,6 +45,7 @@ def test_dam_break_scene_geometry_and_json():
         dam_break(n=100)
 
 
+@pytest.mark.slow
 def test_run_saves_a_time_series_the_front_can_be_computed_from(tmp_path):
     out = tmp_path / "db.npz"
     assert (
@@ -129,6 +130,7 @@ def _sweep_case(scene, t_end, **params):
     return rec
 
 
+@pytest.mark.slow
 def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
     # The ladder's foot (summation density, Müller kernel, h/dx = 2, mirror walls): its
     # profile error is set by the kernel on the lattice, not by N (the lattice predicts a
@@ -143,6 +145,7 @@ def test_hydrostatic_pressure_within_the_tolerance_set_by_the_convergence_run():
     assert m["rho_dev_mean"] < 0.01  # hydrostatic compression g H / 2k = 0.25 %
 
 
+@pytest.mark.slow
 def test_the_default_still_tank_meets_both_tolerances_at_t_2():
     # `sphbench run --scene hydrostatic --t-end 2` with no model options: the default
     # model meets the per-particle (worst over the last third, the last state among
@@ -158,6 +161,7 @@ def test_the_default_still_tank_meets_both_tolerances_at_t_2():
     assert rec["t_sim"] == pytest.approx(2.0) and rec["steps"] == 400
 
 
+@pytest.mark.slow
 def test_dam_break_front_within_the_tolerance_set_by_the_convergence_run():
     # Convergence run (make sweep): the default dam break's front RMS against Martin &
     # Moyce is 0.140 / 0.189 / 0.215 / 0.236 at resolution 8 / 12 / 16 / 24, and the
@@ -233,6 +237,7 @@ def _first_alarm(scene, steps=500, every=25, **monitor):
     return None
 
 
+@pytest.mark.slow
 def test_poly6_gradient_pressure_clusters_and_the_default_does_not():
     # The still tank at h = 2 spacings (mirror walls, clamped EOS).  Measured: with the
     # Poly6 gradient the share of particles within 0.25 spacing of a neighbour goes
@@ -250,6 +255,7 @@ def _free_droplet(**kw):
     return sc.replace(block_min=(w + 0.5 * sc.spacing, 0.5 * w + 0.5 * sc.spacing, w + 0.5 * sc.spacing))
 
 
+@pytest.mark.slow
 def test_muller_eq10_does_not_conserve_momentum_and_is_detected():
     # Müller's first pressure force (his Eq. 10) is not pairwise antisymmetric where
     # pressures differ (the droplet's surface): measured, the droplet self-propels,
@@ -273,6 +279,7 @@ def test_spacing_equal_to_h_with_the_volume_mass_is_flagged_at_the_first_check()
     assert _first_alarm(thesis_cube(1000), steps=100) is None
 
 
+@pytest.mark.slow
 def test_a_tank_too_soft_for_the_fixed_step_keeps_moving_and_is_detected():
     # k = 300 (c = 17 m/s) at dt = 0.005 s: the tank compresses by g H / k = 16 % and
     # keeps swinging; measured, its kinetic energy grows 13x after settling, to 2 % of the

@@ -28,6 +28,7 @@ def test_skin_is_validated_and_off_by_default():
     assert make_driver("numba-parallel", scene).info()["skin"] == 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "make, steps",
     [
