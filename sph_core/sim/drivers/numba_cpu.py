@@ -598,17 +598,18 @@ def _scan_list(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count):
 def parallel_list(x, R, cell, split, hash_id, layout, mask, start, cells, nbr, nbr_count):
     """The Verlet list: every pair within R.h (h + skin), x sorted by the keys of cells of
     size ``cell`` = R.h / ``split``.  Of the (2 split + 1)^3 cells around a particle only
-    the rows (y, z) whose nearest point lies within R.h are walked, each over the x
-    cells that reach within R.h (one key range with the linear key): smaller cells, fewer
+    the rows (y, z) whose nearest point lies within R.h are walked, each over its
+    2 split + 1 x cells (one key range with the linear key): smaller cells, fewer
     candidates."""
     reach2 = R.h2
     for i in prange(x.shape[0]):
-        xi = x[i, 0]
         yi = x[i, 1]
         zi = x[i, 2]
         cx, cy, cz = _cell(x, i, cell)
-        x_lo = max(cell_coordinate(xi - R.h, cell), cx - split)
-        x_hi = min(cell_coordinate(xi + R.h, cell), cx + split)
+        # the x cells within reach are cx - split .. cx + split: floor((x -+ R) / cell)
+        # is cx -+ split exactly (cell = R / split), and no narrower range is safe in float
+        x_lo = cx - split
+        x_hi = cx + split
         count = 0
         for dz in range(-split, split + 1):
             z0 = (cz + dz) * cell  # the row's nearest z to the particle
