@@ -324,18 +324,30 @@ def test_every_option_matches_the_reference_in_every_driver(choice, driver):
     # one step, f64, the floor within h of the lowest layer (wall contact for the mirror
     # walls), random velocities (viscosity, continuity and the no-slip ghosts see them)
     scene = thesis_cube(1000, precision="f64", spacing_factor=0.6, **choice)
+    if model.resolve(scene).flag("PARTICLE_WALLS"):  # a tight tank: fewer wall particles
+        scene = scene.replace(box_min=(3.0, 0.0, 3.0), box_max=(9.0, 8.0, 9.0))
     x, _ = scene.initial_state()
     v = np.random.default_rng(3).normal(scale=0.5, size=x.shape)
     rho0 = physics.initial_density(scene, x) * (1 + 0.01 * np.sin(np.arange(scene.n)))
+    xa, va = reference.all_particles(x, v, scene)  # the walls after the fluid, if any
+    n = scene.n
+    rho_all = np.concatenate(
+        [rho0, physics.wall_density(scene, x, xa[n:]) * (1 + 0.01 * np.cos(np.arange(len(xa) - n)))]
+    )
     opts = {"arch": "cpu"} if driver.startswith("taichi") else {}
     d = make_driver(driver, scene, **opts)
-    d.set_state(x, v, rho0 if scene.density == "continuity" else None)
+    continuity = scene.density == "continuity"
+    d.set_state(x, v, rho0 if continuity else None, rho_all[n:] if continuity else None)
     d.step(1)
-    s = d.state()
-    xr, vr, _, _, _, rho_new = reference.step_state(x, v, scene, rho=rho0)
-    assert rel_err(s.x, xr) < 1e-9 and rel_err(s.v, vr) < 1e-9
-    rho_r = rho_new if scene.density == "continuity" else reference.density(xr, scene)[0]
-    assert rel_err(s.rho, rho_r) < 1e-9
+    s, w = d.state(), d.wall_state()
+    xr, vr, _, _, _, rho_new = reference.step_state(xa, va, scene, rho=rho_all)
+    assert rel_err(s.x, xr[:n]) < 1e-9 and rel_err(s.v, vr[:n]) < 1e-9
+    rho_r = rho_new if continuity else reference.density(xr, scene)[0]
+    assert rel_err(s.rho, rho_r[:n]) < 1e-9
+    assert len(w.x) == len(xa) - n
+    if len(w.x):  # the walls stayed where they were; their densities moved as the reference's
+        assert np.array_equal(w.x, xa[n:]) and not w.v.any()
+        assert rel_err(w.rho, rho_r[n:]) < 1e-9 and rel_err(w.rho, rho_all[n:]) > 1e-6
 
 
 def test_models_command_lists_every_concept_option_and_scene_default(capsys):

@@ -366,6 +366,28 @@ def initial_density(scene, x: np.ndarray) -> np.ndarray:
     return density_at(scene, scene.rho0 * gn * depth)
 
 
+def wall_density(scene, x_fluid: np.ndarray, x_wall: np.ndarray) -> np.ndarray:
+    """The starting density of fixed wall particles (``boundary="dbc"``): the hydrostatic
+    density of :func:`initial_density` at the wall particle's depth below the fluid's
+    surface (the highest fluid particle plus half a spacing) where some fluid particle
+    lies within h of it, rho0 elsewhere (a wall no fluid touches yet).  float64."""
+    from scipy.spatial import cKDTree
+
+    x_fluid = np.asarray(x_fluid, dtype=np.float64)
+    x_wall = np.asarray(x_wall, dtype=np.float64)
+    rho = np.full(len(x_wall), float(scene.rho0))
+    g = np.asarray(gravity_at(scene, 0.0))
+    gn = float(np.linalg.norm(g))
+    if len(x_wall) == 0 or len(x_fluid) == 0 or gn == 0 or scene.k == 0:
+        return rho
+    near = np.isfinite(cKDTree(x_fluid).query(x_wall, distance_upper_bound=scene.h)[0])
+    up = -g / gn
+    surface = (x_fluid @ up).max() + 0.5 * scene.spacing
+    depth = np.maximum(surface - x_wall[near] @ up, 0.0)
+    rho[near] = _model.resolve(scene).host("density_at_pressure")(scene, scene.rho0 * gn * depth)
+    return rho
+
+
 def time_step_bounds(h: float, k: float, mu: float, rho0: float, v_max: float, a_max: float) -> dict:
     """The three explicit time-step bounds, with h' = h/2 (see :func:`smoothing_length`).
 

@@ -8,6 +8,11 @@ finite-difference gradient, the property tests of each option) in ``tests/``, so
 this module verifies everything a driver adds around them: neighbour search,
 images, accumulation, the order of the stages, integration and collisions.
 Memory is O(N^2): keep N at a few thousand.
+
+Wall particles (a boundary made of particles, e.g. ``boundary="dbc"``): the arrays
+hold the scene's ``n`` fluid particles followed by the walls
+(:func:`all_particles`); every pair sum runs over all of them, and :func:`step_state`
+moves only the first ``n``.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import numpy as np
 
 from sph_core.sim import model as _model
 from sph_core.sim import physics
+from sph_core.sim import walls as _walls
 from sph_core.sim.scene import Scene
 
 
@@ -142,6 +148,22 @@ def accelerations(x, v, rho, p, scene: Scene, t: float = 0.0) -> np.ndarray:
 _collide = np.vectorize(physics.collide_axis, otypes=[np.float64, np.float64])
 
 
+def all_particles(x, v, scene: Scene):
+    """Positions and velocities of the fluid (x, v: shape (n, 3)) followed by the scene's
+    fixed wall particles at rest (:func:`sph_core.sim.walls.of_scene`; none unless the
+    boundary is made of particles)."""
+    w = _walls.of_scene(scene)
+    return np.concatenate([np.asarray(x, np.float64), w]), np.concatenate([np.asarray(v, np.float64), np.zeros_like(w)])
+
+
+def initial_density_all(x, scene: Scene) -> np.ndarray:
+    """Continuity density's starting density of every particle of ``x`` (fluid, then
+    walls): :func:`~sph_core.sim.physics.initial_density` and
+    :func:`~sph_core.sim.physics.wall_density`."""
+    n = scene.n
+    return np.concatenate([physics.initial_density(scene, x[:n]), physics.wall_density(scene, x[:n], x[n:])])
+
+
 def step(x, v, scene: Scene, t: float = 0.0, rho=None):
     """One full step from (x, v) at time t: returns (x_new, v_new, rho, p, dt), rho and p
     at the old x (summation) or the carried density ``rho`` (continuity; default the
@@ -154,23 +176,27 @@ def step(x, v, scene: Scene, t: float = 0.0, rho=None):
 
 def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
     """:func:`step` that also returns the density after the step (continuity: integrated;
-    summation: None, it follows from the new positions)."""
+    summation: None, it follows from the new positions).  Particles past the scene's
+    ``n`` are fixed walls (:func:`all_particles`): they keep x and v, and their density
+    is integrated and floored at rho0."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     continuity = _model.resolve(scene).flag("CONTINUITY")
+    moving = np.arange(len(x)) < scene.n
     if continuity:
-        rho = physics.initial_density(scene, x) if rho is None else np.asarray(rho, np.float64)
+        rho = initial_density_all(x, scene) if rho is None else np.asarray(rho, np.float64)
         p = pressure(rho, scene)
     else:
         rho, p = density(x, scene)
     a, drho = rates(x, v, rho, p, scene, t)
+    a = np.where(moving[:, None], a, 0.0)  # a wall particle never moves
     dt = physics.step_dt(scene, float(np.sqrt((v * v).sum(axis=1).max())), float(np.sqrt((a * a).sum(axis=1).max())))
     v_new = v + dt * a  # symplectic Euler: velocity first,
     x_new = x + dt * v_new  # then position (and density) with the new velocity
     if continuity:
         drho = drho + continuity_rate(x, v_new, rho, p, scene, t)
     for axis in range(3):
-        x_new[:, axis], v_new[:, axis] = _collide(
+        xc, vc = _collide(
             x_new[:, axis],
             v_new[:, axis],
             scene.box_min[axis],
@@ -179,5 +205,10 @@ def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
             scene.damping,
             scene.offset,
         )
-    rho_new = rho + dt * drho if continuity else None
+        x_new[:, axis] = np.where(moving, xc, x[:, axis])
+        v_new[:, axis] = np.where(moving, vc, v[:, axis])
+    rho_new = None
+    if continuity:
+        rho_new = rho + dt * drho
+        rho_new = np.where(moving, rho_new, np.maximum(rho_new, scene.rho0))
     return x_new, v_new, rho, p, dt, rho_new

@@ -127,3 +127,24 @@ def wall_particles(scene, dx: float | None = None, layers: int | None = None, op
     dx = scene.spacing if dx is None else dx
     walls = container_particles(scene, dx, layers, open_top)
     return np.concatenate([walls, obstacle_particles(scene, dx)])
+
+
+def of_scene(scene) -> np.ndarray:
+    """The fixed wall particles a driver appends after the fluid: :func:`wall_particles`
+    (the scene's spacing, the default layers, open top) where the scene's boundary option
+    is made of particles (flag ``PARTICLE_WALLS``), none (shape (0, 3)) otherwise."""
+    from sph_core.sim import model as _model
+
+    if not _model.resolve(scene).flag("PARTICLE_WALLS"):
+        return np.zeros((0, 3))
+    return wall_particles(scene)
+
+
+def grid_box(scene) -> tuple[tuple, tuple]:
+    """The box the drivers' cell grid must cover: the container, grown on every side by
+    the depth of its wall layers where the boundary is made of particles (the grid's
+    padding of two cells then still holds every cell a neighbour walk visits)."""
+    if not len(of_scene(scene)):
+        return tuple(scene.box_min), tuple(scene.box_max)
+    depth = default_layers(scene, scene.spacing) * scene.spacing
+    return tuple(c - depth for c in scene.box_min), tuple(c + depth for c in scene.box_max)

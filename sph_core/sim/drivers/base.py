@@ -10,7 +10,9 @@ from typing import ClassVar
 
 import numpy as np
 
+from sph_core.sim import model as _model
 from sph_core.sim import physics
+from sph_core.sim import walls as _walls
 from sph_core.sim.scene import Scene
 
 
@@ -50,6 +52,12 @@ class Driver(abc.ABC):
     A step is a fixed sequence of named *stages* (``grid``, ``density``,
     ``forces``, ``integrate``); ``step`` runs them in order, and the protocol
     can time them one by one.
+
+    Particles: the scene's ``n`` fluid particles, then (a boundary made of particles,
+    flag ``PARTICLE_WALLS``) its fixed wall particles (:func:`sph_core.sim.walls.of_scene`):
+    ``n_total = n_fluid + n_wall`` in every array of a backend.  :meth:`state` is the
+    fluid's, :meth:`wall_state` the walls'; a backend implements :meth:`_state_all` and
+    :meth:`_set_all` over all of them, particle ids ``>= n_fluid`` being walls.
     """
 
     name: ClassVar[str]
@@ -62,6 +70,11 @@ class Driver(abc.ABC):
         self.steps_done = 0
         self.time = 0.0  # simulated seconds
         self.last_dt = scene.dt
+        self.wall_x = _walls.of_scene(scene)
+        self.n_fluid = scene.n
+        self.n_wall = len(self.wall_x)
+        self.n_total = self.n_fluid + self.n_wall
+        self.continuity = _model.resolve(scene).flag("CONTINUITY")
 
     # ---------------------------------------------- time-dependent parameters
     def gravity_now(self) -> tuple[float, float, float]:
@@ -115,32 +128,77 @@ class Driver(abc.ABC):
     def sync(self) -> None:
         """Wait for queued device work (no-op on the CPU)."""
 
-    @abc.abstractmethod
     def state(self) -> State:
-        """The current state; rho and p are evaluated for the returned x."""
+        """The fluid's current state (particle order); rho and p are evaluated for the
+        returned x."""
+        return self.states()[0]
+
+    def wall_state(self) -> State:
+        """The wall particles' current state (their fixed x, zero v, density, pressure);
+        empty arrays where the walls are not particles."""
+        return self.states()[1]
+
+    def states(self) -> tuple[State, State]:
+        """(:meth:`state`, :meth:`wall_state`) from one evaluation."""
+        s = self._state_all()
+        n = self.n_fluid
+        return State(s.x[:n], s.v[:n], s.rho[:n], s.p[:n]), State(s.x[n:], s.v[n:], s.rho[n:], s.p[n:])
+
+    @abc.abstractmethod
+    def _state_all(self) -> State:
+        """Every particle's state (fluid, then walls; particle order), rho and p evaluated
+        for x."""
 
     @abc.abstractmethod
     def neighbours_mean(self) -> float:
         """Mean number of neighbours (0 < r < h) per particle in the last density pass."""
 
     def info(self) -> dict:
-        """What ran: driver, backend, arch actually used, precision, threads."""
-        return {"driver": self.name, "precision": self.scene.precision, "hash": self.scene.hash}
+        """What ran: driver, backend, arch actually used, precision, threads, and the
+        particles (``n_fluid``, ``n_wall``: fixed wall particles, 0 unless the walls are
+        particles)."""
+        return {
+            "driver": self.name,
+            "precision": self.scene.precision,
+            "hash": self.scene.hash,
+            "n_fluid": self.n_fluid,
+            "n_wall": self.n_wall,
+        }
 
     def warm_up(self) -> None:
         """Compile everything a step needs, outside any clock, without changing the state."""
-        saved = self.state()
+        saved, walls = self.states()
         self.step(1)
         self.sync()
-        self.set_state(saved.x, saved.v, saved.rho)
+        self.set_state(saved.x, saved.v, saved.rho, walls.rho)
         self.steps_done = 0
         self.time = 0.0
         self.last_dt = self.scene.dt
 
+    def set_state(self, x: np.ndarray, v: np.ndarray, rho=None, wall_rho=None) -> None:
+        """Replace the fluid's positions and velocities (particle order, shape (n, 3)), and
+        the densities where the model carries them (continuity): the fluid's ``rho``
+        (default: the scene's initial density for x, :func:`~sph_core.sim.physics.initial_density`)
+        and the wall particles' ``wall_rho`` (default:
+        :func:`~sph_core.sim.physics.wall_density`).  The walls stay where they are."""
+        x = np.asarray(x, dtype=np.float64)
+        v = np.asarray(v, dtype=np.float64)
+        for name, a in (("x", x), ("v", v)):
+            if a.shape != (self.n_fluid, 3):
+                raise ValueError(f"{name} must have shape ({self.n_fluid}, 3), got {a.shape}")
+        rho_all = None
+        if self.continuity:
+            rho = physics.initial_density(self.scene, x) if rho is None else np.asarray(rho, np.float64)
+            if wall_rho is None:
+                wall_rho = physics.wall_density(self.scene, x, self.wall_x)
+            rho_all = np.concatenate([rho, np.asarray(wall_rho, np.float64)])
+        self._set_all(np.concatenate([x, self.wall_x]), np.concatenate([v, np.zeros_like(self.wall_x)]), rho_all)
+
     @abc.abstractmethod
-    def set_state(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray | None = None) -> None:
-        """Replace positions and velocities (particle order), and the density where the
-        model carries it (continuity; default: the scene's initial density for x)."""
+    def _set_all(self, x: np.ndarray, v: np.ndarray, rho: np.ndarray | None) -> None:
+        """Replace every particle's position and velocity (float64, shape (n_total, 3),
+        fluid then walls) and, with continuity density, its density (else None: the
+        density pass fills it)."""
 
     def timed_stages(self) -> dict[str, float]:
         """Run one step stage by stage with a sync after each; seconds per stage."""

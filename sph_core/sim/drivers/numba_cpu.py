@@ -38,6 +38,7 @@ from numba import njit, prange  # noqa: F401 - prange: in the compiled namespace
 from sph_core.sim import grid as _grid
 from sph_core.sim import model as _model
 from sph_core.sim import physics as _phys
+from sph_core.sim import walls as _walls
 from sph_core.sim.drivers.base import Driver, State, in_particle_order
 
 # The names bound in each model's compiled namespace (sph_core.sim.model.namespace): the
@@ -45,7 +46,14 @@ from sph_core.sim.drivers.base import Driver, State, in_particle_order
 # the linter checks every other name; the compiled copies read the namespace's own.
 from sph_core.sim.grid import LINEAR, cell_coordinate, cell_id, linear_key, prime_key
 from sph_core.sim.model import Model
-from sph_core.sim.model.placeholders import CONTINUITY, DIFFUSION, HYDRO_GHOST, MIRROR, VISCOSITY_ALONG_R
+from sph_core.sim.model.placeholders import (
+    CONTINUITY,
+    DIFFUSION,
+    HYDRO_GHOST,
+    MIRROR,
+    PARTICLE_WALLS,
+    VISCOSITY_ALONG_R,
+)
 from sph_core.sim.physics import (
     collide_axis,
     ghost_dp,
@@ -209,34 +217,47 @@ def _integrate_one(x, v, acc, i, P):
         v[i, d] = vd
 
 
+@inline
+def _fixed(ids, i, nf):
+    """Whether slot i holds a fixed wall particle (particle id >= nf; flag PARTICLE_WALLS)."""
+    return PARTICLE_WALLS != 0 and ids[i] >= nf
+
+
 @_both
-def integrate(x, v, acc, P):
+def integrate(x, v, acc, ids, nf, P):
+    """Summation density: :func:`_integrate_one` for every particle but the fixed walls."""
     for i in prange(x.shape[0]):
-        _integrate_one(x, v, acc, i, P)
+        if not _fixed(ids, i, nf):
+            _integrate_one(x, v, acc, i, P)
 
 
 @_both
-def kick(v, acc, P):
-    """Continuity density, first part of the step: v += dt a."""
+def kick(v, acc, ids, nf, P):
+    """Continuity density, first part of the step: v += dt a (fixed walls stay at rest)."""
     for i in prange(v.shape[0]):
-        for d in range(3):
-            v[i, d] += P.dt * acc[i, d]
+        if not _fixed(ids, i, nf):
+            for d in range(3):
+                v[i, d] += P.dt * acc[i, d]
 
 
 @_both
-def drift(x, v, rho, drho, P):
+def drift(x, v, rho, drho, ids, nf, P):
     """Continuity density, after the kick and the continuity pass: x += dt v, box
-    collisions, rho += dt drho/dt."""
+    collisions, rho += dt drho/dt; a fixed wall particle only integrates its density,
+    floored at rho0 (DBC)."""
     lo = (P.lo_x, P.lo_y, P.lo_z)
     hi = (P.hi_x, P.hi_y, P.hi_z)
     vb = (P.vb_x, P.vb_y, P.vb_z)
     for i in prange(x.shape[0]):
-        for d in range(3):
-            xd = x[i, d] + P.dt * v[i, d]
-            xd, vd = collide_axis(xd, v[i, d], lo[d], hi[d], vb[d], P.damping, P.offset)
-            x[i, d] = xd
-            v[i, d] = vd
-        rho[i] += P.dt * drho[i]
+        if _fixed(ids, i, nf):
+            rho[i] = max(rho[i] + P.dt * drho[i], P.rho0)
+        else:
+            for d in range(3):
+                xd = x[i, d] + P.dt * v[i, d]
+                xd, vd = collide_axis(xd, v[i, d], lo[d], hi[d], vb[d], P.damping, P.offset)
+                x[i, d] = xd
+                v[i, d] = vd
+            rho[i] += P.dt * drho[i]
 
 
 # ============================================================================
@@ -727,14 +748,15 @@ def parallel_continuity(x, v, drho, P, nbr, nbr_count):
 
 
 @_compiled(**_PARALLEL)
-def max_norms(v, acc):
-    """(max |v|, max |a|) over all particles, for the adaptive time step."""
+def max_norms(v, acc, ids, nf):
+    """(max |v|, max |a|) over the moving particles, for the adaptive time step."""
     n = v.shape[0]
     vm = np.zeros(n, np.float64)
     am = np.zeros(n, np.float64)
     for i in prange(n):
-        vm[i] = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
-        am[i] = acc[i, 0] * acc[i, 0] + acc[i, 1] * acc[i, 1] + acc[i, 2] * acc[i, 2]
+        if not _fixed(ids, i, nf):  # a fixed wall's entries stay 0
+            vm[i] = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+            am[i] = acc[i, 0] * acc[i, 0] + acc[i, 1] * acc[i, 1] + acc[i, 2] * acc[i, 2]
     return np.sqrt(vm.max()), np.sqrt(am.max())
 
 
@@ -791,15 +813,14 @@ class _NumbaDriver(Driver):
         self.dtype = np.dtype(scene.dtype)
         self.model = _model.resolve(scene)
         self.kern = build(self.model)
-        self.continuity = self.model.flag("CONTINUITY")
         self.mirror = self.model.flag("MIRROR")
         self.P = _phys.step_params(scene)
         self.hash_id = _grid.key_id(scene.hash)
-        *layout, mask = _grid.grid_params(scene.box_min, scene.box_max, scene.h, scene.table_size)
+        *layout, mask = _grid.grid_params(*_walls.grid_box(scene), scene.h, scene.table_size)
         self.layout = np.array(layout, dtype=np.int64)
         self.table_size = scene.table_size
         self.mask = np.int64(mask)
-        n = scene.n
+        n = self.n_total
         self.acc = np.zeros((n, 3), self.dtype)
         self.drho = np.zeros(n, self.dtype)
         self.p = np.zeros(n, self.dtype)
@@ -808,14 +829,13 @@ class _NumbaDriver(Driver):
         x, v = scene.initial_state()
         self.set_state(x, v)
 
-    def _initial_rho(self, x, rho):
-        """The carried density: given, or the scene's initial density (continuity);
-        zeros to be filled by the density pass (summation)."""
-        if rho is not None:
-            return np.array(rho, dtype=self.dtype)
-        if self.continuity:
-            return _phys.initial_density(self.scene, x).astype(self.dtype)
-        return np.zeros(self.scene.n, self.dtype)
+    def _set_all(self, x, v, rho):
+        self.x = np.array(x, dtype=self.dtype, order="C")
+        self.v = np.array(v, dtype=self.dtype, order="C")
+        # the carried density (continuity); zeros for the density pass to fill (summation)
+        self.rho = np.zeros(self.n_total, self.dtype) if rho is None else np.array(rho, dtype=self.dtype)
+        # ids[s]: the particle in slot s (walls: ids >= n_fluid)
+        self.ids = np.arange(self.n_total, dtype=np.int64)
 
     def info(self) -> dict:
         d = super().info()
@@ -847,7 +867,7 @@ class _NumbaDriver(Driver):
         """Step parameters with this step's dt (adaptive mode); advances the clock."""
         P, dt = self.P, self.scene.dt
         if self.scene.dt_mode == "adaptive":
-            v_max, a_max = self.kern.max_norms(self.v, self.acc)
+            v_max, a_max = self.kern.max_norms(self.v, self.acc, self.ids, self.n_fluid)
             dt = self.dt_now(float(v_max), float(a_max))
             P = P._replace(dt=self.dtype.type(dt))
         # the clock in float64, as the Taichi drivers keep it: a float32 dt would take
@@ -866,13 +886,8 @@ class NumbaSerial(_NumbaDriver):
         super().__init__(scene)
         self.cell_start = np.full(self.table_size, -1, np.int64)
         self.cell_end = np.zeros(self.table_size, np.int64)
-        self.counts = np.zeros(scene.n, np.int64)
-        self.order = np.arange(scene.n)
-
-    def set_state(self, x, v, rho=None):
-        self.x = np.array(x, dtype=self.dtype, order="C")
-        self.v = np.array(v, dtype=self.dtype, order="C")
-        self.rho = self._initial_rho(x, rho)
+        self.counts = np.zeros(self.n_total, np.int64)
+        self.order = np.arange(self.n_total)
 
     def _grid(self):
         self.order = self.kern.serial_grid(
@@ -907,22 +922,23 @@ class NumbaSerial(_NumbaDriver):
         P = self._integrate_params()
         k = self.kern
         if not self.continuity:
-            k.serial_integrate(self.x, self.v, self.acc, P)
+            k.serial_integrate(self.x, self.v, self.acc, self.ids, self.n_fluid, P)
             return
-        k.serial_kick(self.v, self.acc, P)
+        k.serial_kick(self.v, self.acc, self.ids, self.n_fluid, P)
         k.serial_continuity(*self._arrays(), P, self._table())
-        k.serial_drift(self.x, self.v, self.rho, self.drho, P)
+        k.serial_drift(self.x, self.v, self.rho, self.drho, self.ids, self.n_fluid, P)
 
-    def state(self) -> State:
+    def _state_all(self) -> State:
         self._grid()
         self._density()
         return State(self.x.copy(), self.v.copy(), self.rho.copy(), self.p.copy())
 
     def neighbours_mean(self) -> float:
-        return float(self.counts.mean())
+        return float(self.counts[: self.n_fluid].mean())
 
     def neighbour_counts(self) -> np.ndarray:
-        """Neighbours (0 < r < h) per particle from the last density pass, particle order."""
+        """Neighbours (0 < r < h) per particle (walls included) from the last density
+        pass, particle order."""
         return self.counts.copy()
 
 
@@ -942,7 +958,7 @@ class NumbaParallel(_NumbaDriver):
 
     def __init__(self, scene):
         super().__init__(scene)
-        n = scene.n
+        n = self.n_total
         self.start = np.zeros(self.table_size + 1, np.int64)
         self.perm = np.zeros(n, np.int64)
         self.nbr = np.zeros((n, 32), np.int32)  # grows if a particle has more neighbours
@@ -966,7 +982,7 @@ class NumbaParallel(_NumbaDriver):
             self.split = 1 if self.mirror else 2
             self.list_cell = t(reach / self.split)
             self.C = self.P._replace(h=self.list_cell, h2=self.list_cell * self.list_cell)
-            *layout, _mask = _grid.grid_params(scene.box_min, scene.box_max, reach / self.split, scene.table_size)
+            *layout, _mask = _grid.grid_params(*_walls.grid_box(scene), reach / self.split, scene.table_size)
             self.list_layout = np.array(layout, dtype=np.int64)
             self.x_built = np.zeros_like(self.x)
             # the Verlet list's pairs within h at the current positions (the density pass's)
@@ -981,12 +997,9 @@ class NumbaParallel(_NumbaDriver):
         d.update(skin=self.skin, list_rebuilds=self.list_rebuilds)
         return d
 
-    def set_state(self, x, v, rho=None):
+    def _set_all(self, x, v, rho):
         # data is kept in key order internally; ids[s] is the particle in sorted slot s
-        self.x = np.array(x, dtype=self.dtype, order="C")
-        self.v = np.array(v, dtype=self.dtype, order="C")
-        self.rho = self._initial_rho(x, rho)
-        self.ids = np.arange(self.scene.n, dtype=np.int64)
+        super()._set_all(x, v, rho)
         self._built = False  # a new state needs a new list
         self.list_rebuilds = 0
 
@@ -1032,7 +1045,7 @@ class NumbaParallel(_NumbaDriver):
             most = int(self.nbr_count.max())
             if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
                 break
-            self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
+            self.nbr = np.zeros((self.n_total, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
         np.copyto(self.x_built, self.x)
         self._built = True
         self.list_rebuilds += 1
@@ -1071,7 +1084,7 @@ class NumbaParallel(_NumbaDriver):
             if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
                 break
             # the list overflowed: grow it and redo the pass (rare: it only grows)
-            self.nbr = np.zeros((self.scene.n, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
+            self.nbr = np.zeros((self.n_total, max(most + 8, 2 * self.nbr.shape[1])), np.int32)
 
     def _pairs(self):
         """The neighbour list the force passes read: every pair 0 < r < h (of a Verlet
@@ -1098,28 +1111,28 @@ class NumbaParallel(_NumbaDriver):
         P = self._integrate_params()
         k = self.kern
         if not self.continuity:
-            k.parallel_integrate(self.x, self.v, self.acc, P)
+            k.parallel_integrate(self.x, self.v, self.acc, self.ids, self.n_fluid, P)
             return
-        k.parallel_kick(self.v, self.acc, P)
+        k.parallel_kick(self.v, self.acc, self.ids, self.n_fluid, P)
         k.parallel_continuity(self.x, self.v, self.drho, P, *self._pairs())
         if self.mirror:
             self._add_ghosts(P, CONTINUITY_RATE)
-        k.parallel_drift(self.x, self.v, self.rho, self.drho, P)
+        k.parallel_drift(self.x, self.v, self.rho, self.drho, self.ids, self.n_fluid, P)
 
-    def state(self) -> State:
+    def _state_all(self) -> State:
         self._grid()
         self._density()
         return State(*in_particle_order(self.ids, self.x, self.v, self.rho, self.p))
 
     def neighbours_mean(self) -> float:
-        return float(self._pairs()[1].mean())
+        return float(self._pairs()[1][self.ids < self.n_fluid].mean())
 
     def neighbour_lists(self) -> list[np.ndarray]:
         """Neighbours (0 < r < h) of every particle from the last density pass, particle order
         (of a Verlet list, the pairs within h at the current positions)."""
-        lists = [None] * self.scene.n
+        lists = [None] * self.n_total
         near, count = self._pairs()
-        for s in range(self.scene.n):
+        for s in range(self.n_total):
             lists[self.ids[s]] = np.sort(self.ids[near[s, : count[s]]])
         return lists
 

@@ -45,6 +45,7 @@ from sph_core.machine import hardware as _hardware
 from sph_core.sim import grid as _grid
 from sph_core.sim import model as _model
 from sph_core.sim import physics as _phys
+from sph_core.sim import walls as _walls
 from sph_core.sim.drivers.base import Driver, DriverUnavailable, State, in_particle_order
 
 # The names bound in each model's compiled namespace (sph_core.sim.model.namespace): the
@@ -557,35 +558,79 @@ def k_clear_forces(acc: ti.types.ndarray(), gx: float, gy: float, gz: float):
         acc[i] = ti.Vector([gx, gy, gz])
 
 
+# The integration kernels take ``walls`` (compile time: the boundary is made of particles),
+# and then skip the fixed wall particles, ids[i] >= nf (DBC: only their density moves).
+@ti.func
+def _moves(ids: ti.template(), i, nf, walls: ti.template()):
+    out = True
+    if ti.static(walls):
+        out = ids[i] < nf
+    return out
+
+
 @ti.kernel
-def k_max_norms(v: ti.types.ndarray(), acc: ti.types.ndarray(), out: ti.types.ndarray()):
-    """out[0] = max |v|^2, out[1] = max |a|^2 (out zeroed by the caller)."""
+def k_max_norms(
+    v: ti.types.ndarray(),
+    acc: ti.types.ndarray(),
+    out: ti.types.ndarray(),
+    ids: ti.types.ndarray(),
+    nf: ti.i32,
+    walls: ti.template(),
+):
+    """out[0] = max |v|^2, out[1] = max |a|^2 over the moving particles (out zeroed by the caller)."""
     for i in v:
-        ti.atomic_max(out[0], v[i].norm_sqr())
-        ti.atomic_max(out[1], acc[i].norm_sqr())
+        if _moves(ids, i, nf, walls):
+            ti.atomic_max(out[0], v[i].norm_sqr())
+            ti.atomic_max(out[1], acc[i].norm_sqr())
 
 
 @ti.kernel
-def k_integrate(x: ti.types.ndarray(), v: ti.types.ndarray(), acc: ti.types.ndarray(), dt: float):
+def k_integrate(
+    x: ti.types.ndarray(),
+    v: ti.types.ndarray(),
+    acc: ti.types.ndarray(),
+    dt: float,
+    ids: ti.types.ndarray(),
+    nf: ti.i32,
+    walls: ti.template(),
+):
     """Symplectic Euler: v += dt a; x += dt v."""
     for i in x:
-        v[i] += dt * acc[i]
-        x[i] += dt * v[i]
+        if _moves(ids, i, nf, walls):
+            v[i] += dt * acc[i]
+            x[i] += dt * v[i]
 
 
 @ti.kernel
-def k_kick(v: ti.types.ndarray(), acc: ti.types.ndarray(), dt: float):
+def k_kick(
+    v: ti.types.ndarray(), acc: ti.types.ndarray(), dt: float, ids: ti.types.ndarray(), nf: ti.i32, walls: ti.template()
+):
     """Continuity density, first half of the step: v += dt a."""
     for i in v:
-        v[i] += dt * acc[i]
+        if _moves(ids, i, nf, walls):
+            v[i] += dt * acc[i]
 
 
 @ti.kernel
-def k_drift(x: ti.types.ndarray(), v: ti.types.ndarray(), rho: ti.types.ndarray(), drho: ti.types.ndarray(), dt: float):
-    """Continuity density, after the continuity pass: x += dt v; rho += dt drho/dt."""
+def k_drift(
+    x: ti.types.ndarray(),
+    v: ti.types.ndarray(),
+    rho: ti.types.ndarray(),
+    drho: ti.types.ndarray(),
+    dt: float,
+    ids: ti.types.ndarray(),
+    nf: ti.i32,
+    walls: ti.template(),
+    rho0: float,
+):
+    """Continuity density, after the continuity pass: x += dt v; rho += dt drho/dt (a
+    fixed wall particle: its density only, floored at rho0)."""
     for i in x:
-        x[i] += dt * v[i]
-        rho[i] += dt * drho[i]
+        if _moves(ids, i, nf, walls):
+            x[i] += dt * v[i]
+            rho[i] += dt * drho[i]
+        else:
+            rho[i] = ti.max(rho[i] + dt * drho[i], rho0)
 
 
 @ti.kernel
@@ -597,13 +642,17 @@ def k_collide(
     vb: ti.types.ndarray(),
     damping: float,
     offset: float,
+    ids: ti.types.ndarray(),
+    nf: ti.i32,
+    walls: ti.template(),
 ):
-    """Box collisions per axis (physics.collide_axis)."""
+    """Box collisions per axis (physics.collide_axis) of the moving particles."""
     for i in x:
-        for d in ti.static(range(3)):
-            xd, vd = collide_axis(x[i][d], v[i][d], lo[d], hi[d], vb[d], damping, offset)
-            x[i][d] = xd
-            v[i][d] = vd
+        if _moves(ids, i, nf, walls):
+            for d in ti.static(range(3)):
+                xd, vd = collide_axis(x[i][d], v[i][d], lo[d], hi[d], vb[d], damping, offset)
+                x[i][d] = xd
+                v[i][d] = vd
 
 
 # ----------------------------------------------------------------------------
@@ -642,17 +691,15 @@ class _TaichiDriver(Driver):
         self.generation = ensure_runtime(self.arch, scene.precision)
         self.dtype = np.dtype(scene.dtype)
         fp = ti.f32 if scene.precision == "f32" else ti.f64
-        n = scene.n
+        n = self.n_total
         self.P = _phys.step_params(scene)
         self.model = _model.resolve(scene)
         self.kern = build(self.model, scene.precision)
         self.params = self.kern.params(**self.P._asdict())  # P as the kernels' struct argument
-        self.continuity = self.model.flag("CONTINUITY")
+        self.walls = bool(self.n_wall)
         self.hash_id = _grid.key_id(scene.hash)
         self.g = ti.ndarray(ti.i32, 6)
-        self.g.from_numpy(
-            np.array(_grid.grid_params(scene.box_min, scene.box_max, scene.h, scene.table_size), np.int32)
-        )
+        self.g.from_numpy(np.array(_grid.grid_params(*_walls.grid_box(scene), scene.h, scene.table_size), np.int32))
         vec = ti.types.vector(3, fp)
         self.x = ti.ndarray(vec, n)
         self.v = ti.ndarray(vec, n)
@@ -664,6 +711,7 @@ class _TaichiDriver(Driver):
         self.keys = ti.ndarray(ti.i32, n)
         self.cells = ti.ndarray(ti.i32, n)
         self.order = ti.ndarray(ti.i32, n)
+        self.ids_dev = ti.ndarray(ti.i32, n)  # the particle in each slot (walls: >= n_fluid)
         t = scene.table_size
         self.start = ti.ndarray(ti.i32, t + 1 if self.counting else t)
         self.end = ti.ndarray(ti.i32, t if not self.counting else 1)
@@ -683,21 +731,21 @@ class _TaichiDriver(Driver):
                 f"({_runtime.key}) after this driver was built; build it again"
             )
 
-    def set_state(self, x, v, rho=None):
+    def _set_all(self, x, v, rho):
         self._check_runtime()
         self.x.from_numpy(np.asarray(x, dtype=self.dtype))
         self.v.from_numpy(np.asarray(v, dtype=self.dtype))
-        if rho is None and self.continuity:
-            rho = _phys.initial_density(self.scene, x)
         if rho is not None:
             self.rho.from_numpy(np.asarray(rho, dtype=self.dtype))
-        self._set_ids(np.arange(self.scene.n))
-
-    def _set_ids(self, ids):
-        """Particle order of the device data (only the reordering driver has one)."""
+        self.ids_dev.from_numpy(np.arange(self.n_total, dtype=np.int32))
 
     def _ids(self):
-        return np.arange(self.scene.n)
+        """The particle in each slot of the device data (the identity unless reordered)."""
+        return self.ids_dev.to_numpy()
+
+    def _moving(self):
+        """The integration kernels' last arguments: ids, n_fluid, walls."""
+        return self.ids_dev, self.n_fluid, self.walls
 
     # the stages -------------------------------------------------------------
     def _how(self, terms):
@@ -724,11 +772,11 @@ class _TaichiDriver(Driver):
         dt = self.scene.dt
         if self.scene.dt_mode == "adaptive":
             k_fill_float(self.norms, 0.0)
-            k_max_norms(self.v, self.acc, self.norms)
+            k_max_norms(self.v, self.acc, self.norms, *self._moving())
             v2, a2 = self.norms.to_numpy()  # a device -> host copy: adaptive mode only
             dt = self.dt_now(float(np.sqrt(v2)), float(np.sqrt(a2)))
         if self.continuity:
-            k_kick(self.v, self.acc, dt)
+            k_kick(self.v, self.acc, dt, *self._moving())
             self.kern.k_continuity(
                 self.x,
                 self.v,
@@ -739,10 +787,10 @@ class _TaichiDriver(Driver):
                 self.params,
                 self._how(CONTINUITY_RATE),
             )
-            k_drift(self.x, self.v, self.rho, self.drho, dt)
+            k_drift(self.x, self.v, self.rho, self.drho, dt, *self._moving(), P.rho0)
         else:
-            k_integrate(self.x, self.v, self.acc, dt)
-        k_collide(self.x, self.v, *self.box, P.damping, P.offset)
+            k_integrate(self.x, self.v, self.acc, dt, *self._moving())
+        k_collide(self.x, self.v, *self.box, P.damping, P.offset, *self._moving())
         self._advance_clock(dt)
 
     def _clear_forces(self):
@@ -760,7 +808,7 @@ class _TaichiDriver(Driver):
     def sync(self) -> None:
         ti.sync()
 
-    def state(self) -> State:
+    def _state_all(self) -> State:
         self._check_runtime()
         self._grid()
         self._density()
@@ -768,7 +816,7 @@ class _TaichiDriver(Driver):
         return State(*in_particle_order(self._ids(), *(a.to_numpy() for a in (self.x, self.v, self.rho, self.p))))
 
     def neighbours_mean(self) -> float:
-        return float(self.nb.to_numpy().mean())
+        return float(self.nb.to_numpy()[self._ids() < self.n_fluid].mean())
 
     def info(self) -> dict:
         d = super().info()
@@ -832,17 +880,12 @@ class TaichiDevice(_TaichiDriver):
         vec = ti.types.vector(3, fp)
         self.fill = ti.ndarray(ti.i32, t)
         self.block_sums = ti.ndarray(ti.i32, -(-(t + 1) // SCAN_BLOCK))
-        self.x2 = ti.ndarray(vec, scene.n)
-        self.rho2 = ti.ndarray(fp, scene.n)
-        self.v2 = ti.ndarray(vec, scene.n)
-        self.ids_dev = ti.ndarray(ti.i32, scene.n)
-        self.ids2 = ti.ndarray(ti.i32, scene.n)
-        self.cells2 = ti.ndarray(ti.i32, scene.n)
-        self._set_ids(np.arange(scene.n))
-
-    def _set_ids(self, ids):
-        if hasattr(self, "ids_dev"):
-            self.ids_dev.from_numpy(ids.astype(np.int32))
+        n = self.n_total
+        self.x2 = ti.ndarray(vec, n)
+        self.rho2 = ti.ndarray(fp, n)
+        self.v2 = ti.ndarray(vec, n)
+        self.ids2 = ti.ndarray(ti.i32, n)
+        self.cells2 = ti.ndarray(ti.i32, n)
 
     def _grid(self):
         k_keys(self.x, self.P.h, self.g, self.hash_id, self.keys, self.cells)
@@ -877,6 +920,3 @@ class TaichiDevice(_TaichiDriver):
     def _forces(self):
         self._clear_forces()
         self._add_forces(PRESSURE | VISCOSITY)  # one fused walk
-
-    def _ids(self):
-        return self.ids_dev.to_numpy()

@@ -47,7 +47,10 @@ class Option:
     read ``scene.h`` only), so a new constant is written in its option's module alone
     (the formulas read it as ``P.<field>``);
     ``host``: name -> plain-Python function of the option that the host calls (never
-    compiled), e.g. an EOS's inverse for the initial density.
+    compiled), e.g. an EOS's inverse for the initial density;
+    ``requires``: a flag that some other concept's option must set for this option to
+    work (``boundary="dbc"`` needs ``CONTINUITY``: its wall particles carry a density
+    only the continuity equation gives them); refused otherwise.
     """
 
     description: str
@@ -55,6 +58,7 @@ class Option:
     flags: dict = field(default_factory=dict)
     coefficients: dict = field(default_factory=dict)
     host: dict = field(default_factory=dict)
+    requires: str = ""  # a flag another concept's option must set for this option to work
 
 
 from sph_core.sim.model import boundary, density, eos, kernels, pressure, viscosity  # noqa: E402
@@ -151,7 +155,8 @@ def check(choice: dict, params: dict | None = None) -> None:
     ``params``: PARAMS field -> value) that has no effect in this model: a non-default
     option of a concept whose ``requires`` flag no chosen option sets (diffusion with
     summation density, no-slip ghosts without mirror walls), or a non-default
-    parameter likewise."""
+    parameter likewise; or an option whose own ``requires`` flag no chosen option sets
+    (DBC walls with summation density)."""
     for name, concept in CONCEPTS.items():
         value = choice.get(name, concept.default)
         if value not in concept.options:
@@ -161,6 +166,9 @@ def check(choice: dict, params: dict | None = None) -> None:
         value = choice.get(name, concept.default)
         if concept.requires and value != concept.default and not flags.get(concept.requires):
             raise ValueError(f"{name}={value!r} needs {setters(concept.requires)} (it has no effect otherwise)")
+        needs = concept.options[value].requires
+        if needs and not flags.get(needs):
+            raise ValueError(f"{name}={value!r} needs {setters(needs)}")
     for name, value in (params or {}).items():
         par = PARAMS[name]
         if not par.low <= value <= par.high:
@@ -172,17 +180,29 @@ def check(choice: dict, params: dict | None = None) -> None:
             )
 
 
+def _setter(flag: str, exclude: str) -> tuple[str, str] | None:
+    """(concept, option): the first option of a concept other than ``exclude`` that sets ``flag``."""
+    for name, c in CONCEPTS.items():
+        setter = next((o for o, opt in c.options.items() if opt.flags.get(flag)), None)
+        if setter is not None and name != exclude:
+            return name, setter
+    return None
+
+
 def prerequisites(concept: str, option: str) -> dict:
     """The smallest choice in which ``option`` of ``concept`` has an effect: the option
-    plus, where the concept ``requires`` a flag, the first option that sets it."""
+    plus, where the concept or the option ``requires`` a flag, the first option of
+    another concept that sets it."""
     choice = {concept: option}
-    flag = CONCEPTS[concept].requires
-    if flag and option != CONCEPTS[concept].default:
-        for name, c in CONCEPTS.items():
-            setter = next((o for o, opt in c.options.items() if opt.flags.get(flag)), None)
-            if setter is not None:
-                choice[name] = setter
-                break
+    flags = []
+    if CONCEPTS[concept].requires and option != CONCEPTS[concept].default:
+        flags.append(CONCEPTS[concept].requires)
+    if CONCEPTS[concept].options[option].requires:
+        flags.append(CONCEPTS[concept].options[option].requires)
+    for flag in flags:
+        found = _setter(flag, concept)
+        if found is not None:
+            choice[found[0]] = found[1]
     return choice
 
 
@@ -277,13 +297,23 @@ def namespace(model: Model, functions: dict, wrap: Callable, base: dict) -> dict
 def covering_choices() -> list[dict]:
     """A few complete models that together use every option of every concept (each
     valid): the i-th takes the i-th option of each concept (cycling), and continuity
-    density where its diffusion needs it.  The test matrix of the registry."""
+    density where its diffusion or its boundary needs it.  A concept that needs a flag
+    which only replacing another non-default option of the row would give (no-slip
+    ghosts beside particle walls) falls back to its default.  The test matrix of the registry."""
     out = []
     for i in range(max(len(c.options) for c in CONCEPTS.values())):
         choice = {name: list(c.options)[i % len(c.options)] for name, c in CONCEPTS.items()}
-        for name, c in CONCEPTS.items():  # a needed flag: the first option that sets it
-            if c.requires and choice[name] != c.default and not _flags(choice).get(c.requires):
+        for name, c in CONCEPTS.items():  # an option's own needed flag first
+            needs = c.options[choice[name]].requires
+            if needs and not _flags(choice).get(needs):
                 choice.update(prerequisites(name, choice[name]))
+        for name, c in CONCEPTS.items():  # a needed flag: the first option that sets it,
+            if c.requires and choice[name] != c.default and not _flags(choice).get(c.requires):
+                found = _setter(c.requires, name)  # unless that replaces a chosen option
+                if found is not None and choice[found[0]] != CONCEPTS[found[0]].default:
+                    choice[name] = c.default
+                else:
+                    choice.update(prerequisites(name, choice[name]))
         check(choice)
         out.append(choice)
     return out
@@ -383,6 +413,10 @@ def self_check() -> list[str]:
             out.append(f"{cname}: requires flag {concept.requires!r}, which no option sets")
         for oname, opt in opts.items():
             where = f"{cname}={oname}"
+            if opt.requires and not any(
+                o.flags.get(opt.requires) for c in CONCEPTS.values() if c is not concept for o in c.options.values()
+            ):
+                out.append(f"{where}: requires flag {opt.requires!r}, which no other concept's option sets")
             called = set()
             for bname, f in opt.bind.items():
                 if _branches(f):

@@ -13,9 +13,20 @@ free slip reverses the normal component, no slip every component (a wall at rest
 Flag ``PARTICLE_WALLS``: 1 for an option whose walls are particles (fixed wall particles
 filling the container's walls and every obstacle, :mod:`sph_core.sim.walls`), so that it
 can hold a scene's ``obstacles``; the Scene refuses obstacles under any option that sets
-it to 0.  Every option here is 0: the box is the only geometry they know (collisions and
-mirror images in its six planes).  A particle option (DBC, Adami) sets it to 1 and
-nothing else has to change for the Scene to accept its obstacles.
+it to 0.  The collide and mirror options are 0: the box is the only geometry they know
+(collisions and mirror images in its six planes).
+
+``dbc``: dynamic boundary conditions (Crespo, Gomez-Gesteira & Dalrymple 2007, the
+walls of DualSPHysics).  The drivers append the wall particles after the fluid (each
+with the fluid's mass); they never move (no kick, no drift, no collision), and each
+carries a density integrated by the continuity equation over its neighbours (so the
+option requires ``density="continuity"``), d rho_w/dt = sum_b m_b (v_w - v_b) . grad
+W_wb with v_w = 0, floored at rho0 after each step, and the EOS pressure of that
+density; the fluid feels them through the ordinary pair terms (pressure, viscosity and
+diffusion alike).  The box collisions stay on as a backstop for the container.  Its
+wall particles start at the hydrostatic density of their depth below the fluid's
+surface where some fluid particle lies within h of them, rho0 elsewhere
+(:func:`sph_core.sim.physics.wall_density`).
 """
 
 from __future__ import annotations
@@ -58,6 +69,12 @@ OPTIONS = {
         "mirror ghosts with the hydrostatic pressure of their depth (Adami et al. 2012)",
         flags=dict(MIRROR=1, HYDRO_GHOST=1, PARTICLE_WALLS=0),
         bind=dict(ghost_state=hydrostatic_state),
+    ),
+    "dbc": Option(
+        "fixed wall particles with continuity density and the EOS (Crespo et al. 2007; needs continuity)",
+        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=1),
+        bind=dict(ghost_state=same_state),
+        requires="CONTINUITY",
     ),
 }
 

@@ -1,0 +1,137 @@
+"""Dynamic boundary conditions (``boundary="dbc"``): fixed wall particles with continuity
+density.  Each driver against the brute-force reference is in the registry's covering
+matrix (tests/test_model.py); here the option's own properties: the walls never move and
+their density never falls below rho0, the still tank stays hydrostatic, no fluid enters
+an obstacle, and the refusals."""
+
+import numpy as np
+import pytest
+
+from sph_core.sim import physics, reference
+from sph_core.sim.drivers import make_driver
+from sph_core.sim.scenes import dam_break, hydrostatic, thesis_cube
+from sph_core.sim.walls import wall_particles
+
+from helpers import rel_err
+
+DBC = dict(boundary="dbc", density="continuity")
+
+
+def small_dbc_tank(**kw):
+    """216 particles in a tight tank, Wendland kernel at h = 2 spacings, float64 (unless
+    ``kw`` says otherwise)."""
+    kw = {"precision": "f64", "spacing_factor": 0.5, "kernel": "wendland-c2", "jitter": 0.0, **DBC, **kw}
+    scene = thesis_cube(216, **kw)
+    return scene.replace(box_min=(1.25, 0.0, 1.25), box_max=(4.75, 6.0, 4.75))
+
+
+def test_dbc_needs_continuity_density_and_refuses_no_slip_ghosts():
+    with pytest.raises(ValueError, match=r"boundary='dbc' needs density='continuity'"):
+        thesis_cube(100, boundary="dbc")
+    with pytest.raises(ValueError, match=r"wall_slip='no-slip' needs boundary in \['mirror'"):
+        thesis_cube(100, wall_slip="no-slip", **DBC)
+
+
+def test_the_drivers_append_the_scene_wall_particles_and_count_them_apart():
+    scene = small_dbc_tank()
+    d = make_driver("numba-serial", scene)
+    walls = wall_particles(scene)
+    assert d.info()["n_fluid"] == scene.n and d.info()["n_wall"] == len(walls) > 0
+    w = d.wall_state()
+    assert np.array_equal(w.x, walls) and len(d.state().x) == scene.n
+    # no walls for a boundary that is not made of particles
+    plain = make_driver("numba-serial", thesis_cube(216))
+    assert plain.info()["n_wall"] == 0 and len(plain.wall_state().x) == 0
+
+
+def test_wall_density_is_hydrostatic_where_the_fluid_touches_and_rho0_elsewhere():
+    scene = hydrostatic(1000, precision="f64", jitter=0.0, **DBC)
+    x, _ = scene.initial_state()
+    w = wall_particles(scene)
+    rho = physics.wall_density(scene, x, w)
+    g = abs(scene.gravity[1])
+    surface = x[:, 1].max() + 0.5 * scene.spacing
+    depth = np.maximum(surface - w[:, 1], 0.0)
+    touched = np.min(np.linalg.norm(w[:, None, :] - x[None, ::7, :], axis=2), axis=1) < 0.5 * scene.h
+    expected = scene.rho0 + scene.rho0 * g * depth / scene.k  # the linear EOS's inverse
+    assert np.allclose(rho[touched], expected[touched], rtol=1e-12)
+    assert touched.sum() > 100
+    # the side walls above the water and the walls no fluid reaches stay at rho0
+    assert np.all(rho[w[:, 1] > surface + scene.h] == scene.rho0)
+    assert np.all(rho >= scene.rho0)
+
+
+@pytest.mark.parametrize("driver", ["numba-serial", "numba-parallel"])
+def test_walls_never_move_and_their_density_stays_at_or_above_rho0(driver):
+    # the column falls onto the floor: the walls are pushed, never moved, and their
+    # density (floored at rho0) rises under the impact
+    scene = small_dbc_tank(dt=0.002)
+    d = make_driver(driver, scene)
+    x0 = d.wall_state().x.copy()
+    rho_start = d.wall_state().rho.copy()
+    x, v = scene.initial_state()
+    d.set_state(x + np.array([0.0, 0.5, 0.0]), v)  # dropped half a metre
+    d.step(150)
+    w = d.wall_state()
+    assert np.array_equal(w.x, x0) and not w.v.any()
+    assert np.all(w.rho >= scene.rho0)
+    assert w.rho.max() > rho_start.max()
+    assert np.all(np.isfinite(d.state().x))
+
+
+def test_f32_drivers_match_the_reference_with_the_fluid_against_the_walls():
+    scene = small_dbc_tank(precision="f32")
+    x, _ = scene.initial_state()
+    v = np.random.default_rng(4).normal(scale=0.5, size=x.shape)
+    v[:, 1] -= 2.0  # onto the floor
+    xa, va = reference.all_particles(x, v, scene)
+    xr, vr, _, _, _, rho_r = reference.step_state(xa, va, scene)
+    n = scene.n
+    for name in ("numba-serial", "numba-parallel"):
+        d = make_driver(name, scene)
+        d.set_state(x, v)
+        d.step(1)
+        s, w = d.state(), d.wall_state()
+        assert rel_err(s.x, xr[:n]) < 1e-4 and rel_err(s.v, vr[:n]) < 1e-4, name
+        assert rel_err(w.rho, rho_r[n:]) < 1e-4, name
+
+
+@pytest.mark.slow
+def test_still_tank_with_dbc_walls_meets_the_tank_tolerances():
+    # the still tank's default model with DBC walls for its mirror walls, to t = 2 s:
+    # both tolerances of the report's cheapest-model table hold
+    from analysis.accuracy import TOLERANCES
+    from sph_core.study.sweep import compute_case
+
+    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 2.0}
+    rec = compute_case({**case, "params": {"n": 1000, "boundary": "dbc"}})
+    assert rec["status"] == "ok", rec
+    m = rec["metrics"]
+    for scene, key, tol, _what in TOLERANCES:
+        if scene == "hydrostatic":
+            assert m[key] <= tol, (key, m[key])
+    assert m["height_m"] == pytest.approx(hydrostatic(1000).extra["depth"], rel=0.02)
+
+
+@pytest.mark.slow
+def test_no_fluid_particle_enters_an_obstacle_in_the_dam_break():
+    # the Martin & Moyce column surges into a box on the bed (full slab width, a high):
+    # at every tenth step no fluid particle lies inside the box (its wall particles'
+    # lattice cells; the fluid is held about a spacing off by the walls' pressure)
+    a = 0.05715
+    scene = dam_break(resolution=8, slab=4, **DBC)
+    box = ((2.0 * a, 0.0, 0.0), (2.5 * a, 0.5 * a, scene.box_max[2]))
+    scene = scene.replace(obstacles=(box,))
+    d = make_driver("numba-parallel", scene)
+    lo, hi = np.array(box[0]), np.array(box[1])
+    hit = 0
+    reached = False
+    while d.time < 0.25:
+        d.step(10)
+        x = d.state().x
+        inside = np.all((x > lo) & (x < hi), axis=1)
+        hit = max(hit, int(inside.sum()))
+        reached |= bool(np.any(x[:, 0] > lo[0] - scene.h))
+    assert reached, "the surge never reached the obstacle"
+    assert hit == 0
+    assert np.all(d.wall_state().rho >= scene.rho0)
