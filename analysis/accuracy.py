@@ -31,10 +31,21 @@ TOLERANCES = (
         "body-front RMS vs Martin & Moyce shifted by the gate delay, T in [1, 3] (units of a)",
     ),
     ("thesis-cube", "rho_dev_mean", 0.01, "mean |rho/rho0 - 1| of the settled pool"),
+    (
+        "spheric-test2",
+        "worst_ratio",
+        1.0,
+        "worst of SPHERIC Test 2's nine metrics over its tolerance (4 gauge RMS, 2 arrivals, P1 peak, time, plateau)",
+    ),
 )
 # the primary metric of each scene (a record's "error"): charts and the Pareto front
-TOLERANCE = {"hydrostatic": 0.02, "dam-break": 0.08, "thesis-cube": 0.01}
-METRIC = {"dam-break": TOLERANCES[2][3], "hydrostatic": TOLERANCES[0][3], "thesis-cube": TOLERANCES[3][3]}
+TOLERANCE = {"hydrostatic": 0.02, "dam-break": 0.08, "thesis-cube": 0.01, "spheric-test2": 1.0}
+METRIC = {
+    "dam-break": TOLERANCES[2][3],
+    "hydrostatic": TOLERANCES[0][3],
+    "thesis-cube": TOLERANCES[3][3],
+    "spheric-test2": TOLERANCES[4][3],
+}
 STUDY_SWEEPS = ("accuracy", "ladder")  # the sweeps whose cases are judged by the tolerances
 # the model vocabulary comes from the registry (a new concept or option needs no edit here)
 MODEL_KEYS = tuple(_model.CONCEPTS)
@@ -43,7 +54,7 @@ THESIS_MODEL = dict(_model.PRESETS["thesis"])
 
 STATUSES = ("ok", "diverged", "crashed")
 # the case parameters the tables and charts read: always columns, NaN where not swept
-PARAM_COLUMNS = ("p_n", "p_dt", "p_k", "p_resolution", "p_spacing_factor")
+PARAM_COLUMNS = ("p_n", "p_dt", "p_k", "p_resolution", "p_dx", "p_spacing_factor")
 
 
 def _number_or_none(name, v):
@@ -86,6 +97,7 @@ def _row(r: dict) -> dict:
         "driver": case["driver"],
         "arch": (r.get("driver_info") or {}).get("arch"),
         "threads": (r.get("driver_info") or {}).get("threads"),
+        "n_wall": (r.get("driver_info") or {}).get("n_wall", 0),
         **{f"p_{k}": v for k, v in case["params"].items()},
         "status": r["status"],
         "reason": r.get("reason") or r.get("error_message"),
@@ -253,6 +265,7 @@ def metric_value(r, key: str) -> float:
         "hydrostatic": "particle_error",
         "dam-break": "front_shifted_rms",
         "thesis-cube": "rho_dev_mean",
+        "spheric-test2": "worst_ratio",
     }.get(r["scene"]):
         value = r["error"]
     return float(value) if value is not None else np.nan
@@ -745,3 +758,95 @@ def rung_costs(path, problems: list | None = None) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows)
+
+
+SPHERIC = "spheric-test2"
+
+
+def _spheric_runs(df: pd.DataFrame) -> pd.DataFrame:
+    """The finished SPHERIC Test 2 cases of the study sweeps that saved their series."""
+    if df.empty or "scene" not in df:
+        return df.iloc[0:0]
+    g = df[(df["scene"] == SPHERIC) & (df["status"] == "ok") & df["sweep"].isin(STUDY_SWEEPS)]
+    keep = [isinstance(m, dict) and bool((m.get("series") or {}).get("t")) for m in g["metrics"]]
+    return g[keep]
+
+
+def spheric_table(df: pd.DataFrame) -> pd.DataFrame:
+    """SPHERIC Test 2, case by case: each of its nine metrics over its tolerance (<= 1:
+    met), the metrics themselves (height RMS per gauge, arrival errors, P1's filtered peak
+    ratio, time error and plateau ratio), the particles and the cost."""
+    rows = []
+    for _, r in _spheric_runs(df).iterrows():
+        m = r["metrics"]
+        p1 = (m.get("probes") or {}).get("P1") or {}
+        row = {
+            "case": r.get("label") or config_label(r),
+            "dx [m]": r.get("p_dx"),
+            "fluid + wall particles": f"{r['n']:,} + {(r.get('n_wall') or 0):,}",
+            "met": f"{m.get('met_count')} of {m.get('tolerance_count')}",
+            "worst ratio": m.get("worst_ratio"),
+        }
+        for x, g in (m.get("gauges") or {}).items():
+            row[f"height RMS x={x} [m]"] = g.get("height_rms_m")
+            if "arrival_s" in g:
+                row[f"arrival x={x} [s]"] = g.get("arrival_s")
+        row.update(
+            {
+                "P1 peak ratio": p1.get("peak_ratio"),
+                "P1 peak time [s]": p1.get("peak_time_s"),
+                "P1 plateau ratio": p1.get("plateau_ratio"),
+                "cost ms/sim s": r["cost_ms_per_sim_s"],
+            }
+        )
+        rows.append(row)
+    if not rows:
+        return pd.DataFrame()
+    return pd.DataFrame(rows).sort_values("cost ms/sim s").reset_index(drop=True)
+
+
+def plot_spheric_series(df: pd.DataFrame, out: Path) -> list[Path]:
+    """The four water heights and the four front pressures of every finished Test 2 case
+    against the experiment (Kleefsman et al. 2005), each pressure series offset-free and
+    through the metric's 5 ms centred moving average, the experiment's too."""
+    import matplotlib.pyplot as plt
+
+    from sph_core.sim import spheric
+
+    from .plots import STYLE, _save
+
+    runs = _spheric_runs(df)
+    if runs.empty:
+        return []
+    heights, pressures = spheric.experiment_heights(), spheric.experiment_pressures()
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(2, 4, figsize=(16, 7), sharex=True)
+        for j, x in enumerate(spheric.GAUGES_X):
+            ax = axes[0, j]
+            ax.plot(heights["t"], heights[x], "k-", lw=1.2, label="experiment")
+            ax.set_title(f"height at x = {x} m")
+            ax.set_ylabel("m")
+        tf, pe = {}, {}
+        for j, name in enumerate(spheric.PROBES):
+            te, ye = spheric.moving_average(pressures["t"], spheric.remove_offset(pressures["t"], pressures[name]))
+            tf[name], pe[name] = te, ye
+            axes[1, j].plot(te, ye / 1e3, "k-", lw=1.2, label="experiment")
+            axes[1, j].set_title(f"{name} (fluid probe, 5 ms average)")
+            axes[1, j].set_ylabel("kPa")
+            axes[1, j].set_xlabel("t [s]")
+        for _, r in runs.iterrows():
+            s = r["metrics"]["series"]
+            label = (r.get("label") or config_label(r))[:40]
+            t = np.asarray(s["t"])
+            for j, x in enumerate(spheric.GAUGES_X):
+                axes[0, j].plot(t, s[spheric.column("height", x)], lw=0.9, label=label)
+            for j, name in enumerate(spheric.PROBES):
+                y = np.asarray(s[spheric.column("fluid", name)])
+                before = t <= spheric.OFFSET_WINDOW_S[1]
+                axes[1, j].plot(t, (y - (y[before].mean() if before.any() else 0.0)) / 1e3, lw=0.9)
+        for ax in axes.ravel():
+            ax.set_xlim(0, 2.5)
+        axes[0, 0].legend(fontsize=7)
+        fig.suptitle(f"SPHERIC Test 2 against the MARIN experiment ({runs.iloc[0]['machine']})")
+        fig.tight_layout()
+        return [_save(fig, out / "fig_spheric_series.png")]

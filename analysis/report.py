@@ -257,6 +257,7 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
         _csv(out, "cheapest.csv", " (with the runner-up of each)"),
         "",
     ]
+    lines += _guard(problems, "the SPHERIC Test 2 section", _spheric, df, out, problems, default=[])
     lines += _guard(problems, "the ladder table", _ladder, df, out, sweeps, problems, default=[])
     lines += _guard(problems, "the speed-accuracy table", _speed_accuracy, df, out, default=[])
     lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
@@ -298,6 +299,33 @@ def _ladder_inline(lad: pd.DataFrame) -> pd.DataFrame:
         ["yes" if all(bool(r[c]) for c in met if pd.notna(r[c])) else "no" for _, r in lad.iterrows()],
     )
     return out.fillna({"reason": ""}) if "reason" in out else out
+
+
+def _spheric(df, out, problems) -> list[str]:
+    """SPHERIC Test 2: every finished case's nine metrics against their tolerances, and
+    its heights and pressures against the experiment."""
+    tab = accuracy.spheric_table(df)
+    if tab.empty:
+        return []
+    tab.to_csv(out / "spheric_test2.csv", index=False)
+    figs = _guard(problems, "the SPHERIC Test 2 series", accuracy.plot_spheric_series, df, out, default=[])
+    return [
+        "### SPHERIC Test 2: the MARIN dam break against the experiment",
+        "",
+        "Kleefsman et al. (2005): the column collapses onto a box; four gauges and the box's "
+        "front probes against the measured series (`docs/accuracy.md`). The tolerances: height "
+        "RMS <= 0.03 m at x = 0.992 and 2.638, <= 0.05 m at 0.496 and 1.488; arrivals within "
+        "0.03 s; P1's 5 ms-filtered peak within 25 % and 0.02 s, its 0.6-1.0 s plateau within "
+        "20 %. Walls and box are DBC particles (they count in the cost: every particle is "
+        "stepped). Worst ratio = the worst metric over its tolerance (<= 1: all met).",
+        "",
+        _md(tab, ".3g", note="the metric could not be computed"),
+        "",
+        _csv(out, "spheric_test2.csv"),
+        "",
+        *[f"![{f.stem}]({f.name})" for f in figs],
+        "",
+    ]
 
 
 def _ladder(df, out, sweeps, problems) -> list[str]:

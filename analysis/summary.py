@@ -36,6 +36,7 @@ METRIC_WORDS = {
     "profile_error": "pressure profile error",
     "front_shifted_rms": "front RMS against the experiment",
     "rho_dev_mean": "mean density deviation",
+    "worst_ratio": "worst metric over its tolerance",
 }
 
 

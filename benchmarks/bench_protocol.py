@@ -38,7 +38,16 @@ the best configuration's protocol median (the ``BestConfig`` record of the same 
 as a multiple of the floor.
 """
 
-from benchmarks.common import BEST_CONFIG, Settings, protocol_run, thread_counts, threads_n, threads_run
+from benchmarks.common import (
+    BEST_CONFIG,
+    SPHERIC_DX,
+    Settings,
+    protocol_run,
+    spheric_run,
+    thread_counts,
+    threads_n,
+    threads_run,
+)
 from sph_core.bench.floor import DRIVER as FLOOR_DRIVER
 
 SETTINGS = Settings.from_env()
@@ -188,3 +197,40 @@ class Floor:
         return run["median_ms"] / self.floor["step_ms"]
 
     track_step_over_floor.unit = "ms per step / floor"
+
+
+class SphericTest2:
+    """SPHERIC Test 2 (the MARIN dam break with a box obstacle, walls and box of DBC
+    particles) in the protocol, per driver and spacing (``benchmarks.common.spheric_run``):
+    ms per step over every particle, fluid and wall, and wall seconds per simulated second."""
+
+    params = (list(SETTINGS.drivers), list(SPHERIC_DX))
+    param_names = ["driver", "dx"]
+    timeout = 3600
+
+    def setup(self, driver, dx):
+        self.run = spheric_run(driver, dx, SETTINGS)
+        if "unavailable" in self.run:
+            raise NotImplementedError(self.run["unavailable"])
+        if self.run["diverged"]:
+            raise RuntimeError(f"diverged: {self.run['divergence']}")
+
+    def track_step_time(self, driver, dx):
+        return {"samples": [s / 1e3 for s in self.run["samples_ms"]], "number": 1}
+
+    track_step_time.unit = "seconds"
+
+    def track_wall_s_per_sim_s(self, driver, dx):
+        return self.run.get("wall_s_per_sim_s")
+
+    track_wall_s_per_sim_s.unit = "wall s per simulated s (1 = real time)"
+
+    def track_fluid_particles(self, driver, dx):
+        return self.run["driver_info"]["n_fluid"]
+
+    track_fluid_particles.unit = "particles"
+
+    def track_wall_particles(self, driver, dx):
+        return self.run["driver_info"]["n_wall"]
+
+    track_wall_particles.unit = "particles"

@@ -37,6 +37,8 @@ import re
 import subprocess
 from dataclasses import asdict, dataclass, replace
 
+import numpy as np
+
 from sph_core import safeio
 from sph_core.bench.protocol import (
     BEST_CONFIG,
@@ -240,6 +242,47 @@ def protocol_run(
     if threads is not None:
         out.update(config="threads", threads_requested=threads)
     return _store(out, path, rid, settings)
+
+
+# SPHERIC Test 2 (sph_core.sim.scenes.spheric_test2) in the protocol: the first steps of the
+# collapse from rest, at these spacings (m), with the settings' hash
+SPHERIC_DX = (0.04, 0.02)
+SPHERIC_STEPS, SPHERIC_WARMUP = 200, 20
+
+
+def spheric_run(driver: str, dx: float, settings: Settings | None = None) -> dict:
+    """One protocol run of SPHERIC Test 2 at spacing ``dx`` per (asv run, driver, dx), as a
+    plain dict (cached as :func:`protocol_run` caches its own): :data:`SPHERIC_STEPS` timed
+    steps after :data:`SPHERIC_WARMUP`, every particle (fluid and wall) stepped; the
+    record's ``driver_info`` counts them apart (``n_fluid``, ``n_wall``), and
+    ``wall_s_per_sim_s`` is the median step over the mean simulated dt of the timed steps
+    (the thesis's "real time" question: 1 is real time)."""
+    from sph_core.sim.scenes import spheric_test2
+
+    settings = settings or Settings.from_env()
+    scene = spheric_test2(dx=dx, hash=settings.hash)
+    path = record_path(f"{driver}-spheric-test2-dx{dx:g}", scene.n)
+    rid = run_id()
+    steps = replace(settings, steps=SPHERIC_STEPS, warmup=SPHERIC_WARMUP)
+    cached = _cached(path, rid, steps)
+    if cached is not None:
+        return cached
+    ok, why = availability(driver, **driver_options(driver, settings))
+    if not ok:
+        return {"unavailable": why}
+    try:
+        result = run_protocol(
+            driver, scene, steps=SPHERIC_STEPS, warmup=SPHERIC_WARMUP, options=driver_options(driver, settings)
+        )
+    except DriverUnavailable as exc:
+        return {"unavailable": str(exc)}
+    out = result.to_dict()
+    out["config"] = "spheric-test2"
+    samples = out.get("samples_ms") or []
+    dt = out.get("sim_dt_mean_s")
+    if samples and dt:
+        out["wall_s_per_sim_s"] = float(np.median(samples)) / 1e3 / dt
+    return _store(out, path, rid, steps)
 
 
 @contextlib.contextmanager

@@ -78,12 +78,17 @@ def _add_scene_args(p):
         "--n",
         type=_count,
         help="particle count (default: the scene's, thesis-cube "
-        "5000, hydrostatic 1000; dam-break: follows from --resolution)",
+        "5000, hydrostatic 1000; dam-break: follows from --resolution; spheric-test2: from --dx)",
     )
     p.add_argument(
         "--resolution",
         type=_number(int, 2, False, "an integer >= 2", 2**16),
         help="dam-break: particles across the column width (default 20)",
+    )
+    p.add_argument(
+        "--dx",
+        type=_positive_float,
+        help="spheric-test2: particle spacing in m, in [0.002, 0.1] (default 0.02: ~85,000 fluid particles)",
     )
     p.add_argument("--dt", type=_positive_float, help="time step in s (default: the scene's, 0.005)")
     p.add_argument("--seed", type=_nonneg_int, help="jitter seed (default 0)")
@@ -136,17 +141,22 @@ def _add_model_args(p):
 
 def _scene_from(args):
     from sph_core.sim import model
-    from sph_core.sim.scenes import make_scene
+    from sph_core.sim.scenes import SIZE_OPTIONS, make_scene
 
     keys = ("dt", "seed", "precision", "hash", "k", "dt_mode", "spacing_factor", *model.CONCEPTS, *model.PARAMS)
     overrides = dict(model.PRESETS[args.preset]) if getattr(args, "preset", None) else {}
     overrides.update({k: getattr(args, k) for k in keys if getattr(args, k, None) is not None})
-    if args.scene == "dam-break":
+    size = SIZE_OPTIONS.get(args.scene)  # the option the scene's particle count follows from
+    for option in sorted(set(SIZE_OPTIONS.values())):
+        if getattr(args, option, None) is not None and option != size:
+            which = ", ".join(s for s, o in SIZE_OPTIONS.items() if o == option)
+            raise UsageError(f"--{option} applies to {which} only, not {args.scene}")
+    if size is not None:
         if args.n is not None:
-            raise UsageError("--n: dam-break takes --resolution (the count follows from it)")
-        return _build(args, make_scene, args.scene, resolution=args.resolution or 20, **overrides)
-    if args.resolution is not None:
-        raise UsageError(f"--resolution applies to dam-break only, not {args.scene}")
+            raise UsageError(f"--n: {args.scene} takes --{size} (the count follows from it)")
+        if getattr(args, size, None) is not None:
+            overrides[size] = getattr(args, size)
+        return _build(args, make_scene, args.scene, **overrides)
     return _build(args, make_scene, args.scene, args.n, **overrides)  # no --n: the scene's default
 
 
@@ -212,6 +222,8 @@ def _check_fits(args, scene, frames: int = 0, samples: int = 0) -> None:
         if args.n is not None
         else f"--resolution {args.resolution}"
         if args.resolution is not None
+        else f"--dx {args.dx:g}"
+        if getattr(args, "dx", None) is not None
         else f"{args.scene} (n={scene.n})"
     )
     # name the option that dominates the estimate: saved frames or timing samples
@@ -251,6 +263,7 @@ def cmd_run(args) -> int:
     out = _check_writable(args.out)
     vtk = _check_vtk(args.vtk, out) if args.vtk is not None else None
     scene = _scene_from(args)
+    sampler = _sampler(args, scene)  # the scene's probes (spheric-test2), else None
     frames = 0
     if args.save_every:
         steps = args.steps if args.steps is not None else min(args.t_end / scene.dt, 1e30)
@@ -268,13 +281,15 @@ def cmd_run(args) -> int:
         return driver.time < args.t_end * (1 - 1e-12) if by_time else driver.steps_done < args.steps
 
     frames = []
-    state = driver.state()
+    state, walls = driver.states()
 
-    def keep(state):
-        frames.append((driver.time, state))
+    def keep(state, walls):
+        frames.append((driver.time, state, walls))
 
     if args.save_every:
-        keep(state)
+        keep(state, walls)
+    if sampler is not None:
+        sampler.sample(driver.time, state, walls)
     reason = None
     try:
         while more():
@@ -285,14 +300,16 @@ def cmd_run(args) -> int:
                 if not more():
                     break
                 driver.step(1)
+                if sampler is not None and sampler.due(driver.time):
+                    sampler.sample(driver.time, *driver.states())
             driver.sync()
             update(driver.time if by_time else driver.steps_done)
-            state = driver.state()
+            state, walls = driver.states()
             reason = divergence(state, scene)
             if reason is not None:
                 break
             if args.save_every:
-                keep(state)
+                keep(state, walls)
     finally:
         bar.close()
     done = driver.steps_done
@@ -301,13 +318,26 @@ def cmd_run(args) -> int:
         return EXIT_DIVERGED
     if args.save_every:  # frames: t = 0, then every K steps, the last at the final state
         arrays = dict(
-            t=np.array([t for t, _ in frames]),
-            **{k: np.stack([getattr(s, k) for _, s in frames]) for k in ("x", "v", "rho", "p")},
+            t=np.array([t for t, _, _ in frames]),
+            **{k: np.stack([getattr(s, k) for _, s, _ in frames]) for k in ("x", "v", "rho", "p")},
         )
     else:
         arrays = dict(x=state.x, v=state.v, rho=state.rho, p=state.p, t=np.array(driver.time))
+    if driver.n_wall:  # the fixed wall particles: positions once, density and pressure as saved
+        last = [w for _, _, w in frames] if args.save_every else [walls]
+        arrays.update(
+            wall_x=walls.x,
+            wall_rho=np.stack([w.rho for w in last]) if args.save_every else walls.rho,
+            wall_p=np.stack([w.p for w in last]) if args.save_every else walls.p,
+        )
+    verdict = None
+    if sampler is not None:  # the probes' time series: one row per sample
+        columns = sampler.columns()
+        arrays.update(probes=np.array(sampler.rows, dtype=np.float64).reshape(-1, len(columns)))
+        arrays.update(probe_columns=np.array(columns))
+        verdict = _verdict(scene, sampler)
     info = driver.info()
-    saved = frames if args.save_every else [(driver.time, state)]
+    saved = frames if args.save_every else [(driver.time, state, walls)]
     target, wrote = vtk or out, False  # what is being written, for the message of a failure
     try:
         # the --vtk folder is built first, in a hidden sibling, and swapped in after the .npz
@@ -330,22 +360,65 @@ def cmd_run(args) -> int:
     if vtk:
         print(f"wrote {safeio.show(vtk)} (run.pvd and {len(saved)} .vtu frame{'s' if len(saved) > 1 else ''})")
     print(
-        f"wrote {out} ({scene.n} particles, {done} steps, t = {driver.time:.4g} s"
+        f"wrote {out} ({scene.n} particles"
+        + (f" and {driver.n_wall} wall particles" if driver.n_wall else "")
+        + f", {done} steps, t = {driver.time:.4g} s"
         + (f", {len(frames)} frames" if args.save_every else "")
         + (f", on {info['arch']}" + ("" if info.get("is_gpu") else ", not a GPU") if "arch" in info else "")
         + ")"
     )
+    if verdict:
+        print(verdict)
     return 0
 
 
+def _sampler(args, scene):
+    """The probes of the scene's judge, sampled every --probe-every s (default 1 ms);
+    None for a scene without probes (where --probe-every is refused)."""
+    from sph_core.study import judges
+
+    make = judges.judge(scene).sampler
+    if make is None:
+        if args.probe_every is not None:
+            raise UsageError(f"--probe-every applies to scenes with probes (spheric-test2), not {args.scene}")
+        return None
+    return make(scene, every_s=args.probe_every if args.probe_every is not None else 0.001)
+
+
+def _verdict(scene, sampler) -> str:
+    """One line: how many of the scene's tolerances the probed run met, and the worst."""
+    from sph_core.sim import spheric
+
+    series = sampler.series()
+    if len(series["t"]) < 2:
+        return f"{scene.name}: too short a run to judge against the experiment"
+    ev = spheric.evaluate(series, float(series["t"][-1]))
+    ratios = {k: r for k, r in ev["tolerance_ratios"].items() if r == r}  # NaN: not reached
+    worst = max(ratios, key=ratios.get) if ratios else None
+    return (
+        f"{scene.name} against the experiment: {ev['met_count']} of {ev['tolerance_count']} tolerances met"
+        + (f"; worst {worst} at {ratios[worst]:.2f} x its tolerance" if worst else "")
+        + (
+            f"; {ev['tolerance_count'] - len(ratios)} not reached by t = {series['t'][-1]:.3g} s"
+            if len(ratios) < ev["tolerance_count"]
+            else ""
+        )
+    )
+
+
 def _vtk_series(vtk, frames, scene, args):
-    """The context that writes ``frames`` ((t, State) each) as the --vtk series, or
-    nothing without --vtk.  Every particle is fluid (kind 0) until a driver has walls."""
+    """The context that writes ``frames`` ((t, fluid State, wall State) each) as the --vtk
+    series, or nothing without --vtk: the fluid (kind 0), then the wall particles (kind 1)."""
     if vtk is None:
         return contextlib.nullcontext()
     from sph_core import vtkio
 
-    rows = [(t, s.x, s.v, s.rho, s.p, None) for t, s in frames]
+    rows = []
+    for t, s, w in frames:
+        kind = np.concatenate(
+            [np.full(len(s.x), vtkio.KIND_FLUID, np.uint8), np.full(len(w.x), vtkio.KIND_WALL, np.uint8)]
+        )
+        rows.append((t, *(np.concatenate([getattr(s, k), getattr(w, k)]) for k in ("x", "v", "rho", "p")), kind))
     return vtkio.series_folder(vtk, rows, note=f"scene {scene.name}, n {scene.n}, driver {args.driver}")
 
 
@@ -500,6 +573,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="save a time series: every K steps (arrays t, x, v, rho, p with a time axis)",
     )
     p.add_argument("--out", required=True, help="output file (.npz)")
+    p.add_argument(
+        "--probe-every",
+        type=_positive_float,
+        metavar="S",
+        help="spheric-test2: sample the gauges and probes every S simulated seconds (default 0.001); "
+        "saved as the arrays probes (one row per sample) and probe_columns, and judged at the end",
+    )
     p.add_argument(
         "--vtk",
         metavar="DIR",

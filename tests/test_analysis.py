@@ -161,7 +161,7 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
 
     sweeps, _ = quick_study  # every sweep of the study the report is about, --quick
     df, problems = accuracy.load_sweeps(sweeps)
-    assert problems == [] and len(df) == 2 + 4 + 3 + 3
+    assert problems == [] and len(df) == 2 + 4 + 3 + 4
     st = accuracy.stability_table(df)
     row = st[st["scene"] == "hydrostatic"].iloc[0]
     assert row["largest stable dt"] == 0.005 and row["smallest unstable dt"] == 0.02
@@ -170,7 +170,10 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
     assert list(ch["scene"]) == ["hydrostatic", "hydrostatic", "dam-break", "thesis-cube"]
     assert ch["cases"].min() >= 1
     lad = accuracy.ladder_table(df)
-    assert set(lad["scene"]) == {"hydrostatic", "dam-break"} and len(lad) == 3
+    assert set(lad["scene"]) == {"hydrostatic", "dam-break", "spheric-test2"} and len(lad) == 4
+    # the quick Test 2 rung (dx = 0.08, 0.05 s) is tabled with its metrics, too short to judge
+    t2 = accuracy.spheric_table(df)
+    assert len(t2) == 1 and t2["worst ratio"].isna().all() and t2.loc[0, "met"].endswith("of 9")
     # the quick study's still tank (the ladder's foot, pinned by the sweep) is a
     # convergence row, with both still-tank metrics
     hs = accuracy.hydrostatic_convergence(df)
@@ -183,7 +186,8 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
     text = (tmp_path / "out" / "README.md").read_text()
     assert "Stability boundary" in text and "Stiffness at the thesis" in text
     assert "The model ladder" in text and "cheapest configuration that meets each tolerance" in text
-    for fig in ("fig_stability_hydrostatic", "fig_stiffness", "fig_dam_break_fronts"):
+    assert "SPHERIC Test 2: the MARIN dam break against the experiment" in text
+    for fig in ("fig_stability_hydrostatic", "fig_stiffness", "fig_dam_break_fronts", "fig_spheric_series"):
         assert (tmp_path / "out" / f"{fig}.png").exists()
 
 

@@ -106,6 +106,13 @@ KILLABLE = "import signal\nsignal.signal(signal.SIGXFSZ, signal.SIG_DFL)"
         (["--n", "10", "--spacing-factor", "1e30"], "--spacing-factor 1e+30 (with --n 10): the container has"),
         (["--scene", "dam-break", "--resolution", "4", "--spacing-factor", "1e300"], "--spacing-factor 1e+300: too"),
         (["--scene", "dam-break", "--resolution", "4", "--spacing-factor", "1e12"], "--spacing-factor 1e+12 (with"),
+        # the size options and the probes belong to their scenes
+        (["--scene", "spheric-test2", "--n", "1000"], "--n: spheric-test2 takes --dx"),
+        (["--scene", "spheric-test2", "--resolution", "8"], "--resolution applies to dam-break only"),
+        (["--scene", "dam-break", "--dx", "0.02"], "--dx applies to spheric-test2 only, not dam-break"),
+        (["--n", "10", "--probe-every", "0.001"], "--probe-every applies to scenes with probes"),
+        (["--scene", "spheric-test2", "--dx", "0.5"], "dx must be a number of metres in [0.002, 0.1]"),
+        (["--scene", "spheric-test2", "--dx", "0.08", "--boundary", "collide"], "need a boundary made of particles"),
     ],
 )
 def test_run_rejects_what_cannot_work_before_any_work(tmp_path, args, needle):

@@ -131,3 +131,172 @@ def test_a_probe_in_a_still_column_reads_the_hydrostatic_pressure():
 def test_the_frames_map_z_up_to_y_up_and_back():
     assert spheric.to_scene((1.0, 2.0, 3.0)) == (1.0, 3.0, 2.0)
     assert spheric.from_scene(spheric.to_scene((0.8245, 0.471, 0.021))) == (0.8245, 0.471, 0.021)
+
+
+# ---------------------------------------------------------------------------
+# the scene, the probes during a run, the judged record
+# ---------------------------------------------------------------------------
+def test_the_scene_puts_the_column_and_the_box_where_the_test_has_them():
+    from sph_core.sim.scenes import spheric_test2
+    from sph_core.sim.walls import of_scene
+
+    dx = 0.04
+    scene = spheric_test2(dx=dx)
+    x, _ = scene.initial_state()
+    assert scene.n == len(x) == 31 * 14 * 25
+    # the column against the far wall x = 3.22, y up to its depth, across the whole tank
+    assert x[:, 0].max() == pytest.approx(3.22 - dx / 2) and x[:, 0].min() == pytest.approx(1.992, abs=dx)
+    assert x[:, 1].max() + dx / 2 == pytest.approx(scene.extra["depth"]) == pytest.approx(0.55, abs=dx / 2)
+    assert x[:, 2].min() == pytest.approx(dx / 2) and x[:, 2].max() == pytest.approx(1.0 - dx / 2)
+    # the box on the floor in the y-up frame: x along the tank, y up, z across
+    (lo, hi) = scene.obstacles[0]
+    assert lo == pytest.approx((0.6635, 0.0, 0.2955)) and hi == pytest.approx((0.8245, 0.161, 0.6985))
+    walls = of_scene(scene)
+    in_box = np.all((walls > np.array(lo)) & (walls < np.array(hi)), axis=1)
+    assert in_box.sum() == 4 * 4 * 10  # its lattice sites, filled solid
+    assert scene.h == pytest.approx(2 * dx) and scene.k == pytest.approx(100 * 2 * 9.81 * 0.55)
+    assert (scene.boundary, scene.density, scene.dt_mode) == ("dbc", "continuity", "adaptive")
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(n=1000), "follows from --dx"),
+        (dict(dx=0.5), r"dx must be a number of metres in \[0.002, 0.1\]"),
+        (dict(dx=float("nan")), "dx must be"),
+        (dict(boundary="mirror"), "need a boundary made of particles"),
+        (dict(density="summation"), "needs density='continuity'"),
+        (dict(spacing=0.1), "unknown spheric-test2 parameter"),
+    ],
+)
+def test_the_scene_refuses_what_it_cannot_run(kw, match):
+    from sph_core.sim.scenes import make_scene
+
+    n = kw.pop("n", None)
+    with pytest.raises(ValueError, match=match):
+        make_scene("spheric-test2", n, **kw)
+
+
+def _still_state(scene):
+    """The column at rest: the scene's lattice at its hydrostatic density and the EOS
+    pressure, and the wall particles at theirs."""
+    from sph_core.sim import physics, reference
+    from sph_core.sim.drivers.base import State
+    from sph_core.sim.walls import of_scene
+
+    x, v = scene.initial_state()
+    w = of_scene(scene)
+    rho = physics.initial_density(scene, x)
+    rho_w = physics.wall_density(scene, x, w)
+    fluid = State(x, v, rho, reference.pressure(rho, scene))
+    walls = State(w, np.zeros_like(w), rho_w, reference.pressure(rho_w, scene))
+    return fluid, walls
+
+
+def test_the_probes_of_the_column_at_rest_read_its_depth_and_no_impact():
+    from sph_core.sim.scenes import spheric_test2
+
+    scene = spheric_test2(dx=0.04)
+    fluid, walls = _still_state(scene)
+    probes = spheric.Probes(scene, every_s=0.001)
+    assert probes.due(0.0)
+    probes.sample(0.0, fluid, walls)
+    assert not probes.due(0.0005) and probes.due(0.001)
+    s = probes.series()
+    assert list(s) == probes.columns() and len(s["t"]) == 1
+    # the reservoir gauge reads the column's depth; the others are dry
+    assert s["height@2.638"][0] == pytest.approx(scene.extra["depth"], abs=0.5 * scene.spacing)
+    assert s["height@0.496"][0] == s["height@0.992"][0] == s["height@1.488"][0] == 0.0
+    # no water at the box: the fluid-only probes read nothing; on the face the walls alone
+    # (at rho0, no pressure) read 0
+    assert all(math.isnan(s[f"fluid@{k}"][0]) for k in spheric.PROBES)
+    assert all(s[f"face@{k}"][0] == pytest.approx(0.0, abs=1e-6) for k in spheric.PROBES)
+
+
+def test_evaluate_judges_the_experiment_against_itself_as_met_and_a_late_copy_as_late():
+    h = spheric.experiment_heights()
+    p = spheric.experiment_pressures()
+    t = np.arange(0.0, 2.0, 0.001)
+    series = {"t": t}
+    for x in spheric.GAUGES_X:
+        series[spheric.column("height", x)] = np.interp(t, h["t"], h[x])
+    for k in spheric.PROBES:
+        series[spheric.column("fluid", k)] = np.interp(t, p["t"], p[k])
+    ev = spheric.evaluate(series, t_end=2.0)
+    assert ev["met_count"] == ev["tolerance_count"] == 9
+    assert ev["worst_ratio"] == pytest.approx(0.0, abs=0.05)
+    # 40 ms late everywhere: the arrivals and P1's peak time miss (ratio 40 / 30 and 40 / 20)
+    late = {k: (np.interp(t - 0.04, t, y) if k != "t" else y) for k, y in series.items()}
+    ev = spheric.evaluate(late, t_end=2.0)
+    assert not ev["met"]["arrival_s@1.488"] and not ev["met"]["peak_time_s@P1"]
+    assert ev["tolerance_ratios"]["peak_time_s@P1"] == pytest.approx(2.0, abs=0.1)
+    assert ev["worst_ratio"] == max(ev["tolerance_ratios"].values())
+    # a run too short for P1's peak: those tolerances are not met, and the whole not judged
+    short = {k: y[t < 0.3] for k, y in series.items()}
+    ev = spheric.evaluate(short, t_end=0.3)
+    assert ev["worst_ratio"] is None and not ev["met"]["plateau_ratio@P1"]
+
+
+@pytest.mark.slow
+def test_a_probed_sweep_case_is_judged_and_saves_its_series(tmp_path):
+    from sph_core.study.sweep import compute_case
+
+    case = {"sweep": "test", "scene": "spheric-test2", "driver": "numba-parallel", "t_end": 0.03}
+    rec = compute_case({**case, "params": {"dx": 0.08}})
+    assert rec["status"] == "ok", rec
+    m = rec["metrics"]
+    assert rec["driver_info"]["n_wall"] > rec["driver_info"]["n_fluid"] > 0
+    assert m["tolerance_count"] == 9 and rec["error"] is None  # too short for P1's plateau
+    assert len(m["series"]["t"]) == len(m["series"]["height@2.638"]) > 2
+    assert m["series"]["height@2.638"][0] == pytest.approx(0.56, abs=0.04)
+    # the report's table and figure read it as a study case
+    import json
+
+    from analysis import accuracy
+
+    rec["case"]["sweep"] = "ladder"
+    (tmp_path / "ladder-case.json").write_text(json.dumps(rec))
+    df, _ = accuracy.load_sweeps(tmp_path)
+    tab = accuracy.spheric_table(df)
+    assert len(tab) == 1 and tab.loc[0, "met"] == f"{m['met_count']} of 9"
+    assert (
+        tab.loc[0, "fluid + wall particles"] == f"{rec['driver_info']['n_fluid']:,} + {rec['driver_info']['n_wall']:,}"
+    )
+    assert [p.name for p in accuracy.plot_spheric_series(df, tmp_path)] == ["fig_spheric_series.png"]
+
+
+@pytest.mark.slow
+def test_run_saves_the_probes_and_the_walls_and_says_how_the_run_compares(tmp_path, capsys):
+    from sph_core.cli import main
+
+    out = tmp_path / "t2.npz"
+    args = ["run", "--driver", "numba-serial", "--scene", "spheric-test2", "--dx", "0.08", "--t-end", "0.01"]
+    assert main([*args, "--probe-every", "0.002", "--out", str(out), "--vtk", str(tmp_path / "vtk")]) == 0
+    said = capsys.readouterr().out
+    assert "wall particles" in said and "spheric-test2 against the experiment:" in said
+    assert "not reached by t = 0.01" in said
+    with np.load(out) as f:
+        columns = list(f["probe_columns"])
+        assert columns[0] == "t" and "fluid@P1" in columns and "face@P4" in columns
+        rows = f["probes"]
+        assert rows.shape[1] == len(columns) and len(rows) >= 5  # t = 0, then every 2 ms
+        assert np.all(np.diff(rows[:, 0]) > 0)
+        assert f["wall_x"].shape[1] == 3 and f["wall_rho"].shape == f["wall_p"].shape == (len(f["wall_x"]),)
+    # the ParaView frame holds fluid and wall particles, told apart by kind
+    from sph_core import vtkio
+
+    frames = sorted((tmp_path / "vtk").glob("*.vtu"))
+    assert frames and vtkio.KIND_WALL in set(vtkio.read_vtu(str(frames[-1]))["kind"].tolist())
+
+
+@pytest.mark.slow
+def test_the_asv_benchmark_times_every_particle_and_converts_to_wall_per_simulated_second():
+    from benchmarks.common import SPHERIC_STEPS, SPHERIC_WARMUP, Settings, spheric_run
+
+    run = spheric_run("numba-parallel", 0.08, Settings(drivers=("numba-parallel",)))
+    assert not run["diverged"] and len(run["samples_ms"]) == SPHERIC_STEPS - SPHERIC_WARMUP
+    info = run["driver_info"]
+    assert info["n_wall"] > 0 and info["n_fluid"] == run["n"]
+    median_s = float(np.median(run["samples_ms"])) / 1e3
+    assert run["wall_s_per_sim_s"] == pytest.approx(median_s / run["sim_dt_mean_s"])
+    assert 0 < run["sim_dt_mean_s"] <= 1e-3  # the adaptive step under the scene's 1 ms

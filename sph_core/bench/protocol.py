@@ -48,6 +48,7 @@ class BenchResult:
     stages_ms: dict = field(default_factory=dict)
     final: dict = field(default_factory=dict)  # diagnostics.metrics of the last state
     load: dict | None = field(default=None, repr=False)  # loadcheck.Monitor.record()
+    sim_time_s: float | None = None  # simulated seconds the kept steps covered (their dt summed)
 
     def stats_ms(self) -> dict:
         if not self.samples_s:
@@ -82,6 +83,8 @@ class BenchResult:
             scene=self.scene,
             driver_info=self.driver_info,
             load=self.load,
+            sim_time_s=self.sim_time_s,
+            sim_dt_mean_s=self.sim_time_s / len(self.samples_s) if self.samples_s and self.sim_time_s else None,
         )
         if with_hardware:
             d["hardware"] = hardware.record()
@@ -130,7 +133,10 @@ def run_protocol(
     reason, at = None, None
     clock = time.perf_counter
     monitor.start()
+    t_kept = drv.time  # the simulated time when the kept steps start (after the warmup)
     for s in range(1, steps + 1):
+        if s == warmup + 1:
+            t_kept = drv.time
         drv.sync()
         t0 = clock()
         drv.step(1)
@@ -144,6 +150,7 @@ def run_protocol(
                 at = s
                 break
     monitor.stop()
+    sim_time = drv.time - t_kept
     stages: dict = {}
     if reason is None and stage_repeats > 0:
         runs = [drv.timed_stages() for _ in range(stage_repeats)]
@@ -169,4 +176,5 @@ def run_protocol(
         stages_ms=stages,
         final=final,
         load=monitor.record(),
+        sim_time_s=sim_time,
     )

@@ -193,11 +193,84 @@ def dam_break(n: int | None = None, resolution: int = 20, **overrides) -> Scene:
     )
 
 
+# SPHERIC Test 2's default model (Kleefsman et al. 2005; the case's constants and
+# measurements: sph_core.sim.spheric): walls and the box as DBC wall particles, which
+# need continuity density; Wendland C2 at h = 2 spacings, Tait's EOS, artificial
+# viscosity, Fourtakas density diffusion
+SPHERIC_MODEL = dict(
+    kernel="wendland-c2",
+    spacing_factor=0.5,
+    eos="tait",
+    density="continuity",
+    diffusion="fourtakas",
+    viscosity="artificial",
+    boundary="dbc",
+)
+SPHERIC_DX = 0.02  # m: the test's usual resolution (about 80,000 fluid particles)
+
+
+def spheric_test2(n: int | None = None, dx: float = SPHERIC_DX, **overrides) -> Scene:
+    """SPHERIC benchmark Test 2, the MARIN dam break with a box obstacle (Kleefsman et
+    al. 2005), in the project's y-up frame (x along the tank, y up, z across).
+
+    A 3.22 x 1 x 1 m tank (open top: its walls are particles up to y = 1 m, the box
+    collisions hold the lid); the water column at rest against the far wall x = 3.22,
+    ``round(1.228 / dx)`` sites long, ``round(0.55 / dx)`` high (``depth``, nominally
+    0.55 m) and ``floor(1 / dx)`` across, on a lattice of spacing ``dx`` (m); the box
+    obstacle x in [0.6635, 0.8245], y up to 0.161, z in [0.2955, 0.6985] m, filled with
+    wall particles.  h = dx / spacing_factor; the sound speed c0 = 10 sqrt(2 g H) with
+    H = 0.55 m (ten times the fastest free-fall speed of the column: density changes of
+    about 1 %), so k = c0^2; water's viscosity mu = 1e-3 Pa s and rho0 = 1000 kg/m^3;
+    the adaptive time step under dt = 1 ms; the lattice mass of the kernel.  The model
+    defaults to :data:`SPHERIC_MODEL`; any of it can be overridden.  ``n`` follows from
+    ``dx`` and may not be given.
+    """
+    from sph_core.sim import spheric
+
+    if n is not None:
+        raise ValueError("spheric-test2: the particle count follows from --dx; do not give n")
+    if isinstance(dx, bool) or not isinstance(dx, (int, float)) or not math.isfinite(dx) or not 0.002 <= dx <= 0.1:
+        raise ValueError(f"dx must be a number of metres in [0.002, 0.1], got {dx!r}")
+    dx = float(dx)
+    p = dict(THESIS_CUBE_DEFAULTS)
+    p.pop("box_factor")
+    depth_nominal = spheric.COLUMN[1][2]
+    c0 = 10.0 * math.sqrt(2.0 * spheric.G * depth_nominal)
+    p.update(SPHERIC_MODEL, k=c0 * c0, mu=1.0e-3, dt=1.0e-3, dt_mode="adaptive", jitter=0.0, rho0=spheric.RHO0)
+    unknown = sorted(set(overrides) - set(p) - TUNABLE)
+    if unknown:
+        raise ValueError(f"unknown spheric-test2 parameter(s): {unknown}")
+    p.update(overrides)
+    p["h"] = dx / float(p["spacing_factor"])
+    tank = spheric.to_scene(spheric.TANK)
+    (x0, _, _), (x1, width, height) = spheric.COLUMN
+    counts = (max(1, round((x1 - x0) / dx)), max(1, round(height / dx)), max(1, math.floor(width / dx + 1e-9)))
+    mass = p.pop("mass", None)
+    if mass is None:
+        mass = lattice_mass(float(p["rho0"]), p["h"], dx, p["kernel"])
+    lo, hi = spheric.BOX
+    return Scene(
+        name="spheric-test2",
+        n=math.prod(counts),
+        mass=mass,
+        box_min=(0.0, 0.0, 0.0),
+        box_max=tank,
+        block_min=(tank[0] - (counts[0] - 0.5) * dx, 0.5 * dx, 0.5 * dx),
+        block_counts=counts,
+        obstacles=((spheric.to_scene(lo), spheric.to_scene(hi)),),
+        extra={"depth": counts[1] * dx},
+        **p,
+    )
+
+
 SCENES: dict[str, Callable[..., Scene]] = {
     "thesis-cube": thesis_cube,
     "hydrostatic": hydrostatic,
     "dam-break": dam_break,
+    "spheric-test2": spheric_test2,
 }
+# the scenes whose particle count follows from a size option instead of n (CLI --<option>)
+SIZE_OPTIONS = {"dam-break": "resolution", "spheric-test2": "dx"}
 
 
 def make_scene(name: str, n: int | None = None, **overrides) -> Scene:

@@ -121,14 +121,15 @@ def _kernel(scene):
     return at
 
 
-def kernel_sums(points, x, rho, mass, scene, p=None):
+def kernel_sums(points, x, rho, mass, scene, p=None, tree=None):
     """(S, Sp) at each of ``points`` (M, 3): S = sum_b (m_b / rho_b) W(|point - x_b|) and,
-    with pressures ``p``, Sp = sum_b (m_b / rho_b) p_b W (Sp None otherwise)."""
+    with pressures ``p``, Sp = sum_b (m_b / rho_b) p_b W (Sp None otherwise).  ``tree``:
+    a ``cKDTree`` of ``x`` already built (default: built here)."""
     points = np.atleast_2d(np.asarray(points, dtype=np.float64))
     x = np.asarray(x, dtype=np.float64)
     vol = float(mass) / np.asarray(rho, dtype=np.float64)
     w = _kernel(scene)
-    tree = cKDTree(x)
+    tree = cKDTree(x) if tree is None else tree
     s = np.zeros(len(points))
     sp = None if p is None else np.zeros(len(points))
     for i, near in enumerate(tree.query_ball_point(points, scene.h)):
@@ -187,6 +188,136 @@ def probe_pressure(points, x, rho, p, mass, scene, normal=None, offset=None):
     s, sp = kernel_sums(points, x, rho, mass, scene, p=p)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(s >= 0.5, sp / np.where(s > 0, s, 1.0), np.nan)
+
+
+class Probes:
+    """The case's gauges and pressure probes, sampled during a run.
+
+    Every ``every_s`` of simulated time (default 1 ms) :meth:`sample` takes a driver's
+    fluid state and its wall particles' state and appends one row: the water height at
+    each gauge (:func:`gauge_height`'s kernel-sum crossing, fluid only) and, at each
+    front probe, the pressure by both definitions: ``fluid`` (fluid only, 1.5 h' into
+    the water along the face's normal, Shepard-normalised; the metric's) and ``face``
+    (on the face, over fluid and wall particles with their own pressures).  The wall
+    particles never move, so their tree is built once.  :meth:`series` returns the
+    columns, named as :func:`column`.
+    """
+
+    def __init__(self, scene, every_s: float = 0.001):
+        if not every_s > 0 or not math.isfinite(every_s):
+            raise ValueError(f"every_s must be a number of seconds > 0, got {every_s!r}")
+        self.scene = scene
+        self.every_s = float(every_s)
+        self.next_t = 0.0
+        h = scene.h
+        dz = 0.25 * h
+        self.zs = np.arange(0.5 * h, scene.box_max[1] + 0.5 * dz, dz)
+        lines = [[to_scene((gx, GAUGE_Y, z)) for z in self.zs] for gx in GAUGES_X]
+        self.lines = np.asarray(lines, dtype=np.float64)  # (gauges, points, 3)
+        normal = np.asarray(to_scene(PROBE_NORMAL), dtype=np.float64)
+        self.face = np.asarray([to_scene(PROBES[k]) for k in PROBES], dtype=np.float64)
+        self.inside = self.face + 1.5 * physics.smoothing_length(h) * normal
+        self.rows: list[list[float]] = []
+        self._walls = None
+
+    def due(self, t: float) -> bool:
+        """Whether a sample is due at simulated time ``t``."""
+        return t >= self.next_t - 1e-9 * self.every_s
+
+    def sample(self, t: float, fluid, walls) -> None:
+        """One row at time ``t`` from the fluid's state and the walls' (x, rho, p)."""
+        sc = self.scene
+        m = sc.mass
+        pts = np.concatenate([self.lines.reshape(-1, 3), self.inside])
+        s, sp = kernel_sums(pts, fluid.x, fluid.rho, m, sc, p=fluid.p)
+        ng = self.lines.shape[0] * self.lines.shape[1]
+        heights = [surface_height(self.zs, row) for row in s[:ng].reshape(self.lines.shape[:2])]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            inside = np.where(s[ng:] >= 0.5, sp[ng:] / np.where(s[ng:] > 0, s[ng:], 1.0), np.nan)
+        sf, spf = kernel_sums(self.face, fluid.x, fluid.rho, m, sc, p=fluid.p)
+        if len(walls.x):
+            if self._walls is None:
+                self._walls = cKDTree(np.asarray(walls.x, dtype=np.float64))
+            sw, spw = kernel_sums(self.face, walls.x, walls.rho, m, sc, p=walls.p, tree=self._walls)
+            sf, spf = sf + sw, spf + spw
+        with np.errstate(invalid="ignore", divide="ignore"):
+            face = np.where(sf >= 0.5, spf / np.where(sf > 0, sf, 1.0), np.nan)
+        self.rows.append([float(t), *heights, *inside.tolist(), *face.tolist()])
+        while self.next_t <= t + 1e-9 * self.every_s:
+            self.next_t += self.every_s
+
+    def columns(self) -> list[str]:
+        return ["t", *(column("height", x) for x in GAUGES_X)] + [
+            column(kind, k) for kind in ("fluid", "face") for k in PROBES
+        ]
+
+    def series(self) -> dict:
+        """{column: 1-D float64 array}: ``t`` (s), ``height@<x>`` (m), ``fluid@P1`` and
+        ``face@P1`` .. (Pa)."""
+        a = np.asarray(self.rows, dtype=np.float64).reshape(-1, len(self.columns()))
+        return {name: a[:, i] for i, name in enumerate(self.columns())}
+
+
+def column(kind: str, where) -> str:
+    """A series' column name: ``height@0.496``, ``fluid@P1``, ``face@P1``."""
+    return f"{kind}@{where:g}" if kind == "height" else f"{kind}@{where}"
+
+
+def evaluate(series: dict, t_end: float) -> dict:
+    """The case's metrics from :meth:`Probes.series`: per gauge the height RMS (and, for
+    the arrival gauges, the arrival error), per probe the fluid-only probe's
+    :func:`probe_metrics` against the experiment (NaN where the probe never read), the
+    tolerances met (:func:`judge`) and their count."""
+    t = series["t"]
+    gauges = gauge_metrics(t, {x: series[column("height", x)] for x in GAUGES_X}, t_end)
+    exp = experiment_pressures()
+    probes, rows = {}, {}
+    for name in PROBES:
+        p = np.nan_to_num(series[column("fluid", name)], nan=0.0)  # a dry probe reads no pressure
+        try:
+            probes[name] = probe_metrics(t, p, exp["t"], exp[name])
+            m = probes[name]
+            rows[name] = dict(
+                peak_pa=m.peak_pa,
+                peak_ratio=m.peak_ratio,
+                peak_time_s=m.peak_time_error,
+                plateau_pa=m.plateau_pa,
+                plateau_ratio=m.plateau_ratio,
+            )
+        except ValueError as exc:  # a run too short for the peak or the plateau
+            rows[name] = {"note": str(exc)}
+    ratios = tolerance_ratios(gauges, probes)
+    values = list(ratios.values())
+    worst = None if any(math.isnan(v) for v in values) else max(values)  # None: not judged whole
+    return {
+        "gauges": {f"{x:g}": row for x, row in gauges.items()},
+        "probes": rows,
+        "tolerance_ratios": ratios,
+        "worst_ratio": worst,
+        "met": {k: bool(r <= 1.0) for k, r in ratios.items()},
+        "met_count": int(sum(r <= 1.0 for r in ratios.values())),
+        "tolerance_count": len(ratios),
+    }
+
+
+def tolerance_ratios(gauges: dict, probes: dict) -> dict:
+    """Each judged metric over its tolerance, ``|value| / tolerance`` (a ratio's value is
+    ``ratio - 1``): at most 1 where the tolerance is met, NaN where the metric could not
+    be computed (a probe missing from ``probes``: the run never reached its peak).  The
+    keys are :func:`judge`'s."""
+    tol = TOLERANCES
+    out = {}
+    for x, row in gauges.items():
+        out[f"height_rms_m@{x}"] = abs(row["height_rms_m"]) / tol["height_rms_m"][x]
+        if "arrival_s" in row:
+            out[f"arrival_s@{x}"] = abs(row["arrival_s"]) / tol["arrival_s"]
+    for name in tol["peak_ratio"]:
+        m = probes.get(name)
+        nan = math.nan
+        out[f"peak_ratio@{name}"] = nan if m is None else abs(m.peak_ratio - 1.0) / tol["peak_ratio"][name]
+        out[f"peak_time_s@{name}"] = nan if m is None else abs(m.peak_time_error) / tol["peak_time_s"][name]
+        out[f"plateau_ratio@{name}"] = nan if m is None else abs(m.plateau_ratio - 1.0) / tol["plateau_ratio"][name]
+    return {k: float(v) for k, v in out.items()}
 
 
 # ---------------------------------------------------------------------------

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sph_core.sim import diagnostics, physics
+from sph_core.sim import diagnostics, physics, spheric
 from sph_core.study import validation
 
 
@@ -80,6 +80,28 @@ def _pool_metric(scene, state, series, frames, initial_energy):
     return float(np.abs(ratio - 1).mean()), extra
 
 
+PLOT_EVERY_S = 0.005  # the saved series of a probed run: 5 ms apart, each column filtered alike
+
+
+def _probed_metric(scene, state, series, frames, initial_energy):
+    """SPHERIC Test 2 (:func:`sph_core.sim.spheric.evaluate`): the worst tolerance ratio
+    (at most 1 where every tolerance is met; None where some metric could not be
+    computed), with every metric, and the series 5 ms apart through the metric's own
+    moving average (the report's time-series figures)."""
+    ev = spheric.evaluate(series, float(series["t"][-1]))
+    t = series["t"]
+    saved = {}
+    if len(t) > 2 * round(spheric.FILTER_S / 0.001):
+        for name, y in series.items():
+            if name == "t":
+                continue
+            grid, f = spheric.moving_average(t, np.nan_to_num(y, nan=0.0), spheric.FILTER_S)
+            keep = slice(None, None, max(1, round(PLOT_EVERY_S / 0.001)))
+            saved[name] = [round(float(v), 6) for v in f[keep]]
+        saved["t"] = [round(float(v), 6) for v in grid[keep]]
+    return ev["worst_ratio"], {**ev, "series": saved}
+
+
 @dataclass(frozen=True)
 class Judge:
     """What the study measures on one preset.
@@ -90,7 +112,10 @@ class Judge:
     the start and after every check (None: no series); ``frames_after``: the fraction of
     the run after which the states are kept for the metric (None: none kept); ``still``:
     the still-water detectors of :class:`sph_core.sim.diagnostics.Monitor` apply;
-    ``speed(scene)``: the flow's speed scale (m/s) for the time-step bounds.
+    ``speed(scene)``: the flow's speed scale (m/s) for the time-step bounds;
+    ``sampler(scene)``: an object that samples the run at its own simulated-time rate
+    (``due(t)``, ``sample(t, fluid_state, wall_state)``, ``series()``; the case's probes),
+    whose ``series()`` the metric then reads as its ``series`` (None: no sampler).
     """
 
     metric: Callable
@@ -98,6 +123,7 @@ class Judge:
     series: Callable | None = None
     frames_after: float | None = None
     still: bool = False
+    sampler: Callable | None = None
 
     def keeps_frame(self, t: float, t_end: float) -> bool:
         return self.frames_after is not None and t >= self.frames_after * t_end
@@ -114,6 +140,12 @@ JUDGES = {
         series=_surge_front,
     ),
     "thesis-cube": SETTLED_POOL,
+    # the MARIN dam break: gauges and probes every millisecond; the column's free fall
+    "spheric-test2": Judge(
+        metric=_probed_metric,
+        speed=lambda scene: math.sqrt(2 * _gravity(scene) * scene.extra["depth"]),
+        sampler=spheric.Probes,
+    ),
 }
 
 

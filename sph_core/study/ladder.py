@@ -21,6 +21,10 @@ HYDRO_CONTINUITY = {
 }
 WIDE_WENDLAND = {"kernel": "wendland-c2", "spacing_factor": 1.0 / 3.0}
 DAM_FOOT = {**THESIS, "eos": "clamped", "boundary": "mirror"}
+# SPHERIC Test 2: walls and box of DBC particles (continuity density), h = 2 spacings
+SPHERIC_FOOT = {**THESIS, "density": "continuity", "boundary": "dbc", "spacing_factor": 0.5}
+SPHERIC_WENDLAND = {**SPHERIC_FOOT, "kernel": "wendland-c2", "eos": "tait"}
+SPHERIC_DX = 0.04  # m: the ladder's resolution on this 2-core machine (~11,000 fluid particles)
 
 
 def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
@@ -52,17 +56,32 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
             {**DAM_FOOT, "density": "continuity", "diffusion": "fourtakas", "boundary": "mirror-hydrostatic"},
         ),
     ]
+    spheric = [
+        ("DBC foot: continuity, Müller, linear EOS, no diffusion", SPHERIC_FOOT),
+        ("Wendland C2, Tait EOS", SPHERIC_WENDLAND),
+        ("Wendland C2, Tait EOS + Fourtakas diffusion", {**SPHERIC_WENDLAND, "diffusion": "fourtakas"}),
+        (
+            "... + artificial viscosity",
+            {**SPHERIC_WENDLAND, "diffusion": "fourtakas", "viscosity": "artificial"},
+        ),
+        (
+            "... Molteni diffusion instead",
+            {**SPHERIC_WENDLAND, "diffusion": "molteni", "viscosity": "artificial"},
+        ),
+    ]
     if quick:  # the foot and the cheapest rungs only (tests, smoke runs)
-        hydro, dam = hydro[:1] + hydro[3:4], dam[:1]
+        hydro, dam, spheric = hydro[:1] + hydro[3:4], dam[:1], spheric[:1]
     out = [("hydrostatic", label, {"n": 1000}, params) for label, params in hydro]
     res = [6] if quick else [12]
     out += [("dam-break", label, {"resolution": r}, params) for label, params in dam for r in res]
+    dx = 0.08 if quick else SPHERIC_DX
+    out += [("spheric-test2", label, {"dx": dx}, params) for label, params in spheric]
     return out
 
 
 def ladder_cases(quick: bool = False) -> list[dict]:
     """The ladder as sweep cases (sph_core.sweep, sweep name ``ladder``)."""
-    t_end = {"hydrostatic": 1.0 if quick else 2.0, "dam-break": 0.17}
+    t_end = {"hydrostatic": 1.0 if quick else 2.0, "dam-break": 0.17, "spheric-test2": 0.05 if quick else 2.5}
     return [
         {
             "sweep": "ladder",

@@ -49,7 +49,8 @@ from sph_core.study import engine, judges, validation
 @functools.cache
 def code_version() -> str:
     """Fingerprint of the code a case's result depends on (physics, model registry, grid,
-    Scene, drivers, metrics and judges, detectors, this module): part of every case id, so a record
+    Scene, wall particles, drivers, metrics and judges, SPHERIC Test 2's probes, detectors,
+    this module): part of every case id, so a record
     made by other code is never taken for a finished case.  It hashes what the code
     computes (bytecode and constants, :mod:`sph_core.study.fingerprint`), so a comment or
     docstring edit keeps the records.  The named scenes' factories are left out: the
@@ -57,7 +58,7 @@ def code_version() -> str:
     import importlib
     import pkgutil
 
-    from sph_core.sim import drivers, grid, model
+    from sph_core.sim import drivers, grid, model, spheric, walls
     from sph_core.sim import scene as scene_mod
     from sph_core.study import fingerprint
 
@@ -66,7 +67,7 @@ def code_version() -> str:
     computing = types.ModuleType(__name__)
     for f in _COMPUTING:
         setattr(computing, f.__name__, f)
-    mods = [physics, grid, scene_mod, validation, judges, diagnostics, computing]
+    mods = [physics, grid, scene_mod, walls, spheric, validation, judges, diagnostics, computing]
     for pkg in (model, drivers):
         mods.append(pkg)
         mods += [importlib.import_module(f"{pkg.__name__}.{m.name}") for m in pkgutil.iter_modules(pkg.__path__)]
@@ -109,6 +110,26 @@ def worker_info() -> dict:
     return {"host": platform.node(), "address": address, "pid": os.getpid()}
 
 
+def advance(driver, steps: int, sampler=None) -> float:
+    """``steps`` steps of ``driver``; with a ``sampler`` (a judge's probes) in runs that end
+    where a sample falls due (as estimated from the last dt), each followed by the sample
+    when due.  Returns the seconds spent stepping (the sampling left out)."""
+    wall, done = 0.0, 0
+    while done < steps:
+        k = steps - done
+        if sampler is not None:
+            ahead = (sampler.next_t - driver.time) / max(driver.last_dt, 1e-300)
+            k = max(1, min(k, int(ahead)))
+        t0 = time.perf_counter()
+        driver.step(k)
+        driver.sync()
+        wall += time.perf_counter() - t0
+        done += k
+        if sampler is not None and sampler.due(driver.time):
+            sampler.sample(driver.time, *driver.states())
+    return wall
+
+
 def compute_case(case: dict, check_every: int = 25) -> dict:
     """Run one case and return its record (nothing is written: see ``run_case``)."""
     rec = {
@@ -137,11 +158,11 @@ def compute_case(case: dict, check_every: int = 25) -> dict:
         t_end = case["t_end"]
         if judge.series:  # from the state at rest
             series.append(judge.series(x0, 0.0, scene))
+        sampler = judge.sampler(scene) if judge.sampler else None
+        if sampler is not None:
+            sampler.sample(0.0, *driver.states())
         while driver.time < t_end * (1 - 1e-12):
-            t0 = time.perf_counter()
-            driver.step(check_every)
-            driver.sync()
-            wall += time.perf_counter() - t0
+            wall += advance(driver, check_every, sampler)
             state = driver.state()
             reason = monitor.check(state, driver.time)
             if judge.series:
@@ -160,6 +181,8 @@ def compute_case(case: dict, check_every: int = 25) -> dict:
         if reason:
             rec.update(status="diverged", reason=reason, diverged_at_step=driver.steps_done)
         else:
+            if sampler is not None:
+                series = sampler.series()
             err, extra = judge.metric(scene, state, series, frames, monitor.potential_energy)
             rec.update(status="ok", error=err, metrics=extra)
         rec["predicted_dt_bounds"] = predicted_bounds(scene)
@@ -173,7 +196,7 @@ def compute_case(case: dict, check_every: int = 25) -> dict:
 
 
 # the functions that compute a record, as defined here (a test may wrap compute_case)
-_COMPUTING = (compute_case, predicted_bounds)
+_COMPUTING = (compute_case, advance, predicted_bounds)
 
 
 def failure_record(case: dict, message: str) -> dict:
