@@ -850,3 +850,44 @@ def plot_spheric_series(df: pd.DataFrame, out: Path) -> list[Path]:
         fig.suptitle(f"SPHERIC Test 2 against the MARIN experiment ({runs.iloc[0]['machine']})")
         fig.tight_layout()
         return [_save(fig, out / "fig_spheric_series.png")]
+
+
+def plot_spheric_snapshots(df: pd.DataFrame, out: Path) -> list[Path]:
+    """Side views of the fluid at the Probes' snapshot times (0.4, 0.6 and 1.0 s) coloured
+    by pressure, the tank and the box outlined, for the Test 2 case with the lowest worst
+    ratio (the first finished one where none was judged whole)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    from sph_core.sim import spheric
+
+    from .plots import STYLE, _save
+
+    runs = _spheric_runs(df)
+    runs = runs[[bool(m.get("snapshots")) for m in runs["metrics"]]]
+    if runs.empty:
+        return []
+    worst = pd.to_numeric(pd.Series([m.get("worst_ratio") for m in runs["metrics"]], index=runs.index))
+    best = runs.loc[worst.idxmin()] if worst.notna().any() else runs.iloc[0]
+    views = best["metrics"]["snapshots"]
+    (bx0, _, _), (bx1, _, bz1) = spheric.BOX
+    length, _, height = spheric.TANK
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(views), 1, figsize=(11, 2.6 * len(views)), squeeze=False)
+        top = max(max((v for row in view["p"] for v in row if v is not None), default=0.0) for view in views)
+        for ax, view in zip(axes[:, 0], views):
+            p = np.array([[np.nan if v is None else v for v in row] for row in view["p"]], dtype=float)
+            mesh = ax.pcolormesh(view["x_edges"], view["y_edges"], p.T / 1e3, vmin=0, vmax=max(top, 1.0) / 1e3)
+            ax.add_patch(Rectangle((0, 0), length, height, fill=False, color="k", lw=1))
+            ax.add_patch(Rectangle((bx0, 0), bx1 - bx0, bz1, color="0.4"))
+            ax.set_aspect("equal")
+            ax.set_xlim(-0.02, length + 0.02)
+            ax.set_ylim(-0.02, 0.7)
+            ax.set_title(f"t = {view['t']:.3f} s", fontsize=9)
+            ax.set_ylabel("y [m]")
+            fig.colorbar(mesh, ax=ax, label="mean p [kPa]", fraction=0.03)
+        axes[-1, 0].set_xlabel("x along the tank [m] (mean pressure across the width)")
+        label = best.get("label") or config_label(best)
+        fig.suptitle(f"SPHERIC Test 2, side view: {label} (dx = {best.get('p_dx')} m)", fontsize=10)
+        fig.tight_layout()
+        return [_save(fig, out / "fig_spheric_snapshots.png")]

@@ -309,6 +309,7 @@ def _spheric(df, out, problems) -> list[str]:
         return []
     tab.to_csv(out / "spheric_test2.csv", index=False)
     figs = _guard(problems, "the SPHERIC Test 2 series", accuracy.plot_spheric_series, df, out, default=[])
+    figs += _guard(problems, "the SPHERIC Test 2 side views", accuracy.plot_spheric_snapshots, df, out, default=[])
     return [
         "### SPHERIC Test 2: the MARIN dam break against the experiment",
         "",

@@ -203,7 +203,7 @@ def test_the_probes_of_the_column_at_rest_read_its_depth_and_no_impact():
     probes.sample(0.0, fluid, walls)
     assert not probes.due(0.0005) and probes.due(0.001)
     s = probes.series()
-    assert list(s) == probes.columns() and len(s["t"]) == 1
+    assert list(s) == [*probes.columns(), "snapshots"] and len(s["t"]) == 1 and s["snapshots"] == {}
     # the reservoir gauge reads the column's depth; the others are dry
     assert s["height@2.638"][0] == pytest.approx(scene.extra["depth"], abs=0.5 * scene.spacing)
     assert s["height@0.496"][0] == s["height@0.992"][0] == s["height@1.488"][0] == 0.0
@@ -263,6 +263,7 @@ def test_a_probed_sweep_case_is_judged_and_saves_its_series(tmp_path):
         tab.loc[0, "fluid + wall particles"] == f"{rec['driver_info']['n_fluid']:,} + {rec['driver_info']['n_wall']:,}"
     )
     assert [p.name for p in accuracy.plot_spheric_series(df, tmp_path)] == ["fig_spheric_series.png"]
+    assert accuracy.plot_spheric_snapshots(df, tmp_path) == []  # 0.03 s: no snapshot time reached
 
 
 @pytest.mark.slow
@@ -300,3 +301,33 @@ def test_the_asv_benchmark_times_every_particle_and_converts_to_wall_per_simulat
     median_s = float(np.median(run["samples_ms"])) / 1e3
     assert run["wall_s_per_sim_s"] == pytest.approx(median_s / run["sim_dt_mean_s"])
     assert 0 < run["sim_dt_mean_s"] <= 1e-3  # the adaptive step under the scene's 1 ms
+
+
+def test_a_side_view_holds_the_mean_pressure_of_each_cell_and_the_report_draws_it(tmp_path):
+    import pandas as pd
+
+    from analysis import accuracy
+    from sph_core.sim.scenes import spheric_test2
+
+    scene = spheric_test2(dx=0.04)
+    fluid, walls = _still_state(scene)
+    probes = spheric.Probes(scene)
+    for t in (0.0, 0.4, 0.45, 0.6):
+        probes.sample(t, fluid, walls)
+    views = probes.series()["snapshots"]
+    assert sorted(views) == [0.4, 0.6] and views[0.4]["t"] == 0.4
+    v = views[0.4]
+    p = np.array([[np.nan if c is None else c for c in row] for row in v["p"]])
+    assert p.shape == (len(v["x_edges"]) - 1, len(v["y_edges"]) - 1)
+    # the bottom cell at the far wall: its particles' mean EOS pressure, the column's
+    # hydrostatic pressure at that depth (Tait's EOS of the hydrostatic density)
+    bottom = fluid.p[(fluid.x[:, 0] >= v["x_edges"][-2]) & (fluid.x[:, 1] < v["y_edges"][1])]
+    assert p[-1, 0] == pytest.approx(bottom.mean(), abs=0.1)
+    assert p[-1, 0] == pytest.approx(spheric.hydrostatic_pressure(scene.extra["depth"] - 0.02), rel=0.02)
+    assert np.isnan(p[0, 0]) and np.isnan(p[-1, -1])  # no water at the gate end, nor above
+    # the report draws the views of the case with the lowest worst ratio
+    metrics = {"series": {"t": [0.0, 0.005]}, "snapshots": [views[0.4], views[0.6]], "worst_ratio": 2.0}
+    df = pd.DataFrame(
+        [dict(scene="spheric-test2", status="ok", sweep="ladder", metrics=metrics, label="x", p_dx=0.04, machine="m")]
+    )
+    assert [f.name for f in accuracy.plot_spheric_snapshots(df, tmp_path)] == ["fig_spheric_snapshots.png"]

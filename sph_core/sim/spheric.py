@@ -60,6 +60,7 @@ PLATEAU_S = (0.6, 1.0)  # P1's plateau after the impact
 OFFSET_WINDOW_S = (0.0, 0.1)  # before any water reaches a sensor: its zero offset
 ARRIVAL_M = 0.01  # a gauge is wet from the first time its height reaches this
 ARRIVAL_GAUGES = (1.488, 0.992)  # the gauges whose arrival time is judged
+SNAPSHOT_TIMES = (0.4, 0.6, 1.0)  # s: the side views kept by Probes (the impact, the run-up, after)
 
 # Tolerances at the default resolution (each metric's bound; a ratio's is |ratio - 1|)
 TOLERANCES = {
@@ -199,8 +200,9 @@ class Probes:
     front probe, the pressure by both definitions: ``fluid`` (fluid only, 1.5 h' into
     the water along the face's normal, Shepard-normalised; the metric's) and ``face``
     (on the face, over fluid and wall particles with their own pressures).  The wall
-    particles never move, so their tree is built once.  :meth:`series` returns the
-    columns, named as :func:`column`.
+    particles never move, so their tree is built once.  At each of :data:`SNAPSHOT_TIMES`
+    it also keeps a :func:`side_view` of the fluid.  :meth:`series` returns the columns,
+    named as :func:`column`, and the side views.
     """
 
     def __init__(self, scene, every_s: float = 0.001):
@@ -219,6 +221,7 @@ class Probes:
         self.inside = self.face + 1.5 * physics.smoothing_length(h) * normal
         self.rows: list[list[float]] = []
         self._walls = None
+        self.snapshots: dict = {}  # SNAPSHOT_TIMES -> side_view of the first sample at or after it
 
     def due(self, t: float) -> bool:
         """Whether a sample is due at simulated time ``t``."""
@@ -243,6 +246,9 @@ class Probes:
         with np.errstate(invalid="ignore", divide="ignore"):
             face = np.where(sf >= 0.5, spf / np.where(sf > 0, sf, 1.0), np.nan)
         self.rows.append([float(t), *heights, *inside.tolist(), *face.tolist()])
+        for ts in SNAPSHOT_TIMES:
+            if ts not in self.snapshots and t >= ts - 1e-9:
+                self.snapshots[ts] = side_view(fluid, sc, t)
         while self.next_t <= t + 1e-9 * self.every_s:
             self.next_t += self.every_s
 
@@ -253,9 +259,30 @@ class Probes:
 
     def series(self) -> dict:
         """{column: 1-D float64 array}: ``t`` (s), ``height@<x>`` (m), ``fluid@P1`` and
-        ``face@P1`` .. (Pa)."""
+        ``face@P1`` .. (Pa); and ``snapshots``: {time: :func:`side_view`} of the
+        :data:`SNAPSHOT_TIMES` the run reached."""
         a = np.asarray(self.rows, dtype=np.float64).reshape(-1, len(self.columns()))
-        return {name: a[:, i] for i, name in enumerate(self.columns())}
+        return {**{name: a[:, i] for i, name in enumerate(self.columns())}, "snapshots": dict(self.snapshots)}
+
+
+def side_view(fluid, scene, t: float, cell: float | None = None) -> dict:
+    """The fluid seen from the side (along the tank's width, the scene's z): the mean
+    pressure (Pa, rounded) of the particles in each square cell of side ``cell``
+    (default the spacing, at least 1 cm) of the x-y plane, None where a cell holds no
+    particle; with the cell edges and the time."""
+    cell = max(scene.spacing, 0.01) if cell is None else cell
+    x = np.asarray(fluid.x, dtype=np.float64)
+    nx = max(1, math.ceil((scene.box_max[0] - scene.box_min[0]) / cell))
+    ny = max(1, math.ceil((scene.box_max[1] - scene.box_min[1]) / cell))
+    ex = scene.box_min[0] + cell * np.arange(nx + 1)
+    ey = scene.box_min[1] + cell * np.arange(ny + 1)
+    p = np.asarray(fluid.p, dtype=np.float64)
+    total, _, _ = np.histogram2d(x[:, 0], x[:, 1], bins=(ex, ey), weights=p)
+    count, _, _ = np.histogram2d(x[:, 0], x[:, 1], bins=(ex, ey))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = total / count
+    grid = [[None if c == 0 else round(float(v), 1) for v, c in zip(row, crow)] for row, crow in zip(mean, count)]
+    return {"t": float(t), "x_edges": ex.round(6).tolist(), "y_edges": ey.round(6).tolist(), "p": grid}
 
 
 def column(kind: str, where) -> str:

@@ -93,13 +93,14 @@ def _probed_metric(scene, state, series, frames, initial_energy):
     saved = {}
     if len(t) > 2 * round(spheric.FILTER_S / 0.001):
         for name, y in series.items():
-            if name == "t":
+            if name in ("t", "snapshots"):
                 continue
             grid, f = spheric.moving_average(t, np.nan_to_num(y, nan=0.0), spheric.FILTER_S)
             keep = slice(None, None, max(1, round(PLOT_EVERY_S / 0.001)))
             saved[name] = [round(float(v), 6) for v in f[keep]]
         saved["t"] = [round(float(v), 6) for v in grid[keep]]
-    return ev["worst_ratio"], {**ev, "series": saved}
+    views = series.get("snapshots") or {}
+    return ev["worst_ratio"], {**ev, "series": saved, "snapshots": [views[t] for t in sorted(views)]}
 
 
 @dataclass(frozen=True)

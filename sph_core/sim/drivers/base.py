@@ -191,7 +191,11 @@ class Driver(abc.ABC):
             rho = physics.initial_density(self.scene, x) if rho is None else np.asarray(rho, np.float64)
             if wall_rho is None:
                 wall_rho = physics.wall_density(self.scene, x, self.wall_x)
-            rho_all = np.concatenate([rho, np.asarray(wall_rho, np.float64)])
+            wall_rho = np.asarray(wall_rho, np.float64)
+            for name, a, n in (("rho", rho, self.n_fluid), ("wall_rho", wall_rho, self.n_wall)):
+                if a.shape != (n,):
+                    raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+            rho_all = np.concatenate([rho, wall_rho])
         self._set_all(np.concatenate([x, self.wall_x]), np.concatenate([v, np.zeros_like(self.wall_x)]), rho_all)
 
     @abc.abstractmethod
