@@ -555,7 +555,7 @@ def plot_stiffness(df: pd.DataFrame, out: Path) -> list[Path]:
         return [_save(fig, out / "fig_stiffness.png")]
 
 
-SERIES_AXES = ("p_n", "p_spacing_factor", "p_resolution")
+SERIES_AXES = ("p_n", "p_spacing_factor", "p_resolution", "p_dx")
 
 
 def _series(df, scene):
@@ -772,6 +772,12 @@ def _spheric_runs(df: pd.DataFrame) -> pd.DataFrame:
     return g[keep]
 
 
+def _case_label(r) -> str:
+    """A case's ladder label, or its configuration in words where it has none (NaN)."""
+    label = r.get("label")
+    return label if isinstance(label, str) and label else config_label(r)
+
+
 def spheric_table(df: pd.DataFrame) -> pd.DataFrame:
     """SPHERIC Test 2, case by case: each of its nine metrics over its tolerance (<= 1:
     met), the metrics themselves (height RMS per gauge, arrival errors, P1's filtered peak
@@ -781,7 +787,7 @@ def spheric_table(df: pd.DataFrame) -> pd.DataFrame:
         m = r["metrics"]
         p1 = (m.get("probes") or {}).get("P1") or {}
         row = {
-            "case": r.get("label") or config_label(r),
+            "case": _case_label(r),
             "dx [m]": r.get("p_dx"),
             "fluid + wall particles": f"{r['n']:,} + {(r.get('n_wall') or 0):,}",
             "met": f"{m.get('met_count')} of {m.get('tolerance_count')}",
@@ -836,7 +842,7 @@ def plot_spheric_series(df: pd.DataFrame, out: Path) -> list[Path]:
             axes[1, j].set_xlabel("t [s]")
         for _, r in runs.iterrows():
             s = r["metrics"]["series"]
-            label = (r.get("label") or config_label(r))[:40]
+            label = _case_label(r)[:40]
             t = np.asarray(s["t"])
             for j, x in enumerate(spheric.GAUGES_X):
                 axes[0, j].plot(t, s[spheric.column("height", x)], lw=0.9, label=label)
@@ -887,7 +893,7 @@ def plot_spheric_snapshots(df: pd.DataFrame, out: Path) -> list[Path]:
             ax.set_ylabel("y [m]")
             fig.colorbar(mesh, ax=ax, label="mean p [kPa]", fraction=0.03)
         axes[-1, 0].set_xlabel("x along the tank [m] (mean pressure across the width)")
-        label = best.get("label") or config_label(best)
+        label = _case_label(best)
         fig.suptitle(f"SPHERIC Test 2, side view: {label} (dx = {best.get('p_dx')} m)", fontsize=10)
         fig.tight_layout()
         return [_save(fig, out / "fig_spheric_snapshots.png")]

@@ -380,7 +380,8 @@ def _sampler(args, scene):
     make = judges.judge(scene).sampler
     if make is None:
         if args.probe_every is not None:
-            raise UsageError(f"--probe-every applies to scenes with probes (spheric-test2), not {args.scene}")
+            probed = ", ".join(name for name, j in judges.JUDGES.items() if j.sampler is not None)
+            raise UsageError(f"--probe-every applies to scenes with probes ({probed}), not {args.scene}")
         return None
     return make(scene, every_s=args.probe_every if args.probe_every is not None else 0.001)
 

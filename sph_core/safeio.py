@@ -49,15 +49,37 @@ def grid_cells(scene) -> int:
     return nx * ny * nz
 
 
+def wall_count(scene) -> int:
+    """The fixed wall particles a driver appends for ``scene`` (0 unless its boundary is
+    made of particles), counted from the lattice's axes without building them: the
+    container's sites less its inside, plus every obstacle's sites (an upper bound where
+    obstacles overlap)."""
+    import math
+
+    from sph_core.sim import model, walls
+
+    if not model.resolve(scene).flag("PARTICLE_WALLS"):
+        return 0
+    dx = scene.spacing
+    layers = walls.default_layers(scene, dx)
+    axes = [walls._axis(scene, a, dx, layers, high_wall=a != 1) for a in range(3)]
+    count = math.prod(len(c) for c, _ in axes) - math.prod(int(m.sum()) for _, m in axes)
+    for lo, hi in scene.obstacles:
+        count += math.prod(len(walls.inside_sites(lo[a], hi[a], scene.box_min[a], dx)) for a in range(3))
+    return count
+
+
 def memory_estimate(scene, frames: int = 0, samples: int = 0) -> int:
-    """Bytes a run of ``scene`` needs: driver arrays, hash table, runtime, plus
-    ``frames`` saved states (x, v, rho, p) and ``samples`` per-step timings."""
+    """Bytes a run of ``scene`` needs: driver arrays (fluid and wall particles), hash
+    table, runtime, plus ``frames`` saved states (x, v, rho, p) and ``samples`` per-step
+    timings."""
     item = 4 if scene.precision == "f32" else 8
+    n_all = scene.n + wall_count(scene)
     return (
-        scene.n * BYTES_PER_PARTICLE
+        n_all * BYTES_PER_PARTICLE
         + scene.table_size * BYTES_PER_SLOT
         + BYTES_RUNTIME
-        + frames * scene.n * 8 * item
+        + frames * n_all * 8 * item
         + samples * 32
     )
 
@@ -101,9 +123,10 @@ def check_run(scene, taichi: bool, frames: int = 0, samples: int = 0, what: str 
         extra = (f", {frames:.4g} saved frames" if frames else "") + (
             f", {samples:.4g} timing samples" if samples else ""
         )
+        walls = wall_count(scene)
+        who = f"{scene.n} particles" if not walls else f"{scene.n} fluid and {walls} wall particles"
         raise CheckFailed(
-            f"{what}: needs about {_gib(need)} of memory (estimate for {scene.n} "
-            f"particles{extra}), {_gib(have)} available"
+            f"{what}: needs about {_gib(need)} of memory (estimate for {who}{extra}), {_gib(have)} available"
         )
 
 

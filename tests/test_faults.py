@@ -112,6 +112,7 @@ KILLABLE = "import signal\nsignal.signal(signal.SIGXFSZ, signal.SIG_DFL)"
         (["--scene", "dam-break", "--dx", "0.02"], "--dx applies to spheric-test2 only, not dam-break"),
         (["--n", "10", "--probe-every", "0.001"], "--probe-every applies to scenes with probes"),
         (["--scene", "spheric-test2", "--dx", "0.5"], "dx must be a number of metres in [0.002, 0.1]"),
+        (["--scene", "spheric-test2", "--dx", "0.002"], "wall particles), "),  # the walls in the estimate
         (["--scene", "spheric-test2", "--dx", "0.08", "--boundary", "collide"], "need a boundary made of particles"),
     ],
 )

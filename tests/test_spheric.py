@@ -254,11 +254,15 @@ def test_a_probed_sweep_case_is_judged_and_saves_its_series(tmp_path):
 
     from analysis import accuracy
 
-    rec["case"]["sweep"] = "ladder"
-    (tmp_path / "ladder-case.json").write_text(json.dumps(rec))
+    rec["case"]["sweep"] = "accuracy"
+    (tmp_path / "accuracy-case.json").write_text(json.dumps(rec))
+    # beside it the same run as a labelled ladder rung (the other row's label is then NaN)
+    rung = {**rec, "id": "x" + rec["id"], "case": {**rec["case"], "sweep": "ladder", "label": "a rung"}}
+    (tmp_path / "ladder-case.json").write_text(json.dumps(rung))
     df, _ = accuracy.load_sweeps(tmp_path)
     tab = accuracy.spheric_table(df)
-    assert len(tab) == 1 and tab.loc[0, "met"] == f"{m['met_count']} of 9"
+    assert len(tab) == 2 and set(tab["met"]) == {f"{m['met_count']} of 9"}
+    assert "a rung" in set(tab["case"]) and any(c.startswith("numba-parallel") for c in tab["case"])
     assert (
         tab.loc[0, "fluid + wall particles"] == f"{rec['driver_info']['n_fluid']:,} + {rec['driver_info']['n_wall']:,}"
     )

@@ -394,7 +394,10 @@ def _study_cases(name: str, quick: bool) -> list[dict]:
             )
         ]
         tc += [_case("accuracy", "thesis-cube", d, 3.0, n=1000) for d in ("numba-serial", "taichi")]
-        return db + hs + tc
+        # SPHERIC Test 2 in its default model at the ladder's spacing (the ladder's rungs
+        # at the same dx name every concept; this case is the scene's own default)
+        t2 = [_case("accuracy", "spheric-test2", par, 2.5, dx=0.04)]
+        return db + hs + tc + t2
     raise ValueError(f"unknown sweep {name!r}; choose from {', '.join(SWEEPS)}")
 
 
