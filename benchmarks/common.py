@@ -222,6 +222,21 @@ def protocol_run(
         settings = replace(settings, **BEST_CONFIG[driver])
     label = best_label(driver) if best else driver
     path = record_path(label if threads is None else f"{label}-threads-{threads}", n)
+
+    def label_config(out):
+        out["config"] = "best" if best else "thesis"
+        if threads is not None:
+            out.update(config="threads", threads_requested=threads)
+
+    return _measured(driver, lambda: thesis_cube(n, hash=settings.hash), settings, path, label_config, threads)
+
+
+def _measured(driver: str, make_scene, settings: Settings, path: str | None, annotate, threads=None) -> dict:
+    """The record at ``path`` if this asv run made it already; else the protocol of
+    ``settings`` (steps, warmup, driver options) for ``driver`` on ``make_scene()``, its
+    record passed through ``annotate(record)`` (what the caller adds) and stored at
+    ``path``; ``{"unavailable": reason}`` where the driver cannot run here.  ``threads``:
+    a Numba thread count for the run (None: as it is)."""
     rid = run_id()
     cached = _cached(path, rid, settings)
     if cached is not None:
@@ -229,18 +244,19 @@ def protocol_run(
     ok, why = availability(driver, **driver_options(driver, settings))
     if not ok:
         return {"unavailable": why}
-    scene = thesis_cube(n, hash=settings.hash)
     try:
         with _numba_threads(threads):
             result = run_protocol(
-                driver, scene, steps=settings.steps, warmup=settings.warmup, options=driver_options(driver, settings)
+                driver,
+                make_scene(),
+                steps=settings.steps,
+                warmup=settings.warmup,
+                options=driver_options(driver, settings),
             )
     except DriverUnavailable as exc:
         return {"unavailable": str(exc)}
     out = result.to_dict()
-    out["config"] = "best" if best else "thesis"
-    if threads is not None:
-        out.update(config="threads", threads_requested=threads)
+    annotate(out)
     return _store(out, path, rid, settings)
 
 
@@ -259,30 +275,17 @@ def spheric_run(driver: str, dx: float, settings: Settings | None = None) -> dic
     (the thesis's "real time" question: 1 is real time)."""
     from sph_core.sim.scenes import spheric_test2
 
-    settings = settings or Settings.from_env()
+    settings = replace(settings or Settings.from_env(), steps=SPHERIC_STEPS, warmup=SPHERIC_WARMUP)
     scene = spheric_test2(dx=dx, hash=settings.hash)
+
+    def real_time(out):
+        out["config"] = "spheric-test2"
+        samples, dt = out.get("samples_ms"), out.get("sim_dt_mean_s")
+        if samples and dt:
+            out["wall_s_per_sim_s"] = float(np.median(samples)) / 1e3 / dt
+
     path = record_path(f"{driver}-spheric-test2-dx{dx:g}", scene.n)
-    rid = run_id()
-    steps = replace(settings, steps=SPHERIC_STEPS, warmup=SPHERIC_WARMUP)
-    cached = _cached(path, rid, steps)
-    if cached is not None:
-        return cached
-    ok, why = availability(driver, **driver_options(driver, settings))
-    if not ok:
-        return {"unavailable": why}
-    try:
-        result = run_protocol(
-            driver, scene, steps=SPHERIC_STEPS, warmup=SPHERIC_WARMUP, options=driver_options(driver, settings)
-        )
-    except DriverUnavailable as exc:
-        return {"unavailable": str(exc)}
-    out = result.to_dict()
-    out["config"] = "spheric-test2"
-    samples = out.get("samples_ms") or []
-    dt = out.get("sim_dt_mean_s")
-    if samples and dt:
-        out["wall_s_per_sim_s"] = float(np.median(samples)) / 1e3 / dt
-    return _store(out, path, rid, steps)
+    return _measured(driver, lambda: scene, settings, path, real_time)
 
 
 @contextlib.contextmanager
