@@ -1,4 +1,7 @@
-"""Shared fixtures: small scenes with real neighbours (the helpers are in helpers.py)."""
+"""Shared fixtures: small scenes with real neighbours (the helpers are in helpers.py),
+and the threads of a pytest-xdist worker."""
+
+import os
 
 import pytest
 
@@ -21,6 +24,24 @@ def quick_study(tmp_path_factory):
     folder = tmp_path_factory.mktemp("quick-study")
     records = {name: sweep.run_sweep(name, str(folder), quick=True, progress=False) for name in sweep.STUDY}
     return folder, records
+
+
+def pytest_configure(config):
+    """Under pytest-xdist (``make test``: one worker per core), each worker's share of the
+    cores: Numba's threads (this process), and Numba's, Taichi's and OpenMP's for the
+    processes a test starts.  Two workers each running a 2-thread OpenMP loop on 2 cores
+    spin against each other: a numba-parallel run took 10x its time alone (measured:
+    113 s against 11 s).  Outside xdist nothing is set: a test run alone, or asv, gets
+    every core."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0"))
+    if not os.environ.get("PYTEST_XDIST_WORKER") or workers < 2:
+        return
+    import numba
+
+    share = max(1, (os.cpu_count() or 1) // workers)
+    numba.set_num_threads(min(share, numba.config.NUMBA_NUM_THREADS))
+    for var in ("NUMBA_NUM_THREADS", "TI_CPU_MAX_NUM_THREADS", "OMP_NUM_THREADS"):
+        os.environ.setdefault(var, str(share))
 
 
 @pytest.hookimpl(tryfirst=True)  # before pytest-xdist reads the groups

@@ -116,8 +116,8 @@ def test_still_tank_with_dbc_walls_meets_the_tank_tolerances():
 @pytest.mark.slow
 def test_no_fluid_particle_enters_an_obstacle_in_the_dam_break():
     # the Martin & Moyce column surges into a box on the bed (full slab width, a high):
-    # at every tenth step no fluid particle lies inside the box (its wall particles'
-    # lattice cells; the fluid is held about a spacing off by the walls' pressure)
+    # at every tenth step of the impact no fluid particle lies inside the box (its wall
+    # particles' lattice cells; the fluid is held about a spacing off by the walls' pressure)
     a = 0.05715
     scene = dam_break(resolution=8, slab=4, **DBC)
     box = ((2.0 * a, 0.0, 0.0), (2.5 * a, 0.5 * a, scene.box_max[2]))
@@ -126,7 +126,7 @@ def test_no_fluid_particle_enters_an_obstacle_in_the_dam_break():
     lo, hi = np.array(box[0]), np.array(box[1])
     hit = 0
     reached = False
-    while d.time < 0.25:
+    while d.time < 0.18:  # the front reaches the box at ~0.09 s and climbs it
         d.step(10)
         x = d.state().x
         inside = np.all((x > lo) & (x < hi), axis=1)

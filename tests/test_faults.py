@@ -555,7 +555,8 @@ def test_report_rewrites_its_own_earlier_report(previous_report, tmp_path):
     out = tmp_path / "reports"
     shutil.copytree(previous_report, out)
     (out / ".report-files.json").unlink()  # a report of before the manifest: its kinds of file
-    code, _, err = run(["--results", str(FIXTURE), "--out", str(out)], module="analysis.report")
+    args = ["--results", str(FIXTURE), "--out", str(out), "--sweeps", str(tmp_path / "none")]
+    code, _, err = run(args, module="analysis.report")
     assert code == 0, err
     names = sorted(p.name for p in out.iterdir() if p.name != ".report-files.json")
     assert json.loads((out / ".report-files.json").read_text()) == names and "README.md" in names
