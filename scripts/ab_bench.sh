@@ -4,7 +4,8 @@
 # hits both alike.  One JSON line per run on stdout; a summary of medians on stderr.
 # usage: scripts/ab_bench.sh A_DIR B_DIR [ROUNDS] [N] [STEPS] [WARMUP]
 # AB_CONFIGS: the configurations, ';'-separated `bench` options (default: numba-parallel with
-# each hash, taichi on the CPU); N, when not in a configuration, from the fourth argument
+# each hash, taichi on the CPU); N, when a configuration has neither --n nor --dx, from the
+# fourth argument
 set -euo pipefail
 A=$1; B=$2; ROUNDS=${3:-2}; N=${4:-75000}; STEPS=${5:-200}; WARMUP=${6:-50}
 PY=${PY:-$(cd "$(dirname "$0")/.." && pwd)/.venv/bin/python}
@@ -13,7 +14,7 @@ for round in $(seq "$ROUNDS"); do
   for cfg in "${CONFIGS[@]}"; do
     for side in A B; do
       dir=$A; [ "$side" = B ] && dir=$B
-      n_arg="--n $N"; [[ " $cfg " == *" --n "* ]] && n_arg=""
+      n_arg="--n $N"; [[ " $cfg " == *" --n "* || " $cfg " == *" --dx "* ]] && n_arg=""
       # shellcheck disable=SC2086
       out=$(cd "$dir" && "$PY" -m sph_core bench --driver $cfg $n_arg --steps "$STEPS" \
             --warmup "$WARMUP" --json --compact)

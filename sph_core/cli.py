@@ -608,7 +608,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--skin",
         type=_number(float, 0, False, "a number"),
         help="numba-parallel: Verlet-list skin in m (list of pairs within h + skin, rebuilt when "
-        "a particle has moved more than skin/2; default 0: a new list every step)",
+        "a particle has moved more than skin/2; default: the scene's, spheric-test2 0.2 h, the others 0: a new "
+        "list every step)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--samples", action="store_true", help="with --json: include per-step samples")

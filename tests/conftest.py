@@ -28,11 +28,12 @@ def quick_study(tmp_path_factory):
 
 def pytest_configure(config):
     """Under pytest-xdist (``make test``: one worker per core), each worker's share of the
-    cores: Numba's threads (this process), and Numba's, Taichi's and OpenMP's for the
-    processes a test starts.  Two workers each running a 2-thread OpenMP loop on 2 cores
-    spin against each other: a numba-parallel run took 10x its time alone (measured:
-    113 s against 11 s).  Outside xdist nothing is set: a test run alone, or asv, gets
-    every core."""
+    cores: Numba's threads in this process (``numba.set_num_threads``) and Taichi's CPU
+    threads (``TI_CPU_MAX_NUM_THREADS``, read by ``ti.init``).  Two workers each running a
+    2-thread OpenMP loop on 2 cores spin against each other: a numba-parallel run took 10x
+    its time alone (measured: 113 s against 11 s).  ``NUMBA_NUM_THREADS`` stays as it is:
+    Numba rereads it at every compilation and refuses a value other than its running
+    pool's.  Outside xdist nothing is set: a test run alone, or asv, gets every core."""
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0"))
     if not os.environ.get("PYTEST_XDIST_WORKER") or workers < 2:
         return
@@ -40,8 +41,7 @@ def pytest_configure(config):
 
     share = max(1, (os.cpu_count() or 1) // workers)
     numba.set_num_threads(min(share, numba.config.NUMBA_NUM_THREADS))
-    for var in ("NUMBA_NUM_THREADS", "TI_CPU_MAX_NUM_THREADS", "OMP_NUM_THREADS"):
-        os.environ.setdefault(var, str(share))
+    os.environ.setdefault("TI_CPU_MAX_NUM_THREADS", str(share))
 
 
 @pytest.hookimpl(tryfirst=True)  # before pytest-xdist reads the groups

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from sph_core.sim.drivers import make_driver
-from sph_core.sim.scenes import dam_break, thesis_cube
+from sph_core.sim.scenes import dam_break, spheric_test2, thesis_cube
 
 from helpers import cloud_scene, random_state, rel_err
 
@@ -21,6 +21,8 @@ def brute_force_sets(x, h):
 def test_skin_is_validated_and_off_by_default():
     scene = thesis_cube(100)
     assert scene.skin == 0.0
+    assert spheric_test2(dx=0.1).skin == pytest.approx(0.2 * spheric_test2(dx=0.1).h)  # its own default
+    assert spheric_test2(dx=0.1, skin=0.0).skin == 0.0
     with pytest.raises(ValueError, match="skin must be >= 0, got -0.5"):
         scene.replace(skin=-0.5)
     with pytest.raises(ValueError, match="skin must be a number"):
@@ -36,20 +38,24 @@ def test_skin_is_validated_and_off_by_default():
         (lambda: dam_break(resolution=10, precision="f64"), 20),
         # collide walls, the thesis lattice falling onto the floor (0.5 g t^2 > skin / 2)
         (lambda: thesis_cube(2000, precision="f64"), 40),
+        # DBC wall particles and a box obstacle (continuity, diffusion, adaptive dt): its own skin
+        (lambda: spheric_test2(dx=0.1, precision="f64"), 60),
     ],
-    ids=["dam-break", "thesis-cube"],
+    ids=["dam-break", "thesis-cube", "spheric-test2"],
 )
 def test_skin_gives_the_same_trajectory_as_a_new_list_every_step(make, steps):
-    scene = make()
+    scene = make().replace(skin=0.0)
     ref = make_driver("numba-parallel", scene)
     ver = make_driver("numba-parallel", scene.replace(skin=0.2 * scene.h))
     ref.step(steps)
     ver.step(steps)
     rebuilds = ver.info()["list_rebuilds"]
     assert ref.info()["list_rebuilds"] == steps
-    a, b = ref.state(), ver.state()
+    (a, wa), (b, wb) = ref.states(), ver.states()
     for field in ("x", "v", "rho", "p"):  # f64: summation order only
         assert rel_err(getattr(b, field), getattr(a, field)) < 1e-9, field
+        if len(wa.x) and field != "v":  # wall particles: fixed, their density by continuity
+            assert rel_err(getattr(wb, field), getattr(wa, field)) < 1e-9, field
     assert ver.neighbours_mean() == ref.neighbours_mean()
     assert 1 <= rebuilds < steps
 

@@ -96,6 +96,13 @@ def pair_rates(P, m_b, rho_a, p_a, rho_b, p_b, r, r2, vr, gr):
     return fp, fr, fv, diffusion_rate(m_b, rho_a, rho_b, g, r2, gr, P)  # noqa: F821
 
 
+def pair_diffusion(P, m_b, rho_a, rho_b, r, r2, gr):
+    """b's share of the density diffusion added to d rho_a / dt alone: the ``drho`` of
+    :func:`pair_rates`, for a particle that needs no acceleration (a fixed wall
+    particle).  Requires 0 < r < h."""
+    return diffusion_rate(m_b, rho_a, rho_b, kernel_grad(r, r2, P), r2, gr, P)  # noqa: F821
+
+
 def pair_continuity_rate(m_b, r, r2, vr, P):
     """b's share of d rho_a / dt by the continuity equation, m_b v_ab . grad W
     (``vr = v_ab . r_ab``).  Drivers evaluate it with the velocities after this step's
@@ -119,7 +126,9 @@ def ghost_dp(rho_b, sx, sy, sz, cx, cy, cz, P):
 # The thesis model's bindings, so the pair terms above run as plain Python too
 globals().update(_model.Model(tuple(_model.PRESETS["thesis"].items())).bindings())
 
-PAIR_TERMS = {f.__name__: f for f in (pair_density, pair_rates, pair_continuity_rate, pressure, ghost_dp)}
+PAIR_TERMS = {
+    f.__name__: f for f in (pair_density, pair_rates, pair_diffusion, pair_continuity_rate, pressure, ghost_dp)
+}
 
 
 # --------------------------------------------------------------------------

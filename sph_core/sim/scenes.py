@@ -36,7 +36,7 @@ def lattice_mass(rho0: float, h: float, spacing: float, kernel: str = "muller") 
 
 # Scene fields a factory passes through unchanged (the rest it derives: box, block, ...):
 # every model concept and parameter of the registry among them
-TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", *model.CONCEPTS, *model.PARAMS}
+TUNABLE = {"mass", "table_size", "gravity_ramp_s", "dt_mode", "cfl", "skin", *model.CONCEPTS, *model.PARAMS}
 
 
 def thesis_cube(n: int = 5000, **overrides) -> Scene:
@@ -207,6 +207,10 @@ SPHERIC_MODEL = dict(
     boundary="dbc",
 )
 SPHERIC_DX = 0.02  # m: the test's usual resolution (about 80,000 fluid particles)
+# numba-parallel's Verlet-list skin for it, in h: the list of pairs within 1.2 h is rebuilt
+# when a particle has moved 0.1 h, every few tens of adaptive steps (the same pairs within h
+# as a search every step; docs/drivers.md has the measured saving)
+SPHERIC_SKIN = 0.2
 
 
 def spheric_test2(n: int | None = None, dx: float = SPHERIC_DX, **overrides) -> Scene:
@@ -221,7 +225,8 @@ def spheric_test2(n: int | None = None, dx: float = SPHERIC_DX, **overrides) -> 
     wall particles.  h = dx / spacing_factor; the sound speed c0 = 10 sqrt(2 g H) with
     H = 0.55 m (ten times the fastest free-fall speed of the column: density changes of
     about 1 %), so k = c0^2; water's viscosity mu = 1e-3 Pa s and rho0 = 1000 kg/m^3;
-    the adaptive time step under dt = 1 ms; the lattice mass of the kernel.  The model
+    the adaptive time step under dt = 1 ms; the lattice mass of the kernel; numba-parallel's
+    Verlet-list skin :data:`SPHERIC_SKIN` h (the other drivers search every step).  The model
     defaults to :data:`SPHERIC_MODEL`; any of it can be overridden.  ``n`` follows from
     ``dx`` and may not be given.
     """
@@ -242,6 +247,7 @@ def spheric_test2(n: int | None = None, dx: float = SPHERIC_DX, **overrides) -> 
         raise ValueError(f"unknown spheric-test2 parameter(s): {unknown}")
     p.update(overrides)
     p["h"] = dx / float(p["spacing_factor"])
+    p.setdefault("skin", SPHERIC_SKIN * p["h"])
     tank = spheric.to_scene(spheric.TANK)
     (x0, _, _), (x1, width, height) = spheric.COLUMN
     counts = (max(1, round((x1 - x0) / dx)), max(1, round(height / dx)), max(1, math.floor(width / dx + 1e-9)))

@@ -62,6 +62,7 @@ from sph_core.sim.physics import (
     mirror_axis,
     pair_continuity_rate,
     pair_density,
+    pair_diffusion,
     pair_rates,
     pressure,
 )
@@ -694,11 +695,36 @@ def max_moved2(x, x_built):
     return d2.max() if n else 0.0
 
 
+@inline
+def _wall_rates(x, rho, P, nbr, nbr_count, i):
+    """A fixed wall particle's share of the force pass: only its density diffusion (its
+    acceleration moves nothing); zero without ``DIFFUSION``."""
+    dr = P.h2 - P.h2
+    if DIFFUSION:
+        for q in range(nbr_count[i]):
+            j = nbr[i, q]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            rz = x[i, 2] - x[j, 2]
+            r2 = rx * rx + ry * ry + rz * rz
+            if r2 == 0:
+                continue
+            gr = P.gx * rx + P.gy * ry + P.gz * rz
+            dr += pair_diffusion(P, P.mass, rho[i], rho[j], np.sqrt(r2), r2, gr)
+    return dr
+
+
 @_compiled(**_PARALLEL)
-def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count):
+def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count, ids, nf):
     """Gravity + pressure + viscosity accelerations (and the density diffusion for
-    continuity density) over the neighbour list (every pair within h)."""
+    continuity density) over the neighbour list (every pair within h).  A fixed wall
+    particle (``PARTICLE_WALLS``, id >= nf) gets its density diffusion alone and a zero
+    acceleration: its pressure and viscous sums would move nothing."""
     for i in prange(x.shape[0]):
+        if _fixed(ids, i, nf):
+            acc[i, 0] = acc[i, 1] = acc[i, 2] = 0.0
+            drho[i] = _wall_rates(x, rho, P, nbr, nbr_count, i)
+            continue
         ax = P.gx
         ay = P.gy
         az = P.gz
@@ -1102,7 +1128,9 @@ class NumbaParallel(_NumbaDriver):
     def _forces(self):
         P = self._forces_params()
         k = self.kern
-        k.parallel_forces(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, *self._pairs())
+        k.parallel_forces(
+            self.x, self.v, self.rho, self.p, self.acc, self.drho, P, *self._pairs(), self.ids, self.n_fluid
+        )
         if self.mirror:
             self._add_ghosts(P, PRESSURE)
             self._add_ghosts(P, VISCOSITY)
