@@ -51,22 +51,10 @@ def grid_cells(scene) -> int:
 
 def wall_count(scene) -> int:
     """The fixed wall particles a driver appends for ``scene`` (0 unless its boundary is
-    made of particles), counted from the lattice's axes without building them: the
-    container's sites less its inside, plus every obstacle's sites (an upper bound where
-    obstacles overlap)."""
-    import math
+    made of particles): :func:`sph_core.sim.walls.count`."""
+    from sph_core.sim import walls
 
-    from sph_core.sim import model, walls
-
-    if not model.resolve(scene).flag("PARTICLE_WALLS"):
-        return 0
-    dx = scene.spacing
-    layers = walls.default_layers(scene, dx)
-    axes = [walls._axis(scene, a, dx, layers, high_wall=a != 1) for a in range(3)]
-    count = math.prod(len(c) for c, _ in axes) - math.prod(int(m.sum()) for _, m in axes)
-    for lo, hi in scene.obstacles:
-        count += math.prod(len(walls.inside_sites(lo[a], hi[a], scene.box_min[a], dx)) for a in range(3))
-    return count
+    return walls.count(scene)
 
 
 def memory_estimate(scene, frames: int = 0, samples: int = 0) -> int:

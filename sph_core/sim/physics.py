@@ -359,20 +359,27 @@ def lattice_gradient_sum(h: float, spacing: float, kernel: str = "muller") -> fl
     return float(-np.sum(f * y[inside] ** 2) / lattice_density_sum(h, spacing, kernel))
 
 
+def _hydrostatic_density(scene, x: np.ndarray, surface_of: np.ndarray) -> np.ndarray | None:
+    """The EOS's inverse (its ``density_at_pressure``) at p = rho0 g d for the points
+    ``x``, d their depth below the highest point of ``surface_of`` plus half a spacing,
+    under the gravity at t = 0 (float64); None where there is no gravity or no stiffness."""
+    g = np.asarray(gravity_at(scene, 0.0))
+    gn = float(np.linalg.norm(g))
+    if gn == 0 or scene.k == 0:
+        return None
+    up = -g / gn
+    depth = np.maximum((surface_of @ up).max() + 0.5 * scene.spacing - x @ up, 0.0)
+    return _model.resolve(scene).host("density_at_pressure")(scene, scene.rho0 * gn * depth)
+
+
 def initial_density(scene, x: np.ndarray) -> np.ndarray:
     """The starting density of continuity density: hydrostatic under the gravity at
     t = 0, the EOS's inverse (its ``density_at_pressure``) at p = rho0 g d, e.g.
     rho0 + rho0 g d / k for the linear EOS, d the depth below the highest particle plus
     half a spacing (float64)."""
     x = np.asarray(x, dtype=np.float64)
-    g = np.asarray(gravity_at(scene, 0.0))
-    gn = float(np.linalg.norm(g))
-    if gn == 0 or scene.k == 0:
-        return np.full(len(x), scene.rho0)
-    height = x @ (-g / gn)
-    depth = np.maximum(height.max() + 0.5 * scene.spacing - height, 0.0)
-    density_at = _model.resolve(scene).host("density_at_pressure")
-    return density_at(scene, scene.rho0 * gn * depth)
+    rho = _hydrostatic_density(scene, x, x) if len(x) else None
+    return np.full(len(x), scene.rho0) if rho is None else rho
 
 
 def wall_density(scene, x_fluid: np.ndarray, x_wall: np.ndarray) -> np.ndarray:
@@ -385,15 +392,12 @@ def wall_density(scene, x_fluid: np.ndarray, x_wall: np.ndarray) -> np.ndarray:
     x_fluid = np.asarray(x_fluid, dtype=np.float64)
     x_wall = np.asarray(x_wall, dtype=np.float64)
     rho = np.full(len(x_wall), float(scene.rho0))
-    g = np.asarray(gravity_at(scene, 0.0))
-    gn = float(np.linalg.norm(g))
-    if len(x_wall) == 0 or len(x_fluid) == 0 or gn == 0 or scene.k == 0:
+    if len(x_wall) == 0 or len(x_fluid) == 0:
         return rho
     near = np.isfinite(cKDTree(x_fluid).query(x_wall, distance_upper_bound=scene.h)[0])
-    up = -g / gn
-    surface = (x_fluid @ up).max() + 0.5 * scene.spacing
-    depth = np.maximum(surface - x_wall[near] @ up, 0.0)
-    rho[near] = _model.resolve(scene).host("density_at_pressure")(scene, scene.rho0 * gn * depth)
+    hydro = _hydrostatic_density(scene, x_wall[near], x_fluid)
+    if hydro is not None:
+        rho[near] = hydro
     return rho
 
 

@@ -101,6 +101,13 @@ HYDROSTATIC_MODEL = dict(
 )
 
 
+# The still tank's stiffness follows its depth: k = 10^4 m^2/s^2 (the thesis's) up to this
+# many layers of water, k proportional to the layers beyond, and the fixed dt shrinking as
+# 1/c, so that c dt / h and the compression rho0 g H / (rho0 c^2) of the bottom layer stay
+# those of the N = 1000 tank at every N (c >= 10 sqrt(2 g H) for h/dx >= 2)
+HYDROSTATIC_LAYERS = 10
+
+
 def hydrostatic(n: int = 1000, **overrides) -> Scene:
     """Water at rest in a tank (validation: analytic pressure p = rho0 g depth).
 
@@ -110,8 +117,9 @@ def hydrostatic(n: int = 1000, **overrides) -> Scene:
     water.  The default model is :data:`HYDROSTATIC_MODEL`: the Wendland C2 kernel at
     h = 3 spacings, continuity density from the hydrostatic initial density with
     Fourtakas diffusion, hydrostatic mirror ghosts, full gravity from the start, the
-    thesis's fixed dt.  Other parameters as the thesis cube; any of them can be
-    overridden.
+    thesis's fixed dt.  Beyond :data:`HYDROSTATIC_LAYERS` layers of water the stiffness
+    k grows with the layers and dt shrinks as 1 / sqrt(k) (where neither is given).
+    Other parameters as the thesis cube; any of them can be overridden.
     """
     for key, value in HYDROSTATIC_MODEL.items():
         overrides.setdefault(key, value)
@@ -119,8 +127,16 @@ def hydrostatic(n: int = 1000, **overrides) -> Scene:
     spacing = cube.spacing
     m = cube.block_counts[0]
     width = m * spacing
-    depth = _lattice_counts(n, m, m) * spacing
+    layers = _lattice_counts(n, m, m)
+    depth = layers * spacing
+    scale = {}
+    if "k" not in overrides:
+        stiffer = max(1.0, layers / HYDROSTATIC_LAYERS)
+        scale["k"] = cube.k * stiffer
+        if "dt" not in overrides:
+            scale["dt"] = cube.dt / math.sqrt(stiffer)
     return cube.replace(
+        **scale,
         name="hydrostatic",
         box_max=(width, 2.0 * depth + spacing, width),
         block_min=(0.5 * spacing, 0.5 * spacing, 0.5 * spacing),

@@ -129,22 +129,42 @@ def wall_particles(scene, dx: float | None = None, layers: int | None = None, op
     return np.concatenate([walls, obstacle_particles(scene, dx)])
 
 
-def of_scene(scene) -> np.ndarray:
-    """The fixed wall particles a driver appends after the fluid: :func:`wall_particles`
-    (the scene's spacing, the default layers, open top) where the scene's boundary option
-    is made of particles (flag ``PARTICLE_WALLS``), none (shape (0, 3)) otherwise."""
+def made_of_particles(scene) -> bool:
+    """Whether the scene's boundary option is made of particles (flag ``PARTICLE_WALLS``)."""
     from sph_core.sim import model as _model
 
-    if not _model.resolve(scene).flag("PARTICLE_WALLS"):
+    return bool(_model.resolve(scene).flag("PARTICLE_WALLS"))
+
+
+def of_scene(scene) -> np.ndarray:
+    """The fixed wall particles a driver appends after the fluid: :func:`wall_particles`
+    (the scene's spacing, the default layers, open top) where the boundary is made of
+    particles (:func:`made_of_particles`), none (shape (0, 3)) otherwise."""
+    if not made_of_particles(scene):
         return np.zeros((0, 3))
     return wall_particles(scene)
+
+
+def count(scene) -> int:
+    """How many particles :func:`of_scene` appends, counted from the lattice's axes
+    without building them: the container's sites less its inside, plus every obstacle's
+    sites (an upper bound where obstacles overlap)."""
+    if not made_of_particles(scene):
+        return 0
+    dx = scene.spacing
+    layers = default_layers(scene, dx)
+    axes = [_axis(scene, a, dx, layers, high_wall=a != 1) for a in range(3)]
+    total = math.prod(len(c) for c, _ in axes) - math.prod(int(m.sum()) for _, m in axes)
+    for lo, hi in scene.obstacles:
+        total += math.prod(len(inside_sites(lo[a], hi[a], scene.box_min[a], dx)) for a in range(3))
+    return total
 
 
 def grid_box(scene) -> tuple[tuple, tuple]:
     """The box the drivers' cell grid must cover: the container, grown on every side by
     the depth of its wall layers where the boundary is made of particles (the grid's
     padding of two cells then still holds every cell a neighbour walk visits)."""
-    if not len(of_scene(scene)):
+    if not made_of_particles(scene):
         return tuple(scene.box_min), tuple(scene.box_max)
     depth = default_layers(scene, scene.spacing) * scene.spacing
     return tuple(c - depth for c in scene.box_min), tuple(c + depth for c in scene.box_max)
