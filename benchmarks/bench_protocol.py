@@ -202,7 +202,8 @@ class Floor:
 class SphericTest2:
     """SPHERIC Test 2 (the MARIN dam break with a box obstacle, walls and box of DBC
     particles) in the protocol, per driver and spacing (``benchmarks.common.spheric_run``):
-    ms per step over every particle, fluid and wall, and wall seconds per simulated second."""
+    ms per step over every particle, fluid and wall, wall seconds per simulated second and
+    the fluid particles advanced per wall second."""
 
     params = (list(SETTINGS.drivers), list(SPHERIC_DX))
     param_names = ["driver", "dx"]
@@ -224,6 +225,11 @@ class SphericTest2:
         return self.run.get("wall_s_per_sim_s")
 
     track_wall_s_per_sim_s.unit = "wall s per simulated s (1 = real time)"
+
+    def track_fluid_particle_steps_per_s(self, driver, dx):
+        return self.run.get("fluid_particle_steps_per_s")
+
+    track_fluid_particle_steps_per_s.unit = "fluid particles advanced per wall s"
 
     def track_fluid_particles(self, driver, dx):
         return self.run["driver_info"]["n_fluid"]

@@ -270,9 +270,12 @@ def spheric_run(driver: str, dx: float, settings: Settings | None = None) -> dic
     """One protocol run of SPHERIC Test 2 at spacing ``dx`` per (asv run, driver, dx), as a
     plain dict (cached as :func:`protocol_run` caches its own): :data:`SPHERIC_STEPS` timed
     steps after :data:`SPHERIC_WARMUP`, every particle (fluid and wall) stepped; the
-    record's ``driver_info`` counts them apart (``n_fluid``, ``n_wall``), and
-    ``wall_s_per_sim_s`` is the median step over the mean simulated dt of the timed steps
-    (the thesis's "real time" question: 1 is real time)."""
+    record's ``driver_info`` counts them apart (``n_fluid``, ``n_wall``);
+    ``wall_s_per_sim_s`` is the mean step over the mean simulated dt of the timed steps,
+    i.e. their wall time over the simulated time they covered (the thesis's "real time"
+    question: 1 is real time; the mean, as a Verlet list's rebuilds are a few slow steps
+    that a median would leave out), and ``fluid_particle_steps_per_s`` the fluid
+    particles advanced per wall second (n_fluid over the mean step)."""
     from sph_core.sim.scenes import spheric_test2
 
     settings = replace(settings or Settings.from_env(), steps=SPHERIC_STEPS, warmup=SPHERIC_WARMUP)
@@ -282,7 +285,9 @@ def spheric_run(driver: str, dx: float, settings: Settings | None = None) -> dic
         out["config"] = "spheric-test2"
         samples, dt = out.get("samples_ms"), out.get("sim_dt_mean_s")
         if samples and dt:
-            out["wall_s_per_sim_s"] = float(np.median(samples)) / 1e3 / dt
+            mean_s = float(np.mean(samples)) / 1e3
+            out["wall_s_per_sim_s"] = mean_s / dt
+            out["fluid_particle_steps_per_s"] = out["driver_info"]["n_fluid"] / mean_s
 
     path = record_path(f"{driver}-spheric-test2-dx{dx:g}", scene.n)
     return _measured(driver, lambda: scene, settings, path, real_time)

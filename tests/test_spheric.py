@@ -302,8 +302,10 @@ def test_the_asv_benchmark_times_every_particle_and_converts_to_wall_per_simulat
     assert not run["diverged"] and len(run["samples_ms"]) == SPHERIC_STEPS - SPHERIC_WARMUP
     info = run["driver_info"]
     assert info["n_wall"] > 0 and info["n_fluid"] == run["n"]
-    median_s = float(np.median(run["samples_ms"])) / 1e3
-    assert run["wall_s_per_sim_s"] == pytest.approx(median_s / run["sim_dt_mean_s"])
+    mean_s = float(np.mean(run["samples_ms"])) / 1e3  # a Verlet list's rebuilds included
+    assert run["wall_s_per_sim_s"] == pytest.approx(mean_s / run["sim_dt_mean_s"])
+    assert run["fluid_particle_steps_per_s"] == pytest.approx(info["n_fluid"] / mean_s)
+    assert info["skin"] > 0 and info["list_rebuilds"] >= 1  # Test 2's own Verlet list
     assert 0 < run["sim_dt_mean_s"] <= 1e-3  # the adaptive step under the scene's 1 ms
 
 
