@@ -333,6 +333,17 @@ def _rows(
     return out if found else None
 
 
+def _best_name(driver: str, info: dict, scene, default_hash: str) -> str:
+    """A best-configuration row's driver label, from what its run recorded: ``numba-parallel
+    (linear hash)``, with ``, Verlet skin 0.3 h`` where the run had one."""
+    label = f"{driver} ({info.get('hash') or default_hash} hash"
+    skin = info.get("skin")
+    h = scene.get("h") if isinstance(scene, dict) else None
+    if _is_number(skin) and skin > 0 and _is_number(h) and h > 0:
+        label += f", Verlet skin {skin / h:.2g} h"
+    return label + ")"
+
+
 def _class_rows(machine, data, results, records, config, path, problems) -> list[dict]:
     """One row per parameter combination of a benchmark class: (driver, n), or for the
     Threads benchmark (config "threads") (threads, n) of ``THREADS_DRIVER``."""
@@ -386,7 +397,7 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
             n=int(n),
             kind=DRIVERS[driver].kind if driver in DRIVERS else "?",
             driver=(
-                f"{driver} ({BEST_CONFIG[driver]['hash']} hash)"
+                _best_name(driver, info, rec.get("scene"), BEST_CONFIG[driver]["hash"])
                 if config in ("best", "threads") and driver in BEST_CONFIG
                 else driver
             ),

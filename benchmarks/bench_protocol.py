@@ -21,8 +21,8 @@ its reason; a Taichi driver on Taichi's CPU backend runs and its record says
 ``taichi/x64``.
 
 ``BestConfig``: the same benchmarks for the drivers whose best configuration differs
-from the thesis's (``sph_core.bench.protocol.BEST_CONFIG``: the linear cell key), labelled
-as such in the report.
+from the thesis's (``sph_core.bench.protocol.BEST_CONFIG``: the linear cell key, and
+numba-parallel's Verlet list), labelled as such in the report.
 
 ``Threads``: the same benchmarks for numba-parallel in its best configuration at the
 protocol's largest N (75,000; ``SPHBENCH_THREADS_N``) on 1, 2, 4, ... threads and the
@@ -172,13 +172,13 @@ class Floor:
 
     def setup(self, n):
         from sph_core.bench.floor import measure_floor
+        from sph_core.bench.protocol import best_scene
         from sph_core.sim.drivers import availability
-        from sph_core.sim.scenes import thesis_cube
 
         ok, why = availability(FLOOR_DRIVER)
         if not ok:
             raise NotImplementedError(why)
-        self.floor = measure_floor(thesis_cube(n, **BEST_CONFIG[FLOOR_DRIVER]))
+        self.floor = measure_floor(best_scene(FLOOR_DRIVER, n))  # the floor: the same particles, skin 0
 
     def track_floor_ms(self, n):
         return self.floor["step_ms"]

@@ -46,6 +46,7 @@ from sph_core.bench.protocol import (
     DEFAULT_WARMUP,
     PROTOCOL_N,
     THREADS_DRIVER,
+    best_scene,
     run_protocol,
     validate_counts,
 )
@@ -212,14 +213,15 @@ def protocol_run(
     hardware, settings, the machine's load around the run) under asv's results
     folder (:func:`record_path`); the other benchmarks of the same run read that
     record instead of simulating again.  ``{"unavailable": reason}`` where the
-    driver cannot run here.  ``best``: the driver's :data:`BEST_CONFIG` instead of
-    the settings' hash.  ``threads``: a Numba driver's thread count for this run
+    driver cannot run here.  ``best``: the driver's :data:`BEST_CONFIG` (its hash and
+    Verlet skin, :func:`~sph_core.bench.protocol.best_scene`) instead of the settings'
+    hash.  ``threads``: a Numba driver's thread count for this run
     (``numba.set_num_threads``; the record's ``config`` is then ``"threads"``, its
     ``threads_requested`` the count, and ``driver_info.threads`` what the driver ran on).
     """
     settings = settings or Settings.from_env()
     if best:
-        settings = replace(settings, **BEST_CONFIG[driver])
+        settings = replace(settings, hash=BEST_CONFIG[driver]["hash"])
     label = best_label(driver) if best else driver
     path = record_path(label if threads is None else f"{label}-threads-{threads}", n)
 
@@ -228,7 +230,10 @@ def protocol_run(
         if threads is not None:
             out.update(config="threads", threads_requested=threads)
 
-    return _measured(driver, lambda: thesis_cube(n, hash=settings.hash), settings, path, label_config, threads)
+    def make_scene():
+        return best_scene(driver, n) if best else thesis_cube(n, hash=settings.hash)
+
+    return _measured(driver, make_scene, settings, path, label_config, threads)
 
 
 def _measured(driver: str, make_scene, settings: Settings, path: str | None, annotate, threads=None) -> dict:
@@ -422,7 +427,7 @@ def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
     if cached is not None:
         return cached
     if code == best_label(OUR_BEST_CPU):
-        scene = thesis_cube(n, **PEER_SCENE, **BEST_CONFIG[OUR_BEST_CPU])
+        scene = best_scene(OUR_BEST_CPU, n, **PEER_SCENE)
         result = run_protocol(OUR_BEST_CPU, scene, steps=settings.steps, warmup=settings.warmup)
         out = result.to_dict()
         out.update(

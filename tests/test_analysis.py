@@ -87,6 +87,16 @@ def _as(sel, arch, is_gpu):
     return out
 
 
+def test_a_best_configuration_is_labelled_by_what_its_run_recorded():
+    from analysis.load import _best_name
+
+    skin = {"hash": "linear", "skin": 0.25}
+    assert _best_name("numba-parallel", skin, {"h": 0.5}, "prime") == "numba-parallel (linear hash, Verlet skin 0.5 h)"
+    # a run from before the Verlet list was in the best configuration: no skin recorded
+    assert _best_name("numba-parallel", {}, {"h": 1.0}, "linear") == "numba-parallel (linear hash)"
+    assert _best_name("taichi", {"hash": "linear", "skin": 0.0}, None, "linear") == "taichi (linear hash)"
+
+
 def test_software_vulkan_runs_are_labelled_and_never_a_gpu_pair(loaded, tmp_path):
     sel = tables.latest(tables.ok_rows(loaded.frame))
     raw = raw_samples()

@@ -20,7 +20,7 @@ import pytest
 from analysis import plots, report, tables
 from analysis.load import load_results
 from benchmarks import common
-from benchmarks.common import Settings, thread_counts, threads_n, threads_unavailable
+from benchmarks.common import BEST_CONFIG, Settings, thread_counts, threads_n, threads_unavailable
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
@@ -97,6 +97,8 @@ def test_threads_benchmark_runs_the_protocol_on_the_threads_asked_for(monkeypatc
     run = b.run
     assert run["config"] == "threads" and run["threads_requested"] == 1
     assert run["driver_info"]["threads"] == 1 and run["driver_info"]["hash"] == "linear"
+    skin_h = BEST_CONFIG["numba-parallel"]["skin_h"]  # the best configuration's Verlet list
+    assert run["driver_info"]["skin"] == pytest.approx(skin_h * run["scene"]["h"]) and skin_h > 0
     assert b.track_threads(1, 300) == 1
     assert len(b.track_step_time(1, 300)["samples"]) == 10  # 12 steps - 2 dropped
     assert b.track_protocol_steps(1, 300) == 12

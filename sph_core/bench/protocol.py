@@ -21,15 +21,26 @@ from sph_core.machine import hardware, loadcheck
 from sph_core.sim.diagnostics import divergence, metrics
 from sph_core.sim.drivers import make_driver
 from sph_core.sim.scene import Scene
+from sph_core.sim.scenes import thesis_cube
 
 DEFAULT_STEPS = 500
 DEFAULT_WARMUP = 50
 PROTOCOL_N = (1000, 5000, 10000, 25000, 50000, 75000)
 # The best configuration of each driver where it differs from the thesis's: the linear
-# (locality-preserving) cell key; the protocol runs it beside the thesis-faithful one
-BEST_CONFIG = {"numba-parallel": {"hash": "linear"}, "taichi": {"hash": "linear"}}
+# (locality-preserving) cell key, and for numba-parallel its Verlet list with a skin of
+# ``skin_h`` h (Scene.skin = skin_h * h); the protocol runs it beside the thesis-faithful one
+BEST_CONFIG = {"numba-parallel": {"hash": "linear", "skin_h": 0.3}, "taichi": {"hash": "linear"}}
 # the driver of the thread-scaling benchmark (asv's Threads), in its best configuration
 THREADS_DRIVER = "numba-parallel"
+
+
+def best_scene(driver: str, n: int, **overrides) -> Scene:
+    """The thesis cube of ``n`` particles in ``driver``'s :data:`BEST_CONFIG` (its hash, and
+    its skin in units of the scene's h), ``overrides`` on top."""
+    config = dict(BEST_CONFIG[driver])
+    skin_h = config.pop("skin_h", 0.0)
+    scene = thesis_cube(n, **config, **overrides)
+    return scene.replace(skin=skin_h * scene.h) if skin_h else scene
 
 
 @dataclass
