@@ -165,6 +165,29 @@ def test_records_are_written_through_hidden_temporary_files_with_the_umask_mode(
     assert [p.name for p in tmp_path.iterdir()] == ["test-1.json"]
 
 
+def test_the_still_tank_follows_its_depth_but_the_foot_cases_keep_the_thesis_stiffness():
+    from sph_core.sim.scenes import HYDROSTATIC_LAYERS, hydrostatic
+
+    # the scene's default: k proportional to the layers beyond 10, dt as 1 / sqrt(k)
+    assert (hydrostatic(1000).k, hydrostatic(1000).dt) == (1e4, 0.005)
+    deep = hydrostatic(27000)  # 30 layers
+    assert deep.k == pytest.approx(1e4 * 30 / HYDROSTATIC_LAYERS) and deep.dt == pytest.approx(0.005 / 3**0.5)
+    assert hydrostatic(27000, k=1e4).dt == 0.005 and hydrostatic(27000, dt=0.001).k == deep.k
+    # the sweeps: a foot-model tank keeps k = 1e4 and dt = 5 ms at every N; the default model follows
+    for c in sweep.cases("accuracy"):
+        if c["scene"] != "hydrostatic":
+            continue
+        scene = json.loads(sweep.resolved_scene(c))
+        deep = scene["n"] > 1000
+        if c["params"].get("density") is None:  # model="default": nothing pinned
+            layers = scene["depth"] / (scene["spacing_factor"] * scene["h"])
+            assert scene["k"] == pytest.approx(1e4 * max(1.0, layers / HYDROSTATIC_LAYERS))
+        elif "k" not in c["params"] or deep:
+            assert scene["k"] == c["params"].get("k", 1e4), c
+            if c["params"].get("dt_mode") == "fixed":
+                assert scene["dt"] == c["params"].get("dt", 0.005), c
+
+
 def test_the_large_sweep_covers_the_sizes_a_cluster_affords():
     large = sweep.cases("large")
     db = [c for c in large if c["scene"] == "dam-break"]

@@ -274,8 +274,12 @@ def _pin_tank(todo: list[dict]) -> list[dict]:
     """The still-tank cases of the stability, stiffness, accuracy and large sweeps study the
     ladder's foot (summation density, Müller kernel, mirror walls, gravity ramp, fixed dt:
     ``ladder.HYDRO_FOOT``), whatever the scene's default model is; their own parameters
-    (h/dx, k, dt, EOS, walls, ...) on top.  A case with ``model="default"`` runs the
-    scene's own default model instead (the key is dropped, nothing is pinned)."""
+    (h/dx, k, dt, EOS, walls, ...) on top, and the thesis's k and dt at every depth (the
+    scene's default stiffness follows its depth beyond ``scenes.HYDROSTATIC_LAYERS``
+    layers; these cases keep the stiffness they studied it with).  A case with
+    ``model="default"`` runs the scene's own default model instead (the key is dropped,
+    nothing is pinned)."""
+    from sph_core.sim.scenes import THESIS_CUBE_DEFAULTS
     from sph_core.study.ladder import HYDRO_FOOT
 
     out = []
@@ -284,7 +288,12 @@ def _pin_tank(todo: list[dict]) -> list[dict]:
         if params.pop("model", None) == "default":
             out.append({**c, "params": params})
         elif c["scene"] == "hydrostatic":
-            out.append({**c, "params": {**HYDRO_FOOT, **params}})
+            params = {**HYDRO_FOOT, **params}
+            p = dict(params)
+            if "k" not in p and make_scene("hydrostatic", p.pop("n", None), **p).k != THESIS_CUBE_DEFAULTS["k"]:
+                thesis = {"k": THESIS_CUBE_DEFAULTS["k"], "dt": THESIS_CUBE_DEFAULTS["dt"]}
+                params = {**thesis, **params}  # a dt of the case's own stays
+            out.append({**c, "params": params})
         else:
             out.append(c)
     return out
