@@ -148,13 +148,13 @@ def commits(table: pd.DataFrame, title: str, path):
 
 
 def thread_scaling(table: pd.DataFrame, title: str, path):
-    """Thread scaling (:func:`analysis.tables.thread_scaling`): median ms per step (left)
+    """Thread scaling (:func:`analysis.tables.thread_scaling`): mean ms per step (left)
     and the speedup over 1 thread beside the ideal one (right, log-log), against the threads."""
     with plt.rc_context(STYLE):
         fig, (left, right) = plt.subplots(1, 2, figsize=(9.0, 4.2))
         k = table.index.to_numpy()
-        left.plot(k, table["median ms per step"], marker="o", label="measured (median)")
-        left.set_ylabel("time per step [ms] (median)")
+        left.plot(k, table["mean ms per step"], marker="o", label="measured (mean)")
+        left.set_ylabel("time per step [ms] (mean)")
         left.set_ylim(bottom=0)
         speedup = table["speedup over 1 thread"]
         if speedup.notna().any():

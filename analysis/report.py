@@ -713,12 +713,12 @@ def _thread_scaling(loaded, machine, commit, tag, out) -> list[str]:
     if not runs["full_protocol"].all():
         where += f", SHORTENED protocol (steps {sorted(set(runs['steps']))}, warmup {sorted(set(runs['warmup']))})"
     table.to_csv(out / f"thread_scaling-{tag}.csv")
-    title = f"numba-parallel (linear hash), N = {n:,}: thread scaling - {machine} @ {at}"
+    title = f"{runs['driver'].iloc[-1]}, N = {n:,}: thread scaling - {machine} @ {at}"
     fig = plots.thread_scaling(table, title, out / f"fig_threads-{tag}.png")
     return lines + [
-        f"The `Threads` benchmark ({where}): the median ms per step over the kept steps at each thread "
-        "count (`numba.set_num_threads`; the count each run recorded), the speedup over 1 thread (median "
-        "at 1 / median at k) and the parallel efficiency (speedup / k). Counts above this machine's "
+        f"The `Threads` benchmark ({where}): the mean ms per step over the kept steps at each thread "
+        "count (`numba.set_num_threads`; the count each run recorded), the speedup over 1 thread (mean "
+        "at 1 / mean at k) and the parallel efficiency (speedup / k). Counts above this machine's "
         "logical cores are not run.",
         "",
         _md(table, note="no 1-thread run to divide by"),

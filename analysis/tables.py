@@ -345,17 +345,18 @@ def thread_runs(threads: pd.DataFrame, machine: str) -> pd.DataFrame:
 
 
 def thread_scaling(runs: pd.DataFrame) -> pd.DataFrame:
-    """Thread scaling (runs: :func:`thread_runs`): per thread count k, the median ms per
-    step, the speedup over 1 thread (median at 1 / median at k) and the parallel
+    """Thread scaling (runs: :func:`thread_runs`): per thread count k, the mean ms per
+    step (the protocol's statistic, a Verlet list's rebuilds included), the speedup over 1
+    thread (mean at 1 / mean at k) and the parallel
     efficiency (speedup / k), indexed by the threads; the last two are empty without a
     1-thread run."""
     if runs.empty:
         return pd.DataFrame()
     g = runs.sort_values(["threads_requested", "date"]).drop_duplicates("threads_requested", keep="last")
     k = g["threads_requested"].astype(int).to_numpy()
-    ms = g["median_ms"].astype(float).to_numpy()
+    ms = g["mean_ms"].astype(float).to_numpy()
     one = ms[k == 1][0] if (k == 1).any() else np.nan
     return pd.DataFrame(
-        {"median ms per step": ms, "speedup over 1 thread": one / ms, "parallel efficiency": one / ms / k},
+        {"mean ms per step": ms, "speedup over 1 thread": one / ms, "parallel efficiency": one / ms / k},
         index=pd.Index(k, name="threads"),
     )

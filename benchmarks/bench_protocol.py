@@ -194,7 +194,7 @@ class Floor:
         run = protocol_run(FLOOR_DRIVER, n, SETTINGS, best=True)
         if "unavailable" in run or run["diverged"]:
             return None
-        return run["median_ms"] / self.floor["step_ms"]
+        return run["mean_ms"] / self.floor["step_ms"]  # the mean: a Verlet list's rebuilds included
 
     track_step_over_floor.unit = "ms per step / floor"
 

@@ -468,7 +468,7 @@ def cmd_bench(args) -> int:
         floor = measure_floor(scene)
         d["floor"] = floor
         d["floor_ms"] = floor["step_ms"]
-        d["floor_ratio"] = d["median_ms"] / floor["step_ms"]
+        d["floor_ratio"] = d["mean_ms"] / floor["step_ms"]  # the mean: a Verlet list's rebuilds included
     _warn_if_loaded(d["load"], "this run was taken under load; its record says so (`load`)")
     if args.json:
         if not args.samples:

@@ -198,10 +198,10 @@ def test_thread_scaling_table_and_figure_from_the_results(tmp_path):
     runs = tables.thread_runs(loaded.threads, MACHINE)
     assert sorted(runs["threads_requested"]) == [1, 2] and set(runs["commit"].str[:8]) == {FULL}
     table = tables.thread_scaling(runs)
-    assert list(table.columns) == ["median ms per step", "speedup over 1 thread", "parallel efficiency"]
+    assert list(table.columns) == ["mean ms per step", "speedup over 1 thread", "parallel efficiency"]
     assert table.index.name == "threads" and list(table.index) == [1, 2]
-    one = runs[runs["threads_requested"] == 1]["median_ms"].iloc[0]
-    assert table["median ms per step"].iloc[0] == pytest.approx(one)
+    one = runs[runs["threads_requested"] == 1]["mean_ms"].iloc[0]
+    assert table["mean ms per step"].iloc[0] == pytest.approx(one)
     assert list(table["speedup over 1 thread"]) == pytest.approx([1.0, 1 / 0.55])
     assert list(table["parallel efficiency"]) == pytest.approx([1.0, 1 / 0.55 / 2])
     png = plots.thread_scaling(table, "numba-parallel (linear hash): thread scaling", tmp_path / "threads.png")
@@ -220,7 +220,7 @@ def test_report_shows_the_thread_scaling_in_the_machine_section(tmp_path):
     part = section[section.index("### Thread scaling") :]
     assert f"N = 1,000, commit `{FULL}`" in part
     rows = [[c.strip() for c in line.split("|")[1:-1]] for line in part.splitlines() if line.startswith("|")]
-    assert rows[0] == ["threads", "median ms per step", "speedup over 1 thread", "parallel efficiency"]
+    assert rows[0] == ["threads", "mean ms per step", "speedup over 1 thread", "parallel efficiency"]
     assert len(rows) == 4 and rows[3][0] == "2" and rows[3][2:] == ["1.82", "0.91"]  # header, rule, 1, 2
     assert not any("nan" in c.lower() or "none" in c.lower() for r in rows for c in r)
     tag = f"{MACHINE}-{FULL}"

@@ -29,7 +29,7 @@ PROTOCOL_N = (1000, 5000, 10000, 25000, 50000, 75000)
 # The best configuration of each driver where it differs from the thesis's: the linear
 # (locality-preserving) cell key, and for numba-parallel its Verlet list with a skin of
 # ``skin_h`` h (Scene.skin = skin_h * h); the protocol runs it beside the thesis-faithful one
-BEST_CONFIG = {"numba-parallel": {"hash": "linear", "skin_h": 0.3}, "taichi": {"hash": "linear"}}
+BEST_CONFIG = {"numba-parallel": {"hash": "linear", "skin_h": 0.4}, "taichi": {"hash": "linear"}}
 # the driver of the thread-scaling benchmark (asv's Threads), in its best configuration
 THREADS_DRIVER = "numba-parallel"
 
