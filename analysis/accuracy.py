@@ -562,9 +562,13 @@ def _series(df, scene):
     """The accuracy cases of a scene's convergence series (numba-parallel, only N, h/dx
     or the resolution swept): in its default configuration (no other parameter given)
     and, for the still tank, on the ladder's foot (``ladder.HYDRO_FOOT``, which the
-    sweep pins its other tank cases to); column ``series``: "default" or "foot"."""
+    sweep pins its other tank cases to, with the thesis's k and dt where the tank is
+    deeper than the scene's default stiffness allows for); column ``series``: "default"
+    or "foot"."""
+    from sph_core.sim.scenes import THESIS_CUBE_DEFAULTS
     from sph_core.study.ladder import HYDRO_FOOT
 
+    pinned = {name: THESIS_CUBE_DEFAULTS[name] for name in ("k", "dt")}
     acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene) & (df["driver"] == "numba-parallel")]
     others = [c for c in acc.columns if c.startswith("p_") and c not in SERIES_AXES]
     default = acc[others].isna().all(axis=1) if others else pd.Series(True, index=acc.index)
@@ -573,7 +577,12 @@ def _series(df, scene):
         foot = pd.Series(True, index=acc.index)
         for c in others:
             want = HYDRO_FOOT.get(c[2:])
-            foot &= acc[c].isna() if want is None else (acc[c] == want)
+            if want is not None:
+                foot &= acc[c] == want
+            elif c[2:] in pinned:
+                foot &= acc[c].isna() | (acc[c] == pinned[c[2:]])
+            else:
+                foot &= acc[c].isna()
     keep = default | foot
     return acc[keep].assign(series=np.where(default[keep], "default", "foot"))
 

@@ -222,8 +222,11 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
             "linear pressure field's gradient on the lattice "
             "(`physics.lattice_gradient_sum`), so still water settles with a gradient "
             "rho0 g / S: a gradient error 1/S - 1 that more particles (N) do not change and "
-            "a wider kernel (h/dx) does. At a fixed h more particles make a deeper tank, "
-            "so the compression g H / k grows with N.",
+            "a wider kernel (h/dx) does. At a fixed h more particles make a deeper tank: on "
+            "the foot (the thesis's k = 10^4 and dt = 5 ms at every N) the compression g H / k "
+            "grows with N; the default model's k follows the depth (`scenes.HYDROSTATIC_LAYERS`: "
+            "proportional to the layers beyond 10, dt as 1 / sqrt(k)), so its g H / k stays "
+            "that of N = 1,000.",
             "",
             _md(
                 hs[[c for c in HS_COLUMNS if c in hs]].fillna({"detector": ""}) if not hs.empty else hs,
