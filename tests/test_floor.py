@@ -54,7 +54,7 @@ def test_bench_floor_reports_the_step_as_a_multiple_of_it(capsys):
     assert main(args + ["--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["floor_ms"] == d["floor"]["step_ms"] > 0
-    assert d["floor_ratio"] == pytest.approx(d["median_ms"] / d["floor_ms"])
+    assert d["floor_ratio"] == pytest.approx(d["mean_ms"] / d["floor_ms"])  # the mean: rebuilds included
     assert d["floor"]["pairs"] > 0
     assert main(args) == 0
     out = capsys.readouterr().out

@@ -402,6 +402,12 @@ def test_a_full_or_removed_out_during_a_sweep_is_one_line(tmp_path, fault):
         assert f"No such file or directory; {out} is gone, with every record" in stderr
 
 
+def _default_sigint():
+    """The child's SIGINT as a terminal's: a runner that starts the suite in the background
+    (``cmd &`` without job control, nohup) ignores SIGINT, and the child would inherit that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("where", [["--serial"], ["--workers", "2", "--threads", "1"]])
 def test_ctrl_c_keeps_finished_records_and_a_rerun_resumes(tmp_path, where):
     """Ctrl-C in a terminal: SIGINT to the whole process group (a local cluster's
@@ -418,6 +424,7 @@ def test_ctrl_c_keeps_finished_records_and_a_rerun_resumes(tmp_path, where):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         start_new_session=True,
+        preexec_fn=_default_sigint,
     )
     try:
         wait_for(lambda: list(out.glob("*.json")), 300, "the first record")
