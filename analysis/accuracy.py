@@ -565,10 +565,9 @@ def _series(df, scene):
     sweep pins its other tank cases to, with the thesis's k and dt where the tank is
     deeper than the scene's default stiffness allows for); column ``series``: "default"
     or "foot"."""
-    from sph_core.sim.scenes import THESIS_CUBE_DEFAULTS
     from sph_core.study.ladder import HYDRO_FOOT
+    from sph_core.study.sweep import FOOT_STIFFNESS as pinned
 
-    pinned = {name: THESIS_CUBE_DEFAULTS[name] for name in ("k", "dt")}
     acc = df[(df["sweep"] == "accuracy") & (df["scene"] == scene) & (df["driver"] == "numba-parallel")]
     others = [c for c in acc.columns if c.startswith("p_") and c not in SERIES_AXES]
     default = acc[others].isna().all(axis=1) if others else pd.Series(True, index=acc.index)

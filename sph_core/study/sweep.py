@@ -42,7 +42,7 @@ from sph_core.machine import hardware
 from sph_core.sim import diagnostics, physics
 from sph_core.sim.diagnostics import Monitor
 from sph_core.sim.drivers import State, make_driver
-from sph_core.sim.scenes import make_scene
+from sph_core.sim.scenes import THESIS_CUBE_DEFAULTS, make_scene
 from sph_core.study import engine, judges, validation
 
 
@@ -270,6 +270,10 @@ def large_cases(quick: bool = False) -> list[dict]:
     return out
 
 
+# the stiffness the foot-model tank cases keep at every depth (the thesis's k and dt)
+FOOT_STIFFNESS = {"k": THESIS_CUBE_DEFAULTS["k"], "dt": THESIS_CUBE_DEFAULTS["dt"]}
+
+
 def _pin_tank(todo: list[dict]) -> list[dict]:
     """The still-tank cases of the stability, stiffness, accuracy and large sweeps study the
     ladder's foot (summation density, Müller kernel, mirror walls, gravity ramp, fixed dt:
@@ -279,7 +283,6 @@ def _pin_tank(todo: list[dict]) -> list[dict]:
     layers; these cases keep the stiffness they studied it with).  A case with
     ``model="default"`` runs the scene's own default model instead (the key is dropped,
     nothing is pinned)."""
-    from sph_core.sim.scenes import THESIS_CUBE_DEFAULTS
     from sph_core.study.ladder import HYDRO_FOOT
 
     out = []
@@ -290,9 +293,8 @@ def _pin_tank(todo: list[dict]) -> list[dict]:
         elif c["scene"] == "hydrostatic":
             params = {**HYDRO_FOOT, **params}
             p = dict(params)
-            if "k" not in p and make_scene("hydrostatic", p.pop("n", None), **p).k != THESIS_CUBE_DEFAULTS["k"]:
-                thesis = {"k": THESIS_CUBE_DEFAULTS["k"], "dt": THESIS_CUBE_DEFAULTS["dt"]}
-                params = {**thesis, **params}  # a dt of the case's own stays
+            if "k" not in p and make_scene("hydrostatic", p.pop("n", None), **p).k != FOOT_STIFFNESS["k"]:
+                params = {**FOOT_STIFFNESS, **params}  # a dt of the case's own stays
             out.append({**c, "params": params})
         else:
             out.append(c)
