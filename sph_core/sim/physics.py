@@ -8,7 +8,7 @@ kernel is zero for ``r >= h``.
 
 The pair terms below call the model's formulas by name (``kernel_w``,
 ``kernel_grad``, ``pressure_pair``, ``viscosity_pair``, ``continuity_rate``,
-``diffusion_rate``, ``eos_pressure``, ``ghost_state``, ``ghost_velocity``); a driver
+``diffusion_rate``, ``eos_pressure``, ``eos_density``, ``ghost_state``, ``ghost_velocity``); a driver
 compiles them with those names bound to the options of its scene
 (:func:`sph_core.sim.model.namespace`), so the same source is compiled by Numba
 (``numba.njit``), by Taichi (``ti.func``) and evaluated elementwise on NumPy arrays
@@ -116,6 +116,24 @@ def pressure(rho, P):
     return eos_pressure(rho, P)  # noqa: F821
 
 
+def pair_wall_share(rho_f, p_f, r2, gr, P):
+    """Fluid particle f's share of the sums that extrapolate a wall particle w's pressure
+    (``boundary="adami"``; Adami, Hu & Adams 2012, Eq. 27 for a wall at rest):
+    ``(W_wf, (p_f + rho_f g . (x_w - x_f)) W_wf)``, ``gr = g . (x_w - x_f)``, r2 < h^2."""
+    w = kernel_w(r2, P)  # noqa: F821 - bound by the model
+    return w, (p_f + rho_f * gr) * w
+
+
+def wall_state(s_w, s_p, P):
+    """``(rho_w, p_w)`` of an extrapolated wall particle from its sums over the fluid
+    (:func:`pair_wall_share`: s_w = sum W, s_p = sum (p + rho g . r) W): p_w = s_p / s_w,
+    floored at 0, and 0 where no fluid is near (s_w = 0); rho_w is the EOS's inverse at
+    p_w.  Branch-free (it also runs on arrays)."""
+    p_w = s_p / (s_w + (s_w <= 0.0))  # s_p is 0 where s_w is
+    p_w = p_w - p_w * (p_w < 0.0)
+    return eos_density(p_w, P), p_w  # noqa: F821 - bound by the model
+
+
 def ghost_dp(rho_b, sx, sy, sz, cx, cy, cz, P):
     """rho_b g . (x_ghost - x_b) for a mirror ghost (g = ``P.gx, P.gy, P.gz``): ``s`` the
     image's reflection (-1 on a mirrored axis), ``c = x_a + T(x_a) - 2 x_b`` per axis
@@ -127,7 +145,17 @@ def ghost_dp(rho_b, sx, sy, sz, cx, cy, cz, P):
 globals().update(_model.Model(tuple(_model.PRESETS["thesis"].items())).bindings())
 
 PAIR_TERMS = {
-    f.__name__: f for f in (pair_density, pair_rates, pair_diffusion, pair_continuity_rate, pressure, ghost_dp)
+    f.__name__: f
+    for f in (
+        pair_density,
+        pair_rates,
+        pair_diffusion,
+        pair_continuity_rate,
+        pressure,
+        pair_wall_share,
+        wall_state,
+        ghost_dp,
+    )
 }
 
 

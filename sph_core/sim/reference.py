@@ -164,6 +164,27 @@ def initial_density_all(x, scene: Scene) -> np.ndarray:
     return np.concatenate([physics.initial_density(scene, x[:n]), physics.wall_density(scene, x[:n], x[n:])])
 
 
+def extrapolate_walls(x, rho, p, scene: Scene, t: float = 0.0):
+    """Extrapolated walls (flag ``EXTRAPOLATED_WALLS``, ``boundary="adami"``): ``(rho, p)``
+    with every wall particle's (those past the scene's ``n``) replaced by
+    :func:`~sph_core.sim.physics.wall_state` of its sums over the fluid within h
+    (:func:`~sph_core.sim.physics.pair_wall_share`, gravity at time t); unchanged for
+    another boundary."""
+    model = _model.resolve(scene)
+    rho = np.array(rho, dtype=np.float64)
+    p = np.array(p, dtype=np.float64)
+    if not model.flag("EXTRAPOLATED_WALLS"):
+        return rho, p
+    n = scene.n
+    T = terms(model)
+    g = np.asarray(physics.gravity_at(scene, t))
+    P = physics.step_params(scene, np.float64)._replace(gx=g[0], gy=g[1], gz=g[2])
+    d, r2, inside = _pairs(np.asarray(x[n:], np.float64), scene.h, np.asarray(x[:n], np.float64))
+    w, wp = T.pair_wall_share(rho[None, :n], p[None, :n], np.minimum(r2, P.h2), d @ g, P)
+    rho[n:], p[n:] = T.wall_state(np.where(inside, w, 0.0).sum(axis=1), np.where(inside, wp, 0.0).sum(axis=1), P)
+    return rho, p
+
+
 def step(x, v, scene: Scene, t: float = 0.0, rho=None):
     """One full step from (x, v) at time t: returns (x_new, v_new, rho, p, dt), rho and p
     at the old x (summation) or the carried density ``rho`` (continuity; default the
@@ -178,14 +199,15 @@ def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
     """:func:`step` that also returns the density after the step (continuity: integrated;
     summation: None, it follows from the new positions).  Particles past the scene's
     ``n`` are fixed walls (:func:`all_particles`): they keep x and v, and their density
-    is integrated and floored at rho0."""
+    is integrated and floored at rho0 (DBC), or extrapolated from the fluid before the
+    forces and again after the step (:func:`extrapolate_walls`)."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     continuity = _model.resolve(scene).flag("CONTINUITY")
     moving = np.arange(len(x)) < scene.n
     if continuity:
         rho = initial_density_all(x, scene) if rho is None else np.asarray(rho, np.float64)
-        p = pressure(rho, scene)
+        rho, p = extrapolate_walls(x, rho, pressure(rho, scene), scene, t)
     else:
         rho, p = density(x, scene)
     a, drho = rates(x, v, rho, p, scene, t)
@@ -211,4 +233,5 @@ def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
     if continuity:
         rho_new = rho + dt * drho
         rho_new = np.where(moving, rho_new, np.maximum(rho_new, scene.rho0))
+        rho_new = extrapolate_walls(x_new, rho_new, pressure(rho_new, scene), scene, t + dt)[0]
     return x_new, v_new, rho, p, dt, rho_new

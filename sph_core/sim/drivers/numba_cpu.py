@@ -49,6 +49,7 @@ from sph_core.sim.model import Model
 from sph_core.sim.model.placeholders import (
     CONTINUITY,
     DIFFUSION,
+    EXTRAPOLATED_WALLS,
     HYDRO_GHOST,
     MIRROR,
     PARTICLE_WALLS,
@@ -64,7 +65,9 @@ from sph_core.sim.physics import (
     pair_density,
     pair_diffusion,
     pair_rates,
+    pair_wall_share,
     pressure,
+    wall_state,
 )
 
 
@@ -145,7 +148,8 @@ def _both(f):
 
 inline = _compiled(**_inline)
 MIRROR_IMAGES = _phys.MIRROR_IMAGES
-DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE = 0, 1, 2, 3  # what a neighbour walk sums
+# what a neighbour walk sums
+DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE, WALL_STATE = 0, 1, 2, 3, 4
 
 
 class Table(NamedTuple):
@@ -159,7 +163,8 @@ class Table(NamedTuple):
     itself otherwise (numba-parallel's data are sorted by key).  ``cell``: the size of
     the cells (h; h + skin for numba-parallel's Verlet list, whose grid is that of the
     last build: a particle has moved at most skin / 2 since, so every particle within
-    h of a point still lies in the 27 cells around it).
+    h of a point still lies in the 27 cells around it).  ``ids``: the particle in each
+    slot, of which those below ``nf`` are fluid (the others fixed wall particles).
     """
 
     hash_id: int
@@ -172,6 +177,8 @@ class Table(NamedTuple):
     hi_off: int
     indirect: bool
     cell: float  # the cells' size: h, or numba-parallel's Verlet reach h + skin
+    ids: np.ndarray
+    nf: int
 
 
 @inline
@@ -296,7 +303,8 @@ def _neighbour(x, v, rho, p, P, i, j, q, s, ghost):
 def _walk(x, v, rho, p, P, G, i, q, u, s, self_j, what):
     """Visit every particle b within h of the point q (27 cells of table G); sum
     ``what`` for a = i: DENSITY, the PRESSURE acceleration (and the density diffusion),
-    the VISCOSITY acceleration, or the CONTINUITY_RATE d rho/dt.
+    the VISCOSITY acceleration, the CONTINUITY_RATE d rho/dt, or the WALL_STATE sums of
+    an extrapolated wall particle over the fluid (physics.pair_wall_share, in s0, s1).
 
     q, u: the query point and velocity, x[i] and v[i] for the particle itself (then
     ``self_j = i``), or an image of them in the walls with reflection s (``self_j = -1``:
@@ -332,6 +340,13 @@ def _walk(x, v, rho, p, P, G, i, q, u, s, self_j, what):
                     rz = q[2] - x[j, 2]
                     r2 = rx * rx + ry * ry + rz * rz
                     if r2 >= P.h2:
+                        continue
+                    if what == WALL_STATE:
+                        if G.ids[j] < G.nf:  # the fluid's share only
+                            gr = P.gx * rx + P.gy * ry + P.gz * rz
+                            w, wp = pair_wall_share(rho[j], p[j], r2, gr, P)
+                            s0 += w
+                            s1 += wp
                         continue
                     if what == DENSITY:
                         s0 += pair_density(P.mass, r2, P)
@@ -464,6 +479,16 @@ def serial_density(x, v, rho, p, acc, drho, P, G, counts):
     else:
         for i in range(x.shape[0]):
             p[i] = pressure(rho[i], P)
+
+
+@_compiled(**_opts)
+def serial_wall_state(x, v, rho, p, P, G):
+    """Extrapolated walls (``EXTRAPOLATED_WALLS``): every wall particle's density and
+    pressure from the fluid within h (physics.wall_state; slots are particles here)."""
+    for i in range(x.shape[0]):
+        if _fixed(G.ids, i, G.nf):
+            s0, s1, _, _, _ = _own_walk(x, v, rho, p, P, G, i, WALL_STATE)
+            rho[i], p[i] = wall_state(s0, s1, P)
 
 
 @_compiled(**_opts)
@@ -695,12 +720,35 @@ def max_moved2(x, x_built):
     return d2.max() if n else 0.0
 
 
+@_compiled(**_PARALLEL)
+def parallel_wall_state(x, rho, p, P, nbr, nbr_count, ids, nf):
+    """Extrapolated walls (``EXTRAPOLATED_WALLS``): every wall particle's density and
+    pressure from the fluid in its neighbour list (pairs within h; physics.wall_state)."""
+    for i in prange(x.shape[0]):
+        if _fixed(ids, i, nf):
+            s_w = P.h2 - P.h2
+            s_p = s_w
+            for q in range(nbr_count[i]):
+                j = nbr[i, q]
+                if ids[j] < nf:
+                    rx = x[i, 0] - x[j, 0]
+                    ry = x[i, 1] - x[j, 1]
+                    rz = x[i, 2] - x[j, 2]
+                    w, wp = pair_wall_share(
+                        rho[j], p[j], rx * rx + ry * ry + rz * rz, P.gx * rx + P.gy * ry + P.gz * rz, P
+                    )
+                    s_w += w
+                    s_p += wp
+            rho[i], p[i] = wall_state(s_w, s_p, P)
+
+
 @inline
 def _wall_rates(x, rho, P, nbr, nbr_count, i):
     """A fixed wall particle's share of the force pass: only its density diffusion (its
-    acceleration moves nothing); zero without ``DIFFUSION``."""
+    acceleration moves nothing); zero without ``DIFFUSION`` and for extrapolated walls,
+    whose density follows from the fluid's (``EXTRAPOLATED_WALLS``)."""
     dr = P.h2 - P.h2
-    if DIFFUSION:
+    if DIFFUSION and not EXTRAPOLATED_WALLS:
         for q in range(nbr_count[i]):
             j = nbr[i, q]
             rx = x[i, 0] - x[j, 0]
@@ -840,6 +888,7 @@ class _NumbaDriver(Driver):
         self.model = _model.resolve(scene)
         self.kern = build(self.model)
         self.mirror = self.model.flag("MIRROR")
+        self.extrapolated = self.model.flag("EXTRAPOLATED_WALLS")
         self.P = _phys.step_params(scene)
         self.hash_id = _grid.key_id(scene.hash)
         *layout, mask = _grid.grid_params(*_walls.grid_box(scene), scene.h, scene.table_size)
@@ -933,6 +982,8 @@ class NumbaSerial(_NumbaDriver):
             0,
             True,
             self.P.h,
+            self.ids,
+            self.n_fluid,
         )
 
     def _arrays(self):
@@ -940,6 +991,8 @@ class NumbaSerial(_NumbaDriver):
 
     def _density(self):
         self.kern.serial_density(*self._arrays(), self.P, self._table(), self.counts)
+        if self.extrapolated:
+            self.kern.serial_wall_state(*self._arrays()[:4], self._forces_params(), self._table())
 
     def _forces(self):
         self.kern.serial_forces(*self._arrays(), self._forces_params(), self._table())
@@ -1088,6 +1141,10 @@ class NumbaParallel(_NumbaDriver):
             self._search_density()
         if self.mirror and not self.continuity:
             self._add_ghosts(self.P, DENSITY)  # and the EOS again
+        if self.extrapolated:  # the walls' pressures from the fluid's, before the forces
+            k.parallel_wall_state(
+                self.x, self.rho, self.p, self._forces_params(), *self._pairs(), self.ids, self.n_fluid
+            )
 
     def _search_density(self):
         """Density and pressure, and the neighbour list (within h) found on the way."""
@@ -1122,7 +1179,20 @@ class NumbaParallel(_NumbaDriver):
         images in the key-sorted data (buckets start[key] .. start[key + 1])."""
         verlet = self.skin > 0
         layout, cell = (self.list_layout, self.list_cell) if verlet else (self.layout, self.P.h)
-        table = Table(self.hash_id, layout, self.mask, self.cells, self.cells, self.start, self.start, 1, False, cell)
+        table = Table(
+            self.hash_id,
+            layout,
+            self.mask,
+            self.cells,
+            self.cells,
+            self.start,
+            self.start,
+            1,
+            False,
+            cell,
+            self.ids,
+            self.n_fluid,
+        )
         self.kern.parallel_add_ghosts(self.x, self.v, self.rho, self.p, self.acc, self.drho, P, table, what)
 
     def _forces(self):

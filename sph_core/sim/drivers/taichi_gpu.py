@@ -60,7 +60,9 @@ from sph_core.sim.physics import (
     pair_continuity_rate,
     pair_density,
     pair_rates,
+    pair_wall_share,
     pressure,
+    wall_state,
 )
 
 ARCHES = ("auto", "cuda", "vulkan", "metal", "cpu")
@@ -83,8 +85,9 @@ linear_key = _tifunc(_grid.linear_key, cell_id=cell_id)
 
 PRIME, LINEAR = _grid.PRIME, _grid.LINEAR
 MIRROR_IMAGES = _phys.MIRROR_IMAGES
-# what a neighbour walk sums (bits: a force walk may sum pressure and viscosity at once)
-DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE = 0, 1, 2, 4
+# what a neighbour walk sums (bits: a force walk may sum pressure and viscosity at once;
+# WALL_STATE: an extrapolated wall particle's sums over the fluid)
+DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE, WALL_STATE = 0, 1, 2, 4, 8
 
 
 class StepStruct:
@@ -98,9 +101,10 @@ class StepStruct:
 # start/end table) and the terms it sums (DENSITY, PRESSURE | VISCOSITY, ...)
 Walk = collections.namedtuple("Walk", "hash_id counting terms")
 # What a walk reads, grouped at compile time (ti.static) so the ti.funcs take one
-# argument for each: the particle arrays, and the grid (the arrays of its buckets, the
+# argument for each: the particle arrays (with the particle in each slot, ``ids``, of
+# which those below ``nf`` are fluid: read by the WALL_STATE walk only), and the grid (the arrays of its buckets, the
 # layout vector (ox, oy, oz, nx, ny, mask), the key function and the bucket kind)
-Particles = collections.namedtuple("Particles", "x v rho p")
+Particles = collections.namedtuple("Particles", "x v rho p ids nf")
 Cells = collections.namedtuple("Cells", "order cells start end layout hash_id counting")
 
 
@@ -347,7 +351,8 @@ def _image(xi, vi, img, P):
 @_func
 def _walk(i, q, u, s, self_j, D: ti.template(), T: ti.template(), P, what: ti.template()):
     """The particles within h of the point q (27 cells of the grid T) seen from particle
-    i (arrays D): returns (rho, neighbours, 0, 0) for ``what`` = DENSITY, else the
+    i (arrays D): returns (rho, neighbours, 0, 0) for ``what`` = DENSITY, the sums of
+    physics.pair_wall_share over the fluid in the first two for WALL_STATE, else the
     PRESSURE and/or VISCOSITY acceleration in the image frame and, in the 4th component,
     the density diffusion (with the pressure) or the CONTINUITY_RATE.  q, u, s: x[i],
     v[i] and (1, 1, 1) (self_j = i), or one of i's images in the walls with its
@@ -366,7 +371,13 @@ def _walk(i, q, u, s, self_j, D: ti.template(), T: ti.template(), P, what: ti.te
             if T.cells[j] == target:
                 r = q - D.x[j]
                 r2 = r.dot(r)
-                if ti.static(what == DENSITY):
+                if ti.static(what == WALL_STATE):
+                    if r2 < P.h2 and D.ids[j] < D.nf:
+                        gr = P.gx * r[0] + P.gy * r[1] + P.gz * r[2]
+                        w, wp = pair_wall_share(D.rho[j], D.p[j], r2, gr, P)
+                        out[0] += w
+                        out[1] += wp
+                elif ti.static(what == DENSITY):
                     if r2 < P.h2:
                         out[0] += pair_density(P.mass, r2, P)
                         if j != self_j:
@@ -443,7 +454,7 @@ def k_density(
     and, for mirror walls, around its images; then the pressure (EOS).  Continuity
     density: the neighbour counts and the carried density's pressure."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
-    D = ti.static(Particles(x, x, rho, p))
+    D = ti.static(Particles(x, x, rho, p, nb, 0))
     T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
     for i in x:
         w = _sum_images(i, D, T, P, DENSITY)
@@ -473,7 +484,7 @@ def k_forces(
     default) to acc, and with the pressure sets drho to the density diffusion; for
     mirror walls also those of the ghosts."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
-    D = ti.static(Particles(x, v, rho, p))
+    D = ti.static(Particles(x, v, rho, p, x, 0))
     T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
     for i in x:
         w = _sum_images(i, D, T, P, how.terms)
@@ -500,10 +511,39 @@ def k_continuity(
     """Continuity density: adds sum_b m_b v_ab . grad W (the velocities after the kick)
     to drho, the mirror ghosts' share included."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
-    D = ti.static(Particles(x, v, rho, p))
+    D = ti.static(Particles(x, v, rho, p, x, 0))
     T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
     for i in x:
         drho[i] += _sum_images(i, D, T, P, CONTINUITY_RATE)[3]
+
+
+@_kernel
+def k_wall_state(
+    x: ti.types.ndarray(),
+    rho: ti.types.ndarray(),
+    p: ti.types.ndarray(),
+    ids: ti.types.ndarray(),
+    nf: ti.i32,
+    order: ti.types.ndarray(),
+    cells: ti.types.ndarray(),
+    start: ti.types.ndarray(),
+    end: ti.types.ndarray(),
+    g: ti.types.ndarray(),
+    P: StepStruct,
+    how: ti.template(),
+):
+    """Extrapolated walls (``EXTRAPOLATED_WALLS``): every wall particle's (ids >= nf)
+    density and pressure from the fluid within h (physics.wall_state)."""
+    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
+    D = ti.static(Particles(x, x, rho, p, ids, nf))
+    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
+    for i in x:
+        if ids[i] >= nf:
+            one = ti.Vector([1.0, 1.0, 1.0])
+            w = _walk(i, D.x[i], D.x[i], one, i, D, T, P, WALL_STATE)
+            rho_w, p_w = wall_state(w[0], w[1], P)
+            rho[i] = rho_w
+            p[i] = p_w
 
 
 @_kernel
@@ -697,6 +737,7 @@ class _TaichiDriver(Driver):
         self.kern = build(self.model, scene.precision)
         self.params = self.kern.params(**self.P._asdict())  # P as the kernels' struct argument
         self.walls = bool(self.n_wall)
+        self.extrapolated = self.model.flag("EXTRAPOLATED_WALLS")
         self.hash_id = _grid.key_id(scene.hash)
         self.g = ti.ndarray(ti.i32, 6)
         self.g.from_numpy(np.array(_grid.grid_params(*_walls.grid_box(scene), scene.h, scene.table_size), np.int32))
@@ -766,6 +807,17 @@ class _TaichiDriver(Driver):
 
     def _density(self):
         self.kern.k_density(self.x, self.rho, self.p, self.nb, *self._table(), self.params, self._how(DENSITY))
+        if self.extrapolated:  # the walls' pressures from the fluid's, before the forces
+            self.kern.k_wall_state(
+                self.x,
+                self.rho,
+                self.p,
+                self.ids_dev,
+                self.n_fluid,
+                *self._table(),
+                self._params(),
+                self._how(WALL_STATE),
+            )
 
     def _integrate(self):
         P = self.P

@@ -27,6 +27,22 @@ diffusion alike).  The box collisions stay on as a backstop for the container.  
 wall particles start at the hydrostatic density of their depth below the fluid's
 surface where some fluid particle lies within h of them, rho0 elsewhere
 (:func:`sph_core.sim.physics.wall_density`).
+
+``adami``: fixed wall particles whose pressure is extrapolated from the fluid around
+them (Adami, Hu & Adams 2012, Eq. 27, walls at rest):
+
+    p_w = [sum_f p_f W_wf + g . sum_f rho_f (x_w - x_f) W_wf] / sum_f W_wf,
+
+over the fluid particles f within h of w, floored at 0 (a wall never pulls on the
+fluid: no suction at a free surface), 0 where no fluid is near; the wall's density is
+the EOS's inverse at p_w (``eos_density``).  Flag ``EXTRAPOLATED_WALLS``: the drivers
+evaluate it for every wall particle after the fluid's pressures and before the forces
+(:func:`sph_core.sim.physics.pair_wall_share`, :func:`sph_core.sim.physics.wall_state`),
+and the walls' own continuity rate is unused.  Like DBC it needs continuity density
+(the fluid's density is carried, so the walls' mass never enters a kernel sum) and its
+walls are at rest in the viscous term (the no-slip ghost velocity of the paper is not
+built: it would need a per-wall velocity read by the viscous term alone); the fluid
+feels the walls through the ordinary pair terms.
 """
 
 from __future__ import annotations
@@ -57,22 +73,29 @@ def no_slip(vb, s):
 OPTIONS = {
     "collide": Option(
         "box collisions only (the thesis's)",
-        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=0),
+        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=0, EXTRAPOLATED_WALLS=0),
         bind=dict(ghost_state=same_state),
     ),
     "mirror": Option(
         "ghost particles mirrored in the walls, carrying b's density and pressure",
-        flags=dict(MIRROR=1, HYDRO_GHOST=0, PARTICLE_WALLS=0),
+        flags=dict(MIRROR=1, HYDRO_GHOST=0, PARTICLE_WALLS=0, EXTRAPOLATED_WALLS=0),
         bind=dict(ghost_state=same_state),
     ),
     "mirror-hydrostatic": Option(
         "mirror ghosts with the hydrostatic pressure of their depth (Adami et al. 2012)",
-        flags=dict(MIRROR=1, HYDRO_GHOST=1, PARTICLE_WALLS=0),
+        flags=dict(MIRROR=1, HYDRO_GHOST=1, PARTICLE_WALLS=0, EXTRAPOLATED_WALLS=0),
         bind=dict(ghost_state=hydrostatic_state),
     ),
     "dbc": Option(
         "fixed wall particles with continuity density and the EOS (Crespo et al. 2007; needs continuity)",
-        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=1),
+        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=1, EXTRAPOLATED_WALLS=0),
+        bind=dict(ghost_state=same_state),
+        requires="CONTINUITY",
+    ),
+    "adami": Option(
+        "fixed wall particles with the pressure extrapolated from the fluid, hydrostatic term "
+        "included, and the EOS's density (Adami et al. 2012; needs continuity)",
+        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=1, EXTRAPOLATED_WALLS=1),
         bind=dict(ghost_state=same_state),
         requires="CONTINUITY",
     ),

@@ -46,6 +46,24 @@ def linear_background(rho, P):
     return P.k * (rho - P.rho0) + P.p_background
 
 
+def linear_inverse(p, P):
+    """The density at which the linear EOS gives pressure p >= p_min: rho0 + p / k
+    (the wall density of extrapolated-pressure walls)."""
+    return P.rho0 + p / P.k
+
+
+def tait_inverse(p, P):
+    """The density at which the Tait EOS gives pressure p > -B: rho0 (1 + p / B)^(1/7)."""
+    return P.rho0 * (1.0 + p / P.tait_b) ** (
+        1.0 / 7.0
+    )  # gamma = TAIT_GAMMA (a literal: compiled copies see no module names)
+
+
+def linear_background_inverse(p, P):
+    """The density at which :func:`linear_background` gives pressure p: rho0 + (p - p_b) / k."""
+    return P.rho0 + (p - P.p_background) / P.k
+
+
 def no_floor(scene) -> float:
     return NO_PRESSURE_FLOOR
 
@@ -81,21 +99,21 @@ COEFFICIENTS = dict(tait_b=tait_b, p_background=background_pressure)
 OPTIONS = {
     "linear": Option(
         "p = k (rho - rho0), tension allowed (the thesis's)",
-        bind=dict(eos_pressure=linear),
+        bind=dict(eos_pressure=linear, eos_density=linear_inverse),
         flags=dict(EOS_GAMMA=1),
         coefficients=dict(p_min=no_floor, **COEFFICIENTS),
         host=dict(density_at_pressure=linear_density),
     ),
     "clamped": Option(
         "p = max(k (rho - rho0), 0): no tension at free surfaces and walls",
-        bind=dict(eos_pressure=linear),
+        bind=dict(eos_pressure=linear, eos_density=linear_inverse),
         flags=dict(EOS_GAMMA=1),
         coefficients=dict(p_min=zero_floor, **COEFFICIENTS),
         host=dict(density_at_pressure=linear_density),
     ),
     "tait": Option(
         "Tait, gamma = 7, B = rho0 k / 7 (Monaghan 1994)",
-        bind=dict(eos_pressure=tait),
+        bind=dict(eos_pressure=tait, eos_density=tait_inverse),
         flags=dict(EOS_GAMMA=TAIT_GAMMA),
         coefficients=dict(p_min=no_floor, **COEFFICIENTS),
         host=dict(density_at_pressure=tait_density),
@@ -103,7 +121,7 @@ OPTIONS = {
     "linear-background": Option(
         "p = k (rho - rho0) + p_b, p_b = 0.05 rho0 k: a background pressure against the "
         "tensile instability (Morris et al. 1997; Adami et al. 2013), for confined flows",
-        bind=dict(eos_pressure=linear_background),
+        bind=dict(eos_pressure=linear_background, eos_density=linear_background_inverse),
         flags=dict(EOS_GAMMA=1),
         coefficients=dict(p_min=no_floor, **COEFFICIENTS),
         host=dict(density_at_pressure=linear_density),
