@@ -24,6 +24,7 @@ DAM_FOOT = {**THESIS, "eos": "clamped", "boundary": "mirror"}
 # SPHERIC Test 2: walls and box of DBC particles (continuity density), h = 2 spacings
 SPHERIC_FOOT = {**THESIS, "density": "continuity", "boundary": "dbc", "spacing_factor": 0.5}
 SPHERIC_WENDLAND = {**SPHERIC_FOOT, "kernel": "wendland-c2", "eos": "tait"}
+SPHERIC_ADAMI = {**SPHERIC_WENDLAND, "boundary": "adami"}
 SPHERIC_DX = 0.04  # m: the ladder's resolution on this 2-core machine (~11,000 fluid particles)
 
 
@@ -67,6 +68,12 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
         (
             "... Molteni diffusion instead",
             {**SPHERIC_WENDLAND, "diffusion": "molteni", "viscosity": "artificial"},
+        ),
+        # the walls' pressure extrapolated from the fluid instead of integrated (Adami)
+        ("Adami walls, Wendland C2, Tait EOS + Fourtakas diffusion", {**SPHERIC_ADAMI, "diffusion": "fourtakas"}),
+        (
+            "Adami walls, ... + artificial viscosity",
+            {**SPHERIC_ADAMI, "diffusion": "fourtakas", "viscosity": "artificial"},
         ),
     ]
     if quick:  # the foot and the cheapest rungs only (tests, smoke runs)

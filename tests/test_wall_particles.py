@@ -1,0 +1,198 @@
+"""Boundaries made of particles: dynamic boundary conditions (``boundary="dbc"``, fixed
+wall particles with continuity density) and extrapolated walls (``boundary="adami"``,
+the wall pressure extrapolated from the fluid).  Each driver against the brute-force
+reference is in the registry's covering matrix (tests/test_model.py); here the options'
+own properties: the walls never move and their density never falls below rho0, the
+still tank stays hydrostatic, no fluid enters an obstacle, Adami's wall pressure
+continues a hydrostatic column, and the refusals."""
+
+import numpy as np
+import pytest
+
+from sph_core.sim import physics, reference
+from sph_core.sim.drivers import make_driver
+from sph_core.sim.scenes import dam_break, hydrostatic, thesis_cube
+from sph_core.sim.walls import wall_particles
+
+from helpers import rel_err
+
+DBC = dict(boundary="dbc", density="continuity")
+ADAMI = dict(boundary="adami", density="continuity")
+PARTICLE_WALLS = ["dbc", "adami"]
+
+
+def small_dbc_tank(**kw):
+    """216 particles in a tight tank, Wendland kernel at h = 2 spacings, float64 (unless
+    ``kw`` says otherwise)."""
+    kw = {"precision": "f64", "spacing_factor": 0.5, "kernel": "wendland-c2", "jitter": 0.0, **DBC, **kw}
+    scene = thesis_cube(216, **kw)
+    return scene.replace(box_min=(1.25, 0.0, 1.25), box_max=(4.75, 6.0, 4.75))
+
+
+@pytest.mark.parametrize("boundary", PARTICLE_WALLS)
+def test_particle_walls_need_continuity_density_and_refuse_no_slip_ghosts(boundary):
+    with pytest.raises(ValueError, match=rf"boundary='{boundary}' needs density='continuity'"):
+        thesis_cube(100, boundary=boundary)
+    with pytest.raises(ValueError, match=r"wall_slip='no-slip' needs boundary in \['mirror'"):
+        thesis_cube(100, wall_slip="no-slip", boundary=boundary, density="continuity")
+
+
+def test_the_drivers_append_the_scene_wall_particles_and_count_them_apart():
+    scene = small_dbc_tank()
+    d = make_driver("numba-serial", scene)
+    walls = wall_particles(scene)
+    assert d.info()["n_fluid"] == scene.n and d.info()["n_wall"] == len(walls) > 0
+    w = d.wall_state()
+    assert np.array_equal(w.x, walls) and len(d.state().x) == scene.n
+    # no walls for a boundary that is not made of particles
+    plain = make_driver("numba-serial", thesis_cube(216))
+    assert plain.info()["n_wall"] == 0 and len(plain.wall_state().x) == 0
+
+
+def test_wall_density_is_hydrostatic_where_the_fluid_touches_and_rho0_elsewhere():
+    scene = hydrostatic(1000, precision="f64", jitter=0.0, **DBC)
+    x, _ = scene.initial_state()
+    w = wall_particles(scene)
+    rho = physics.wall_density(scene, x, w)
+    g = abs(scene.gravity[1])
+    surface = x[:, 1].max() + 0.5 * scene.spacing
+    depth = np.maximum(surface - w[:, 1], 0.0)
+    touched = np.min(np.linalg.norm(w[:, None, :] - x[None, ::7, :], axis=2), axis=1) < 0.5 * scene.h
+    expected = scene.rho0 + scene.rho0 * g * depth / scene.k  # the linear EOS's inverse
+    assert np.allclose(rho[touched], expected[touched], rtol=1e-12)
+    assert touched.sum() > 100
+    # the side walls above the water and the walls no fluid reaches stay at rho0
+    assert np.all(rho[w[:, 1] > surface + scene.h] == scene.rho0)
+    assert np.all(rho >= scene.rho0)
+
+
+@pytest.mark.parametrize("boundary", PARTICLE_WALLS)
+@pytest.mark.parametrize("driver", ["numba-serial", "numba-parallel"])
+def test_walls_never_move_and_their_density_stays_at_or_above_rho0(driver, boundary):
+    # the column falls onto the floor: the walls are pushed, never moved, and their
+    # density (DBC: floored at rho0; Adami: the EOS's at a pressure floored at 0) rises
+    # under the impact
+    scene = small_dbc_tank(dt=0.002, boundary=boundary)
+    d = make_driver(driver, scene)
+    x0 = d.wall_state().x.copy()
+    rho_start = d.wall_state().rho.copy()
+    x, v = scene.initial_state()
+    d.set_state(x + np.array([0.0, 0.5, 0.0]), v)  # dropped half a metre
+    d.step(150)
+    w = d.wall_state()
+    assert np.array_equal(w.x, x0) and not w.v.any()
+    assert np.all(w.rho >= scene.rho0)
+    assert w.rho.max() > rho_start.max()
+    assert np.all(np.isfinite(d.state().x))
+
+
+@pytest.mark.parametrize("boundary", PARTICLE_WALLS)
+def test_f32_drivers_match_the_reference_with_the_fluid_against_the_walls(boundary):
+    scene = small_dbc_tank(precision="f32", boundary=boundary)
+    x, _ = scene.initial_state()
+    v = np.random.default_rng(4).normal(scale=0.5, size=x.shape)
+    v[:, 1] -= 2.0  # onto the floor
+    xa, va = reference.all_particles(x, v, scene)
+    xr, vr, _, _, _, rho_r = reference.step_state(xa, va, scene)
+    n = scene.n
+    for name in ("numba-serial", "numba-parallel"):
+        d = make_driver(name, scene)
+        d.set_state(x, v)
+        d.step(1)
+        s, w = d.state(), d.wall_state()
+        assert rel_err(s.x, xr[:n]) < 1e-4 and rel_err(s.v, vr[:n]) < 1e-4, name
+        assert rel_err(w.rho, rho_r[n:]) < 1e-4, name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("boundary", PARTICLE_WALLS)
+def test_still_tank_with_particle_walls_meets_the_tank_tolerances(boundary):
+    # the still tank's default model with particle walls for its mirror walls, to t = 2 s:
+    # both tolerances of the report's cheapest-model table hold
+    from analysis.accuracy import TOLERANCES
+    from sph_core.study.sweep import compute_case
+
+    case = {"sweep": "test", "scene": "hydrostatic", "driver": "numba-parallel", "t_end": 2.0}
+    rec = compute_case({**case, "params": {"n": 1000, "boundary": boundary}})
+    assert rec["status"] == "ok", rec
+    m = rec["metrics"]
+    for scene, key, tol, _what in TOLERANCES:
+        if scene == "hydrostatic":
+            assert m[key] <= tol, (key, m[key])
+    assert m["height_m"] == pytest.approx(hydrostatic(1000).extra["depth"], rel=0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("boundary", PARTICLE_WALLS)
+def test_no_fluid_particle_enters_an_obstacle_in_the_dam_break(boundary):
+    # the Martin & Moyce column surges into a box on the bed (full slab width, a high):
+    # at every tenth step of the impact no fluid particle lies inside the box.  DBC holds
+    # the fluid about a spacing off (its known gap): the box is its wall particles' lattice
+    # cells.  Adami's walls hold the fluid where the lattice continues, half a spacing from
+    # the face, and the impact presses a particle past the face (0.11 spacing at t = 0.144 s,
+    # measured): the box is shrunk by a quarter spacing, the middle between the face and the
+    # outer wall layer, so entering means getting nearer the wall particles than the face
+    a = 0.05715
+    scene = dam_break(resolution=8, slab=4, boundary=boundary, density="continuity")
+    box = ((2.0 * a, 0.0, 0.0), (2.5 * a, 0.5 * a, scene.box_max[2]))
+    scene = scene.replace(obstacles=(box,))
+    d = make_driver("numba-parallel", scene)
+    margin = 0.0 if boundary == "dbc" else 0.25 * scene.spacing
+    lo, hi = np.array(box[0]) + margin, np.array(box[1]) - margin
+    lo[1] = box[0][1]  # the bed: no margin where the box stands on the floor
+    hit = 0
+    reached = False
+    while d.time < 0.18:  # the front reaches the box at ~0.09 s and climbs it
+        d.step(10)
+        x = d.state().x
+        inside = np.all((x > lo) & (x < hi), axis=1)
+        hit = max(hit, int(inside.sum()))
+        reached |= bool(np.any(x[:, 0] > lo[0] - scene.h))
+    assert reached, "the surge never reached the obstacle"
+    assert hit == 0
+    assert np.all(d.wall_state().rho >= scene.rho0)
+
+
+def test_every_eos_inverse_gives_back_its_pressure():
+    # eos_density (the wall density of extrapolated walls) inverts eos_pressure wherever
+    # the EOS is one-to-one (the clamped EOS above rho0)
+    from sph_core.sim import model
+    from sph_core.sim.model import eos
+
+    for name, opt in eos.OPTIONS.items():
+        scene = hydrostatic(1000, eos=name)
+        P = physics.step_params(scene, np.float64)
+        rho = scene.rho0 * np.linspace(1.0 if name == "clamped" else 0.97, 1.05, 9)
+        f = {n: model.copy_function(opt.bind[n], {"sqrt": np.sqrt}) for n in ("eos_pressure", "eos_density")}
+        assert np.allclose(f["eos_density"](f["eos_pressure"](rho, P), P), rho, rtol=1e-12, atol=0), name
+
+
+def test_adami_wall_pressure_continues_the_hydrostatic_column():
+    # at rest (hydrostatic start, no jitter) the floor's wall particles under the water
+    # extrapolate p = rho0 g d, d their depth below the surface, within 0.2 %: the
+    # gravity term carries the fluid's pressure across the wall layers; above the water
+    # the walls are dry (p = 0, rho = rho0)
+    scene = hydrostatic(1000, precision="f64", jitter=0.0, **ADAMI)
+    x, _ = scene.initial_state()
+    xa, _ = reference.all_particles(x, np.zeros_like(x), scene)
+    rho_all = reference.initial_density_all(xa, scene)
+    rho, p = reference.extrapolate_walls(xa, rho_all, reference.pressure(rho_all, scene), scene)
+    n = scene.n
+    w, p_w = xa[n:], p[n:]
+    surface = x[:, 1].max() + 0.5 * scene.spacing
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    under = (w[:, 1] < lo[1]) & np.all((w[:, [0, 2]] >= lo[[0, 2]]) & (w[:, [0, 2]] <= hi[[0, 2]]), axis=1)
+    expected = scene.rho0 * abs(scene.gravity[1]) * (surface - w[:, 1])
+    assert under.sum() > 100
+    assert np.max(np.abs(p_w[under] / expected[under] - 1.0)) < 2e-3
+    dry = w[:, 1] > surface + scene.h
+    assert dry.sum() > 100 and np.all(p_w[dry] == 0) and np.all(rho[n:][dry] == scene.rho0)
+    # in a driver (jittered: on the exact lattice some fluid particles sit at r = h from
+    # a wall particle, where its Shepard ratio jumps from 0 with the last bit of r)
+    scene = hydrostatic(1000, precision="f64", **ADAMI)
+    x, _ = scene.initial_state()
+    xa, _ = reference.all_particles(x, np.zeros_like(x), scene)
+    rho_all = reference.initial_density_all(xa, scene)
+    rho, p = reference.extrapolate_walls(xa, rho_all, reference.pressure(rho_all, scene), scene)
+    walls = make_driver("numba-parallel", scene).wall_state()
+    assert rel_err(walls.p, p[n:]) < 1e-12 and rel_err(walls.rho, rho[n:]) < 1e-12
