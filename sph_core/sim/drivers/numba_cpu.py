@@ -720,6 +720,15 @@ def max_moved2(x, x_built):
     return d2.max() if n else 0.0
 
 
+@inline
+def _pair(x, i, j):
+    """The pair vector r_ij = x_i - x_j and its square length (of the list loops)."""
+    rx = x[i, 0] - x[j, 0]
+    ry = x[i, 1] - x[j, 1]
+    rz = x[i, 2] - x[j, 2]
+    return rx, ry, rz, rx * rx + ry * ry + rz * rz
+
+
 @_compiled(**_PARALLEL)
 def parallel_wall_state(x, rho, p, P, nbr, nbr_count, ids, nf):
     """Extrapolated walls (``EXTRAPOLATED_WALLS``): every wall particle's density and
@@ -731,12 +740,8 @@ def parallel_wall_state(x, rho, p, P, nbr, nbr_count, ids, nf):
             for q in range(nbr_count[i]):
                 j = nbr[i, q]
                 if ids[j] < nf:
-                    rx = x[i, 0] - x[j, 0]
-                    ry = x[i, 1] - x[j, 1]
-                    rz = x[i, 2] - x[j, 2]
-                    w, wp = pair_wall_share(
-                        rho[j], p[j], rx * rx + ry * ry + rz * rz, P.gx * rx + P.gy * ry + P.gz * rz, P
-                    )
+                    rx, ry, rz, r2 = _pair(x, i, j)
+                    w, wp = pair_wall_share(rho[j], p[j], r2, P.gx * rx + P.gy * ry + P.gz * rz, P)
                     s_w += w
                     s_p += wp
             rho[i], p[i] = wall_state(s_w, s_p, P)
@@ -751,10 +756,7 @@ def _wall_rates(x, rho, P, nbr, nbr_count, i):
     if DIFFUSION and not EXTRAPOLATED_WALLS:
         for q in range(nbr_count[i]):
             j = nbr[i, q]
-            rx = x[i, 0] - x[j, 0]
-            ry = x[i, 1] - x[j, 1]
-            rz = x[i, 2] - x[j, 2]
-            r2 = rx * rx + ry * ry + rz * rz
+            rx, ry, rz, r2 = _pair(x, i, j)
             if r2 == 0:
                 continue
             gr = P.gx * rx + P.gy * ry + P.gz * rz
@@ -779,10 +781,7 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count, ids, nf):
         dr = P.h2 - P.h2
         for q in range(nbr_count[i]):
             j = nbr[i, q]
-            rx = x[i, 0] - x[j, 0]
-            ry = x[i, 1] - x[j, 1]
-            rz = x[i, 2] - x[j, 2]
-            r2 = rx * rx + ry * ry + rz * rz
+            rx, ry, rz, r2 = _pair(x, i, j)
             if r2 == 0:
                 continue  # a coincident pair exerts no force
             r = np.sqrt(r2)
@@ -810,10 +809,7 @@ def parallel_continuity(x, v, drho, P, nbr, nbr_count):
         dr = P.h2 - P.h2
         for q in range(nbr_count[i]):
             j = nbr[i, q]
-            rx = x[i, 0] - x[j, 0]
-            ry = x[i, 1] - x[j, 1]
-            rz = x[i, 2] - x[j, 2]
-            r2 = rx * rx + ry * ry + rz * rz
+            rx, ry, rz, r2 = _pair(x, i, j)
             if r2 == 0:
                 continue
             vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz

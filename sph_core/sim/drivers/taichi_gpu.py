@@ -51,7 +51,15 @@ from sph_core.sim.drivers.base import Driver, DriverUnavailable, State, in_parti
 # The names bound in each model's compiled namespace (sph_core.sim.model.namespace): the
 # model's flags and formulas and the pair terms.  Imported so that the linter checks
 # every other name; the compiled copies read the namespace's own.
-from sph_core.sim.model.placeholders import CONTINUITY, DIFFUSION, HYDRO_GHOST, MIRROR, VISCOSITY_ALONG_R
+from sph_core.sim.model.placeholders import (
+    CONTINUITY,
+    DIFFUSION,
+    EXTRAPOLATED_WALLS,
+    HYDRO_GHOST,
+    MIRROR,
+    PARTICLE_WALLS,
+    VISCOSITY_ALONG_R,
+)
 from sph_core.sim.physics import (
     ghost_dp,
     ghost_state,
@@ -59,6 +67,7 @@ from sph_core.sim.physics import (
     mirror_axis,
     pair_continuity_rate,
     pair_density,
+    pair_diffusion,
     pair_rates,
     pair_wall_share,
     pressure,
@@ -86,8 +95,9 @@ linear_key = _tifunc(_grid.linear_key, cell_id=cell_id)
 PRIME, LINEAR = _grid.PRIME, _grid.LINEAR
 MIRROR_IMAGES = _phys.MIRROR_IMAGES
 # what a neighbour walk sums (bits: a force walk may sum pressure and viscosity at once;
-# WALL_STATE: an extrapolated wall particle's sums over the fluid)
-DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE, WALL_STATE = 0, 1, 2, 4, 8
+# WALL_STATE: an extrapolated wall particle's sums over the fluid; WALL_DIFFUSION: a fixed
+# wall particle's density diffusion alone)
+DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE, WALL_STATE, WALL_DIFFUSION = 0, 1, 2, 4, 8, 16
 
 
 class StepStruct:
@@ -98,8 +108,9 @@ class StepStruct:
 
 # The compile-time choices of a neighbour-walk kernel (a ti.template() argument): the key
 # function (PRIME or LINEAR), the buckets (counting sort, or the host sort's cell
-# start/end table) and the terms it sums (DENSITY, PRESSURE | VISCOSITY, ...)
-Walk = collections.namedtuple("Walk", "hash_id counting terms")
+# start/end table), the terms it sums (DENSITY, PRESSURE | VISCOSITY, ...) and whether the
+# force walk skips the fixed wall particles' own sums (``skip_walls``: the device driver)
+Walk = collections.namedtuple("Walk", "hash_id counting terms skip_walls")
 # What a walk reads, grouped at compile time (ti.static) so the ti.funcs take one
 # argument for each: the particle arrays (with the particle in each slot, ``ids``, of
 # which those below ``nf`` are fluid: read by the WALL_STATE walk only), and the grid (the arrays of its buckets, the
@@ -411,6 +422,9 @@ def _walk(i, q, u, s, self_j, D: ti.template(), T: ti.template(), P, what: ti.te
                             a += fv * (vj - u)
                     if ti.static(what & CONTINUITY_RATE):
                         dr += pair_continuity_rate(P.mass, rl, r2, vr, P)
+                    if ti.static(what & WALL_DIFFUSION):
+                        gr = s[0] * P.gx * r[0] + s[1] * P.gy * r[1] + s[2] * P.gz * r[2]
+                        dr += pair_diffusion(P, P.mass, D.rho[i], rho_j, rl, r2, gr)
                     out += ti.Vector([a[0], a[1], a[2], dr])
     return out
 
@@ -472,6 +486,8 @@ def k_forces(
     p: ti.types.ndarray(),
     acc: ti.types.ndarray(),
     drho: ti.types.ndarray(),
+    ids: ti.types.ndarray(),
+    nf: ti.i32,
     order: ti.types.ndarray(),
     cells: ti.types.ndarray(),
     start: ti.types.ndarray(),
@@ -482,15 +498,28 @@ def k_forces(
 ):
     """Adds the pressure and/or viscosity accelerations (``how.terms``; thesis Eqs. 8-9 by
     default) to acc, and with the pressure sets drho to the density diffusion; for
-    mirror walls also those of the ghosts."""
+    mirror walls also those of the ghosts.  With ``how.skip_walls`` a fixed wall particle
+    (``PARTICLE_WALLS``, ids >= nf) gets its density diffusion alone (none for
+    extrapolated walls, whose density follows from the fluid's): its pressure and viscous
+    sums would move nothing."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
-    D = ti.static(Particles(x, v, rho, p, x, 0))
+    D = ti.static(Particles(x, v, rho, p, ids, nf))
     T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
     for i in x:
-        w = _sum_images(i, D, T, P, how.terms)
-        acc[i] += ti.Vector([w[0], w[1], w[2]])
-        if ti.static(CONTINUITY and how.terms & PRESSURE):
-            drho[i] = w[3]
+        wall = 0
+        if ti.static(how.skip_walls and PARTICLE_WALLS):
+            wall = ids[i] >= nf
+        if wall:
+            if ti.static(CONTINUITY and how.terms & PRESSURE):
+                drho[i] = 0.0
+                if ti.static(DIFFUSION and not EXTRAPOLATED_WALLS):
+                    one = ti.Vector([1.0, 1.0, 1.0])
+                    drho[i] = _walk(i, D.x[i], D.v[i], one, i, D, T, P, WALL_DIFFUSION)[3]
+        else:
+            w = _sum_images(i, D, T, P, how.terms)
+            acc[i] += ti.Vector([w[0], w[1], w[2]])
+            if ti.static(CONTINUITY and how.terms & PRESSURE):
+                drho[i] = w[3]
 
 
 @_kernel
@@ -700,6 +729,7 @@ def k_collide(
 # ----------------------------------------------------------------------------
 class _TaichiDriver(Driver):
     counting = False  # grid built by counting sort on the device (else: host sort)
+    skip_walls = False  # the force walk skips the fixed wall particles' own sums
 
     @classmethod
     def available(cls, arch: str = "auto") -> tuple[bool, str]:
@@ -791,7 +821,7 @@ class _TaichiDriver(Driver):
     # the stages -------------------------------------------------------------
     def _how(self, terms):
         """The compile-time choices of a walk kernel summing ``terms``."""
-        return Walk(self.hash_id, self.counting, terms)
+        return Walk(self.hash_id, self.counting, terms, self.skip_walls)
 
     def _params(self):
         """The kernels' P with the gravity of the current time (ramp)."""
@@ -850,7 +880,7 @@ class _TaichiDriver(Driver):
 
     def _add_forces(self, terms):
         """acc += the ``terms`` (PRESSURE, VISCOSITY or both) of every particle."""
-        arrays = (self.x, self.v, self.rho, self.p, self.acc, self.drho)
+        arrays = (self.x, self.v, self.rho, self.p, self.acc, self.drho, self.ids_dev, self.n_fluid)
         self.kern.k_forces(*arrays, *self._table(), self._params(), self._how(terms))
 
     def step(self, n: int = 1) -> None:
@@ -924,6 +954,7 @@ class TaichiDevice(_TaichiDriver):
     name = "taichi"
     description = "Taichi, device-resident: counting sort + own prefix scan, reordered data"
     counting = True
+    skip_walls = True
 
     def __init__(self, scene, arch: str = "auto"):
         super().__init__(scene, arch)
