@@ -320,8 +320,9 @@ def _spheric(df, out, problems) -> list[str]:
         "front probes against the measured series (`docs/accuracy.md`). The tolerances: height "
         "RMS <= 0.03 m at x = 0.992 and 2.638, <= 0.05 m at 0.496 and 1.488; arrivals within "
         "0.03 s; P1's 5 ms-filtered peak within 25 % and 0.02 s, its 0.6-1.0 s plateau within "
-        "20 %. Walls and box are DBC particles (they count in the cost: every particle is "
-        "stepped). Worst ratio = the worst metric over its tolerance (<= 1: all met).",
+        "20 %. Walls and box are particles, DBC (integrated density) or Adami's (pressure "
+        "extrapolated from the fluid), as each row's model says; they count in the cost "
+        "(every particle is stepped). Worst ratio = the worst metric over its tolerance (<= 1: all met).",
         "",
         _md(tab, ".3g", note="the metric could not be computed"),
         "",

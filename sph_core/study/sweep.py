@@ -393,6 +393,12 @@ def _study_cases(name: str, quick: bool) -> list[dict]:
         hs += [_case("accuracy", "hydrostatic", "taichi", 3.0, n=8000, spacing_factor=0.5)]
         # the tank's default model over N
         hs += [_case("accuracy", "hydrostatic", par, 3.0, n=n, model="default") for n in (1000, 8000, 27000)]
+        # ... with particle walls instead of its mirror walls: DBC's and Adami's
+        hs += [
+            _case("accuracy", "hydrostatic", par, 3.0, n=n, model="default", boundary=b)
+            for n in (1000, 8000)
+            for b in ("dbc", "adami")
+        ]
         # the thesis cube (no analytic answer: the density deviation of the settled pool)
         tc = [
             _case("accuracy", "thesis-cube", par, 3.0, n=1000, **v)
