@@ -26,6 +26,9 @@ SPHERIC_FOOT = {**THESIS, "density": "continuity", "boundary": "dbc", "spacing_f
 SPHERIC_WENDLAND = {**SPHERIC_FOOT, "kernel": "wendland-c2", "eos": "tait"}
 SPHERIC_ADAMI = {**SPHERIC_WENDLAND, "boundary": "adami"}
 SPHERIC_DX = 0.04  # m: the ladder's resolution on this 2-core machine (~11,000 fluid particles)
+# the finer resolution the best rungs also run at (~26,000 fluid particles), by their labels
+SPHERIC_DX_FINE = 0.03
+SPHERIC_FINE_RUNGS = ("... + artificial viscosity", "Adami walls, Wendland C2, Tait EOS + Fourtakas diffusion")
 
 
 def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
@@ -83,6 +86,12 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
     out += [("dam-break", label, {"resolution": r}, params) for label, params in dam for r in res]
     dx = 0.08 if quick else SPHERIC_DX
     out += [("spheric-test2", label, {"dx": dx}, params) for label, params in spheric]
+    if not quick:
+        out += [
+            ("spheric-test2", label, {"dx": SPHERIC_DX_FINE}, params)
+            for label, params in spheric
+            if label in SPHERIC_FINE_RUNGS
+        ]
     return out
 
 
