@@ -167,16 +167,22 @@ def test_every_eos_inverse_gives_back_its_pressure():
         assert np.allclose(f["eos_density"](f["eos_pressure"](rho, P), P), rho, rtol=1e-12, atol=0), name
 
 
+def _extrapolated_at_rest(scene):
+    """(fluid x, every particle's x, rho, p) of the scene's starting state at rest, the
+    walls extrapolated by the reference."""
+    x, _ = scene.initial_state()
+    xa, _ = reference.all_particles(x, np.zeros_like(x), scene)
+    rho_all = reference.initial_density_all(xa, scene)
+    return (x, xa, *reference.extrapolate_walls(xa, rho_all, reference.pressure(rho_all, scene), scene))
+
+
 def test_adami_wall_pressure_continues_the_hydrostatic_column():
     # at rest (hydrostatic start, no jitter) the floor's wall particles under the water
     # extrapolate p = rho0 g d, d their depth below the surface, within 0.2 %: the
     # gravity term carries the fluid's pressure across the wall layers; above the water
     # the walls are dry (p = 0, rho = rho0)
     scene = hydrostatic(1000, precision="f64", jitter=0.0, **ADAMI)
-    x, _ = scene.initial_state()
-    xa, _ = reference.all_particles(x, np.zeros_like(x), scene)
-    rho_all = reference.initial_density_all(xa, scene)
-    rho, p = reference.extrapolate_walls(xa, rho_all, reference.pressure(rho_all, scene), scene)
+    x, xa, rho, p = _extrapolated_at_rest(scene)
     n = scene.n
     w, p_w = xa[n:], p[n:]
     surface = x[:, 1].max() + 0.5 * scene.spacing
@@ -190,9 +196,6 @@ def test_adami_wall_pressure_continues_the_hydrostatic_column():
     # in a driver (jittered: on the exact lattice some fluid particles sit at r = h from
     # a wall particle, where its Shepard ratio jumps from 0 with the last bit of r)
     scene = hydrostatic(1000, precision="f64", **ADAMI)
-    x, _ = scene.initial_state()
-    xa, _ = reference.all_particles(x, np.zeros_like(x), scene)
-    rho_all = reference.initial_density_all(xa, scene)
-    rho, p = reference.extrapolate_walls(xa, rho_all, reference.pressure(rho_all, scene), scene)
+    _, _, rho, p = _extrapolated_at_rest(scene)
     walls = make_driver("numba-parallel", scene).wall_state()
     assert rel_err(walls.p, p[n:]) < 1e-12 and rel_err(walls.rho, rho[n:]) < 1e-12
