@@ -65,6 +65,56 @@ def test_fixed_dt_of_an_adaptive_scene_is_within_its_bounds():
         ss.scene_config(scene, "sph", "f.geo", "b.obj", 10.0)
 
 
+def test_obstacles_become_boxes_of_their_own_closed_at_the_floor(tmp_path):
+    scene = make_scene("spheric-test2", dx=0.08)
+    (lo, hi), pad = scene.obstacles[0], ss.WALL_SHIFT * scene.spacing
+    ((mlo, mhi),) = ss.obstacle_boxes(scene)
+    # the box stands on the floor: that face goes down to the floor's mesh, the free
+    # faces move in by as much as the container's move out
+    assert lo[1] == scene.box_min[1] and mlo[1] == pytest.approx(ss.wall_box(scene)[0][1])
+    np.testing.assert_allclose([mlo[0], mlo[2]], [lo[0] + pad, lo[2] + pad])
+    np.testing.assert_allclose(mhi, np.array(hi) - pad)
+    files = (str(tmp_path / "obstacle0.obj"),)
+    ss.write_box_obj(files[0], mlo, mhi)
+    doc, notes = ss.scene_config(scene, "wcsph", "f.geo", "b.obj", 10.0, obstacle_files=files)
+    container, obstacle = doc["RigidBodies"]
+    assert container["isWall"] and container["mapInvert"]
+    assert not obstacle["isWall"] and not obstacle["mapInvert"] and not obstacle["isDynamic"]
+    np.testing.assert_allclose(_obj_vertices(obstacle["geometryFile"]).min(axis=0), mlo)
+    assert any(u.startswith("obstacles") for u in notes)
+    with pytest.raises(ValueError, match="obstacle_files"):
+        ss.scene_config(scene, "wcsph", "f.geo", "b.obj", 10.0)
+    thin = scene.replace(obstacles=(((1.0, 0.0, 0.2), (1.0 + scene.spacing, 0.1, 0.5)),))
+    with pytest.raises(ValueError, match="thinner"):
+        ss.obstacle_boxes(thin)
+
+
+def test_a_fixed_step_gives_dfsph_the_scenes_largest_step():
+    scene = make_scene("spheric-test2", dx=0.08)
+    assert scene.dt_mode == "adaptive"
+    files = ("o.obj",)
+    adaptive, _ = ss.scene_config(scene, "dfsph", "f.geo", "b.obj", 10.0, obstacle_files=files)
+    fixed, notes = ss.scene_config(scene, "dfsph", "f.geo", "b.obj", 10.0, obstacle_files=files, fixed_step=True)
+    assert adaptive["Configuration"]["cflMethod"] == ss.CFL_STANDARD
+    assert fixed["Configuration"]["cflMethod"] == ss.CFL_NONE
+    assert fixed["Configuration"]["timeStepSize"] == scene.dt
+    assert any(u.startswith("time step: theirs fixed at") for u in notes)
+    # WCSPH's step is fixed (its acoustic bound) with or without the option
+    w0, _ = ss.scene_config(scene, "wcsph", "f.geo", "b.obj", 10.0, obstacle_files=files)
+    w1, _ = ss.scene_config(scene, "wcsph", "f.geo", "b.obj", 10.0, obstacle_files=files, fixed_step=True)
+    assert w0["Configuration"] == w1["Configuration"]
+
+
+def test_the_peer_study_probes_test2_every_exported_millisecond():
+    from sph_core.peers import study
+
+    test2 = [c for c in study.cases() if c["scene"] == "spheric-test2"]
+    assert {c["driver"] for c in test2} == set(peers.PEERS)
+    assert all(c["export_fps"] >= 1000 and c["peer_options"] == {"fixed_step": True} for c in test2)
+    # the other scenes' cases (and so their record ids) carry no peer options
+    assert all("peer_options" not in c for c in study.cases() if c["scene"] != "spheric-test2")
+
+
 def _vtk_bytes(x, ids, v, rho, p, k):
     n = len(x)
     out = [
@@ -183,3 +233,25 @@ def test_a_real_run_reads_back_our_particles(installed, peer):
     if peer.endswith("wcsph"):
         assert np.all(run.final.p >= 0)  # their WCSPH clamps the density at rho0
     assert 5 < run.neighbours_mean() < 40
+
+
+@pytest.mark.parametrize("peer", ["splishsplash-wcsph", "splishsplash-dfsph"])
+def test_a_real_test2_run_streams_its_frames_and_the_obstacle_holds(installed, peer):
+    scene = make_scene("spheric-test2", dx=0.08)
+    ((lo, hi),) = ss.obstacle_boxes(scene)
+    seen = []
+
+    def on_frame(t, state):
+        x = state.x.astype(np.float64)
+        inside = np.all((x > np.array(lo)) & (x < np.array(hi)), axis=1)
+        seen.append((t, int(inside.sum()), float(x[:, 0].min()), bool(np.isfinite(state.p).all())))
+
+    run = peers.run_peer(peer, scene, t_end=0.8, export_fps=100.0, threads=1, fixed_step=True, on_frame=on_frame)
+    times = [t for t, *_ in seen]
+    assert len(seen) >= 80 and times == sorted(times) and times[-1] == run.t_sim
+    assert len(run.frames) == 1  # streamed: only the last kept
+    # the surge (from the column at x > 1.99 m) passes the box (x = 0.66-0.82 m) by 0.8 s
+    # and no particle enters its mesh
+    assert seen[0][2] > 1.9 and seen[-1][2] < scene.obstacles[0][0][0]
+    assert all(n == 0 for _, n, _, _ in seen)
+    assert all(ok for *_, ok in seen)  # a fixed step: a pressure in every frame, DFSPH's too

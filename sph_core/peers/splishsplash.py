@@ -37,6 +37,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata
 
@@ -181,13 +182,41 @@ def wall_box(scene: Scene) -> tuple[tuple, tuple]:
     return (tuple(c - pad for c in scene.box_min), tuple(c + pad for c in scene.box_max))
 
 
-def judged(scene: Scene, state: State) -> tuple[Scene, State]:
-    """The (scene, state) our divergence checks should see for a peer frame: the scene
-    with the peer's wider walls, and p = 0 where the peer exports no pressure."""
+def obstacle_boxes(scene: Scene) -> list[tuple[tuple, tuple]]:
+    """The peer's obstacle meshes: each of our obstacles with its free faces moved in by
+    WALL_SHIFT spacings (the container's faces move out by as much, so the fluid rests as
+    near our faces at both), and a face that lies on a container face moved out to the
+    container's mesh instead (a box standing on the floor stays closed underneath)."""
+    pad = WALL_SHIFT * scene.spacing
+    out = []
+    for lo, hi in scene.obstacles:
+        new_lo, new_hi = [], []
+        for a in range(3):
+            on_lo = np.isclose(lo[a], scene.box_min[a], rtol=0.0, atol=1e-9)
+            on_hi = np.isclose(hi[a], scene.box_max[a], rtol=0.0, atol=1e-9)
+            new_lo.append(float(lo[a] - pad if on_lo else lo[a] + pad))
+            new_hi.append(float(hi[a] + pad if on_hi else hi[a] - pad))
+        if any(h <= low for low, h in zip(new_lo, new_hi)):
+            raise ValueError(
+                f"obstacle {lo}-{hi} is thinner than 2 x {WALL_SHIFT:g} spacings: no peer mesh for it at "
+                f"spacing {scene.spacing:g} m"
+            )
+        out.append((tuple(new_lo), tuple(new_hi)))
+    return out
+
+
+def peer_scene(scene: Scene) -> Scene:
+    """The scene our divergence checks should see for a peer: the peer's wider walls."""
     lo, hi = wall_box(scene)
+    return scene.replace(box_min=lo, box_max=hi)
+
+
+def judged(scene: Scene, state: State) -> tuple[Scene, State]:
+    """The (scene, state) our divergence checks should see for a peer frame:
+    :func:`peer_scene`, and p = 0 where the peer exports no pressure."""
     if not np.isfinite(state.p).any():
         state = State(state.x, state.v, state.rho, np.zeros_like(state.rho))
-    return scene.replace(box_min=lo, box_max=hi), state
+    return peer_scene(scene), state
 
 
 def fixed_dt(scene: Scene) -> float:
@@ -202,14 +231,28 @@ def fixed_dt(scene: Scene) -> float:
 
 
 def scene_config(
-    scene: Scene, method: str, fluid_file: str, box_file: str, export_fps: float
+    scene: Scene,
+    method: str,
+    fluid_file: str,
+    box_file: str,
+    export_fps: float,
+    obstacle_files: tuple = (),
+    fixed_step: bool = False,
 ) -> tuple[dict, list[str]]:
     """The SPlisHSPlasH scene (a JSON-ready dict) for ``scene`` and ``method``, and the
-    list of what could not be matched, each a sentence."""
+    list of what could not be matched, each a sentence.
+
+    ``obstacle_files``: one mesh per obstacle of the scene (:func:`obstacle_boxes`), each a
+    fixed rigid body sampled with boundary particles like the walls.  ``fixed_step``:
+    DFSPH on an adaptive scene takes the scene's largest step ``scene.dt`` fixed instead of
+    its CFL step, so that its frames carry a pressure (:func:`to_state`); WCSPH's step is
+    fixed either way (:func:`fixed_dt`)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
     if not export_fps > 0:
         raise ValueError(f"export_fps must be > 0, got {export_fps}")
+    if len(obstacle_files) != len(scene.obstacles):
+        raise ValueError(f"obstacle_files: {len(obstacle_files)} meshes for {len(scene.obstacles)} obstacles")
     r = 0.5 * scene.spacing
     unmatched = []
     if not np.isclose(scene.h, 4 * r, rtol=1e-9):
@@ -267,14 +310,20 @@ def scene_config(
             )
     else:
         unmatched.append("pressure: their divergence-free solver (default tolerances), no EOS; k unused")
-        if scene.dt_mode == "fixed":
+        if scene.dt_mode == "fixed" or fixed_step:
             config.update(timeStepSize=scene.dt, cflMethod=CFL_NONE)
+            if scene.dt_mode != "fixed":
+                unmatched.append(f"time step: theirs fixed at {scene.dt:g} s (the scene's largest), ours adaptive")
         else:
             config.update(timeStepSize=scene.dt, cflMethod=CFL_STANDARD, cflFactor=1.0, cflMaxTimeStepSize=scene.dt)
             unmatched.append(
                 f"time step: their CFL (factor 1, at most {scene.dt:g} s), ours adaptive with the acoustic bound"
             )
-    lo, hi = wall_box(scene)
+    if scene.obstacles:
+        unmatched.append(
+            "obstacles: boundary particles (Akinci 2012) on each box, its free faces moved in by "
+            f"{WALL_SHIFT:g} spacing"
+        )
     doc = {
         "Configuration": config,
         "Materials": [
@@ -285,23 +334,27 @@ def scene_config(
                 "Standard viscosity": {"viscosity": scene.mu / scene.rho0, "viscosityBoundary": 0.0},
             }
         ],
-        "RigidBodies": [
-            {
-                "geometryFile": box_file,
-                "translation": [0, 0, 0],
-                "scale": [1, 1, 1],
-                "rotationAxis": [1, 0, 0],
-                "rotationAngle": 0,
-                "isDynamic": False,
-                "isWall": True,
-                "mapInvert": True,
-                "mapThickness": 0.0,
-                "mapResolution": [20, 20, 20],
-            }
-        ],
+        "RigidBodies": [_rigid_body(box_file, wall=True)] + [_rigid_body(f, wall=False) for f in obstacle_files],
         "FluidModels": [{"id": "Fluid", "particleFile": fluid_file, "translation": [0, 0, 0], "scale": [1, 1, 1]}],
     }
     return doc, unmatched
+
+
+def _rigid_body(geometry_file: str, wall: bool) -> dict:
+    """A fixed rigid body of the scene file: the container (``wall``: its inside is the
+    fluid's) or an obstacle."""
+    return {
+        "geometryFile": geometry_file,
+        "translation": [0, 0, 0],
+        "scale": [1, 1, 1],
+        "rotationAxis": [1, 0, 0],
+        "rotationAngle": 0,
+        "isDynamic": False,
+        "isWall": wall,
+        "mapInvert": wall,
+        "mapThickness": 0.0,
+        "mapResolution": [20, 20, 20],
+    }
 
 
 # ------------------------------------------------------------------ reading back
@@ -474,6 +527,8 @@ def run(
     steps: int | None = None,
     threads: int | None = None,
     export_fps: float | None = None,
+    fixed_step: bool = False,
+    on_frame: Callable[[float, State], None] | None = None,
     timeout_s: float = 3600.0,
     workdir: str | None = None,
 ) -> PeerRun:
@@ -483,8 +538,11 @@ def run(
 
     Frame k (1-based) is taken at t = (k - 1) / export_fps, the first after the first
     step and the last at the end (to within a step).  DFSPH frames with an adaptive
-    step carry no pressure (NaN: :func:`to_state`).  ``PeerUnavailable`` when the peer cannot run here;
-    ``RuntimeError`` with its log's last lines when the child process fails.
+    step carry no pressure (NaN: :func:`to_state`); ``fixed_step`` gives DFSPH the
+    scene's ``dt`` fixed (:func:`scene_config`).  ``on_frame(t, state)``, when given, is
+    called for every frame in order as it is read, and the run keeps the last frame only
+    (a run probed every millisecond exports thousands).  ``PeerUnavailable`` when the peer
+    cannot run here; ``RuntimeError`` with its log's last lines when the child process fails.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
@@ -504,22 +562,28 @@ def run(
         x0, _ = scene.initial_state()
         write_geo(fluid, x0)
         write_box_obj(box, *wall_box(scene))
+        solids = tuple(os.path.join(work, f"obstacle{i}.obj") for i in range(len(scene.obstacles)))
+        for path, (lo, hi) in zip(solids, obstacle_boxes(scene)):
+            write_box_obj(path, lo, hi)
+        config = functools.partial(
+            scene_config, scene, method, fluid, box, obstacle_files=solids, fixed_step=fixed_step
+        )
         if steps is not None:
             if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
                 raise ValueError(f"steps must be a positive integer, got {steps!r}")
-            probe, _ = scene_config(scene, method, fluid, box, 1.0)
+            probe, _ = config(1.0)
             if probe["Configuration"]["cflMethod"] != CFL_NONE:
                 raise ValueError("steps needs a fixed time step: give t_end for an adaptive scene")
             stop_at = (steps - 0.5) * probe["Configuration"]["timeStepSize"]
         else:
             if not t_end > 0:
                 raise ValueError(f"t_end must be > 0, got {t_end}")
-            probe, _ = scene_config(scene, method, fluid, box, 1.0)
+            probe, _ = config(1.0)
             stop_at = float(t_end)
             if probe["Configuration"]["cflMethod"] == CFL_NONE:  # exactly t_end / dt steps
                 stop_at -= 0.5 * probe["Configuration"]["timeStepSize"]
         fps = export_fps if export_fps is not None else 1.0 / stop_at
-        doc, unmatched = scene_config(scene, method, fluid, box, fps)
+        doc, unmatched = config(fps)
         fixed = doc["Configuration"]["timeStepSize"] if doc["Configuration"]["cflMethod"] == CFL_NONE else None
         scene_path = os.path.join(work, "scene.json")
         with open(scene_path, "w") as f:
@@ -545,10 +609,12 @@ def run(
         frames = []
         t_sim = log["t_sim"]
         for k, name in enumerate(names):
-            t = min(max(k / fps, log["dt_mean"]), t_sim)
+            t = t_sim if k == len(names) - 1 else min(max(k / fps, log["dt_mean"]), t_sim)
             state = to_state(read_vtk(os.path.join(vtk, name)), method, scene.n, scene.dtype, rho0=scene.rho0, dt=fixed)
+            if on_frame is not None:
+                on_frame(t, state)
+                frames = []
             frames.append((t, state))
-        frames[-1] = (t_sim, frames[-1][1])
         n_steps = int(round(t_sim / log["dt_mean"]))
         return PeerRun(
             peer=peer_name,

@@ -1,8 +1,9 @@
 """The peers on the validation scenes, judged by the sweeps' metrics.
 
 ``python -m sph_core.peers.study --out results/peers`` runs every case of
-:func:`cases` (each peer on the still tank and the dam break, the sizes and simulated
-times of the accuracy sweep) and writes one JSON record per case in the layout of a
+:func:`cases` (each peer on the still tank, the dam break and SPHERIC Test 2, the sizes
+and simulated times of the accuracy sweep; Test 2's gauges and probes read every exported
+millisecond) and writes one JSON record per case in the layout of a
 sweep record (``sph_core.study.sweep``), with ``case.sweep = "peers"`` and the peer's name as
 ``case.driver``: the report puts them on the same speed-vs-accuracy charts.  A rerun
 skips finished cases.  Without the peer installed it says why and writes nothing.
@@ -21,15 +22,27 @@ import numpy as np
 from sph_core import safeio
 from sph_core.machine import hardware
 from sph_core.peers import PEERS, PeerUnavailable, availability, run_peer
-from sph_core.peers.splishsplash import judged
+from sph_core.peers.splishsplash import judged, peer_scene
 from sph_core.sim.diagnostics import Monitor
 from sph_core.sim.drivers.base import State
 from sph_core.sim.scenes import make_scene
 from sph_core.study import judges, sweep
 
-# scene -> (size parameter, sizes, simulated seconds, frames per simulated second)
-SIZES = {"hydrostatic": ("n", (1000, 8000), 3.0, 10.0), "dam-break": ("resolution", (8, 16, 24), 0.17, 400.0)}
-SIZES_QUICK = {"hydrostatic": ("n", (1000,), 0.5, 10.0), "dam-break": ("resolution", (8,), 0.05, 400.0)}
+# scene -> (size parameter, sizes, simulated seconds, frames per simulated second);
+# SPHERIC Test 2 is probed every millisecond (spheric.Probes), so exported as often
+SIZES = {
+    "hydrostatic": ("n", (1000, 8000), 3.0, 10.0),
+    "dam-break": ("resolution", (8, 16, 24), 0.17, 400.0),
+    "spheric-test2": ("dx", (0.04,), 2.5, 1000.0),
+}
+SIZES_QUICK = {
+    "hydrostatic": ("n", (1000,), 0.5, 10.0),
+    "dam-break": ("resolution", (8,), 0.05, 400.0),
+    "spheric-test2": ("dx", (0.08,), 0.05, 1000.0),
+}
+# options of the peer's run per scene (sph_core.peers.splishsplash.run): Test 2's pressure
+# probes need DFSPH's pressure, which its frames carry only with a fixed step
+PEER_OPTIONS = {"spheric-test2": {"fixed_step": True}}
 
 
 def cases(quick: bool = False) -> list[dict]:
@@ -37,6 +50,7 @@ def cases(quick: bool = False) -> list[dict]:
     out = []
     for peer in PEERS:
         for scene, (param, values, t_end, fps) in (SIZES_QUICK if quick else SIZES).items():
+            extra = {"peer_options": PEER_OPTIONS[scene]} if scene in PEER_OPTIONS else {}
             out += [
                 {
                     "sweep": "peers",
@@ -45,10 +59,45 @@ def cases(quick: bool = False) -> list[dict]:
                     "t_end": t_end,
                     "export_fps": fps,
                     "params": {param: v},
+                    **extra,
                 }
                 for v in values
             ]
     return out
+
+
+class _Frames:
+    """What the study reads from a peer's frames as they arrive (``splishsplash.run``'s
+    ``on_frame``): the divergence checks, the judge's series or its sampler (the peer has no
+    wall particles of ours: the samples see the fluid alone), and the frames the metric
+    keeps.  After a divergence it reads no more."""
+
+    def __init__(self, scene, judge, t_end: float):
+        x0, v0 = scene.initial_state()
+        self.scene, self.judge, self.t_end = scene, judge, t_end
+        initial = State(x0, v0, None, None)
+        self.monitor = Monitor(peer_scene(scene), still=judge.still, settle_s=1.0, initial=initial)
+        self.series = [judge.series(x0, 0.0, scene)] if judge.series else []
+        self.sampler = judge.sampler(scene) if judge.sampler else None
+        self.frames, self.reason, self.t_diverged = [], None, None
+        self.no_walls = State(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+
+    def __call__(self, t: float, state: State) -> None:
+        if self.reason:
+            return
+        self.reason = self.monitor.check(judged(self.scene, state)[1], t)
+        if self.reason:
+            self.t_diverged = t
+            return
+        if self.judge.series:
+            self.series.append(self.judge.series(state.x, t, self.scene))
+        if self.sampler is not None and self.sampler.due(t):
+            self.sampler.sample(t, state, self.no_walls)
+        if self.judge.keeps_frame(t, self.t_end):
+            self.frames.append(state)
+
+    def metric_series(self):
+        return self.sampler.series() if self.sampler is not None else self.series
 
 
 def compute_case(case: dict, threads: int | None = None) -> dict:
@@ -64,7 +113,17 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
         params = dict(case["params"])
         scene = make_scene(case["scene"], params.pop("n", None), **params)
         rec["scene"] = scene.to_dict()
-        run = run_peer(case["driver"], scene, t_end=case["t_end"], export_fps=case["export_fps"], threads=threads)
+        judge = judges.judge(scene)
+        seen = _Frames(scene, judge, case["t_end"])
+        run = run_peer(
+            case["driver"],
+            scene,
+            t_end=case["t_end"],
+            export_fps=case["export_fps"],
+            threads=threads,
+            on_frame=seen,
+            **case.get("peer_options", {}),
+        )
         rec["peer"] = run.record()
         rec["driver_info"] = {
             "driver": case["driver"],
@@ -73,27 +132,10 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
             "threads": run.threads,
             "precision": "their build's",
         }
-        x0, v0 = scene.initial_state()
-        judge = judges.judge(scene)
-        monitor = Monitor(
-            judged(scene, run.final)[0],
-            still=judge.still,
-            settle_s=1.0,
-            initial=State(x0, v0, None, None),
-        )
-        series, frames, reason = [], [], None
-        if judge.series:
-            series.append(judge.series(x0, 0.0, scene))
         no_pressure = not np.isfinite(run.final.p).any()  # DFSPH: splishsplash.to_state
-        for t, state in run.frames:
-            reason = monitor.check(judged(scene, state)[1], t)
-            if reason:
-                rec.update(status="diverged", reason=reason, diverged_at_t=t)
-                break
-            if judge.series:
-                series.append(judge.series(state.x, t, scene))
-            if judge.keeps_frame(t, case["t_end"]):
-                frames.append(state)
+        reason = seen.reason
+        if reason:
+            rec.update(status="diverged", reason=reason, diverged_at_t=seen.t_diverged)
         rec.update(
             steps=run.steps,
             t_sim=run.t_sim,
@@ -111,7 +153,9 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
                 metrics={"note": "no pressure to judge: DFSPH's pressure needs a fixed step (splishsplash.to_state)"},
             )
         else:
-            err, extra = judge.metric(scene, run.final, series, frames, monitor.potential_energy)
+            err, extra = judge.metric(
+                scene, run.final, seen.metric_series(), seen.frames, seen.monitor.potential_energy
+            )
             rec.update(status="ok", error=err, metrics=extra)
     except PeerUnavailable as exc:
         rec.update(status="crashed", error_message=f"unavailable: {exc}")
