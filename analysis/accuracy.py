@@ -771,33 +771,42 @@ def rung_costs(path, problems: list | None = None) -> pd.DataFrame:
 SPHERIC = "spheric-test2"
 
 
-def _spheric_runs(df: pd.DataFrame) -> pd.DataFrame:
-    """The finished SPHERIC Test 2 cases of the study sweeps that saved their series."""
-    if df.empty or "scene" not in df:
-        return df.iloc[0:0]
-    g = df[(df["scene"] == SPHERIC) & (df["status"] == "ok") & df["sweep"].isin(STUDY_SWEEPS)]
-    keep = [isinstance(m, dict) and bool((m.get("series") or {}).get("t")) for m in g["metrics"]]
-    return g[keep]
+def _spheric_runs(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The finished SPHERIC Test 2 cases of the study sweeps that saved their series, and
+    of the peer study's (``peers``: its rows, judged by the same probes) after them."""
+    parts = []
+    for frame, sweeps in ((df, STUDY_SWEEPS), (peers, ("peers",))):
+        if frame is None or frame.empty or "scene" not in frame:
+            continue
+        g = frame[(frame["scene"] == SPHERIC) & (frame["status"] == "ok") & frame["sweep"].isin(sweeps)]
+        keep = [isinstance(m, dict) and bool((m.get("series") or {}).get("t")) for m in g["metrics"]]
+        parts.append(g[keep])
+    return pd.concat(parts) if parts else df.iloc[0:0]
 
 
 def _case_label(r) -> str:
-    """A case's ladder label, or its configuration in words where it has none (NaN)."""
+    """A case's ladder label, or its configuration in words where it has none (NaN); a
+    peer's name (its model is its own, not the scene's)."""
+    if r.get("sweep") == "peers":
+        return f"{r['driver']} (peer: its own model)"
     label = r.get("label")
     return label if isinstance(label, str) and label else config_label(r)
 
 
-def spheric_table(df: pd.DataFrame) -> pd.DataFrame:
-    """SPHERIC Test 2, case by case: each of its nine metrics over its tolerance (<= 1:
-    met), the metrics themselves (height RMS per gauge, arrival errors, P1's filtered peak
-    ratio, time error and plateau ratio), the particles and the cost."""
+def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.DataFrame:
+    """SPHERIC Test 2, case by case (ours and, with ``peers``, the peer study's): each of
+    its nine metrics over its tolerance (<= 1: met), the metrics themselves (height RMS per
+    gauge, arrival errors, P1's filtered peak ratio, time error and plateau ratio), the
+    particles and the cost (wall ms per simulated second, and :func:`spheric_speed`)."""
     rows = []
-    for _, r in _spheric_runs(df).iterrows():
+    for _, r in _spheric_runs(df, peers).iterrows():
         m = r["metrics"]
         p1 = (m.get("probes") or {}).get("P1") or {}
+        walls = "theirs" if r.get("sweep") == "peers" else f"{int(r.get('n_wall') or 0):,}"
         row = {
             "case": _case_label(r),
             "dx [m]": r.get("p_dx"),
-            "fluid + wall particles": f"{r['n']:,} + {(r.get('n_wall') or 0):,}",
+            "fluid + wall particles": f"{int(r['n']):,} + {walls}",
             "met": f"{m.get('met_count')} of {m.get('tolerance_count')}",
             "worst ratio": m.get("worst_ratio"),
         }
@@ -811,6 +820,7 @@ def spheric_table(df: pd.DataFrame) -> pd.DataFrame:
                 "P1 peak time [s]": p1.get("peak_time_s"),
                 "P1 plateau ratio": p1.get("plateau_ratio"),
                 "cost ms/sim s": r["cost_ms_per_sim_s"],
+                **spheric_speed(r),
             }
         )
         rows.append(row)
@@ -819,17 +829,33 @@ def spheric_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows).sort_values("cost ms/sim s").reset_index(drop=True)
 
 
-def plot_spheric_series(df: pd.DataFrame, out: Path) -> list[Path]:
+def spheric_speed(r) -> dict:
+    """A Test 2 run's speed: its threads, wall ms per step (every particle stepped, walls
+    included), wall seconds per simulated second (1: real time) and fluid particle-steps
+    per second, from the record's cost, simulated time and steps."""
+    steps, t_sim, cost = r.get("steps"), r.get("t_sim"), r.get("cost_ms_per_sim_s")
+    ms = cost * t_sim / steps if all(isinstance(v, (int, float)) and v > 0 for v in (steps, t_sim, cost)) else math.nan
+    threads = r.get("threads")
+    return {
+        "threads": int(threads) if isinstance(threads, (int, float)) and threads == threads else None,
+        "ms/step": ms,
+        "wall s per sim s": cost / 1e3 if isinstance(cost, (int, float)) else math.nan,
+        "fluid particle-steps/s": r["n"] / (ms / 1e3) if ms == ms and ms > 0 else math.nan,
+    }
+
+
+def plot_spheric_series(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None = None) -> list[Path]:
     """The four water heights and the four front pressures of every finished Test 2 case
-    against the experiment (Kleefsman et al. 2005), each pressure series offset-free and
-    through the metric's 5 ms centred moving average, the experiment's too."""
+    (and, dashed, every peer run of ``peers``) against the experiment (Kleefsman et al.
+    2005), each pressure series offset-free and through the metric's 5 ms centred moving
+    average, the experiment's too."""
     import matplotlib.pyplot as plt
 
     from sph_core.sim import spheric
 
     from .plots import STYLE, _save
 
-    runs = _spheric_runs(df)
+    runs = _spheric_runs(df, peers)
     if runs.empty:
         return []
     heights, pressures = spheric.experiment_heights(), spheric.experiment_pressures()
@@ -851,13 +877,14 @@ def plot_spheric_series(df: pd.DataFrame, out: Path) -> list[Path]:
         for _, r in runs.iterrows():
             s = r["metrics"]["series"]
             label = _case_label(r)[:40]
+            style = "--" if r.get("sweep") == "peers" else "-"
             t = np.asarray(s["t"])
             for j, x in enumerate(spheric.GAUGES_X):
-                axes[0, j].plot(t, s[spheric.column("height", x)], lw=0.9, label=label)
+                axes[0, j].plot(t, s[spheric.column("height", x)], style, lw=0.9, label=label)
             for j, name in enumerate(spheric.PROBES):
                 y = np.asarray(s[spheric.column("fluid", name)])
                 before = t <= spheric.OFFSET_WINDOW_S[1]
-                axes[1, j].plot(t, (y - (y[before].mean() if before.any() else 0.0)) / 1e3, lw=0.9)
+                axes[1, j].plot(t, (y - (y[before].mean() if before.any() else 0.0)) / 1e3, style, lw=0.9)
         for ax in axes.ravel():
             ax.set_xlim(0, 2.5)
         axes[0, 0].legend(fontsize=7)

@@ -6,6 +6,9 @@
 * Hrytsyshyn, Venherskyi, Trushevskyi, Terletskyi (2023), "Smoothed Particle
   Hydrodynamics Implementation Using Compute Shaders", IEEE ELIT 2023,
   doi:10.1109/ELIT61488.2023.10310973: headline figures (``published_figures.csv``).
+* DualSPHysics on SPHERIC Test 2 on one GPU, from the logs of the public benchmark
+  tomashalada/sph-benchmarks (``spheric_test2_anchors.csv``): anchors for the Test 2
+  speed table, labelled as theirs.
 
 Each CSV carries its citation in ``#`` comment lines.
 """
@@ -39,3 +42,8 @@ def thesis_speedup() -> pd.DataFrame:
 
 def published_figures() -> pd.DataFrame:
     return _read("published_figures.csv")
+
+
+def spheric_anchors() -> pd.DataFrame:
+    """code, gpu, dx_m, fluid, wall, steps, sim_s, runtime_s, ms_per_step, s_per_sim_s."""
+    return _read("spheric_test2_anchors.csv")

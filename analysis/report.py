@@ -260,7 +260,7 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
         _csv(out, "cheapest.csv", " (with the runner-up of each)"),
         "",
     ]
-    lines += _guard(problems, "the SPHERIC Test 2 section", _spheric, df, out, problems, default=[])
+    lines += _guard(problems, "the SPHERIC Test 2 section", _spheric, df, out, problems, peer_study, default=[])
     lines += _guard(problems, "the ladder table", _ladder, df, out, sweeps, problems, default=[])
     lines += _guard(problems, "the speed-accuracy table", _speed_accuracy, df, out, default=[])
     lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
@@ -304,14 +304,15 @@ def _ladder_inline(lad: pd.DataFrame) -> pd.DataFrame:
     return out.fillna({"reason": ""}) if "reason" in out else out
 
 
-def _spheric(df, out, problems) -> list[str]:
-    """SPHERIC Test 2: every finished case's nine metrics against their tolerances, and
-    its heights and pressures against the experiment."""
-    tab = accuracy.spheric_table(df)
+def _spheric(df, out, problems, peer_study=None) -> list[str]:
+    """SPHERIC Test 2: every finished case's nine metrics against their tolerances (the
+    peers' too), its heights and pressures against the experiment, and its speed beside
+    the published GPU anchors."""
+    tab = accuracy.spheric_table(df, peer_study)
     if tab.empty:
         return []
     tab.to_csv(out / "spheric_test2.csv", index=False)
-    figs = _guard(problems, "the SPHERIC Test 2 series", accuracy.plot_spheric_series, df, out, default=[])
+    figs = _guard(problems, "the SPHERIC Test 2 series", accuracy.plot_spheric_series, df, out, peer_study, default=[])
     figs += _guard(problems, "the SPHERIC Test 2 side views", accuracy.plot_spheric_snapshots, df, out, default=[])
     return [
         "### SPHERIC Test 2: the MARIN dam break against the experiment",
@@ -328,9 +329,71 @@ def _spheric(df, out, problems) -> list[str]:
         "",
         _csv(out, "spheric_test2.csv"),
         "",
+        *_guard(problems, "the SPHERIC Test 2 speed table", _spheric_speed, tab, peer_study, default=[]),
         *[f"![{f.stem}]({f.name})" for f in figs],
         "",
     ]
+
+
+def _threads(k) -> str:
+    return "threads not recorded" if k is None or k != k else f"{int(k)} thread{'s' if int(k) != 1 else ''}"
+
+
+def _spheric_speed(tab: pd.DataFrame, peer_study: pd.DataFrame | None = None) -> list[str]:
+    """Test 2's speed: at each dx our run with the least wall time per simulated second
+    and the peers' runs (from the table above; a peer run that diverged, from the peer
+    study), and DualSPHysics' published GPU runs as anchors, labelled as theirs."""
+    anchors = published.spheric_anchors()
+    peer = tab["case"].str.contains(r"\(peer", regex=True)
+    lines = [
+        "#### SPHERIC Test 2: speed",
+        "",
+        "Wall time per step (every particle stepped, walls included) and per simulated second "
+        "(1 would be real time), from the runs above: ours as the sweeps ran them (one case per "
+        "core, two at once), the peers alone on the machine with every core.",
+        "",
+    ]
+    failed = pd.DataFrame()
+    if peer_study is not None and not peer_study.empty and "scene" in peer_study:
+        failed = peer_study[(peer_study["scene"] == accuracy.SPHERIC) & (peer_study["status"] != "ok")]
+    for dx, g in tab.groupby("dx [m]"):
+        ours, theirs = g[~peer.loc[g.index]], g[peer.loc[g.index]]
+        if ours.empty:
+            continue
+        best = ours.loc[ours["wall s per sim s"].idxmin()]
+        text = (
+            f"At dx = {dx:g} m our fastest run per simulated second ({best['case']}, "
+            f"{best['fluid + wall particles']} particles, {_threads(best['threads'])}) takes "
+            f"{best['ms/step']:.3g} ms per step, {best['wall s per sim s']:.3g} wall s per simulated second"
+        )
+        peers_here = [
+            f"{r['case'].split(' (')[0]} ({_threads(r['threads'])}) {r['ms/step']:.3g} ms per step, "
+            f"{r['wall s per sim s']:.3g} s per simulated second"
+            for _, r in theirs.iterrows()
+        ]
+        if not failed.empty and "p_dx" in failed:
+            peers_here += [
+                f"{r['driver']} {r['status']} ({r['reason']})" for _, r in failed[failed["p_dx"] == dx].iterrows()
+            ]
+        lines += [text + ("; the peers: " + "; ".join(peers_here) if peers_here else "") + ".", ""]
+    shown = anchors.rename(
+        columns={
+            "code": "theirs: code",
+            "gpu": "GPU",
+            "dx_m": "dx [m]",
+            "ms_per_step": "ms/step",
+            "s_per_sim_s": "wall s per sim s",
+        }
+    )[["theirs: code", "GPU", "dx [m]", "fluid", "wall", "steps", "ms/step", "wall s per sim s"]]
+    lines += [
+        "Published anchors, **theirs, not measured by this suite** (DualSPHysics' own timers on "
+        "their GPU, their model and their 2 m tank, 4 simulated seconds; "
+        "`analysis/data/spheric_test2_anchors.csv` cites the logs):",
+        "",
+        _md(shown, ".4g"),
+        "",
+    ]
+    return lines
 
 
 def _ladder(df, out, sweeps, problems) -> list[str]:

@@ -1,7 +1,8 @@
 """Peers on the same scene and machine (``make bench-peers``).
 
 Each peer (``sph_core.peers``) and our best CPU driver (numba-parallel with the linear
-cell key) on the thesis cube at h = 2 spacings, the peers' support radius, so N and
+cell key, without the Verlet skin, which does not pay on this scene:
+``benchmarks.common.PEER_SKIN_H``) on the thesis cube at h = 2 spacings, the peers' support radius, so N and
 the neighbour count match (``benchmarks.common.PEER_SCENE``: dt 2.5 ms, half the
 thesis's, at which the thesis model is stable there): ``SPHBENCH_STEPS`` fixed steps per (code, N),
 ``SPHBENCH_PEERS_N`` (default ``SPHBENCH_N``) particle counts.  A peer is timed by its

@@ -402,6 +402,12 @@ def threads_run(threads: int, n: int, settings: Settings | None = None) -> dict:
 # half the thesis's step (at h = 2 spacings and dt = 5 ms the thesis model diverges)
 OUR_BEST_CPU = "numba-parallel"
 PEER_SCENE = {"spacing_factor": 0.5, "dt": 0.0025}
+# Our best CPU driver on the peers' scene runs without a Verlet skin: the falling cube moves
+# half of BEST_CONFIG's skin (0.2 h) in about two steps of 2.5 ms, so the list is rebuilt
+# every other step and the rebuilds cost more than the steps between them save (measured,
+# numba-parallel at 75,000, 100 steps, mean ms per step over two alternating rounds: skin 0
+# 70.4 / 71.6 and skin 0.4 h 82.5 / 85.0 on one thread; 39.6 / 39.8 and 43.6 / 47.4 on two)
+PEER_SKIN_H = 0.0
 
 
 def peer_codes() -> tuple:
@@ -427,7 +433,7 @@ def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
     if cached is not None:
         return cached
     if code == best_label(OUR_BEST_CPU):
-        scene = best_scene(OUR_BEST_CPU, n, **PEER_SCENE)
+        scene = best_scene(OUR_BEST_CPU, n, skin_h=PEER_SKIN_H, **PEER_SCENE)
         result = run_protocol(OUR_BEST_CPU, scene, steps=settings.steps, warmup=settings.warmup)
         out = result.to_dict()
         out.update(

@@ -3,6 +3,7 @@
 import ast
 import itertools
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -184,6 +185,14 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
     # the quick Test 2 rung (dx = 0.08, 0.05 s) is tabled with its metrics, too short to judge
     t2 = accuracy.spheric_table(df)
     assert len(t2) == 1 and t2["worst ratio"].isna().all() and t2.loc[0, "met"].endswith("of 9")
+    rec = df[df["scene"] == "spheric-test2"].iloc[0]
+    assert t2.loc[0, "ms/step"] == pytest.approx(rec["cost_ms_per_sim_s"] * rec["t_sim"] / rec["steps"])
+    assert t2.loc[0, "fluid particle-steps/s"] == pytest.approx(rec["n"] * 1e3 / t2.loc[0, "ms/step"])
+    # a peer's Test 2 run (here the same record relabelled) is a row of its own, its walls theirs
+    peer = df[df["scene"] == "spheric-test2"].assign(sweep="peers", driver="splishsplash-wcsph")
+    both = accuracy.spheric_table(df, peer)
+    assert len(both) == 2 and both["case"].str.contains("splishsplash-wcsph (peer", regex=False).sum() == 1
+    assert both["fluid + wall particles"].str.endswith("+ theirs").sum() == 1
     # the quick study's still tank (the ladder's foot, pinned by the sweep) is a
     # convergence row, with both still-tank metrics
     hs = accuracy.hydrostatic_convergence(df)
@@ -197,8 +206,30 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
     assert "Stability boundary" in text and "Stiffness at the thesis" in text
     assert "The model ladder" in text and "cheapest configuration that meets each tolerance" in text
     assert "SPHERIC Test 2: the MARIN dam break against the experiment" in text
+    assert "SPHERIC Test 2: speed" in text and "theirs, not measured by this suite" in text
+    assert "NVIDIA H100 NVL" in text  # the published anchors, with their GPU
     for fig in ("fig_stability_hydrostatic", "fig_stiffness", "fig_dam_break_fronts", "fig_spheric_series"):
         assert (tmp_path / "out" / f"{fig}.png").exists()
+
+
+def test_spheric_speed_from_a_records_cost():
+    from analysis import accuracy
+
+    row = {"steps": 400, "t_sim": 0.1, "cost_ms_per_sim_s": 2.0e5, "n": 10_000, "threads": 2.0}
+    speed = accuracy.spheric_speed(row)
+    # 0.1 simulated s at 2e5 ms per simulated s = 20 s wall over 400 steps
+    assert speed["ms/step"] == pytest.approx(50.0) and speed["wall s per sim s"] == pytest.approx(200.0)
+    assert speed["fluid particle-steps/s"] == pytest.approx(2.0e5) and speed["threads"] == 2
+    blank = accuracy.spheric_speed({**row, "steps": 0, "threads": float("nan")})
+    assert math.isnan(blank["ms/step"]) and blank["threads"] is None
+
+
+def test_the_published_spheric_anchors_are_theirs_with_consistent_figures():
+    a = published.spheric_anchors()
+    assert list(a["dx_m"]) == [0.02, 0.01] and (a["gpu"] == "NVIDIA H100 NVL").all()
+    np.testing.assert_allclose(a["ms_per_step"], 1e3 * a["runtime_s"] / a["steps"], rtol=1e-4)
+    np.testing.assert_allclose(a["s_per_sim_s"], a["runtime_s"] / a["sim_s"], rtol=1e-4)
+    assert "tomashalada/sph-benchmarks" in published.citation("spheric_test2_anchors.csv")
 
 
 def test_a_machine_with_only_shortened_runs_gets_its_own_warned_section(tmp_path):

@@ -255,3 +255,13 @@ def test_a_real_test2_run_streams_its_frames_and_the_obstacle_holds(installed, p
     assert seen[0][2] > 1.9 and seen[-1][2] < scene.obstacles[0][0][0]
     assert all(n == 0 for _, n, _, _ in seen)
     assert all(ok for *_, ok in seen)  # a fixed step: a pressure in every frame, DFSPH's too
+
+
+def test_our_best_driver_meets_the_peers_without_its_skin():
+    from benchmarks.common import OUR_BEST_CPU, PEER_SCENE, PEER_SKIN_H
+    from sph_core.bench.protocol import BEST_CONFIG, best_scene
+
+    best = best_scene(OUR_BEST_CPU, 1000, **PEER_SCENE)
+    assert best.skin == pytest.approx(BEST_CONFIG[OUR_BEST_CPU]["skin_h"] * best.h) and best.skin > 0
+    peer = best_scene(OUR_BEST_CPU, 1000, skin_h=PEER_SKIN_H, **PEER_SCENE)
+    assert peer.skin == 0.0 and peer.hash == best.hash == "linear" and peer.dt == PEER_SCENE["dt"]

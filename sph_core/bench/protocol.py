@@ -34,11 +34,12 @@ BEST_CONFIG = {"numba-parallel": {"hash": "linear", "skin_h": 0.4}, "taichi": {"
 THREADS_DRIVER = "numba-parallel"
 
 
-def best_scene(driver: str, n: int, **overrides) -> Scene:
+def best_scene(driver: str, n: int, skin_h: float | None = None, **overrides) -> Scene:
     """The thesis cube of ``n`` particles in ``driver``'s :data:`BEST_CONFIG` (its hash, and
-    its skin in units of the scene's h), ``overrides`` on top."""
+    its skin in units of the scene's h, or ``skin_h`` where given), ``overrides`` on top."""
     config = dict(BEST_CONFIG[driver])
-    skin_h = config.pop("skin_h", 0.0)
+    best_skin = config.pop("skin_h", 0.0)
+    skin_h = best_skin if skin_h is None else skin_h
     scene = thesis_cube(n, **config, **overrides)
     return scene.replace(skin=skin_h * scene.h) if skin_h else scene
 
