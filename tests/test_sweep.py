@@ -192,14 +192,17 @@ def test_the_large_sweep_covers_the_sizes_a_cluster_affords():
     large = sweep.cases("large")
     db = [c for c in large if c["scene"] == "dam-break"]
     hs = [c for c in large if c["scene"] == "hydrostatic"]
-    assert len(large) == len(db) + len(hs) == len({sweep.case_id(c) for c in large})
+    t2 = [c for c in large if c["scene"] == "spheric-test2"]
+    assert len(large) == len(db) + len(hs) + len(t2) == len({sweep.case_id(c) for c in large})
     assert max(c["params"]["resolution"] for c in db) >= 32
     assert max(c["params"]["n"] for c in hs) >= 27000
+    # SPHERIC Test 2 at the test's own spacing and finer (the scene's default model), to 2.5 s
+    assert {c["params"]["dx"] for c in t2} >= {0.02, 0.01} and {c["t_end"] for c in t2} == {2.5}
     # every candidate at every size of its scene
-    for scene, group in (("dam-break", db), ("hydrostatic", hs)):
+    for scene, group in (("dam-break", db), ("hydrostatic", hs), ("spheric-test2", t2)):
         n_candidates = sum(s == scene for s, _, _ in sweep.LARGE_CANDIDATES)
         assert len(group) == n_candidates * len(sweep.LARGE_SIZES[scene][1])
-    assert {c["scene"] for c in sweep.cases("large", quick=True)} == {"dam-break", "hydrostatic"}
+    assert {c["scene"] for c in sweep.cases("large", quick=True)} == {"dam-break", "hydrostatic", "spheric-test2"}
 
 
 def test_a_local_cluster_is_sized_workers_times_threads_to_the_cores():

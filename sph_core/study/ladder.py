@@ -29,6 +29,10 @@ SPHERIC_DX = 0.04  # m: the ladder's resolution on this 2-core machine (~11,000 
 # the finer resolution the best rungs also run at (~26,000 fluid particles), by their labels
 SPHERIC_DX_FINE = 0.03
 SPHERIC_FINE_RUNGS = ("... + artificial viscosity", "Adami walls, Wendland C2, Tait EOS + Fourtakas diffusion")
+# the test's own resolution (~85,000 fluid + 62,000 wall particles), for the scene's default
+# and the rung with the lowest worst ratio at dx = 0.04 (DBC, no artificial viscosity)
+SPHERIC_DX_FINEST = 0.02
+SPHERIC_FINEST_RUNGS = ("... + artificial viscosity", "Wendland C2, Tait EOS + Fourtakas diffusion")
 
 
 def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
@@ -87,11 +91,8 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
     dx = 0.08 if quick else SPHERIC_DX
     out += [("spheric-test2", label, {"dx": dx}, params) for label, params in spheric]
     if not quick:
-        out += [
-            ("spheric-test2", label, {"dx": SPHERIC_DX_FINE}, params)
-            for label, params in spheric
-            if label in SPHERIC_FINE_RUNGS
-        ]
+        for finer, labels in ((SPHERIC_DX_FINE, SPHERIC_FINE_RUNGS), (SPHERIC_DX_FINEST, SPHERIC_FINEST_RUNGS)):
+            out += [("spheric-test2", label, {"dx": finer}, params) for label, params in spheric if label in labels]
     return out
 
 

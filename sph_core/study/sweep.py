@@ -254,10 +254,20 @@ LARGE_CANDIDATES = [
     ("hydrostatic", "numba-parallel", {"spacing_factor": 0.5, "eos": "clamped"}),
     # the tank's default model (continuity + Fourtakas, Wendland C2 at h/dx = 3)
     ("hydrostatic", "numba-parallel", {"model": "default"}),
+    # SPHERIC Test 2 in its default model (DBC walls and box) at the test's own resolutions
+    ("spheric-test2", "numba-parallel", {}),
 ]
 # scene -> (size parameter, sizes, simulated seconds); quick: the smoke-test variant
-LARGE_SIZES = {"dam-break": ("resolution", (16, 24, 32, 40), 0.17), "hydrostatic": ("n", (8000, 27000, 64000), 3.0)}
-LARGE_SIZES_QUICK = {"dam-break": ("resolution", (6,), 0.05), "hydrostatic": ("n", (1000,), 0.5)}
+LARGE_SIZES = {
+    "dam-break": ("resolution", (16, 24, 32, 40), 0.17),
+    "hydrostatic": ("n", (8000, 27000, 64000), 3.0),
+    "spheric-test2": ("dx", (0.02, 0.015, 0.01), 2.5),
+}
+LARGE_SIZES_QUICK = {
+    "dam-break": ("resolution", (6,), 0.05),
+    "hydrostatic": ("n", (1000,), 0.5),
+    "spheric-test2": ("dx", (0.08,), 0.05),
+}
 
 
 def large_cases(quick: bool = False) -> list[dict]:
