@@ -844,11 +844,27 @@ def spheric_speed(r) -> dict:
     }
 
 
+# the Test 2 series figure: the runs that met or nearly met the tolerances, i.e. within
+# this factor of the lowest worst ratio, at most SERIES_MOST of them (the rest are in the table)
+SERIES_NEAR = 3.0
+SERIES_MOST = 6
+
+
+def near_runs(runs: pd.DataFrame, near: float = SERIES_NEAR, most: int = SERIES_MOST) -> pd.DataFrame:
+    """Of judged Test 2 runs, those whose worst ratio is within ``near`` times the lowest,
+    lowest first, at most ``most``; every run where none was judged (too short to judge)."""
+    worst = pd.to_numeric(pd.Series([m.get("worst_ratio") for m in runs["metrics"]], index=runs.index))
+    if worst.notna().sum() == 0:
+        return runs
+    keep = worst[worst <= near * worst.min()].sort_values().index[:most]
+    return runs.loc[keep]
+
+
 def plot_spheric_series(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None = None) -> list[Path]:
-    """The four water heights and the four front pressures of every finished Test 2 case
-    (and, dashed, every peer run of ``peers``) against the experiment (Kleefsman et al.
-    2005), each pressure series offset-free and through the metric's 5 ms centred moving
-    average, the experiment's too."""
+    """The four water heights and the four front pressures of the Test 2 runs that met or
+    nearly met the tolerances (:func:`near_runs`; the peers' of ``peers`` dashed) against
+    the experiment (Kleefsman et al. 2005), each pressure series offset-free and through the
+    metric's 5 ms centred moving average, the experiment's too."""
     import matplotlib.pyplot as plt
 
     from sph_core.sim import spheric
@@ -858,6 +874,7 @@ def plot_spheric_series(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None 
     runs = _spheric_runs(df, peers)
     if runs.empty:
         return []
+    runs = near_runs(runs)
     heights, pressures = spheric.experiment_heights(), spheric.experiment_pressures()
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(2, 4, figsize=(16, 7), sharex=True)
@@ -876,7 +893,8 @@ def plot_spheric_series(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None 
             axes[1, j].set_xlabel("t [s]")
         for _, r in runs.iterrows():
             s = r["metrics"]["series"]
-            label = _case_label(r)[:40]
+            worst = r["metrics"].get("worst_ratio")
+            label = f"{_case_label(r)[:40]}, dx {r.get('p_dx'):g}" + (f" ({worst:.3g})" if worst is not None else "")
             style = "--" if r.get("sweep") == "peers" else "-"
             t = np.asarray(s["t"])
             for j, x in enumerate(spheric.GAUGES_X):
@@ -888,7 +906,10 @@ def plot_spheric_series(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None 
         for ax in axes.ravel():
             ax.set_xlim(0, 2.5)
         axes[0, 0].legend(fontsize=7)
-        fig.suptitle(f"SPHERIC Test 2 against the MARIN experiment ({runs.iloc[0]['machine']})")
+        fig.suptitle(
+            f"SPHERIC Test 2 against the MARIN experiment ({runs.iloc[0]['machine']}): the runs within "
+            f"{SERIES_NEAR:g}x of the lowest worst ratio (in brackets)"
+        )
         fig.tight_layout()
         return [_save(fig, out / "fig_spheric_series.png")]
 

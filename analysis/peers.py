@@ -73,16 +73,19 @@ def load_benchmarks(results_dir) -> tuple[pd.DataFrame, list[str]]:
 
 
 def peers_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Per machine (its newest commit) and N: each code's ms per step, neighbours and
-    threads, and its time over our best CPU driver's in the same run."""
+    """Per machine and thread count (the newest commit that ran the benchmark with that
+    many threads: a run's most threads of any code) and N: each code's ms per step,
+    neighbours and threads, and its time over our best CPU driver's in the same run."""
     if df.empty:
         return df
+    most = pd.to_numeric(df["threads"], errors="coerce").groupby([df["machine"], df["commit"]]).transform("max")
+    df = df.assign(_threads=most.fillna(-1))
     keep = []
-    for _, g in df.groupby("machine"):
+    for _, g in df.groupby(["machine", "_threads"]):
         keep.append(g[g["commit"] == g.sort_values("date")["commit"].iloc[-1]])
     df = pd.concat(keep)
     rows = []
-    for (machine, n), g in df.groupby(["machine", "n"]):
+    for (machine, _, _, n), g in df.groupby(["machine", "_threads", "commit", "n"]):
         ours = g[(g["code"] == OURS) & g["ms_per_step"].notna()]
         ref = float(ours["ms_per_step"].iloc[0]) if len(ours) else np.nan
         for _, r in g.sort_values("code").iterrows():
@@ -90,6 +93,7 @@ def peers_table(df: pd.DataFrame) -> pd.DataFrame:
             rows.append(
                 {
                     "machine": machine,
+                    "commit": r["commit"],
                     "N": n,
                     "code": r["code"],
                     "version": version,

@@ -458,6 +458,9 @@ def _inside(path: Path, folder: Path) -> bool:
     return path == folder or folder in path.parents
 
 
+PEER_TARGET = 3.0  # our best CPU driver's speed over SPlisHSPlasH WCSPH's, per step (the target)
+
+
 def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: Path, problems: list) -> list[str]:
     """The peers: the Peers benchmark's table and the peer study against our cases."""
     lines = [
@@ -499,12 +502,17 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
         if len(w):
 
             def at(rows):
-                return ", ".join(f"{n} ({x:.2f}x)" for n, x in zip(rows["N"], rows["time / ours"])) or "none"
+                return (
+                    ", ".join(
+                        f"{r['N']:,} on {_threads(r['threads'])} ({r['time / ours']:.2f}x)" for _, r in rows.iterrows()
+                    )
+                    or "none"
+                )
 
             lines += [
-                "Target (our best CPU driver at least 2x faster per step than SPlisHSPlasH "
-                f"WCSPH at the same N and neighbours): met at N = {at(w[w['time / ours'] >= 2.0])}; "
-                f"missed at N = {at(w[w['time / ours'] < 2.0])}.",
+                f"Target (our best CPU driver at least {PEER_TARGET:g}x faster per step than SPlisHSPlasH "
+                "WCSPH at the same N and neighbours, one thread each and every core each): met at "
+                f"N = {at(w[w['time / ours'] >= PEER_TARGET])}; missed at N = {at(w[w['time / ours'] < PEER_TARGET])}.",
                 "",
             ]
     lines += ["### Peers on the validation scenes, judged by our metrics", ""]
@@ -815,14 +823,15 @@ STAT_COLUMNS = (
 )
 
 
-def _summary(loaded, results: Path, sweeps) -> list[str]:
-    """The summary (analysis.summary) from the results, the sweeps and the Peers benchmark;
-    their problems are named by their own sections."""
+def _summary(loaded, results: Path, sweeps, peer_dir=None) -> list[str]:
+    """The summary (analysis.summary) from the results, the sweeps, the Peers benchmark and
+    the peer study; their problems are named by their own sections."""
     sw = (
         accuracy.load_sweeps(sweeps, study=False)[0] if sweeps is not None and os.path.isdir(sweeps) else pd.DataFrame()
     )
     bench, _ = peers.load_benchmarks(results)
-    return summary.summary(loaded.frame, loaded.machines, sw, bench)
+    study = peers.load_study(peer_dir)[0] if peer_dir is not None and os.path.isdir(peer_dir) else None
+    return summary.summary(loaded.frame, loaded.machines, sw, bench, peer_study=study)
 
 
 def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]:
@@ -838,7 +847,7 @@ def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]
     # none shows its shortened runs (tables.headline: the summary shows the same runs)
     full = tables.quiet(tables.ok_rows(frame, full=True))
     chosen, short_machines = tables.headline(frame)
-    lines += _guard(problems, "the summary", _summary, loaded, results, sweeps, default=[])
+    lines += _guard(problems, "the summary", _summary, loaded, results, sweeps, peer_dir, default=[])
     if chosen.empty:
         lines += [
             "> **NO USABLE BENCHMARK RUNS.** None of the runs in the results can be reported "

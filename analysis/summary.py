@@ -297,6 +297,34 @@ def accuracy_lines(sweeps: pd.DataFrame) -> list[str]:
     ] + out
 
 
+def spheric_line(sweeps: pd.DataFrame | None, study: pd.DataFrame | None = None) -> list[str]:
+    """SPHERIC Test 2 in one line: how many runs meet all nine tolerances, our closest run
+    (the lowest worst ratio), and each peer's verdict (its worst ratio, or how it failed)."""
+    tab = accuracy.spheric_table(sweeps if sweeps is not None else pd.DataFrame(), study)
+    if tab.empty:
+        return []
+    link_ = link("Test 2", "SPHERIC Test 2: the MARIN dam break against the experiment")
+    peer = tab["case"].str.contains("(peer", regex=False)
+    judged = tab[tab["worst ratio"].notna()]
+    passed = judged[judged["worst ratio"] <= 1]
+    ours = judged[~peer.loc[judged.index]]
+    parts = [f"{len(passed)} of {len(tab)} finished runs meet all nine tolerances"]
+    if not ours.empty:
+        b = ours.loc[ours["worst ratio"].idxmin()]
+        parts.append(
+            f"ours closest: {b['case']} at dx = {b['dx [m]']:g} m (worst ratio {b['worst ratio']:.3g}, "
+            f"{b['met']} met, {b['wall s per sim s']:.3g} wall s per simulated second)"
+        )
+    for _, r in tab[peer].iterrows():
+        parts.append(
+            f"{r['case'].split(' (')[0]} at dx = {r['dx [m]']:g} m: worst ratio {r['worst ratio']:.3g}, {r['met']} met"
+        )
+    if study is not None and not study.empty and "scene" in study:
+        for _, r in study[(study["scene"] == accuracy.SPHERIC) & (study["status"] != "ok")].iterrows():
+            parts.append(f"{r['driver']}: {r['status']} ({r['reason']})")
+    return [f"- SPHERIC Test 2 ({link_}): " + "; ".join(parts) + "."]
+
+
 def peers_line(bench: pd.DataFrame, n: int = N_HEADLINE) -> list[str]:
     """Our best CPU driver against SPlisHSPlasH at the same N and neighbours (the Peers
     benchmark), per machine at N (else at the largest N both ran)."""
@@ -306,7 +334,9 @@ def peers_line(bench: pd.DataFrame, n: int = N_HEADLINE) -> list[str]:
 
     t = peers.peers_table(bench)
     out = []
-    for machine, g in t.groupby("machine"):
+    ours_threads = t["threads"].where(t["code"] == peers.OURS).groupby([t["machine"], t["commit"]]).transform("max")
+    t = t.assign(_threads=ours_threads)
+    for (machine, threads), g in t.groupby(["machine", "_threads"], dropna=False):
         ours = g[(g["code"] == peers.OURS) & g["ms per step"].notna()]
         theirs = g[g["code"].str.startswith("splishsplash") & g["ms per step"].notna()]
         common = sorted(set(ours["N"]) & set(theirs["N"]))
@@ -318,9 +348,10 @@ def peers_line(bench: pd.DataFrame, n: int = N_HEADLINE) -> list[str]:
             f"{PEER_WORDS.get(r['code'], r['code'])} {_ms(r['ms per step'])} ms ({r['time / ours']:.3g}x ours)"
             for _, r in theirs[theirs["N"] == at].sort_values("code", ascending=False).iterrows()
         )
+        each = "threads not recorded" if threads != threads else f"{int(threads)} thread{'s' * (threads != 1)} each"
         out.append(
             f"- Peers ({link('detail', PEERS_HEADING)}): on {machine} at N = {at:,} (the thesis cube at "
-            f"h = 2 spacings, ~{o['neighbours']:.0f} neighbours), ours (numba-parallel, linear hash) "
+            f"h = 2 spacings, ~{o['neighbours']:.0f} neighbours, {each}), ours (numba-parallel, linear hash) "
             f"{_ms(o['ms per step'])} ms per step; {them}."
         )
     return out
@@ -333,12 +364,14 @@ def summary(
     peers_bench: pd.DataFrame | None = None,
     changes: Callable | None = None,
     n: int = N_HEADLINE,
+    peer_study: pd.DataFrame | None = None,
 ) -> list[str]:
     """The summary's markdown lines (a heading, then at most ~30 lines, no table).
 
     ``frame``: :func:`analysis.load.load_results`' frame; ``machines``: its machine records;
     ``sweeps``: :func:`analysis.accuracy.load_sweeps`' frame; ``peers_bench``:
-    :func:`analysis.peers.load_benchmarks`' frame; ``changes(commit)``: ``(git diff --stat
+    :func:`analysis.peers.load_benchmarks`' frame; ``peer_study``: the peer study's rows
+    (:func:`analysis.peers.load_study`); ``changes(commit)``: ``(git diff --stat
     summary line or "", None)`` or ``(None, why it cannot tell)``, by default
     :func:`code_changes` on this checkout; ``n``: the particle count of the answer."""
     changes = changes or code_changes
@@ -382,6 +415,7 @@ def summary(
             missing.append(f"{len(loaded)} run(s) taken under load are kept out of the tables and this summary")
     acc = accuracy_lines(sweeps)
     lines += acc or ["- Accuracy: no sweep records of the validation scenes' default models (`make sweep`)."]
+    lines += spheric_line(sweeps, peer_study)
     lines += peers_line(peers_bench, n) or ["- Peers: no Peers benchmark results (`make bench-peers`)."]
     if missing:
         lines.append(f"- Missing ({link('problems found', PROBLEMS_HEADING)}): " + "; ".join(missing) + ".")

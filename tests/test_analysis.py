@@ -8,6 +8,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from analysis import plots, published, report, tables
@@ -193,6 +194,11 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
     both = accuracy.spheric_table(df, peer)
     assert len(both) == 2 and both["case"].str.contains("splishsplash-wcsph (peer", regex=False).sum() == 1
     assert both["fluid + wall particles"].str.endswith("+ theirs").sum() == 1
+    from analysis import summary
+
+    (line,) = summary.spheric_line(df, peer)  # the first screen's Test 2 verdict
+    assert "0 of 2 finished runs meet all nine tolerances" in line and "splishsplash-wcsph at dx = 0.08 m" in line
+    assert "ours closest" not in line  # too short to judge: no worst ratio of ours
     # the quick study's still tank (the ladder's foot, pinned by the sweep) is a
     # convergence row, with both still-tank metrics
     hs = accuracy.hydrostatic_convergence(df)
@@ -222,6 +228,18 @@ def test_spheric_speed_from_a_records_cost():
     assert speed["fluid particle-steps/s"] == pytest.approx(2.0e5) and speed["threads"] == 2
     blank = accuracy.spheric_speed({**row, "steps": 0, "threads": float("nan")})
     assert math.isnan(blank["ms/step"]) and blank["threads"] is None
+
+
+def test_the_test2_figure_keeps_the_runs_that_nearly_met_the_tolerances():
+    from analysis import accuracy
+
+    worst = [1.9, 40.0, 5.0, None, 6.0, 2.5, 3.0, 4.0, 5.5]
+    runs = pd.DataFrame({"metrics": [{"worst_ratio": w} for w in worst]})
+    near = accuracy.near_runs(runs, near=3.0, most=6)
+    # within 3 x 1.9 = 5.7, lowest first, six at most: 6.0, 40 and the unjudged run left out
+    assert [m["worst_ratio"] for m in near["metrics"]] == [1.9, 2.5, 3.0, 4.0, 5.0, 5.5]
+    unjudged = pd.DataFrame({"metrics": [{"worst_ratio": None}] * 2})
+    assert len(accuracy.near_runs(unjudged)) == 2  # nothing judged: every run is shown
 
 
 def test_the_published_spheric_anchors_are_theirs_with_consistent_figures():
@@ -316,28 +334,14 @@ def test_best_configuration_rows_are_labelled_and_used_for_the_best_pair(tmp_pat
     assert cpu_best == pytest.approx(sel[sel["driver"] == "numba-parallel (linear hash)"]["mean_ms"].min())
 
 
-def test_peers_table_from_a_peers_benchmark_file(tmp_path):
-    from analysis import peers
-
-    mdir = tmp_path / "results" / "m1"
-    (mdir / "sphbench-records").mkdir(parents=True)
-    (mdir / "machine.json").write_text(json.dumps({"machine": "m1", "version": 1}))
-    commit = "abcdef0123456789"
-    codes, ns = ["numba-parallel-linear", "splishsplash-wcsph", "splishsplash-dfsph"], [1000, 8000]
-    ms = {
-        ("numba-parallel-linear", 1000): 2.0,
-        ("numba-parallel-linear", 8000): 10.0,
-        ("splishsplash-wcsph", 1000): 3.0,
-        ("splishsplash-wcsph", 8000): 25.0,
-        ("splishsplash-dfsph", 1000): None,
-        ("splishsplash-dfsph", 8000): 40.0,
-    }
+def _peers_run(mdir, commit, date, threads, ms, codes, ns):
+    """One Peers benchmark run (asv file + our records) of ``commit`` at ``threads``."""
     combos = list(itertools.product(codes, ns))
     params = [[repr(c) for c in codes], [str(n) for n in ns]]
     data = {
         "version": 2,
         "commit_hash": commit,
-        "date": 1.7e12,
+        "date": date,
         "env_name": "existing",
         "result_columns": ["result", "params"],
         "params": {},
@@ -346,7 +350,7 @@ def test_peers_table_from_a_peers_benchmark_file(tmp_path):
             for k, f in (
                 ("ms_per_step", lambda c, n: ms[(c, n)]),
                 ("neighbours_mean", lambda c, n: 28.0),
-                ("threads", lambda c, n: 2),
+                ("threads", lambda c, n: threads),
                 ("steps", lambda c, n: 500),
             )
         },
@@ -364,11 +368,42 @@ def test_peers_table_from_a_peers_benchmark_file(tmp_path):
             "peer": {"version": "2.19.0"} if "splish" in c else None,
         }
         (mdir / "sphbench-records" / f"{commit[:8]}-env-peers-{c}-{n}.record").write_text(json.dumps(rec))
+
+
+def test_peers_table_from_a_peers_benchmark_file(tmp_path):
+    from analysis import peers, summary
+
+    mdir = tmp_path / "results" / "m1"
+    (mdir / "sphbench-records").mkdir(parents=True)
+    (mdir / "machine.json").write_text(json.dumps({"machine": "m1", "version": 1}))
+    commit = "abcdef0123456789"
+    codes, ns = ["numba-parallel-linear", "splishsplash-wcsph", "splishsplash-dfsph"], [1000, 8000]
+    ms = {
+        ("numba-parallel-linear", 1000): 2.0,
+        ("numba-parallel-linear", 8000): 10.0,
+        ("splishsplash-wcsph", 1000): 3.0,
+        ("splishsplash-wcsph", 8000): 25.0,
+        ("splishsplash-dfsph", 1000): None,
+        ("splishsplash-dfsph", 8000): 40.0,
+    }
+    _peers_run(mdir, commit, 1.7e12, 2, ms, codes, ns)
     df, problems = peers.load_benchmarks(tmp_path / "results")
     assert not problems and len(df) == 6
     t = peers.peers_table(df).set_index(["N", "code"])
     assert t.loc[(8000, "splishsplash-wcsph"), "time / ours"] == pytest.approx(2.5)
     assert t.loc[(1000, "numba-parallel-linear"), "time / ours"] == pytest.approx(1.0)
     assert t.loc[(1000, "splishsplash-dfsph"), "status"].startswith("diverged")
+    # a newer run on one thread each is shown beside the two-thread run, an older
+    # two-thread run is not: the newest run per thread count
+    _peers_run(mdir, "1111111122222222", 1.8e12, 1, {k: v and 2 * v for k, v in ms.items()}, codes, ns)
+    _peers_run(mdir, "3333333344444444", 1.6e12, 2, {k: v and 9 * v for k, v in ms.items()}, codes, ns)
+    df, problems = peers.load_benchmarks(tmp_path / "results")
+    t = peers.peers_table(df)
+    assert not problems and set(t["commit"].str[:8]) == {"abcdef01", "11111111"} and len(t) == 12
+    one = t[(t["commit"].str.startswith("1111")) & (t["N"] == 8000)].set_index("code")
+    assert one.loc["splishsplash-wcsph", "time / ours"] == pytest.approx(2.5)
+    assert one.loc["numba-parallel-linear", "ms per step"] == pytest.approx(20.0)
+    lines = summary.peers_line(df, n=8000)
+    assert len(lines) == 2 and "1 thread each" in lines[0] + lines[1] and "2 threads each" in lines[0] + lines[1]
     # and the main loader does not take the peers file for a broken protocol file
     assert not any("track_step_time" in p for p in load_results(tmp_path / "results").problems)
