@@ -329,10 +329,51 @@ def _spheric(df, out, problems, peer_study=None) -> list[str]:
         "",
         _csv(out, "spheric_test2.csv"),
         "",
+        *_guard(problems, "the SPHERIC Test 2 misses", _spheric_misses, tab, default=[]),
         *_guard(problems, "the SPHERIC Test 2 speed table", _spheric_speed, tab, peer_study, default=[]),
         *[f"![{f.stem}]({f.name})" for f in figs],
         "",
     ]
+
+
+def _spheric_misses(tab: pd.DataFrame) -> list[str]:
+    """What the Test 2 runs above miss, across all of them: the arrival errors (signed:
+    late is positive) at each judged gauge, P1's filtered peak ratio and its plateau."""
+    from sph_core.sim import spheric
+
+    tol = spheric.TOLERANCES
+    parts, shared, judged = [], True, 0
+    for x in spheric.ARRIVAL_GAUGES:
+        a = pd.to_numeric(tab.get(f"arrival x={x:g} [s]", pd.Series(dtype=float)), errors="coerce").dropna()
+        if len(a):
+            side = "late" if (a > 0).all() else "early" if (a < 0).all() else "late or early"
+            met = int((a.abs() <= tol["arrival_s"]).sum())
+            shared &= side != "late or early" and met == 0
+            judged += 1
+            parts.append(
+                f"at x = {x:g} m every one of the {len(a)} runs arrives {side}, by {1e3 * a.abs().min():.0f}-"
+                f"{1e3 * a.abs().max():.0f} ms ({met} within {1e3 * tol['arrival_s']:.0f} ms)"
+            )
+    peak = pd.to_numeric(tab.get("P1 peak ratio", pd.Series(dtype=float)), errors="coerce").dropna()
+    if len(peak):
+        parts.append(
+            f"P1's filtered peak is {peak.min():.2f}-{peak.max():.2f}x the experiment's "
+            f"({int(((peak - 1).abs() <= tol['peak_ratio']['P1']).sum())} of {len(peak)} within "
+            f"{100 * tol['peak_ratio']['P1']:.0f} %)"
+        )
+    plateau = pd.to_numeric(tab.get("P1 plateau ratio", pd.Series(dtype=float)), errors="coerce").dropna()
+    if len(plateau):
+        met = int(((plateau - 1).abs() <= tol["plateau_ratio"]["P1"]).sum())
+        parts.append(f"its plateau is within {100 * tol['plateau_ratio']['P1']:.0f} % in {met} of {len(plateau)}")
+    if not parts:
+        return []
+    why = (
+        " An arrival error of one sign in every model, wall treatment and resolution, none within "
+        "the tolerance, is not one that a rung of the ladder fixes."
+        if shared and judged
+        else ""
+    )
+    return ["What the runs miss, across every row above: " + "; ".join(parts) + "." + why, ""]
 
 
 def _threads(k) -> str:

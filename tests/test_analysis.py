@@ -242,6 +242,24 @@ def test_the_test2_figure_keeps_the_runs_that_nearly_met_the_tolerances():
     assert len(accuracy.near_runs(unjudged)) == 2  # nothing judged: every run is shown
 
 
+def test_what_the_test2_runs_miss_is_read_from_the_table():
+    tab = pd.DataFrame(
+        {
+            "arrival x=1.488 [s]": [0.058, 0.064],
+            "arrival x=0.992 [s]": [0.040, 0.054],
+            "P1 peak ratio": [1.1, 3.5],
+            "P1 plateau ratio": [1.15, 1.3],
+        }
+    )
+    (text, _) = report._spheric_misses(tab)
+    assert "at x = 1.488 m every one of the 2 runs arrives late, by 58-64 ms (0 within 30 ms)" in text
+    assert "1.10-3.50x the experiment's (1 of 2 within 25 %)" in text and "within 20 % in 1 of 2" in text
+    assert "not one that a rung of the ladder fixes" in text
+    tab.loc[0, "arrival x=0.992 [s]"] = -0.01  # one run early and within the tolerance: no such claim
+    (text, _) = report._spheric_misses(tab)
+    assert "late or early" in text and "a rung of the ladder" not in text
+
+
 def test_the_published_spheric_anchors_are_theirs_with_consistent_figures():
     a = published.spheric_anchors()
     assert list(a["dx_m"]) == [0.02, 0.01] and (a["gpu"] == "NVIDIA H100 NVL").all()
