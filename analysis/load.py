@@ -440,3 +440,69 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
         row.update(load=load, load_status=loadcheck.status(load), load_why="; ".join(loadcheck.load_reasons(load)))
         out.append(row)
     return out
+
+
+SPHERIC_CONFIG = "spheric-test2"  # the config of benchmarks.common.spheric_run's records
+
+
+def spheric_benchmarks(results_dir) -> tuple[pd.DataFrame, list[str]]:
+    """The asv benchmark ``SphericTest2`` (``benchmarks.common.spheric_run``): one row per
+    record of every machine, with its commit, driver and the arch it really ran on, the
+    spacing, the fluid and wall particles, the mean ms per step, the wall seconds per
+    simulated second, the fluid particle-steps per second and the load around the run."""
+    rows, problems = [], []
+    results_dir = Path(results_dir)
+    if not results_dir.is_dir():
+        return pd.DataFrame(), problems
+    for mdir in sorted(p for p in results_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        dates = _commit_dates(mdir)
+        for (commit, driver, _, config), by_env in _records(mdir, problems).items():
+            if config != SPHERIC_CONFIG:
+                continue
+            for rec in by_env.values():
+                info, scene = rec.get("driver_info") or {}, rec.get("scene") or {}
+                arch, is_gpu = _arch(driver, info)
+                load = rec.get("load")
+                rows.append(
+                    {
+                        "machine": mdir.name,
+                        "commit": commit,
+                        "date": dates.get(commit),
+                        "driver": driver,
+                        "arch": arch,
+                        "is_gpu": is_gpu,
+                        "threads": info.get("threads"),
+                        "dx": _spacing(scene),
+                        "n_fluid": info.get("n_fluid"),
+                        "n_wall": info.get("n_wall"),
+                        "steps": rec.get("steps"),
+                        "mean_ms": None if rec.get("diverged") else rec.get("mean_ms"),
+                        "wall_s_per_sim_s": rec.get("wall_s_per_sim_s"),
+                        "fluid_particle_steps_per_s": rec.get("fluid_particle_steps_per_s"),
+                        "diverged": bool(rec.get("diverged")),
+                        "divergence": rec.get("divergence"),
+                        "cpu": (rec.get("hardware") or {}).get("cpu"),
+                        "load_status": loadcheck.status(load) if isinstance(load, dict) else "not recorded",
+                    }
+                )
+    return pd.DataFrame(rows), problems
+
+
+def _spacing(scene: dict) -> float | None:
+    """A scene record's particle spacing (m): h times its spacing factor, rounded."""
+    h, f = scene.get("h"), scene.get("spacing_factor")
+    return round(float(h) * float(f), 9) if _is_number(h) and _is_number(f) else None
+
+
+def _commit_dates(mdir: Path) -> dict:
+    """{commit[:8]: its commit date} from the asv results files of a machine folder."""
+    out = {}
+    for path in mdir.glob("*.json"):
+        if path.name == "machine.json":
+            continue
+        try:
+            data = json.loads(path.read_text())
+            out[str(data["commit_hash"])[:8]] = pd.to_datetime(data["date"], unit="ms")
+        except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+            continue  # the protocol's loader names unreadable files
+    return out

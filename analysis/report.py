@@ -26,7 +26,7 @@ from sph_core.machine import loadcheck
 from sph_core.machine.devices import is_software_label
 
 from . import accuracy, peers, plots, published, summary, tables
-from .load import load_results, record_hardware
+from .load import load_results, record_hardware, spheric_benchmarks
 
 TITLE = "# sphbench report"
 
@@ -117,10 +117,15 @@ def _arch_note(sel: pd.DataFrame) -> str:
 
 
 def accuracy_section(
-    sweeps: Path | None, out: Path, problems: list, peer_study: pd.DataFrame | None = None
+    sweeps: Path | None,
+    out: Path,
+    problems: list,
+    peer_study: pd.DataFrame | None = None,
+    results: Path | None = None,
 ) -> list[str]:
     """The accuracy and stability study, from the sweep records (``python -m sph_core.study.sweep``);
-    ``peer_study``: the peers' points for the speed-accuracy charts."""
+    ``peer_study``: the peers' points for the speed-accuracy charts; ``results``: the asv
+    results, for Test 2's protocol runs."""
     lines = ["## Accuracy and stability", ""]
     if sweeps is None:
         return lines + ["No sweep folder given (`--sweeps`): no accuracy section.", ""]
@@ -140,11 +145,12 @@ def accuracy_section(
         out,
         problems,
         peer_study,
+        results,
         default=['_(left out: see "Problems found")_', ""],
     )
 
 
-def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
+def _accuracy_body(df, sweeps, out, problems, peer_study=None, results=None) -> list[str]:
     lines = []
     machine = ", ".join(sorted(set(map(str, df["machine"].dropna()))))
     cpu = next(iter(df["cpu"].dropna()), "not recorded")
@@ -260,7 +266,9 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None) -> list[str]:
         _csv(out, "cheapest.csv", " (with the runner-up of each)"),
         "",
     ]
-    lines += _guard(problems, "the SPHERIC Test 2 section", _spheric, df, out, problems, peer_study, default=[])
+    lines += _guard(
+        problems, "the SPHERIC Test 2 section", _spheric, df, out, problems, peer_study, results, default=[]
+    )
     lines += _guard(problems, "the ladder table", _ladder, df, out, sweeps, problems, default=[])
     lines += _guard(problems, "the speed-accuracy table", _speed_accuracy, df, out, default=[])
     lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
@@ -304,7 +312,7 @@ def _ladder_inline(lad: pd.DataFrame) -> pd.DataFrame:
     return out.fillna({"reason": ""}) if "reason" in out else out
 
 
-def _spheric(df, out, problems, peer_study=None) -> list[str]:
+def _spheric(df, out, problems, peer_study=None, results=None) -> list[str]:
     """SPHERIC Test 2: every finished case's nine metrics against their tolerances (the
     peers' too), its heights and pressures against the experiment, and its speed beside
     the published GPU anchors."""
@@ -330,7 +338,7 @@ def _spheric(df, out, problems, peer_study=None) -> list[str]:
         _csv(out, "spheric_test2.csv"),
         "",
         *_guard(problems, "the SPHERIC Test 2 misses", _spheric_misses, tab, default=[]),
-        *_guard(problems, "the SPHERIC Test 2 speed table", _spheric_speed, tab, peer_study, default=[]),
+        *_guard(problems, "the SPHERIC Test 2 speed table", _spheric_speed, tab, peer_study, results, default=[]),
         *[f"![{f.stem}]({f.name})" for f in figs],
         "",
     ]
@@ -376,11 +384,48 @@ def _spheric_misses(tab: pd.DataFrame) -> list[str]:
     return ["What the runs miss, across every row above: " + "; ".join(parts) + "." + why, ""]
 
 
+def _spheric_protocol(results: Path | None) -> list[str]:
+    """The asv benchmark SphericTest2 (every driver, dx = 0.04 and 0.02, the first steps of
+    the collapse): per machine its newest commit's runs, each labelled with the arch it ran on."""
+    df, _ = spheric_benchmarks(results) if results is not None else (pd.DataFrame(), [])
+    if df.empty:
+        return [
+            "No asv `SphericTest2` results (`make bench` runs it: every driver at dx = 0.04 and 0.02 m).",
+            "",
+        ]
+    lines = []
+    for machine, g in df.groupby("machine"):
+        newest = g.sort_values("date", na_position="first")["commit"].iloc[-1]
+        g = g[g["commit"] == newest].sort_values(["dx", "mean_ms"])
+        shown = pd.DataFrame(
+            {
+                "driver": [tables.label(d, a) for d, a in zip(g["driver"], g["arch"])],
+                "threads": g["threads"],
+                "dx [m]": g["dx"],
+                "fluid + wall": [f"{int(f):,} + {int(w):,}" for f, w in zip(g["n_fluid"], g["n_wall"])],
+                "ms/step": g["mean_ms"],
+                "wall s per sim s": g["wall_s_per_sim_s"],
+                "fluid particle-steps/s": g["fluid_particle_steps_per_s"],
+                "load": g["load_status"],
+            }
+        )
+        lines += [
+            f"The protocol on Test 2 (asv `SphericTest2`, machine `{machine}`, commit `{newest}`): the "
+            "first steps of the collapse from rest, every particle stepped, mean ms per step; wall s per "
+            "simulated second over the simulated time those steps cover (early, calm steps: the later "
+            "flow takes smaller ones).",
+            "",
+            _md(shown, ".3g", note="diverged or not run"),
+            "",
+        ]
+    return lines
+
+
 def _threads(k) -> str:
     return "threads not recorded" if k is None or k != k else f"{int(k)} thread{'s' if int(k) != 1 else ''}"
 
 
-def _spheric_speed(tab: pd.DataFrame, peer_study: pd.DataFrame | None = None) -> list[str]:
+def _spheric_speed(tab: pd.DataFrame, peer_study: pd.DataFrame | None = None, results: Path | None = None) -> list[str]:
     """Test 2's speed: at each dx our run with the least wall time per simulated second
     and the peers' runs (from the table above; a peer run that diverged, from the peer
     study), and DualSPHysics' published GPU runs as anchors, labelled as theirs."""
@@ -426,6 +471,7 @@ def _spheric_speed(tab: pd.DataFrame, peer_study: pd.DataFrame | None = None) ->
             "s_per_sim_s": "wall s per sim s",
         }
     )[["theirs: code", "GPU", "dx [m]", "fluid", "wall", "steps", "ms/step", "wall s per sim s"]]
+    lines += _spheric_protocol(results)
     lines += [
         "Published anchors, **theirs, not measured by this suite** (DualSPHysics' own timers on "
         "their GPU, their model and their 2 m tank, 4 simulated seconds; "
@@ -966,7 +1012,7 @@ def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]
         lines += [_md(am), ""]
     study, bad = peers.load_study(peer_dir) if peer_dir is not None else (pd.DataFrame(), [])
     problems.extend(bad)
-    lines += accuracy_section(Path(sweeps) if sweeps is not None else None, out, problems, study)
+    lines += accuracy_section(Path(sweeps) if sweeps is not None else None, out, problems, study, results)
     lines += _guard(
         problems,
         "the peers section",

@@ -260,6 +260,43 @@ def test_what_the_test2_runs_miss_is_read_from_the_table():
     assert "late or early" in text and "a rung of the ladder" not in text
 
 
+def test_test2_protocol_runs_are_tabled_with_the_arch_they_ran_on(tmp_path):
+    from analysis.load import spheric_benchmarks
+
+    mdir = tmp_path / "m1"
+    (mdir / "sphbench-records").mkdir(parents=True)
+    (mdir / "machine.json").write_text(json.dumps({"machine": "m1", "version": 1}))
+    for commit, date in (("aaaaaaaa11", 1.7e12), ("bbbbbbbb22", 1.8e12)):
+        (mdir / f"{commit[:8]}-env.json").write_text(json.dumps({"commit_hash": commit, "date": date}))
+        for driver, arch, ms in (("numba-parallel", "cpu", 20.0), ("taichi", "taichi/x64", 60.0)):
+            rec = {
+                "driver": driver,
+                "n": 10850,
+                "commit": commit,
+                "env_name": "env",
+                "config": "spheric-test2",
+                "steps": 200,
+                "mean_ms": ms if commit.startswith("b") else 9 * ms,
+                "diverged": False,
+                "scene": {"h": 0.08, "spacing_factor": 0.5},
+                "driver_info": {"arch": arch, "threads": 2, "n_fluid": 10850, "n_wall": 16090},
+                "wall_s_per_sim_s": ms / 1e3 / 2e-4,
+                "fluid_particle_steps_per_s": 10850 / (ms / 1e3),
+                "load": None,
+            }
+            name = f"{commit[:8]}-env-{driver}-spheric-test2-dx0.04-10850.record"
+            (mdir / "sphbench-records" / name).write_text(json.dumps(rec))
+    df, problems = spheric_benchmarks(tmp_path)
+    assert not problems and len(df) == 4 and set(df["dx"]) == {0.04}
+    text = "\n".join(report._spheric_protocol(tmp_path))
+    # the newest commit's runs only, each with the arch it used
+    assert "commit `bbbbbbbb`" in text and "aaaaaaaa" not in text
+    assert "taichi [taichi/x64, CPU backend]" in text and "10,850 + 16,090" in text
+    newest = df[df["commit"] == "bbbbbbbb"].set_index("driver")
+    assert newest.loc["taichi", "mean_ms"] == 60.0 and newest.loc["numba-parallel", "wall_s_per_sim_s"] == 100.0
+    assert "No asv `SphericTest2` results" in "\n".join(report._spheric_protocol(tmp_path / "none"))
+
+
 def test_the_published_spheric_anchors_are_theirs_with_consistent_figures():
     a = published.spheric_anchors()
     assert list(a["dx_m"]) == [0.02, 0.01] and (a["gpu"] == "NVIDIA H100 NVL").all()
