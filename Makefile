@@ -15,7 +15,7 @@ RESULTS := .asv/results
 
 SWEEPS  := results/sweeps
 
-.PHONY: help lint test-fast venv test bench bench-quick bench-machine bench-peers peers-study report sweep sweep-quick sweep-large rung-costs clean
+.PHONY: help lint test-fast venv test bench bench-quick bench-spheric bench-machine bench-peers peers-study report sweep sweep-quick sweep-large rung-costs clean
 
 help: ## this list
 	@grep -E '^[a-z][a-z-]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([a-z-]+):.*## (.*)/\1\t\2/' | \
@@ -59,6 +59,11 @@ bench: bench-machine ## the full thesis protocol on the current commit (asv)
 # The same, shortened, for smoke runs.
 bench-quick: bench-machine ## the protocol shortened, for smoke runs
 	$(QUICK) $(ASVRUN) HEAD^!
+
+# SPHERIC Test 2 alone (asv SphericTest2: every driver at dx = 0.04 and 0.02 m, 200 steps
+# of the collapse, 20 dropped), the rest of the protocol left as it is.
+bench-spheric: bench-machine ## SPHERIC Test 2 in the protocol alone (every driver, dx 0.04 and 0.02)
+	$(ASVRUN) HEAD^! --bench 'SphericTest2'
 
 # Peers on the same scene and machine: the extra "peers" (SPlisHSPlasH) installed into
 # .venv, then the Peers benchmark (benchmarks/bench_peers.py) in that environment for
