@@ -34,6 +34,9 @@ BEST_PREFIX = "bench_protocol.BestConfig."
 THREADS_PREFIX = "bench_protocol.Threads."
 PROTOCOL_CLASSES = ((PREFIX, "thesis"), (BEST_PREFIX, "best"))  # (prefix, config): the frame's rows
 PEERS_PREFIX = "bench_peers.Peers."
+# the suite's benchmarks with sections of their own (a results file of only these, e.g. from
+# `make bench-peers` or `make bench-spheric`, is not a broken protocol file)
+OTHER_PREFIXES = (PEERS_PREFIX, "bench_protocol.SphericTest2.")
 RECORD_DIR = "sphbench-records"
 
 
@@ -256,8 +259,8 @@ def load_results(results_dir) -> Loaded:
                 problems.append(f"{path}: unexpected layout ({_why(exc)}); skipped")
                 continue
             threads.extend(threaded or [])
-            peers = any(k.startswith(PEERS_PREFIX) for k in data.get("results", {}))
-            if found is None and threaded is None and not peers:
+            ours = any(k.startswith(OTHER_PREFIXES) for k in data.get("results", {}))
+            if found is None and threaded is None and not ours:
                 problems.append(
                     f"{path}: no {PREFIX}track_step_time in it (results of another benchmark suite?); skipped"
                 )

@@ -408,7 +408,7 @@ def _spheric_protocol(results: Path | None) -> list[str]:
                 "fluid particle-steps/s": g["fluid_particle_steps_per_s"],
                 "load": g["load_status"],
             }
-        )
+        ).reset_index(drop=True)
         lines += [
             f"The protocol on Test 2 (asv `SphericTest2`, machine `{machine}`, commit `{newest}`): the "
             "first steps of the collapse from rest, every particle stepped, mean ms per step; wall s per "

@@ -295,6 +295,18 @@ def test_test2_protocol_runs_are_tabled_with_the_arch_they_ran_on(tmp_path):
     newest = df[df["commit"] == "bbbbbbbb"].set_index("driver")
     assert newest.loc["taichi", "mean_ms"] == 60.0 and newest.loc["numba-parallel", "wall_s_per_sim_s"] == 100.0
     assert "No asv `SphericTest2` results" in "\n".join(report._spheric_protocol(tmp_path / "none"))
+    # a results file of `make bench-spheric` alone is not taken for a broken protocol file
+    only = {
+        "version": 2,
+        "commit_hash": "cccccccc33",
+        "date": 1.9e12,
+        "env_name": "env",
+        "result_columns": ["result", "params"],
+        "params": {},
+        "results": {"bench_protocol.SphericTest2.track_wall_particles": [[16090], [["'taichi'"], ["0.04"]]]},
+    }
+    (mdir / "cccccccc-env.json").write_text(json.dumps(only))
+    assert not any("cccccccc" in p for p in load_results(tmp_path).problems)
 
 
 def test_the_published_spheric_anchors_are_theirs_with_consistent_figures():
