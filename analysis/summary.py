@@ -316,9 +316,9 @@ def spheric_line(sweeps: pd.DataFrame | None, study: pd.DataFrame | None = None)
             f"{b['met']} met, {b['wall s per sim s']:.3g} wall s per simulated second)"
         )
     for _, r in tab[peer].iterrows():
-        parts.append(
-            f"{r['case'].split(' (')[0]} at dx = {r['dx [m]']:g} m: worst ratio {r['worst ratio']:.3g}, {r['met']} met"
-        )
+        worst = r["worst ratio"]
+        verdict = "not judged (too short)" if worst is None or worst != worst else f"worst ratio {worst:.3g}"
+        parts.append(f"{r['case'].split(' (')[0]} at dx = {r['dx [m]']:g} m: {verdict}, {r['met']} met")
     if study is not None and not study.empty and "scene" in study:
         for _, r in study[(study["scene"] == accuracy.SPHERIC) & (study["status"] != "ok")].iterrows():
             parts.append(f"{r['driver']}: {r['status']} ({r['reason']})")
