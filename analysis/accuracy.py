@@ -784,13 +784,33 @@ def _spheric_runs(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.Dat
     return pd.concat(parts) if parts else df.iloc[0:0]
 
 
+PEER_MARK = " (peer: its own model)"  # what a peer's case label adds to its name
+
+
 def _case_label(r) -> str:
     """A case's ladder label, or its configuration in words where it has none (NaN); a
     peer's name (its model is its own, not the scene's)."""
     if r.get("sweep") == "peers":
-        return f"{r['driver']} (peer: its own model)"
+        return f"{r['driver']}{PEER_MARK}"
     label = r.get("label")
     return label if isinstance(label, str) and label else config_label(r)
+
+
+def peer_rows(tab: pd.DataFrame) -> pd.Series:
+    """Which rows of :func:`spheric_table` are the peer study's."""
+    return tab["case"].str.endswith(PEER_MARK)
+
+
+def peer_name(case: str) -> str:
+    """A peer row's case label without :data:`PEER_MARK`."""
+    return case.removesuffix(PEER_MARK)
+
+
+def spheric_failed(study: pd.DataFrame | None) -> pd.DataFrame:
+    """The peer study's Test 2 runs that did not finish (diverged or crashed)."""
+    if study is None or study.empty or "scene" not in study:
+        return pd.DataFrame(columns=["driver", "status", "reason", "p_dx"])
+    return study[(study["scene"] == SPHERIC) & (study["status"] != "ok")]
 
 
 def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.DataFrame:

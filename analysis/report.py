@@ -390,7 +390,8 @@ def _spheric_protocol(results: Path | None) -> list[str]:
     df, _ = spheric_benchmarks(results) if results is not None else (pd.DataFrame(), [])
     if df.empty:
         return [
-            "No asv `SphericTest2` results (`make bench` runs it: every driver at dx = 0.04 and 0.02 m).",
+            "No asv `SphericTest2` results (`make bench` or `make bench-spheric` runs it: every driver at "
+            "dx = 0.04 and 0.02 m).",
             "",
         ]
     lines = []
@@ -430,7 +431,7 @@ def _spheric_speed(tab: pd.DataFrame, peer_study: pd.DataFrame | None = None, re
     and the peers' runs (from the table above; a peer run that diverged, from the peer
     study), and DualSPHysics' published GPU runs as anchors, labelled as theirs."""
     anchors = published.spheric_anchors()
-    peer = tab["case"].str.contains(r"\(peer", regex=True)
+    peer = accuracy.peer_rows(tab)
     lines = [
         "#### SPHERIC Test 2: speed",
         "",
@@ -439,9 +440,7 @@ def _spheric_speed(tab: pd.DataFrame, peer_study: pd.DataFrame | None = None, re
         "core, two at once), the peers alone on the machine with every core.",
         "",
     ]
-    failed = pd.DataFrame()
-    if peer_study is not None and not peer_study.empty and "scene" in peer_study:
-        failed = peer_study[(peer_study["scene"] == accuracy.SPHERIC) & (peer_study["status"] != "ok")]
+    failed = accuracy.spheric_failed(peer_study)
     for dx, g in tab.groupby("dx [m]"):
         ours, theirs = g[~peer.loc[g.index]], g[peer.loc[g.index]]
         if ours.empty:
@@ -453,11 +452,11 @@ def _spheric_speed(tab: pd.DataFrame, peer_study: pd.DataFrame | None = None, re
             f"{best['ms/step']:.3g} ms per step, {best['wall s per sim s']:.3g} wall s per simulated second"
         )
         peers_here = [
-            f"{r['case'].split(' (')[0]} ({_threads(r['threads'])}) {r['ms/step']:.3g} ms per step, "
+            f"{accuracy.peer_name(r['case'])} ({_threads(r['threads'])}) {r['ms/step']:.3g} ms per step, "
             f"{r['wall s per sim s']:.3g} s per simulated second"
             for _, r in theirs.iterrows()
         ]
-        if not failed.empty and "p_dx" in failed:
+        if "p_dx" in failed:
             peers_here += [
                 f"{r['driver']} {r['status']} ({r['reason']})" for _, r in failed[failed["p_dx"] == dx].iterrows()
             ]

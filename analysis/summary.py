@@ -304,7 +304,7 @@ def spheric_line(sweeps: pd.DataFrame | None, study: pd.DataFrame | None = None)
     if tab.empty:
         return []
     link_ = link("Test 2", "SPHERIC Test 2: the MARIN dam break against the experiment")
-    peer = tab["case"].str.contains("(peer", regex=False)
+    peer = accuracy.peer_rows(tab)
     judged = tab[tab["worst ratio"].notna()]
     passed = judged[judged["worst ratio"] <= 1]
     ours = judged[~peer.loc[judged.index]]
@@ -318,10 +318,9 @@ def spheric_line(sweeps: pd.DataFrame | None, study: pd.DataFrame | None = None)
     for _, r in tab[peer].iterrows():
         worst = r["worst ratio"]
         verdict = "not judged (too short)" if worst is None or worst != worst else f"worst ratio {worst:.3g}"
-        parts.append(f"{r['case'].split(' (')[0]} at dx = {r['dx [m]']:g} m: {verdict}, {r['met']} met")
-    if study is not None and not study.empty and "scene" in study:
-        for _, r in study[(study["scene"] == accuracy.SPHERIC) & (study["status"] != "ok")].iterrows():
-            parts.append(f"{r['driver']}: {r['status']} ({r['reason']})")
+        parts.append(f"{accuracy.peer_name(r['case'])} at dx = {r['dx [m]']:g} m: {verdict}, {r['met']} met")
+    for _, r in accuracy.spheric_failed(study).iterrows():
+        parts.append(f"{r['driver']}: {r['status']} ({r['reason']})")
     return [f"- SPHERIC Test 2 ({link_}): " + "; ".join(parts) + "."]
 
 
@@ -334,9 +333,8 @@ def peers_line(bench: pd.DataFrame, n: int = N_HEADLINE) -> list[str]:
 
     t = peers.peers_table(bench)
     out = []
-    ours_threads = t["threads"].where(t["code"] == peers.OURS).groupby([t["machine"], t["commit"]]).transform("max")
-    t = t.assign(_threads=ours_threads)
-    for (machine, threads), g in t.groupby(["machine", "_threads"], dropna=False):
+    # one run per thread count (peers_table), fewest threads first
+    for (machine, _), g in t.sort_values(["machine", "threads"]).groupby(["machine", "commit"], sort=False):
         ours = g[(g["code"] == peers.OURS) & g["ms per step"].notna()]
         theirs = g[g["code"].str.startswith("splishsplash") & g["ms per step"].notna()]
         common = sorted(set(ours["N"]) & set(theirs["N"]))
@@ -348,7 +346,8 @@ def peers_line(bench: pd.DataFrame, n: int = N_HEADLINE) -> list[str]:
             f"{PEER_WORDS.get(r['code'], r['code'])} {_ms(r['ms per step'])} ms ({r['time / ours']:.3g}x ours)"
             for _, r in theirs[theirs["N"] == at].sort_values("code", ascending=False).iterrows()
         )
-        each = "threads not recorded" if threads != threads else f"{int(threads)} thread{'s' * (threads != 1)} each"
+        k = o["threads"]
+        each = "threads not recorded" if k != k else f"{int(k)} thread{'s' if int(k) != 1 else ''} each"
         out.append(
             f"- Peers ({link('detail', PEERS_HEADING)}): on {machine} at N = {at:,} (the thesis cube at "
             f"h = 2 spacings, ~{o['neighbours']:.0f} neighbours, {each}), ours (numba-parallel, linear hash) "

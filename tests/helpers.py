@@ -1,7 +1,10 @@
-"""Test helpers: scenes for random particle clouds, random states, the relative error.
+"""Test helpers: scenes for random particle clouds, random states, the relative error, and
+asv results files.
 
 Imported by the tests as ``from helpers import ...`` (pytest puts tests/ on sys.path).
 """
+
+import json
 
 import numpy as np
 
@@ -56,3 +59,18 @@ def rel_err(a, b):
     """max |a - b| / max |b|: the error relative to the field's scale."""
     b = np.asarray(b, dtype=np.float64)
     return float(np.max(np.abs(np.asarray(a, dtype=np.float64) - b)) / np.max(np.abs(b)))
+
+
+def write_asv_results(path, commit: str, date: float, results: dict, env_name: str = "existing") -> None:
+    """An asv results file (version 2, columns result and params) at ``path``:
+    ``results`` maps a benchmark's name to its [results, params] pair."""
+    data = {
+        "version": 2,
+        "commit_hash": commit,
+        "date": date,
+        "env_name": env_name,
+        "result_columns": ["result", "params"],
+        "params": {},
+        "results": results,
+    }
+    path.write_text(json.dumps(data))

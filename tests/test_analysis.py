@@ -14,6 +14,8 @@ import pytest
 from analysis import plots, published, report, tables
 from analysis.load import load_results
 
+from helpers import write_asv_results
+
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
 
 
@@ -296,16 +298,8 @@ def test_test2_protocol_runs_are_tabled_with_the_arch_they_ran_on(tmp_path):
     assert newest.loc["taichi", "mean_ms"] == 60.0 and newest.loc["numba-parallel", "wall_s_per_sim_s"] == 100.0
     assert "No asv `SphericTest2` results" in "\n".join(report._spheric_protocol(tmp_path / "none"))
     # a results file of `make bench-spheric` alone is not taken for a broken protocol file
-    only = {
-        "version": 2,
-        "commit_hash": "cccccccc33",
-        "date": 1.9e12,
-        "env_name": "env",
-        "result_columns": ["result", "params"],
-        "params": {},
-        "results": {"bench_protocol.SphericTest2.track_wall_particles": [[16090], [["'taichi'"], ["0.04"]]]},
-    }
-    (mdir / "cccccccc-env.json").write_text(json.dumps(only))
+    only = {"bench_protocol.SphericTest2.track_wall_particles": [[16090], [["'taichi'"], ["0.04"]]]}
+    write_asv_results(mdir / "cccccccc-env.json", "cccccccc33", 1.9e12, only, env_name="env")
     assert not any("cccccccc" in p for p in load_results(tmp_path).problems)
 
 
@@ -405,24 +399,16 @@ def _peers_run(mdir, commit, date, threads, ms, codes, ns):
     """One Peers benchmark run (asv file + our records) of ``commit`` at ``threads``."""
     combos = list(itertools.product(codes, ns))
     params = [[repr(c) for c in codes], [str(n) for n in ns]]
-    data = {
-        "version": 2,
-        "commit_hash": commit,
-        "date": date,
-        "env_name": "existing",
-        "result_columns": ["result", "params"],
-        "params": {},
-        "results": {
-            f"bench_peers.Peers.track_{k}": [[f(c, n) for c, n in combos], params]
-            for k, f in (
-                ("ms_per_step", lambda c, n: ms[(c, n)]),
-                ("neighbours_mean", lambda c, n: 28.0),
-                ("threads", lambda c, n: threads),
-                ("steps", lambda c, n: 500),
-            )
-        },
+    results = {
+        f"bench_peers.Peers.track_{k}": [[f(c, n) for c, n in combos], params]
+        for k, f in (
+            ("ms_per_step", lambda c, n: ms[(c, n)]),
+            ("neighbours_mean", lambda c, n: 28.0),
+            ("threads", lambda c, n: threads),
+            ("steps", lambda c, n: 500),
+        )
     }
-    (mdir / f"{commit[:8]}-existing.json").write_text(json.dumps(data))
+    write_asv_results(mdir / f"{commit[:8]}-existing.json", commit, date, results)
     for c, n in combos:
         rec = {
             "code": c,

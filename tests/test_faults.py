@@ -22,6 +22,8 @@ import pytest
 
 from sph_core.sim.scene import Scene
 
+from helpers import write_asv_results
+
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
 NEWEST = "352934ea-existing-py_work_main_.venv_bin_python.json"  # the fixture's full-protocol run
@@ -815,16 +817,8 @@ def _peers_benchmark(root: Path) -> Path:
     codes = ["numba-parallel-linear", "splishsplash-wcsph"]
     params = [[repr(c) for c in codes], ["1000"]]
     values = {"ms_per_step": [2.0, 5.0], "neighbours_mean": [28.0, 28.0], "threads": [2, 2], "steps": [500, 500]}
-    data = {
-        "version": 2,
-        "commit_hash": "abcdef0123456789",
-        "date": 1.7e12,
-        "env_name": "existing",
-        "result_columns": ["result", "params"],
-        "params": {},
-        "results": {f"bench_peers.Peers.track_{k}": [v, params] for k, v in values.items()},
-    }
-    (mdir / "abcdef01-existing.json").write_text(json.dumps(data))
+    results = {f"bench_peers.Peers.track_{k}": [v, params] for k, v in values.items()}
+    write_asv_results(mdir / "abcdef01-existing.json", "abcdef0123456789", 1.7e12, results)
     return root
 
 
