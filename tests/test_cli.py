@@ -202,10 +202,11 @@ def test_drivers_and_run_label_a_software_vulkan_device(tmp_path):
     code, out, _ = run_cli("drivers", "--json", "--arch", "vulkan")
     assert code == 0
     row = {r["driver"]: r for r in json.loads(out)}["taichi"]
+    agree = f"this process's probe: {b['reason']!r}; the CLI's: {row['reason']!r}"
     if not b["starts"]:
-        assert not row["available"] and "no Vulkan device" in row["reason"]
+        assert not row["available"] and "no Vulkan device" in row["reason"], agree
         pytest.skip(f"no Vulkan device here ({b['reason']}): the rest needs one")
-    assert row["available"] and row["reason"].startswith(f"available on {b['label']}")
+    assert row["available"] and row["reason"].startswith(f"available on {b['label']}"), agree
     assert row["reason"].endswith("not a GPU") is (not b["is_gpu"])
     code, out, _ = run_cli("drivers", "--json")
     auto = {r["driver"]: r for r in json.loads(out)}["taichi"]["reason"]

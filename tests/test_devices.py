@@ -1,5 +1,8 @@
 """Device probing and labels: a software Vulkan device is never a GPU, and auto never picks it."""
 
+import subprocess
+import threading
+
 import pytest
 
 from sph_core.machine import devices, hardware
@@ -46,10 +49,13 @@ def test_taichi_probe_output_names_the_device_it_picked():
     )
     out = devices.parse_taichi_probe("vulkan", 0, "SPHBENCH_ARCH vulkan\n", log)
     assert out["starts"] and out["device_name"] == LAVAPIPE["name"]
-    failed = devices.parse_taichi_probe("vulkan", -11, "", "Segmentation fault")
-    assert not failed["starts"] and failed["reason"] == "unavailable: no Vulkan device"
+    failed = devices.parse_taichi_probe("vulkan", -11, "", "Segmentation fault\n\n")
+    assert not failed["starts"]
+    assert failed["reason"] == "unavailable: no Vulkan device (probe: killed by signal 11: Segmentation fault)"
+    raised = devices.parse_taichi_probe("vulkan", 1, "", "Traceback ...\nRuntimeError: no device\n")
+    assert raised["reason"] == "unavailable: no Vulkan device (probe: exit status 1: RuntimeError: no device)"
     fell_back = devices.parse_taichi_probe("cuda", 0, "SPHBENCH_ARCH x64\n", "")
-    assert not fell_back["starts"] and fell_back["reason"] == "unavailable: no CUDA device"
+    assert not fell_back["starts"] and fell_back["reason"] == "unavailable: no CUDA device (probe: started on x64)"
     # the name is matched against the loader's devices: the one Taichi picked, not the first
     probed = {"vulkan": {"devices": [LAVAPIPE, DISCRETE], "error": None}, "cuda": {"devices": [], "error": "none"}}
     assert devices.device_record("vulkan", DISCRETE["name"], probed) == DISCRETE
@@ -122,3 +128,59 @@ def test_probe_on_this_machine_is_consistent():
         assert backend["is_gpu"] is False and backend["label"] is None
     rec = hardware.record()
     assert rec["vulkan_devices"] == vk["devices"] and rec["cuda_devices"] == probed["cuda"]["devices"]
+
+
+def _scripted_probes(monkeypatch, outcomes, loader_devices):
+    """Make every Taichi probe subprocess answer the next of ``outcomes`` (returncode,
+    stdout) with the loader reporting ``loader_devices``; returns the list of calls."""
+    calls = []
+
+    def fake_run(args, timeout=None):
+        code, out = outcomes[len(calls)]
+        calls.append(args)
+        return subprocess.CompletedProcess(args, code, out, "RuntimeError: busy" if code else "")
+
+    monkeypatch.setattr(devices, "_run", fake_run)
+    probed = {"vulkan": {"devices": loader_devices, "error": None}, "cuda": {"devices": [], "error": None}}
+    monkeypatch.setattr(devices, "probe", lambda: probed)
+    devices.taichi_backend.cache_clear()
+    return calls
+
+
+def test_a_failed_probe_is_retried_only_where_the_loader_sees_a_device(monkeypatch):
+    # the loader reports lavapipe, the first probe crashes, the second starts: Vulkan runs
+    calls = _scripted_probes(monkeypatch, [(1, ""), (0, "SPHBENCH_ARCH vulkan\n")], [LAVAPIPE])
+    try:
+        b = devices.taichi_backend("vulkan")
+        assert b["starts"] and len(calls) == 2
+        # no device at the loader: one probe, refused, and the reason says how it failed
+        devices.taichi_backend.cache_clear()
+        calls = _scripted_probes(monkeypatch, [(1, ""), (0, "SPHBENCH_ARCH vulkan\n")], [])
+        b = devices.taichi_backend("vulkan")
+        assert not b["starts"] and len(calls) == 1
+        assert b["reason"] == "unavailable: no Vulkan device (probe: exit status 1: RuntimeError: busy)"
+        # two failures with a device there: refused after the second
+        devices.taichi_backend.cache_clear()
+        calls = _scripted_probes(monkeypatch, [(-11, ""), (1, "")], [LAVAPIPE])
+        b = devices.taichi_backend("vulkan")
+        assert not b["starts"] and len(calls) == 2 and "exit status 1" in b["reason"]
+    finally:
+        devices.taichi_backend.cache_clear()
+
+
+def test_probes_run_one_at_a_time():
+    # a second holder of the machine-wide probe lock waits for the first to let go
+    events = []
+
+    def second():
+        with devices._one_probe_at_a_time():
+            events.append("second")
+
+    with devices._one_probe_at_a_time():
+        t = threading.Thread(target=second)
+        t.start()
+        t.join(0.3)
+        assert t.is_alive() and events == []
+        events.append("first done")
+    t.join(5)
+    assert events == ["first done", "second"]

@@ -17,12 +17,14 @@
 Every probe runs in a subprocess (a broken driver can crash the process that
 loads it; ``ti.init(arch=ti.gpu)`` segfaults without a GPU), once per process.
 This module imports neither Taichi nor the drivers: the drivers and the
-hardware record depend on it, never the other way round.  Run as a script
+hardware record depend on it, never the other way round.  The probes of a
+machine run one at a time (a lock file in the temp folder).  Run as a script
 (``python devices.py``) it prints the device probe as JSON.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import json
@@ -30,6 +32,7 @@ import os
 import re
 import subprocess
 import sys
+import tempfile
 
 # VkPhysicalDeviceType
 VK_DEVICE_TYPES = {0: "other", 1: "integrated", 2: "discrete", 3: "virtual", 4: "cpu"}
@@ -247,6 +250,31 @@ def _probe_here() -> dict:
 # ----------------------------------------------------------------------------
 # the probes, each in a subprocess, cached per process
 # ----------------------------------------------------------------------------
+@contextlib.contextmanager
+def _one_probe_at_a_time():
+    """Hold a machine-wide lock (``flock`` on a file in the temp folder) while a Taichi
+    probe runs: the workers of a parallel test run each probe when they start, and a
+    software Vulkan device (lavapipe) started by several processes at once is the
+    suspected cause of a probe that failed where the next one, alone, started.  Where
+    ``fcntl`` is missing (Windows) the probes are not serialised."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    path = os.path.join(tempfile.gettempdir(), "sphbench-taichi-probe.lock")
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:  # an unwritable temp folder: probe unserialised
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
 def _run(args, timeout=PROBE_TIMEOUT_S):
     return subprocess.run(
         [sys.executable, *args],
@@ -261,7 +289,8 @@ def _run(args, timeout=PROBE_TIMEOUT_S):
 def probe() -> dict:
     """``{"vulkan": {"devices": [...], "error": ...}, "cuda": {...}}`` (subprocess)."""
     try:
-        proc = _run([os.path.abspath(__file__)])
+        with _one_probe_at_a_time():
+            proc = _run([os.path.abspath(__file__)])
         data = json.loads(proc.stdout.strip().splitlines()[-1])
         if set(data) >= {"vulkan", "cuda"}:
             return data
@@ -288,14 +317,30 @@ _VK_PICKED = re.compile(r'Vulkan Device "(.*?)" supports Vulkan')
 
 
 def parse_taichi_probe(arch: str, returncode: int, stdout: str, stderr: str) -> dict:
-    """The outcome of one Taichi probe subprocess: started on ``arch``? which device?"""
+    """The outcome of one Taichi probe subprocess: started on ``arch``? which device?
+
+    A failed probe's reason says how it failed (exit status or signal, and the last line
+    it wrote), so that a log tells a missing device from a crash."""
     used = None
     for line in stdout.splitlines():
         if line.startswith("SPHBENCH_ARCH "):
             used = line.split(None, 1)[1].strip()
     if returncode != 0 or used != arch:
         name = arch.upper() if arch == "cuda" else arch.capitalize()
-        return {"arch": arch, "starts": False, "reason": f"unavailable: no {name} device", "device_name": None}
+        if returncode < 0:
+            how = f"killed by signal {-returncode}"
+        elif returncode:
+            how = f"exit status {returncode}"
+        else:
+            how = f"started on {used}" if used else "no arch reported"
+        last = next((ln.strip() for ln in reversed(stderr.splitlines()) if ln.strip()), "")
+        detail = f"{how}: {last[:160]}" if last else how
+        return {
+            "arch": arch,
+            "starts": False,
+            "reason": f"unavailable: no {name} device (probe: {detail})",
+            "device_name": None,
+        }
     picked = _VK_PICKED.findall(stderr + stdout) if arch == "vulkan" else []
     return {
         "arch": arch,
@@ -322,6 +367,26 @@ def device_record(arch: str, device_name: str | None, probed: dict | None = None
     return None
 
 
+def _probe_taichi(arch: str) -> dict:
+    """One Taichi probe subprocess for ``arch`` (machine-wide one at a time), parsed."""
+    try:
+        with _one_probe_at_a_time():
+            proc = _run(["-c", _TAICHI_PROBE.format(arch=arch)], timeout=120)
+        return parse_taichi_probe(arch, proc.returncode, proc.stdout, proc.stderr)
+    except (OSError, subprocess.SubprocessError) as exc:
+        return {
+            "arch": arch,
+            "starts": False,
+            "reason": f"unavailable: probe of {arch} failed ({exc})",
+            "device_name": None,
+        }
+
+
+def _loader_sees(arch: str) -> bool:
+    """Does the Vulkan loader or the CUDA driver report a device for ``arch``?"""
+    return arch in ("vulkan", "cuda") and bool(probe()[arch]["devices"])
+
+
 @functools.cache
 def taichi_backend(arch: str) -> dict:
     """Can Taichi start on ``arch`` here, and on which device?  A subprocess per arch.
@@ -329,7 +394,9 @@ def taichi_backend(arch: str) -> dict:
     Returns ``{"arch", "starts", "reason", "device_name", "device", "label", "is_gpu"}``
     where ``device`` is the probed record of the device Taichi picked (for Vulkan: the
     one its log names; for CUDA: device 0) and ``label``/``is_gpu`` come from
-    :func:`arch_label`.
+    :func:`arch_label`.  A probe that fails although the Vulkan loader (or the CUDA
+    driver) reports a device is tried once more before the arch is refused, and the
+    reason of a refusal says how the last probe failed.
     """
     if arch == "cpu":
         label, is_gpu = arch_label("x64")
@@ -342,16 +409,9 @@ def taichi_backend(arch: str) -> dict:
             "label": label,
             "is_gpu": is_gpu,
         }
-    try:
-        proc = _run(["-c", _TAICHI_PROBE.format(arch=arch)], timeout=120)
-        out = parse_taichi_probe(arch, proc.returncode, proc.stdout, proc.stderr)
-    except (OSError, subprocess.SubprocessError) as exc:
-        out = {
-            "arch": arch,
-            "starts": False,
-            "reason": f"unavailable: probe of {arch} failed ({exc})",
-            "device_name": None,
-        }
+    out = _probe_taichi(arch)
+    if not out["starts"] and _loader_sees(arch):  # a device is there: one more try, alone
+        out = _probe_taichi(arch)
     device = device_record(arch, out["device_name"]) if out["starts"] else None
     label, is_gpu = arch_label(arch, device) if out["starts"] else (None, False)
     return {**out, "device": device, "label": label, "is_gpu": is_gpu}
