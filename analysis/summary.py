@@ -392,7 +392,11 @@ def summary(
     ]
     chosen, short = tables.headline(frame) if not frame.empty else (frame, [])
     missing, any_gpu, no_best = [], False, []
-    for machine, sel in chosen.groupby("machine") if not chosen.empty else []:
+    # the machine with the newest run first: the first screen opens with the current code's figures
+    dates = chosen.groupby("machine")["date"].max() if not chosen.empty else pd.Series(dtype=object)
+    newest = dates.sort_values(ascending=False, kind="stable").index  # ties: by name
+    for machine in newest:
+        sel = chosen[chosen["machine"] == machine]
         ml, gpu = _machine_lines(machine, sel, machines.get(machine, {}), machine in short, n, pub, changes)
         lines += ml
         any_gpu |= gpu

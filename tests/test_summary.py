@@ -246,3 +246,24 @@ def test_slug_is_the_anchor_of_the_heading():
         == "the-cheapest-configuration-that-meets-each-tolerance"
     )
     assert summary.machine_title("vm", "31045843abcdef") == "Results on vm (commit 31045843)"
+
+
+def test_the_machine_with_the_newest_run_comes_first(tmp_path):
+    # the first screen opens with the current figures: a machine whose run is a day newer
+    # leads, though its name sorts after
+    root = _results(tmp_path, n=75000)
+    _add_gpu_machine(root, name="z-newer-machine")
+    for path in (root / "z-newer-machine").glob("*.json"):
+        data = json.loads(path.read_text())
+        if "date" in data:
+            data["date"] += 86_400_000  # ms
+            path.write_text(json.dumps(data))
+    loaded = load_results(root)
+    text = _text(summary.summary(loaded.frame, loaded.machines, changes=NO_CHANGE))
+    assert text.index("**z-newer-machine**") < text.index(f"**{MACHINE}**")
+    # the same dates: by name, as before
+    root = _results(tmp_path / "same", n=75000)
+    _add_gpu_machine(root, name="a-same-day-machine")
+    loaded = load_results(root)
+    text = _text(summary.summary(loaded.frame, loaded.machines, changes=NO_CHANGE))
+    assert text.index("**a-same-day-machine**") < text.index(f"**{MACHINE}**")
