@@ -32,6 +32,13 @@ BEST_PREFIX = "bench_protocol.BestConfig."
 # numba-parallel in its best configuration on 1, 2, ... threads (params: threads, n): its
 # rows go into Loaded.threads, never into the frame the protocol tables read
 THREADS_PREFIX = "bench_protocol.Threads."
+# the Floor benchmark: its tracks -> the columns of Loaded.floor
+FLOOR_PREFIX = "bench_protocol.Floor."
+FLOOR_TRACKS = {
+    "track_floor_ms": "floor_ms",
+    "track_pair_interactions_per_s": "pairs_per_s",
+    "track_step_over_floor": "step_over_floor",
+}
 PROTOCOL_CLASSES = ((PREFIX, "thesis"), (BEST_PREFIX, "best"))  # (prefix, config): the frame's rows
 PEERS_PREFIX = "bench_peers.Peers."
 # the suite's benchmarks with sections of their own (a results file of only these, e.g. from
@@ -46,6 +53,7 @@ class Loaded:
     machines: dict = field(default_factory=dict)  # machine name -> machine.json (+ record hardware)
     problems: list = field(default_factory=list)  # "path: what is wrong"
     threads: pd.DataFrame = field(default_factory=pd.DataFrame)  # the Threads benchmark's rows
+    floor: pd.DataFrame = field(default_factory=pd.DataFrame)  # the Floor benchmark's (floor_rows)
 
 
 def _combos(params):
@@ -228,7 +236,7 @@ def _runs_hardware(mdir: Path, machine: dict, rows: list, records: dict, problem
 
 def load_results(results_dir) -> Loaded:
     results_dir = Path(results_dir)
-    rows, threads, machines, problems = [], [], {}, []
+    rows, threads, floors, machines, problems = [], [], [], {}, []
     if not results_dir.is_dir():
         return Loaded(pd.DataFrame(), machines, [f"{results_dir}: no results folder"])
     for mdir in sorted(p for p in results_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
@@ -259,6 +267,7 @@ def load_results(results_dir) -> Loaded:
                 problems.append(f"{path}: unexpected layout ({_why(exc)}); skipped")
                 continue
             threads.extend(threaded or [])
+            floors.extend(floor_rows(name, data))
             ours = any(k.startswith(OTHER_PREFIXES) for k in data.get("results", {}))
             if found is None and threaded is None and not ours:
                 problems.append(
@@ -290,7 +299,27 @@ def load_results(results_dir) -> Loaded:
             problems.append(f"{m}/{c[:8]}: taken under load, so kept out of the tables and the summary: {runs}")
     threads = pd.DataFrame(threads)
     _threads_problems(threads, problems)
-    return Loaded(frame, machines, problems, threads)
+    floor = pd.DataFrame(floors, columns=["machine", "commit", "date", "n", *FLOOR_TRACKS.values()])
+    return Loaded(frame, machines, problems, threads, floor)
+
+
+def floor_rows(machine: str, data: dict) -> list[dict]:
+    """The ``Floor`` benchmark of one asv results file (``benchmarks/bench_protocol.py``):
+    per N, the floor's ms per step (the density and force passes over a fixed neighbour
+    list, ``sph_core.bench.floor``), its pair interactions per second and the best
+    configuration's protocol mean over the floor (None where a track did not run)."""
+    found = benchmark_results(data, FLOOR_PREFIX)
+    by_n: dict = {}
+    for track, column in FLOOR_TRACKS.items():
+        res = found.get(track) or {}
+        values = res.get("result")
+        if not values:
+            continue
+        for (n,), value in zip(_combos(res["params"]), values):
+            by_n.setdefault(int(n), {})[column] = float(value) if _is_number(value) else None
+    commit = str(data.get("commit_hash", ""))[:8]
+    date = pd.to_datetime(data["date"], unit="ms") if _is_number(data.get("date")) else None
+    return [{"machine": machine, "commit": commit, "date": date, "n": n, **v} for n, v in sorted(by_n.items())]
 
 
 def _threads_problems(threads: pd.DataFrame, problems: list) -> None:

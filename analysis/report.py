@@ -856,9 +856,48 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
         "",
     ]
     lines += [f"![{f.stem}]({f.name})" for f in figs if f is not None] + [""]
-    return lines + _guard(
+    lines += _guard(
         problems, f"the thread scaling for {tag}", _thread_scaling, loaded, machine, commit, tag, out, default=[]
     )
+    return lines + _guard(problems, f"the floor for {tag}", _floor, loaded, machine, commit, default=[])
+
+
+FLOOR_TARGET = 2.0  # the optimised driver's step within this multiple of its floor (h = 2 spacings)
+
+
+def _floor(loaded, machine, commit) -> list[str]:
+    """A machine's ``Floor`` benchmark (:func:`analysis.load.floor_rows`): the floor's ms per
+    step, its pair interactions per second and the best configuration's protocol mean over
+    it, from the tables' commit (else the newest that ran it, named), or a line saying
+    there is none."""
+    lines = ["### Distance to the floor: numba-parallel in its best configuration", ""]
+    f = loaded.floor
+    f = f[f["machine"] == machine] if not f.empty else f
+    if f.empty or f[["floor_ms", "step_over_floor"]].isna().all().all():
+        return lines + ["No `Floor` results yet: `make bench` runs them.", ""]
+    at = commit if (f["commit"] == commit).any() else f.sort_values("date")["commit"].iloc[-1]
+    g = f[f["commit"] == at].sort_values("n")
+    where = f"commit `{at}`" + (f" (not `{commit}`, the commit of the tables above)" if at != commit else "")
+    table = pd.DataFrame(
+        {
+            "particles": g["n"].to_numpy(),
+            "floor ms": g["floor_ms"].to_numpy(),
+            "pair interactions per s (millions)": g["pairs_per_s"].to_numpy() / 1e6,
+            "step / floor": g["step_over_floor"].to_numpy(),
+        }
+    ).set_index("particles")
+    return lines + [
+        f"The `Floor` benchmark ({where}), on the protocol's particles: the floor is one density pass "
+        "and one force pass of the same compiled formulas over a neighbour list built beforehand "
+        "(`sph_core.bench.floor`: no search, no sort); step / floor is the best configuration's "
+        "protocol mean ms per step (the Verlet list's rebuilds included) over it. Issue target: "
+        f"within {FLOOR_TARGET:g}x at h = 2 spacings (the protocol lattice has ~7 neighbours; "
+        "`sphbench bench --driver numba-parallel --spacing-factor 0.5 --floor` measures that one, "
+        "per stage).",
+        "",
+        _md(table, ".3g", note="not recorded"),
+        "",
+    ]
 
 
 def _thread_scaling(loaded, machine, commit, tag, out) -> list[str]:

@@ -267,3 +267,27 @@ def test_the_machine_with_the_newest_run_comes_first(tmp_path):
     loaded = load_results(root)
     text = _text(summary.summary(loaded.frame, loaded.machines, changes=NO_CHANGE))
     assert text.index("**a-same-day-machine**") < text.index(f"**{MACHINE}**")
+
+
+def test_the_floor_benchmark_has_its_section_per_machine(tmp_path):
+    # the Floor benchmark's three tracks, read from the full-protocol results file into
+    # its machine's section; a machine without them says so
+    root = _results(tmp_path)
+    report.build(root, tmp_path / "before")
+    assert "No `Floor` results yet: `make bench` runs them." in (tmp_path / "before" / "README.md").read_text()
+    path = next(p for p in (root / MACHINE).glob(f"{FULL}*.json"))
+    data = json.loads(path.read_text())
+    cols = data["result_columns"]
+    for track, value in (("floor_ms", 4.25), ("pair_interactions_per_s", 3.5e8), ("step_over_floor", 2.75)):
+        row = [None] * len(cols)
+        row[cols.index("result")], row[cols.index("params")] = [value], [["1000"]]
+        data["results"][f"bench_protocol.Floor.track_{track}"] = row
+    path.write_text(json.dumps(data))
+    loaded = load_results(root)
+    f = loaded.floor
+    assert f[["n", "floor_ms", "pairs_per_s", "step_over_floor"]].values.tolist() == [[1000, 4.25, 3.5e8, 2.75]]
+    report.build(root, tmp_path / "after")
+    text = (tmp_path / "after" / "README.md").read_text()
+    section = text[text.index("### Distance to the floor") :]
+    assert f"The `Floor` benchmark (commit `{FULL}`)" in section
+    assert re.search(r"\|\s+1000 \|\s+4\.25 \|\s+350 \|\s+2\.75 \|", section)
