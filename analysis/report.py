@@ -890,8 +890,8 @@ def _floor(loaded, machine, commit) -> list[str]:
         f"The `Floor` benchmark ({where}), on the protocol's particles: the floor is one density pass "
         "and one force pass of the same compiled formulas over a neighbour list built beforehand "
         "(`sph_core.bench.floor`: no search, no sort); step / floor is the best configuration's "
-        "protocol mean ms per step (the Verlet list's rebuilds included) over it. Issue target: "
-        f"within {FLOOR_TARGET:g}x at h = 2 spacings (the protocol lattice has ~7 neighbours; "
+        "protocol mean ms per step (the Verlet list's rebuilds included) over it. The suite's target "
+        f"for this driver: within {FLOOR_TARGET:g}x at h = 2 spacings (the protocol lattice has ~7 neighbours; "
         "`sphbench bench --driver numba-parallel --spacing-factor 0.5 --floor` measures that one, "
         "per stage).",
         "",
