@@ -317,8 +317,7 @@ def floor_rows(machine: str, data: dict) -> list[dict]:
             continue
         for (n,), value in zip(_combos(res["params"]), values):
             by_n.setdefault(int(n), {})[column] = float(value) if _is_number(value) else None
-    commit = str(data.get("commit_hash", ""))[:8]
-    date = pd.to_datetime(data["date"], unit="ms") if _is_number(data.get("date")) else None
+    commit, date = str(data.get("commit_hash", ""))[:8], pd.to_datetime(data.get("date"), unit="ms")  # as _class_rows
     return [{"machine": machine, "commit": commit, "date": date, "n": n, **v} for n, v in sorted(by_n.items())]
 
 
