@@ -307,7 +307,11 @@ def test_diffusion_without_continuity_is_refused():
 # ---------------------------------------------------------------------------
 # every option in every driver against the reference: a covering set of models
 # ---------------------------------------------------------------------------
-COVER = model.covering_choices()
+# plus Adami's walls with no slip: the covering rows pair no-slip with the mirror walls,
+# and the extrapolated walls' ghost velocity is a code path of its own in every driver
+COVER = model.covering_choices() + [
+    {**model.PRESETS["thesis"], "boundary": "adami", "density": "continuity", "wall_slip": "no-slip"}
+]
 
 
 def test_the_covering_models_contain_every_option():

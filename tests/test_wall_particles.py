@@ -30,11 +30,15 @@ def small_dbc_tank(**kw):
 
 
 @pytest.mark.parametrize("boundary", PARTICLE_WALLS)
-def test_particle_walls_need_continuity_density_and_refuse_no_slip_ghosts(boundary):
+def test_particle_walls_need_continuity_density_and_dbc_refuses_no_slip(boundary):
     with pytest.raises(ValueError, match=rf"boundary='{boundary}' needs density='continuity'"):
         thesis_cube(100, boundary=boundary)
-    with pytest.raises(ValueError, match=r"wall_slip='no-slip' needs boundary in \['mirror'"):
-        thesis_cube(100, wall_slip="no-slip", boundary=boundary, density="continuity")
+    if boundary == "dbc":  # its walls are at rest in every term: a no-slip choice would change nothing
+        needs = r"wall_slip='no-slip' needs boundary in \['mirror', 'mirror-hydrostatic', 'adami'\]"
+        with pytest.raises(ValueError, match=needs):
+            thesis_cube(100, wall_slip="no-slip", boundary=boundary, density="continuity")
+    else:
+        assert thesis_cube(100, wall_slip="no-slip", boundary=boundary, density="continuity").wall_slip == "no-slip"
 
 
 def test_the_drivers_append_the_scene_wall_particles_and_count_them_apart():
@@ -165,6 +169,10 @@ def test_every_eos_inverse_gives_back_its_pressure():
         rho = scene.rho0 * np.linspace(1.0 if name == "clamped" else 0.97, 1.05, 9)
         f = {n: model.copy_function(opt.bind[n], {"sqrt": np.sqrt}) for n in ("eos_pressure", "eos_density")}
         assert np.allclose(f["eos_density"](f["eos_pressure"](rho, P), P), rho, rtol=1e-12, atol=0), name
+        # the host's hydrostatic start: p above the EOS's pressure at rho0 (a background too)
+        p = np.linspace(0.0, 0.04, 5) * scene.rho0 * scene.k
+        got = f["eos_pressure"](physics.density_at_pressure(scene, p), P) - f["eos_pressure"](scene.rho0, P)
+        assert np.allclose(got, p, rtol=1e-9, atol=1e-9 * scene.rho0 * scene.k), name
 
 
 def _extrapolated_at_rest(scene):
@@ -199,3 +207,37 @@ def test_adami_wall_pressure_continues_the_hydrostatic_column():
     _, _, rho, p = _extrapolated_at_rest(scene)
     walls = make_driver("numba-parallel", scene).wall_state()
     assert rel_err(walls.p, p[n:]) < 1e-12 and rel_err(walls.rho, rho[n:]) < 1e-12
+
+
+def _velocity_after_one_step(driver, scene, x, u):
+    """Every fluid particle's velocity after one step from x at the uniform velocity u."""
+    d = make_driver(driver, scene)
+    d.set_state(x, np.broadcast_to(u, x.shape).copy())
+    d.step(1)
+    assert not d.wall_state().v.any()  # the kick put the walls back at rest
+    return d.state().v
+
+
+@pytest.mark.parametrize("driver", ["numba-serial", "numba-parallel"])
+def test_adami_no_slip_walls_double_the_wall_drag_on_a_uniform_flow(driver):
+    # A uniform flow u along the floor of a still tank (Laplacian viscosity): the fluid's
+    # own viscous terms vanish (v_b - v_a = 0), so the walls' alone change the velocity.
+    # A wall at rest pulls with fv (0 - u); Adami's no-slip ghost moves at -u (the
+    # Shepard average of a uniform field), pulling with fv (-u - u): twice as hard, per
+    # particle.  The pressure terms are the same in both and cancel against u = 0.
+    u = np.array([0.3, 0.0, -0.2])
+    free = small_dbc_tank(boundary="adami", dt=0.001)
+    slip = free.replace(wall_slip="no-slip")
+    x, _ = free.initial_state()
+    xa, va = reference.all_particles(x, np.broadcast_to(u, x.shape), slip)
+    ghost = reference.viscous_velocities(xa, va, slip)[free.n :]
+    wet = np.linalg.norm(xa[free.n :, None, :] - x[None, :, :], axis=2).min(axis=1) < free.h
+    assert wet.sum() > 100 and (~wet).sum() > 100
+    assert np.allclose(ghost[wet], -u, rtol=0, atol=1e-12) and not ghost[~wet].any()
+    rest = _velocity_after_one_step(driver, free, x, 0.0 * u)
+    drag_free = _velocity_after_one_step(driver, free, x, u) - u - rest
+    drag_slip = _velocity_after_one_step(driver, slip, x, u) - u - rest
+    near = np.linalg.norm(drag_free, axis=1) > 1e-6  # the fluid within h of a wall
+    assert near.sum() > 50
+    assert np.all(drag_free[near] @ u < 0)  # a drag: against the flow
+    assert rel_err(drag_slip, 2.0 * drag_free) < 1e-9

@@ -134,6 +134,16 @@ def wall_state(s_w, s_p, P):
     return eos_density(p_w, P), p_w  # noqa: F821 - bound by the model
 
 
+def wall_velocity(s_vx, s_vy, s_vz, s_w):
+    """The no-slip ghost velocity of an extrapolated wall particle at rest
+    (``boundary="adami"``, ``wall_slip="no-slip"``; Adami, Hu & Adams 2012, Eq. 23 with
+    v_w = 0): ``-(sum_f v_f W_wf) / sum_f W_wf`` per axis, from the sums over the fluid
+    within h (s_w = sum W as in :func:`pair_wall_share`, s_v = sum v W), 0 where no fluid
+    is near (s_w = 0).  m/s.  Branch-free (it also runs on arrays)."""
+    d = s_w + (s_w <= 0.0)  # the s_v are 0 where s_w is
+    return -s_vx / d, -s_vy / d, -s_vz / d
+
+
 def ghost_dp(rho_b, sx, sy, sz, cx, cy, cz, P):
     """rho_b g . (x_ghost - x_b) for a mirror ghost (g = ``P.gx, P.gy, P.gz``): ``s`` the
     image's reflection (-1 on a mirrored axis), ``c = x_a + T(x_a) - 2 x_b`` per axis
@@ -154,6 +164,7 @@ PAIR_TERMS = {
         pressure,
         pair_wall_share,
         wall_state,
+        wall_velocity,
         ghost_dp,
     )
 }
@@ -387,8 +398,20 @@ def lattice_gradient_sum(h: float, spacing: float, kernel: str = "muller") -> fl
     return float(-np.sum(f * y[inside] ** 2) / lattice_density_sum(h, spacing, kernel))
 
 
+def density_at_pressure(scene, p):
+    """The density (kg/m^3, float64) at which the scene's EOS gives ``p`` (Pa) more than
+    its pressure at rho0: the EOS option's own inverse ``eos_density`` (the one the
+    drivers compile for extrapolated walls) at eos_pressure(rho0) + p, on NumPy arrays.
+    A uniform background pressure adds no force, so a hydrostatic start measures p above
+    it: rho0 + p / k for the linear forms, rho0 (1 + p / B)^(1/7) for Tait."""
+    model = _model.resolve(scene)
+    f = {n: _model.copy_function(model.bindings()[n], {"sqrt": np.sqrt}) for n in ("eos_pressure", "eos_density")}
+    P = step_params(scene, np.float64)
+    return f["eos_density"](f["eos_pressure"](P.rho0, P) + np.asarray(p, np.float64), P)
+
+
 def _hydrostatic_density(scene, x: np.ndarray, surface_of: np.ndarray) -> np.ndarray | None:
-    """The EOS's inverse (its ``density_at_pressure``) at p = rho0 g d for the points
+    """The EOS's inverse (:func:`density_at_pressure`) at p = rho0 g d for the points
     ``x``, d their depth below the highest point of ``surface_of`` plus half a spacing,
     under the gravity at t = 0 (float64); None where there is no gravity or no stiffness."""
     g = np.asarray(gravity_at(scene, 0.0))
@@ -397,12 +420,12 @@ def _hydrostatic_density(scene, x: np.ndarray, surface_of: np.ndarray) -> np.nda
         return None
     up = -g / gn
     depth = np.maximum((surface_of @ up).max() + 0.5 * scene.spacing - x @ up, 0.0)
-    return _model.resolve(scene).host("density_at_pressure")(scene, scene.rho0 * gn * depth)
+    return density_at_pressure(scene, scene.rho0 * gn * depth)
 
 
 def initial_density(scene, x: np.ndarray) -> np.ndarray:
     """The starting density of continuity density: hydrostatic under the gravity at
-    t = 0, the EOS's inverse (its ``density_at_pressure``) at p = rho0 g d, e.g.
+    t = 0, the EOS's inverse (:func:`density_at_pressure`) at p = rho0 g d, e.g.
     rho0 + rho0 g d / k for the linear EOS, d the depth below the highest particle plus
     half a spacing (float64)."""
     x = np.asarray(x, dtype=np.float64)

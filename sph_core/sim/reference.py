@@ -185,6 +185,26 @@ def extrapolate_walls(x, rho, p, scene: Scene, t: float = 0.0):
     return rho, p
 
 
+def viscous_velocities(x, v, scene: Scene) -> np.ndarray:
+    """The velocities the force pass reads: ``v`` with, for no-slip extrapolated walls
+    (flags ``EXTRAPOLATED_WALLS`` and ``NO_SLIP``), every wall particle's (those past the
+    scene's ``n``) replaced by its ghost velocity
+    (:func:`~sph_core.sim.physics.wall_velocity` of its sums over the fluid within h);
+    ``v`` itself for another model."""
+    model = _model.resolve(scene)
+    v = np.array(v, dtype=np.float64)
+    if not (model.flag("EXTRAPOLATED_WALLS") and model.flag("NO_SLIP")):
+        return v
+    n = scene.n
+    T = terms(model)
+    P = physics.step_params(scene, np.float64)
+    _, r2, inside = _pairs(np.asarray(x[n:], np.float64), scene.h, np.asarray(x[:n], np.float64))
+    w = np.where(inside, T.kernel_w(np.minimum(r2, P.h2), P), 0.0)
+    sv = w @ v[:n]  # (walls, 3): sum_f W_wf v_f
+    v[n:] = np.stack(T.wall_velocity(sv[:, 0], sv[:, 1], sv[:, 2], w.sum(axis=1)), axis=1)
+    return v
+
+
 def step(x, v, scene: Scene, t: float = 0.0, rho=None):
     """One full step from (x, v) at time t: returns (x_new, v_new, rho, p, dt), rho and p
     at the old x (summation) or the carried density ``rho`` (continuity; default the
@@ -200,7 +220,8 @@ def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
     summation: None, it follows from the new positions).  Particles past the scene's
     ``n`` are fixed walls (:func:`all_particles`): they keep x and v, and their density
     is integrated and floored at rho0 (DBC), or extrapolated from the fluid before the
-    forces and again after the step (:func:`extrapolate_walls`)."""
+    forces and again after the step (:func:`extrapolate_walls`), with the no-slip ghost
+    velocity in the force pass alone (:func:`viscous_velocities`)."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     continuity = _model.resolve(scene).flag("CONTINUITY")
@@ -210,7 +231,7 @@ def step_state(x, v, scene: Scene, t: float = 0.0, rho=None):
         rho, p = extrapolate_walls(x, rho, pressure(rho, scene), scene, t)
     else:
         rho, p = density(x, scene)
-    a, drho = rates(x, v, rho, p, scene, t)
+    a, drho = rates(x, viscous_velocities(x, v, scene), rho, p, scene, t)
     a = np.where(moving[:, None], a, 0.0)  # a wall particle never moves
     dt = physics.step_dt(scene, float(np.sqrt((v * v).sum(axis=1).max())), float(np.sqrt((a * a).sum(axis=1).max())))
     v_new = v + dt * a  # symplectic Euler: velocity first,

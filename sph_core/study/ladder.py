@@ -82,6 +82,11 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
             "Adami walls, ... + artificial viscosity",
             {**SPHERIC_ADAMI, "diffusion": "fourtakas", "viscosity": "artificial"},
         ),
+        # the walls' ghost velocity against the fluid's in the viscous term (Adami's no slip)
+        (
+            "Adami no-slip walls, Wendland C2, Tait EOS + Fourtakas diffusion",
+            {**SPHERIC_ADAMI, "diffusion": "fourtakas", "wall_slip": "no-slip"},
+        ),
     ]
     if quick:  # the foot and the cheapest rungs only (tests, smoke runs)
         hydro, dam, spheric = hydro[:1] + hydro[3:4], dam[:1], spheric[:1]

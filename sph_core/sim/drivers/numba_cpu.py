@@ -68,6 +68,7 @@ from sph_core.sim.physics import (
     pair_wall_share,
     pressure,
     wall_state,
+    wall_velocity,
 )
 
 
@@ -149,7 +150,7 @@ def _both(f):
 inline = _compiled(**_inline)
 MIRROR_IMAGES = _phys.MIRROR_IMAGES
 # what a neighbour walk sums
-DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE, WALL_STATE = 0, 1, 2, 3, 4
+DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE, WALL_STATE, WALL_VELOCITY = 0, 1, 2, 3, 4, 5
 
 
 class Table(NamedTuple):
@@ -241,9 +242,13 @@ def integrate(x, v, acc, ids, nf, P):
 
 @_both
 def kick(v, acc, ids, nf, P):
-    """Continuity density, first part of the step: v += dt a (fixed walls stay at rest)."""
+    """Continuity density, first part of the step: v += dt a; a fixed wall particle is
+    put (back) at rest, v = 0, after the force pass that read its no-slip ghost velocity."""
     for i in prange(v.shape[0]):
-        if not _fixed(ids, i, nf):
+        if _fixed(ids, i, nf):
+            for d in range(3):
+                v[i, d] = 0.0
+        else:
             for d in range(3):
                 v[i, d] += P.dt * acc[i, d]
 
@@ -303,8 +308,9 @@ def _neighbour(x, v, rho, p, P, i, j, q, s, ghost):
 def _walk(x, v, rho, p, P, G, i, q, u, s, self_j, what):
     """Visit every particle b within h of the point q (27 cells of table G); sum
     ``what`` for a = i: DENSITY, the PRESSURE acceleration (and the density diffusion),
-    the VISCOSITY acceleration, the CONTINUITY_RATE d rho/dt, or the WALL_STATE sums of
-    an extrapolated wall particle over the fluid (physics.pair_wall_share, in s0, s1).
+    the VISCOSITY acceleration, the CONTINUITY_RATE d rho/dt, the WALL_STATE sums of
+    an extrapolated wall particle over the fluid (physics.pair_wall_share, in s0, s1),
+    or its WALL_VELOCITY sums (sum v W per axis in s0, s1, s2, sum W in s3).
 
     q, u: the query point and velocity, x[i] and v[i] for the particle itself (then
     ``self_j = i``), or an image of them in the walls with reflection s (``self_j = -1``:
@@ -347,6 +353,14 @@ def _walk(x, v, rho, p, P, G, i, q, u, s, self_j, what):
                             w, wp = pair_wall_share(rho[j], p[j], r2, gr, P)
                             s0 += w
                             s1 += wp
+                        continue
+                    if what == WALL_VELOCITY:
+                        if G.ids[j] < G.nf:
+                            w = kernel_w(r2, P)  # noqa: F821 - bound by the model
+                            s0 += w * v[j, 0]
+                            s1 += w * v[j, 1]
+                            s2 += w * v[j, 2]
+                            s3 += w
                         continue
                     if what == DENSITY:
                         s0 += pair_density(P.mass, r2, P)
@@ -489,6 +503,17 @@ def serial_wall_state(x, v, rho, p, P, G):
         if _fixed(G.ids, i, G.nf):
             s0, s1, _, _, _ = _own_walk(x, v, rho, p, P, G, i, WALL_STATE)
             rho[i], p[i] = wall_state(s0, s1, P)
+
+
+@_compiled(**_opts)
+def serial_wall_velocity(x, v, rho, p, P, G):
+    """No-slip extrapolated walls (``EXTRAPOLATED_WALLS`` and ``NO_SLIP``): every wall
+    particle's ghost velocity from the fluid within h (physics.wall_velocity), into its
+    velocity slot for the force pass (the kick puts it back at rest)."""
+    for i in range(x.shape[0]):
+        if _fixed(G.ids, i, G.nf):
+            s0, s1, s2, s3, _ = _own_walk(x, v, rho, p, P, G, i, WALL_VELOCITY)
+            v[i, 0], v[i, 1], v[i, 2] = wall_velocity(s0, s1, s2, s3)
 
 
 @_compiled(**_opts)
@@ -747,6 +772,30 @@ def parallel_wall_state(x, rho, p, P, nbr, nbr_count, ids, nf):
             rho[i], p[i] = wall_state(s_w, s_p, P)
 
 
+@_compiled(**_PARALLEL)
+def parallel_wall_velocity(x, v, P, nbr, nbr_count, ids, nf):
+    """No-slip extrapolated walls (``EXTRAPOLATED_WALLS`` and ``NO_SLIP``): every wall
+    particle's ghost velocity from the fluid in its neighbour list (pairs within h;
+    physics.wall_velocity), into its velocity slot for the force pass (the kick puts it
+    back at rest).  A wall slot reads only fluid slots, which nothing writes here."""
+    for i in prange(x.shape[0]):
+        if _fixed(ids, i, nf):
+            s_w = P.h2 - P.h2
+            s_x = s_w
+            s_y = s_w
+            s_z = s_w
+            for q in range(nbr_count[i]):
+                j = nbr[i, q]
+                if ids[j] < nf:
+                    _, _, _, r2 = _pair(x, i, j)
+                    w = kernel_w(r2, P)  # noqa: F821 - bound by the model
+                    s_w += w
+                    s_x += w * v[j, 0]
+                    s_y += w * v[j, 1]
+                    s_z += w * v[j, 2]
+            v[i, 0], v[i, 1], v[i, 2] = wall_velocity(s_x, s_y, s_z, s_w)
+
+
 @inline
 def _wall_rates(x, rho, P, nbr, nbr_count, i):
     """A fixed wall particle's share of the force pass: only its density diffusion (its
@@ -885,6 +934,8 @@ class _NumbaDriver(Driver):
         self.kern = build(self.model)
         self.mirror = self.model.flag("MIRROR")
         self.extrapolated = self.model.flag("EXTRAPOLATED_WALLS")
+        # no-slip extrapolated walls: their ghost velocities before each force pass
+        self.no_slip_walls = self.extrapolated and self.model.flag("NO_SLIP")
         self.P = _phys.step_params(scene)
         self.hash_id = _grid.key_id(scene.hash)
         *layout, mask = _grid.grid_params(*_walls.grid_box(scene), scene.h, scene.table_size)
@@ -991,7 +1042,10 @@ class NumbaSerial(_NumbaDriver):
             self.kern.serial_wall_state(*self._arrays()[:4], self._forces_params(), self._table())
 
     def _forces(self):
-        self.kern.serial_forces(*self._arrays(), self._forces_params(), self._table())
+        P = self._forces_params()
+        if self.no_slip_walls:
+            self.kern.serial_wall_velocity(*self._arrays()[:4], P, self._table())
+        self.kern.serial_forces(*self._arrays(), P, self._table())
 
     def _integrate(self):
         P = self._integrate_params()
@@ -1194,6 +1248,8 @@ class NumbaParallel(_NumbaDriver):
     def _forces(self):
         P = self._forces_params()
         k = self.kern
+        if self.no_slip_walls:
+            k.parallel_wall_velocity(self.x, self.v, P, *self._pairs(), self.ids, self.n_fluid)
         k.parallel_forces(
             self.x, self.v, self.rho, self.p, self.acc, self.drho, P, *self._pairs(), self.ids, self.n_fluid
         )

@@ -72,6 +72,7 @@ from sph_core.sim.physics import (
     pair_wall_share,
     pressure,
     wall_state,
+    wall_velocity,
 )
 
 ARCHES = ("auto", "cuda", "vulkan", "metal", "cpu")
@@ -96,8 +97,9 @@ PRIME, LINEAR = _grid.PRIME, _grid.LINEAR
 MIRROR_IMAGES = _phys.MIRROR_IMAGES
 # what a neighbour walk sums (bits: a force walk may sum pressure and viscosity at once;
 # WALL_STATE: an extrapolated wall particle's sums over the fluid; WALL_DIFFUSION: a fixed
-# wall particle's density diffusion alone)
-DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE, WALL_STATE, WALL_DIFFUSION = 0, 1, 2, 4, 8, 16
+# wall particle's density diffusion alone; WALL_VELOCITY: a no-slip extrapolated wall
+# particle's velocity sums over the fluid)
+DENSITY, PRESSURE, VISCOSITY, CONTINUITY_RATE, WALL_STATE, WALL_DIFFUSION, WALL_VELOCITY = 0, 1, 2, 4, 8, 16, 32
 
 
 class StepStruct:
@@ -363,7 +365,8 @@ def _image(xi, vi, img, P):
 def _walk(i, q, u, s, self_j, D: ti.template(), T: ti.template(), P, what: ti.template()):
     """The particles within h of the point q (27 cells of the grid T) seen from particle
     i (arrays D): returns (rho, neighbours, 0, 0) for ``what`` = DENSITY, the sums of
-    physics.pair_wall_share over the fluid in the first two for WALL_STATE, else the
+    physics.pair_wall_share over the fluid in the first two for WALL_STATE, (sum v W,
+    sum W) over the fluid for WALL_VELOCITY, else the
     PRESSURE and/or VISCOSITY acceleration in the image frame and, in the 4th component,
     the density diffusion (with the pressure) or the CONTINUITY_RATE.  q, u, s: x[i],
     v[i] and (1, 1, 1) (self_j = i), or one of i's images in the walls with its
@@ -388,6 +391,10 @@ def _walk(i, q, u, s, self_j, D: ti.template(), T: ti.template(), P, what: ti.te
                         w, wp = pair_wall_share(D.rho[j], D.p[j], r2, gr, P)
                         out[0] += w
                         out[1] += wp
+                elif ti.static(what == WALL_VELOCITY):
+                    if r2 < P.h2 and D.ids[j] < D.nf:
+                        w = kernel_w(r2, P)  # noqa: F821 - bound by the model
+                        out += ti.Vector([w * D.v[j][0], w * D.v[j][1], w * D.v[j][2], w])
                 elif ti.static(what == DENSITY):
                     if r2 < P.h2:
                         out[0] += pair_density(P.mass, r2, P)
@@ -513,8 +520,7 @@ def k_forces(
             if ti.static(CONTINUITY and how.terms & PRESSURE):
                 drho[i] = 0.0
                 if ti.static(DIFFUSION and not EXTRAPOLATED_WALLS):
-                    one = ti.Vector([1.0, 1.0, 1.0])
-                    drho[i] = _walk(i, D.x[i], D.v[i], one, i, D, T, P, WALL_DIFFUSION)[3]
+                    drho[i] = _sum_images(i, D, T, P, WALL_DIFFUSION)[3]
         else:
             w = _sum_images(i, D, T, P, how.terms)
             acc[i] += ti.Vector([w[0], w[1], w[2]])
@@ -568,11 +574,40 @@ def k_wall_state(
     T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
     for i in x:
         if ids[i] >= nf:
-            one = ti.Vector([1.0, 1.0, 1.0])
-            w = _walk(i, D.x[i], D.x[i], one, i, D, T, P, WALL_STATE)
+            w = _sum_images(i, D, T, P, WALL_STATE)
             rho_w, p_w = wall_state(w[0], w[1], P)
             rho[i] = rho_w
             p[i] = p_w
+
+
+@_kernel
+def k_wall_velocity(
+    x: ti.types.ndarray(),
+    v: ti.types.ndarray(),
+    rho: ti.types.ndarray(),
+    p: ti.types.ndarray(),
+    ids: ti.types.ndarray(),
+    nf: ti.i32,
+    order: ti.types.ndarray(),
+    cells: ti.types.ndarray(),
+    start: ti.types.ndarray(),
+    end: ti.types.ndarray(),
+    g: ti.types.ndarray(),
+    P: StepStruct,
+    how: ti.template(),
+):
+    """No-slip extrapolated walls (``EXTRAPOLATED_WALLS`` and ``NO_SLIP``): every wall
+    particle's ghost velocity from the fluid within h (physics.wall_velocity), into its
+    velocity slot for the force pass (the kick puts it back at rest).  A wall slot reads
+    only fluid slots, which nothing writes here."""
+    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
+    D = ti.static(Particles(x, v, rho, p, ids, nf))
+    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
+    for i in x:
+        if ids[i] >= nf:
+            w = _sum_images(i, D, T, P, WALL_VELOCITY)
+            vx, vy, vz = wall_velocity(w[0], w[1], w[2], w[3])
+            v[i] = ti.Vector([vx, vy, vz])
 
 
 @_kernel
@@ -674,10 +709,13 @@ def k_integrate(
 def k_kick(
     v: ti.types.ndarray(), acc: ti.types.ndarray(), dt: float, ids: ti.types.ndarray(), nf: ti.i32, walls: ti.template()
 ):
-    """Continuity density, first half of the step: v += dt a."""
+    """Continuity density, first half of the step: v += dt a; a fixed wall particle is
+    put (back) at rest, v = 0, after the force pass that read its no-slip ghost velocity."""
     for i in v:
         if _moves(ids, i, nf, walls):
             v[i] += dt * acc[i]
+        else:
+            v[i] = 0.0 * v[i]
 
 
 @ti.kernel
@@ -768,6 +806,8 @@ class _TaichiDriver(Driver):
         self.params = self.kern.params(**self.P._asdict())  # P as the kernels' struct argument
         self.walls = bool(self.n_wall)
         self.extrapolated = self.model.flag("EXTRAPOLATED_WALLS")
+        # no-slip extrapolated walls: their ghost velocities before each force pass
+        self.no_slip_walls = self.extrapolated and self.model.flag("NO_SLIP")
         self.hash_id = _grid.key_id(scene.hash)
         self.g = ti.ndarray(ti.i32, 6)
         self.g.from_numpy(np.array(_grid.grid_params(*_walls.grid_box(scene), scene.h, scene.table_size), np.int32))
@@ -875,6 +915,22 @@ class _TaichiDriver(Driver):
         k_collide(self.x, self.v, *self.box, P.damping, P.offset, *self._moving())
         self._advance_clock(dt)
 
+    def _wall_velocity(self):
+        """No-slip extrapolated walls: the wall particles' ghost velocities, before the
+        force pass reads them."""
+        if self.no_slip_walls:
+            self.kern.k_wall_velocity(
+                self.x,
+                self.v,
+                self.rho,
+                self.p,
+                self.ids_dev,
+                self.n_fluid,
+                *self._table(),
+                self._params(),
+                self._how(WALL_VELOCITY),
+            )
+
     def _clear_forces(self):
         k_clear_forces(self.acc, *self.gravity_now())
 
@@ -943,6 +999,7 @@ class TaichiHostSort(_TaichiDriver):
         k_build_cell_start(self.order, self.keys, self.start, self.end)
 
     def _forces(self):
+        self._wall_velocity()
         self._clear_forces()
         self._add_forces(PRESSURE)  # pressure force kernel
         self._add_forces(VISCOSITY)  # viscosity kernel
@@ -1001,5 +1058,6 @@ class TaichiDevice(_TaichiDriver):
         self.cells, self.cells2 = self.cells2, self.cells
 
     def _forces(self):
+        self._wall_velocity()
         self._clear_forces()
         self._add_forces(PRESSURE | VISCOSITY)  # one fused walk

@@ -89,7 +89,7 @@ CONCEPTS: dict[str, Concept] = {
         ),
         Concept("viscosity", "viscosity model", viscosity.OPTIONS, "laplacian"),
         Concept("boundary", "walls", boundary.OPTIONS, "collide"),
-        Concept("wall_slip", "velocity of mirror-wall ghosts", boundary.SLIP, "free", requires="MIRROR"),
+        Concept("wall_slip", "wall ghosts' velocity (mirror, Adami)", boundary.SLIP, "free", requires="GHOST_VELOCITY"),
         Concept("pressure_form", "pressure term (the others reproduce failures)", pressure.OPTIONS, "symmetric"),
     )
 }
@@ -154,7 +154,7 @@ def check(choice: dict, params: dict | None = None) -> None:
     """ValueError for an unknown option, or for an option or a parameter value (in
     ``params``: PARAMS field -> value) that has no effect in this model: a non-default
     option of a concept whose ``requires`` flag no chosen option sets (diffusion with
-    summation density, no-slip ghosts without mirror walls), or a non-default
+    summation density, no-slip without mirror or Adami walls), or a non-default
     parameter likewise; or an option whose own ``requires`` flag no chosen option sets
     (DBC walls with summation density)."""
     for name, concept in CONCEPTS.items():
@@ -298,8 +298,8 @@ def covering_choices() -> list[dict]:
     """A few complete models that together use every option of every concept (each
     valid): the i-th takes the i-th option of each concept (cycling), and continuity
     density where its diffusion or its boundary needs it.  A concept that needs a flag
-    which only replacing another non-default option of the row would give (no-slip
-    ghosts beside particle walls) falls back to its default.  The test matrix of the registry."""
+    which only replacing another non-default option of the row would give (no slip
+    beside DBC walls) falls back to its default.  The test matrix of the registry."""
     out = []
     for i in range(max(len(c.options) for c in CONCEPTS.values())):
         choice = {name: list(c.options)[i % len(c.options)] for name, c in CONCEPTS.items()}

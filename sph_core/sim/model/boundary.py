@@ -39,10 +39,22 @@ the EOS's inverse at p_w (``eos_density``).  Flag ``EXTRAPOLATED_WALLS``: the dr
 evaluate it for every wall particle after the fluid's pressures and before the forces
 (:func:`sph_core.sim.physics.pair_wall_share`, :func:`sph_core.sim.physics.wall_state`),
 and the walls' own continuity rate is unused.  Like DBC it needs continuity density
-(the fluid's density is carried, so the walls' mass never enters a kernel sum) and its
-walls are at rest in the viscous term (the no-slip ghost velocity of the paper is not
-built: it would need a per-wall velocity read by the viscous term alone); the fluid
-feels the walls through the ordinary pair terms.
+(the fluid's density is carried, so the walls' mass never enters a kernel sum); the
+fluid feels the walls through the ordinary pair terms.  With ``wall_slip="no-slip"``
+(flag ``NO_SLIP``) the same pass gives every wall particle the paper's ghost velocity
+for the viscous terms (Eq. 23, walls at rest: 2 v_w - v~_w with v_w = 0),
+
+    v_g = -sum_f v_f W_wf / sum_f W_wf,
+
+(:func:`sph_core.sim.physics.wall_velocity`; 0 where no fluid is near), held in the
+wall particle's velocity slot from that pass to the end of the force pass: the viscous
+and artificial-viscosity terms of a fluid particle read it; the kick puts every wall
+particle back at rest, so the continuity pass, the outputs and the next step see
+v_w = 0.  Free slip (the default) leaves the walls at rest in the viscous terms too.
+
+Flag ``GHOST_VELOCITY``: 1 for an option whose ghosts carry a velocity that
+``wall_slip`` sets (the mirror options and ``adami``); ``wall_slip="no-slip"`` is
+refused under the others (``collide``, and ``dbc``, whose walls are always at rest).
 """
 
 from __future__ import annotations
@@ -73,37 +85,44 @@ def no_slip(vb, s):
 OPTIONS = {
     "collide": Option(
         "box collisions only (the thesis's)",
-        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=0, EXTRAPOLATED_WALLS=0),
+        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=0, EXTRAPOLATED_WALLS=0, GHOST_VELOCITY=0),
         bind=dict(ghost_state=same_state),
     ),
     "mirror": Option(
         "ghost particles mirrored in the walls, carrying b's density and pressure",
-        flags=dict(MIRROR=1, HYDRO_GHOST=0, PARTICLE_WALLS=0, EXTRAPOLATED_WALLS=0),
+        flags=dict(MIRROR=1, HYDRO_GHOST=0, PARTICLE_WALLS=0, EXTRAPOLATED_WALLS=0, GHOST_VELOCITY=1),
         bind=dict(ghost_state=same_state),
     ),
     "mirror-hydrostatic": Option(
         "mirror ghosts with the hydrostatic pressure of their depth (Adami et al. 2012)",
-        flags=dict(MIRROR=1, HYDRO_GHOST=1, PARTICLE_WALLS=0, EXTRAPOLATED_WALLS=0),
+        flags=dict(MIRROR=1, HYDRO_GHOST=1, PARTICLE_WALLS=0, EXTRAPOLATED_WALLS=0, GHOST_VELOCITY=1),
         bind=dict(ghost_state=hydrostatic_state),
     ),
     "dbc": Option(
         "fixed wall particles with continuity density and the EOS (Crespo et al. 2007; needs continuity)",
-        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=1, EXTRAPOLATED_WALLS=0),
+        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=1, EXTRAPOLATED_WALLS=0, GHOST_VELOCITY=0),
         bind=dict(ghost_state=same_state),
         requires="CONTINUITY",
     ),
     "adami": Option(
         "fixed wall particles with the pressure extrapolated from the fluid, hydrostatic term "
         "included, and the EOS's density (Adami et al. 2012; needs continuity)",
-        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=1, EXTRAPOLATED_WALLS=1),
+        flags=dict(MIRROR=0, HYDRO_GHOST=0, PARTICLE_WALLS=1, EXTRAPOLATED_WALLS=1, GHOST_VELOCITY=1),
         bind=dict(ghost_state=same_state),
         requires="CONTINUITY",
     ),
 }
 
 SLIP = {
-    "free": Option("free-slip mirror walls: the ghost's normal velocity reversed", bind=dict(ghost_velocity=free_slip)),
+    "free": Option(
+        "free slip: a mirror ghost's normal velocity reversed; Adami walls at rest in the viscous terms",
+        flags=dict(NO_SLIP=0),
+        bind=dict(ghost_velocity=free_slip),
+    ),
     "no-slip": Option(
-        "no-slip mirror walls: the ghost's whole velocity reversed (floor friction)", bind=dict(ghost_velocity=no_slip)
+        "no slip (floor friction): a mirror ghost's whole velocity reversed; an Adami wall particle "
+        "moving against the fluid around it (Adami et al. 2012)",
+        flags=dict(NO_SLIP=1),
+        bind=dict(ghost_velocity=no_slip),
     ),
 }

@@ -4,11 +4,10 @@
 the speed of sound c0 = sqrt(k) for every option), the pressure floor ``P.p_min``, the
 Tait constant ``P.tait_b`` = B = rho0 k / 7 and the background pressure ``P.p_background``
 (every option receives every EOS coefficient and reads its own).  Branch-free, so that it
-also runs elementwise on arrays.  The host function ``density_at_pressure(scene, p)``
-inverts the EOS (the hydrostatic initial density of continuity density): the density at
-which the pressure exceeds the EOS's pressure at rho0 by p (a background pressure, uniform,
-adds no force); the flag ``EOS_GAMMA`` is the exponent of its density ratio (1 for the
-linear forms).
+also runs elementwise on arrays.  Each option's ``eos_density(p, P)`` inverts its
+``eos_pressure``: compiled for extrapolated walls, and on the host the hydrostatic initial
+density of continuity density (:func:`sph_core.sim.physics.density_at_pressure`); the
+flag ``EOS_GAMMA`` is the exponent of its density ratio (1 for the linear forms).
 """
 
 from __future__ import annotations
@@ -83,16 +82,6 @@ def background_pressure(scene) -> float:
     return BACKGROUND * scene.rho0 * scene.k
 
 
-def linear_density(scene, p):
-    """The density at which the linear EOS gives pressure p: rho0 + p / k (kg/m^3)."""
-    return scene.rho0 + p / scene.k
-
-
-def tait_density(scene, p):
-    """The density at which the Tait EOS gives pressure p: rho0 (1 + p / B)^(1/7)."""
-    return scene.rho0 * (1.0 + p / tait_b(scene)) ** (1.0 / TAIT_GAMMA)
-
-
 # the coefficients every EOS formula receives besides its floor (each option reads its own)
 COEFFICIENTS = dict(tait_b=tait_b, p_background=background_pressure)
 
@@ -102,21 +91,18 @@ OPTIONS = {
         bind=dict(eos_pressure=linear, eos_density=linear_inverse),
         flags=dict(EOS_GAMMA=1),
         coefficients=dict(p_min=no_floor, **COEFFICIENTS),
-        host=dict(density_at_pressure=linear_density),
     ),
     "clamped": Option(
         "p = max(k (rho - rho0), 0): no tension at free surfaces and walls",
         bind=dict(eos_pressure=linear, eos_density=linear_inverse),
         flags=dict(EOS_GAMMA=1),
         coefficients=dict(p_min=zero_floor, **COEFFICIENTS),
-        host=dict(density_at_pressure=linear_density),
     ),
     "tait": Option(
         "Tait, gamma = 7, B = rho0 k / 7 (Monaghan 1994)",
         bind=dict(eos_pressure=tait, eos_density=tait_inverse),
         flags=dict(EOS_GAMMA=TAIT_GAMMA),
         coefficients=dict(p_min=no_floor, **COEFFICIENTS),
-        host=dict(density_at_pressure=tait_density),
     ),
     "linear-background": Option(
         "p = k (rho - rho0) + p_b, p_b = 0.05 rho0 k: a background pressure against the "
@@ -124,6 +110,5 @@ OPTIONS = {
         bind=dict(eos_pressure=linear_background, eos_density=linear_background_inverse),
         flags=dict(EOS_GAMMA=1),
         coefficients=dict(p_min=no_floor, **COEFFICIENTS),
-        host=dict(density_at_pressure=linear_density),
     ),
 }
