@@ -553,35 +553,7 @@ def k_continuity(
 
 
 @_kernel
-def k_wall_state(
-    x: ti.types.ndarray(),
-    rho: ti.types.ndarray(),
-    p: ti.types.ndarray(),
-    ids: ti.types.ndarray(),
-    nf: ti.i32,
-    order: ti.types.ndarray(),
-    cells: ti.types.ndarray(),
-    start: ti.types.ndarray(),
-    end: ti.types.ndarray(),
-    g: ti.types.ndarray(),
-    P: StepStruct,
-    how: ti.template(),
-):
-    """Extrapolated walls (``EXTRAPOLATED_WALLS``): every wall particle's (ids >= nf)
-    density and pressure from the fluid within h (physics.wall_state)."""
-    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
-    D = ti.static(Particles(x, x, rho, p, ids, nf))
-    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
-    for i in x:
-        if ids[i] >= nf:
-            w = _sum_images(i, D, T, P, WALL_STATE)
-            rho_w, p_w = wall_state(w[0], w[1], P)
-            rho[i] = rho_w
-            p[i] = p_w
-
-
-@_kernel
-def k_wall_velocity(
+def k_walls(
     x: ti.types.ndarray(),
     v: ti.types.ndarray(),
     rho: ti.types.ndarray(),
@@ -596,18 +568,24 @@ def k_wall_velocity(
     P: StepStruct,
     how: ti.template(),
 ):
-    """No-slip extrapolated walls (``EXTRAPOLATED_WALLS`` and ``NO_SLIP``): every wall
-    particle's ghost velocity from the fluid within h (physics.wall_velocity), into its
-    velocity slot for the force pass (the kick puts it back at rest).  A wall slot reads
-    only fluid slots, which nothing writes here."""
+    """Extrapolated walls (``EXTRAPOLATED_WALLS``), every wall particle (ids >= nf) from
+    the fluid within h: for ``how.terms`` = WALL_STATE its density and pressure
+    (physics.wall_state); for WALL_VELOCITY (no slip, ``NO_SLIP``) its ghost velocity
+    (physics.wall_velocity) into its velocity slot for the force pass, which the kick puts
+    back at rest.  A wall slot reads only fluid slots, which nothing writes here."""
     gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
     D = ti.static(Particles(x, v, rho, p, ids, nf))
     T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
     for i in x:
         if ids[i] >= nf:
-            w = _sum_images(i, D, T, P, WALL_VELOCITY)
-            vx, vy, vz = wall_velocity(w[0], w[1], w[2], w[3])
-            v[i] = ti.Vector([vx, vy, vz])
+            w = _sum_images(i, D, T, P, how.terms)
+            if ti.static(how.terms == WALL_STATE):
+                rho_w, p_w = wall_state(w[0], w[1], P)
+                rho[i] = rho_w
+                p[i] = p_w
+            else:
+                vx, vy, vz = wall_velocity(w[0], w[1], w[2], w[3])
+                v[i] = ti.Vector([vx, vy, vz])
 
 
 @_kernel
@@ -878,16 +856,12 @@ class _TaichiDriver(Driver):
     def _density(self):
         self.kern.k_density(self.x, self.rho, self.p, self.nb, *self._table(), self.params, self._how(DENSITY))
         if self.extrapolated:  # the walls' pressures from the fluid's, before the forces
-            self.kern.k_wall_state(
-                self.x,
-                self.rho,
-                self.p,
-                self.ids_dev,
-                self.n_fluid,
-                *self._table(),
-                self._params(),
-                self._how(WALL_STATE),
-            )
+            self._walls(WALL_STATE)
+
+    def _walls(self, what):
+        """The extrapolated walls' pass ``what`` (k_walls: WALL_STATE or WALL_VELOCITY)."""
+        arrays = (self.x, self.v, self.rho, self.p, self.ids_dev, self.n_fluid)
+        self.kern.k_walls(*arrays, *self._table(), self._params(), self._how(what))
 
     def _integrate(self):
         P = self.P
@@ -919,17 +893,7 @@ class _TaichiDriver(Driver):
         """No-slip extrapolated walls: the wall particles' ghost velocities, before the
         force pass reads them."""
         if self.no_slip_walls:
-            self.kern.k_wall_velocity(
-                self.x,
-                self.v,
-                self.rho,
-                self.p,
-                self.ids_dev,
-                self.n_fluid,
-                *self._table(),
-                self._params(),
-                self._how(WALL_VELOCITY),
-            )
+            self._walls(WALL_VELOCITY)
 
     def _clear_forces(self):
         k_clear_forces(self.acc, *self.gravity_now())
