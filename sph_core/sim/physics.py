@@ -136,8 +136,8 @@ def wall_state(s_w, s_p, P):
 
 def wall_velocity(s_vx, s_vy, s_vz, s_w):
     """The no-slip ghost velocity of an extrapolated wall particle at rest
-    (``boundary="adami"``, ``wall_slip="no-slip"``; Adami, Hu & Adams 2012, Eq. 23 with
-    v_w = 0): ``-(sum_f v_f W_wf) / sum_f W_wf`` per axis, from the sums over the fluid
+    (``boundary="adami"``, ``wall_slip="no-slip"``; Adami, Hu & Adams 2012: 2 v_w - v~_w
+    with v_w = 0): ``-(sum_f v_f W_wf) / sum_f W_wf`` per axis, from the sums over the fluid
     within h (s_w = sum W as in :func:`pair_wall_share`, s_v = sum v W), 0 where no fluid
     is near (s_w = 0).  m/s.  Branch-free (it also runs on arrays)."""
     d = s_w + (s_w <= 0.0)  # the s_v are 0 where s_w is

@@ -41,8 +41,9 @@ evaluate it for every wall particle after the fluid's pressures and before the f
 and the walls' own continuity rate is unused.  Like DBC it needs continuity density
 (the fluid's density is carried, so the walls' mass never enters a kernel sum); the
 fluid feels the walls through the ordinary pair terms.  With ``wall_slip="no-slip"``
-(flag ``NO_SLIP``) the same pass gives every wall particle the paper's ghost velocity
-for the viscous terms (Eq. 23, walls at rest: 2 v_w - v~_w with v_w = 0),
+(flag ``NO_SLIP``) a pass before the forces gives every wall particle the paper's ghost
+velocity for the viscous terms (walls at rest: 2 v_w - v~_w with v_w = 0, v~_w the
+fluid's velocity smoothed at the wall particle),
 
     v_g = -sum_f v_f W_wf / sum_f W_wf,
 
