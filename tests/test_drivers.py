@@ -164,17 +164,23 @@ def test_compiled_kernels_do_not_depend_on_what_the_cache_holds(tmp_path):
     # Formulas are inlined at Numba's IR level.  Without that, a kernel compiled while
     # its callees came from the cache (filled by another driver in another process)
     # was different machine code from one compiled with them, and the trajectories
-    # differed in the last bit and then chaotically.
+    # differed in the last bit and then chaotically.  And numba-parallel's fastmath
+    # leaves out reassociation: Numba optimises a parallel kernel loaded from its cache
+    # otherwise than one it has just compiled, and with reassociation allowed the two
+    # summed Fourtakas's diffusion (rho_a - rho_b - rho0 g.r / c0^2, a difference of
+    # nearly equal terms at rest) in different orders: DBC walls' densities differed in
+    # the last bit after one step between a cold and a warm cache.
     import os
     import subprocess
     import sys
 
-    def run(driver, cache):
+    def run(driver, cache, scene="thesis_cube(800)", steps=200):
         code = (
-            "from sph_core.sim.scenes import thesis_cube\n"
+            "from sph_core.sim.scenes import thesis_cube, hydrostatic\n"
             "from sph_core.sim.drivers import make_driver\n"
-            f"d = make_driver('{driver}', thesis_cube(800)); d.step(200)\n"
-            "print(repr(float(d.state().v.astype(float).sum())))\n"
+            f"d = make_driver('{driver}', {scene}); d.step({steps})\n"
+            "s = d.state()\n"
+            "print(repr(float(s.v.astype(float).sum())), repr(float(s.rho.astype(float).sum())))\n"
         )
         env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
         return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
@@ -184,6 +190,8 @@ def test_compiled_kernels_do_not_depend_on_what_the_cache_holds(tmp_path):
     fresh = run("numba-parallel", tmp_path / "b")
     warm = run("numba-parallel", tmp_path / "b")
     assert after_other == fresh == warm
+    walls = "hydrostatic(1000, boundary='dbc')"  # continuity density + Fourtakas diffusion
+    assert run("numba-parallel", tmp_path / "c", walls, 20) == run("numba-parallel", tmp_path / "c", walls, 20)
 
 
 @pytest.mark.parametrize("name", CPU_DRIVERS)

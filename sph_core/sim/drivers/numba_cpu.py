@@ -113,9 +113,13 @@ def _cache_dir() -> str:
 # error_model="numpy": no zero-division checks in the hot loops (a zero density
 # would give inf/NaN, which the divergence guard reports, instead of raising)
 _opts = dict(cache=True, nogil=True, error_model="numpy")
-# the optimised driver also lets LLVM reassociate float sums (fastmath); the
-# serial one keeps strict IEEE order as the faithful baseline
-_fast = dict(_opts, fastmath=True)
+# the optimised driver lets LLVM assume finite values, contract to FMA and use
+# reciprocals and fast math functions; the serial one keeps strict IEEE order as the
+# faithful baseline.  Not "reassoc" (fastmath=True): Numba optimises a parallel kernel
+# loaded from its cache otherwise than one it has just compiled, and with reassociation
+# the two summed nearly cancelling terms (Fourtakas's diffusion at rest) in different
+# orders, so a run's last bits, and then a chaotic flow, depended on the cache's state.
+_fast = dict(_opts, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"})
 # Formulas and helpers are inlined into each kernel at Numba's IR level, so the kernel's
 # own flags apply to them and the machine code does not depend on whether a callee
 # was compiled in this process or loaded from the cache: without this, cold and warm
@@ -125,7 +129,7 @@ _inline = dict(_opts, inline="always")
 # Every function of this module that build() compiles, with its Numba options
 _SOURCES: dict = {}
 _SERIAL = _opts  # numba-serial: one thread, strict IEEE order
-_PARALLEL = dict(parallel=True, **_fast)  # numba-parallel: prange on all cores, fastmath
+_PARALLEL = dict(parallel=True, **_fast)  # numba-parallel: prange on all cores, fastmath without reassociation
 
 
 def _compiled(**options):
