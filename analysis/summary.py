@@ -242,18 +242,37 @@ def _model_words(r) -> str:
     return ", ".join(p for p in parts[1:] if not p.startswith("N="))
 
 
+def _same_model(sweeps: pd.DataFrame, scene: str, default: pd.DataFrame) -> pd.DataFrame:
+    """The judged sweeps' other numba-parallel runs of ``scene`` in its default model (the
+    model the records describe, in the tables' words, equal to that of the ``default``
+    runs: a ladder rung that is the default, say) at an N the ``default`` runs lack."""
+    words = _model_words(default.iloc[0])
+    rest = sweeps[
+        sweeps["sweep"].isin(accuracy.STUDY_SWEEPS)
+        & (sweeps["scene"] == scene)
+        & (sweeps["driver"] == "numba-parallel")
+        & ~sweeps.index.isin(default.index)
+        & ~sweeps["n"].isin(default["n"])
+    ]
+    same = [_model_words(r) == words for _, r in rest.iterrows()]
+    return rest[same].drop_duplicates(subset="n")
+
+
 def accuracy_lines(sweeps: pd.DataFrame) -> list[str]:
     """Per validation scene, its default model's verdict: each tolerance met or missed at
-    which N, and the cost (ms of wall time per simulated second) of its cheapest run."""
+    which N (its accuracy series, and any other judged run of the same model at another N,
+    such as SPHERIC Test 2's ladder rung at the scene's default dx), and the cost (ms of
+    wall time per simulated second) of its cheapest run."""
     if sweeps is None or sweeps.empty:
         return []
     out = []
     for scene in dict.fromkeys(s for s, *_ in accuracy.TOLERANCES):
         # the scene's own default model: only N (or the dam break's resolution) given
         runs = accuracy._series(sweeps, scene)
-        runs = runs[(runs["series"] == "default") & runs["p_spacing_factor"].isna()].sort_values("n")
+        runs = runs[(runs["series"] == "default") & runs["p_spacing_factor"].isna()]
         if runs.empty:
             continue
+        runs = pd.concat([runs, _same_model(sweeps, scene, runs)]).sort_values("n")
         ok = runs[runs["status"] == "ok"]
         verdicts = []
         for s, key, tol, _what in accuracy.TOLERANCES:

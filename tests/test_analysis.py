@@ -220,6 +220,36 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
         assert (tmp_path / "out" / f"{fig}.png").exists()
 
 
+def test_the_first_screen_judges_a_default_model_at_every_n_a_sweep_ran_it(quick_study):
+    from analysis import accuracy, summary
+
+    df, _ = accuracy.load_sweeps(quick_study[0])
+    scene, key, tol = next(
+        (s, k, t)
+        for s, k, t, _ in accuracy.TOLERANCES
+        if len(accuracy._series(df, s).query("series == 'default' and p_spacing_factor != p_spacing_factor"))
+    )
+    series = accuracy._series(df, scene)
+    default = series[(series["series"] == "default") & series["p_spacing_factor"].isna()].iloc[:1]
+    default = df.loc[default.index]
+    n0 = int(default["n"].iloc[0])
+
+    def run(n, value, **changes):
+        return default.assign(sweep="ladder", n=n, status="ok", metrics=[{key: value}], **changes)
+
+    # the same model run by the ladder at another N is judged with the default series;
+    # another model at a third N, or the same model at an N the series has, is not
+    twin = run(8 * n0, 3.25 * tol)
+    other = run(27 * n0, 0.5 * tol, precision="f64" if default["precision"].iloc[0] != "f64" else "f32")
+    again = run(n0, 0.25 * tol)
+    lines = summary.accuracy_lines(pd.concat([df, twin, other, again], ignore_index=True))
+    (line,) = [x for x in lines if x.lstrip().startswith(f"- {scene} ")]
+    assert f"{8 * n0:,} ({3.25 * tol:.3g})" in line and f"{n0:,}" in line
+    assert f"{27 * n0:,}" not in line and f"({0.25 * tol:.3g})" not in line
+    (before,) = [x for x in summary.accuracy_lines(df) if x.lstrip().startswith(f"- {scene} ")]
+    assert f"{8 * n0:,}" not in before
+
+
 def test_spheric_speed_from_a_records_cost():
     from analysis import accuracy
 
