@@ -242,6 +242,13 @@ def _model_words(r) -> str:
     return ", ".join(p for p in parts[1:] if not p.startswith("N="))
 
 
+def default_runs(sweeps: pd.DataFrame, scene: str) -> pd.DataFrame:
+    """The accuracy series of ``scene`` in its own default model (only N, or the dam
+    break's resolution, given)."""
+    runs = accuracy._series(sweeps, scene)
+    return runs[(runs["series"] == "default") & runs["p_spacing_factor"].isna()]
+
+
 def _same_model(sweeps: pd.DataFrame, scene: str, default: pd.DataFrame) -> pd.DataFrame:
     """The judged sweeps' other numba-parallel runs of ``scene`` in its default model (the
     model the records describe, in the tables' words, equal to that of the ``default``
@@ -251,7 +258,6 @@ def _same_model(sweeps: pd.DataFrame, scene: str, default: pd.DataFrame) -> pd.D
         sweeps["sweep"].isin(accuracy.STUDY_SWEEPS)
         & (sweeps["scene"] == scene)
         & (sweeps["driver"] == "numba-parallel")
-        & ~sweeps.index.isin(default.index)
         & ~sweeps["n"].isin(default["n"])
     ]
     same = [_model_words(r) == words for _, r in rest.iterrows()]
@@ -267,9 +273,7 @@ def accuracy_lines(sweeps: pd.DataFrame) -> list[str]:
         return []
     out = []
     for scene in dict.fromkeys(s for s, *_ in accuracy.TOLERANCES):
-        # the scene's own default model: only N (or the dam break's resolution) given
-        runs = accuracy._series(sweeps, scene)
-        runs = runs[(runs["series"] == "default") & runs["p_spacing_factor"].isna()]
+        runs = default_runs(sweeps, scene)
         if runs.empty:
             continue
         runs = pd.concat([runs, _same_model(sweeps, scene, runs)]).sort_values("n")

@@ -224,14 +224,8 @@ def test_the_first_screen_judges_a_default_model_at_every_n_a_sweep_ran_it(quick
     from analysis import accuracy, summary
 
     df, _ = accuracy.load_sweeps(quick_study[0])
-    scene, key, tol = next(
-        (s, k, t)
-        for s, k, t, _ in accuracy.TOLERANCES
-        if len(accuracy._series(df, s).query("series == 'default' and p_spacing_factor != p_spacing_factor"))
-    )
-    series = accuracy._series(df, scene)
-    default = series[(series["series"] == "default") & series["p_spacing_factor"].isna()].iloc[:1]
-    default = df.loc[default.index]
+    scene, key, tol = next((s, k, t) for s, k, t, _ in accuracy.TOLERANCES if len(summary.default_runs(df, s)))
+    default = df.loc[summary.default_runs(df, scene).index[:1]]  # the record's own columns
     n0 = int(default["n"].iloc[0])
 
     def run(n, value, **changes):
