@@ -299,26 +299,32 @@ def load_results(results_dir) -> Loaded:
             problems.append(f"{m}/{c[:8]}: taken under load, so kept out of the tables and the summary: {runs}")
     threads = pd.DataFrame(threads)
     _threads_problems(threads, problems)
-    floor = pd.DataFrame(floors, columns=["machine", "commit", "date", "n", *FLOOR_TRACKS.values()])
+    floor = pd.DataFrame(floors, columns=["machine", "commit", "date", "n", "scene", *FLOOR_TRACKS.values()])
     return Loaded(frame, machines, problems, threads, floor)
 
 
 def floor_rows(machine: str, data: dict) -> list[dict]:
     """The ``Floor`` benchmark of one asv results file (``benchmarks/bench_protocol.py``):
-    per N, the floor's ms per step (the density and force passes over a fixed neighbour
-    list, ``sph_core.bench.floor``), its pair interactions per second and the best
-    configuration's protocol mean over the floor (None where a track did not run)."""
+    per (N, scene), the floor's ms per step (the density and force passes over a fixed
+    neighbour list, ``sph_core.bench.floor``), its pair interactions per second and the
+    mean ms per step over the floor (None where a track did not run).  ``scene``: a key of
+    ``sph_core.bench.floor.SCENES``; results from before the benchmark had that parameter
+    are the protocol's."""
     found = benchmark_results(data, FLOOR_PREFIX)
-    by_n: dict = {}
+    by_key: dict = {}
     for track, column in FLOOR_TRACKS.items():
         res = found.get(track) or {}
         values = res.get("result")
         if not values:
             continue
-        for (n,), value in zip(_combos(res["params"]), values):
-            by_n.setdefault(int(n), {})[column] = float(value) if _is_number(value) else None
+        for combo, value in zip(_combos(res["params"]), values):
+            key = (int(combo[0]), str(combo[1]) if len(combo) > 1 else "protocol")
+            by_key.setdefault(key, {})[column] = float(value) if _is_number(value) else None
     commit, date = str(data.get("commit_hash", ""))[:8], pd.to_datetime(data.get("date"), unit="ms")  # as _class_rows
-    return [{"machine": machine, "commit": commit, "date": date, "n": n, **v} for n, v in sorted(by_n.items())]
+    return [
+        {"machine": machine, "commit": commit, "date": date, "n": n, "scene": scene, **v}
+        for (n, scene), v in sorted(by_key.items())
+    ]
 
 
 def _threads_problems(threads: pd.DataFrame, problems: list) -> None:

@@ -22,6 +22,7 @@ from pathlib import Path
 import pandas as pd
 
 from sph_core import safeio
+from sph_core.bench.floor import SCENES as FLOOR_SCENES
 from sph_core.machine import loadcheck
 from sph_core.machine.devices import is_software_label
 
@@ -865,6 +866,11 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
 FLOOR_TARGET = 2.0  # the optimised driver's step within this multiple of its floor (h = 2 spacings)
 
 
+def _floor_order(scene: str) -> int:
+    """A Floor scene's place in the report's table: sph_core.bench.floor.SCENES's order."""
+    return list(FLOOR_SCENES).index(scene) if scene in FLOOR_SCENES else len(FLOOR_SCENES)
+
+
 def _floor(loaded, machine, commit) -> list[str]:
     """A machine's ``Floor`` benchmark (:func:`analysis.load.floor_rows`): the floor's ms per
     step, its pair interactions per second and the best configuration's protocol mean over
@@ -876,24 +882,35 @@ def _floor(loaded, machine, commit) -> list[str]:
     if f.empty or f[["floor_ms", "step_over_floor"]].isna().all().all():
         return lines + ["No `Floor` results yet: `make bench` runs them.", ""]
     at = commit if (f["commit"] == commit).any() else f.sort_values("date")["commit"].iloc[-1]
-    g = f[f["commit"] == at].sort_values("n")
+    g = f[f["commit"] == at]
+    g = g.assign(order=g["scene"].map(_floor_order)).sort_values(["n", "order"])
     where = f"commit `{at}`" + (f" (not `{commit}`, the commit of the tables above)" if at != commit else "")
     table = pd.DataFrame(
         {
             "particles": g["n"].to_numpy(),
+            "scene": g["scene"].map(lambda k: FLOOR_SCENES.get(k, k)).to_numpy(),
             "floor ms": g["floor_ms"].to_numpy(),
             "pair interactions per s (millions)": g["pairs_per_s"].to_numpy() / 1e6,
             "step / floor": g["step_over_floor"].to_numpy(),
         }
     ).set_index("particles")
+    peers = g[g["scene"] == "peers"]["step_over_floor"].dropna()
+    if peers.empty:
+        verdict = (
+            "not measured in this run (`sphbench bench --driver numba-parallel --spacing-factor 0.5 "
+            "--floor` measures it, per stage)"
+        )
+    else:
+        worst = float(peers.max())
+        verdict = f"{'met' if worst <= FLOOR_TARGET else 'missed'}, {worst:.2f}x"
     return lines + [
-        f"The `Floor` benchmark ({where}), on the protocol's particles: the floor is one density pass "
+        f"The `Floor` benchmark ({where}): the floor is one density pass "
         "and one force pass of the same compiled formulas over a neighbour list built beforehand "
-        "(`sph_core.bench.floor`: no search, no sort); step / floor is the best configuration's "
-        "protocol mean ms per step (the Verlet list's rebuilds included) over it. The suite's target "
-        f"for this driver: within {FLOOR_TARGET:g}x at h = 2 spacings (the protocol lattice has ~7 neighbours; "
-        "`sphbench bench --driver numba-parallel --spacing-factor 0.5 --floor` measures that one, "
-        "per stage).",
+        "(`sph_core.bench.floor`: no search, no sort), on the protocol's best configuration and on "
+        "the Peers benchmark's scene; step / floor is the mean ms per step of the same asv run's "
+        "best-configuration protocol run, or of our code's Peers run (a Verlet list's rebuilds "
+        f"included), over it. The suite's target for this driver, within {FLOOR_TARGET:g}x of its floor "
+        f"at h = 2 spacings: {verdict}.",
         "",
         _md(table, ".3g", note="not recorded"),
         "",

@@ -30,18 +30,22 @@ machine's logical core count (``SPHBENCH_THREADS``; ``benchmarks.common.threads_
 a count above the machine's cores (or Numba's ``NUMBA_NUM_THREADS``) is skipped with the
 reason.  ``track_threads``: the thread count the driver recorded it ran on.
 
-``Floor``: numba-parallel's floor at the protocol's largest N (``SPHBENCH_N``), linear
-hash: one density and one force pass over a fixed neighbour list with the driver's own
-compiled formulas, no search (``sph_core.bench.floor``); ``track_floor_ms`` (median ms per
-step of the two passes), ``track_pair_interactions_per_s``, and ``track_step_over_floor``:
-the best configuration's protocol median (the ``BestConfig`` record of the same asv run)
-as a multiple of the floor.
+``Floor``: numba-parallel's floor at the protocol's largest N (``SPHBENCH_N``) on two
+scenes (``sph_core.bench.floor.SCENES``: the protocol's best configuration, and the Peers
+benchmark's h = 2 spacings, where the suite's 2x target applies): one density and one force
+pass over a fixed neighbour list with the driver's own compiled formulas, no search
+(``sph_core.bench.floor``); ``track_floor_ms`` (median ms per step of the two passes),
+``track_pair_interactions_per_s``, and ``track_step_over_floor``: the mean ms per step of
+the same asv run's ``BestConfig`` record, or of our code's ``Peers`` record, as a multiple
+of the floor.
 """
 
 from benchmarks.common import (
     BEST_CONFIG,
     SPHERIC_DX,
     Settings,
+    floor_scene,
+    floor_step_run,
     protocol_run,
     spheric_run,
     thread_counts,
@@ -49,6 +53,7 @@ from benchmarks.common import (
     threads_run,
 )
 from sph_core.bench.floor import DRIVER as FLOOR_DRIVER
+from sph_core.bench.floor import SCENES as FLOOR_SCENES
 
 SETTINGS = Settings.from_env()
 
@@ -166,32 +171,31 @@ class Threads(Protocol):
 
 
 class Floor:
-    params = ([max(SETTINGS.n)],)
-    param_names = ["n"]
+    params = ([max(SETTINGS.n)], list(FLOOR_SCENES))
+    param_names = ["n", "scene"]
     timeout = 3600  # track_step_over_floor may run the protocol
 
-    def setup(self, n):
+    def setup(self, n, scene):
         from sph_core.bench.floor import measure_floor
-        from sph_core.bench.protocol import best_scene
         from sph_core.sim.drivers import availability
 
         ok, why = availability(FLOOR_DRIVER)
         if not ok:
             raise NotImplementedError(why)
-        self.floor = measure_floor(best_scene(FLOOR_DRIVER, n))  # the floor: the same particles, skin 0
+        self.floor = measure_floor(floor_scene(scene, n))  # the floor: the same particles, skin 0
 
-    def track_floor_ms(self, n):
+    def track_floor_ms(self, n, scene):
         return self.floor["step_ms"]
 
     track_floor_ms.unit = "ms per step (density + force pass over a fixed list)"
 
-    def track_pair_interactions_per_s(self, n):
+    def track_pair_interactions_per_s(self, n, scene):
         return self.floor["pairs_per_s"]
 
     track_pair_interactions_per_s.unit = "pair interactions per second"
 
-    def track_step_over_floor(self, n):
-        run = protocol_run(FLOOR_DRIVER, n, SETTINGS, best=True)
+    def track_step_over_floor(self, n, scene):
+        run = floor_step_run(scene, n, SETTINGS)
         if "unavailable" in run or run["diverged"]:
             return None
         return run["mean_ms"] / self.floor["step_ms"]  # the mean: a Verlet list's rebuilds included

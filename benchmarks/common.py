@@ -406,8 +406,29 @@ PEER_SCENE = {"spacing_factor": 0.5, "dt": 0.0025}
 # half of BEST_CONFIG's skin (0.2 h) in about two steps of 2.5 ms, so the list is rebuilt
 # every other step and the rebuilds cost more than the steps between them save (measured,
 # numba-parallel at 75,000, 100 steps, mean ms per step over two alternating rounds: skin 0
-# 70.4 / 71.6 and skin 0.4 h 82.5 / 85.0 on one thread; 39.6 / 39.8 and 43.6 / 47.4 on two)
+# 70.4 / 71.6 and skin 0.4 h 82.5 / 85.0 on one thread; 39.6 / 39.8 and 43.6 / 47.4 on two;
+# that was before the search cell by cell, which halved skin 0's step and not the skin's)
 PEER_SKIN_H = 0.0
+
+
+def floor_scene(kind: str, n: int):
+    """The particles of asv's Floor benchmark (``sph_core.bench.floor.SCENES``): the
+    protocol's best configuration of numba-parallel, or ours on the Peers benchmark's scene
+    (the Verlet skin is in the scene; the floor itself is taken at skin 0)."""
+    if kind == "protocol":
+        return best_scene(OUR_BEST_CPU, n)
+    if kind == "peers":
+        return best_scene(OUR_BEST_CPU, n, skin_h=PEER_SKIN_H, **PEER_SCENE)
+    raise ValueError(f"unknown floor scene {kind!r} (one of: protocol, peers)")
+
+
+def floor_step_run(kind: str, n: int, settings: Settings | None = None) -> dict:
+    """The run whose mean ms per step asv's Floor benchmark divides by the floor: the
+    BestConfig protocol run, or our code's run of the Peers benchmark (the same records,
+    cached per asv run)."""
+    if kind == "protocol":
+        return protocol_run(OUR_BEST_CPU, n, settings, best=True)
+    return peer_run(best_label(OUR_BEST_CPU), n, settings)
 
 
 def peer_codes() -> tuple:

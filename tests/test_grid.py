@@ -63,3 +63,29 @@ def test_linear_key_is_consecutive_along_x():
     ox, oy, oz, nx, ny, _ = layout
     ids = [grid.cell_id(cx, 4, 5, ox, oy, oz, nx, ny) for cx in range(-1, 12)]
     assert np.all(np.diff(ids) == 1)
+
+
+def test_the_cell_by_cell_search_matches_brute_force_in_crowded_and_sparse_cells():
+    # numba-parallel with linear keys searches cell by cell (candidates copied once per
+    # cell): a cluster of 1,100 particles in one cell overflows its candidate buffers
+    # (SEARCH_CAP, so those cells walk key by key), and 400 more spread over the box
+    # fill cells of every count around the copy's threshold (SEARCH_SHARED)
+    from sph_core.sim import reference
+    from sph_core.sim.drivers import numba_cpu
+
+    scene = cloud_scene(n=1500, hash="linear")
+    x, v = random_state(scene, seed=11)
+    rng = np.random.default_rng(12)
+    x[:1100] = rng.uniform(0.3, 0.7, size=(1100, 3))
+    assert 1100 > numba_cpu.SEARCH_CAP
+    par = make_driver("numba-parallel", scene)
+    assert par.by_cell
+    par.set_state(x, v)
+    s = par.state()
+    got = par.neighbour_lists()
+    expected = brute_force_sets(x, scene.h)
+    assert all(np.array_equal(g, e) for g, e in zip(got, expected))
+    rho, _ = reference.density(x, scene)
+    np.testing.assert_allclose(s.rho, rho, rtol=1e-12)
+    counts = np.bincount(np.unique(par.cells, return_counts=True)[1])
+    assert counts[1 : numba_cpu.SEARCH_SHARED].sum() > 0 and counts[numba_cpu.SEARCH_SHARED :].sum() > 1

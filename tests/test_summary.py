@@ -18,6 +18,7 @@ import pytest
 
 from analysis import report, summary, tables
 from analysis.load import load_results
+from sph_core.bench.floor import SCENES as FLOOR_SCENES
 
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
 MACHINE = "fixture-machine"
@@ -285,9 +286,35 @@ def test_the_floor_benchmark_has_its_section_per_machine(tmp_path):
     path.write_text(json.dumps(data))
     loaded = load_results(root)
     f = loaded.floor
-    assert f[["n", "floor_ms", "pairs_per_s", "step_over_floor"]].values.tolist() == [[1000, 4.25, 3.5e8, 2.75]]
+    # a results file from before the benchmark's scene parameter: the protocol's
+    assert f[["n", "scene", "floor_ms", "pairs_per_s", "step_over_floor"]].values.tolist() == [
+        [1000, "protocol", 4.25, 3.5e8, 2.75]
+    ]
     report.build(root, tmp_path / "after")
     text = (tmp_path / "after" / "README.md").read_text()
     section = text[text.index("### Distance to the floor") :]
     assert f"The `Floor` benchmark (commit `{FULL}`)" in section
-    assert re.search(r"\|\s+1000 \|\s+4\.25 \|\s+350 \|\s+2\.75 \|", section)
+    protocol = re.escape(FLOOR_SCENES["protocol"])
+    assert re.search(rf"\|\s+1000 \| {protocol}\s+\|\s+4\.25 \|\s+350 \|\s+2\.75 \|", section)
+    assert "at h = 2 spacings: not measured in this run" in section
+
+    # with the scene parameter: the target is judged on the Peers scene's row alone
+    for track, values in (
+        ("floor_ms", [4.25, 9.5]),
+        ("pair_interactions_per_s", [3.5e8, 3e8]),
+        ("step_over_floor", [2.75, 1.75]),
+    ):
+        row = [None] * len(cols)
+        row[cols.index("result")], row[cols.index("params")] = values, [["1000"], ["'protocol'", "'peers'"]]
+        data["results"][f"bench_protocol.Floor.track_{track}"] = row
+    path.write_text(json.dumps(data))
+    f = load_results(root).floor
+    assert f[["scene", "step_over_floor"]].values.tolist() == [["peers", 1.75], ["protocol", 2.75]]
+    report.build(root, tmp_path / "scenes")
+    section = (tmp_path / "scenes" / "README.md").read_text()
+    section = section[section.index("### Distance to the floor") :]
+    peers = re.escape(FLOOR_SCENES["peers"])
+    assert re.search(
+        rf"\|\s+1000 \| {protocol}\s+\|[^\n]+\n\|\s+1000 \| {peers}\s+\|\s+9\.5\s+\|\s+300 \|\s+1\.75 \|", section
+    )
+    assert "at h = 2 spacings: met, 1.75x." in section

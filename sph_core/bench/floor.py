@@ -22,6 +22,13 @@ from sph_core.sim.drivers import make_driver
 from sph_core.sim.scene import Scene
 
 DRIVER = "numba-parallel"
+# the scenes of asv's Floor benchmark (benchmarks.common.floor_scene) and how the report
+# names them: the protocol's best configuration, and the Peers benchmark's scene, where the
+# suite's target for the driver (within 2x of its floor) applies
+SCENES = {
+    "protocol": "thesis lattice (0.95 h, ~7 neighbours), linear key, skin 0.4 h",
+    "peers": "h = 2 spacings (~30 neighbours, dt 2.5 ms), linear key, skin 0",
+}
 DEFAULT_STEPS = 20
 DEFAULT_WARMUP = 3
 

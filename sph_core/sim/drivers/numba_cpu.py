@@ -33,7 +33,9 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import njit, prange  # noqa: F401 - prange: in the compiled namespace
+from numba.extending import intrinsic
 
 from sph_core.sim import grid as _grid
 from sph_core.sim import model as _model
@@ -584,12 +586,16 @@ def counting_sort(keys, start, perm):
 
 
 @_compiled(**_PARALLEL)
-def parallel_gather(perm, x, v, rho, ids, cells, x_out, v_out, rho_out, ids_out, cells_out):
-    """Particle data into key order (the density too where it is carried: continuity)."""
+def parallel_gather(perm, x, v, rho, ids, cells, x_out, v_out, rho_out, ids_out, cells_out, xs_out, axes):
+    """Particle data into key order (the density too where it is carried: continuity);
+    with ``axes``, the positions also by axis into ``xs_out`` (3, n), what the search
+    cell by cell loads (:func:`parallel_density_cells`)."""
     for s in prange(perm.shape[0]):
         i = perm[s]
         for d in range(3):
             x_out[s, d] = x[i, d]
+            if axes:
+                xs_out[d, s] = x[i, d]
             v_out[s, d] = v[i, d]
         ids_out[s] = ids[i]
         cells_out[s] = cells[i]
@@ -623,29 +629,158 @@ def _scan(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count, rho_i):
     return count, rho_i
 
 
+@inline
+def _search_one(x, P, hash_id, layout, mask, start, cells, nbr, i):
+    """Particle i's 27 cells, key by key with the cell-id test (any key, any grid): its
+    list (pairs 0 < r < h) in ``nbr[i]`` and its summation density."""
+    cx, cy, cz = _cell(x, i, P.h)
+    count = 0
+    rho_i = P.h2 - P.h2  # zero in the driver's precision
+    for dz in range(-1, 2):
+        for dy in range(-1, 2):
+            row = _id(cx - 1, cy + dy, cz + dz, layout)  # leftmost cell of the row
+            k0 = row & mask
+            if hash_id == LINEAR and k0 + 2 <= mask:
+                # keys k0, k0+1, k0+2 are the row's three cells: one range
+                count, rho_i = _scan(x, P, cells, i, start[k0], start[k0 + 3], row, row + 2, nbr, count, rho_i)
+            else:
+                for dx in range(-1, 2):
+                    k = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
+                    target = row + dx + 1
+                    count, rho_i = _scan(x, P, cells, i, start[k], start[k + 1], target, target, nbr, count, rho_i)
+    return count, rho_i
+
+
+@intrinsic
+def _cttz(typingctx, bits):
+    """The index of the lowest set bit of a non-zero unsigned integer (LLVM's cttz)."""
+
+    def codegen(context, builder, sig, args):
+        return builder.cttz(args[0], ir.Constant(ir.IntType(1), 1))
+
+    return bits(bits), codegen
+
+
+SEARCH_SHARED = 3  # the fewest particles in a cell for which copying its candidates pays
+# the fewest particles per cell of h at the initial spacing, (h / spacing)^3, for which the
+# driver searches cell by cell (the thesis lattice: 1.17; h = 2 spacings: 8)
+CELL_SEARCH_PER_CELL = 3.0
+SEARCH_CAP = 1024  # the most candidates (particles in the 27 cells) a cell's search buffers hold
+
+
+@inline
+def _exact_rows(x, i, P, hash_id, layout, nz):
+    """The first row id of the nine rows of three cells around particle i's cell, and
+    whether they are exact: linear keys that are the cell ids themselves (the grid fits
+    in the table: ``nz`` > 0, the grid's third cell count) and a cell inside the grid,
+    so that each row is one key range holding only its own three cells."""
+    cx, cy, cz = _cell(x, i, P.h)
+    ux = cx - layout[0]
+    uy = cy - layout[1]
+    uz = cz - layout[2]
+    exact = hash_id == LINEAR and nz > 0 and 1 <= ux <= layout[3] - 2 and 1 <= uy <= layout[4] - 2 and 1 <= uz <= nz - 2
+    return exact, _id(cx - 1, cy - 1, cz - 1, layout)
+
+
 @_compiled(**_PARALLEL)
 def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr_count):
-    """Density (summation) + pressure, recording the neighbour list; x is sorted by key."""
+    """Density (summation) + pressure, recording the neighbour list (pairs 0 < r < h),
+    particle by particle (:func:`_search_one`); x is sorted by key."""
     for i in prange(x.shape[0]):
-        cx, cy, cz = _cell(x, i, P.h)
-        count = 0
-        rho_i = P.h2 - P.h2  # zero in the driver's precision
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                row = _id(cx - 1, cy + dy, cz + dz, layout)  # leftmost cell of the row
-                k0 = row & mask
-                if hash_id == LINEAR and k0 + 2 <= mask:
-                    # keys k0, k0+1, k0+2 are the row's three cells: one range
-                    count, rho_i = _scan(x, P, cells, i, start[k0], start[k0 + 3], row, row + 2, nbr, count, rho_i)
-                else:
-                    for dx in range(-1, 2):
-                        k = _key(cx + dx, cy + dy, cz + dz, hash_id, layout, mask)
-                        target = row + dx + 1
-                        count, rho_i = _scan(x, P, cells, i, start[k], start[k + 1], target, target, nbr, count, rho_i)
+        count, rho_i = _search_one(x, P, hash_id, layout, mask, start, cells, nbr, i)
         nbr_count[i] = count
         if not CONTINUITY:
             rho[i] = rho_i
         p[i] = pressure(rho[i], P)
+
+
+@_compiled(**_PARALLEL)
+def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, cells, nbr, nbr_count, chunks):
+    """Density (summation) + pressure, recording the neighbour list (pairs 0 < r < h);
+    x is sorted by key, ``xs`` holds the same positions by axis (3, n).
+
+    Cell by cell, in ``chunks`` runs of the sorted data, one task each.  Where a cell's
+    nine rows are exact key ranges (:func:`_exact_rows`) their particles, the candidates
+    of every particle in the cell, are copied once into contiguous buffers; each
+    particle's distances to them are one loop that LLVM vectorises, the neighbours
+    come out of a bit mask per 64 candidates (one bit per r < h, walked set bit by set
+    bit), and the density is summed on the way from those distances (the self term in
+    its slot's place: the order of :func:`_search_one`).  Other cells (other keys, the
+    grid's edge, fewer than ``SEARCH_SHARED`` particles, more than ``SEARCH_CAP``
+    candidates) walk their cells key by key with the cell-id test (:func:`_search_one`).
+    """
+    n = x.shape[0]
+    last = nbr.shape[1] - 1
+    nx = layout[3]
+    ny = layout[4]
+    for t in prange(chunks):
+        bx = np.empty(SEARCH_CAP + 64, x.dtype)
+        by = np.empty_like(bx)
+        bz = np.empty_like(bx)
+        r2 = np.empty_like(bx)
+        bj = np.empty(SEARCH_CAP + 64, np.int64)
+        i = t * n // chunks
+        while 0 < i < n and cells[i - 1] == cells[i]:
+            i += 1  # the cell began in the chunk before: its task's
+        end = (t + 1) * n // chunks
+        while i < end:
+            c = cells[i]
+            i1 = i + 1
+            while i1 < n and cells[i1] == c:
+                i1 += 1
+            exact, row0 = _exact_rows(x, i, P, hash_id, layout, nz)
+            exact = exact and i1 - i >= SEARCH_SHARED
+            m = 0
+            if exact:
+                for dz in range(3):
+                    for dy in range(3):
+                        row = row0 + nx * (dy + ny * dz)
+                        j0 = start[row]
+                        k = start[row + 3] - j0
+                        exact = exact and m + k <= SEARCH_CAP
+                        if exact:
+                            for u in range(k):
+                                bx[m + u] = xs[0, j0 + u]
+                                by[m + u] = xs[1, j0 + u]
+                                bz[m + u] = xs[2, j0 + u]
+                                bj[m + u] = j0 + u
+                            m += k
+            m64 = (m + 63) // 64 * 64
+            for u in range(m, m64):  # padding: never within reach
+                bx[u] = by[u] = bz[u] = P.h2 - P.h2
+                r2[u] = P.h2
+                bj[u] = -1
+            for a in range(i, i1):
+                if not exact:
+                    count, rho_i = _search_one(x, P, hash_id, layout, mask, start, cells, nbr, a)
+                else:
+                    xa = xs[0, a]
+                    ya = xs[1, a]
+                    za = xs[2, a]
+                    for u in range(m):
+                        ex = xa - bx[u]
+                        ey = ya - by[u]
+                        ez = za - bz[u]
+                        r2[u] = ex * ex + ey * ey + ez * ez
+                    count = 0
+                    rho_i = P.h2 - P.h2
+                    for b in range(0, m64, 64):
+                        bits = np.uint64(0)
+                        for u in range(64):
+                            bits |= np.uint64(r2[b + u] < P.h2) << np.uint64(u)
+                        while bits:
+                            u = b + _cttz(bits)
+                            j = bj[u]
+                            nbr[a, min(count, last)] = j
+                            count += j != a
+                            if not CONTINUITY:  # the self term too, in its slot's place
+                                rho_i += pair_density(P.mass, r2[u], P)
+                            bits &= bits - np.uint64(1)
+                nbr_count[a] = count
+                if not CONTINUITY:
+                    rho[a] = rho_i
+                p[a] = pressure(rho[a], P)
+            i = i1
 
 
 @inline
@@ -1084,6 +1219,9 @@ class NumbaParallel(_NumbaDriver):
     since the last build, and between builds the density and force passes read the
     same list (the kernels are zero beyond h: the same pairs as a new list every step).
     ``info()["list_rebuilds"]``: the lists built since the last :meth:`set_state`.
+    Without a skin the density pass searches cell by cell where cells are crowded
+    (:func:`parallel_density_cells`), particle by particle otherwise;
+    ``info()["search"]`` says which ("cells", "particles"; "verlet" with a skin).
     """
 
     name = "numba-parallel"
@@ -1096,6 +1234,18 @@ class NumbaParallel(_NumbaDriver):
         self.perm = np.zeros(n, np.int64)
         self.nbr = np.zeros((n, 32), np.int32)  # grows if a particle has more neighbours
         self.nbr_count = np.zeros(n, np.int64)
+        # Without a skin, the search cell by cell (parallel_density_cells) where linear keys
+        # are the cell ids themselves (the grid fits in the table; exact_nz: the grid's
+        # third cell count) and a cell holds enough particles, at the initial spacing, to
+        # share the copy of its candidates; particle by particle otherwise
+        *_o, nx, ny, nz = _grid.grid_layout(*_walls.grid_box(scene), scene.h)
+        fits = self.hash_id == _grid.LINEAR and nx * ny * nz <= self.table_size
+        self.exact_nz = nz if fits else 0
+        crowded = (scene.h / scene.spacing) ** 3 >= CELL_SEARCH_PER_CELL
+        self.by_cell = fits and crowded and scene.skin <= 0
+        self.chunks = max(1, min(n, 256))  # its tasks: contiguous runs of sorted particles
+        # the sorted positions by axis, which the reorder writes for the search cell by cell
+        self.xs = np.zeros((3, n if self.by_cell else 0), self.dtype)
         self._spare = (
             np.empty_like(self.x),
             np.empty_like(self.v),
@@ -1127,7 +1277,8 @@ class NumbaParallel(_NumbaDriver):
 
     def info(self) -> dict:
         d = super().info()
-        d.update(skin=self.skin, list_rebuilds=self.list_rebuilds)
+        search = "cells" if self.by_cell else "verlet" if self.skin > 0 else "particles"
+        d.update(skin=self.skin, list_rebuilds=self.list_rebuilds, search=search)
         return d
 
     def _set_all(self, x, v, rho):
@@ -1152,7 +1303,9 @@ class NumbaParallel(_NumbaDriver):
         k.parallel_keys(self.x, P, self.hash_id, layout, self.mask, self.keys, self.cells)
         k.counting_sort(self.keys, self.start, self.perm)
         x2, v2, rho2, ids2, cells2 = self._spare
-        k.parallel_gather(self.perm, self.x, self.v, self.rho, self.ids, self.cells, x2, v2, rho2, ids2, cells2)
+        k.parallel_gather(
+            self.perm, self.x, self.v, self.rho, self.ids, self.cells, x2, v2, rho2, ids2, cells2, self.xs, self.by_cell
+        )
         if self.continuity:  # else the summation density is recomputed: nothing to carry
             self.rho, rho2 = rho2, self.rho
         self._spare = (self.x, self.v, rho2, self.ids, self.cells)
@@ -1203,20 +1356,15 @@ class NumbaParallel(_NumbaDriver):
     def _search_density(self):
         """Density and pressure, and the neighbour list (within h) found on the way."""
         k = self.kern
+        grid = (self.hash_id, self.layout)
         while True:
-            k.parallel_density(
-                self.x,
-                self.rho,
-                self.p,
-                self.P,
-                self.hash_id,
-                self.layout,
-                self.mask,
-                self.start,
-                self.cells,
-                self.nbr,
-                self.nbr_count,
-            )
+            table = (self.mask, self.start, self.cells, self.nbr, self.nbr_count)
+            if self.by_cell:
+                k.parallel_density_cells(
+                    self.x, self.xs, self.rho, self.p, self.P, *grid, self.exact_nz, *table, self.chunks
+                )
+            else:
+                k.parallel_density(self.x, self.rho, self.p, self.P, *grid, *table)
             most = int(self.nbr_count.max())
             if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
                 break
