@@ -872,10 +872,10 @@ def _floor_order(scene: str) -> int:
 
 
 def _floor(loaded, machine, commit) -> list[str]:
-    """A machine's ``Floor`` benchmark (:func:`analysis.load.floor_rows`): the floor's ms per
-    step, its pair interactions per second and the best configuration's protocol mean over
-    it, from the tables' commit (else the newest that ran it, named), or a line saying
-    there is none."""
+    """A machine's ``Floor`` benchmark (:func:`analysis.load.floor_rows`): per scene, the
+    floor's ms per step, its pair interactions per second and the step's mean over it, and
+    whether the Peers scene's row meets ``FLOOR_TARGET``, from the tables' commit (else the
+    newest that ran it, named), or a line saying there is none."""
     lines = ["### Distance to the floor: numba-parallel in its best configuration", ""]
     f = loaded.floor
     f = f[f["machine"] == machine] if not f.empty else f

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from sph_core.sim import grid
-from sph_core.sim.drivers import make_driver
+from sph_core.sim import grid, reference
+from sph_core.sim.drivers import make_driver, numba_cpu
 
 from helpers import cloud_scene, random_state
 
@@ -70,9 +70,6 @@ def test_the_cell_by_cell_search_matches_brute_force_in_crowded_and_sparse_cells
     # cell): a cluster of 1,100 particles in one cell overflows its candidate buffers
     # (SEARCH_CAP, so those cells walk key by key), and 400 more spread over the box
     # fill cells of every count around the copy's threshold (SEARCH_SHARED)
-    from sph_core.sim import reference
-    from sph_core.sim.drivers import numba_cpu
-
     scene = cloud_scene(n=1500, hash="linear")
     x, v = random_state(scene, seed=11)
     rng = np.random.default_rng(12)
