@@ -34,17 +34,18 @@ reason.  ``track_threads``: the thread count the driver recorded it ran on.
 scenes (``sph_core.bench.floor.SCENES``: the protocol's best configuration, and the Peers
 benchmark's h = 2 spacings, where the suite's 2x target applies): one density and one force
 pass over a fixed neighbour list with the driver's own compiled formulas, no search
-(``sph_core.bench.floor``); ``track_floor_ms`` (median ms per step of the two passes),
-``track_pair_interactions_per_s``, and ``track_step_over_floor``: the mean ms per step of
-the same asv run's ``BestConfig`` record, or of our code's ``Peers`` record, as a multiple
-of the floor.
+(``sph_core.bench.floor``), measured once per asv run and scene
+(``benchmarks.common.floor_run``); ``track_floor_ms`` (median ms per step of the two
+passes), ``track_pair_interactions_per_s``, and ``track_step_over_floor``: the mean ms per
+step of the same asv run's ``BestConfig`` record, or of our code's ``Peers`` record, as a
+multiple of that floor.
 """
 
 from benchmarks.common import (
     BEST_CONFIG,
     SPHERIC_DX,
     Settings,
-    floor_scene,
+    floor_run,
     floor_step_run,
     protocol_run,
     spheric_run,
@@ -176,13 +177,12 @@ class Floor:
     timeout = 3600  # track_step_over_floor may run the protocol
 
     def setup(self, n, scene):
-        from sph_core.bench.floor import measure_floor
         from sph_core.sim.drivers import availability
 
         ok, why = availability(FLOOR_DRIVER)
         if not ok:
             raise NotImplementedError(why)
-        self.floor = measure_floor(floor_scene(scene, n))  # the floor: the same particles, skin 0
+        self.floor = floor_run(scene, n, SETTINGS)  # the same particles at skin 0, once per run
 
     def track_floor_ms(self, n, scene):
         return self.floor["step_ms"]

@@ -422,6 +422,27 @@ def floor_scene(kind: str, n: int):
     raise ValueError(f"unknown floor scene {kind!r} (one of: protocol, peers)")
 
 
+FLOOR_SUFFIX = ".floor"  # JSON like a record, but not one: analysis.load reads *.record
+
+
+def floor_run(kind: str, n: int, settings: Settings | None = None) -> dict:
+    """numba-parallel's floor (``sph_core.bench.floor.measure_floor``) on
+    :func:`floor_scene`, measured once per (asv run, scene, N) and cached like
+    :func:`protocol_run`'s records (as ``*.floor``), so that the Floor benchmark's tracks
+    (the floor, its pair rate, a step over it) all read one measurement."""
+    from sph_core.bench.floor import measure_floor
+
+    settings = settings or Settings.from_env()
+    path = record_path(f"floor-{kind}", n)
+    if path:
+        path = path[: -len(RECORD_SUFFIX)] + FLOOR_SUFFIX
+    rid = run_id()
+    cached = _cached(path, rid, settings)
+    if cached is not None:
+        return cached
+    return _store(measure_floor(floor_scene(kind, n)), path, rid, settings)
+
+
 def floor_step_run(kind: str, n: int, settings: Settings | None = None) -> dict:
     """The run whose mean ms per step asv's Floor benchmark divides by the floor: the
     BestConfig protocol run, or our code's run of the Peers benchmark (the same records,

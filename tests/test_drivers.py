@@ -99,6 +99,25 @@ def test_coincident_particles_give_finite_forces():
         assert np.all(np.isfinite(s.x)) and np.all(np.isfinite(s.v))
 
 
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_crowded_coincident_particles_match_the_reference(precision):
+    # ~60 neighbours each: numba-parallel's buffered force loop (its padding and the
+    # coincident pair selected away) against the brute-force reference
+    from sph_core.sim.drivers.numba_cpu import FORCES_BUFFERED
+
+    scene = cloud_scene(n=400, box=(-1.5, 1.5), precision=precision)
+    x, v = random_state(scene, seed=4)
+    x[1] = x[0]
+    x[7] = x[3]
+    xr, vr, _, _, _ = reference.step(x, v, scene)
+    d = make_driver("numba-parallel", scene)
+    d.set_state(x, v)
+    d.step(1)
+    assert min(len(n) for n in d.neighbour_lists()) >= FORCES_BUFFERED
+    s = d.state()
+    assert rel_err(s.x, xr) < TOL[precision] and rel_err(s.v, vr) < TOL[precision]
+
+
 def test_default_thesis_scene_is_stable_for_500_steps():
     scene = thesis_cube(5000)
     d = make_driver("numba-parallel", scene)

@@ -53,7 +53,7 @@ def density_pass(drv) -> None:
 def force_pass(drv) -> None:
     """The floor's force pass: the driver's own force pass over its list."""
     drv.kern.parallel_forces(
-        drv.x, drv.v, drv.rho, drv.p, drv.acc, drv.drho, drv.P, drv.nbr, drv.nbr_count, drv.ids, drv.n_fluid
+        drv.x, drv.v, drv.rho, drv.p, drv.acc, drv.drho, drv.P, drv.nbr, drv.nbr_count, drv.ids, drv.n_fluid, drv.chunks
     )
 
 

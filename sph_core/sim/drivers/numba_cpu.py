@@ -746,10 +746,8 @@ def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, c
                                 bj[m + u] = j0 + u
                             m += k
             m64 = (m + 63) // 64 * 64
-            for u in range(m, m64):  # padding: never within reach
-                bx[u] = by[u] = bz[u] = P.h2 - P.h2
+            for u in range(m, m64):  # padding of the masks: never within reach
                 r2[u] = P.h2
-                bj[u] = -1
             for a in range(i, i1):
                 if not exact:
                     count, rho_i = _search_one(x, P, hash_id, layout, mask, start, cells, nbr, a)
@@ -952,42 +950,132 @@ def _wall_rates(x, rho, P, nbr, nbr_count, i):
     return dr
 
 
+@inline
+def _pair_accel(P, rho_i, p_i, rho_j, p_j, rx, ry, rz, r2, wx, wy, wz):
+    """b's share of a's acceleration and d rho_a / dt, ``(ax, ay, az, drho)``, from the
+    pair vector r_ab, its square length r2 (0 < r2 < h^2) and w = v_b - v_a
+    (physics.pair_rates)."""
+    vr = -(wx * rx + wy * ry + wz * rz)
+    gr = P.gx * rx + P.gy * ry + P.gz * rz
+    fp, fr, fv, drj = pair_rates(P, P.mass, rho_i, p_i, rho_j, p_j, np.sqrt(r2), r2, vr, gr)
+    if VISCOSITY_ALONG_R:
+        fp = fp + fr
+    return fp * rx + fv * wx, fp * ry + fv * wy, fp * rz + fv * wz, drj
+
+
+FORCES_BLOCK = 8  # the lanes of the buffered force loop (f32 in 256-bit registers)
+FORCES_BUFFERED = 12  # the fewest neighbours for which a particle's force loop is buffered
+
+
 @_compiled(**_PARALLEL)
-def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count, ids, nf):
+def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count, ids, nf, chunks):
     """Gravity + pressure + viscosity accelerations (and the density diffusion for
-    continuity density) over the neighbour list (every pair within h).  A fixed wall
-    particle (``PARTICLE_WALLS``, id >= nf) gets its density diffusion alone and a zero
-    acceleration: its pressure and viscous sums would move nothing."""
-    for i in prange(x.shape[0]):
-        if _fixed(ids, i, nf):
-            acc[i, 0] = acc[i, 1] = acc[i, 2] = 0.0
-            drho[i] = _wall_rates(x, rho, P, nbr, nbr_count, i)
-            continue
-        ax = P.gx
-        ay = P.gy
-        az = P.gz
-        dr = P.h2 - P.h2
-        for q in range(nbr_count[i]):
-            j = nbr[i, q]
-            rx, ry, rz, r2 = _pair(x, i, j)
-            if r2 == 0:
-                continue  # a coincident pair exerts no force
-            r = np.sqrt(r2)
-            vr = (v[i, 0] - v[j, 0]) * rx + (v[i, 1] - v[j, 1]) * ry + (v[i, 2] - v[j, 2]) * rz
-            gr = P.gx * rx + P.gy * ry + P.gz * rz
-            fp, fr, fv, drj = pair_rates(P, P.mass, rho[i], p[i], rho[j], p[j], r, r2, vr, gr)
-            if VISCOSITY_ALONG_R:
-                fp = fp + fr
-            ax += fp * rx + fv * (v[j, 0] - v[i, 0])
-            ay += fp * ry + fv * (v[j, 1] - v[i, 1])
-            az += fp * rz + fv * (v[j, 2] - v[i, 2])
-            if DIFFUSION:
-                dr += drj
-        acc[i, 0] = ax
-        acc[i, 1] = ay
-        acc[i, 2] = az
-        if CONTINUITY:
-            drho[i] = dr
+    continuity density) over the neighbour list (every pair within h), in ``chunks``
+    runs of particles, one task each.  A fixed wall particle (``PARTICLE_WALLS``, id >=
+    nf) gets its density diffusion alone and a zero acceleration: its pressure and
+    viscous sums would move nothing.
+
+    A particle with at least ``FORCES_BUFFERED`` neighbours copies their positions,
+    velocities, densities and pressures into contiguous buffers, padded to a multiple
+    of ``FORCES_BLOCK`` with points out of reach: its pair terms are then one loop that
+    LLVM vectorises (a coincident or padding pair is evaluated at r = h and its terms
+    selected away), and the sums run over the buffered terms in list order.  Fewer
+    neighbours: the pair loop straight over the list, which the copy does not pay for.
+    """
+    n = x.shape[0]
+    cap = nbr.shape[1] + FORCES_BLOCK
+    for t in prange(chunks):
+        # per neighbour: x, y, z, vx, vy, vz, rho, p; then the terms ax, ay, az, drho
+        b = np.empty((12, cap), x.dtype)
+        for i in range(t * n // chunks, (t + 1) * n // chunks):
+            if _fixed(ids, i, nf):
+                acc[i, 0] = acc[i, 1] = acc[i, 2] = 0.0
+                drho[i] = _wall_rates(x, rho, P, nbr, nbr_count, i)
+                continue
+            m = nbr_count[i]
+            ax = P.gx
+            ay = P.gy
+            az = P.gz
+            dr = P.h2 - P.h2
+            if m < FORCES_BUFFERED:
+                for q in range(m):
+                    j = nbr[i, q]
+                    rx, ry, rz, r2 = _pair(x, i, j)
+                    if r2 == 0:
+                        continue  # a coincident pair exerts no force
+                    wx = v[j, 0] - v[i, 0]
+                    wy = v[j, 1] - v[i, 1]
+                    wz = v[j, 2] - v[i, 2]
+                    fx, fy, fz, drj = _pair_accel(P, rho[i], p[i], rho[j], p[j], rx, ry, rz, r2, wx, wy, wz)
+                    ax += fx
+                    ay += fy
+                    az += fz
+                    if DIFFUSION:
+                        dr += drj
+            else:
+                for q in range(m):
+                    j = nbr[i, q]
+                    b[0, q] = x[j, 0]
+                    b[1, q] = x[j, 1]
+                    b[2, q] = x[j, 2]
+                    b[3, q] = v[j, 0]
+                    b[4, q] = v[j, 1]
+                    b[5, q] = v[j, 2]
+                    b[6, q] = rho[j]
+                    b[7, q] = p[j]
+                m_pad = (m + FORCES_BLOCK - 1) // FORCES_BLOCK * FORCES_BLOCK
+                for q in range(m, m_pad):  # padding: 2 h away, at rest, like i
+                    b[0, q] = x[i, 0] + 2.0 * P.h
+                    b[1, q] = x[i, 1]
+                    b[2, q] = x[i, 2]
+                    b[3, q] = b[4, q] = b[5, q] = 0.0
+                    b[6, q] = rho[i]
+                    b[7, q] = p[i]
+                xi0 = x[i, 0]
+                xi1 = x[i, 1]
+                xi2 = x[i, 2]
+                vi0 = v[i, 0]
+                vi1 = v[i, 1]
+                vi2 = v[i, 2]
+                rho_i = rho[i]
+                p_i = p[i]
+                zero = P.h2 - P.h2
+                for q in range(m_pad):
+                    rx = xi0 - b[0, q]
+                    ry = xi1 - b[1, q]
+                    rz = xi2 - b[2, q]
+                    r2 = rx * rx + ry * ry + rz * rz
+                    near = (r2 > zero) & (r2 < P.h2)
+                    fx, fy, fz, drj = _pair_accel(
+                        P,
+                        rho_i,
+                        p_i,
+                        b[6, q],
+                        b[7, q],
+                        rx,
+                        ry,
+                        rz,
+                        r2 if near else P.h2,
+                        b[3, q] - vi0,
+                        b[4, q] - vi1,
+                        b[5, q] - vi2,
+                    )
+                    b[8, q] = fx if near else zero
+                    b[9, q] = fy if near else zero
+                    b[10, q] = fz if near else zero
+                    if DIFFUSION:
+                        b[11, q] = drj if near else zero
+                for q in range(m):
+                    ax += b[8, q]
+                    ay += b[9, q]
+                    az += b[10, q]
+                    if DIFFUSION:
+                        dr += b[11, q]
+            acc[i, 0] = ax
+            acc[i, 1] = ay
+            acc[i, 2] = az
+            if CONTINUITY:
+                drho[i] = dr
 
 
 @_compiled(**_PARALLEL)
@@ -1403,7 +1491,17 @@ class NumbaParallel(_NumbaDriver):
         if self.no_slip_walls:
             k.parallel_wall_velocity(self.x, self.v, P, *self._pairs(), self.ids, self.n_fluid)
         k.parallel_forces(
-            self.x, self.v, self.rho, self.p, self.acc, self.drho, P, *self._pairs(), self.ids, self.n_fluid
+            self.x,
+            self.v,
+            self.rho,
+            self.p,
+            self.acc,
+            self.drho,
+            P,
+            *self._pairs(),
+            self.ids,
+            self.n_fluid,
+            self.chunks,
         )
         if self.mirror:
             self._add_ghosts(P, PRESSURE)
