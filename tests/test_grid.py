@@ -65,15 +65,18 @@ def test_linear_key_is_consecutive_along_x():
     assert np.all(np.diff(ids) == 1)
 
 
-def test_the_cell_by_cell_search_matches_brute_force_in_crowded_and_sparse_cells():
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_the_cell_by_cell_search_matches_brute_force_in_crowded_and_sparse_cells(precision):
     # numba-parallel with linear keys searches cell by cell (candidates copied once per
-    # cell): a cluster of 1,100 particles in one cell overflows its candidate buffers
+    # cell, 8 at a time, and masked 64 at a time in vector instructions of the precision's
+    # width): a cluster of 1,100 particles in one cell overflows its candidate buffers
     # (SEARCH_CAP, so those cells walk key by key), and 400 more spread over the box
     # fill cells of every count around the copy's threshold (SEARCH_SHARED)
-    scene = cloud_scene(n=1500, hash="linear")
+    scene = cloud_scene(n=1500, hash="linear", precision=precision)
     x, v = random_state(scene, seed=11)
     rng = np.random.default_rng(12)
     x[:1100] = rng.uniform(0.3, 0.7, size=(1100, 3))
+    x = x.astype(scene.dtype).astype(np.float64)  # the positions the driver holds
     assert 1100 > numba_cpu.SEARCH_CAP
     par = make_driver("numba-parallel", scene)
     assert par.by_cell
@@ -83,6 +86,23 @@ def test_the_cell_by_cell_search_matches_brute_force_in_crowded_and_sparse_cells
     expected = brute_force_sets(x, scene.h)
     assert all(np.array_equal(g, e) for g, e in zip(got, expected))
     rho, _ = reference.density(x, scene)
-    np.testing.assert_allclose(s.rho, rho, rtol=1e-12)
+    np.testing.assert_allclose(s.rho, rho, rtol=1e-12 if precision == "f64" else 1e-5)  # f32: ~1,100 terms
     counts = np.bincount(np.unique(par.cells, return_counts=True)[1])
     assert counts[1 : numba_cpu.SEARCH_SHARED].sum() > 0 and counts[numba_cpu.SEARCH_SHARED :].sum() > 1
+
+
+@pytest.mark.parametrize("beyond", [False, True])
+def test_counting_sort_is_a_stable_sort_by_key(beyond):
+    # numba-parallel's counting sort sums only the keys below `used` (a linear grid's
+    # cells); a key at or above it (a particle outside the grid) sorts the whole table
+    table, used = 64, 40
+    rng = np.random.default_rng(5)
+    keys = rng.integers(0, used, size=500)
+    if beyond:
+        keys[[3, 250]] = [used, table - 1]
+    kern = make_driver("numba-parallel", cloud_scene(n=100)).kern
+    start = np.full(table + 1, -7, np.int64)  # stale entries from an earlier sort
+    perm, fill = np.zeros(keys.size, np.int64), np.zeros(table, np.int64)
+    kern.counting_sort(keys, start, perm, fill, used)
+    np.testing.assert_array_equal(perm, np.argsort(keys, kind="stable"))
+    np.testing.assert_array_equal(start, np.concatenate([[0], np.cumsum(np.bincount(keys, minlength=table))]))

@@ -567,28 +567,39 @@ def parallel_keys(x, P, hash_id, layout, mask, keys, cells):
 
 
 @_compiled(**_opts)
-def counting_sort(keys, start, perm):
+def counting_sort(keys, start, perm, fill, used):
     """Stable counting sort by key: sorted slots start[k] .. start[k+1] hold key k.
 
     ``start`` has table_size + 1 entries (exclusive prefix sum of the counts),
     so an empty key has an empty range and consecutive keys are adjacent ranges.
+    ``used``: the keys are expected below it (a linear grid that fits in the table:
+    its cell count), so only start[:used + 1] is counted and summed and the rest is
+    set to n; a key at or above it (a particle outside the grid) sorts the whole
+    table instead.  ``fill``: scratch of table_size entries.
     """
-    start[:] = 0
-    for i in range(keys.shape[0]):
-        start[keys[i] + 1] += 1
-    for k in range(1, start.shape[0]):
+    n = keys.shape[0]
+    top = 0
+    for i in range(n):
+        top = max(top, keys[i])
+    if top >= used:
+        used = start.shape[0] - 1
+    start[: used + 1] = 0
+    for i in range(n):  # keys and slots are >= 0: unsigned, no wrap-around test
+        start[np.uint64(keys[i] + 1)] += 1
+    for k in range(1, used + 1):
         start[k] += start[k - 1]
-    fill = start[:-1].copy()
-    for i in range(keys.shape[0]):
-        k = keys[i]
-        perm[fill[k]] = i
+    start[used + 1 :] = n
+    fill[:used] = start[:used]
+    for i in range(n):
+        k = np.uint64(keys[i])
+        perm[np.uint64(fill[k])] = i
         fill[k] += 1
 
 
 @_compiled(**_PARALLEL)
 def parallel_gather(perm, x, v, rho, ids, cells, x_out, v_out, rho_out, ids_out, cells_out, xs_out, axes):
     """Particle data into key order (the density too where it is carried: continuity);
-    with ``axes``, the positions also by axis into ``xs_out`` (3, n), what the search
+    with ``axes``, the positions also by axis into ``xs_out`` (3, n + spare columns), what the search
     cell by cell loads (:func:`parallel_density_cells`)."""
     for s in prange(perm.shape[0]):
         i = perm[s]
@@ -661,11 +672,83 @@ def _cttz(typingctx, bits):
     return bits(bits), codegen
 
 
+def _vector_pointer(context, builder, aryty, ary, index, lanes):
+    """A pointer to ``lanes`` consecutive elements of a Numba array from ``index`` on."""
+    data = context.make_array(aryty)(context, builder, ary).data
+    vecty = ir.VectorType(context.get_data_type(aryty.dtype), lanes)
+    return builder.bitcast(builder.gep(data, [index]), vecty.as_pointer()), vecty
+
+
+def _splat(builder, value, vecty):
+    """``value`` in every lane of a vector of type ``vecty``."""
+    undef = ir.Constant(vecty, ir.Undefined)
+    one = builder.insert_element(undef, value, ir.Constant(ir.IntType(32), 0))
+    zeros = ir.Constant(ir.VectorType(ir.IntType(32), vecty.count), [0] * vecty.count)
+    return builder.shuffle_vector(one, undef, zeros)
+
+
+# The search's vector operations, in LLVM's target-independent vector IR: the compiler
+# lowers them to the machine's own instructions (AVX compares and mask moves on x86).
+# Written by hand because Numba's signed array indices carry a negative-index test
+# that keeps LLVM from vectorising a copy from a computed offset, and LLVM does not
+# recognise a loop of compares and shifts as a mask move.  No bounds checks: every
+# caller keeps its ranges inside the arrays.
+
+
+@intrinsic
+def _below64(typingctx, arr, start, limit):
+    """Bit l (l = 0..63) set where ``arr[start + l] < limit``: one compare of 64 lanes."""
+    sig = numba.types.uint64(arr, start, limit)
+
+    def codegen(context, builder, sig, args):
+        aryty, _, limty = sig.args
+        ptr, vecty = _vector_pointer(context, builder, aryty, args[0], args[1], 64)
+        lim = _splat(builder, context.cast(builder, args[2], limty, aryty.dtype), vecty)
+        below = builder.fcmp_ordered("<", builder.load(ptr, align=aryty.dtype.bitwidth // 8), lim)
+        return builder.bitcast(below, ir.IntType(64))
+
+    return sig, codegen
+
+
+@intrinsic
+def _copy8(typingctx, src, s, dst, d):
+    """``dst[d:d + 8] = src[s:s + 8]``: one vector load and one store."""
+    sig = numba.types.void(src, s, dst, d)
+
+    def codegen(context, builder, sig, args):
+        sty, _, dty, _ = sig.args
+        align = sty.dtype.bitwidth // 8
+        src_ptr, _ = _vector_pointer(context, builder, sty, args[0], args[1], 8)
+        dst_ptr, _ = _vector_pointer(context, builder, dty, args[2], args[3], 8)
+        builder.store(builder.load(src_ptr, align=align), dst_ptr, align=align)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _iota8(typingctx, j, dst, d):
+    """``dst[d + l] = j + l`` for l = 0..7: one vector store."""
+    sig = numba.types.void(j, dst, d)
+
+    def codegen(context, builder, sig, args):
+        jty, dty, _ = sig.args
+        ptr, vecty = _vector_pointer(context, builder, dty, args[1], args[2], 8)
+        first = _splat(builder, context.cast(builder, args[0], jty, dty.dtype), vecty)
+        builder.store(builder.add(first, ir.Constant(vecty, list(range(8)))), ptr, align=dty.dtype.bitwidth // 8)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 SEARCH_SHARED = 3  # the fewest particles in a cell for which copying its candidates pays
 # the fewest particles per cell of h at the initial spacing, (h / spacing)^3, for which the
 # driver searches cell by cell (the thesis lattice: 1.17; h = 2 spacings: 8)
 CELL_SEARCH_PER_CELL = 3.0
 SEARCH_CAP = 1024  # the most candidates (particles in the 27 cells) a cell's search buffers hold
+# the spare columns of the positions by axis (the reorder's ``xs``): the search copies
+# its candidates 8 at a time and may read up to 7 past a row's last particle
+SEARCH_SPARE = 8
 
 
 @inline
@@ -697,28 +780,34 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
 @_compiled(**_PARALLEL)
 def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, cells, nbr, nbr_count, chunks):
     """Density (summation) + pressure, recording the neighbour list (pairs 0 < r < h);
-    x is sorted by key, ``xs`` holds the same positions by axis (3, n).
+    x is sorted by key, ``xs`` holds the same positions by axis (3, n + ``SEARCH_SPARE``).
 
     Cell by cell, in ``chunks`` runs of the sorted data, one task each.  Where a cell's
     nine rows are exact key ranges (:func:`_exact_rows`) their particles, the candidates
-    of every particle in the cell, are copied once into contiguous buffers; each
-    particle's distances to them are one loop that LLVM vectorises, the neighbours
-    come out of a bit mask per 64 candidates (one bit per r < h, walked set bit by set
-    bit), and the density is summed on the way from those distances (the self term in
-    its slot's place: the order of :func:`_search_one`).  Other cells (other keys, the
-    grid's edge, fewer than ``SEARCH_SHARED`` particles, more than ``SEARCH_CAP``
-    candidates) walk their cells key by key with the cell-id test (:func:`_search_one`).
+    of every particle in the cell, are copied once into contiguous buffers, 8 at a time
+    (:func:`_copy8`; a row's last block runs past its end and the next row overwrites
+    the excess).  Each particle's distances to them are one loop that LLVM vectorises,
+    the neighbours come out of a bit mask per 64 candidates (:func:`_below64`: one bit
+    per r < h, walked set bit by set bit), and the density is summed on the way from
+    those distances (the self term in its slot's place: the order of :func:`_search_one`).
+    Other cells (other keys, the grid's edge, fewer than ``SEARCH_SHARED`` particles,
+    more than ``SEARCH_CAP`` candidates) walk their cells key by key with the cell-id
+    test (:func:`_search_one`).  The walk indexes with unsigned integers, which Numba
+    does not test for negative (wrap-around) values.
     """
     n = x.shape[0]
-    last = nbr.shape[1] - 1
+    last = np.uint64(nbr.shape[1] - 1)
     nx = layout[3]
     ny = layout[4]
+    x0 = xs[0]
+    x1 = xs[1]
+    x2 = xs[2]
     for t in prange(chunks):
-        bx = np.empty(SEARCH_CAP + 64, x.dtype)
+        bx = np.empty(SEARCH_CAP + 8, x.dtype)  # a row's last copy of 8 may run 7 past the cap
         by = np.empty_like(bx)
         bz = np.empty_like(bx)
-        r2 = np.empty_like(bx)
-        bj = np.empty(SEARCH_CAP + 64, np.int64)
+        bj = np.empty(SEARCH_CAP + 8, np.int64)
+        r2 = np.empty(SEARCH_CAP + 64, x.dtype)  # whole masks of 64
         i = t * n // chunks
         while 0 < i < n and cells[i - 1] == cells[i]:
             i += 1  # the cell began in the chunk before: its task's
@@ -739,41 +828,40 @@ def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, c
                         k = start[row + 3] - j0
                         exact = exact and m + k <= SEARCH_CAP
                         if exact:
-                            for u in range(k):
-                                bx[m + u] = xs[0, j0 + u]
-                                by[m + u] = xs[1, j0 + u]
-                                bz[m + u] = xs[2, j0 + u]
-                                bj[m + u] = j0 + u
+                            for u in range(0, k, 8):
+                                _copy8(x0, j0 + u, bx, m + u)
+                                _copy8(x1, j0 + u, by, m + u)
+                                _copy8(x2, j0 + u, bz, m + u)
+                                _iota8(j0 + u, bj, m + u)
                             m += k
             m64 = (m + 63) // 64 * 64
-            for u in range(m, m64):  # padding of the masks: never within reach
-                r2[u] = P.h2
+            r2[m:m64] = P.h2  # padding of the masks: never within reach
             for a in range(i, i1):
                 if not exact:
                     count, rho_i = _search_one(x, P, hash_id, layout, mask, start, cells, nbr, a)
                 else:
-                    xa = xs[0, a]
-                    ya = xs[1, a]
-                    za = xs[2, a]
+                    xa = x0[a]
+                    ya = x1[a]
+                    za = x2[a]
                     for u in range(m):
                         ex = xa - bx[u]
                         ey = ya - by[u]
                         ez = za - bz[u]
                         r2[u] = ex * ex + ey * ey + ez * ez
-                    count = 0
+                    ua = np.uint64(a)
+                    found = np.uint64(0)
                     rho_i = P.h2 - P.h2
                     for b in range(0, m64, 64):
-                        bits = np.uint64(0)
-                        for u in range(64):
-                            bits |= np.uint64(r2[b + u] < P.h2) << np.uint64(u)
+                        bits = _below64(r2, b, P.h2)
                         while bits:
-                            u = b + _cttz(bits)
+                            u = np.uint64(b) + _cttz(bits)
                             j = bj[u]
-                            nbr[a, min(count, last)] = j
-                            count += j != a
+                            nbr[ua, min(found, last)] = j
+                            found += np.uint64(j != a)
                             if not CONTINUITY:  # the self term too, in its slot's place
                                 rho_i += pair_density(P.mass, r2[u], P)
                             bits &= bits - np.uint64(1)
+                    count = np.int64(found)
                 nbr_count[a] = count
                 if not CONTINUITY:
                     rho[a] = rho_i
@@ -1319,6 +1407,7 @@ class NumbaParallel(_NumbaDriver):
         super().__init__(scene)
         n = self.n_total
         self.start = np.zeros(self.table_size + 1, np.int64)
+        self.fill = np.zeros(self.table_size, np.int64)  # the counting sort's scratch
         self.perm = np.zeros(n, np.int64)
         self.nbr = np.zeros((n, 32), np.int32)  # grows if a particle has more neighbours
         self.nbr_count = np.zeros(n, np.int64)
@@ -1326,14 +1415,13 @@ class NumbaParallel(_NumbaDriver):
         # are the cell ids themselves (the grid fits in the table; exact_nz: the grid's
         # third cell count) and a cell holds enough particles, at the initial spacing, to
         # share the copy of its candidates; particle by particle otherwise
-        *_o, nx, ny, nz = _grid.grid_layout(*_walls.grid_box(scene), scene.h)
-        fits = self.hash_id == _grid.LINEAR and nx * ny * nz <= self.table_size
+        nz, fits, self.keys_used = self._grid_fit(scene.h)
         self.exact_nz = nz if fits else 0
         crowded = (scene.h / scene.spacing) ** 3 >= CELL_SEARCH_PER_CELL
         self.by_cell = fits and crowded and scene.skin <= 0
         self.chunks = max(1, min(n, 256))  # its tasks: contiguous runs of sorted particles
         # the sorted positions by axis, which the reorder writes for the search cell by cell
-        self.xs = np.zeros((3, n if self.by_cell else 0), self.dtype)
+        self.xs = np.zeros((3, n + SEARCH_SPARE if self.by_cell else 0), self.dtype)
         self._spare = (
             np.empty_like(self.x),
             np.empty_like(self.v),
@@ -1355,10 +1443,19 @@ class NumbaParallel(_NumbaDriver):
             self.C = self.P._replace(h=self.list_cell, h2=self.list_cell * self.list_cell)
             *layout, _mask = _grid.grid_params(*_walls.grid_box(scene), reach / self.split, scene.table_size)
             self.list_layout = np.array(layout, dtype=np.int64)
+            *_fit, self.list_keys_used = self._grid_fit(reach / self.split)
             self.x_built = np.zeros_like(self.x)
             # the Verlet list's pairs within h at the current positions (the density pass's)
             self.near = np.zeros_like(self.nbr)
             self.near_count = np.zeros(n, np.int64)
+
+    def _grid_fit(self, cell: float) -> tuple[int, bool, int]:
+        """The grid of cells of size ``cell``: its third cell count, whether its linear keys
+        are the cell ids themselves (linear key, the grid fits in the table), and how many
+        keys the counting sort sums (the grid's cells if so, else the whole table)."""
+        *_o, nx, ny, nz = _grid.grid_layout(*_walls.grid_box(self.scene), cell)
+        fits = self.hash_id == _grid.LINEAR and nx * ny * nz <= self.table_size
+        return nz, fits, nx * ny * nz if fits else self.table_size
 
     def threads(self) -> int:
         return numba.get_num_threads()
@@ -1377,19 +1474,20 @@ class NumbaParallel(_NumbaDriver):
 
     def _grid(self):
         if self.skin <= 0:
-            self._sort(self.P, self.layout)
+            self._sort(self.P, self.layout, self.keys_used)
             self.list_rebuilds += 1  # the density pass builds the list afresh
             return
         if self._built and self.kern.max_moved2(self.x, self.x_built) <= (0.5 * self.skin) ** 2:
             return  # no particle has moved more than skin / 2: the list still holds
-        self._sort(self.C, self.list_layout)
+        self._sort(self.C, self.list_layout, self.list_keys_used)
         self._build_list()
 
-    def _sort(self, P, layout):
-        """Keys (cells of size P.h), counting sort, particle data into key order."""
+    def _sort(self, P, layout, used):
+        """Keys (cells of size P.h), counting sort (keys expected below ``used``),
+        particle data into key order."""
         k = self.kern
         k.parallel_keys(self.x, P, self.hash_id, layout, self.mask, self.keys, self.cells)
-        k.counting_sort(self.keys, self.start, self.perm)
+        k.counting_sort(self.keys, self.start, self.perm, self.fill, used)
         x2, v2, rho2, ids2, cells2 = self._spare
         k.parallel_gather(
             self.perm, self.x, self.v, self.rho, self.ids, self.cells, x2, v2, rho2, ids2, cells2, self.xs, self.by_cell
