@@ -626,7 +626,7 @@ def _scan(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count, rho_i):
     xi1 = x[i, 1]
     xi2 = x[i, 2]
     last = nbr.shape[1] - 1
-    for j in range(j0, j1):
+    for j in range(np.uint64(j0), np.uint64(j1)):  # unsigned: no wrap-around test
         c = cells[j]
         if c < id_lo or c > id_hi:
             continue
@@ -878,7 +878,7 @@ def _scan_list(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count):
     xi1 = x[i, 1]
     xi2 = x[i, 2]
     last = nbr.shape[1] - 1
-    for j in range(j0, j1):
+    for j in range(np.uint64(j0), np.uint64(j1)):  # unsigned: no wrap-around test
         c = cells[j]
         if c < id_lo or c > id_hi:
             continue
@@ -940,7 +940,7 @@ def parallel_list_density(x, rho, p, P, nbr, nbr_count, near, near_count, compac
         rho_i = pair_density(P.mass, P.h2 - P.h2, P)
         count = 0
         for q in range(nbr_count[i]):
-            j = nbr[i, q]
+            j = np.uint64(nbr[i, q])
             rx = x[i, 0] - x[j, 0]
             ry = x[i, 1] - x[j, 1]
             rz = x[i, 2] - x[j, 2]
@@ -988,7 +988,7 @@ def parallel_wall_state(x, rho, p, P, nbr, nbr_count, ids, nf):
             s_w = P.h2 - P.h2
             s_p = s_w
             for q in range(nbr_count[i]):
-                j = nbr[i, q]
+                j = np.uint64(nbr[i, q])
                 if ids[j] < nf:
                     rx, ry, rz, r2 = _pair(x, i, j)
                     w, wp = pair_wall_share(rho[j], p[j], r2, P.gx * rx + P.gy * ry + P.gz * rz, P)
@@ -1010,7 +1010,7 @@ def parallel_wall_velocity(x, v, P, nbr, nbr_count, ids, nf):
             s_y = s_w
             s_z = s_w
             for q in range(nbr_count[i]):
-                j = nbr[i, q]
+                j = np.uint64(nbr[i, q])
                 if ids[j] < nf:
                     _, _, _, r2 = _pair(x, i, j)
                     w = kernel_w(r2, P)  # noqa: F821 - bound by the model
@@ -1029,7 +1029,7 @@ def _wall_rates(x, rho, P, nbr, nbr_count, i):
     dr = P.h2 - P.h2
     if DIFFUSION and not EXTRAPOLATED_WALLS:
         for q in range(nbr_count[i]):
-            j = nbr[i, q]
+            j = np.uint64(nbr[i, q])
             rx, ry, rz, r2 = _pair(x, i, j)
             if r2 == 0:
                 continue
@@ -1087,7 +1087,7 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count, ids, nf, chunks)
             dr = P.h2 - P.h2
             if m < FORCES_BUFFERED:
                 for q in range(m):
-                    j = nbr[i, q]
+                    j = np.uint64(nbr[i, q])
                     rx, ry, rz, r2 = _pair(x, i, j)
                     if r2 == 0:
                         continue  # a coincident pair exerts no force
@@ -1102,7 +1102,7 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count, ids, nf, chunks)
                         dr += drj
             else:
                 for q in range(m):
-                    j = nbr[i, q]
+                    j = np.uint64(nbr[i, q])  # >= 0: unsigned, no wrap-around test
                     b[0, q] = x[j, 0]
                     b[1, q] = x[j, 1]
                     b[2, q] = x[j, 2]
@@ -1172,7 +1172,7 @@ def parallel_continuity(x, v, drho, P, nbr, nbr_count):
     for i in prange(x.shape[0]):
         dr = P.h2 - P.h2
         for q in range(nbr_count[i]):
-            j = nbr[i, q]
+            j = np.uint64(nbr[i, q])
             rx, ry, rz, r2 = _pair(x, i, j)
             if r2 == 0:
                 continue
