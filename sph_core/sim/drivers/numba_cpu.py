@@ -626,7 +626,7 @@ def _scan(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count, rho_i):
     xi1 = x[i, 1]
     xi2 = x[i, 2]
     last = nbr.shape[1] - 1
-    for j in range(np.uint64(j0), np.uint64(j1)):  # unsigned: no wrap-around test
+    for j in range(j0, j1):
         c = cells[j]
         if c < id_lo or c > id_hi:
             continue
@@ -878,7 +878,7 @@ def _scan_list(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count):
     xi1 = x[i, 1]
     xi2 = x[i, 2]
     last = nbr.shape[1] - 1
-    for j in range(np.uint64(j0), np.uint64(j1)):  # unsigned: no wrap-around test
+    for j in range(j0, j1):
         c = cells[j]
         if c < id_lo or c > id_hi:
             continue
