@@ -145,8 +145,9 @@ def results_dir(conf_dir: str) -> str:
     return os.path.join(conf_dir, value)
 
 
-def record_path(driver: str, n: int, env=None) -> str | None:
-    """Where the full record of one protocol run goes: ``<results>/<machine>/sphbench-records/``."""
+def record_path(driver: str, n: int, env=None, suffix: str = RECORD_SUFFIX) -> str | None:
+    """Where the full record of one protocol run goes: ``<results>/<machine>/sphbench-records/``
+    (``suffix``: the file's, ``.record`` unless it is not a record)."""
     env = os.environ if env is None else env
     # asv sets ASV_COMMIT for the environments it builds, not for `existing` ones,
     # where SPHBENCH_COMMIT (the --set-commit-hash value) stands in
@@ -156,7 +157,7 @@ def record_path(driver: str, n: int, env=None) -> str | None:
     if not results or not commit:
         return None
     machine = env.get("SPHBENCH_MACHINE") or platform.node()
-    name = f"{commit[:8]}-{env.get('ASV_ENV_NAME', 'env')}-{driver}-{n}{RECORD_SUFFIX}"
+    name = f"{commit[:8]}-{env.get('ASV_ENV_NAME', 'env')}-{driver}-{n}{suffix}"
     return os.path.join(results, machine, RECORD_DIR, name)
 
 
@@ -433,9 +434,7 @@ def floor_run(kind: str, n: int, settings: Settings | None = None) -> dict:
     from sph_core.bench.floor import measure_floor
 
     settings = settings or Settings.from_env()
-    path = record_path(f"floor-{kind}", n)
-    if path:
-        path = path[: -len(RECORD_SUFFIX)] + FLOOR_SUFFIX
+    path = record_path(f"floor-{kind}", n, suffix=FLOOR_SUFFIX)
     rid = run_id()
     cached = _cached(path, rid, settings)
     if cached is not None:
