@@ -596,10 +596,15 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
                     or "none"
                 )
 
+            verdicts = [
+                f"on {machine}: met at N = {at(g[g['time / ours'] >= PEER_TARGET])}; "
+                f"missed at N = {at(g[g['time / ours'] < PEER_TARGET])}"
+                for machine, g in w.groupby("machine", sort=False)
+            ]
             lines += [
                 f"Target (our best CPU driver at least {PEER_TARGET:g}x faster per step than SPlisHSPlasH "
-                "WCSPH at the same N and neighbours, one thread each and every core each): met at "
-                f"N = {at(w[w['time / ours'] >= PEER_TARGET])}; missed at N = {at(w[w['time / ours'] < PEER_TARGET])}.",
+                "WCSPH at the same N and neighbours, one thread each and every core each), per machine "
+                f"(its newest run at each thread count): {'; '.join(verdicts)}.",
                 "",
             ]
     lines += ["### Peers on the validation scenes, judged by our metrics", ""]

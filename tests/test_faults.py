@@ -835,5 +835,6 @@ def test_a_sweep_folder_with_nothing_comparable_keeps_the_peers_table(tmp_path):
     problems = []
     text = "\n".join(report.peers_section(results, sw, study, out, problems))
     assert "| splishsplash-wcsph" in text and (out / "peers.csv").exists()  # the Peers table
+    assert "on m1: met at N = none; missed at N = 1,000 on 2 threads (2.50x)" in text  # the target, per machine
     assert "none of our cases is this accurate" in text and "0 can be compared" in text
     assert not [p for p in problems if "failed" in p]
