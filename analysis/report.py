@@ -887,19 +887,26 @@ def _floor(loaded, machine, commit) -> list[str]:
     if f.empty or f[["floor_ms", "step_over_floor"]].isna().all().all():
         return lines + ["No `Floor` results yet: `make bench` runs them.", ""]
     at = commit if (f["commit"] == commit).any() else f.sort_values("date")["commit"].iloc[-1]
-    g = f[f["commit"] == at]
-    g = g.assign(order=g["scene"].map(_floor_order)).sort_values(["n", "order"])
+    # the tables' run and every later run of the benchmark alone (`asv run --bench Floor`):
+    # one run's floor and step are timed minutes apart, so a rerun is shown beside it
+    g = f[f["date"] >= f.loc[f["commit"] == at, "date"].min()]
+    g = g.assign(order=g["scene"].map(_floor_order)).sort_values(["date", "n", "order"])
+    runs = list(dict.fromkeys(g["commit"]))
+    newest = runs[-1]
     where = f"commit `{at}`" + (f" (not `{commit}`, the commit of the tables above)" if at != commit else "")
+    if len(runs) > 1:
+        where += ", and after it " + ", ".join(f"`{c}`" for c in runs[1:])
     table = pd.DataFrame(
         {
+            "commit": g["commit"].to_numpy(),
             "particles": g["n"].to_numpy(),
             "scene": g["scene"].map(lambda k: FLOOR_SCENES.get(k, k)).to_numpy(),
             "floor ms": g["floor_ms"].to_numpy(),
             "pair interactions per s (millions)": g["pairs_per_s"].to_numpy() / 1e6,
             "step / floor": g["step_over_floor"].to_numpy(),
         }
-    ).set_index("particles")
-    peers = g[g["scene"] == "peers"]["step_over_floor"].dropna()
+    ).set_index("commit")
+    peers = g[(g["scene"] == "peers") & (g["commit"] == newest)]["step_over_floor"].dropna()
     if peers.empty:
         verdict = (
             "not measured in this run (`sphbench bench --driver numba-parallel --spacing-factor 0.5 "
@@ -907,7 +914,9 @@ def _floor(loaded, machine, commit) -> list[str]:
         )
     else:
         worst = float(peers.max())
-        verdict = f"{'met' if worst <= FLOOR_TARGET else 'missed'}, {worst:.2f}x"
+        verdict = f"{'met' if worst <= FLOOR_TARGET else 'missed'}, {worst:.2f}x" + (
+            f" (the newest run, `{newest}`)" if len(runs) > 1 else ""
+        )
     return lines + [
         f"The `Floor` benchmark ({where}): the floor is one density pass "
         "and one force pass of the same compiled formulas over a neighbour list built beforehand "

@@ -295,7 +295,7 @@ def test_the_floor_benchmark_has_its_section_per_machine(tmp_path):
     section = text[text.index("### Distance to the floor") :]
     assert f"The `Floor` benchmark (commit `{FULL}`)" in section
     protocol = re.escape(FLOOR_SCENES["protocol"])
-    assert re.search(rf"\|\s+1000 \| {protocol}\s+\|\s+4\.25 \|\s+350 \|\s+2\.75 \|", section)
+    assert re.search(rf"\|\s+{FULL[:8]} \|\s+1000 \| {protocol}\s+\|\s+4\.25 \|\s+350 \|\s+2\.75 \|", section)
     assert "at h = 2 spacings: not measured in this run" in section
 
     # with the scene parameter: the target is judged on the Peers scene's row alone
@@ -315,6 +315,24 @@ def test_the_floor_benchmark_has_its_section_per_machine(tmp_path):
     section = section[section.index("### Distance to the floor") :]
     peers = re.escape(FLOOR_SCENES["peers"])
     assert re.search(
-        rf"\|\s+1000 \| {protocol}\s+\|[^\n]+\n\|\s+1000 \| {peers}\s+\|\s+9\.5\s+\|\s+300 \|\s+1\.75 \|", section
+        rf"\|\s+1000 \| {protocol}\s+\|[^\n]+\n\|\s+\w+ \|\s+1000 \| {peers}\s+\|\s+9\.5\s+\|\s+300 \|\s+1\.75 \|",
+        section,
     )
     assert "at h = 2 spacings: met, 1.75x." in section
+
+    # a later run of the benchmark alone (`asv run --bench Floor`) is shown beside the
+    # tables' run, and the target is judged on the newest
+    later = {k: v for k, v in data.items() if k != "results"}
+    later.update(commit_hash="f100d00f" * 5, date=data["date"] + 60_000)
+    later["results"] = {k: v for k, v in data["results"].items() if "Floor" in k}
+    later["results"]["bench_protocol.Floor.track_step_over_floor"] = [None] * len(cols)
+    row = later["results"]["bench_protocol.Floor.track_step_over_floor"]
+    row[cols.index("result")], row[cols.index("params")] = [2.5, 2.25], [["1000"], ["'protocol'", "'peers'"]]
+    (path.parent / "f100d00f-existing.json").write_text(json.dumps(later))
+    report.build(root, tmp_path / "rerun")
+    section = (tmp_path / "rerun" / "README.md").read_text()
+    section = section[section.index("### Distance to the floor") :]
+    assert f"The `Floor` benchmark (commit `{FULL[:8]}`, and after it `f100d00f`)" in section
+    assert re.search(rf"\|\s+{FULL[:8]} \|\s+1000 \| {peers}\s+\|[^\n]+\|\s+1\.75 \|", section)
+    assert re.search(rf"\|\s+f100d00f \|\s+1000 \| {peers}\s+\|[^\n]+\|\s+2\.25 \|", section)
+    assert "at h = 2 spacings: missed, 2.25x (the newest run, `f100d00f`)." in section
