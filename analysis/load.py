@@ -36,6 +36,7 @@ THREADS_PREFIX = "bench_protocol.Threads."
 FLOOR_PREFIX = "bench_protocol.Floor."
 FLOOR_TRACKS = {
     "track_floor_ms": "floor_ms",
+    "track_step_ms": "step_ms",  # only where step and floor were timed alternately
     "track_pair_interactions_per_s": "pairs_per_s",
     "track_step_over_floor": "step_over_floor",
 }
@@ -247,6 +248,7 @@ def load_results(results_dir) -> Loaded:
         # asv names the folder after the machine; without machine.json the folder decides
         name = str(machine.get("machine") or mdir.name) if (mdir / "machine.json").exists() else mdir.name
         records = _records(mdir, problems)
+        floor_records = _floor_records(mdir, problems)
         first_row = len(rows)
         for path in result_files:
             try:
@@ -267,7 +269,7 @@ def load_results(results_dir) -> Loaded:
                 problems.append(f"{path}: unexpected layout ({_why(exc)}); skipped")
                 continue
             threads.extend(threaded or [])
-            floors.extend(floor_rows(name, data))
+            floors.extend(floor_rows(name, data, floor_records))
             ours = any(k.startswith(OTHER_PREFIXES) for k in data.get("results", {}))
             if found is None and threaded is None and not ours:
                 problems.append(
@@ -299,17 +301,40 @@ def load_results(results_dir) -> Loaded:
             problems.append(f"{m}/{c[:8]}: taken under load, so kept out of the tables and the summary: {runs}")
     threads = pd.DataFrame(threads)
     _threads_problems(threads, problems)
-    floor = pd.DataFrame(floors, columns=["machine", "commit", "date", "n", "scene", *FLOOR_TRACKS.values()])
+    floor = pd.DataFrame(
+        floors, columns=["machine", "commit", "date", "n", "scene", *FLOOR_TRACKS.values(), *FLOOR_RUN]
+    )
     return Loaded(frame, machines, problems, threads, floor)
 
 
-def floor_rows(machine: str, data: dict) -> list[dict]:
+FLOOR_RUN = ("method", "load_status", "load_why")  # Loaded.floor's columns from the *.floor record
+
+
+def _floor_records(machine_dir: Path, problems: list) -> dict:
+    """The Floor benchmark's own records (``benchmarks.common.floor_run``: ``*-floor-<scene>-<n>.floor``
+    beside the protocol records) by (commit[:8], scene, n)."""
+    out: dict = {}
+    for path in sorted((machine_dir / RECORD_DIR).glob("*.floor")):
+        try:
+            rec = json.loads(path.read_text())
+            scene = str(rec.get("floor_scene") or path.stem.rsplit("-", 2)[-2])  # older ones: the name's
+            out[str(rec.get("commit") or path.name[:8])[:8], scene, int(rec["n"])] = rec
+        except (OSError, ValueError, UnicodeDecodeError, KeyError, TypeError, AttributeError, IndexError) as exc:
+            problems.append(f"{path}: unreadable floor record ({_why(exc)}); its load is not shown")
+    return out
+
+
+def floor_rows(machine: str, data: dict, records: dict | None = None) -> list[dict]:
     """The ``Floor`` benchmark of one asv results file (``benchmarks/bench_protocol.py``):
     per (N, scene), the floor's ms per step (the density and force passes over a fixed
-    neighbour list, ``sph_core.bench.floor``), its pair interactions per second and the
-    mean ms per step over the floor (None where a track did not run).  ``scene``: a key of
-    ``sph_core.bench.floor.SCENES``; results from before the benchmark had that parameter
-    are the protocol's."""
+    neighbour list, ``sph_core.bench.floor``), the step's mean ms, its pair interactions
+    per second and the step over the floor (None where a track did not run).  ``scene``: a
+    key of ``sph_core.bench.floor.SCENES``; results from before the benchmark had that
+    parameter are the protocol's.  ``method``: "alternating" where the step was timed
+    with the floor on the same states (the ``step_ms`` track exists), else "separate"
+    (the floor on the initial state, the step from another benchmark's run);
+    ``load_status`` / ``load_why``: the load around the run, from its ``*.floor`` record
+    (``records``, :func:`_floor_records`) where that record kept it."""
     found = benchmark_results(data, FLOOR_PREFIX)
     by_key: dict = {}
     for track, column in FLOOR_TRACKS.items():
@@ -321,10 +346,23 @@ def floor_rows(machine: str, data: dict) -> list[dict]:
             key = (int(combo[0]), str(combo[1]) if len(combo) > 1 else "protocol")
             by_key.setdefault(key, {})[column] = float(value) if _is_number(value) else None
     commit, date = str(data.get("commit_hash", ""))[:8], pd.to_datetime(data.get("date"), unit="ms")  # as _class_rows
-    return [
-        {"machine": machine, "commit": commit, "date": date, "n": n, "scene": scene, **v}
-        for (n, scene), v in sorted(by_key.items())
-    ]
+    rows = []
+    for (n, scene), v in sorted(by_key.items()):
+        load = ((records or {}).get((commit, scene, n)) or {}).get("load")
+        rows.append(
+            {
+                "machine": machine,
+                "commit": commit,
+                "date": date,
+                "n": n,
+                "scene": scene,
+                **v,
+                "method": "alternating" if v.get("step_ms") is not None else "separate",
+                "load_status": loadcheck.status(load) if isinstance(load, dict) else "not recorded",
+                "load_why": "; ".join(loadcheck.load_reasons(load)),
+            }
+        )
+    return rows
 
 
 def _threads_problems(threads: pd.DataFrame, problems: list) -> None:

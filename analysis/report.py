@@ -869,6 +869,8 @@ def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str
 
 
 FLOOR_TARGET = 2.0  # the optimised driver's step within this multiple of its floor (h = 2 spacings)
+# analysis.load.floor_rows's methods, as the Floor table names them
+FLOOR_METHODS = {"alternating": "alternating, same states", "separate": "separate"}
 
 
 def _floor_order(scene: str) -> int:
@@ -887,8 +889,9 @@ def _floor(loaded, machine, commit) -> list[str]:
     if f.empty or f[["floor_ms", "step_over_floor"]].isna().all().all():
         return lines + ["No `Floor` results yet: `make bench` runs them.", ""]
     at = commit if (f["commit"] == commit).any() else f.sort_values("date")["commit"].iloc[-1]
-    # the tables' run and every later run of the benchmark alone (`asv run --bench Floor`):
-    # one run's floor and step are timed minutes apart, so a rerun is shown beside it
+    # the tables' run and every later run of the benchmark alone (`asv run --bench Floor`),
+    # since one run is one sample of a noisy machine (and older runs timed a floor and its
+    # step minutes apart)
     g = f[f["date"] >= f.loc[f["commit"] == at, "date"].min()]
     g = g.assign(order=g["scene"].map(_floor_order)).sort_values(["date", "n", "order"])
     runs = list(dict.fromkeys(g["commit"]))
@@ -901,30 +904,39 @@ def _floor(loaded, machine, commit) -> list[str]:
             "commit": g["commit"].to_numpy(),
             "particles": g["n"].to_numpy(),
             "scene": g["scene"].map(lambda k: FLOOR_SCENES.get(k, k)).to_numpy(),
+            "step and floor": g["method"].map(FLOOR_METHODS).to_numpy(),
+            "load": g["load_status"].to_numpy(),
             "floor ms": g["floor_ms"].to_numpy(),
+            "step ms": g["step_ms"].to_numpy(),
             "pair interactions per s (millions)": g["pairs_per_s"].to_numpy() / 1e6,
             "step / floor": g["step_over_floor"].to_numpy(),
         }
     ).set_index("commit")
-    peers = g[(g["scene"] == "peers") & (g["commit"] == newest)]["step_over_floor"].dropna()
+    peers = g[(g["scene"] == "peers") & (g["commit"] == newest) & g["step_over_floor"].notna()]
+    newest_note = f" (the newest run, `{newest}`)" if len(runs) > 1 else ""
     if peers.empty:
         verdict = (
             "not measured in this run (`sphbench bench --driver numba-parallel --spacing-factor 0.5 "
             "--floor` measures it, per stage)"
         )
+    elif peers["load_status"].eq("loaded").any():
+        why = "; ".join(w for w in peers["load_why"] if w)
+        verdict = f"not judged: the run{newest_note} was taken under load ({why})"
     else:
-        worst = float(peers.max())
-        verdict = f"{'met' if worst <= FLOOR_TARGET else 'missed'}, {worst:.2f}x" + (
-            f" (the newest run, `{newest}`)" if len(runs) > 1 else ""
-        )
+        worst = float(peers["step_over_floor"].max())
+        verdict = f"{'met' if worst <= FLOOR_TARGET else 'missed'}, {worst:.2f}x{newest_note}"
+        if peers["method"].eq("separate").any():
+            verdict += ", with the step and the floor timed in separate runs"
     return lines + [
         f"The `Floor` benchmark ({where}): the floor is one density pass "
         "and one force pass of the same compiled formulas over a neighbour list built beforehand "
         "(`sph_core.bench.floor`: no search, no sort), on the protocol's best configuration and on "
-        "the Peers benchmark's scene; step / floor is the mean ms per step of the same asv run's "
-        "best-configuration protocol run, or of our code's Peers run (a Verlet list's rebuilds "
-        f"included), over it. The suite's target for this driver, within {FLOOR_TARGET:g}x of its floor "
-        f"at h = 2 spacings: {verdict}.",
+        "the Peers benchmark's scene. Since the benchmark times them alternately, the step's mean "
+        "(a Verlet list's rebuilds included) and the floor come from one run: a floor sample after "
+        "every 10 kept steps, on the state those steps reached, and the load recorded around it. "
+        'In older runs ("separate") the floor was taken on the initial state and the step came '
+        "from the same asv run's protocol or Peers record, minutes apart. The suite's target for "
+        f"this driver, within {FLOOR_TARGET:g}x of its floor at h = 2 spacings: {verdict}.",
         "",
         _md(table, ".3g", note="not recorded"),
         "",

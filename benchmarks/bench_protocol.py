@@ -30,15 +30,15 @@ machine's logical core count (``SPHBENCH_THREADS``; ``benchmarks.common.threads_
 a count above the machine's cores (or Numba's ``NUMBA_NUM_THREADS``) is skipped with the
 reason.  ``track_threads``: the thread count the driver recorded it ran on.
 
-``Floor``: numba-parallel's floor at the protocol's largest N (``SPHBENCH_N``) on two
-scenes (``sph_core.bench.floor.SCENES``: the protocol's best configuration, and the Peers
-benchmark's h = 2 spacings, where the suite's 2x target applies): one density and one force
-pass over a fixed neighbour list with the driver's own compiled formulas, no search
-(``sph_core.bench.floor``), measured once per asv run and scene
-(``benchmarks.common.floor_run``); ``track_floor_ms`` (median ms per step of the two
-passes), ``track_pair_interactions_per_s``, and ``track_step_over_floor``: the mean ms per
-step of the same asv run's ``BestConfig`` record, or of our code's ``Peers`` record, as a
-multiple of that floor.
+``Floor``: numba-parallel's step and its floor at the protocol's largest N (``SPHBENCH_N``)
+on two scenes (``sph_core.bench.floor.SCENES``: the protocol's best configuration, and the
+Peers benchmark's h = 2 spacings, where the suite's 2x target applies), timed alternately on
+the same states in one process (``sph_core.bench.floor.measure_floor``: the protocol's steps
+and warm-up, and after every 10 kept steps one density and one force pass over a list of
+that state's pairs, with the driver's own compiled formulas and no search), once per asv
+run and scene (``benchmarks.common.floor_run``, kept as ``*.floor`` with the load around
+it); ``track_floor_ms`` and ``track_step_ms`` (means), ``track_pair_interactions_per_s``,
+and ``track_step_over_floor``: the one as a multiple of the other.
 """
 
 from benchmarks.common import (
@@ -46,7 +46,6 @@ from benchmarks.common import (
     SPHERIC_DX,
     Settings,
     floor_run,
-    floor_step_run,
     protocol_run,
     spheric_run,
     thread_counts,
@@ -174,7 +173,7 @@ class Threads(Protocol):
 class Floor:
     params = ([max(SETTINGS.n)], list(FLOOR_SCENES))
     param_names = ["n", "scene"]
-    timeout = 3600  # track_step_over_floor may run the protocol
+    timeout = 3600
 
     def setup(self, n, scene):
         from sph_core.sim.drivers import availability
@@ -182,23 +181,28 @@ class Floor:
         ok, why = availability(FLOOR_DRIVER)
         if not ok:
             raise NotImplementedError(why)
-        self.floor = floor_run(scene, n, SETTINGS)  # the same particles at skin 0, once per run
+        self.run = floor_run(scene, n, SETTINGS)  # step and floor alternately, once per asv run
+
+    def _value(self, key):
+        return None if self.run["diverged"] else self.run.get(key)
 
     def track_floor_ms(self, n, scene):
-        return self.floor["step_ms"]
+        return self._value("floor_ms")
 
     track_floor_ms.unit = "ms per step (density + force pass over a fixed list)"
 
+    def track_step_ms(self, n, scene):
+        return self._value("step_ms")
+
+    track_step_ms.unit = "ms per step (mean, timed alternately with the floor)"
+
     def track_pair_interactions_per_s(self, n, scene):
-        return self.floor["pairs_per_s"]
+        return self._value("pairs_per_s")
 
     track_pair_interactions_per_s.unit = "pair interactions per second"
 
     def track_step_over_floor(self, n, scene):
-        run = floor_step_run(scene, n, SETTINGS)
-        if "unavailable" in run or run["diverged"]:
-            return None
-        return run["mean_ms"] / self.floor["step_ms"]  # the mean: a Verlet list's rebuilds included
+        return self._value("ratio")  # the mean step: a Verlet list's rebuilds included
 
     track_step_over_floor.unit = "ms per step / floor"
 

@@ -427,10 +427,12 @@ FLOOR_SUFFIX = ".floor"  # JSON like a record, but not one: analysis.load reads 
 
 
 def floor_run(kind: str, n: int, settings: Settings | None = None) -> dict:
-    """numba-parallel's floor (``sph_core.bench.floor.measure_floor``) on
-    :func:`floor_scene`, measured once per (asv run, scene, N) and cached like
-    :func:`protocol_run`'s records (as ``*.floor``), so that the Floor benchmark's tracks
-    (the floor, its pair rate, a step over it) all read one measurement."""
+    """numba-parallel's step and floor timed alternately on the same states
+    (``sph_core.bench.floor.measure_floor``: ``settings.steps`` steps, the first
+    ``settings.warmup`` dropped, a floor sample after every ``floor.DEFAULT_EVERY`` kept
+    steps) on :func:`floor_scene`, measured once per (asv run, scene, N) and cached like
+    :func:`protocol_run`'s records (as ``*.floor``, with the load around the run), so that
+    the Floor benchmark's tracks all read one measurement."""
     from sph_core.bench.floor import measure_floor
 
     settings = settings or Settings.from_env()
@@ -439,16 +441,9 @@ def floor_run(kind: str, n: int, settings: Settings | None = None) -> dict:
     cached = _cached(path, rid, settings)
     if cached is not None:
         return cached
-    return _store(measure_floor(floor_scene(kind, n)), path, rid, settings)
-
-
-def floor_step_run(kind: str, n: int, settings: Settings | None = None) -> dict:
-    """The run whose mean ms per step asv's Floor benchmark divides by the floor: the
-    BestConfig protocol run, or our code's run of the Peers benchmark (the same records,
-    cached per asv run)."""
-    if kind == "protocol":
-        return protocol_run(OUR_BEST_CPU, n, settings, best=True)
-    return peer_run(best_label(OUR_BEST_CPU), n, settings)
+    out = measure_floor(floor_scene(kind, n), steps=settings.steps, warmup=settings.warmup)
+    out.update(floor_scene=kind, hardware=hardware.record())
+    return _store(out, path, rid, settings)
 
 
 def peer_codes() -> tuple:

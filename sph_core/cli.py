@@ -463,12 +463,21 @@ def cmd_bench(args) -> int:
         bar.close()
     d = result.to_dict()
     if args.floor and not d["diverged"]:
-        from sph_core.bench.floor import measure_floor
+        from sph_core.bench.floor import DEFAULT_EVERY, measure_floor
 
-        floor = measure_floor(scene)
+        every = min(DEFAULT_EVERY, args.steps - args.warmup)
+        update, bar = _progress(args.steps, f"floor {args.driver} n={scene.n}")
+        try:  # the step again, alternating with the floor on its states (its own record)
+            floor = measure_floor(scene, steps=args.steps, warmup=args.warmup, every=every, progress=update)
+        finally:
+            bar.close()
+        for key in ("scene", "driver_info"):  # the run's own, above
+            floor.pop(key)
         d["floor"] = floor
-        d["floor_ms"] = floor["step_ms"]
-        d["floor_ratio"] = d["mean_ms"] / floor["step_ms"]  # the mean: a Verlet list's rebuilds included
+        if not floor["diverged"]:
+            d["floor_ms"] = floor["floor_ms"]
+            d["floor_ratio"] = floor["ratio"]  # its mean step: a Verlet list's rebuilds included
+        _warn_if_loaded(floor["load"], "the floor's run was taken under load; its record says so (`floor.load`)")
     _warn_if_loaded(d["load"], "this run was taken under load; its record says so (`load`)")
     if args.json:
         if not args.samples:
@@ -489,16 +498,21 @@ def cmd_bench(args) -> int:
                 f"median {d['median_ms']:.3f}"
             )
             print("stages ms  " + "  ".join(f"{k} {v:.3f}" for k, v in d["stages_ms"].items()))
-            if "floor" in d:
+            if "floor_ratio" in d:
                 f, st = d["floor"], d["stages_ms"]
                 print(
-                    f"floor ms  {f['step_ms']:.3f} (density {f['density_ms']:.3f}, forces {f['forces_ms']:.3f}; "
-                    f"{f['pairs']} pairs, {f['pairs_per_s']:.3g} pair interactions/s)"
+                    f"floor ms  {f['floor_ms']:.3f} (density {f['density_ms']:.3f}, forces {f['forces_ms']:.3f}; "
+                    f"{f['pairs']:.0f} pairs, {f['pairs_per_s']:.3g} pair interactions/s): {f['samples']} samples, "
+                    f"one after every {f['every']} kept steps of a second run, whose step mean is {f['step_ms']:.3f}"
                 )
+                lo, hi = f["ratio_range"]
                 print(
-                    f"ms per step = {d['floor_ratio']:.2f} times its floor (density stage "
-                    f"{st['density'] / f['density_ms']:.2f}x, forces stage {st['forces'] / f['forces_ms']:.2f}x)"
+                    f"ms per step = {d['floor_ratio']:.2f} times its floor (per block {lo:.2f} to {hi:.2f}; "
+                    f"this run's density stage {st['density'] / f['density_ms']:.2f}x, "
+                    f"forces stage {st['forces'] / f['forces_ms']:.2f}x the floor's passes)"
                 )
+            elif "floor" in d:
+                print(f"floor: its run DIVERGED at step {d['floor']['diverged_at_step']}: {d['floor']['divergence']}")
         print(f"neighbours per particle (mean) {d['neighbours_mean']:.2f}")
         print(
             f"machine load: before {loadcheck.describe(d['load']['before'])}; timed steps "
@@ -601,8 +615,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--floor",
         action="store_true",
-        help="numba-parallel: also time the floor (density + force pass over a fixed neighbour "
-        "list, sph_core.bench.floor) and report the step as a multiple of it",
+        help="numba-parallel: then run the steps again, alternating with the floor (a density and a "
+        "force pass over a list of the state's pairs, sph_core.bench.floor) after every 10 kept steps, "
+        "and report the step as a multiple of it",
     )
     p.add_argument(
         "--skin",

@@ -106,3 +106,31 @@ def test_counting_sort_is_a_stable_sort_by_key(beyond):
     kern.counting_sort(keys, start, perm, fill, used)
     np.testing.assert_array_equal(perm, np.argsort(keys, kind="stable"))
     np.testing.assert_array_equal(start, np.concatenate([[0], np.cumsum(np.bincount(keys, minlength=table))]))
+
+
+def test_the_search_vector_helpers_copy_mask_and_number_lanes():
+    # the search's LLVM vector intrinsics against NumPy, at an offset that is not a
+    # multiple of the vector's width; a copy between two dtypes is refused when compiled
+    import numba
+
+    @numba.njit
+    def helpers(src, dst, idx, limit):
+        numba_cpu._copy8(src, np.uint64(3), dst, np.uint64(5))
+        numba_cpu._iota8(np.int64(40), idx, np.uint64(2))
+        return numba_cpu._below64(src, np.uint64(1), limit)
+
+    src = np.arange(80, dtype=np.float32)[::-1].copy()
+    dst, idx = np.zeros(16, np.float32), np.zeros(12, np.int32)
+    mask = helpers(src, dst, idx, np.float32(40.5))
+    np.testing.assert_array_equal(dst[5:13], src[3:11])
+    assert not dst[:5].any() and not dst[13:].any()
+    np.testing.assert_array_equal(idx, [0, 0, *range(40, 48), 0, 0])
+    expected = sum(1 << lane for lane in range(64) if src[1 + lane] < 40.5)
+    assert mask == expected and 0 < expected < 2**64 - 1
+
+    @numba.njit
+    def mixed(src, dst):
+        numba_cpu._copy8(src, np.uint64(0), dst, np.uint64(0))
+
+    with pytest.raises(numba.core.errors.TypingError, match="_copy8 copies between arrays of one dtype"):
+        mixed(src, np.zeros(8, np.float64))

@@ -295,7 +295,9 @@ def test_the_floor_benchmark_has_its_section_per_machine(tmp_path):
     section = text[text.index("### Distance to the floor") :]
     assert f"The `Floor` benchmark (commit `{FULL}`)" in section
     protocol = re.escape(FLOOR_SCENES["protocol"])
-    assert re.search(rf"\|\s+{FULL[:8]} \|\s+1000 \| {protocol}\s+\|\s+4\.25 \|\s+350 \|\s+2\.75 \|", section)
+    # results from before the step was timed with its floor: "separate", no step ms, no load
+    old = r"\| separate\s+\| not recorded\s+\|"
+    assert re.search(rf"\|\s+{FULL[:8]} \|\s+1000 \| {protocol}\s+{old}\s+4\.25 \| –\s+\|\s+350 \|\s+2\.75 \|", section)
     assert "at h = 2 spacings: not measured in this run" in section
 
     # with the scene parameter: the target is judged on the Peers scene's row alone
@@ -315,10 +317,11 @@ def test_the_floor_benchmark_has_its_section_per_machine(tmp_path):
     section = section[section.index("### Distance to the floor") :]
     peers = re.escape(FLOOR_SCENES["peers"])
     assert re.search(
-        rf"\|\s+1000 \| {protocol}\s+\|[^\n]+\n\|\s+\w+ \|\s+1000 \| {peers}\s+\|\s+9\.5\s+\|\s+300 \|\s+1\.75 \|",
+        rf"\|\s+1000 \| {protocol}\s+\|[^\n]+\n"
+        rf"\|\s+\w+ \|\s+1000 \| {peers}\s+{old}\s+9\.5\s+\|[^|]+\|\s+300 \|\s+1\.75 \|",
         section,
     )
-    assert "at h = 2 spacings: met, 1.75x." in section
+    assert "at h = 2 spacings: met, 1.75x, with the step and the floor timed in separate runs." in section
 
     # a later run of the benchmark alone (`asv run --bench Floor`) is shown beside the
     # tables' run, and the target is judged on the newest
@@ -335,4 +338,28 @@ def test_the_floor_benchmark_has_its_section_per_machine(tmp_path):
     assert f"The `Floor` benchmark (commit `{FULL[:8]}`, and after it `f100d00f`)" in section
     assert re.search(rf"\|\s+{FULL[:8]} \|\s+1000 \| {peers}\s+\|[^\n]+\|\s+1\.75 \|", section)
     assert re.search(rf"\|\s+f100d00f \|\s+1000 \| {peers}\s+\|[^\n]+\|\s+2\.25 \|", section)
+    assert "at h = 2 spacings: missed, 2.25x (the newest run, `f100d00f`), with the step and" in section
+
+    # timed alternately (the step_ms track), with the load from its *.floor records:
+    # judged where quiet, not judged where taken under load
+    later["results"]["bench_protocol.Floor.track_step_ms"] = list(row)
+    later["results"]["bench_protocol.Floor.track_step_ms"][cols.index("result")] = [10.0, 16.5]
+    (path.parent / "f100d00f-existing.json").write_text(json.dumps(later))
+    records = path.parent / "sphbench-records"
+    records.mkdir(exist_ok=True)
+    quiet = {"cores": 2, "before": {"load1": 0.1, "steal": 0.0, "others": 0.01, "window_s": 0.2}}
+    busy = {"cores": 2, "before": {"load1": 3.0, "steal": 0.0, "others": 0.9, "window_s": 0.2}}
+    for load, name in ((quiet, "quiet"), (busy, "busy")):
+        for scene in FLOOR_SCENES:
+            rec = {"n": 1000, "floor_scene": scene, "commit": "f100d00f" * 5, "load": load}
+            (records / f"f100d00f-existing-floor-{scene}-1000.floor").write_text(json.dumps(rec))
+        report.build(root, tmp_path / name)
+        section = (tmp_path / name / "README.md").read_text()
+        section = section[section.index("### Distance to the floor") :]
+        status = "quiet" if load is quiet else "loaded"
+        assert re.search(rf"\|\s+f100d00f \|\s+1000 \| {peers}\s+\| alternating, same states \| {status}\s+\|", section)
+        assert re.search(rf"\| {status}\s+\|\s+9\.5\s+\|\s+16\.5\s+\|\s+300 \|\s+2\.25 \|", section)
+    verdict = "at h = 2 spacings: not judged: the run (the newest run, `f100d00f`) was taken under load (other"
+    assert verdict in section
+    section = (tmp_path / "quiet" / "README.md").read_text()
     assert "at h = 2 spacings: missed, 2.25x (the newest run, `f100d00f`)." in section

@@ -6,10 +6,17 @@ and the integration.  Its *floor* is what no search can avoid: one density pass 
 force pass over a precomputed list of the same particles, sorted by cell, with
 ``prange`` and the very same compiled formulas (the driver's own
 ``parallel_list_density``, the density pass of its Verlet list, and
-``parallel_forces``).  :func:`measure_floor` builds the driver's state once, the list
-once (pairs 0 < r < h: skin 0), and times only those two passes; ``sphbench bench
---floor`` and asv's ``Floor`` report a step as a multiple of it.  Mirror ghosts (the
-``boundary="mirror"`` option) are not in the floor: it is the fluid's pair loop alone.
+``parallel_forces``).  Mirror ghosts (the ``boundary="mirror"`` option) are not in the
+floor: it is the fluid's pair loop alone.
+
+:func:`measure_floor` times the step and its floor *alternately, on the same states, in
+one process*: the step runs as configured (its Verlet skin included), and after every
+``every`` kept steps a second driver at skin 0 takes the state the step has reached,
+builds its grid and list outside the clock, and times the two passes.  So the floor
+does the pair work the steps around it do (a falling cube gathers neighbours as it
+goes), and load on the machine falls on both alike; the load around the whole run is
+recorded (:mod:`sph_core.machine.loadcheck`).  ``sphbench bench --floor`` and asv's
+``Floor`` report a step as a multiple of it.
 """
 
 from __future__ import annotations
@@ -18,7 +25,10 @@ import time
 
 import numpy as np
 
+from sph_core.machine import loadcheck
+from sph_core.sim.diagnostics import divergence
 from sph_core.sim.drivers import make_driver
+from sph_core.sim.drivers.base import in_particle_order
 from sph_core.sim.scene import Scene
 
 DRIVER = "numba-parallel"
@@ -29,20 +39,34 @@ SCENES = {
     "protocol": "thesis lattice (0.95 h, ~7 neighbours), linear key, skin 0.4 h",
     "peers": "h = 2 spacings (~30 neighbours, dt 2.5 ms), linear key, skin 0",
 }
-DEFAULT_STEPS = 20
-DEFAULT_WARMUP = 3
+DEFAULT_STEPS = 200
+DEFAULT_WARMUP = 20
+DEFAULT_EVERY = 10  # kept steps between two floor samples
+METHOD = "alternating"  # the record's ``method``: step and floor alternately on the same states
 
 
-def prepare(scene: Scene, settle_steps: int = 0):
-    """numba-parallel for ``scene`` (skin 0), compiled, ``settle_steps`` steps on, with its
-    grid built and its own density pass run: data sorted by cell and the neighbour list
-    (every pair 0 < r < h) in ``nbr`` / ``nbr_count``."""
+def prepare(scene: Scene):
+    """numba-parallel for ``scene`` at skin 0, with its grid built and its own density
+    pass run: data sorted by cell and the neighbour list (every pair 0 < r < h) in
+    ``nbr`` / ``nbr_count``; its step and the floor's two passes compiled."""
     drv = make_driver(DRIVER, scene.replace(skin=0.0))
     drv.warm_up()
-    drv.step(settle_steps)
     drv._grid()
     drv._density()
+    density_pass(drv)  # compiled here, outside any clock
+    force_pass(drv)
     return drv
+
+
+def take_state(floor_drv, drv) -> None:
+    """``floor_drv`` (skin 0, from :func:`prepare`) onto ``drv``'s current state, walls
+    included (positions, velocities, and the density where the model carries it), read
+    from ``drv``'s arrays without running any of its stages; then its grid and list are
+    built on that state."""
+    x, v, rho = in_particle_order(drv.ids, drv.x, drv.v, drv.rho)
+    floor_drv._set_all(x, v, rho if drv.continuity else None)
+    floor_drv._grid()
+    floor_drv._density()
 
 
 def density_pass(drv) -> None:
@@ -57,54 +81,120 @@ def force_pass(drv) -> None:
     )
 
 
-def measure_floor(
-    scene: Scene, steps: int = DEFAULT_STEPS, warmup: int = DEFAULT_WARMUP, settle_steps: int = 0
-) -> dict:
-    """Time the floor of numba-parallel on ``scene``: ``warmup + steps`` rounds of one density
-    and one force pass over one fixed list (the first ``warmup`` dropped).
+def _validate(steps, warmup, every) -> None:
+    for name, value, least in (("steps", steps, 1), ("warmup", warmup, 0), ("every", every, 1)):
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < least:
+            raise ValueError(f"{name} must be an integer >= {least}, got {value!r}")
+    if steps - warmup < every:
+        raise ValueError(
+            f"steps - warmup must be >= every for one floor sample, got steps={steps}, warmup={warmup}, every={every}"
+        )
 
-    Returns medians in ms (``density_ms``, ``forces_ms``, ``step_ms`` = both passes), the
-    list's ``pairs`` (ordered (i, j), i != j, r < h), ``neighbours_mean``, and the pair
-    interactions per second (``pairs_per_s``: 2 pairs per step, one per pass, over
-    ``step_ms``; ``density_pairs_per_s``, ``forces_pairs_per_s`` per pass).
+
+def measure_floor(
+    scene: Scene,
+    steps: int = DEFAULT_STEPS,
+    warmup: int = DEFAULT_WARMUP,
+    every: int = DEFAULT_EVERY,
+    check_every: int = 50,
+    monitor: loadcheck.Monitor | None = None,
+    progress=None,
+) -> dict:
+    """Time numba-parallel's step on ``scene`` and its floor alternately on the same states.
+
+    ``steps`` steps are timed one by one (the first ``warmup`` dropped); after every
+    ``every`` kept steps, one density and one force pass over a list of every pair
+    0 < r < h of the state reached (:func:`take_state`, outside the clock).  The step is
+    checked for divergence every ``check_every`` steps, as the protocol does.
+    ``monitor``: a :class:`loadcheck.Monitor` whose window before the run may already be
+    taken; ``progress``: optional ``progress(done_steps)``.
+
+    Returns, in ms: ``step_ms`` (mean of the kept steps: a Verlet list's rebuilds
+    included) and ``step_median_ms``; ``floor_ms`` (mean of the floor samples: density
+    + forces), ``floor_median_ms``, ``density_ms``, ``forces_ms`` (means per pass);
+    ``ratio`` = ``step_ms / floor_ms`` and ``ratio_range`` (the smallest and largest of
+    each block's mean step over the floor that follows it); ``samples`` (floor samples),
+    ``pairs`` (their mean count of ordered pairs (i, j), i != j, r < h),
+    ``neighbours_mean``, the pair interactions per second (``pairs_per_s``: 2 pairs per
+    floor, one per pass; ``density_pairs_per_s``, ``forces_pairs_per_s``), ``diverged`` /
+    ``divergence`` / ``diverged_at_step`` (no ratio then), and ``load``.
     """
-    if steps < 1:
-        raise ValueError(f"steps must be >= 1, got {steps}")
-    if warmup < 0:
-        raise ValueError(f"warmup must be >= 0, got {warmup}")
-    drv = prepare(scene, settle_steps)
+    _validate(steps, warmup, every)
+    if check_every < 1:
+        raise ValueError(f"check_every must be >= 1, got {check_every}")
+    monitor = monitor if monitor is not None else loadcheck.Monitor()
+    if monitor.load["before"] is None:
+        monitor.before()
+    drv = make_driver(DRIVER, scene)
+    drv.warm_up()
+    floor_drv = prepare(scene)
     clock = time.perf_counter
-    dens, forc = [], []
-    for _ in range(warmup + steps):
+    step_s, dens, forc, pairs, blocks = [], [], [], [], []
+    reason, at = None, None
+    monitor.start()
+    for s in range(1, steps + 1):
         t0 = clock()
-        density_pass(drv)
-        t1 = clock()
-        force_pass(drv)
-        t2 = clock()
-        dens.append(t1 - t0)
-        forc.append(t2 - t1)
-    dens = np.asarray(dens[warmup:]) * 1e3
-    forc = np.asarray(forc[warmup:]) * 1e3
-    step = dens + forc
-    pairs = int(drv.nbr_count.sum())
-    d_ms, f_ms, s_ms = (float(np.median(a)) for a in (dens, forc, step))
+        drv.step(1)
+        step_s.append(clock() - t0)
+        if progress is not None:
+            progress(s)
+        if s % check_every == 0 or s == steps:
+            reason = divergence(drv.state(), scene)
+            if reason is not None:
+                at = s
+                break
+        if s > warmup and (s - warmup) % every == 0:
+            take_state(floor_drv, drv)
+            t0 = clock()
+            density_pass(floor_drv)
+            t1 = clock()
+            force_pass(floor_drv)
+            t2 = clock()
+            dens.append(t1 - t0)
+            forc.append(t2 - t1)
+            pairs.append(int(floor_drv.nbr_count.sum()))
+            blocks.append(float(np.mean(step_s[-every:])) / (t2 - t0))
+    monitor.stop()
+    monitor.after()
+    out = dict(
+        driver=DRIVER,
+        method=METHOD,
+        n=scene.n,
+        steps=steps,
+        warmup=warmup,
+        every=every,
+        threads=drv.threads(),
+        scene=scene.to_dict(),
+        driver_info=drv.info(),
+        diverged=reason is not None,
+        divergence=reason,
+        diverged_at_step=at,
+        load=monitor.record(),
+        samples=len(dens),
+    )
+    if reason is not None or not dens:
+        return out
+    kept = np.asarray(step_s[warmup:]) * 1e3
+    dens, forc = np.asarray(dens) * 1e3, np.asarray(forc) * 1e3
+    both = dens + forc
+    mean_pairs = float(np.mean(pairs))
 
     def rate(count, ms):
         return count / (ms * 1e-3) if ms > 0 else None
 
-    return dict(
-        driver=DRIVER,
-        n=scene.n,
-        steps=steps,
-        warmup=warmup,
-        settle_steps=settle_steps,
-        threads=drv.threads(),
-        pairs=pairs,
-        neighbours_mean=pairs / scene.n,
-        density_ms=d_ms,
-        forces_ms=f_ms,
-        step_ms=s_ms,
-        pairs_per_s=rate(2 * pairs, s_ms),
-        density_pairs_per_s=rate(pairs, d_ms),
-        forces_pairs_per_s=rate(pairs, f_ms),
+    out.update(
+        step_ms=float(kept.mean()),
+        step_median_ms=float(np.median(kept)),
+        floor_ms=float(both.mean()),
+        floor_median_ms=float(np.median(both)),
+        density_ms=float(dens.mean()),
+        forces_ms=float(forc.mean()),
+        ratio=float(kept.mean() / both.mean()),
+        ratio_range=[float(min(blocks)), float(max(blocks))],
+        pairs=mean_pairs,
+        neighbours_mean=mean_pairs / scene.n,
+        pairs_per_s=rate(2 * mean_pairs, float(both.mean())),
+        density_pairs_per_s=rate(mean_pairs, float(dens.mean())),
+        forces_pairs_per_s=rate(mean_pairs, float(forc.mean())),
     )
+    return out

@@ -673,10 +673,13 @@ def _cttz(typingctx, bits):
 
 
 def _vector_pointer(context, builder, aryty, ary, index, lanes):
-    """A pointer to ``lanes`` consecutive elements of a Numba array from ``index`` on."""
+    """A pointer to ``lanes`` consecutive elements of a Numba array from ``index`` on, the
+    vector type it points to, and the alignment a load or store through it may assume
+    (one element's: the array's, not the vector's)."""
     data = context.make_array(aryty)(context, builder, ary).data
     vecty = ir.VectorType(context.get_data_type(aryty.dtype), lanes)
-    return builder.bitcast(builder.gep(data, [index]), vecty.as_pointer()), vecty
+    ptr = builder.bitcast(builder.gep(data, [index]), vecty.as_pointer())
+    return ptr, vecty, aryty.dtype.bitwidth // 8
 
 
 def _splat(builder, value, vecty):
@@ -702,9 +705,9 @@ def _below64(typingctx, arr, start, limit):
 
     def codegen(context, builder, sig, args):
         aryty, _, limty = sig.args
-        ptr, vecty = _vector_pointer(context, builder, aryty, args[0], args[1], 64)
+        ptr, vecty, align = _vector_pointer(context, builder, aryty, args[0], args[1], 64)
         lim = _splat(builder, context.cast(builder, args[2], limty, aryty.dtype), vecty)
-        below = builder.fcmp_ordered("<", builder.load(ptr, align=aryty.dtype.bitwidth // 8), lim)
+        below = builder.fcmp_ordered("<", builder.load(ptr, align=align), lim)
         return builder.bitcast(below, ir.IntType(64))
 
     return sig, codegen
@@ -712,14 +715,17 @@ def _below64(typingctx, arr, start, limit):
 
 @intrinsic
 def _copy8(typingctx, src, s, dst, d):
-    """``dst[d:d + 8] = src[s:s + 8]``: one vector load and one store."""
+    """``dst[d:d + 8] = src[s:s + 8]``: one vector load and one store (same dtypes only)."""
+    if src.dtype != dst.dtype:
+        raise numba.core.errors.TypingError(
+            f"_copy8 copies between arrays of one dtype, got {src.dtype} and {dst.dtype}"
+        )
     sig = numba.types.void(src, s, dst, d)
 
     def codegen(context, builder, sig, args):
         sty, _, dty, _ = sig.args
-        align = sty.dtype.bitwidth // 8
-        src_ptr, _ = _vector_pointer(context, builder, sty, args[0], args[1], 8)
-        dst_ptr, _ = _vector_pointer(context, builder, dty, args[2], args[3], 8)
+        src_ptr, _, align = _vector_pointer(context, builder, sty, args[0], args[1], 8)
+        dst_ptr, _, _ = _vector_pointer(context, builder, dty, args[2], args[3], 8)
         builder.store(builder.load(src_ptr, align=align), dst_ptr, align=align)
         return context.get_dummy_value()
 
@@ -733,9 +739,9 @@ def _iota8(typingctx, j, dst, d):
 
     def codegen(context, builder, sig, args):
         jty, dty, _ = sig.args
-        ptr, vecty = _vector_pointer(context, builder, dty, args[1], args[2], 8)
+        ptr, vecty, align = _vector_pointer(context, builder, dty, args[1], args[2], 8)
         first = _splat(builder, context.cast(builder, args[0], jty, dty.dtype), vecty)
-        builder.store(builder.add(first, ir.Constant(vecty, list(range(8)))), ptr, align=dty.dtype.bitwidth // 8)
+        builder.store(builder.add(first, ir.Constant(vecty, list(range(8)))), ptr, align=align)
         return context.get_dummy_value()
 
     return sig, codegen
