@@ -100,3 +100,51 @@ def test_the_list_between_rebuilds_holds_every_neighbour_of_a_fresh_search(preci
         counts[drv.ids] = drv.near_count
         np.testing.assert_array_equal(counts, [len(e) for e in expected])
     assert checked >= 5
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_the_list_built_cell_by_cell_holds_the_pairs_within_the_reach(precision):
+    # with linear keys and cells of the reach crowded enough, the Verlet list is built by the
+    # search cell by cell at the reach: a cluster of 1,100 particles in one cell (more
+    # candidates than SEARCH_CAP: walked key by key), cells with one particle, and the
+    # grid's edge, all against a k-d tree at the reach (bounds widened by f32 round-off)
+    scene = cloud_scene(n=1500, precision=precision, hash="linear", box=(-6.0, 6.0)).replace(skin=0.4)
+    x, v = random_state(scene, seed=21)
+    x[:1100] = np.random.default_rng(22).uniform(0.2, 1.0, size=(1100, 3))
+    drv = make_driver("numba-parallel", scene)
+    assert drv.list_by_cell and drv.info()["search"] == "verlet, built cell by cell"
+    drv.set_state(x, v)
+    drv._grid()
+    reach = float(drv.R.h)
+    xp = x.astype(scene.dtype).astype(np.float64)
+    inner = brute_force_sets(xp, reach * (1 - 1e-5))
+    outer = brute_force_sets(xp, reach * (1 + 1e-5))
+    for s in range(scene.n):
+        got = set(drv.ids[drv.nbr[s, : drv.nbr_count[s]]].tolist())
+        i = drv.ids[s]
+        assert set(inner[i].tolist()) <= got <= set(outer[i].tolist()), i
+    counts = np.bincount(np.unique(drv.cells, return_counts=True)[1])
+    assert counts[1] > 0 and counts.size > 1100  # lone particles and the cluster's cell
+    # prime keys, and mirror walls (whose ghost walks need the grid's cells), build particle by particle
+    for other in (thesis_cube(500, hash="prime"), dam_break(resolution=8, hash="linear", boundary="mirror")):
+        drv = make_driver("numba-parallel", other.replace(skin=0.2 * other.h))
+        assert drv.info()["search"] == "verlet, built particle by particle"
+
+
+def test_a_skin_widens_the_key_table_to_the_lists_grid_within_a_bound():
+    # linear keys with a skin: the table becomes the Verlet list's grid (a power of 2) where
+    # the scene's is smaller, up to LIST_TABLE_PER_PARTICLE cells per particle
+    from sph_core.sim.drivers.numba_cpu import LIST_TABLE_PER_PARTICLE
+
+    scene = thesis_cube(10000, hash="linear")
+    plain = make_driver("numba-parallel", scene)
+    wide = make_driver("numba-parallel", scene.replace(skin=0.4 * scene.h))
+    assert plain.table_size == scene.table_size < wide.table_size == wide.info()["table_size"]
+    assert wide.table_size & (wide.table_size - 1) == 0 and wide.mask == wide.table_size - 1
+    assert wide.list_keys_used <= wide.table_size < 2 * wide.list_keys_used
+    assert wide.info()["search"] == "verlet, built cell by cell"
+    # a few particles in a large box: too many cells per particle, so the scene's table
+    far = cloud_scene(n=100, hash="linear", box=(-50.0, 50.0)).replace(skin=0.4)
+    drv = make_driver("numba-parallel", far)
+    assert drv.table_size == far.table_size and drv.info()["search"] == "verlet, built particle by particle"
+    assert (100.0 / 1.4) ** 3 > LIST_TABLE_PER_PARTICLE * 100

@@ -748,6 +748,15 @@ def _iota8(typingctx, j, dst, d):
 
 
 SEARCH_SHARED = 3  # the fewest particles in a cell for which copying its candidates pays
+# the same for the Verlet list's build, in cells of the reach: a lone particle's fallback
+# walks 27 of those key by key, dearer than the copy (measured on the thesis lattice at
+# 75,000 and skin 0.4 h, 2 threads: 4.1 ms per build at 1, 4.7 at 2, 8.0 at 3), so the
+# list is built cell by cell at any density
+LIST_SHARED = 1
+# the most cells per particle for which numba-parallel with a skin widens its key table to
+# the Verlet list's grid (NumbaParallel._widen_table): the counting sort sums those cells
+# at every rebuild
+LIST_TABLE_PER_PARTICLE = 32
 # the fewest particles per cell of h at the initial spacing, (h / spacing)^3, for which the
 # driver searches cell by cell (the thesis lattice: 1.17; h = 2 spacings: 8)
 CELL_SEARCH_PER_CELL = 3.0
@@ -784,9 +793,11 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
 
 
 @_compiled(**_PARALLEL)
-def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, cells, nbr, nbr_count, chunks):
+def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, cells, nbr, nbr_count, chunks, shared):
     """Density (summation) + pressure, recording the neighbour list (pairs 0 < r < h);
     x is sorted by key, ``xs`` holds the same positions by axis (3, n + ``SEARCH_SPARE``).
+    With P = the Verlet list's reach (h + skin, cells of that size) it builds that list
+    (its density and pressure at the reach are then scratch).
 
     Cell by cell, in ``chunks`` runs of the sorted data, one task each.  Where a cell's
     nine rows are exact key ranges (:func:`_exact_rows`) their particles, the candidates
@@ -796,10 +807,11 @@ def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, c
     the neighbours come out of a bit mask per 64 candidates (:func:`_below64`: one bit
     per r < h, walked set bit by set bit), and the density is summed on the way from
     those distances (the self term in its slot's place: the order of :func:`_search_one`).
-    Other cells (other keys, the grid's edge, fewer than ``SEARCH_SHARED`` particles,
-    more than ``SEARCH_CAP`` candidates) walk their cells key by key with the cell-id
-    test (:func:`_search_one`).  The walk indexes with unsigned integers, which Numba
-    does not test for negative (wrap-around) values.
+    Other cells (other keys, the grid's edge, fewer than ``shared`` particles: the
+    caller's ``SEARCH_SHARED`` or ``LIST_SHARED``, more than ``SEARCH_CAP`` candidates)
+    walk their cells key by key with the cell-id test (:func:`_search_one`).  The walk
+    indexes with unsigned integers, which Numba does not test for negative (wrap-around)
+    values.
     """
     n = x.shape[0]
     last = np.uint64(nbr.shape[1] - 1)
@@ -824,7 +836,7 @@ def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, c
             while i1 < n and cells[i1] == c:
                 i1 += 1
             exact, row0 = _exact_rows(x, i, P, hash_id, layout, nz)
-            exact = exact and i1 - i >= SEARCH_SHARED
+            exact = exact and i1 - i >= shared
             m = 0
             if exact:
                 for dz in range(3):
@@ -1392,18 +1404,26 @@ class NumbaSerial(_NumbaDriver):
         return self.counts.copy()
 
 
+def _reach(scene) -> float:
+    """The Verlet list's reach: h + skin, widened by a relative 1e-5 so that a pair's
+    round-off at the edge of the reach cannot drop a neighbour."""
+    return (scene.h + scene.skin) * (1.0 + 1e-5)
+
+
 class NumbaParallel(_NumbaDriver):
     """Optimised CPU: prange, counting sort, key-ordered data, neighbour list.
 
     With ``scene.skin`` > 0 the neighbour list is a Verlet list: every pair within
-    h + skin, found in cells of that size; the sort, the reorder and the list are
-    redone (in the ``grid`` stage) only when some particle has moved more than skin / 2
-    since the last build, and between builds the density and force passes read the
-    same list (the kernels are zero beyond h: the same pairs as a new list every step).
-    ``info()["list_rebuilds"]``: the lists built since the last :meth:`set_state`.
-    Without a skin the density pass searches cell by cell where cells are crowded
-    (:func:`parallel_density_cells`), particle by particle otherwise;
-    ``info()["search"]`` says which ("cells", "particles"; "verlet" with a skin).
+    h + skin; the sort, the reorder and the list are redone (in the ``grid`` stage) only
+    when some particle has moved more than skin / 2 since the last build, and between
+    builds the density and force passes read the same list (the kernels are zero beyond
+    h: the same pairs as a new list every step).  ``info()["list_rebuilds"]``: the lists
+    built since the last :meth:`set_state`.  Without a skin the density pass searches
+    cell by cell where cells are crowded (:func:`parallel_density_cells`), particle by
+    particle otherwise; with one, the list is built the same way at the reach, in cells
+    of the reach, where they are crowded at that size, else particle by particle
+    (:func:`parallel_list`).  ``info()["search"]`` says which ("cells", "particles",
+    "verlet, built cell by cell", "verlet, built particle by particle").
     """
 
     name = "numba-parallel"
@@ -1412,6 +1432,8 @@ class NumbaParallel(_NumbaDriver):
     def __init__(self, scene):
         super().__init__(scene)
         n = self.n_total
+        if scene.skin > 0:
+            self._widen_table(scene)
         self.start = np.zeros(self.table_size + 1, np.int64)
         self.fill = np.zeros(self.table_size, np.int64)  # the counting sort's scratch
         self.perm = np.zeros(n, np.int64)
@@ -1426,8 +1448,6 @@ class NumbaParallel(_NumbaDriver):
         crowded = (scene.h / scene.spacing) ** 3 >= CELL_SEARCH_PER_CELL
         self.by_cell = fits and crowded and scene.skin <= 0
         self.chunks = max(1, min(n, 256))  # its tasks: contiguous runs of sorted particles
-        # the sorted positions by axis, which the reorder writes for the search cell by cell
-        self.xs = np.zeros((3, n + SEARCH_SPARE if self.by_cell else 0), self.dtype)
         self._spare = (
             np.empty_like(self.x),
             np.empty_like(self.v),
@@ -1438,13 +1458,21 @@ class NumbaParallel(_NumbaDriver):
         self.skin = float(scene.skin)
         if self.skin > 0:
             t = self.dtype.type
-            # the list's reach and cell size: h + skin, widened by a relative 1e-5 so that a
-            # pair's round-off at the edge of the reach cannot drop a neighbour
-            reach = (scene.h + self.skin) * (1.0 + 1e-5)
+            reach = _reach(scene)
             self.R = self.P._replace(h=t(reach), h2=t(reach * reach))
-            # the list's cells: half the reach (fewer candidates per particle); the reach
-            # itself under mirror walls, whose ghost walks visit the 27 cells around an image
-            self.split = 1 if self.mirror else 2
+            # the list built cell by cell (the search of parallel_density_cells at the reach,
+            # in cells of the reach) where linear keys are the ids of those cells (the grid
+            # fits in the table, _widen_table) and the walls are not mirrors; at any density
+            # (LIST_SHARED); else particle by particle (parallel_list) in cells of half the
+            # reach (fewer candidates per particle), or of the reach itself under mirror
+            # walls, whose ghost walks visit the 27 cells around an image
+            nz, fits, _used = self._grid_fit(reach)
+            self.list_by_cell = fits and not self.mirror
+            self.list_nz = nz if self.list_by_cell else 0
+            self.split = 1 if self.mirror or self.list_by_cell else 2
+            if self.list_by_cell:  # what the search cell by cell writes beside the list
+                self._list_rho = np.zeros(n, self.dtype)
+                self._list_p = np.zeros(n, self.dtype)
             self.list_cell = t(reach / self.split)
             self.C = self.P._replace(h=self.list_cell, h2=self.list_cell * self.list_cell)
             *layout, _mask = _grid.grid_params(*_walls.grid_box(scene), reach / self.split, scene.table_size)
@@ -1454,6 +1482,26 @@ class NumbaParallel(_NumbaDriver):
             # the Verlet list's pairs within h at the current positions (the density pass's)
             self.near = np.zeros_like(self.nbr)
             self.near_count = np.zeros(n, np.int64)
+        # the sorted positions by axis, which the reorder writes for the searches cell by cell
+        self.xs = np.zeros((3, n + SEARCH_SPARE if self._by_axis() else 0), self.dtype)
+
+    def _by_axis(self) -> bool:
+        """Whether a search cell by cell reads the positions by axis (``xs``)."""
+        return self.by_cell or (self.skin > 0 and self.list_by_cell)
+
+    def _widen_table(self, scene) -> None:
+        """With a skin and linear keys, a key table of the Verlet list's grid (cells of the
+        reach) where the scene's is smaller and the grid has at most ``LIST_TABLE_PER_PARTICLE``
+        cells per particle: then its keys are the cell ids and the list is built cell by
+        cell.  With a skin the driver sorts by the list's cells only, so the table is the
+        list's alone (``info()["table_size"]`` says which ran)."""
+        if self.hash_id != _grid.LINEAR or self.mirror:
+            return
+        *_o, nx, ny, nz = _grid.grid_layout(*_walls.grid_box(scene), _reach(scene))
+        cells = nx * ny * nz
+        if self.table_size < cells <= LIST_TABLE_PER_PARTICLE * self.n_total:
+            self.table_size = 1 << (cells - 1).bit_length()  # a power of 2: keys are id & mask
+            self.mask = np.int64(self.table_size - 1)
 
     def _grid_fit(self, cell: float) -> tuple[int, bool, int]:
         """The grid of cells of size ``cell``: its third cell count, whether its linear keys
@@ -1468,7 +1516,9 @@ class NumbaParallel(_NumbaDriver):
 
     def info(self) -> dict:
         d = super().info()
-        search = "cells" if self.by_cell else "verlet" if self.skin > 0 else "particles"
+        search = "cells" if self.by_cell else "particles"
+        if self.skin > 0:
+            search = "verlet, built " + ("cell by cell" if self.list_by_cell else "particle by particle")
         d.update(skin=self.skin, list_rebuilds=self.list_rebuilds, search=search)
         return d
 
@@ -1496,7 +1546,19 @@ class NumbaParallel(_NumbaDriver):
         k.counting_sort(self.keys, self.start, self.perm, self.fill, used)
         x2, v2, rho2, ids2, cells2 = self._spare
         k.parallel_gather(
-            self.perm, self.x, self.v, self.rho, self.ids, self.cells, x2, v2, rho2, ids2, cells2, self.xs, self.by_cell
+            self.perm,
+            self.x,
+            self.v,
+            self.rho,
+            self.ids,
+            self.cells,
+            x2,
+            v2,
+            rho2,
+            ids2,
+            cells2,
+            self.xs,
+            self._by_axis(),
         )
         if self.continuity:  # else the summation density is recomputed: nothing to carry
             self.rho, rho2 = rho2, self.rho
@@ -1506,20 +1568,24 @@ class NumbaParallel(_NumbaDriver):
     def _build_list(self):
         """The Verlet list (pairs within h + skin) of the sorted data, and where they were."""
         k = self.kern
+        grid = (self.hash_id, self.list_layout)
         while True:
-            k.parallel_list(
-                self.x,
-                self.R,
-                self.list_cell,
-                self.split,
-                self.hash_id,
-                self.list_layout,
-                self.mask,
-                self.start,
-                self.cells,
-                self.nbr,
-                self.nbr_count,
-            )
+            table = (self.mask, self.start, self.cells, self.nbr, self.nbr_count)
+            if self.list_by_cell:  # its density at the reach is scratch: the density pass sums h's
+                k.parallel_density_cells(
+                    self.x,
+                    self.xs,
+                    self._list_rho,
+                    self._list_p,
+                    self.R,
+                    *grid,
+                    self.list_nz,
+                    *table,
+                    self.chunks,
+                    LIST_SHARED,
+                )
+            else:
+                k.parallel_list(self.x, self.R, self.list_cell, self.split, *grid, *table)
             most = int(self.nbr_count.max())
             if most < self.nbr.shape[1]:  # the last slot is scratch for non-neighbours
                 break
@@ -1553,7 +1619,7 @@ class NumbaParallel(_NumbaDriver):
             table = (self.mask, self.start, self.cells, self.nbr, self.nbr_count)
             if self.by_cell:
                 k.parallel_density_cells(
-                    self.x, self.xs, self.rho, self.p, self.P, *grid, self.exact_nz, *table, self.chunks
+                    self.x, self.xs, self.rho, self.p, self.P, *grid, self.exact_nz, *table, self.chunks, SEARCH_SHARED
                 )
             else:
                 k.parallel_density(self.x, self.rho, self.p, self.P, *grid, *table)
