@@ -1421,10 +1421,10 @@ class NumbaParallel(_NumbaDriver):
     built since the last :meth:`set_state`.  Without a skin the density pass searches
     cell by cell where cells are crowded (:func:`parallel_density_cells`), particle by
     particle otherwise; with one, the list is built the same way at the reach, in cells
-    of the reach, where they are crowded at that size, else particle by particle
-    (:func:`parallel_list`).  ``info()["search"]`` says which ("cells", "particles",
-    "verlet, built cell by cell", "verlet, built particle by particle").
-    """
+    of the reach, wherever linear keys are those cells' ids (the key table widened to
+    their grid, :meth:`_widen_table`) and the walls are not mirrors, else particle by
+    particle (:func:`parallel_list`).  ``info()["search"]`` says which ("cells",
+    "particles", "verlet, built cell by cell", "verlet, built particle by particle")."""
 
     name = "numba-parallel"
     description = "multi-threaded Numba (prange), counting sort, reordered data, neighbour list"
