@@ -335,7 +335,7 @@ def cmd_run(args) -> int:
         columns = sampler.columns()
         arrays.update(probes=np.array(sampler.rows, dtype=np.float64).reshape(-1, len(columns)))
         arrays.update(probe_columns=np.array(columns))
-        verdict = _verdict(scene, sampler)
+        verdict = _verdict(scene, sampler, driver.time)
     info = driver.info()
     saved = frames if args.save_every else [(driver.time, state, walls)]
     target, wrote = vtk or out, False  # what is being written, for the message of a failure
@@ -386,24 +386,27 @@ def _sampler(args, scene):
     return make(scene, every_s=args.probe_every if args.probe_every is not None else 0.001)
 
 
-def _verdict(scene, sampler) -> str:
-    """One line: how many of the scene's tolerances the probed run met, and the worst."""
+def _verdict(scene, sampler, t_end: float) -> str:
+    """One line: how many of the scene's tolerances the probed run (ended at simulated
+    time ``t_end``) met, and the worst; arrivals judged at the run's gauge threshold."""
     from sph_core.sim import spheric
 
     series = sampler.series()
     if len(series["t"]) < 2:
         return f"{scene.name}: too short a run to judge against the experiment"
-    ev = spheric.evaluate(series, float(series["t"][-1]))
+    threshold = spheric.arrival_threshold(scene)
+    ev = spheric.evaluate(series, float(series["t"][-1]), threshold)
     ratios = {k: r for k, r in ev["tolerance_ratios"].items() if r == r}  # NaN: not reached
     worst = max(ratios, key=ratios.get) if ratios else None
     return (
         f"{scene.name} against the experiment: {ev['met_count']} of {ev['tolerance_count']} tolerances met"
         + (f"; worst {worst} at {ratios[worst]:.2f} x its tolerance" if worst else "")
         + (
-            f"; {ev['tolerance_count'] - len(ratios)} not reached by t = {series['t'][-1]:.3g} s"
+            f"; {ev['tolerance_count'] - len(ratios)} not reached by t = {t_end:.3g} s"
             if len(ratios) < ev["tolerance_count"]
             else ""
         )
+        + f" (arrivals at {100 * threshold:.2g} cm, the gauge's floor or 1 cm)"
     )
 
 

@@ -145,9 +145,11 @@ def test_the_scene_puts_the_column_and_the_box_where_the_test_has_them():
     x, _ = scene.initial_state()
     assert scene.n == len(x) == 31 * 14 * 25
     # the column against the far wall x = 3.22, y up to its depth, across the whole tank
-    assert x[:, 0].max() == pytest.approx(3.22 - dx / 2) and x[:, 0].min() == pytest.approx(1.992, abs=dx)
-    assert x[:, 1].max() + dx / 2 == pytest.approx(scene.extra["depth"]) == pytest.approx(0.55, abs=dx / 2)
-    assert x[:, 2].min() == pytest.approx(dx / 2) and x[:, 2].max() == pytest.approx(1.0 - dx / 2)
+    # (the lattice's spacing per axis fills it exactly: tests/test_spheric_judge.py)
+    sx, sy, sz = scene.lattice_spacings()
+    assert x[:, 0].max() == pytest.approx(3.22 - sx / 2) and x[:, 0].min() == pytest.approx(1.992 + sx / 2)
+    assert x[:, 1].max() + sy / 2 == pytest.approx(scene.extra["depth"]) == pytest.approx(0.55)
+    assert x[:, 2].min() == pytest.approx(sz / 2) and x[:, 2].max() == pytest.approx(1.0 - sz / 2)
     # the box on the floor in the y-up frame: x along the tank, y up, z across
     (lo, hi) = scene.obstacles[0]
     assert lo == pytest.approx((0.6635, 0.0, 0.2955)) and hi == pytest.approx((0.8245, 0.161, 0.6985))
@@ -208,9 +210,9 @@ def test_the_probes_of_the_column_at_rest_read_its_depth_and_no_impact():
     assert s["height@2.638"][0] == pytest.approx(scene.extra["depth"], abs=0.5 * scene.spacing)
     assert s["height@0.496"][0] == s["height@0.992"][0] == s["height@1.488"][0] == 0.0
     # no water at the box: the fluid-only probes read nothing; on the face the walls alone
-    # (at rho0, no pressure) read 0
+    # (at rho0, no pressure) fill about half the support, so each reads 0 or nothing
     assert all(math.isnan(s[f"fluid@{k}"][0]) for k in spheric.PROBES)
-    assert all(s[f"face@{k}"][0] == pytest.approx(0.0, abs=1e-6) for k in spheric.PROBES)
+    assert all(math.isnan(s[f"face@{k}"][0]) or abs(s[f"face@{k}"][0]) < 1e-6 for k in spheric.PROBES)
 
 
 def test_evaluate_judges_the_experiment_against_itself_as_met_and_a_late_copy_as_late():
@@ -223,7 +225,7 @@ def test_evaluate_judges_the_experiment_against_itself_as_met_and_a_late_copy_as
     for k in spheric.PROBES:
         series[spheric.column("fluid", k)] = np.interp(t, p["t"], p[k])
     ev = spheric.evaluate(series, t_end=2.0)
-    assert ev["met_count"] == ev["tolerance_count"] == 9
+    assert ev["met_count"] == ev["tolerance_count"] == len(spheric.judged_keys())
     assert ev["worst_ratio"] == pytest.approx(0.0, abs=0.05)
     # 40 ms late everywhere: the arrivals and P1's peak time miss (ratio 40 / 30 and 40 / 20)
     late = {k: (np.interp(t - 0.04, t, y) if k != "t" else y) for k, y in series.items()}
@@ -246,7 +248,7 @@ def test_a_probed_sweep_case_is_judged_and_saves_its_series(tmp_path):
     assert rec["status"] == "ok", rec
     m = rec["metrics"]
     assert rec["driver_info"]["n_wall"] > rec["driver_info"]["n_fluid"] > 0
-    assert m["tolerance_count"] == 9 and rec["error"] is None  # too short for P1's plateau
+    assert m["tolerance_count"] == len(spheric.judged_keys()) and rec["error"] is None  # too short for P1's plateau
     assert len(m["series"]["t"]) == len(m["series"]["height@2.638"]) > 2
     assert m["series"]["height@2.638"][0] == pytest.approx(0.56, abs=0.04)
     # the report's table and figure read it as a study case
@@ -261,7 +263,7 @@ def test_a_probed_sweep_case_is_judged_and_saves_its_series(tmp_path):
     (tmp_path / "ladder-case.json").write_text(json.dumps(rung))
     df, _ = accuracy.load_sweeps(tmp_path)
     tab = accuracy.spheric_table(df)
-    assert len(tab) == 2 and set(tab["met"]) == {f"{m['met_count']} of 9"}
+    assert len(tab) == 2 and set(tab["met"]) == {f"{m['met_count']} of {m['tolerance_count']}"}
     assert "a rung" in set(tab["case"]) and any(c.startswith("numba-parallel") for c in tab["case"])
     assert (
         tab.loc[0, "fluid + wall particles"] == f"{rec['driver_info']['n_fluid']:,} + {rec['driver_info']['n_wall']:,}"

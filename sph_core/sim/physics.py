@@ -412,14 +412,15 @@ def density_at_pressure(scene, p):
 
 def _hydrostatic_density(scene, x: np.ndarray, surface_of: np.ndarray) -> np.ndarray | None:
     """The EOS's inverse (:func:`density_at_pressure`) at p = rho0 g d for the points
-    ``x``, d their depth below the highest point of ``surface_of`` plus half a spacing,
-    under the gravity at t = 0 (float64); None where there is no gravity or no stiffness."""
+    ``x``, d their depth below the highest point of ``surface_of`` plus half the lattice's
+    spacing along the vertical, under the gravity at t = 0 (float64); None where there is no gravity or no stiffness."""
     g = np.asarray(gravity_at(scene, 0.0))
     gn = float(np.linalg.norm(g))
     if gn == 0 or scene.k == 0:
         return None
     up = -g / gn
-    depth = np.maximum((surface_of @ up).max() + 0.5 * scene.spacing - x @ up, 0.0)
+    half = 0.5 * float(scene.lattice_spacings() @ np.abs(up))
+    depth = np.maximum((surface_of @ up).max() + half - x @ up, 0.0)
     return density_at_pressure(scene, scene.rho0 * gn * depth)
 
 

@@ -74,8 +74,9 @@ class Scene:
     """A complete, validated description of one simulation.
 
     Units are SI: metres, kilograms, seconds; ``k`` in m^2/s^2 (p = k (rho - rho0)
-    in Pa), ``mu`` in Pa s.  The initial state is a cubic lattice of ``n``
-    particles with ``spacing_factor * h`` between sites, filled x first, then z,
+    in Pa), ``mu`` in Pa s.  The initial state is a lattice of ``n`` particles with
+    ``spacing_factor * h`` between sites (cubic; or ``block_spacing``, one spacing per
+    axis in m, for a block that must fill a given box exactly), filled x first, then z,
     then y (bottom layer first), starting at ``block_min``, with ``block_counts``
     sites per axis and a seeded uniform jitter of ``jitter * spacing`` per
     coordinate.  Particles start at rest.
@@ -120,6 +121,8 @@ class Scene:
     seed: int
     block_min: Vec3
     block_counts: tuple[int, int, int]
+    # the lattice's spacing per axis (m); () = the cubic spacing_factor * h on every axis
+    block_spacing: tuple = ()
     precision: str = "f32"
     hash: str = "prime"
     table_size: int = 0  # 0: default_table_size(n), resolved on construction
@@ -191,6 +194,12 @@ class Scene:
         ):
             raise ValueError(f"block_counts must be 3 positive integers, got {counts!r}")
         put("block_counts", tuple(int(c) for c in counts))
+        bs = self.block_spacing
+        if not isinstance(bs, (tuple, list)) or len(bs) not in (0, 3):
+            raise ValueError(f"block_spacing must be empty or 3 spacings in m, got {bs!r}")
+        if bs and not all(_is_number(v) and math.isfinite(v) and v > 0 for v in bs):
+            raise ValueError(f"block_spacing must be 3 finite numbers > 0 (m), got {bs!r}")
+        put("block_spacing", tuple(float(v) for v in bs))
 
         if self.n < 1:
             raise ValueError(f"n must be >= 1, got {self.n}")
@@ -314,11 +323,16 @@ class Scene:
         """NumPy float type of the precision (``np.float32`` or ``np.float64``)."""
         return PRECISIONS[self.precision]
 
+    def lattice_spacings(self) -> np.ndarray:
+        """The initial lattice's spacing along x, y, z (m): ``block_spacing``, or
+        :attr:`spacing` on every axis."""
+        return np.array(self.block_spacing if self.block_spacing else (self.spacing,) * 3, dtype=np.float64)
+
     def block_extent(self) -> tuple[np.ndarray, np.ndarray]:
         """Lowest and highest coordinate any initial particle can have (jitter included)."""
         lo = np.array(self.block_min)
         used = self._used_counts()
-        hi = lo + (np.array(used) - 1) * self.spacing
+        hi = lo + (np.array(used) - 1) * self.lattice_spacings()
         pad = self.jitter * self.spacing
         return lo - pad, hi + pad
 
@@ -327,8 +341,9 @@ class Scene:
         grown by half a spacing on every side (each site's cell; jitter moves a particle
         less than half a spacing, so it stays in its cell)."""
         lo = np.array(self.block_min)
-        hi = lo + (np.array(self._used_counts()) - 1) * self.spacing
-        return lo - 0.5 * self.spacing, hi + 0.5 * self.spacing
+        d = self.lattice_spacings()
+        hi = lo + (np.array(self._used_counts()) - 1) * d
+        return lo - 0.5 * d, hi + 0.5 * d
 
     def _used_counts(self) -> tuple[int, int, int]:
         """Lattice sites used per axis (x, y, z) by the fill order x, then z, then y."""
@@ -345,7 +360,7 @@ class Scene:
         ix = i % nx
         iz = (i // nx) % nz
         iy = i // (nx * nz)
-        lattice = np.stack([ix, iy, iz], axis=1).astype(np.float64) * self.spacing
+        lattice = np.stack([ix, iy, iz], axis=1).astype(np.float64) * self.lattice_spacings()
         x = np.asarray(self.block_min) + lattice
         if self.jitter > 0:
             rng = np.random.default_rng(self.seed)
@@ -392,8 +407,9 @@ class Scene:
         )
         if missing:
             raise ValueError(f"missing scene keys: {missing}")
-        if "block_counts" in d and isinstance(d["block_counts"], list):
-            d["block_counts"] = tuple(d["block_counts"])
+        for key in ("block_counts", "block_spacing"):
+            if key in d and isinstance(d[key], list):
+                d[key] = tuple(d[key])
         return cls(**d)
 
     @classmethod

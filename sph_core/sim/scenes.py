@@ -229,22 +229,41 @@ SPHERIC_DX = 0.02  # m: the test's usual resolution (about 80,000 fluid particle
 SPHERIC_SKIN = 0.2
 
 
+def spheric_column(dx: float) -> tuple[tuple[int, int, int], tuple[float, float, float]]:
+    """The lattice that fills SPHERIC Test 2's water column exactly at spacing about ``dx``
+    (m): per axis of the project's frame (x along the tank, y up, z across) the sites
+    ``max(1, round(L / dx))`` and their spacing ``L / sites`` for the column's extent L
+    (1.228, 0.55 and 1.0 m), so the sites' cells tile the column: its depth, front face
+    (x = 1.992 m) and volume are the experiment's at every dx, and no spacing differs
+    from dx by more than dx / (2 L) of it (1.8 % at dx 0.04 m).  Returns (counts,
+    spacings)."""
+    from sph_core.sim import spheric
+
+    lo, hi = (spheric.to_scene(c) for c in spheric.COLUMN)
+    extent = [b - a for a, b in zip(lo, hi)]
+    counts = tuple(max(1, round(e / dx)) for e in extent)
+    return counts, tuple(e / c for e, c in zip(extent, counts))
+
+
 def spheric_test2(n: int | None = None, dx: float = SPHERIC_DX, **overrides) -> Scene:
     """SPHERIC benchmark Test 2, the MARIN dam break with a box obstacle (Kleefsman et
     al. 2005), in the project's y-up frame (x along the tank, y up, z across).
 
     A 3.22 x 1 x 1 m tank (open top: its walls are particles up to y = 1 m, the box
     collisions hold the lid); the water column at rest against the far wall x = 3.22,
-    ``round(1.228 / dx)`` sites long, ``round(0.55 / dx)`` high (``depth``, nominally
-    0.55 m) and ``floor(1 / dx)`` across, on a lattice of spacing ``dx`` (m); the box
-    obstacle x in [0.6635, 0.8245], y up to 0.161, z in [0.2955, 0.6985] m, filled with
-    wall particles.  h = dx / spacing_factor; the sound speed c0 = 10 sqrt(2 g H) with
-    H = 0.55 m (ten times the fastest free-fall speed of the column: density changes of
-    about 1 %), so k = c0^2; water's viscosity mu = 1e-3 Pa s and rho0 = 1000 kg/m^3;
-    the adaptive time step under dt = 1 ms; the lattice mass of the kernel; numba-parallel's
-    Verlet-list skin :data:`SPHERIC_SKIN` h (the other drivers search every step).  The model
-    defaults to :data:`SPHERIC_MODEL`; any of it can be overridden.  ``n`` follows from
-    ``dx`` and may not be given.
+    1.228 m long, 0.55 m deep (``depth``) and 1 m across, filled exactly by the lattice of
+    :func:`spheric_column` (spacing ``dx`` m, adjusted per axis by at most dx / (2 L));
+    the box obstacle x in [0.6635, 0.8245], y up to 0.161, z in [0.2955, 0.6985] m,
+    filled with wall particles aligned with its own faces (:mod:`sph_core.sim.walls`).
+    h = dx / spacing_factor; the sound speed c0 = 10 sqrt(2 g H) with H = 0.55 m (ten
+    times the fastest free-fall speed of the column: density changes of about 1 %), so
+    k = c0^2; water's viscosity mu = 1e-3 Pa s and rho0 = 1000 kg/m^3; the adaptive time
+    step under dt = 1 ms; numba-parallel's Verlet-list skin :data:`SPHERIC_SKIN` h (the
+    other drivers search every step).  Each particle carries rho0 times its lattice
+    cell's volume, so the fluid is the experiment's 675.4 kg of water (the box needs
+    wall particles, and they need continuity density, which starts from the hydrostatic
+    density: no kernel-calibrated mass is needed to start at rest).  The model defaults
+    to :data:`SPHERIC_MODEL`; any of it can be overridden.  ``n`` follows from ``dx`` and may not be given.
     """
     from sph_core.sim import spheric
 
@@ -265,11 +284,11 @@ def spheric_test2(n: int | None = None, dx: float = SPHERIC_DX, **overrides) -> 
     p["h"] = dx / float(p["spacing_factor"])
     p.setdefault("skin", SPHERIC_SKIN * p["h"])
     tank = spheric.to_scene(spheric.TANK)
-    (x0, _, _), (x1, width, height) = spheric.COLUMN
-    counts = (max(1, round((x1 - x0) / dx)), max(1, round(height / dx)), max(1, math.floor(width / dx + 1e-9)))
+    counts, spacings = spheric_column(dx)
+    lo_col = spheric.to_scene(spheric.COLUMN[0])
     mass = p.pop("mass", None)
     if mass is None:
-        mass = lattice_mass(float(p["rho0"]), p["h"], dx, p["kernel"])
+        mass = float(p["rho0"]) * math.prod(spacings)
     lo, hi = spheric.BOX
     return Scene(
         name="spheric-test2",
@@ -277,10 +296,11 @@ def spheric_test2(n: int | None = None, dx: float = SPHERIC_DX, **overrides) -> 
         mass=mass,
         box_min=(0.0, 0.0, 0.0),
         box_max=tank,
-        block_min=(tank[0] - (counts[0] - 0.5) * dx, 0.5 * dx, 0.5 * dx),
+        block_min=tuple(c + 0.5 * d for c, d in zip(lo_col, spacings)),
         block_counts=counts,
+        block_spacing=spacings,
         obstacles=((spheric.to_scene(lo), spheric.to_scene(hi)),),
-        extra={"depth": counts[1] * dx},
+        extra={"depth": counts[1] * spacings[1]},
         **p,
     )
 

@@ -58,7 +58,9 @@ G = 9.81  # m/s^2
 FILTER_S = 0.005  # centred moving average applied to simulation and experiment alike
 PLATEAU_S = (0.6, 1.0)  # P1's plateau after the impact
 OFFSET_WINDOW_S = (0.0, 0.1)  # before any water reaches a sensor: its zero offset
-ARRIVAL_M = 0.01  # a gauge is wet from the first time its height reaches this
+ARRIVAL_M = 0.01  # a gauge is wet from the first time its height reaches this (or the gauge's floor)
+GAUGE_FLOOR_TOLERANCE = 0.2  # the gauge's floor: the thinnest still layer it reads within this fraction
+IMPULSE_S = (0.38, 0.60)  # P1's impact window: the offset-free pressure's integral over it
 ARRIVAL_GAUGES = (1.488, 0.992)  # the gauges whose arrival time is judged
 SNAPSHOT_TIMES = (0.4, 0.6, 1.0)  # s: the side views kept by Probes (the impact, the run-up, after)
 
@@ -69,6 +71,7 @@ TOLERANCES = {
     "peak_ratio": {"P1": 0.25},
     "peak_time_s": {"P1": 0.02},
     "plateau_ratio": {"P1": 0.20},
+    "impulse_ratio": {"P1": 0.20},
 }
 
 
@@ -249,8 +252,10 @@ class Probes:
         for ts in SNAPSHOT_TIMES:
             if ts not in self.snapshots and t >= ts - 1e-9:
                 self.snapshots[ts] = side_view(fluid, sc, t)
-        while self.next_t <= t + 1e-9 * self.every_s:
-            self.next_t += self.every_s
+        # the first multiple of every_s after t, in closed form (a loop of additions never
+        # ends where every_s is below t's rounding step)
+        k = math.floor((t + 1e-9 * self.every_s) / self.every_s) + 1
+        self.next_t = max(k * self.every_s, math.nextafter(t, math.inf))
 
     def columns(self) -> list[str]:
         return ["t", *(column("height", x) for x in GAUGES_X)] + [
@@ -290,13 +295,14 @@ def column(kind: str, where) -> str:
     return f"{kind}@{where:g}" if kind == "height" else f"{kind}@{where}"
 
 
-def evaluate(series: dict, t_end: float) -> dict:
+def evaluate(series: dict, t_end: float, threshold: float = ARRIVAL_M) -> dict:
     """The case's metrics from :meth:`Probes.series`: per gauge the height RMS (and, for
-    the arrival gauges, the arrival error), per probe the fluid-only probe's
-    :func:`probe_metrics` against the experiment (NaN where the probe never read), the
-    tolerances met (:func:`judge`) and their count."""
+    the arrival gauges, the arrival error at ``threshold`` m on both series; pass
+    :func:`arrival_threshold` of the run's scene), per probe the fluid-only probe's
+    :func:`probe_metrics` against the experiment (NaN where the probe never read), each
+    judged metric over its tolerance (:func:`tolerance_ratios`) and their count."""
     t = series["t"]
-    gauges = gauge_metrics(t, {x: series[column("height", x)] for x in GAUGES_X}, t_end)
+    gauges = gauge_metrics(t, {x: series[column("height", x)] for x in GAUGES_X}, t_end, threshold)
     exp = experiment_pressures()
     probes, rows = {}, {}
     for name in PROBES:
@@ -310,15 +316,27 @@ def evaluate(series: dict, t_end: float) -> dict:
                 peak_time_s=m.peak_time_error,
                 plateau_pa=m.plateau_pa,
                 plateau_ratio=m.plateau_ratio,
+                impulse_pa_s=m.impulse_pa_s,
+                exp_impulse_pa_s=m.exp_impulse_pa_s,
+                impulse_ratio=m.impulse_ratio,
             )
         except ValueError as exc:  # a run too short for the peak or the plateau
             rows[name] = {"note": str(exc)}
     ratios = tolerance_ratios(gauges, probes)
-    values = list(ratios.values())
-    worst = None if any(math.isnan(v) for v in values) else max(values)  # None: not judged whole
     return {
         "gauges": {f"{x:g}": row for x, row in gauges.items()},
         "probes": rows,
+        "arrival_threshold_m": float(threshold),
+        **_verdict(ratios),
+    }
+
+
+def _verdict(ratios: dict) -> dict:
+    """The verdict on metrics over their tolerances: the ratios, the worst (None where one
+    is NaN: not judged whole), which are met and how many."""
+    values = list(ratios.values())
+    worst = None if any(math.isnan(v) for v in values) else max(values)
+    return {
         "tolerance_ratios": ratios,
         "worst_ratio": worst,
         "met": {k: bool(r <= 1.0) for k, r in ratios.items()},
@@ -327,24 +345,199 @@ def evaluate(series: dict, t_end: float) -> dict:
     }
 
 
+# each judged metric: (its field in a gauge's or probe's row, the tolerance's key, whether
+# the value is a ratio, judged as |value - 1|, rather than an error judged as |value|)
+_JUDGED = {
+    "height_rms_m": ("height_rms_m", False),
+    "arrival_s": ("arrival_s", False),
+    "peak_ratio": ("peak_ratio", True),
+    "peak_time_s": ("peak_time_error", False),
+    "plateau_ratio": ("plateau_ratio", True),
+    "impulse_ratio": ("impulse_ratio", True),
+}
+
+
+def judged_keys() -> list[str]:
+    """The judged metrics' keys in :func:`tolerance_ratios`' order: ``height_rms_m@0.496``
+    ... ``arrival_s@1.488`` ... ``impulse_ratio@P1``."""
+    keys = []
+    for x in GAUGES_X:
+        keys.append(f"height_rms_m@{x:g}")
+        if x in ARRIVAL_GAUGES:
+            keys.append(f"arrival_s@{x:g}")
+    for kind in ("peak_ratio", "peak_time_s", "plateau_ratio", "impulse_ratio"):
+        keys += [f"{kind}@{name}" for name in TOLERANCES[kind]]
+    return keys
+
+
+def tolerance(key: str) -> float:
+    """The tolerance of a judged metric's key (``arrival_s@1.488`` -> 0.03)."""
+    kind, where = key.split("@")
+    tol = TOLERANCES[kind]
+    return float(tol if not isinstance(tol, dict) else tol[float(where) if kind == "height_rms_m" else where])
+
+
+def ratio_to_tolerance(key: str, value: float) -> float:
+    """A judged metric's value over its tolerance (``|value| / tol``, a ratio's
+    ``|value - 1| / tol``): at most 1 where met, NaN where the value is NaN."""
+    kind = key.split("@")[0]
+    dev = value - 1.0 if _JUDGED[kind][1] else value
+    return float(abs(dev) / tolerance(key))
+
+
+def metric_values(ev: dict) -> dict:
+    """Each judged metric's value (:func:`judged_keys`) in an :func:`evaluate` result (or a
+    record's ``metrics``), NaN where it is missing: the signed errors and the ratios
+    themselves, not their ratio to the tolerance."""
+    out = {}
+    gauges, probes = ev.get("gauges") or {}, ev.get("probes") or {}
+    for key in judged_keys():
+        kind, where = key.split("@")
+        row = (gauges.get(where) if kind in ("height_rms_m", "arrival_s") else probes.get(where)) or {}
+        v = row.get(kind)  # a row's fields are named as the metrics
+        out[key] = float(v) if isinstance(v, (int, float)) and v is not None else math.nan
+    return out
+
+
 def tolerance_ratios(gauges: dict, probes: dict) -> dict:
-    """Each judged metric over its tolerance, ``|value| / tolerance`` (a ratio's value is
-    ``ratio - 1``): at most 1 where the tolerance is met, NaN where the metric could not
-    be computed (a probe missing from ``probes``: the run never reached its peak).  The
-    keys are :func:`judge`'s."""
-    tol = TOLERANCES
+    """Each judged metric over its tolerance (:func:`ratio_to_tolerance`): at most 1 where
+    the tolerance is met, NaN where the metric could not be computed (a probe missing
+    from ``probes``: the run never reached its peak; an impulse the run did not cover).
+    ``gauges``: :func:`gauge_metrics`; ``probes``: name -> :class:`ProbeMetrics`."""
     out = {}
     for x, row in gauges.items():
-        out[f"height_rms_m@{x}"] = abs(row["height_rms_m"]) / tol["height_rms_m"][x]
+        out[f"height_rms_m@{x:g}"] = ratio_to_tolerance(f"height_rms_m@{x:g}", row["height_rms_m"])
         if "arrival_s" in row:
-            out[f"arrival_s@{x}"] = abs(row["arrival_s"]) / tol["arrival_s"]
-    for name in tol["peak_ratio"]:
-        m = probes.get(name)
-        nan = math.nan
-        out[f"peak_ratio@{name}"] = nan if m is None else abs(m.peak_ratio - 1.0) / tol["peak_ratio"][name]
-        out[f"peak_time_s@{name}"] = nan if m is None else abs(m.peak_time_error) / tol["peak_time_s"][name]
-        out[f"plateau_ratio@{name}"] = nan if m is None else abs(m.plateau_ratio - 1.0) / tol["plateau_ratio"][name]
-    return {k: float(v) for k, v in out.items()}
+            out[f"arrival_s@{x:g}"] = ratio_to_tolerance(f"arrival_s@{x:g}", row["arrival_s"])
+    for kind in ("peak_ratio", "peak_time_s", "plateau_ratio", "impulse_ratio"):
+        field = _JUDGED[kind][0]
+        for name in TOLERANCES[kind]:
+            m = probes.get(name)
+            out[f"{kind}@{name}"] = math.nan if m is None else ratio_to_tolerance(f"{kind}@{name}", getattr(m, field))
+    return out
+
+
+def ensemble(evaluations: list[dict]) -> dict:
+    """The verdict on K runs of one configuration that differ only by a perturbation far
+    below the resolution (:func:`evaluate` results or records' ``metrics``): per judged
+    metric the median, minimum, maximum and range of its value over the runs (NaN values
+    left out; the median NaN where none has one), the median's ratio to the tolerance and
+    ``resolved``: whether the range is at most the tolerance (a metric whose runs spread
+    more than its tolerance is not measured at this resolution, whatever its median).
+    The verdict (:func:`_verdict`) is on the medians; ``unresolved`` lists the metrics
+    whose range exceeds their tolerance."""
+    if not evaluations:
+        raise ValueError("an ensemble needs at least one run")
+    values = [metric_values(ev) for ev in evaluations]
+    rows, ratios = {}, {}
+    for key in judged_keys():
+        v = np.array([row[key] for row in values], dtype=np.float64)
+        v = v[np.isfinite(v)]
+        med = float(np.median(v)) if len(v) else math.nan
+        lo, hi = (float(v.min()), float(v.max())) if len(v) else (math.nan, math.nan)
+        rows[key] = {
+            "median": med,
+            "min": lo,
+            "max": hi,
+            "range": hi - lo,
+            "runs": int(len(v)),
+            "tolerance": tolerance(key),
+            "resolved": bool(len(v) == len(values) and hi - lo <= tolerance(key)),
+        }
+        ratios[key] = ratio_to_tolerance(key, med)
+    return {
+        "members": len(evaluations),
+        "metrics": rows,
+        "unresolved": [k for k, r in rows.items() if not r["resolved"]],
+        **_verdict(ratios),
+    }
+
+
+# ---------------------------------------------------------------------------
+# What the gauge can see
+# ---------------------------------------------------------------------------
+def layer_reading(scene, thickness: float, gauge=(1.0, 0.5)) -> float:
+    """The gauge's reading (m) of a still flat layer of water ``thickness`` m thick on the
+    scene's floor (y = box_min[1]): ``k = round(thickness / dy)`` layers (at least one) of
+    the scene's lattice (spacings dx, dy, dz), squeezed or stretched to ``thickness / k``
+    apart vertically, at density rho0, each particle carrying the scene's mass per lattice
+    cell volume times its own cell's; wide enough that the gauge at ``gauge`` (x, z in the
+    scene's frame) sees no edge.  :func:`gauge_height` on that state."""
+    d = scene.lattice_spacings()
+    floor = scene.box_min[1]
+    k = max(1, round(thickness / d[1]))
+    dy = thickness / k
+    reach = scene.h + 2 * max(d[0], d[2])
+    ix = np.arange(-math.ceil(reach / d[0]), math.ceil(reach / d[0]) + 1)
+    iz = np.arange(-math.ceil(reach / d[2]), math.ceil(reach / d[2]) + 1)
+    gx, gy, gz = np.meshgrid(ix, np.arange(k), iz, indexing="ij")
+    x = np.stack(
+        [gauge[0] + (gx.ravel() + 0.5) * d[0], floor + (gy.ravel() + 0.5) * dy, gauge[1] + (gz.ravel() + 0.5) * d[2]],
+        axis=1,
+    )
+    rho = np.full(len(x), scene.rho0)
+    mass = scene.mass * dy / d[1]
+    return float(gauge_height(x, rho, mass, scene, gauge, floor=floor, top=floor + thickness + 2 * scene.h))
+
+
+def gauge_floor(scene, tol: float = GAUGE_FLOOR_TOLERANCE, step: float = 0.01) -> float:
+    """The gauge's floor (m): the thinnest still flat layer (:func:`layer_reading`) that
+    :func:`gauge_height` reads within ``tol`` of its thickness, as does every thicker one
+    scanned (thicknesses ``step`` support radii apart, up to two support radii).  A film
+    thinner than this reads too thin or dry: a threshold below it is not one the run's
+    gauge can see."""
+    h = scene.h
+    thick = h * np.arange(step, 2.0 + 0.5 * step, step)
+    good = np.array([abs(layer_reading(scene, d) - d) <= tol * d for d in thick])
+    if not good[-1]:
+        raise ValueError(f"the gauge misreads a layer {thick[-1]:g} m thick by more than {tol:.0%}")
+    bad = np.nonzero(~good)[0]
+    return float(thick[bad[-1] + 1] if len(bad) else thick[0])
+
+
+def arrival_threshold(scene) -> float:
+    """The height (m) at which the run's arrival is judged, on its series and the
+    experiment's alike: :data:`ARRIVAL_M` or the run's :func:`gauge_floor`, the larger."""
+    return max(ARRIVAL_M, gauge_floor(scene))
+
+
+# ---------------------------------------------------------------------------
+# The ideal dam break (Ritter 1892), beside the experiment
+# ---------------------------------------------------------------------------
+GATE_X = COLUMN[0][0]  # the column's front at rest (m, the experiment's frame)
+
+
+def ritter_depth(x, t, depth: float = COLUMN[1][2], gate: float = GATE_X, g: float = G) -> np.ndarray:
+    """The ideal dam-break depth (m) on a dry bed (Ritter): with c0 = sqrt(g H0) and
+    s = gate - x the distance from the gate along the flow (toward the box),
+    h = (2 c0 - s / t)^2 / (9 g) for -c0 t <= s <= 2 c0 t, H0 behind the rarefaction
+    (s < -c0 t) and 0 ahead of the front (s > 2 c0 t); H0 everywhere at t <= 0.  Valid
+    until a reflection reaches x (:func:`ritter_valid_until`)."""
+    x = np.asarray(x, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    c0 = math.sqrt(g * depth)
+    s = gate - x
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = (2 * c0 - s / t) ** 2 / (9 * g)
+        h = np.where(s < -c0 * t, depth, np.where(s > 2 * c0 * t, 0.0, h))
+    return np.where(t <= 0, depth, h)
+
+
+def ritter_valid_until(x: float, depth: float = COLUMN[1][2], g: float = G) -> float:
+    """The time (s) until which no reflection has certainly reached x (the experiment's
+    frame), as far as the ideal solution can tell: the rarefaction's head runs upstream at
+    c0 = sqrt(g H0) to the back wall (x = 3.22 m) and, reflected, back at no more than c0;
+    downstream of the gate the front reaches the box's face at 2 c0 and a disturbance
+    from it returns upstream at no more than c0 (against the flow it is slower).  Behind
+    the box (x below its face) the ideal solution never applies: 0."""
+    c0 = math.sqrt(g * depth)
+    face = BOX[1][0]
+    if x < face:
+        return 0.0
+    back = (TANK[0] - GATE_X + TANK[0] - x) / c0
+    if x >= GATE_X:
+        return back
+    return min(back, (GATE_X - face) / (2 * c0) + (x - face) / c0)
 
 
 # ---------------------------------------------------------------------------
@@ -440,6 +633,12 @@ class ProbeMetrics:
     exp_peak_t: float
     plateau_pa: float
     exp_plateau_pa: float
+    impulse_pa_s: float = math.nan
+    exp_impulse_pa_s: float = math.nan
+
+    @property
+    def impulse_ratio(self) -> float:
+        return self.impulse_pa_s / self.exp_impulse_pa_s
 
     @property
     def peak_ratio(self) -> float:
@@ -454,31 +653,61 @@ class ProbeMetrics:
         return self.plateau_pa / self.exp_plateau_pa
 
 
-def probe_metrics(t, p, t_exp, p_exp, window_s: float = FILTER_S, plateau=PLATEAU_S) -> ProbeMetrics:
+def impulse(t, y, window=IMPULSE_S) -> float:
+    """The integral of the series over [window[0], window[1]] (trapezoids on its samples,
+    the ends linearly interpolated): Pa s for a pressure.  ``ValueError`` where the series
+    does not cover the window."""
+    t, y = _series(t, y)
+    a, b = window
+    if t[0] > a or t[-1] < b:
+        raise ValueError(f"the series' {t[0]:g}-{t[-1]:g} s does not cover the window {window} s")
+    inner = (t > a) & (t < b)
+    tt = np.concatenate([[a], t[inner], [b]])
+    yy = np.concatenate([[np.interp(a, t, y)], y[inner], [np.interp(b, t, y)]])
+    return float(np.sum(0.5 * (yy[1:] + yy[:-1]) * np.diff(tt)))
+
+
+def probe_metrics(
+    t, p, t_exp, p_exp, window_s: float = FILTER_S, plateau=PLATEAU_S, impulse_window=IMPULSE_S
+) -> ProbeMetrics:
     """Peak (value and time) and plateau mean of a simulated probe series and of the
     experiment's, each with its zero offset removed and through the same
-    :func:`moving_average`."""
+    :func:`moving_average`; and the :func:`impulse` of both offset-free series over
+    ``impulse_window`` (unfiltered: a centred moving average leaves the integral of a pulse
+    inside the window unchanged), NaN where the run ends before the window does."""
     t, p = _series(t, p)
     t_exp, p_exp = _series(t_exp, p_exp)
-    tf, pf = moving_average(t, remove_offset(t, p), window_s)
-    te, pe = moving_average(t_exp, remove_offset(t_exp, p_exp), window_s)
+    p0, pe0 = remove_offset(t, p), remove_offset(t_exp, p_exp)
+    tf, pf = moving_average(t, p0, window_s)
+    te, pe = moving_average(t_exp, pe0, window_s)
     end = min(tf[-1], te[-1])
     sim_peak = peak(tf, pf, t_max=end)
     exp_peak = peak(te, pe, t_max=end)
+    try:
+        imp = impulse(t, p0, impulse_window), impulse(t_exp, pe0, impulse_window)
+    except ValueError:
+        imp = (math.nan, math.nan)
     return ProbeMetrics(
-        sim_peak[0], sim_peak[1], exp_peak[0], exp_peak[1], window_mean(tf, pf, plateau), window_mean(te, pe, plateau)
+        sim_peak[0],
+        sim_peak[1],
+        exp_peak[0],
+        exp_peak[1],
+        window_mean(tf, pf, plateau),
+        window_mean(te, pe, plateau),
+        *imp,
     )
 
 
-def gauge_metrics(t, heights: dict, t_end: float) -> dict:
+def gauge_metrics(t, heights: dict, t_end: float, threshold: float = ARRIVAL_M) -> dict:
     """Per gauge x: RMS height error over [0, t_end] against the experiment, and for the
-    :data:`ARRIVAL_GAUGES` the arrival time error (simulation minus experiment)."""
+    :data:`ARRIVAL_GAUGES` the arrival time error (simulation minus experiment), both
+    series' arrival taken at ``threshold`` m."""
     exp = experiment_heights()
     out = {}
     for x, h in heights.items():
         row = {"height_rms_m": rms_error(t, h, exp["t"], exp[x], t_end)}
         if x in ARRIVAL_GAUGES:
-            row["arrival_s"] = arrival_time(t, h) - arrival_time(exp["t"], exp[x])
+            row["arrival_s"] = arrival_time(t, h, threshold) - arrival_time(exp["t"], exp[x], threshold)
         out[x] = row
     return out
 
@@ -486,18 +715,7 @@ def gauge_metrics(t, heights: dict, t_end: float) -> dict:
 def judge(gauges: dict, probes: dict) -> dict:
     """Each tolerance met or not: {"height_rms_m@0.992": True, "peak_ratio@P1": ...}; a
     metric that could not be computed (NaN) is not met."""
-    tol = TOLERANCES
-    out = {}
-    for x, row in gauges.items():
-        out[f"height_rms_m@{x}"] = bool(row["height_rms_m"] <= tol["height_rms_m"][x])
-        if "arrival_s" in row:
-            out[f"arrival_s@{x}"] = bool(abs(row["arrival_s"]) <= tol["arrival_s"])
-    for name, m in probes.items():
-        if name in tol["peak_ratio"]:
-            out[f"peak_ratio@{name}"] = bool(abs(m.peak_ratio - 1.0) <= tol["peak_ratio"][name])
-            out[f"peak_time_s@{name}"] = bool(abs(m.peak_time_error) <= tol["peak_time_s"][name])
-            out[f"plateau_ratio@{name}"] = bool(abs(m.plateau_ratio - 1.0) <= tol["plateau_ratio"][name])
-    return out
+    return {k: bool(r <= 1.0) for k, r in tolerance_ratios(gauges, probes).items()}
 
 
 def hydrostatic_pressure(depth) -> np.ndarray:

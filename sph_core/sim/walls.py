@@ -28,11 +28,13 @@ the registry is zero for r >= h), and a fluid particle at its rest distance ``dx
 from a wall then finds wall particles wherever its support reaches (the deepest layer
 lies at ``(layers - 1/2) dx >= h - dx / 2`` beyond the plane).
 
-The obstacles.  Each obstacle is filled solid: every lattice site inside the box (faces
-included, to a rounding tolerance).  A face on a cell boundary (``box_min + i dx``) thus
-has its first layer ``dx / 2`` inside, as the container walls have theirs ``dx / 2``
-outside.  An obstacle that holds no site (thinner than ``dx``, between two sites) is
-refused.
+The obstacles.  Each obstacle is filled solid on a lattice of its own, aligned with its
+faces (:func:`obstacle_axis`): along each axis ``round(L / dx)`` sites whose cells tile
+its extent L, so every face has its first layer half a site spacing inside, as the
+container walls have theirs ``dx / 2`` outside, wherever the face lies (a spacing
+within dx / (2 L) of dx).  The fluid therefore meets each face where the scene puts it,
+not up to ``dx / 2`` off where the container's lattice happens to end.  An obstacle
+thinner than ``dx / 2`` on some axis is refused.
 """
 
 from __future__ import annotations
@@ -99,24 +101,39 @@ def container_particles(scene, dx: float, layers: int | None = None, open_top: b
     return np.stack([g[~inside] for g in grids], axis=1)
 
 
+def obstacle_axis(lo: float, hi: float, dx: float) -> np.ndarray:
+    """The sites of an obstacle along one axis: ``n = round((hi - lo) / dx)`` sites (at
+    least one) at ``lo + (i + 1/2) (hi - lo) / n``, so their cells tile [lo, hi] and
+    the obstacle's faces lie half a site spacing beyond its outermost sites, where the
+    container's walls have theirs; ``ValueError`` for an extent below ``dx / 2``."""
+    extent = hi - lo
+    if extent < 0.5 * dx * (1 - _EPS):
+        raise ValueError(f"[{lo:g}, {hi:g}] is thinner than half the spacing dx = {dx:g} m")
+    n = max(1, round(extent / dx))
+    return lo + (np.arange(n) + 0.5) * (extent / n)
+
+
 def obstacle_particles(scene, dx: float) -> np.ndarray:
-    """Every lattice site inside the scene's obstacles (M, 3), each site once (boxes may
-    overlap); ``ValueError`` for an obstacle that holds no site."""
+    """Every obstacle filled solid (M, 3): on each axis the sites of
+    :func:`obstacle_axis`, so each box's faces are where the scene puts them (not where
+    the container's lattice happens to end); a site of two overlapping boxes once.
+    ``ValueError`` for an obstacle thinner than half the spacing on some axis."""
     dx, _ = _check(scene, dx, 1)
-    index = []
+    points = []
     for k, (lo, hi) in enumerate(scene.obstacles):
-        per_axis = [inside_sites(lo[a], hi[a], scene.box_min[a], dx) for a in range(3)]
-        if any(s.size == 0 for s in per_axis):
-            raise ValueError(
-                f"obstacles[{k}] {[list(lo), list(hi)]} holds no lattice site at dx = {dx:g} m: "
-                "thinner than the spacing on some axis"
-            )
+        try:
+            per_axis = [obstacle_axis(lo[a], hi[a], dx) for a in range(3)]
+        except ValueError as exc:
+            raise ValueError(f"obstacles[{k}] {[list(lo), list(hi)]}: {exc}") from None
         grids = np.meshgrid(*per_axis, indexing="ij")
-        index.append(np.stack([g.ravel() for g in grids], axis=1))
-    if not index:
+        points.append(np.stack([g.ravel() for g in grids], axis=1))
+    if not points:
         return np.zeros((0, 3))
-    index = np.unique(np.concatenate(index), axis=0)
-    return np.asarray(scene.box_min) + (index + 0.5) * dx
+    points = np.concatenate(points)
+    if len(scene.obstacles) > 1:  # overlapping boxes: each place once (to a rounding tolerance)
+        _, first = np.unique(np.round(points / (dx * 1e-6)).astype(np.int64), axis=0, return_index=True)
+        points = points[np.sort(first)]
+    return points
 
 
 def wall_particles(scene, dx: float | None = None, layers: int | None = None, open_top: bool = True) -> np.ndarray:
@@ -156,7 +173,7 @@ def count(scene) -> int:
     axes = [_axis(scene, a, dx, layers, high_wall=a != 1) for a in range(3)]
     total = math.prod(len(c) for c, _ in axes) - math.prod(int(m.sum()) for _, m in axes)
     for lo, hi in scene.obstacles:
-        total += math.prod(len(inside_sites(lo[a], hi[a], scene.box_min[a], dx)) for a in range(3))
+        total += math.prod(len(obstacle_axis(lo[a], hi[a], dx)) for a in range(3))
     return total
 
 

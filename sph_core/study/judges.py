@@ -84,11 +84,12 @@ PLOT_EVERY_S = 0.005  # the saved series of a probed run: 5 ms apart, each colum
 
 
 def _probed_metric(scene, state, series, frames, initial_energy):
-    """SPHERIC Test 2 (:func:`sph_core.sim.spheric.evaluate`): the worst tolerance ratio
-    (at most 1 where every tolerance is met; None where some metric could not be
-    computed), with every metric, and the series 5 ms apart through the metric's own
+    """SPHERIC Test 2 (:func:`sph_core.sim.spheric.evaluate`, arrivals at the run's
+    :func:`~sph_core.sim.spheric.arrival_threshold`): the worst tolerance ratio (at most 1
+    where every tolerance is met; None where some metric could not be computed), with
+    every metric, and the series 5 ms apart through the metric's own
     moving average (the report's time-series figures)."""
-    ev = spheric.evaluate(series, float(series["t"][-1]))
+    ev = spheric.evaluate(series, float(series["t"][-1]), spheric.arrival_threshold(scene))
     t = series["t"]
     saved = {}
     if len(t) > 2 * round(spheric.FILTER_S / 0.001):
