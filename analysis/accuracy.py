@@ -35,7 +35,8 @@ TOLERANCES = (
         "spheric-test2",
         "worst_ratio",
         1.0,
-        "worst of SPHERIC Test 2's nine metrics over its tolerance (4 gauge RMS, 2 arrivals, P1 peak, time, plateau)",
+        "worst of SPHERIC Test 2's ten metrics over its tolerance (4 gauge RMS, 2 arrivals, P1 peak, time, "
+        "plateau, impulse), on an ensemble's medians",
     ),
 )
 # the primary metric of each scene (a record's "error"): charts and the Pareto front
@@ -118,6 +119,8 @@ def _row(r: dict) -> dict:
         "alpha": sc.get("alpha"),
         "delta": sc.get("delta"),
         "label": case.get("label"),
+        "member": case.get("member"),
+        "members": case.get("members"),
     }
 
 
@@ -227,7 +230,109 @@ def load_sweeps(
     problems += stale
     if study:
         problems += _completeness(df, folder)
-    return df.drop(columns="case"), problems
+    return collapse_ensembles(df.drop(columns="case")), problems
+
+
+ENSEMBLE_KEYS = ("sweep", "scene", "driver", "label", "p_dx")  # what the members of one ensemble share
+
+
+def _members(df: pd.DataFrame) -> pd.Series:
+    """Which rows are members of an ensemble (a case with ``member`` and ``members``)."""
+    if "member" not in df:
+        return pd.Series(False, index=df.index)
+    return pd.to_numeric(df["member"], errors="coerce").notna()
+
+
+def collapse_ensembles(df: pd.DataFrame) -> pd.DataFrame:
+    """The frame with each ensemble's members (runs of one configuration differing only by
+    a perturbation far below the resolution: :func:`sph_core.study.ladder.ladder_cases`)
+    replaced by one row: judged on the members' medians (:func:`sph_core.sim.spheric.ensemble`;
+    its ``metrics`` hold the medians where a single run holds its values, the ensemble
+    itself under ``ensemble``, and the series of the member whose worst ratio is the
+    median), the members' median cost, ``runs`` K (1 for every other row); where some
+    member did not finish, the row is that member's failure, its reason saying how many
+    of the K failed.  Metric by metric: :func:`ensemble_table`."""
+    from sph_core.sim import spheric
+
+    if df.empty or not _members(df).any():
+        return df
+    single, members = df[~_members(df)], df[_members(df)]
+    rows = []
+    keys = [c for c in ENSEMBLE_KEYS if c in members.columns]
+    for _, g in members.groupby(keys, dropna=False, sort=False):
+        ok = g[g["status"] == "ok"]
+        if len(ok) < len(g):
+            bad = g[g["status"] != "ok"].iloc[0].to_dict()
+            bad["reason"] = f"{len(g) - len(ok)} of {len(g)} runs did not finish; the first: {bad['reason']}"
+            bad["runs"] = len(g)
+            rows.append(bad)
+            continue
+        ens = spheric.ensemble(list(ok["metrics"]))
+        worst = pd.to_numeric(pd.Series([m.get("worst_ratio") for m in ok["metrics"]], index=ok.index))
+        order = worst.sort_values(na_position="last").index
+        middle = ok.loc[order[(len(order) - 1) // 2]].to_dict()
+        medians = {k: r["median"] for k, r in ens["metrics"].items()}
+        metrics = {
+            **middle["metrics"],
+            "gauges": _median_rows(middle["metrics"].get("gauges") or {}, medians, "gauge"),
+            "probes": _median_rows(middle["metrics"].get("probes") or {}, medians, "probe"),
+            **{k: ens[k] for k in ("tolerance_ratios", "worst_ratio", "met", "met_count", "tolerance_count")},
+            "ensemble": ens,
+            "series_member": middle.get("member"),
+        }
+        row = {
+            **middle,
+            "id": "+".join(sorted(map(str, ok["id"]))),
+            "metrics": metrics,
+            "error": ens["worst_ratio"],
+            "cost_ms_per_sim_s": float(ok["cost_ms_per_sim_s"].median()),
+            "steps": float(ok["steps"].median()),
+            "runs": len(ok),
+            "member": None,
+        }
+        rows.append(row)
+    out = pd.concat([single, pd.DataFrame(rows)], ignore_index=True)
+    out["runs"] = pd.to_numeric(out["runs"], errors="coerce").fillna(1).astype(int)
+    return out
+
+
+def _median_rows(rows: dict, medians: dict, kind: str) -> dict:
+    """A run's gauge or probe rows with each judged metric's value replaced by the
+    ensemble's median (the other fields, e.g. a probe's peak in Pa, are the run's)."""
+    out = {where: dict(row) for where, row in rows.items()}
+    for key, value in medians.items():
+        field, where = key.split("@")
+        if where in out and field in out[where]:
+            out[where][field] = value
+    return out
+
+
+def ensemble_table(df: pd.DataFrame) -> pd.DataFrame:
+    """The ensembles of ``df`` (rows of :func:`collapse_ensembles`), metric by metric: its
+    median, range (min to max over the runs), tolerance, the median's ratio to it, met,
+    and whether the runs resolve it (their range within the tolerance)."""
+    rows = []
+    for _, r in df.iterrows():
+        ens = (r["metrics"] or {}).get("ensemble") if isinstance(r["metrics"], dict) else None
+        if not ens:
+            continue
+        for key, m in ens["metrics"].items():
+            rows.append(
+                {
+                    "case": r.get("label"),
+                    "dx [m]": r.get("p_dx"),
+                    "runs": ens["members"],
+                    "metric": key,
+                    "median": m["median"],
+                    "min": m["min"],
+                    "max": m["max"],
+                    "tolerance": m["tolerance"],
+                    "median / tolerance": ens["tolerance_ratios"][key],
+                    "met": ens["met"][key],
+                    "resolved": m["resolved"],
+                }
+            )
+    return pd.DataFrame(rows)
 
 
 _LABEL_SUFFIX = {"viscosity": " viscosity", "diffusion": " diffusion", "wall_slip": " walls"}
@@ -815,20 +920,27 @@ def spheric_failed(study: pd.DataFrame | None) -> pd.DataFrame:
 
 def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.DataFrame:
     """SPHERIC Test 2, case by case (ours and, with ``peers``, the peer study's): each of
-    its nine metrics over its tolerance (<= 1: met), the metrics themselves (height RMS per
-    gauge, arrival errors, P1's filtered peak ratio, time error and plateau ratio), the
-    particles and the cost (wall ms per simulated second, and :func:`spheric_speed`)."""
+    its ten metrics over its tolerance (<= 1: met), the metrics themselves (height RMS per
+    gauge, arrival errors at the run's gauge threshold, P1's filtered peak ratio, time
+    error, plateau and impulse ratios), for an ensemble its medians, its runs and the
+    metrics its runs do not resolve (their range wider than the tolerance), the particles
+    and the cost (wall ms per simulated second, and :func:`spheric_speed`)."""
     rows = []
     for _, r in _spheric_runs(df, peers).iterrows():
         m = r["metrics"]
         p1 = (m.get("probes") or {}).get("P1") or {}
         walls = "theirs" if r.get("sweep") == "peers" else f"{int(r.get('n_wall') or 0):,}"
+        ens = m.get("ensemble") or {}
+        runs = r.get("runs")
         row = {
             "case": _case_label(r),
             "dx [m]": r.get("p_dx"),
+            "runs": int(runs) if isinstance(runs, (int, float)) and runs == runs else 1,
             "fluid + wall particles": f"{int(r['n']):,} + {walls}",
             "met": f"{m.get('met_count')} of {m.get('tolerance_count')}",
             "worst ratio": m.get("worst_ratio"),
+            "not resolved at this dx": ", ".join(ens.get("unresolved") or []) if ens else "",
+            "arrival threshold [m]": m.get("arrival_threshold_m"),
         }
         for x, g in (m.get("gauges") or {}).items():
             row[f"height RMS x={x} [m]"] = g.get("height_rms_m")
@@ -839,6 +951,7 @@ def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.Dat
                 "P1 peak ratio": p1.get("peak_ratio"),
                 "P1 peak time [s]": p1.get("peak_time_s"),
                 "P1 plateau ratio": p1.get("plateau_ratio"),
+                "P1 impulse ratio": p1.get("impulse_ratio"),
                 "cost ms/sim s": r["cost_ms_per_sim_s"],
                 **spheric_speed(r),
             }
@@ -847,6 +960,40 @@ def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.Dat
     if not rows:
         return pd.DataFrame()
     return pd.DataFrame(rows).sort_values("cost ms/sim s").reset_index(drop=True)
+
+
+def spheric_misses(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> dict:
+    """Which Test 2 tolerances every code misses and which only ours do: per judged metric
+    (:func:`sph_core.sim.spheric.judged_keys`) ``shared`` where our best judged case (the
+    lowest worst ratio; an ensemble judged on its medians) and every peer's judged run
+    miss it, ``ours`` where ours misses it and some peer meets it, ``theirs`` where ours
+    meets it and some peer misses it.  Each key's list is ordered as the judge's; empty
+    lists where there is no judged case of ours or no judged peer run."""
+    from sph_core.sim import spheric
+
+    out = {"shared": [], "ours": [], "theirs": [], "ours_case": None, "peers": []}
+    runs = _spheric_runs(df, peers)
+    if runs.empty:
+        return out
+    worst = pd.to_numeric(pd.Series([m.get("worst_ratio") for m in runs["metrics"]], index=runs.index))
+    judged = runs[worst.notna()]
+    is_peer = judged["sweep"] == "peers"
+    ours, theirs = judged[~is_peer], judged[is_peer]
+    if ours.empty or theirs.empty:
+        return out
+    best = ours.loc[worst[ours.index].idxmin()]
+    out["ours_case"] = f"{_case_label(best)} at dx {best.get('p_dx'):g}"
+    out["peers"] = [f"{r['driver']} at dx {r.get('p_dx'):g}" for _, r in theirs.iterrows()]
+    for key in spheric.judged_keys():
+        mine = bool(best["metrics"]["met"].get(key, False))
+        others = [bool(m["met"].get(key, False)) for m in theirs["metrics"]]
+        if not mine and not any(others):
+            out["shared"].append(key)
+        elif not mine:
+            out["ours"].append(key)
+        elif not all(others):
+            out["theirs"].append(key)
+    return out
 
 
 def spheric_speed(r) -> dict:
@@ -882,9 +1029,11 @@ def near_runs(runs: pd.DataFrame, near: float = SERIES_NEAR, most: int = SERIES_
 
 def plot_spheric_series(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None = None) -> list[Path]:
     """The four water heights and the four front pressures of the Test 2 runs that met or
-    nearly met the tolerances (:func:`near_runs`; the peers' of ``peers`` dashed) against
-    the experiment (Kleefsman et al. 2005), each pressure series offset-free and through the
-    metric's 5 ms centred moving average, the experiment's too."""
+    nearly met the tolerances (:func:`near_runs`; the peers' of ``peers`` dashed; an
+    ensemble by its median member) against the experiment (Kleefsman et al. 2005) and,
+    at each gauge the ideal dam break reaches before any reflection can
+    (:func:`sph_core.sim.spheric.ritter_valid_until`), Ritter's depth; each pressure series
+    offset-free and through the metric's 5 ms centred moving average, the experiment's too."""
     import matplotlib.pyplot as plt
 
     from sph_core.sim import spheric
@@ -901,6 +1050,10 @@ def plot_spheric_series(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None 
         for j, x in enumerate(spheric.GAUGES_X):
             ax = axes[0, j]
             ax.plot(heights["t"], heights[x], "k-", lw=1.2, label="experiment")
+            until = spheric.ritter_valid_until(x)
+            if until > 0:  # the ideal dam break where no reflection can have reached the gauge
+                tr = np.linspace(1e-3, until, 200)
+                ax.plot(tr, spheric.ritter_depth(x, tr), ":", color="0.35", lw=1.4, label="ideal dam break (Ritter)")
             ax.set_title(f"height at x = {x} m")
             ax.set_ylabel("m")
         tf, pe = {}, {}

@@ -314,13 +314,34 @@ def _ladder_inline(lad: pd.DataFrame) -> pd.DataFrame:
 
 
 def _spheric(df, out, problems, peer_study=None, results=None) -> list[str]:
-    """SPHERIC Test 2: every finished case's nine metrics against their tolerances (the
-    peers' too), its heights and pressures against the experiment, and its speed beside
-    the published GPU anchors."""
+    """SPHERIC Test 2: every finished case's ten metrics against their tolerances (the
+    peers' too; an ensemble's medians, its metric-by-metric spread in its own table), its
+    heights and pressures against the experiment and the ideal dam break, and its speed
+    beside the published GPU anchors."""
+    from sph_core.sim import spheric
+
     tab = accuracy.spheric_table(df, peer_study)
     if tab.empty:
         return []
     tab.to_csv(out / "spheric_test2.csv", index=False)
+    ens = accuracy.ensemble_table(df[df["scene"] == accuracy.SPHERIC]) if "scene" in df else pd.DataFrame()
+    ensemble_lines = []
+    if not ens.empty:
+        ens.to_csv(out / "spheric_test2_ensembles.csv", index=False)
+        unresolved = ens[~ens["resolved"]]
+        ensemble_lines = [
+            "The ensembles, metric by metric: each case's K runs differ only by their initial positions "
+            f"(jittered by {_jitter_words()}), so their spread is the flow's sensitivity, not the model's "
+            "error. A metric is judged on its median; where its runs spread wider than its tolerance it is "
+            f"not resolved at that dx ({len(unresolved)} of {len(ens)} case-metrics here).",
+            "",
+            _md(ens, ".3g"),
+            "",
+            _csv(out, "spheric_test2_ensembles.csv"),
+            "",
+        ]
+    thresholds = tab.dropna(subset=["arrival threshold [m]"]).drop_duplicates("dx [m]")
+    at = ", ".join(f"{100 * r['arrival threshold [m]']:.2g} cm at dx {r['dx [m]']:g}" for _, r in thresholds.iterrows())
     figs = _guard(problems, "the SPHERIC Test 2 series", accuracy.plot_spheric_series, df, out, peer_study, default=[])
     figs += _guard(problems, "the SPHERIC Test 2 side views", accuracy.plot_spheric_snapshots, df, out, default=[])
     return [
@@ -330,19 +351,31 @@ def _spheric(df, out, problems, peer_study=None, results=None) -> list[str]:
         "front probes against the measured series (`docs/accuracy.md`). The tolerances: height "
         "RMS <= 0.03 m at x = 0.992 and 2.638, <= 0.05 m at 0.496 and 1.488; arrivals within "
         "0.03 s; P1's 5 ms-filtered peak within 25 % and 0.02 s, its 0.6-1.0 s plateau within "
-        "20 %. Walls and box are particles, DBC (integrated density) or Adami's (pressure "
+        f"20 %, its impulse over {spheric.IMPULSE_S[0]:g}-{spheric.IMPULSE_S[1]:g} s within 20 %. "
+        "An arrival is judged on both series at one height the run's gauge can read: 1 cm or the "
+        "gauge's floor (the thinnest still layer it reads within 20 %), the larger"
+        + (f" ({at})" if at else "")
+        + ". Walls and box are particles, DBC (integrated density) or Adami's (pressure "
         "extrapolated from the fluid), as each row's model says; they count in the cost "
-        "(every particle is stepped). Worst ratio = the worst metric over its tolerance (<= 1: all met).",
+        "(every particle is stepped). Worst ratio = the worst metric over its tolerance (<= 1: all met); "
+        "a case of several runs (an ensemble) is judged on its medians.",
         "",
         _md(tab, ".3g", note="the metric could not be computed"),
         "",
         _csv(out, "spheric_test2.csv"),
         "",
+        *ensemble_lines,
         *_guard(problems, "the SPHERIC Test 2 misses", _spheric_misses, tab, default=[]),
         *_guard(problems, "the SPHERIC Test 2 speed table", _spheric_speed, tab, peer_study, results, default=[]),
         *[f"![{f.stem}]({f.name})" for f in figs],
         "",
     ]
+
+
+def _jitter_words() -> str:
+    from sph_core.study import ladder
+
+    return f"{ladder.SPHERIC_JITTER:g} of the spacing, seeds 1..K"
 
 
 def _spheric_misses(tab: pd.DataFrame) -> list[str]:

@@ -321,8 +321,10 @@ def accuracy_lines(sweeps: pd.DataFrame) -> list[str]:
 
 
 def spheric_line(sweeps: pd.DataFrame | None, study: pd.DataFrame | None = None) -> list[str]:
-    """SPHERIC Test 2 in one line: how many runs meet all nine tolerances, our closest run
-    (the lowest worst ratio), and each peer's verdict (its worst ratio, or how it failed)."""
+    """SPHERIC Test 2 in one line: how many cases (an ensemble counts once, judged on its
+    medians) meet every tolerance, our closest (the lowest worst ratio), each peer's
+    verdict (its worst ratio, or how it failed), and the misses every code shares apart
+    from those that are ours alone (:func:`analysis.accuracy.spheric_misses`)."""
     tab = accuracy.spheric_table(sweeps if sweeps is not None else pd.DataFrame(), study)
     if tab.empty:
         return []
@@ -331,12 +333,19 @@ def spheric_line(sweeps: pd.DataFrame | None, study: pd.DataFrame | None = None)
     judged = tab[tab["worst ratio"].notna()]
     passed = judged[judged["worst ratio"] <= 1]
     ours = judged[~peer.loc[judged.index]]
-    parts = [f"{len(passed)} of {len(tab)} finished runs meet all nine tolerances"]
+    count = int(tab["met"].iloc[0].split(" of ")[-1]) if tab["met"].iloc[0].split(" of ")[-1].isdigit() else None
+    every = f"all {count} tolerances" if count else "every tolerance"
+    parts = [f"{len(passed)} of {len(tab)} finished cases meet {every}"]
     if not ours.empty:
         b = ours.loc[ours["worst ratio"].idxmin()]
+        runs = int(b.get("runs") or 1)
+        judged_on = f"medians of {runs} runs, " if runs > 1 else ""
+        unresolved = b.get("not resolved at this dx") or ""
         parts.append(
-            f"ours closest: {b['case']} at dx = {b['dx [m]']:g} m (worst ratio {b['worst ratio']:.3g}, "
-            f"{b['met']} met, {b['wall s per sim s']:.3g} wall s per simulated second)"
+            f"ours closest: {b['case']} at dx = {b['dx [m]']:g} m ({judged_on}worst ratio {b['worst ratio']:.3g}, "
+            f"{b['met']} met, {b['wall s per sim s']:.3g} wall s per simulated second"
+            + (f"; not resolved at this dx: {unresolved}" if unresolved else "")
+            + ")"
         )
     for _, r in tab[peer].iterrows():
         worst = r["worst ratio"]
@@ -344,6 +353,11 @@ def spheric_line(sweeps: pd.DataFrame | None, study: pd.DataFrame | None = None)
         parts.append(f"{accuracy.peer_name(r['case'])} at dx = {r['dx [m]']:g} m: {verdict}, {r['met']} met")
     for _, r in accuracy.spheric_failed(study).iterrows():
         parts.append(f"{r['driver']}: {r['status']} ({r['reason']})")
+    misses = accuracy.spheric_misses(sweeps if sweeps is not None else pd.DataFrame(), study)
+    if misses["ours_case"]:
+        shared = ", ".join(misses["shared"]) or "none"
+        alone = ", ".join(misses["ours"]) or "none"
+        parts.append(f"missed by every code (ours and each peer): {shared}; missed by ours alone: {alone}")
     return [f"- SPHERIC Test 2 ({link_}): " + "; ".join(parts) + "."]
 
 

@@ -219,3 +219,107 @@ def _still(scene):
     rho = physics.initial_density(scene, x)
     w = walls.of_scene(scene)
     return State(x, v, rho, np.zeros(len(x))), State(w, np.zeros_like(w), np.full(len(w), scene.rho0), np.zeros(len(w)))
+
+
+# ---------------------------------------------------------------------------
+# the study: ensembles in the ladder, collapsed in the report, misses told apart
+# ---------------------------------------------------------------------------
+def test_the_ladder_judges_each_test2_rung_by_an_ensemble_of_jittered_runs():
+    from sph_core.study import ladder, sweep
+
+    cases = [c for c in ladder.ladder_cases() if c["scene"] == "spheric-test2"]
+    at_04 = [c for c in cases if c["params"]["dx"] == ladder.SPHERIC_DX]
+    rungs = {c["label"] for c in at_04}
+    assert len(at_04) == ladder.SPHERIC_ENSEMBLE[ladder.SPHERIC_DX] * len(rungs) == 5 * len(rungs)
+    one = [c for c in at_04 if c["label"] == "... + artificial viscosity"]
+    assert [c["member"] for c in one] == [1, 2, 3, 4, 5] and {c["members"] for c in one} == {5}
+    assert {c["params"]["seed"] for c in one} == {1, 2, 3, 4, 5}
+    assert len({sweep.case_id(c) for c in one}) == 5  # five records
+    # the members start apart by far less than the resolution, and not by nothing in float32
+    scenes = [make_scene("spheric-test2", **{k: v for k, v in c["params"].items()}) for c in one[:2]]
+    (xa, _), (xb, _) = (s.initial_state() for s in scenes)
+    apart = np.abs(xa.astype(np.float32) - xb.astype(np.float32)).max()
+    assert 0 < apart <= 2.1 * ladder.SPHERIC_JITTER * scenes[0].spacing  # 2 jitters and rounding
+    # the other scenes' rungs stay single runs
+    assert all("member" not in c for c in ladder.ladder_cases() if c["scene"] != "spheric-test2")
+    # a part of the sweep keeps the full sweep's case ids
+    part = sweep.select(sweep.cases("ladder"), scenes=["spheric-test2"], labels=["... + artificial viscosity"])
+    assert len(part) == 5 + 3 + 3 and {c["label"] for c in part} == {"... + artificial viscosity"}
+    assert {sweep.case_id(c) for c in part} <= {sweep.case_id(c) for c in sweep.cases("ladder")}
+
+
+def _record(i, label, scale, member=None, members=None, sweep="ladder", driver="numba-parallel", status="ok"):
+    ev = spheric.evaluate(_experiment_series(scale_p1=scale), t_end=2.0, threshold=0.04)
+    case = {"sweep": sweep, "scene": "spheric-test2", "driver": driver, "t_end": 2.0, "params": {"dx": 0.04}}
+    case["label"] = label
+    if member is not None:
+        case.update(member=member, members=members)
+    return {
+        "id": f"r{i}",
+        "case": case,
+        "status": status,
+        "reason": None if status == "ok" else "diverged: NaN",
+        "scene": {"n": 10850, "spacing_factor": 0.5, "h": 0.08},
+        "driver_info": {"n_wall": 16090, "threads": 2},
+        "metrics": {**ev, "series": {"t": [0.0, 1.0]}} if status == "ok" else {},
+        "cost_ms_per_sim_s": 1000.0 * (i + 1),
+        "steps": 100,
+        "t_sim": 2.0,
+    }
+
+
+def _frame(records):
+    import pandas as pd
+
+    from analysis import accuracy
+
+    df = pd.DataFrame([accuracy._row(r) for r in records])
+    for col in accuracy.PARAM_COLUMNS:
+        if col not in df:
+            df[col] = np.nan
+    return accuracy.collapse_ensembles(df)
+
+
+def test_the_report_collapses_an_ensemble_into_one_case_judged_on_its_medians():
+    from analysis import accuracy
+
+    scales = (0.9, 1.0, 1.05, 1.5, 2.0)
+    records = [_record(i, "rung", s, member=i + 1, members=5) for i, s in enumerate(scales)]
+    records.append(_record(9, "single", 1.0))
+    df = _frame(records)
+    assert len(df) == 2 and sorted(df["runs"]) == [1, 5]
+    row = df[df["label"] == "rung"].iloc[0]
+    m = row["metrics"]
+    assert m["probes"]["P1"]["peak_ratio"] == pytest.approx(1.05, rel=1e-4)  # the median, not one run's
+    assert row["cost_ms_per_sim_s"] == 3000.0 and row["error"] == m["worst_ratio"]
+    tab = accuracy.spheric_table(df)
+    rung = tab[tab["case"] == "rung"].iloc[0]
+    assert rung["runs"] == 5 and "peak_ratio@P1" in rung["not resolved at this dx"]
+    assert tab[tab["case"] == "single"].iloc[0]["not resolved at this dx"] == ""
+    assert rung["arrival threshold [m]"] == 0.04
+    ens = accuracy.ensemble_table(df)
+    peak = ens[ens["metric"] == "peak_ratio@P1"].iloc[0]
+    assert (peak["runs"], peak["met"], peak["resolved"]) == (5, True, False)
+    assert peak["min"] == pytest.approx(0.9, rel=1e-4) and peak["max"] == pytest.approx(2.0, rel=1e-4)
+    # a member that diverged makes the whole ensemble a failure, said so
+    records[2] = _record(2, "rung", 1.0, member=3, members=5, status="diverged")
+    bad = _frame(records)
+    failed = bad[bad["label"] == "rung"].iloc[0]
+    assert failed["status"] == "diverged" and failed["reason"].startswith("1 of 5 runs did not finish")
+
+
+def test_the_misses_every_code_shares_are_told_apart_from_ours_alone():
+    import pandas as pd
+
+    from analysis import accuracy
+
+    # P1 scaled: ours 1.5x (peak, plateau and impulse missed), the peer's 1.22x (within the
+    # peak's 25 %, outside the plateau's and the impulse's 20 %)
+    ours = _frame([_record(0, "rung", 1.5)])
+    peer = _frame([_record(1, None, 1.22, sweep="peers", driver="splishsplash-wcsph")])
+    misses = accuracy.spheric_misses(ours, peer)
+    assert misses["shared"] == ["plateau_ratio@P1", "impulse_ratio@P1"]
+    assert misses["ours"] == ["peak_ratio@P1"] and misses["theirs"] == []
+    assert misses["peers"] == ["splishsplash-wcsph at dx 0.04"]
+    # no judged peer: nothing to tell apart
+    assert accuracy.spheric_misses(ours, pd.DataFrame())["shared"] == []

@@ -33,6 +33,13 @@ SPHERIC_FINE_RUNGS = ("... + artificial viscosity", "Adami walls, Wendland C2, T
 # and the rung with the lowest worst ratio at dx = 0.04 (DBC, no artificial viscosity)
 SPHERIC_DX_FINEST = 0.02
 SPHERIC_FINEST_RUNGS = ("... + artificial viscosity", "Wendland C2, Tait EOS + Fourtakas diffusion")
+# Test 2's chaotic metrics (P1's peak and its time above all) are judged over an ensemble:
+# runs per rung at each resolution, differing only by their initial positions, jittered by
+# this fraction of the spacing with seeds 1..K.  1e-4 and not less: in float32 a position
+# near x = 3 m rounds to 2.4e-7 m, 6e-6 of dx = 0.04 m, so a smaller jitter would vanish
+SPHERIC_ENSEMBLE = {SPHERIC_DX: 5, SPHERIC_DX_FINE: 3, SPHERIC_DX_FINEST: 3}
+SPHERIC_ENSEMBLE_QUICK = 2
+SPHERIC_JITTER = 1e-4
 
 
 def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
@@ -101,11 +108,23 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
     return out
 
 
+def ensemble_size(scene: str, size: dict, quick: bool = False) -> int:
+    """How many runs judge one rung of ``scene`` at ``size``: :data:`SPHERIC_ENSEMBLE` for
+    Test 2 (:data:`SPHERIC_ENSEMBLE_QUICK` in the quick ladder), one run elsewhere."""
+    if scene != "spheric-test2":
+        return 1
+    return SPHERIC_ENSEMBLE_QUICK if quick else SPHERIC_ENSEMBLE.get(size["dx"], 1)
+
+
 def ladder_cases(quick: bool = False) -> list[dict]:
-    """The ladder as sweep cases (sph_core.sweep, sweep name ``ladder``)."""
+    """The ladder as sweep cases (sph_core.sweep, sweep name ``ladder``).  A rung judged by
+    an ensemble (:func:`ensemble_size` K > 1) is K cases, ``member`` 1..K of ``members``
+    K, whose initial positions are jittered by :data:`SPHERIC_JITTER` of the spacing with
+    seed = member (:func:`sph_core.sim.spheric.ensemble` judges them together)."""
     t_end = {"hydrostatic": 1.0 if quick else 2.0, "dam-break": 0.17, "spheric-test2": 0.05 if quick else 2.5}
-    return [
-        {
+    out = []
+    for scene, label, size, params in ladder_rungs(quick):
+        case = {
             "sweep": "ladder",
             "scene": scene,
             "driver": "numba-parallel",
@@ -113,5 +132,11 @@ def ladder_cases(quick: bool = False) -> list[dict]:
             "params": {**size, **params},
             "label": label,
         }
-        for scene, label, size, params in ladder_rungs(quick)
-    ]
+        k = ensemble_size(scene, size, quick)
+        if k == 1:
+            out.append(case)
+            continue
+        for member in range(1, k + 1):
+            perturbed = {**case["params"], "jitter": SPHERIC_JITTER, "seed": member}
+            out.append({**case, "params": perturbed, "member": member, "members": k})
+    return out

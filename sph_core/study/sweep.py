@@ -42,7 +42,7 @@ from sph_core.machine import hardware
 from sph_core.sim import diagnostics, physics
 from sph_core.sim.diagnostics import Monitor
 from sph_core.sim.drivers import State, make_driver
-from sph_core.sim.scenes import THESIS_CUBE_DEFAULTS, make_scene
+from sph_core.sim.scenes import SCENES, THESIS_CUBE_DEFAULTS, make_scene
 from sph_core.study import engine, judges, validation
 
 
@@ -334,6 +334,13 @@ def cases(name: str, quick: bool = False) -> list[dict]:
     return _pin_tank(_study_cases(name, quick))
 
 
+def select(todo: list[dict], scenes=(), labels=()) -> list[dict]:
+    """The cases of ``todo`` of one of ``scenes`` (all where empty) whose label is one of
+    ``labels`` (all where empty): part of a sweep, with the same case ids (a later full
+    run of the sweep keeps their records)."""
+    return [c for c in todo if (not scenes or c["scene"] in scenes) and (not labels or c.get("label") in labels)]
+
+
 def _study_cases(name: str, quick: bool) -> list[dict]:
     par = "numba-parallel"
     if name == "stability":
@@ -587,6 +594,19 @@ def main(argv=None) -> int:
         "temporary folder, named by any message about the cluster)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--scene",
+        action="append",
+        choices=sorted(SCENES),
+        metavar="NAME",
+        help=f"only the cases of this scene, one of {', '.join(sorted(SCENES))} (repeatable; default: all)",
+    )
+    p.add_argument(
+        "--label",
+        action="append",
+        metavar="LABEL",
+        help="only the cases of this ladder rung, its whole label (repeatable)",
+    )
     args = p.parse_args(argv)
     safeio.printable_streams()
     try:
@@ -595,7 +615,12 @@ def main(argv=None) -> int:
         print(f"sweep: {exc}", file=sys.stderr)
         return 2
     names = list(dict.fromkeys(args.name))
-    todo = [c for name in names for c in cases(name, args.quick)]
+    todo = select(
+        [c for name in names for c in cases(name, args.quick)], scenes=args.scene or (), labels=args.label or ()
+    )
+    if not todo:
+        print(f"sweep: no case of {' '.join(names)} matches --scene/--label", file=sys.stderr)
+        return 2
     log = args.log or os.path.join(tempfile.gettempdir(), f"sph_core.study.sweep-{os.getpid()}.log")
     if not args.serial:
         engine.log_to(log)  # no Dask traceback on the terminal: the message names this file
