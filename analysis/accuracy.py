@@ -121,6 +121,7 @@ def _row(r: dict) -> dict:
         "label": case.get("label"),
         "member": case.get("member"),
         "members": case.get("members"),
+        "load": r.get("load") if isinstance(r.get("load"), dict) else None,
     }
 
 
@@ -280,8 +281,12 @@ def collapse_ensembles(df: pd.DataFrame) -> pd.DataFrame:
             "ensemble": ens,
             "series_member": middle.get("member"),
         }
+        from sph_core.machine import loadcheck
+
+        loaded = [ld for ld in ok["load"] if loadcheck.is_loaded(ld)] if "load" in ok else []
         row = {
             **middle,
+            "load": loaded[0] if loaded else middle.get("load"),  # loaded if any member was
             "id": "+".join(sorted(map(str, ok["id"]))),
             "metrics": metrics,
             "error": ens["worst_ratio"],
@@ -953,6 +958,7 @@ def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.Dat
                 "P1 plateau ratio": p1.get("plateau_ratio"),
                 "P1 impulse ratio": p1.get("impulse_ratio"),
                 "cost ms/sim s": r["cost_ms_per_sim_s"],
+                "load": _load_status(r),
                 **spheric_speed(r),
             }
         )
@@ -994,6 +1000,15 @@ def spheric_misses(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> dict:
         elif not all(others):
             out["theirs"].append(key)
     return out
+
+
+def _load_status(r) -> str:
+    """How busy the machine was while a case ran (:func:`sph_core.machine.loadcheck.status`:
+    "quiet", "loaded", or "load not recorded" for records made before it was)."""
+    from sph_core.machine import loadcheck
+
+    load = r.get("load")
+    return loadcheck.status(load if isinstance(load, dict) else None)
 
 
 def spheric_speed(r) -> dict:

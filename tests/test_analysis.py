@@ -187,7 +187,7 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
     assert set(lad["scene"]) == {"hydrostatic", "dam-break", "spheric-test2"} and len(lad) == 4
     # the quick Test 2 rung (dx = 0.08, 0.05 s) is tabled with its metrics, too short to judge
     t2 = accuracy.spheric_table(df)
-    assert len(t2) == 1 and t2["worst ratio"].isna().all() and t2.loc[0, "met"].endswith("of 9")
+    assert len(t2) == 1 and t2["worst ratio"].isna().all() and t2.loc[0, "met"].endswith("of 10")
     rec = df[df["scene"] == "spheric-test2"].iloc[0]
     assert t2.loc[0, "ms/step"] == pytest.approx(rec["cost_ms_per_sim_s"] * rec["t_sim"] / rec["steps"])
     assert t2.loc[0, "fluid particle-steps/s"] == pytest.approx(rec["n"] * 1e3 / t2.loc[0, "ms/step"])

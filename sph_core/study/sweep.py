@@ -38,7 +38,7 @@ import types
 import numpy as np
 
 from sph_core import safeio
-from sph_core.machine import hardware
+from sph_core.machine import hardware, loadcheck
 from sph_core.sim import diagnostics, physics
 from sph_core.sim.diagnostics import Monitor
 from sph_core.sim.drivers import State, make_driver
@@ -131,7 +131,9 @@ def advance(driver, steps: int, sampler=None) -> float:
 
 
 def compute_case(case: dict, check_every: int = 25) -> dict:
-    """Run one case and return its record (nothing is written: see ``run_case``)."""
+    """Run one case and return its record (nothing is written: see ``run_case``); its
+    ``load`` (:class:`sph_core.machine.loadcheck.Monitor`) says how busy the machine was
+    around and during the run, so a cost taken beside other work is known as such."""
     rec = {
         "case": case,
         "id": case_id(case),
@@ -156,6 +158,9 @@ def compute_case(case: dict, check_every: int = 25) -> dict:
         )
         series, frames, wall, reason = [], [], 0.0, None
         t_end = case["t_end"]
+        load = loadcheck.Monitor()  # how busy the machine was: the bench's rule on the cost
+        load.before()
+        load.start()
         if judge.series:  # from the state at rest
             series.append(judge.series(x0, 0.0, scene))
         sampler = judge.sampler(scene) if judge.sampler else None
@@ -171,10 +176,13 @@ def compute_case(case: dict, check_every: int = 25) -> dict:
                 frames.append(state)
             if reason:
                 break
+        load.stop()
+        load.after()
         rec.update(
             steps=driver.steps_done,
             t_sim=driver.time,
             wall_s=wall,
+            load=load.record(),
             cost_ms_per_sim_s=1e3 * wall / max(driver.time, 1e-300),
             dt_mean=driver.time / max(driver.steps_done, 1),
         )
@@ -334,11 +342,17 @@ def cases(name: str, quick: bool = False) -> list[dict]:
     return _pin_tank(_study_cases(name, quick))
 
 
-def select(todo: list[dict], scenes=(), labels=()) -> list[dict]:
-    """The cases of ``todo`` of one of ``scenes`` (all where empty) whose label is one of
-    ``labels`` (all where empty): part of a sweep, with the same case ids (a later full
-    run of the sweep keeps their records)."""
-    return [c for c in todo if (not scenes or c["scene"] in scenes) and (not labels or c.get("label") in labels)]
+def select(todo: list[dict], scenes=(), labels=(), dxs=()) -> list[dict]:
+    """The cases of ``todo`` of one of ``scenes``, whose label is one of ``labels`` and whose
+    ``dx`` is one of ``dxs`` (each: all where empty): part of a sweep, with the same case
+    ids (a later full run of the sweep keeps their records)."""
+    return [
+        c
+        for c in todo
+        if (not scenes or c["scene"] in scenes)
+        and (not labels or c.get("label") in labels)
+        and (not dxs or any(math.isclose(c["params"].get("dx", math.nan), d, rel_tol=1e-9) for d in dxs))
+    ]
 
 
 def _study_cases(name: str, quick: bool) -> list[dict]:
@@ -607,6 +621,7 @@ def main(argv=None) -> int:
         metavar="LABEL",
         help="only the cases of this ladder rung, its whole label (repeatable)",
     )
+    p.add_argument("--dx", action="append", type=float, metavar="M", help="only the cases at this dx (m; repeatable)")
     args = p.parse_args(argv)
     safeio.printable_streams()
     try:
@@ -616,10 +631,13 @@ def main(argv=None) -> int:
         return 2
     names = list(dict.fromkeys(args.name))
     todo = select(
-        [c for name in names for c in cases(name, args.quick)], scenes=args.scene or (), labels=args.label or ()
+        [c for name in names for c in cases(name, args.quick)],
+        scenes=args.scene or (),
+        labels=args.label or (),
+        dxs=args.dx or (),
     )
     if not todo:
-        print(f"sweep: no case of {' '.join(names)} matches --scene/--label", file=sys.stderr)
+        print(f"sweep: no case of {' '.join(names)} matches --scene/--label/--dx", file=sys.stderr)
         return 2
     log = args.log or os.path.join(tempfile.gettempdir(), f"sph_core.study.sweep-{os.getpid()}.log")
     if not args.serial:
