@@ -65,17 +65,21 @@ bench-quick: bench-machine ## the protocol shortened, for smoke runs
 bench-spheric: bench-machine ## SPHERIC Test 2 in the protocol alone (every driver, dx 0.04 and 0.02)
 	$(ASVRUN) HEAD^! --bench 'SphericTest2'
 
-# Peers on the same scene and machine: the extra "peers" (SPlisHSPlasH) installed into
+# Peers on the same scene and machine: the extra "peers" (SPlisHSPlasH, PySPH: PySPH builds
+# from source, minutes on a first install) installed into
 # .venv, then the Peers benchmark (benchmarks/bench_peers.py) in that environment for
 # the current commit; SPHBENCH_PEERS_N picks the particle counts.
 bench-peers: bench-machine ## the Peers benchmark (SPlisHSPlasH, the extra 'peers')
+	@echo "bench-peers: installing the extra 'peers' (a first install builds PySPH from source: minutes)"
 	$(BIN)/python -m pip install --quiet -e ".[peers]" || \
 	  echo "bench-peers: the extra 'peers' did not install here: the peers are skipped with the reason"
 	SPHBENCH_COMMIT=$$(git rev-parse HEAD) $(ASVRUN) --environment existing:$(CURDIR)/$(BIN)/python \
 	  --set-commit-hash $$(git rev-parse HEAD) --bench 'bench_peers'
 
-# The peers on the validation scenes, judged by the sweeps' metrics (results/peers)
+# The peers on the validation scenes, judged by the sweeps' metrics (results/peers); the
+# extra's first install builds PySPH from source (about 3 minutes on 2 cores)
 peers-study: $(STAMP) ## the peers on the validation scenes (results/peers)
+	@echo "peers-study: installing the extra 'peers' (a first install builds PySPH from source: minutes)"
 	$(BIN)/python -m pip install --quiet -e ".[peers]" || \
 	  echo "peers-study: the extra 'peers' did not install here: the peers are skipped with the reason"
 	$(BIN)/python -m sph_core.peers.study --out results/peers

@@ -91,6 +91,9 @@ def _row(r: dict) -> dict:
     scene_num = {
         k: _number_or_none(f"scene.{k}", sc.get(k)) for k in ("n", "h", "k", "mu", "rho0", "dt", "spacing_factor", "a")
     }
+    # a peer that ran its own case (PySPH's Test 2) stepped its own fluid: its count, not our scene's
+    fluid = (r.get("driver_info") or {}).get("n_fluid")
+    own_count = {"n": fluid} if r["case"].get("sweep") == "peers" and isinstance(fluid, int) else {}
     return {
         "id": str(r["id"]),
         "sweep": case["sweep"],
@@ -108,6 +111,8 @@ def _row(r: dict) -> dict:
         "metrics": r.get("metrics") or {},
         **num,
         **scene_num,
+        **own_count,
+        "peer_geometry": (r.get("peer") or {}).get("geometry") if isinstance(r.get("peer"), dict) else None,
         "dt_mode": sc.get("dt_mode"),
         "precision": sc.get("precision"),
         "eos": sc.get("eos"),
@@ -934,7 +939,9 @@ def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.Dat
     for _, r in _spheric_runs(df, peers).iterrows():
         m = r["metrics"]
         p1 = (m.get("probes") or {}).get("P1") or {}
-        walls = "theirs" if r.get("sweep") == "peers" else f"{int(r.get('n_wall') or 0):,}"
+        walls = f"{int(r.get('n_wall') or 0):,}"
+        if r.get("sweep") == "peers":  # SPlisHSPlasH's walls are volume maps; PySPH's, its own particles
+            walls = f"{walls} (theirs)" if r.get("n_wall") else "theirs"
         ens = m.get("ensemble") or {}
         runs = r.get("runs")
         row = {

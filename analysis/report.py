@@ -365,11 +365,35 @@ def _spheric(df, out, problems, peer_study=None, results=None) -> list[str]:
         _csv(out, "spheric_test2.csv"),
         "",
         *ensemble_lines,
+        *_guard(problems, "the peers' own Test 2 geometry", _peer_geometry, peer_study, default=[]),
         *_guard(problems, "the SPHERIC Test 2 misses", _spheric_misses, tab, default=[]),
         *_guard(problems, "the SPHERIC Test 2 speed table", _spheric_speed, tab, peer_study, results, default=[]),
         *[f"![{f.stem}]({f.name})" for f in figs],
         "",
     ]
+
+
+def _peer_geometry(peer_study: pd.DataFrame | None) -> list[str]:
+    """For each peer that ran its own Test 2 (its ``peer_geometry``): where its geometry
+    parts from the experiment's, in numbers."""
+    if peer_study is None or peer_study.empty or "peer_geometry" not in peer_study:
+        return []
+    lines = []
+    rows = peer_study[(peer_study["scene"] == accuracy.SPHERIC) & peer_study["peer_geometry"].map(bool)]
+    for _, r in rows.drop_duplicates(["driver", "p_dx"]).iterrows():
+        g = r["peer_geometry"]
+        lines.append(
+            f"{r['driver']} at dx {r['p_dx']:g} m runs its own case, so our probes read its geometry: its box "
+            f"face toward the water at x = {g['box_face_x']:.4f} m, {100 * abs(g['box_face_offset_m']):.2f} cm "
+            f"{'upstream' if g['box_face_offset_m'] < 0 else 'downstream'} of the experiment's (our P1-P4 "
+            f"stand on its face), its box {g['box_width_m']:.3f} m wide (the experiment's "
+            f"{g['experiment_box_width_m']:.3f}); its water {g['fluid_volume_m3']:.4f} m^3 against "
+            f"{g['experiment_volume_m3']:.4f} ({100 * (g['fluid_volume_m3'] / g['experiment_volume_m3'] - 1):+.1f} %), "
+            f"its front at x = {g['fluid_front_x']:.3f} m (1.992), {g['fluid_depth_m']:.3f} m deep (0.55) and "
+            f"{g['fluid_width_m']:.3f} m across (1.0), as the cells of dx around its particles; its kernel's "
+            f"support radius {g['support_radius_m']:.3f} m (our gauges read it with ours)."
+        )
+    return [*lines, ""] if lines else []
 
 
 def _jitter_words() -> str:

@@ -110,7 +110,8 @@ def test_the_peer_study_probes_test2_every_exported_millisecond():
 
     test2 = [c for c in study.cases() if c["scene"] == "spheric-test2"]
     assert {c["driver"] for c in test2} == set(peers.PEERS)
-    assert all(c["export_fps"] >= 1000 and c["peer_options"] == {"fixed_step": True} for c in test2)
+    ours = [c for c in test2 if not peers.PEERS[c["driver"]].own_case]  # on our scene: its frames probed
+    assert ours and all(c["export_fps"] >= 1000 and c["peer_options"] == {"fixed_step": True} for c in ours)
     # the other scenes' cases (and so their record ids) carry no peer options
     assert all("peer_options" not in c for c in study.cases() if c["scene"] != "spheric-test2")
 

@@ -6,6 +6,10 @@ own process (its Python bindings cannot be stepped from outside), times itself w
 own per-step timers and exports particle states, which are read back into our
 :class:`~sph_core.sim.drivers.State` arrays.  ``run_peer`` returns a :class:`PeerRun`.
 
+A peer either runs our scene (SPlisHSPlasH: our geometry, its model) or its own case of
+one of our scenes, judged by the same instruments (PySPH: its own SPHERIC Test 2,
+:mod:`sph_core.peers.pysph_peer`); ``Peer.scenes`` names the scenes a peer runs.
+
 Peers are optional (``pip install -e ".[peers]"``); without one, ``availability``
 says why and nothing crashes.
 """
@@ -14,11 +18,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sph_core.peers import splishsplash
+from sph_core.peers import pysph_peer, splishsplash
 from sph_core.peers.splishsplash import PeerRun, PeerUnavailable
 from sph_core.sim.scene import Scene
 
-__all__ = ["PEERS", "PeerRun", "PeerUnavailable", "availability", "run_peer"]
+__all__ = ["PEERS", "PeerRun", "PeerUnavailable", "availability", "peer", "run_peer"]
 
 
 @dataclass(frozen=True)
@@ -26,6 +30,11 @@ class Peer:
     module: object
     method: str
     description: str
+    scenes: tuple = ()  # the scenes it runs (empty: every one); its own case where ``own_case``
+    own_case: bool = False  # runs its own geometry and model of the scene, sampled by our probes
+
+    def runs(self, scene: str) -> bool:
+        return not self.scenes or scene in self.scenes
 
 
 PEERS: dict[str, Peer] = {
@@ -34,6 +43,13 @@ PEERS: dict[str, Peer] = {
     ),
     "splishsplash-dfsph": Peer(
         splishsplash, "dfsph", "SPlisHSPlasH (C++/OpenMP): divergence-free SPH, Bender & Koschier 2017"
+    ),
+    "pysph-wcsph": Peer(
+        pysph_peer,
+        "wcsph",
+        "PySPH (Cython/OpenMP): its own SPHERIC Test 2 (pysph.examples.dam_break_3d), WCSPH, Ramachandran et al. 2021",
+        scenes=pysph_peer.SCENES,
+        own_case=True,
     ),
 }
 
@@ -49,8 +65,14 @@ def availability(name: str) -> tuple[bool, str]:
     return _peer(name).module.availability()
 
 
+def peer(name: str) -> Peer:
+    """The peer ``name``; ``ValueError`` for an unknown one."""
+    return _peer(name)
+
+
 def run_peer(name: str, scene: Scene, **options) -> PeerRun:
-    """Run peer ``name`` on ``scene`` (options: :func:`splishsplash.run`).
+    """Run peer ``name`` on ``scene`` (options: :func:`splishsplash.run`, or
+    :func:`pysph_peer.run` for its own case of the scene).
 
     ``ValueError`` for an unknown name or bad option, :class:`PeerUnavailable` when the
     peer cannot run here.

@@ -20,8 +20,8 @@ import traceback
 import numpy as np
 
 from sph_core import safeio
-from sph_core.machine import hardware
-from sph_core.peers import PEERS, PeerUnavailable, availability, run_peer
+from sph_core.machine import hardware, loadcheck
+from sph_core.peers import PEERS, PeerUnavailable, availability, peer, run_peer
 from sph_core.peers.splishsplash import judged, peer_scene
 from sph_core.sim.diagnostics import Monitor
 from sph_core.sim.drivers.base import State
@@ -46,21 +46,17 @@ PEER_OPTIONS = {"spheric-test2": {"fixed_step": True}}
 
 
 def cases(quick: bool = False) -> list[dict]:
-    """Every peer on every size of each validation scene (scene defaults otherwise)."""
+    """Every peer on every size of each validation scene it runs (scene defaults otherwise)."""
     out = []
-    for peer in PEERS:
+    for name in PEERS:
         for scene, (param, values, t_end, fps) in (SIZES_QUICK if quick else SIZES).items():
-            extra = {"peer_options": PEER_OPTIONS[scene]} if scene in PEER_OPTIONS else {}
+            if not PEERS[name].runs(scene):
+                continue
+            own = PEERS[name].own_case  # its own case, probed in its run: no frames, no options of ours
+            extra = {"peer_options": PEER_OPTIONS[scene]} if scene in PEER_OPTIONS and not own else {}
+            extra.update({} if own else {"export_fps": fps})
             out += [
-                {
-                    "sweep": "peers",
-                    "scene": scene,
-                    "driver": peer,
-                    "t_end": t_end,
-                    "export_fps": fps,
-                    "params": {param: v},
-                    **extra,
-                }
+                {"sweep": "peers", "scene": scene, "driver": name, "t_end": t_end, "params": {param: v}, **extra}
                 for v in values
             ]
     return out
@@ -114,6 +110,8 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
         scene = make_scene(case["scene"], params.pop("n", None), **params)
         rec["scene"] = scene.to_dict()
         judge = judges.judge(scene)
+        if peer(case["driver"]).own_case:
+            return _own_case(rec, case, scene, judge, threads)
         seen = _Frames(scene, judge, case["t_end"])
         run = run_peer(
             case["driver"],
@@ -156,6 +154,51 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
             err, extra = judge.metric(
                 scene, run.final, seen.metric_series(), seen.frames, seen.monitor.potential_energy
             )
+            rec.update(status="ok", error=err, metrics=extra)
+    except PeerUnavailable as exc:
+        rec.update(status="crashed", error_message=f"unavailable: {exc}")
+    except Exception as exc:  # a crashed case is recorded and the study goes on
+        rec.update(
+            status="crashed", error_message=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=5)
+        )
+    rec["hardware"] = hardware.record()
+    rec["finished_utc"] = sweep._now()
+    return rec
+
+
+def _own_case(rec: dict, case: dict, scene, judge, threads: int | None) -> dict:
+    """A peer that runs its own case of ``scene`` (:attr:`Peer.own_case`), our probes
+    sampled in its run: the record of :func:`compute_case`, judged by the scene's judge on
+    those series; ``rec["scene"]`` is our scene at the same size, the instrument's (its
+    kernel and support radius read the gauges), and ``rec["peer"]`` says what ran."""
+    try:
+        load = loadcheck.Monitor()
+        load.before()
+        run = run_peer(case["driver"], scene, t_end=case["t_end"], threads=threads)
+        load.after()
+        rec["peer"] = run.record()
+        rec["driver_info"] = {
+            "driver": case["driver"],
+            "backend": f"PySPH {run.version}",
+            "arch": "cpu (OpenMP)",
+            "threads": run.threads,
+            "precision": "float64",
+            "n_fluid": run.n,
+            "n_wall": run.n_wall,
+        }
+        rec.update(
+            steps=run.steps,
+            t_sim=run.t_sim,
+            wall_s=run.steps_s,
+            cost_ms_per_sim_s=run.step_total_ms / max(run.t_sim, 1e-300),
+            dt_mean=run.dt_mean,
+            neighbours_mean=run.neighbours_mean(),
+            load=load.record(),
+        )
+        if run.reason:
+            rec.update(status="diverged", reason=run.reason)
+        else:
+            err, extra = judge.metric(scene, run.final, run.series(), [], 0.0)
             rec.update(status="ok", error=err, metrics=extra)
     except PeerUnavailable as exc:
         rec.update(status="crashed", error_message=f"unavailable: {exc}")

@@ -205,12 +205,17 @@ class Probes:
     (on the face, over fluid and wall particles with their own pressures).  The wall
     particles never move, so their tree is built once.  At each of :data:`SNAPSHOT_TIMES`
     it also keeps a :func:`side_view` of the fluid.  :meth:`series` returns the columns,
-    named as :func:`column`, and the side views.
+    named as :func:`column`, and the side views.  ``positions``: the probes' points on
+    the face in the experiment's frame (default :data:`PROBES`; a peer whose box face lies
+    elsewhere has its sensors on its own face).
     """
 
-    def __init__(self, scene, every_s: float = 0.001):
+    def __init__(self, scene, every_s: float = 0.001, positions: dict | None = None):
         if not every_s > 0 or not math.isfinite(every_s):
             raise ValueError(f"every_s must be a number of seconds > 0, got {every_s!r}")
+        positions = PROBES if positions is None else positions
+        if list(positions) != list(PROBES):
+            raise ValueError(f"positions must name the probes {list(PROBES)}, got {list(positions)}")
         self.scene = scene
         self.every_s = float(every_s)
         self.next_t = 0.0
@@ -220,7 +225,7 @@ class Probes:
         lines = [[to_scene((gx, GAUGE_Y, z)) for z in self.zs] for gx in GAUGES_X]
         self.lines = np.asarray(lines, dtype=np.float64)  # (gauges, points, 3)
         normal = np.asarray(to_scene(PROBE_NORMAL), dtype=np.float64)
-        self.face = np.asarray([to_scene(PROBES[k]) for k in PROBES], dtype=np.float64)
+        self.face = np.asarray([to_scene(positions[k]) for k in PROBES], dtype=np.float64)
         self.inside = self.face + 1.5 * physics.smoothing_length(h) * normal
         self.rows: list[list[float]] = []
         self._walls = None
