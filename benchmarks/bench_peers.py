@@ -9,11 +9,17 @@ thesis's, at which the thesis model is stable there): ``SPHBENCH_STEPS`` fixed s
 own per-step timer (the mean over every step: it gives no per-step samples and has no
 JIT to warm up); ours by the protocol (steps after the warm-up).  A peer that is not
 installed is skipped with its reason.
+
+``PeersSphericTest2``: a short timed SPHERIC Test 2 (the first 50 ms of the collapse at
+dx 0.04 m) of our best CPU driver, SPlisHSPlasH on our scene and PySPH on its own case,
+each at its own time step and on the same thread count
+(:func:`benchmarks.common.peer_spheric_run`): ms per step, wall seconds per simulated
+second, fluid particles advanced per wall second.
 """
 
 import os
 
-from benchmarks.common import Settings, peer_codes, peer_run
+from benchmarks.common import PEER_T2_DX, Settings, peer_codes, peer_run, peer_spheric_run
 
 SETTINGS = Settings.from_env()
 _N = os.environ.get("SPHBENCH_PEERS_N")
@@ -49,3 +55,34 @@ class Peers:
         return self.run["steps"]
 
     track_steps.unit = "steps"
+
+
+class PeersSphericTest2:
+    params = (list(peer_codes("spheric-test2")), list(PEER_T2_DX))
+    param_names = ["code", "dx"]
+    timeout = 3600
+
+    def setup(self, code, dx):
+        self.run = peer_spheric_run(code, dx, SETTINGS)
+        if "unavailable" in self.run:
+            raise NotImplementedError(self.run["unavailable"])
+
+    def track_ms_per_step(self, code, dx):
+        return self.run["ms_per_step"]  # None (failed) for a diverged run
+
+    track_ms_per_step.unit = "ms"
+
+    def track_wall_s_per_sim_s(self, code, dx):
+        return self.run.get("wall_s_per_sim_s")
+
+    track_wall_s_per_sim_s.unit = "wall s per simulated s (1 = real time)"
+
+    def track_fluid_particle_steps_per_s(self, code, dx):
+        return self.run.get("fluid_particle_steps_per_s")
+
+    track_fluid_particle_steps_per_s.unit = "fluid particles advanced per wall s"
+
+    def track_threads(self, code, dx):
+        return self.run["threads"]
+
+    track_threads.unit = "threads"

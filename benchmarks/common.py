@@ -446,10 +446,86 @@ def floor_run(kind: str, n: int, settings: Settings | None = None) -> dict:
     return _store(out, path, rid, settings)
 
 
-def peer_codes() -> tuple:
+def peer_codes(scene: str = "thesis-cube") -> tuple:
+    """Our best CPU driver's label and every peer that runs ``scene``."""
     from sph_core.peers import PEERS
 
-    return (best_label(OUR_BEST_CPU), *PEERS)
+    return (best_label(OUR_BEST_CPU), *(name for name, p in PEERS.items() if p.runs(scene)))
+
+
+# the peers' short timed SPHERIC Test 2 (benchmarks/bench_peers.py PeersSphericTest2): the
+# first 50 ms of the collapse at dx 0.04 m, every code at its own time step
+PEER_T2_DX = (0.04,)
+PEER_T2_T_END = 0.05
+
+
+def peer_spheric_run(code: str, dx: float, settings: Settings | None = None) -> dict:
+    """One short timed SPHERIC Test 2 run per (code, dx) per asv run (cached like
+    :func:`protocol_run`): ours is :func:`spheric_run` of numba-parallel (the protocol's
+    steps, our scene); a peer runs :data:`PEER_T2_T_END` s, SPlisHSPlasH on our scene at its
+    own adaptive step and PySPH its own case (:mod:`sph_core.peers.pysph_peer`), each timed
+    by itself (SPlisHSPlasH's SimStep timer; PySPH's steps measured around them), on
+    ``SPHBENCH_PEERS_THREADS`` threads (default every core).  ``ms_per_step``,
+    ``wall_s_per_sim_s``, ``fluid_particle_steps_per_s``, ``n_fluid``, ``steps``,
+    ``threads``, the load around the run."""
+    from sph_core.peers import PeerUnavailable, run_peer
+    from sph_core.peers import availability as peer_availability
+
+    settings = settings or Settings.from_env()
+    if code == best_label(OUR_BEST_CPU):
+        run = spheric_run(OUR_BEST_CPU, dx, settings)
+        if "unavailable" in run:
+            return run
+        return {
+            **run,
+            "code": code,
+            "ms_per_step": None if run["diverged"] else run["mean_ms"],
+            "n_fluid": run["driver_info"]["n_fluid"],
+            "threads": run["driver_info"].get("threads"),
+        }
+    path = record_path(f"peers-t2-{code}-dx{dx:g}", 0)
+    rid = run_id()
+    cached = _cached(path, rid, settings)
+    if cached is not None:
+        return cached
+    ok, why = peer_availability(code)
+    if not ok:
+        return {"unavailable": why}
+    from sph_core.machine.loadcheck import Monitor
+    from sph_core.sim.scenes import spheric_test2
+
+    scene = spheric_test2(dx=dx)
+    monitor = Monitor()
+    monitor.before()
+    try:
+        threads = os.environ.get("SPHBENCH_PEERS_THREADS")
+        monitor.start()
+        run = run_peer(code, scene, t_end=PEER_T2_T_END, threads=int(threads) if threads else None)
+        monitor.stop()
+    except PeerUnavailable as exc:
+        return {"unavailable": str(exc)}
+    monitor.after()
+    n_fluid = int(getattr(run, "n", scene.n))
+    ms = run.step_total_ms / max(run.steps, 1)
+    reason = getattr(run, "reason", None)
+    out = {
+        "code": code,
+        "driver": code,
+        "dx": dx,
+        "ms_per_step": None if reason else ms,
+        "wall_s_per_sim_s": None if reason else run.step_total_ms / 1e3 / max(run.t_sim, 1e-300),
+        "fluid_particle_steps_per_s": None if reason else n_fluid / (ms / 1e3),
+        "n_fluid": n_fluid,
+        "steps": run.steps,
+        "t_sim": run.t_sim,
+        "threads": run.threads,
+        "diverged": reason is not None,
+        "divergence": reason,
+        "peer": run.record(),
+        "hardware": hardware.record(),
+        "load": monitor.record(),
+    }
+    return _store(out, path, rid, settings)
 
 
 def peer_run(code: str, n: int, settings: Settings | None = None) -> dict:
