@@ -67,11 +67,13 @@ bench-spheric: bench-machine ## SPHERIC Test 2 in the protocol alone (every driv
 
 # Peers on the same scene and machine: the extra "peers" (SPlisHSPlasH) installed into
 # .venv, then the Peers benchmark (benchmarks/bench_peers.py) in that environment for
-# the current commit; SPHBENCH_PEERS_N picks the particle counts.
+# the current commit; SPHBENCH_PEERS_N picks the particle counts. The environment,
+# existing-venv (analysis/asv_env.py), names the results by the checkout-relative path
+# (<hash>-existing-py.venv_bin_python.json), the same wherever the checkout lies.
 bench-peers: bench-machine ## the Peers benchmark (SPlisHSPlasH, the extra 'peers')
 	$(BIN)/python -m pip install --quiet -e ".[peers]" || \
 	  echo "bench-peers: the extra 'peers' did not install here: the peers are skipped with the reason"
-	SPHBENCH_COMMIT=$$(git rev-parse HEAD) $(ASVRUN) --environment existing:$(CURDIR)/$(BIN)/python \
+	SPHBENCH_COMMIT=$$(git rev-parse HEAD) $(ASVRUN) --environment existing-venv:$(BIN)/python \
 	  --set-commit-hash $$(git rev-parse HEAD) --bench 'bench_peers'
 
 # The peers on the validation scenes, judged by the sweeps' metrics (results/peers)
