@@ -26,7 +26,7 @@ from helpers import write_asv_results
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
-NEWEST = "352934ea-existing-py_work_main_.venv_bin_python.json"  # the fixture's full-protocol run
+NEWEST = "352934ea-existing-py.venv_bin_python.json"  # the fixture's full-protocol run
 SWEEPS = ROOT / "results" / "sweeps"
 RUN = ["run", "--driver", "numba-serial", "--n", "50", "--steps", "2"]
 
