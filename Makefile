@@ -114,5 +114,38 @@ report: $(STAMP) ## stored results -> reports/ (markdown, PNG, CSV)
 	fi
 	$(BIN)/python -m analysis.report --results $(RESULTS) --sweeps $(SWEEPS) --peers results/peers --out reports
 
+# asv's dashboard of the committed results in .asv/html, its JavaScript and CSS served from
+# the folder itself (the pinned npm files vendored in analysis/data/asv-www), so it renders
+# with no network; make preview serves it on 127.0.0.1 (docs/protocol.md, the dashboard).
+.PHONY: publish preview compare continuous
+PORT ?= 0
+publish: $(STAMP) ## asv's HTML dashboard of .asv/results in .asv/html, self-contained (no CDN)
+	$(BIN)/python -m analysis.dashboard publish --html-dir .asv/html
+
+preview: publish ## serve .asv/html on 127.0.0.1 (PORT=0: a free one) and print its address
+	$(BIN)/python -m analysis.dashboard serve --html-dir .asv/html --port '$(PORT)'
+
+# Regression checks (docs/protocol.md, compare and continuous). BENCH: the benchmarks
+# compared, by default the time per step of every benchmark that times one; FACTOR: the
+# ratio beyond which asv calls a change (rounds of the same code differ by up to ~11 % here).
+BENCH  ?= \.(track_step_time|track_step_ms|track_floor_ms|track_ms_per_step)$$
+FACTOR ?= 1.2
+CONTINUOUS := .asv/continuous
+
+# asv compare of two revisions' committed results, on the one machine that has results of
+# both (this host where several have; MACHINE=<name> chooses)
+compare: $(STAMP) ## asv compare A=<rev> B=<rev> of the committed results (FACTOR, BENCH, MACHINE)
+	$(BIN)/python -m analysis.regress compare '$(A)' '$(B)' --factor '$(FACTOR)' --bench '$(BENCH)' \
+	  $(if $(filter command line environment,$(origin MACHINE)),--machine '$(MACHINE)')
+
+# asv continuous: main and HEAD benchmarked side by side on the quick protocol, results in
+# $(CONTINUOUS) (ignored, never mixed into the committed ones); exit 1 where a benchmark
+# got slower beyond FACTOR
+continuous: bench-machine ## asv continuous main HEAD, quick protocol (exit 1 on a regression beyond FACTOR)
+	$(BIN)/python -m analysis.regress continuous-config $(CONTINUOUS) > /dev/null
+	$(QUICK) SPHBENCH_MACHINE='$(MACHINE)' SPHBENCH_RESULTS_DIR='$(CURDIR)/$(CONTINUOUS)' \
+	  $(ASV) continuous --config $(CONTINUOUS)/asv.conf.json --machine '$(MACHINE)' --factor '$(FACTOR)' \
+	  --bench '$(BENCH)' --split --record-samples --show-stderr main HEAD
+
 clean: ## remove the virtualenv and build leftovers
 	rm -rf $(VENV) .pytest_cache build *.egg-info .asv/env .asv/html
