@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import sys
 from pathlib import Path
@@ -703,12 +704,18 @@ def build(results: Path, out: Path, sweeps: Path | None = None, peer_dir: Path |
     try:
         with safeio.atomic_folder(str(target)) as tmp:  # created first: fails before any work
             problems = _write(load_results(results), results, Path(tmp), sweeps, peer_dir)
+            for name in KEPT:
+                if (target / name).is_file() and not (Path(tmp) / name).exists():
+                    shutil.copy2(target / name, Path(tmp) / name)
     except safeio.CheckFailed as exc:
         raise ReportError(f"--out {out}: {exc}") from None
     return problems
 
 
 MANIFEST = ".report-files.json"  # the names of the files the report wrote, beside them
+# files another command writes into the report's folder (analysis/dashboard.py's screenshot
+# of asv's dashboard): not the report's, never foreign, carried into each new report as they are
+KEPT = ("dashboard.png",)
 
 
 def _foreign(folder: Path) -> list[str]:
@@ -722,7 +729,9 @@ def _foreign(folder: Path) -> list[str]:
         ours = lambda p: p.name in wrote  # noqa: E731
     except (OSError, ValueError, TypeError):
         ours = lambda p: p.name == "README.md" or p.suffix in (".png", ".csv")  # noqa: E731
-    return sorted(p.name for p in folder.iterdir() if p.name != MANIFEST and not (p.is_file() and ours(p)))
+    return sorted(
+        p.name for p in folder.iterdir() if p.name != MANIFEST and not (p.is_file() and (ours(p) or p.name in KEPT))
+    )
 
 
 def _machine_section(loaded, machine, sel, shortened, out, problems) -> list[str]:

@@ -565,6 +565,20 @@ def test_report_rewrites_its_own_earlier_report(previous_report, tmp_path):
 
 
 @pytest.mark.slow
+def test_report_carries_the_dashboards_screenshot_into_its_new_folder(previous_report, tmp_path):
+    """reports/dashboard.png (python -m analysis.dashboard screenshot) is not the report's:
+    neither refused as foreign nor lost when the report's folder is swapped."""
+    out = tmp_path / "reports"
+    shutil.copytree(previous_report, out)
+    (out / "dashboard.png").write_bytes(b"\x89PNG screenshot")
+    args = ["--results", str(FIXTURE), "--out", str(out), "--sweeps", str(tmp_path / "none")]
+    code, _, err = run(args, module="analysis.report")
+    assert code == 0, err
+    assert (out / "dashboard.png").read_bytes() == b"\x89PNG screenshot"
+    assert "dashboard.png" not in json.loads((out / ".report-files.json").read_text())
+
+
+@pytest.mark.slow
 def test_report_takes_paths_with_any_bytes_and_any_length(tmp_path):
     odd = tmp_path / os.fsdecode(b"r\xff")
     odd.mkdir()
