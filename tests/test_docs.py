@@ -144,6 +144,16 @@ def module_parser(module: str) -> argparse.ArgumentParser:
     raise LookupError(f"{module}.main() parses no arguments with argparse")
 
 
+def parser_options(parser: argparse.ArgumentParser) -> set[str]:
+    """The option strings a parser accepts, its subcommands' included."""
+    out = set(parser._option_string_actions)
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out |= parser_options(sub)
+    return out
+
+
 def sphbench_options() -> dict[str, set[str]]:
     """Subcommand -> the option strings its parser accepts (sph_core.cli.build_parser)."""
     from sph_core.cli import build_parser
@@ -163,7 +173,7 @@ def cli_problems(texts: dict[str, str], sphbench: dict[str, set[str]], module_op
     SUB does not accept, unknown subcommands, options given ``python -m MODULE`` that
     MODULE's parser does not accept, and bare options (a span starting with --) on a page
     of :data:`BARE_OPTIONS_OF` that its command line does not accept."""
-    module_options = module_options or (lambda m: set(module_parser(m)._option_string_actions))
+    module_options = module_options or (lambda m: parser_options(module_parser(m)))
     cache: dict[str, set[str]] = {}
 
     def accepted(module):
@@ -387,6 +397,11 @@ def test_the_real_parsers_are_read():
     assert {"run", "bench", "drivers", "models", "info"} <= set(options)
     assert "--driver" in options["run"] and "--driver" not in options["models"]
     assert "--scheduler" in module_parser("sph_core.study.sweep")._option_string_actions
+    # a module with subcommands: their options count, an unknown one is still found
+    assert {"--out", "--html-dir", "--port", "--record"} <= parser_options(module_parser("analysis.dashboard"))
+    bad = {"protocol.md": "`python -m analysis.dashboard screenshot --outt x.png`"}
+    (problem,) = cli_problems(bad, options)
+    assert problem.endswith("python -m analysis.dashboard has no option --outt")
 
 
 def test_a_broken_link_or_anchor_is_found(tmp_path):
