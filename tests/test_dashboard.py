@@ -150,6 +150,17 @@ def test_the_vendored_files_are_the_pinned_ones_and_cover_every_cdn_address_of_a
     assert differ == {"flot@0.8.3", "stupid-table-plugin@1.1.3"}
 
 
+def test_the_vendored_files_are_not_ignored_by_git():
+    """They are committed, so a fresh clone publishes with no npm (a `dist/` rule once hid some)."""
+    import subprocess
+
+    if not (ROOT / ".git").exists() or shutil.which("git") is None:
+        pytest.skip("not a git checkout")
+    files = [str(p.relative_to(ROOT)) for p in dashboard.VENDOR.rglob("*") if p.is_file()]
+    done = subprocess.run(["git", "check-ignore", "--no-index", *files], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 1 and not done.stdout, f"ignored by git: {done.stdout}"
+
+
 def test_a_changed_vendored_file_is_refused(tmp_path):
     lock = dashboard.load_lock()
     shutil.copytree(dashboard.VENDOR, tmp_path / "www")
@@ -157,6 +168,47 @@ def test_a_changed_vendored_file_is_refused(tmp_path):
     target.write_bytes(target.read_bytes() + b"\n")
     with pytest.raises(dashboard.DashboardError, match="is not the pinned file"):
         dashboard.check_vendored(lock, tmp_path / "www")
+
+
+def _fake_npm(lock, folder):
+    """A stand-in for ``npm pack``: the vendored files packed as npm does (package/...),
+    byte for byte the same tarball on every call."""
+    import gzip
+    import io
+    import tarfile
+
+    def fetch(spec, workdir):
+        buf = io.BytesIO()
+        with tarfile.open(fileobj=buf, mode="w") as tar:
+            for member in lock["packages"][spec]["files"]:
+                data = (folder / dashboard.package_dir(spec) / member).read_bytes()
+                info = tarfile.TarInfo(f"package/{member}")
+                info.size = len(data)
+                tar.addfile(info, io.BytesIO(data))
+        out = workdir / f"{dashboard.package_dir(spec)}.tgz"
+        out.write_bytes(gzip.compress(buf.getvalue(), mtime=0))
+        return out
+
+    return fetch
+
+
+def test_vendor_checks_each_tarball_and_file_against_the_lock(tmp_path):
+    lock = dashboard.load_lock()
+    www = tmp_path / "www"
+    shutil.copytree(dashboard.VENDOR, www)
+    fetch = _fake_npm(lock, dashboard.VENDOR)
+    # not npm's tarball: its sha512 is not the registry's recorded one
+    with pytest.raises(dashboard.DashboardError, match="the tarball's integrity is sha512-"):
+        dashboard.vendor(www / "lock.json", fetch=fetch)
+    # --record takes the fake's hashes; then the same tarballs check, and write the same files
+    written = dashboard.vendor(www / "lock.json", record=True, fetch=fetch)
+    assert len(written) == sum(len(p["files"]) for p in lock["packages"].values())
+    relock = json.loads((www / "lock.json").read_text())
+    assert {s: p["files"] for s, p in relock["packages"].items()} == {
+        s: p["files"] for s, p in lock["packages"].items()
+    }
+    assert dashboard.vendor(www / "lock.json", fetch=fetch) == written
+    assert dashboard.check_vendored(relock, www) == dashboard.check_vendored(lock)
 
 
 def test_an_address_the_lock_does_not_pin_is_refused():
