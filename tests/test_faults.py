@@ -26,7 +26,7 @@ from helpers import write_asv_results
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE = Path(__file__).parent / "fixtures" / "results"
-NEWEST = "352934ea-existing-py_work_main_.venv_bin_python.json"  # the fixture's full-protocol run
+NEWEST = "352934ea-existing-py.venv_bin_python.json"  # the fixture's full-protocol run
 SWEEPS = ROOT / "results" / "sweeps"
 RUN = ["run", "--driver", "numba-serial", "--n", "50", "--steps", "2"]
 
@@ -562,6 +562,20 @@ def test_report_rewrites_its_own_earlier_report(previous_report, tmp_path):
     assert code == 0, err
     names = sorted(p.name for p in out.iterdir() if p.name != ".report-files.json")
     assert json.loads((out / ".report-files.json").read_text()) == names and "README.md" in names
+
+
+@pytest.mark.slow
+def test_report_carries_the_dashboards_screenshot_into_its_new_folder(previous_report, tmp_path):
+    """reports/dashboard.png (python -m analysis.dashboard screenshot) is not the report's:
+    neither refused as foreign nor lost when the report's folder is swapped."""
+    out = tmp_path / "reports"
+    shutil.copytree(previous_report, out)
+    (out / "dashboard.png").write_bytes(b"\x89PNG screenshot")
+    args = ["--results", str(FIXTURE), "--out", str(out), "--sweeps", str(tmp_path / "none")]
+    code, _, err = run(args, module="analysis.report")
+    assert code == 0, err
+    assert (out / "dashboard.png").read_bytes() == b"\x89PNG screenshot"
+    assert "dashboard.png" not in json.loads((out / ".report-files.json").read_text())
 
 
 @pytest.mark.slow
