@@ -555,7 +555,11 @@ def plot_stability(df: pd.DataFrame, out: Path) -> list[Path]:
 
 def plot_speed_accuracy(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None = None) -> list[Path]:
     """Per scene: every ok case's cost and error, our Pareto front, the tolerance, and
-    (``peers``: rows of the peer study) each peer's points, starred."""
+    (``peers``: rows of the peer study) each peer's points, starred.  The cost is each
+    run's own wall time per simulated second; a run whose record says the machine was
+    loaded while it ran (:func:`_load_status`) is ringed in red and counted in the title,
+    and the title says how many records carry no load at all (made before it was
+    recorded), so loaded and quiet costs are never mixed unsaid."""
     import matplotlib.pyplot as plt
 
     from .plots import STYLE, _save
@@ -564,8 +568,21 @@ def plot_speed_accuracy(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None 
     paths = []
     for scene, g in acc.groupby("scene"):
         front = pareto(g)
+        every = pd.concat([g, peers[peers["scene"] == scene]]) if peers is not None and not peers.empty else g
+        status = every.apply(_load_status, axis=1) if len(every) else pd.Series(dtype=str)
         with plt.rc_context(STYLE):
             fig, ax = plt.subplots()
+            loaded = every[status == "loaded"]
+            if len(loaded):
+                ax.scatter(
+                    loaded["cost_ms_per_sim_s"],
+                    loaded["error"],
+                    s=260,
+                    facecolors="none",
+                    edgecolors="tab:red",
+                    linewidths=1.2,
+                    label="cost taken on a loaded machine",
+                )
             for (sf, prec, wall, drv), s in g.groupby(["spacing_factor", "precision", "boundary", "driver"]):
                 ax.scatter(
                     s["cost_ms_per_sim_s"],
@@ -594,7 +611,12 @@ def plot_speed_accuracy(df: pd.DataFrame, out: Path, peers: pd.DataFrame | None 
             ax.set_yscale("log")
             ax.set_xlabel("cost [ms of wall time per simulated second]")
             ax.set_ylabel(f"error: {METRIC[scene]}")
-            ax.set_title(f"Speed vs accuracy: {scene} ({g.iloc[0]['machine']})")
+            counts = {k: int((status == k).sum()) for k in ("quiet", "loaded", "load not recorded")}
+            ax.set_title(
+                f"Speed vs accuracy: {scene} ({g.iloc[0]['machine']})\ncosts: "
+                + ", ".join(f"{v} {k}" for k, v in counts.items() if v),
+                fontsize=9,
+            )
             ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
             paths.append(_save(fig, out / f"fig_speed_accuracy_{scene}.png"))
     return paths
@@ -998,8 +1020,10 @@ def spheric_misses(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> dict:
     out["ours_case"] = f"{_case_label(best)} at dx {best.get('p_dx'):g}"
     out["peers"] = [f"{r['driver']} at dx {r.get('p_dx'):g}" for _, r in theirs.iterrows()]
     for key in spheric.judged_keys():
-        mine = bool(best["metrics"]["met"].get(key, False))
-        others = [bool(m["met"].get(key, False)) for m in theirs["metrics"]]
+        if key not in best["metrics"]["met"] or any(key not in m["met"] for m in theirs["metrics"]):
+            continue  # a record of an older judge, without this metric: not told apart
+        mine = bool(best["metrics"]["met"][key])
+        others = [bool(m["met"][key]) for m in theirs["metrics"]]
         if not mine and not any(others):
             out["shared"].append(key)
         elif not mine:
