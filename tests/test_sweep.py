@@ -206,7 +206,7 @@ def test_the_large_sweep_covers_the_sizes_a_cluster_affords():
 
 
 def test_a_local_cluster_is_sized_workers_times_threads_to_the_cores():
-    assert engine.local_size(cores=8) == (8, 1)
+    assert engine.local_size(cores=8) == (1, 8)  # one case at a time: its cost its own
     assert engine.local_size(threads=4, cores=8) == (2, 4)
     assert engine.local_size(workers=3, cores=8) == (3, 2)
     assert engine.local_size(workers=4, threads=4, cores=8) == (4, 4)  # as told

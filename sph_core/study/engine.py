@@ -209,10 +209,12 @@ def machine_cores() -> int:
 
 def local_size(workers: int | None = None, threads: int | None = None, cores: int | None = None) -> tuple[int, int]:
     """Workers and Numba threads per worker for a local cluster: workers x threads =
-    cores, one thread per worker unless told otherwise."""
+    cores; by default one worker on every core, so the cases run one at a time and each
+    case's recorded cost is its own (two cases side by side on shared cores inflate each
+    other's wall time, and not by the same factor)."""
     cores = cores or machine_cores()
     if workers is None and threads is None:
-        threads = 1
+        workers = 1
     if workers is None:
         workers = max(1, cores // threads)
     if threads is None:

@@ -590,13 +590,15 @@ def main(argv=None) -> int:
         f"(default {engine.CONNECT_TIMEOUT_S:g}); then one line and exit 2",
     )
     p.add_argument(
-        "--workers", type=int, help="local cluster: worker processes, at most the cores (default: cores / threads)"
+        "--workers",
+        type=int,
+        help="local cluster: worker processes, at most the cores (default: 1, or cores / threads)",
     )
     p.add_argument(
         "--threads",
         type=int,
         help="local cluster: Numba threads per worker, at most the cores "
-        "(default: cores / workers, 1 if neither is given)",
+        "(default: cores / workers; every core if neither is given: one case at a time, its cost its own)",
     )
     p.add_argument(
         "--retries", type=int, default=2, help="tries after a case's worker died or its task failed (default 2)"
