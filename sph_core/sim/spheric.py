@@ -229,6 +229,11 @@ class Probes:
         self.inside = self.face + 1.5 * physics.smoothing_length(h) * normal
         self.rows: list[list[float]] = []
         self._walls = None
+        # where a fluid particle can touch a sample point: each gauge's line and the probes'
+        # points, their bounding boxes grown by the support radius (a sample reads only the
+        # particles inside them, so it does not build a tree of the whole fluid)
+        sites = [*self.lines, np.concatenate([self.inside, self.face])]
+        self._reach = np.array([[pts.min(axis=0) - h, pts.max(axis=0) + h] for pts in sites])
         self.snapshots: dict = {}  # SNAPSHOT_TIMES -> side_view of the first sample at or after it
 
     def due(self, t: float) -> bool:
@@ -239,13 +244,19 @@ class Probes:
         """One row at time ``t`` from the fluid's state and the walls' (x, rho, p)."""
         sc = self.scene
         m = sc.mass
+        x = np.asarray(fluid.x, dtype=np.float64)
+        near = np.zeros(len(x), dtype=bool)
+        for lo, hi in self._reach:
+            near |= np.all((x >= lo) & (x <= hi), axis=1)
+        x, rho, p = x[near], np.asarray(fluid.rho)[near], np.asarray(fluid.p)[near]
+        tree = cKDTree(x)
         pts = np.concatenate([self.lines.reshape(-1, 3), self.inside])
-        s, sp = kernel_sums(pts, fluid.x, fluid.rho, m, sc, p=fluid.p)
+        s, sp = kernel_sums(pts, x, rho, m, sc, p=p, tree=tree)
         ng = self.lines.shape[0] * self.lines.shape[1]
         heights = [surface_height(self.zs, row) for row in s[:ng].reshape(self.lines.shape[:2])]
         with np.errstate(invalid="ignore", divide="ignore"):
             inside = np.where(s[ng:] >= 0.5, sp[ng:] / np.where(s[ng:] > 0, s[ng:], 1.0), np.nan)
-        sf, spf = kernel_sums(self.face, fluid.x, fluid.rho, m, sc, p=fluid.p)
+        sf, spf = kernel_sums(self.face, x, rho, m, sc, p=p, tree=tree)
         if len(walls.x):
             if self._walls is None:
                 self._walls = cKDTree(np.asarray(walls.x, dtype=np.float64))
