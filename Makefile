@@ -1,19 +1,35 @@
 # sphbench: every target sets up its own virtualenv (.venv) with the pinned dependencies.
+#
+# What comes from the command line or the environment is data, never code: the values a
+# user sets (MACHINE, PYTHON, SWEEP_ARGS, PORT, A, B, FACTOR, BENCH) reach the shell as typed
+# ($(value ...): no make expansion) and single-quoted ($(call arg,...)), SWEEP_ARGS then
+# split at blanks with globbing off, and the Makefile's own variables cannot be set from
+# outside (override), so `make bench MACHINE='a;touch X'` runs nothing but the name check,
+# which refuses it.
 PYTHON ?= python3
 .DEFAULT_GOAL := help
-VENV   := .venv
-BIN    := $(VENV)/bin
-STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
-MACHINE ?= $(shell hostname)
-ASV     := $(BIN)/asv
+# a value as one single-quoted shell word ('\'' closes, escapes and reopens the quote)
+quote = '$(subst ','\'',$(1))'
+# a variable as one shell word: as typed where it came from the command line or the
+# environment, its expansion where it is this Makefile's default (BENCH's $$)
+arg = $(call quote,$(if $(filter file default,$(origin $(1))),$($(1)),$(value $(1))))
+override VENV   := .venv
+override BIN    := $(VENV)/bin
+override STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
+ifeq ($(origin MACHINE),undefined)
+MACHINE := $(shell hostname)
+endif
+override ASV     := $(BIN)/asv
 # the quick protocol: small N, few steps (recorded as such in every result)
-QUICK   := SPHBENCH_STEPS=60 SPHBENCH_WARMUP=10 SPHBENCH_N=1000,5000
-ASVRUN  := SPHBENCH_MACHINE=$(MACHINE) SPHBENCH_RESULTS_DIR=$(CURDIR)/.asv/results \
-           $(ASV) run --machine $(MACHINE) --record-samples --show-stderr
+override QUICK   := SPHBENCH_STEPS=60 SPHBENCH_WARMUP=10 SPHBENCH_N=1000,5000
+# the machine name is checked by `make bench-machine` (benchmarks.common.machine_name)
+# before asv sees it; every target that runs asv depends on bench-machine
+override ASVRUN  = SPHBENCH_MACHINE=$(call arg,MACHINE) SPHBENCH_RESULTS_DIR=$(call quote,$(CURDIR)/.asv/results) \
+           $(ASV) run --machine $(call arg,MACHINE) --record-samples --show-stderr
 
-RESULTS := .asv/results
+override RESULTS := .asv/results
 
-SWEEPS  := results/sweeps
+override SWEEPS  := results/sweeps
 
 .PHONY: help lint test-fast venv test bench bench-quick bench-spheric bench-machine bench-peers peers-study report sweep sweep-quick sweep-large rung-costs clean
 
@@ -24,7 +40,7 @@ help: ## this list
 venv: $(STAMP) ## the virtualenv .venv with the pinned dependencies
 
 $(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	test -x $(BIN)/python || $(call arg,PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test,bench]"
 	rm -f $(VENV)/.installed-*
@@ -49,7 +65,7 @@ lint: $(STAMP) ## ruff: the checks and the formatting (ruff format . fixes the l
 # record (.asv/results/$(MACHINE)/machine.json, ~/.asv-machine.json) is other hardware
 # is refused (exit 2, nothing written), with a free MACHINE=<name>-<cpu> to use instead.
 bench-machine: $(STAMP) ## register this machine with asv (refuses a name bound to other hardware)
-	$(BIN)/python -m benchmarks.common $(MACHINE)
+	$(BIN)/python -m benchmarks.common $(call arg,MACHINE)
 
 # The full thesis protocol (500 steps, first 50 dropped, N = 1k ... 75k, every driver
 # that runs here) on the current commit, per-step samples recorded.
@@ -90,19 +106,21 @@ peers-study: $(STAMP) ## the peers on the validation scenes (results/peers)
 # (a rerun skips finished cases; delete a record to run it again). The cases run on a
 # local Dask cluster sized to this machine; SWEEP_ARGS="--scheduler tcp://HOST:8786"
 # runs them on an existing Dask cluster, SWEEP_ARGS=--serial in one process.
+# SWEEP_ARGS is split at blanks, never parsed as shell (no quotes, no globbing, no ;)
 SWEEP_ARGS ?=
-SWEEPS_LARGE := results/sweeps-large
+override SWEEP_SPLIT = set -f; SWEEP_ARGS=$(call arg,SWEEP_ARGS);
+override SWEEPS_LARGE := results/sweeps-large
 
 sweep: $(STAMP) ## the accuracy and stability study (results/sweeps, resumable, Dask)
-	$(BIN)/python -m sph_core.study.sweep stability stiffness accuracy ladder --out $(SWEEPS) $(SWEEP_ARGS)
+	$(SWEEP_SPLIT) $(BIN)/python -m sph_core.study.sweep stability stiffness accuracy ladder --out $(SWEEPS) $$SWEEP_ARGS
 
 sweep-quick: $(STAMP) ## the study's quick variant
-	$(BIN)/python -m sph_core.study.sweep stability stiffness accuracy ladder --quick --out $(SWEEPS)-quick $(SWEEP_ARGS)
+	$(SWEEP_SPLIT) $(BIN)/python -m sph_core.study.sweep stability stiffness accuracy ladder --quick --out $(SWEEPS)-quick $$SWEEP_ARGS
 
 # The cheapest model candidates at the dam break's finest resolutions and the largest
 # still tanks (sph_core.study.sweep.LARGE_CANDIDATES, LARGE_SIZES): meant for a cluster.
 sweep-large: $(STAMP) ## the study's largest cases, for a cluster
-	$(BIN)/python -m sph_core.study.sweep large --out $(SWEEPS_LARGE) $(SWEEP_ARGS)
+	$(SWEEP_SPLIT) $(BIN)/python -m sph_core.study.sweep large --out $(SWEEPS_LARGE) $$SWEEP_ARGS
 
 # The price of each model rung: ms per step at 75,000 particles (numba-parallel, linear
 # hash, f32), every option alone on the thesis model, in one run; the report reads it.
@@ -127,29 +145,29 @@ publish: $(STAMP) ## asv's HTML dashboard of .asv/results in .asv/html, self-con
 	$(BIN)/python -m analysis.dashboard publish --html-dir .asv/html
 
 preview: publish ## serve .asv/html on 127.0.0.1 (PORT=0: a free one) and print its address
-	$(BIN)/python -m analysis.dashboard serve --html-dir .asv/html --port '$(PORT)'
+	$(BIN)/python -m analysis.dashboard serve --html-dir .asv/html --port $(call arg,PORT)
 
 # Regression checks (docs/protocol.md, compare and continuous). BENCH: the benchmarks
 # compared, by default the time per step of every benchmark that times one; FACTOR: the
 # ratio beyond which asv calls a change (rounds of the same code differ by up to ~11 % here).
 BENCH  ?= \.(track_step_time|track_step_ms|track_floor_ms|track_ms_per_step)$$
 FACTOR ?= 1.2
-CONTINUOUS := .asv/continuous
+override CONTINUOUS := .asv/continuous
 
 # asv compare of two revisions' committed results, on the one machine that has results of
 # both (this host where several have; MACHINE=<name> chooses)
 compare: $(STAMP) ## asv compare A=<rev> B=<rev> of the committed results (FACTOR, BENCH, MACHINE)
-	$(BIN)/python -m analysis.regress compare '$(A)' '$(B)' --factor '$(FACTOR)' --bench '$(BENCH)' \
-	  $(if $(filter command line environment,$(origin MACHINE)),--machine '$(MACHINE)')
+	$(BIN)/python -m analysis.regress compare $(call arg,A) $(call arg,B) --factor $(call arg,FACTOR) --bench $(call arg,BENCH) \
+	  $(if $(filter command line environment,$(origin MACHINE)),--machine $(call arg,MACHINE))
 
 # asv continuous: main and HEAD benchmarked side by side on the quick protocol, results in
 # $(CONTINUOUS) (ignored, never mixed into the committed ones); exit 1 where a benchmark
 # got slower beyond FACTOR
 continuous: bench-machine ## asv continuous main HEAD, quick protocol (exit 1 on a regression beyond FACTOR)
 	$(BIN)/python -m analysis.regress continuous-config $(CONTINUOUS) > /dev/null
-	$(QUICK) SPHBENCH_MACHINE='$(MACHINE)' SPHBENCH_RESULTS_DIR='$(CURDIR)/$(CONTINUOUS)' \
-	  $(ASV) continuous --config $(CONTINUOUS)/asv.conf.json --machine '$(MACHINE)' --factor '$(FACTOR)' \
-	  --bench '$(BENCH)' --split --record-samples --show-stderr main HEAD
+	$(QUICK) SPHBENCH_MACHINE=$(call arg,MACHINE) SPHBENCH_RESULTS_DIR=$(call quote,$(CURDIR)/$(CONTINUOUS)) \
+	  $(ASV) continuous --config $(CONTINUOUS)/asv.conf.json --machine $(call arg,MACHINE) --factor $(call arg,FACTOR) \
+	  --bench $(call arg,BENCH) --split --record-samples --show-stderr main HEAD
 
 clean: ## remove the virtualenv and build leftovers
 	rm -rf $(VENV) .pytest_cache build *.egg-info .asv/env .asv/html

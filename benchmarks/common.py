@@ -156,7 +156,7 @@ def record_path(driver: str, n: int, env=None, suffix: str = RECORD_SUFFIX) -> s
     results = env.get("SPHBENCH_RESULTS_DIR") or (results_dir(env["ASV_CONF_DIR"]) if env.get("ASV_CONF_DIR") else None)
     if not results or not commit:
         return None
-    machine = env.get("SPHBENCH_MACHINE") or platform.node()
+    machine = machine_name(env.get("SPHBENCH_MACHINE") or platform.node(), "SPHBENCH_MACHINE")
     name = f"{commit[:8]}-{env.get('ASV_ENV_NAME', 'env')}-{driver}-{n}{suffix}"
     return os.path.join(results, machine, RECORD_DIR, name)
 
@@ -655,6 +655,27 @@ def machine_extras() -> dict:
 # would relabel the first one's results.  `make bench-machine` refuses it instead.
 HOME_MACHINE_FILE = "~/.asv-machine.json"
 
+# A machine name is one folder of the results (<results>/<name>/) and an argument of
+# `asv machine`/`asv run`: one path component of these characters, starting with a letter
+# or digit (so never ".", "..", an option such as "-h", a space or a separator)
+MACHINE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+MACHINE_NAME_MAX = 100  # characters: room for suggest_name's suffixes under a 255-byte file name
+MACHINE_CHARS = "letters, digits, '.', '_' and '-', starting with a letter or digit"
+
+
+def machine_name(name, what: str = "MACHINE") -> str:
+    """``name`` if it is a safe machine name (:data:`MACHINE_NAME`, at most
+    :data:`MACHINE_NAME_MAX` characters), else ``ValueError`` naming it (``what``: the
+    variable it came from) and the characters allowed; nothing is registered then."""
+    text = str(name)
+    if not MACHINE_NAME.fullmatch(text) or len(text) > MACHINE_NAME_MAX:
+        shown = safeio.show(text if len(text) <= 60 else text[:60] + "...")
+        raise ValueError(
+            f"{what} {shown!r} is not a machine name: it must be one folder name of {MACHINE_CHARS}, "
+            f"at most {MACHINE_NAME_MAX} characters ({len(text)} given); give e.g. {what}=my-machine"
+        )
+    return text
+
 
 def _slug(text: str) -> str:
     return "-".join(re.findall(r"[a-z0-9]+", text.casefold()))
@@ -755,12 +776,15 @@ def register_machine(machine: str | None = None, asv: str | None = None, results
     import shutil
     import sys
 
-    name = machine or platform.node()
+    given = machine is not None
+    name = machine_name(
+        machine if given else platform.node(), "MACHINE" if given else "the host name (MACHINE's default)"
+    )
     path = os.path.expanduser(HOME_MACHINE_FILE)
     results = results or os.environ.get("SPHBENCH_RESULTS_DIR") or results_dir(os.getcwd())
     check_machine(name, results, path)
     asv = asv or shutil.which("asv", path=os.path.dirname(sys.executable)) or "asv"
-    cmd = [asv, "machine", "--yes"] + (["--machine", machine] if machine else [])
+    cmd = [asv, "machine", "--yes"] + (["--machine", name] if given else [])
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     with open(path) as f:
         try:

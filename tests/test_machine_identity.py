@@ -196,3 +196,28 @@ def test_runs_of_two_machines_under_one_name_are_named_and_each_section_shows_it
     # latest run's AMD
     assert "commit `352934ea`" in text and f"machine `fixture-machine` ({XEON['cpu']}, 2 cores" in text
     assert "machine `fixture-machine` (AMD" not in text
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["my machine", "a/b", "..", ".", "../../evil", "/abs/path", "x" * 300, "-h", "--machine", "", "a;touch X", "é"],
+)
+def test_a_machine_name_that_is_not_one_safe_folder_name_is_refused_before_asv(bench, monkeypatch, capsys, name):
+    home, results = bench
+    here(monkeypatch, XEON)
+    before = snapshot(home.parent)
+    assert common.main([name]) == 2  # fake_asv(None): asv never runs
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "is not a machine name" in err and "letters, digits" in err
+    assert snapshot(home.parent) == before and list(results.iterdir()) == []
+
+
+@pytest.mark.parametrize("name", ["../../evil", "/abs/path", "a/b", ".."])
+def test_a_record_path_never_leaves_the_results_folder(tmp_path, name):
+    env = {"SPHBENCH_RESULTS_DIR": str(tmp_path), "ASV_COMMIT": "0" * 40, "SPHBENCH_MACHINE": name}
+    with pytest.raises(ValueError, match="SPHBENCH_MACHINE .* is not a machine name"):
+        common.record_path("numba-serial", 1000, env)
+    env["SPHBENCH_MACHINE"] = "vm-1.a_b"
+    path = common.record_path("numba-serial", 1000, env)
+    assert os.path.commonpath([path, str(tmp_path)]) == str(tmp_path)
