@@ -1181,7 +1181,14 @@ def _write(loaded, results: Path, out: Path, sweeps, peer_dir=None) -> list[str]
 
 
 def _kept(out: Path) -> str:
-    return f"the previous report in {safeio.show(out)} is kept" if os.path.isdir(out) else "nothing written"
+    """What a failed run leaves: the previous report, where ``out`` holds one (its README.md
+    begins with :data:`TITLE`), else nothing (an empty or new folder stays as it was)."""
+    readme = Path(out) / "README.md"
+    try:
+        ours = readme.is_file() and readme.read_text(encoding="utf-8", errors="replace").startswith(TITLE)
+    except OSError:
+        ours = False
+    return f"the previous report in {safeio.show(out)} is kept" if ours else "nothing written"
 
 
 def main(argv=None) -> int:

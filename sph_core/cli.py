@@ -340,7 +340,8 @@ def cmd_run(args) -> int:
     saved = frames if args.save_every else [(driver.time, state, walls)]
     target, wrote = vtk or out, False  # what is being written, for the message of a failure
     try:
-        # the --vtk folder is built first, in a hidden sibling, and swapped in after the .npz
+        # the --vtk folder is built first, in a hidden sibling, the old one moved aside (a folder
+        # that cannot be moved fails here, nothing written), then the .npz, then the swap
         with _vtk_series(vtk, saved, scene, args):
             target = out
             with safeio.atomic_file(out) as f:

@@ -263,13 +263,15 @@ def atomic_file(path: str, mode: str = "wb"):
         raise
 
 
-def check_output_folder(path: str, marker: str, marker_start: str = "", option: str = "--out") -> str:
+def check_output_folder(path: str, marker: str, marker_start: str = "", option: str = "--out", written=None) -> str:
     """The absolute path of a folder output that :func:`atomic_folder` can replace.
 
     An existing folder must be empty or hold ``marker`` (a file this tool wrote,
     beginning with ``marker_start``), so that a mistyped ``--out`` never replaces a
-    folder of someone else's files.  A symbolic link is followed (the folder it points
-    to is replaced, the link kept).
+    folder of someone else's files; and, with ``written`` (``written(folder)``: the names
+    of the entries this tool wrote there, read from its own record of them), nothing
+    besides the marker and those entries, since replacing the folder would delete them.
+    A symbolic link is followed (the folder it points to is replaced, the link kept).
     """
     path = os.path.realpath(path)
     parent = os.path.dirname(path)
@@ -284,11 +286,23 @@ def check_output_folder(path: str, marker: str, marker_start: str = "", option: 
         raise CheckFailed(
             f"{option} has a name too long (over {_name_max(parent)} bytes): {show(os.path.basename(path)[:40])}..."
         )
-    if os.path.isdir(path) and os.listdir(path) and not _starts_with(os.path.join(path, marker), marker_start):
+    entries = sorted(os.listdir(path)) if os.path.isdir(path) else []
+    if entries and not _starts_with(os.path.join(path, marker), marker_start):
         raise CheckFailed(
             f"{option} {show(path)} holds files but no {marker} of this tool: not a folder "
             "it wrote, so it is not replaced; give a new or empty folder"
         )
+    if entries and written is not None:
+        ours = {marker, *written(path)}
+        foreign = [n for n in entries if n not in ours or not os.path.isfile(os.path.join(path, n))]
+        if foreign:
+            shown = ", ".join(show(n) for n in foreign[:3]) + (", ..." if len(foreign) > 3 else "")
+            raise CheckFailed(
+                f"{option} {show(path)} holds {len(foreign)} entr{'y' if len(foreign) == 1 else 'ies'} this tool "
+                f"did not write ({shown}): replacing the folder would delete them; move them out or give another folder"
+            )
+    if os.path.isdir(path) and os.path.ismount(path):
+        raise CheckFailed(f"{option} {show(path)} is a mount point: it cannot be replaced whole; give a folder in it")
     return path
 
 
@@ -307,35 +321,56 @@ def _starts_with(path: str, text: str) -> bool:
         return False
 
 
+class FolderSwap:
+    """A folder replaced whole: built in a hidden temporary sibling (:attr:`tmp`), the old
+    folder moved aside (:meth:`set_aside`, where a folder that cannot be moved, a mount
+    point or an immutable one, fails while nothing else is written), the new one renamed
+    in (:meth:`commit`) and the old one removed; :meth:`abort` puts everything back."""
+
+    def __init__(self, path: str):
+        self.path = os.path.abspath(path)
+        self.parent, self.name = os.path.split(self.path)
+        self.old = None
+        while True:
+            self.tmp = _hidden_name(self.parent, self.name)
+            try:
+                os.mkdir(self.tmp, 0o777)
+                break
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise CheckFailed(f"cannot create a folder in {show(self.parent)}: {exc.strerror}") from None
+
+    def set_aside(self) -> None:
+        """Move the old folder (if any) to a hidden name; an ``OSError`` leaves it as it was."""
+        if self.old is None and os.path.isdir(self.path):
+            old = _hidden_name(self.parent, self.name + ".old")
+            os.rename(self.path, old)
+            self.old = old
+
+    def commit(self) -> None:
+        self.set_aside()
+        os.rename(self.tmp, self.path)
+        if self.old is not None:
+            shutil.rmtree(self.old, ignore_errors=True)
+            self.old = None
+
+    def abort(self) -> None:
+        if self.old is not None and not os.path.exists(self.path):
+            os.rename(self.old, self.path)  # put the previous folder back
+        self.old = None
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def atomic_folder(path: str):
     """Build a folder in a hidden temporary sibling (yielded) and swap it in whole for
-    ``path`` when the block ends without an error; on an error, or an interrupt, the
-    temporary folder is removed and ``path`` is left as it was."""
-    path = os.path.abspath(path)
-    parent, name = os.path.split(path)
-    while True:
-        tmp = _hidden_name(parent, name)
-        try:
-            os.mkdir(tmp, 0o777)
-            break
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise CheckFailed(f"cannot create a folder in {show(parent)}: {exc.strerror}") from None
-    old = None
+    ``path`` when the block ends without an error (:class:`FolderSwap`); on an error, or
+    an interrupt, the temporary folder is removed and ``path`` is left as it was."""
+    swap = FolderSwap(path)
     try:
-        yield tmp
-        if os.path.isdir(path):
-            old = _hidden_name(parent, name + ".old")
-            os.rename(path, old)
-        os.rename(tmp, path)
+        yield swap.tmp
+        swap.commit()
     except BaseException:
-        if old is not None and not os.path.exists(path):
-            os.rename(old, path)  # put the previous folder back
-            old = None
-        shutil.rmtree(tmp, ignore_errors=True)
+        swap.abort()
         raise
-    finally:
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)

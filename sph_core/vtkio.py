@@ -35,8 +35,19 @@ KIND_FLUID, KIND_WALL = 0, 1
 
 def check_folder(path: str, option: str = "--vtk") -> str:
     """The absolute path of a series folder that can be written, else
-    :class:`~sph_core.safeio.CheckFailed` (one line): see :func:`safeio.check_output_folder`."""
-    return safeio.check_output_folder(path, PVD, marker_start=MARKER, option=option)
+    :class:`~sph_core.safeio.CheckFailed` (one line): see :func:`safeio.check_output_folder`;
+    an earlier series' folder is replaced only if it holds nothing but its ``run.pvd`` and
+    the frames that names (:func:`written`)."""
+    return safeio.check_output_folder(path, PVD, marker_start=MARKER, option=option, written=written)
+
+
+def written(folder: str) -> set:
+    """The names of the frame files the ``run.pvd`` in ``folder`` names (none where it
+    cannot be read): the files an earlier series wrote there."""
+    try:
+        return {os.path.basename(f) for _, f in read_pvd(os.path.join(folder, PVD))}
+    except (OSError, ValueError, TypeError, ET.ParseError):
+        return set()
 
 
 def frame_name(i: int, count: int) -> str:
@@ -111,13 +122,21 @@ def write_frames(folder: str, frames: Iterable, note: str = "") -> list[str]:
 
 @contextlib.contextmanager
 def series_folder(path: str, frames: Iterable, note: str = ""):
-    """Write the series into a hidden temporary sibling of ``path``, and swap it in for
-    ``path`` when the block ends without an error (so whatever the block writes besides,
-    e.g. the run's .npz, lands before the folder); on an error or an interrupt nothing of
-    it stays."""
-    with safeio.atomic_folder(path) as tmp:
-        write_frames(tmp, frames, note)
-        yield tmp
+    """Write the series into a hidden temporary sibling of ``path``, move the old folder
+    aside, and swap the new one in for ``path`` when the block ends without an error;
+    whatever the block writes besides (the run's .npz) comes after the old folder was
+    moved, so a folder that cannot be replaced (a mount point, an immutable folder) fails
+    before it, and on an error or an interrupt nothing of the series stays and the old
+    folder is back."""
+    swap = safeio.FolderSwap(path)
+    try:
+        write_frames(swap.tmp, frames, note)
+        swap.set_aside()
+        yield swap.tmp
+        swap.commit()
+    except BaseException:
+        swap.abort()
+        raise
 
 
 # ------------------------------------------------------------------ reading back

@@ -852,3 +852,19 @@ def test_a_sweep_folder_with_nothing_comparable_keeps_the_peers_table(tmp_path):
     assert "on m1: met at N = none; missed at N = 1,000 on 2 threads (2.50x)" in text  # the target, per machine
     assert "none of our cases is this accurate" in text and "0 can be compared" in text
     assert not [p for p in problems if "failed" in p]
+
+
+@pytest.mark.parametrize("before", ["empty", "missing"])
+def test_a_failed_report_where_there_was_none_says_nothing_written(tmp_path, before):
+    out = tmp_path / "reports"
+    if before == "empty":
+        out.mkdir()
+    prelude = (
+        "from analysis import plots\nreal = plots._save\n"
+        "def _save(fig, path):\n    real(fig, path)\n    raise KeyboardInterrupt\n"
+        "plots._save = _save\n"
+    )
+    args = ["--results", str(FIXTURE), "--out", str(out), "--sweeps", str(tmp_path / "none")]
+    rc, _, err = run(args, module="analysis.report", prelude=prelude)
+    assert rc == 130 and one_line(err) == "analysis.report: interrupted; nothing written"
+    assert (os.listdir(out) == []) if before == "empty" else not out.exists()

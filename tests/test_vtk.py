@@ -131,3 +131,55 @@ def test_a_failed_write_leaves_nothing_half_written(tmp_path, monkeypatch, capsy
     assert {n: (vtk / n).read_bytes() for n in os.listdir(vtk)} == before
     assert (tmp_path / "run.npz").read_bytes() == npz
     assert not leftovers(tmp_path)
+
+
+def test_a_file_put_into_an_earlier_series_is_never_deleted(tmp_path, capsys):
+    vtk = tmp_path / "vtkA"
+    assert run(tmp_path, "--steps", "2", "--vtk", str(vtk)) == 0
+    (vtk / "mynotes.txt").write_text("keep me")
+    (vtk / "extra").mkdir()  # a folder, even under a name a frame could have, is not ours
+    npz = (tmp_path / "run.npz").read_bytes()
+    capsys.readouterr()
+    assert run(tmp_path, "--steps", "3", "--vtk", str(vtk)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "did not write (extra, mynotes.txt)" in err, err
+    assert (vtk / "mynotes.txt").read_text() == "keep me"
+    assert sorted(os.listdir(vtk)) == ["extra", "frame_0000.vtu", "mynotes.txt", "run.pvd"]
+    assert (tmp_path / "run.npz").read_bytes() == npz  # nothing written
+    (vtk / "mynotes.txt").unlink()
+    (vtk / "extra").rmdir()
+    assert run(tmp_path, "--steps", "3", "--vtk", str(vtk)) == 0  # its own series alone: replaced
+
+
+def test_a_series_folder_that_cannot_be_moved_fails_before_the_npz_is_written(tmp_path, monkeypatch, capsys):
+    """A mount point or an immutable folder (EBUSY, EPERM on its rename): exit 2 and
+    nothing written, the .npz included, the old series as it was."""
+    vtk = tmp_path / "series"
+    assert run(tmp_path, "--steps", "2", "--vtk", str(vtk)) == 0
+    (tmp_path / "run.npz").unlink()
+    before = {n: (vtk / n).read_bytes() for n in os.listdir(vtk)}
+    real = os.rename
+
+    def busy(src, dst, *a, **kw):
+        if os.path.abspath(src) == str(vtk):
+            raise OSError(16, "Device or resource busy", str(vtk))
+        return real(src, dst, *a, **kw)
+
+    monkeypatch.setattr(os, "rename", busy)
+    capsys.readouterr()
+    assert run(tmp_path, "--steps", "2", "--vtk", str(vtk)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Device or resource busy" in err and "nothing written" in err, err
+    assert not (tmp_path / "run.npz").exists()
+    assert {n: (vtk / n).read_bytes() for n in os.listdir(vtk)} == before
+    assert not leftovers(tmp_path)
+
+
+def test_a_mount_point_is_refused_before_the_run(tmp_path, monkeypatch, capsys):
+    vtk = tmp_path / "mnt"
+    vtk.mkdir()
+    monkeypatch.setattr(os.path, "ismount", lambda p: os.fspath(p) == str(vtk))
+    assert run(tmp_path, "--steps", "2", "--vtk", str(vtk)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a mount point" in err, err
+    assert not (tmp_path / "run.npz").exists()
