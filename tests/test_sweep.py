@@ -212,3 +212,34 @@ def test_a_local_cluster_is_sized_workers_times_threads_to_the_cores():
     assert engine.local_size(workers=4, threads=4, cores=8) == (4, 4)  # as told
     assert engine.local_size(threads=16, cores=8) == (1, 16)
     assert engine.worker_env(2)["NUMBA_NUM_THREADS"] == "2"
+
+
+def _fake_case(case):
+    return {"case": case, "id": sweep.case_id(case), "code_version": sweep.code_version(), "status": "ok", "error": 0.0}
+
+
+def test_only_usable_records_are_counted_as_recorded_before(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(sweep, "compute_case", _fake_case)
+    todo = sweep.cases("stiffness", quick=True)
+    ids = [sweep.case_id(c) for c in todo]
+    (tmp_path / f"{ids[0]}.json").write_text(json.dumps(_fake_case(todo[0])))
+    (tmp_path / f"{ids[1]}.json").write_text(json.dumps(_fake_case(todo[1]))[:30])  # truncated
+    (tmp_path / f"{ids[2]}.json").write_text(json.dumps(_fake_case(todo[3])))  # another case's
+    assert sweep.main(["stiffness", "--quick", "--serial", "--no-progress", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"{len(todo)} cases, 1 recorded before" in out, out
+    assert all(engine.has_record(str(tmp_path), cid) for cid in ids)
+
+
+def test_an_out_whose_parent_folders_are_missing_is_refused_not_created(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(sweep, "compute_case", _fake_case)
+    out = tmp_path / "typo" / "sweeps"
+    assert sweep.main(["stiffness", "--quick", "--serial", "--no-progress", "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1, captured.err
+    assert "the folder it goes in does not exist" in captured.err and str(tmp_path / "typo") in captured.err
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(engine.OutputError, match="does not exist"):
+        engine.RecordStore(str(out))
+    # the folder itself, in a folder that exists, is created as before
+    assert sweep.main(["stiffness", "--quick", "--serial", "--no-progress", "--out", str(tmp_path / "new")]) == 0

@@ -68,19 +68,40 @@ def record_problem(rec, case_id: str) -> str | None:
     return None
 
 
+def has_record(folder: str, case_id: str) -> bool:
+    """Whether a usable record of ``case_id`` is in ``folder`` (read only: nothing is
+    moved; a truncated or foreign one is no record, and its case runs again)."""
+    path = os.path.join(folder, case_id + ".json")
+    try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return False
+        with open(path, encoding="utf-8") as f:
+            return record_problem(json.load(f), case_id) is None
+    except (OSError, ValueError):
+        return False
+
+
 class RecordStore:
     """One JSON record per case in ``folder`` (``<case id>.json``).
 
-    Checks on creation that ``folder`` can be written (``OutputError`` otherwise).
-    Temporary files are hidden and do not end in ``.json``
+    Checks on creation that ``folder`` can be written (``OutputError`` otherwise); a
+    missing ``folder`` is created, but not the folders it goes in (a mistyped path is
+    refused, not made). Temporary files are hidden and do not end in ``.json``
     (``.<id>.json.tmp-XXXXXXXX``); records get the mode the umask gives.
     """
 
     def __init__(self, folder: str, warn: Callable[[str], None] | None = None):
         self.folder = folder
         self.warn = warn or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        parent = os.path.dirname(os.path.abspath(folder))
+        if not os.path.isdir(folder) and not os.path.exists(folder) and not os.path.isdir(parent):
+            raise OutputError(
+                f"cannot write to {show(folder)}: the folder it goes in does not exist ({show(parent)}); "
+                "create it first, or give another --out"
+            )
         try:
-            os.makedirs(folder, exist_ok=True)
+            if not os.path.isdir(folder):
+                os.mkdir(folder)
             fd, probe = tempfile.mkstemp(prefix=".write-check-", dir=folder)
             os.close(fd)
             os.unlink(probe)
@@ -90,6 +111,10 @@ class RecordStore:
 
     def path(self, case_id: str) -> str:
         return os.path.join(self.folder, case_id + ".json")
+
+    def has(self, case_id: str) -> bool:
+        """:func:`has_record` of this folder."""
+        return has_record(self.folder, case_id)
 
     def load(self, case_id: str) -> dict | None:
         """The finished record of ``case_id``, or None if there is none.

@@ -648,7 +648,7 @@ def main(argv=None) -> int:
     def kept() -> str:
         if not os.path.isdir(args.out):
             return f"{safeio.show(args.out)} is gone, with every record; the same command starts again"
-        n = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json")) for c in todo)
+        n = sum(engine.has_record(args.out, case_id(c)) for c in todo)
         return f"{n} of {len(todo)} records in {safeio.show(args.out)} are kept, the same command resumes"
 
     def logged() -> str:
@@ -658,8 +658,8 @@ def main(argv=None) -> int:
     started = False
     try:
         with safeio.sigterm_raises():
-            engine.RecordStore(args.out)  # an unwritable --out is found before any work
-            done_before = sum(os.path.exists(os.path.join(args.out, case_id(c) + ".json")) for c in todo)
+            store = engine.RecordStore(args.out)  # an unwritable --out is found before any work
+            done_before = sum(store.has(case_id(c)) for c in todo)  # usable records only
             with _engine(args) as eng:
                 started = True
                 print(
