@@ -13,6 +13,7 @@ import math
 import os
 import signal
 import sys
+import warnings
 
 import numpy as np
 
@@ -291,31 +292,40 @@ def cmd_run(args) -> int:
     if sampler is not None:
         sampler.sample(driver.time, state, walls)
     reason = None
-    try:
-        while more():
-            k = args.save_every or 50
-            if not by_time:
-                k = min(k, args.steps - driver.steps_done)
-            for _ in range(k):
-                if not more():
+    # the warnings of the run (numpy's overflow on a state blowing up) are held back: a
+    # diverged run names them in its one line, a finished one shows them as before
+    with warnings.catch_warnings(record=True) as caught:
+        try:
+            while more():
+                k = args.save_every or 50
+                if not by_time:
+                    k = min(k, args.steps - driver.steps_done)
+                for _ in range(k):
+                    if not more():
+                        break
+                    driver.step(1)
+                    if sampler is not None and sampler.due(driver.time):
+                        reason = _sample(sampler, driver, scene, divergence)
+                        if reason is not None:
+                            break
+                if reason is not None:
                     break
-                driver.step(1)
-                if sampler is not None and sampler.due(driver.time):
-                    sampler.sample(driver.time, *driver.states())
-            driver.sync()
-            update(driver.time if by_time else driver.steps_done)
-            state, walls = driver.states()
-            reason = divergence(state, scene)
-            if reason is not None:
-                break
-            if args.save_every:
-                keep(state, walls)
-    finally:
-        bar.close()
+                driver.sync()
+                update(driver.time if by_time else driver.steps_done)
+                state, walls = driver.states()
+                reason = divergence(state, scene)
+                if reason is not None:
+                    break
+                if args.save_every:
+                    keep(state, walls)
+        finally:
+            bar.close()
     done = driver.steps_done
     if reason is not None:
-        print(f"sphbench: diverged at step {done}: {reason}; nothing written", file=sys.stderr)
+        print(f"sphbench: diverged at step {done}: {reason}{_warned(caught)}; nothing written", file=sys.stderr)
         return EXIT_DIVERGED
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     if args.save_every:  # frames: t = 0, then every K steps, the last at the final state
         arrays = dict(
             t=np.array([t for t, _, _ in frames]),
@@ -371,6 +381,32 @@ def cmd_run(args) -> int:
     if verdict:
         print(verdict)
     return 0
+
+
+def _sample(sampler, driver, scene, divergence) -> str | None:
+    """Sample the probes on the driver's state; where they cannot (a non-finite state,
+    which a k-d tree refuses), the state's divergence, which is then the run's end; a
+    failure on a state that has not diverged is raised as it is."""
+    state, walls = driver.states()
+    try:
+        sampler.sample(driver.time, state, walls)
+    except (ValueError, ArithmeticError):
+        with np.errstate(all="ignore"):
+            reason = divergence(state, scene)
+        if reason is None:
+            raise
+        return reason
+    return None
+
+
+def _warned(caught) -> str:
+    """The warnings held back during a diverged run, for its one line ('' for none)."""
+    if not caught:
+        return ""
+    first = caught[0]
+    where = f"{os.path.basename(first.filename)}:{first.lineno}"
+    more = f" and {len(caught) - 1} more" if len(caught) > 1 else ""
+    return f" (warned before: {first.category.__name__} {' '.join(str(first.message).split())} at {where}{more})"
 
 
 def _sampler(args, scene):

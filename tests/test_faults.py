@@ -868,3 +868,44 @@ def test_a_failed_report_where_there_was_none_says_nothing_written(tmp_path, bef
     rc, _, err = run(args, module="analysis.report", prelude=prelude)
     assert rc == 130 and one_line(err) == "analysis.report: interrupted; nothing written"
     assert (os.listdir(out) == []) if before == "empty" else not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        # a speed squared past 1.8e308: numpy's overflow in the divergence test itself
+        (["--n", "300", "--steps", "60", "--precision", "f64", "--dt", "1e100", "--k", "1e100"], "max speed inf"),
+        # a state the probes cannot sample (non-finite) before the divergence check: diverged, not exit 2
+        (
+            ["--scene", "spheric-test2", "--dx", "0.1", "--steps", "60", "--dt-mode", "fixed", "--dt", "0.02"],
+            "non-finite",
+        ),
+    ],
+)
+def test_a_diverging_run_is_one_line_and_exit_3_whatever_warned_or_failed_on_the_way(tmp_path, args, needle):
+    out = tmp_path / "d.npz"
+    rc, stdout, err = run(["run", "--driver", "numba-serial", *args, "--out", str(out)])
+    line = one_line(err)
+    assert rc == 3 and line.startswith("sphbench: diverged at step ") and needle in line, err
+    assert line.endswith("; nothing written") and not out.exists() and stdout == ""
+
+
+def test_warnings_during_a_diverging_run_go_into_its_line_not_before_it(tmp_path):
+    prelude = (
+        "import warnings\nfrom sph_core.sim import diagnostics\nreal = diagnostics.divergence\n"
+        "def divergence(state, scene, *a):\n"
+        "    warnings.warn('overflow encountered in multiply', RuntimeWarning)\n"
+        "    return real(state, scene, *a)\n"
+        "diagnostics.divergence = divergence\n"
+    )
+    args = ["run", "--driver", "numba-serial", "--n", "300", "--steps", "60", "--dt", "1e6"]
+    rc, _, err = run([*args, "--out", str(tmp_path / "d.npz")], prelude=prelude)
+    line = one_line(err)
+    assert rc == 3 and "diverged at step 50" in line
+    assert "warned before: RuntimeWarning overflow encountered in multiply" in line, line
+    # a run that finishes shows its warnings as before
+    rc, _, err = run(
+        ["run", "--driver", "numba-serial", "--n", "50", "--steps", "2", "--out", str(tmp_path / "ok.npz")],
+        prelude=prelude,
+    )
+    assert rc == 0 and "RuntimeWarning: overflow encountered in multiply" in err

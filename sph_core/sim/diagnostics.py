@@ -49,7 +49,16 @@ def speed_limit(scene: Scene, criteria: Criteria = Criteria()) -> float:
 
 
 def divergence(state, scene: Scene, criteria: Criteria = Criteria()) -> str | None:
-    """The reason ``state`` has diverged, or ``None`` if it is still a sane fluid."""
+    """The reason ``state`` has diverged, or ``None`` if it is still a sane fluid.
+
+    A blown-up state overflows the float64 sums of the tests (a speed squared past
+    1.8e308 m^2/s^2 is inf, and so reported): numpy's warnings are not raised here, the
+    reason says what was found."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        return _divergence(state, scene, criteria)
+
+
+def _divergence(state, scene: Scene, criteria: Criteria) -> str | None:
     for name in ("x", "v", "rho", "p"):
         a = getattr(state, name)
         if not np.all(np.isfinite(a)):
