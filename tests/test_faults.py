@@ -108,6 +108,13 @@ KILLABLE = "import signal\nsignal.signal(signal.SIGXFSZ, signal.SIG_DFL)"
         (["--n", "10", "--spacing-factor", "1e30"], "--spacing-factor 1e+30 (with --n 10): the container has"),
         (["--scene", "dam-break", "--resolution", "4", "--spacing-factor", "1e300"], "--spacing-factor 1e+300: too"),
         (["--scene", "dam-break", "--resolution", "4", "--spacing-factor", "1e12"], "--spacing-factor 1e+12 (with"),
+        # a support radius larger than the container (h = 10 m in a 1 m tank: every particle a
+        # neighbour of every other, an O(N^2) step that never ends)
+        (
+            ["--scene", "spheric-test2", "--dx", "0.1", "--spacing-factor", "0.01"],
+            "spacing_factor 0.01) is larger than",
+        ),
+        (["--n", "300", "--spacing-factor", "0.01"], "the support radius must fit the domain"),
         # the size options and the probes belong to their scenes
         (["--scene", "spheric-test2", "--n", "1000"], "--n: spheric-test2 takes --dx"),
         (["--scene", "spheric-test2", "--resolution", "8"], "--resolution applies to dam-break only"),
@@ -909,3 +916,20 @@ def test_warnings_during_a_diverging_run_go_into_its_line_not_before_it(tmp_path
         prelude=prelude,
     )
     assert rc == 0 and "RuntimeWarning: overflow encountered in multiply" in err
+
+
+@pytest.mark.parametrize(
+    "sig,code,word", [("SIGINT", 130, "interrupted"), ("SIGTERM", 128 + signal.SIGTERM, "terminated")]
+)
+def test_sigterm_in_the_middle_of_a_run_acts_as_ctrl_c(tmp_path, sig, code, word):
+    prelude = (
+        "import os, signal\nfrom sph_core.sim import diagnostics\nreal = diagnostics.divergence\n"
+        f"def divergence(*a):\n    os.kill(os.getpid(), signal.{sig})\n    return real(*a)\n"
+        "diagnostics.divergence = divergence\n"
+    )
+    out = tmp_path / "o.npz"
+    rc, stdout, err = run(
+        ["run", "--driver", "numba-serial", "--n", "300", "--steps", "100000", "--out", str(out)], prelude=prelude
+    )
+    assert rc == code and one_line(err) == f"sphbench: {word}; nothing written" and stdout == ""
+    assert os.listdir(tmp_path) == []

@@ -210,3 +210,16 @@ def test_obstacles_need_a_boundary_made_of_particles(boundary):
     assert "\n" not in message
     assert message.startswith("obstacles (1 box) need a boundary made of particles")
     assert f"boundary={boundary!r} cannot hold them" in message
+
+
+@pytest.mark.parametrize("factor", [0.01, 0.03])
+def test_a_support_radius_larger_than_the_container_is_refused(factor):
+    from sph_core.sim.scenes import spheric_test2, thesis_cube
+
+    with pytest.raises(ValueError, match=r"h = .* is larger than the container, 1 m across on axis 1"):
+        spheric_test2(dx=0.1, spacing_factor=factor)
+    with pytest.raises(ValueError, match="the support radius must fit the domain"):
+        thesis_cube(1000, spacing_factor=factor)
+    # at the bound and inside it, as before
+    assert spheric_test2(dx=0.1, spacing_factor=0.1).h == pytest.approx(1.0)
+    assert thesis_cube(1000, spacing_factor=0.3).h == 1.0

@@ -266,6 +266,15 @@ class Scene:
                 raise ValueError(f"box_max[{axis}] must exceed box_min[{axis}], got {hi} <= {lo}")
             if 2 * self.offset >= hi - lo:
                 raise ValueError(f"offset {self.offset} does not fit the box (extent {hi - lo} on axis {axis})")
+        # the support radius h within the container on every axis: a larger one makes every
+        # particle (fluid and wall) a neighbour of every other, O(N^2) per step with no
+        # grid left to sort into (one cell across), which is no SPH discretisation
+        extent, axis = min((hi - lo, a) for a, (lo, hi) in enumerate(zip(self.box_min, self.box_max)))
+        if self.h > extent:
+            raise ValueError(
+                f"h = {self.h:.6g} m (the spacing over spacing_factor {self.spacing_factor:.6g}) is larger than "
+                f"the container, {extent:.6g} m across on axis {axis}: the support radius must fit the domain"
+            )
         if math.prod(self.block_counts) < self.n:
             raise ValueError(
                 f"block_counts {self.block_counts} hold {math.prod(self.block_counts)} sites, fewer than n={self.n}"
