@@ -24,6 +24,7 @@ import contextlib
 import errno
 import json
 import os
+import re
 import stat
 import sys
 import tempfile
@@ -348,6 +349,85 @@ def scheduler_address(scheduler_file: str) -> str:
     return address
 
 
+# a Dask scheduler's address: [tcp:// or tls://]HOST:PORT (a name, IPv4 or [IPv6] host)
+ADDRESS = re.compile(
+    r"(?:(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://)?"
+    r"(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?):(?P<port>[0-9]{1,5})"
+)
+SCHEMES = ("tcp", "tls")
+
+
+def check_address(address: str, option: str = "--scheduler") -> str:
+    """``address`` if it has the form of a Dask scheduler's address (:data:`ADDRESS`, a
+    scheme of :data:`SCHEMES`, a port in 1-65535), else ``InputError`` naming it: found
+    before anything connects, and said apart from a scheduler that does not answer."""
+    m = ADDRESS.fullmatch(address)
+    scheme = (m["scheme"] or "tcp").lower() if m else None
+    if m is None or scheme not in SCHEMES or not 1 <= int(m["port"]) <= 65535:
+        shown = show(address if len(address) <= 80 else address[:80] + "...")
+        web = address.lower().startswith(("http://", "https://"))
+        web = " (http:// is a web address, such as the dashboard's, not the scheduler's)" if web else ""
+        raise InputError(
+            f"{option} {shown!r} is not a Dask scheduler address: give tcp://HOST:PORT "
+            f"(or tls://HOST:PORT; a scheduler listens on 8786 by default){web}"
+        )
+    return address
+
+
+def probe_scheduler(address: str, where: str, timeout: float) -> None:
+    """Connect to ``address``, Dask's handshake included, and ask who answers (Dask's
+    ``identity``), all within ``timeout`` seconds; ``InputError`` (one line) where nothing
+    answers in time, or what answers is not a Dask scheduler (a web server, a listener
+    that never speaks, bytes that are no Dask message)."""
+    import asyncio
+
+    from distributed.comm import CommClosedError, connect
+    from distributed.security import Security
+
+    async def ask():
+        comm = await connect(address, timeout=timeout, **Security().get_connection_args("client"))
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    async def bounded():
+        return await asyncio.wait_for(ask(), timeout)
+
+    def line(why: str) -> str:
+        return " ".join(why.split())[:300]
+
+    try:
+        reply = asyncio.run(bounded())
+    except (asyncio.TimeoutError, TimeoutError):
+        raise InputError(
+            f"no Dask scheduler answered at {where} within {timeout:g} s (--connect-timeout): "
+            "nothing there completed Dask's handshake in time"
+        ) from None
+    except CommClosedError as exc:
+        raise InputError(
+            f"what answers at {where} is not a Dask scheduler: it closed the connection during Dask's handshake "
+            f"({line(str(exc))})"
+        ) from None
+    except OSError as exc:
+        raise InputError(
+            f"no Dask scheduler answered at {where} within {timeout:g} s (--connect-timeout): "
+            f"{line(f'{type(exc).__name__}: {exc}')}"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - bytes that are no Dask message: any decoding error
+        raise InputError(
+            f"what answers at {where} is not a Dask scheduler: its answer is no Dask message "
+            f"({line(f'{type(exc).__name__}: {exc}')})"
+        ) from None
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        raise InputError(
+            f"what answers at {where} speaks Dask but is not a scheduler (it says it is {kind or 'nothing known'}): "
+            "give the scheduler's address"
+        )
+
+
 class DaskEngine:
     """One Dask task per case on a Dask distributed cluster.
 
@@ -407,13 +487,17 @@ class DaskEngine:
         timeout: float = CONNECT_TIMEOUT_S,
     ):
         """A client of the existing scheduler at ``address`` (or in ``scheduler_file``, see
-        :func:`scheduler_address`).  ``InputError`` where no scheduler answers there within
-        ``timeout`` seconds, which also bounds the wait for a scheduler lost later."""
+        :func:`scheduler_address`).  ``InputError`` for an address of the wrong form
+        (:func:`check_address`), where no scheduler answers there within ``timeout``
+        seconds, handshake included, or what answers is not one (:func:`probe_scheduler`);
+        ``timeout`` also bounds the wait for a scheduler lost later."""
         from distributed import Client
 
         if scheduler_file:
             address = scheduler_address(scheduler_file)
         where = f"{address}" + (f" (from {scheduler_file})" if scheduler_file else "")
+        check_address(address, f"the address in {scheduler_file}" if scheduler_file else "--scheduler")
+        probe_scheduler(address, where, timeout)  # the handshake bounded too, and what answers checked
         try:
             client = Client(address, timeout=f"{timeout}s")
         except (OSError, ValueError, TypeError) as exc:  # TimeoutError is an OSError

@@ -562,6 +562,8 @@ def _check_inputs(p, args) -> None:
         p.error(f"--connect-timeout must be in (0, 3600] seconds, got {args.connect_timeout:g}")
     if not (args.scheduler or args.scheduler_file) and args.connect_timeout != engine.CONNECT_TIMEOUT_S:
         p.error("--connect-timeout applies to --scheduler and --scheduler-file only")
+    if args.scheduler:
+        engine.check_address(args.scheduler)
     if args.scheduler_file:
         engine.scheduler_address(args.scheduler_file)
     if not args.serial and not (args.scheduler or args.scheduler_file):
