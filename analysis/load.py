@@ -127,6 +127,31 @@ def _arch(driver: str, info: dict) -> tuple:
     return arch, is_gpu
 
 
+# a results file dated more than this after now is dated wrong (clocks of machines differ by
+# seconds to hours, not days): its runs are kept, undated, and never the newest
+FUTURE_SLACK = pd.Timedelta(days=1)
+
+
+def results_date(data, now: pd.Timestamp | None = None) -> tuple:
+    """(date, problem) of an asv results file: its ``date`` (ms since the epoch, UTC) as a
+    Timestamp and None; NaT and why where it is none (not a number) or lies in the future
+    (after ``now``, default the current UTC time, plus :data:`FUTURE_SLACK`), so that no
+    wrong date decides which run is the newest; NaT and None where it has no date."""
+    raw = data.get("date") if isinstance(data, dict) else None
+    if raw is None:
+        return pd.NaT, None
+    try:
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            raise TypeError
+        date = pd.to_datetime(raw, unit="ms")
+    except (TypeError, ValueError, OverflowError, pd.errors.OutOfBoundsDatetime):
+        return pd.NaT, f"its date {str(raw)[:40]!r} is not a time in ms since 1970"
+    now = pd.Timestamp.now("UTC").tz_localize(None) if now is None else now
+    if pd.isna(date) or date > now + FUTURE_SLACK:
+        return pd.NaT, f"dated {date:%Y-%m-%d}, in the future"
+    return date, None
+
+
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v))
 
@@ -142,24 +167,42 @@ def _machine(mdir: Path, result_files: list, problems: list) -> dict | None:
                 raise TypeError(f"a JSON {type(machine).__name__}, not an object")
             return machine
         except (OSError, ValueError, TypeError, UnicodeDecodeError) as exc:
+            # as where it is missing: the results stay, with the results files' machine parameters
+            if not result_files:
+                problems.append(
+                    f"{machine_json}: corrupt machine file ({_why(exc)}) and no asv results files; folder ignored"
+                )
+                return None
             problems.append(
-                f"{machine_json}: corrupt machine file ({_why(exc)}); its {len(result_files)} results file(s) skipped"
+                f"{machine_json}: corrupt machine file ({_why(exc)}); its {len(result_files)} results file(s) are "
+                "reported with their own machine parameters under the folder's name (GPU and other extras not recorded)"
             )
-            return None
+            return _params_machine(result_files)
     if not result_files:
         problems.append(f"{mdir}: neither machine.json nor asv results files; folder ignored")
         return None
-    machine = {}
-    try:
-        params = json.loads(result_files[0].read_text()).get("params")
-        machine = {k: v for k, v in params.items() if isinstance(v, (str, int, float))}
-    except (OSError, ValueError, AttributeError, UnicodeDecodeError):
-        pass
     problems.append(
         f"{mdir}: no machine.json; its results are reported with the machine "
         "parameters of the results files (GPU and other extras not recorded)"
     )
-    return machine
+    return _params_machine(result_files)
+
+
+def _params_machine(result_files: list) -> dict:
+    """The machine parameters asv stores in a machine's first results file ({} if none)."""
+    try:
+        params = json.loads(result_files[0].read_text()).get("params")
+        return {k: v for k, v in params.items() if isinstance(v, (str, int, float))}
+    except (OSError, ValueError, AttributeError, UnicodeDecodeError):
+        return {}
+
+
+def _machine_json_ok(mdir: Path) -> bool:
+    """Whether ``mdir/machine.json`` is a readable JSON object (whose name then counts)."""
+    try:
+        return isinstance(json.loads((mdir / "machine.json").read_text()), dict)
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
 
 
 def record_hardware(hw) -> dict:
@@ -238,6 +281,7 @@ def _runs_hardware(mdir: Path, machine: dict, rows: list, records: dict, problem
 def load_results(results_dir) -> Loaded:
     results_dir = Path(results_dir)
     rows, threads, floors, machines, problems = [], [], [], {}, []
+    seen: dict = {}  # (machine, commit, env) -> the results file that holds that asv run
     if not results_dir.is_dir():
         return Loaded(pd.DataFrame(), machines, [f"{results_dir}: no results folder"])
     for mdir in sorted(p for p in results_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
@@ -246,7 +290,7 @@ def load_results(results_dir) -> Loaded:
         if machine is None:
             continue
         # asv names the folder after the machine; without machine.json the folder decides
-        name = str(machine.get("machine") or mdir.name) if (mdir / "machine.json").exists() else mdir.name
+        name = str(machine.get("machine") or mdir.name) if _machine_json_ok(mdir) else mdir.name
         records = _records(mdir, problems)
         floor_records = _floor_records(mdir, problems)
         first_row = len(rows)
@@ -262,6 +306,21 @@ def load_results(results_dir) -> Loaded:
                     f", expected {ASV_RESULTS_VERSION}; skipped"
                 )
                 continue
+            run = (name, str(data.get("commit_hash")), str(data.get("env_name")))
+            if run in seen:  # a copy, or two folders under one machine name: counted once
+                problems.append(
+                    f"{path}: the same asv run (machine {name}, commit {run[1][:8]}, env {run[2]}) as "
+                    f"{seen[run]}; counted once, from the latter"
+                )
+                continue
+            seen[run] = path
+            date, wrong = results_date(data)
+            if wrong:
+                problems.append(
+                    f"{path}: {wrong}: a date no run can have, so its runs are kept undated and never "
+                    "taken for the newest"
+                )
+                data = {**data, "date": None}
             try:
                 found = _rows(name, data, records, path, problems)
                 threaded = _rows(name, data, records, path, problems, classes=((THREADS_PREFIX, "threads"),))
@@ -577,7 +636,7 @@ def _commit_dates(mdir: Path) -> dict:
             continue
         try:
             data = json.loads(path.read_text())
-            out[str(data["commit_hash"])[:8]] = pd.to_datetime(data["date"], unit="ms")
+            out[str(data["commit_hash"])[:8]] = results_date(data)[0]  # a wrong date: NaT
         except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
             continue  # the protocol's loader names unreadable files
     return out

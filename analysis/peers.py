@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from . import accuracy
-from .load import PEERS_PREFIX, _combos, _records, _why, benchmark_results
+from .load import PEERS_PREFIX, _combos, _records, _why, benchmark_results, results_date
 
 OURS = "numba-parallel-linear"  # benchmarks.common.best_label(OUR_BEST_CPU)
 
@@ -52,7 +52,7 @@ def load_benchmarks(results_dir) -> tuple[pd.DataFrame, list[str]]:
                     {
                         "machine": mdir.name,
                         "commit": commit,
-                        "date": pd.to_datetime(data.get("date"), unit="ms"),
+                        "date": results_date(data)[0],  # a date in the future: NaT, never the newest
                         "code": code,
                         "n": int(n),
                         "ms_per_step": ms,
@@ -82,7 +82,7 @@ def peers_table(df: pd.DataFrame) -> pd.DataFrame:
     df = df.assign(_threads=most.fillna(-1))
     keep = []
     for _, g in df.groupby(["machine", "_threads"]):
-        keep.append(g[g["commit"] == g.sort_values("date")["commit"].iloc[-1]])
+        keep.append(g[g["commit"] == g.sort_values("date", na_position="first")["commit"].iloc[-1]])
     df = pd.concat(keep)
     rows = []
     for (machine, _, _, n), g in df.groupby(["machine", "_threads", "commit", "n"]):

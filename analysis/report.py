@@ -954,7 +954,7 @@ def _floor(loaded, machine, commit) -> list[str]:
     f = f[f["machine"] == machine] if not f.empty else f
     if f.empty or f[["floor_ms", "step_over_floor"]].isna().all().all():
         return lines + ["No `Floor` results yet: `make bench` runs them.", ""]
-    at = commit if (f["commit"] == commit).any() else f.sort_values("date")["commit"].iloc[-1]
+    at = commit if (f["commit"] == commit).any() else f.sort_values("date", na_position="first")["commit"].iloc[-1]
     # the tables' run and every later run of the benchmark alone (`asv run --bench Floor`),
     # since one run is one sample of a noisy machine (and older runs timed a floor and its
     # step minutes apart)

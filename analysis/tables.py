@@ -66,7 +66,7 @@ def latest(frame: pd.DataFrame) -> pd.DataFrame:
         return frame
     keep = []
     for _, g in frame.groupby("machine"):
-        last = g.sort_values("date")["commit"].iloc[-1]
+        last = g.sort_values("date", na_position="first")["commit"].iloc[-1]  # undated: never the newest
         keep.append(g[g["commit"] == last])
     return pd.concat(keep)
 
@@ -352,7 +352,9 @@ def thread_scaling(runs: pd.DataFrame) -> pd.DataFrame:
     1-thread run."""
     if runs.empty:
         return pd.DataFrame()
-    g = runs.sort_values(["threads_requested", "date"]).drop_duplicates("threads_requested", keep="last")
+    g = runs.sort_values(["threads_requested", "date"], na_position="first").drop_duplicates(
+        "threads_requested", keep="last"
+    )
     k = g["threads_requested"].astype(int).to_numpy()
     ms = g["mean_ms"].astype(float).to_numpy()
     one = ms[k == 1][0] if (k == 1).any() else np.nan

@@ -292,7 +292,7 @@ def test_test2_protocol_runs_are_tabled_with_the_arch_they_ran_on(tmp_path):
     mdir = tmp_path / "m1"
     (mdir / "sphbench-records").mkdir(parents=True)
     (mdir / "machine.json").write_text(json.dumps({"machine": "m1", "version": 1}))
-    for commit, date in (("aaaaaaaa11", 1.7e12), ("bbbbbbbb22", 1.8e12)):
+    for commit, date in (("aaaaaaaa11", 1.7e12), ("bbbbbbbb22", 1.75e12)):
         (mdir / f"{commit[:8]}-env.json").write_text(json.dumps({"commit_hash": commit, "date": date}))
         for driver, arch, ms in (("numba-parallel", "cpu", 20.0), ("taichi", "taichi/x64", 60.0)):
             rec = {
@@ -323,7 +323,7 @@ def test_test2_protocol_runs_are_tabled_with_the_arch_they_ran_on(tmp_path):
     assert "No asv `SphericTest2` results" in "\n".join(report._spheric_protocol(tmp_path / "none"))
     # a results file of `make bench-spheric` alone is not taken for a broken protocol file
     only = {"bench_protocol.SphericTest2.track_wall_particles": [[16090], [["'taichi'"], ["0.04"]]]}
-    write_asv_results(mdir / "cccccccc-env.json", "cccccccc33", 1.9e12, only, env_name="env")
+    write_asv_results(mdir / "cccccccc-env.json", "cccccccc33", 1.76e12, only, env_name="env")
     assert not any("cccccccc" in p for p in load_results(tmp_path).problems)
 
 
@@ -472,7 +472,7 @@ def test_peers_table_from_a_peers_benchmark_file(tmp_path):
     assert t.loc[(1000, "splishsplash-dfsph"), "status"].startswith("diverged")
     # a newer run on one thread each is shown beside the two-thread run, an older
     # two-thread run is not: the newest run per thread count
-    _peers_run(mdir, "1111111122222222", 1.8e12, 1, {k: v and 2 * v for k, v in ms.items()}, codes, ns)
+    _peers_run(mdir, "1111111122222222", 1.75e12, 1, {k: v and 2 * v for k, v in ms.items()}, codes, ns)
     _peers_run(mdir, "3333333344444444", 1.6e12, 2, {k: v and 9 * v for k, v in ms.items()}, codes, ns)
     df, problems = peers.load_benchmarks(tmp_path / "results")
     t = peers.peers_table(df)

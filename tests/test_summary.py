@@ -363,3 +363,57 @@ def test_the_floor_benchmark_has_its_section_per_machine(tmp_path):
     assert verdict in section
     section = (tmp_path / "quiet" / "README.md").read_text()
     assert "at h = 2 spacings: missed, 2.25x (the newest run, `f100d00f`)." in section
+
+
+NEWEST_FILE = "352934ea-existing-py_work_main_.venv_bin_python.json"
+
+
+def _future_run(root: Path, commit="f0f0f0f0f0f0", date_ms=4102444800000.0) -> Path:
+    """A copy of the full-protocol run under another commit, dated 2100-01-01 (its records
+    copied too, so its runs are complete and ok)."""
+    mdir = root / MACHINE
+    data = json.loads((mdir / NEWEST_FILE).read_text())
+    path = mdir / f"{commit[:8]}-existing-py_work_main_.venv_bin_python.json"
+    path.write_text(json.dumps({**data, "commit_hash": commit, "date": date_ms}))
+    for rec_path in list((mdir / "sphbench-records").glob(f"{FULL}*.record")):
+        rec = json.loads(rec_path.read_text())
+        rec["commit"] = commit
+        (rec_path.parent / rec_path.name.replace(FULL, commit[:8])).write_text(json.dumps(rec))
+    return path
+
+
+def test_a_run_dated_in_the_future_is_named_and_never_the_newest(tmp_path):
+    root = _results(tmp_path)
+    future = _future_run(root)
+    loaded = load_results(root)
+    assert any(str(future) in p and "dated 2100-01-01, in the future" in p for p in loaded.problems), loaded.problems
+    mine = loaded.frame[loaded.frame["commit"].str.startswith("f0f0f0f0")]
+    assert len(mine) and mine["date"].isna().all()  # kept, undated
+    chosen, _ = tables.headline(loaded.frame)
+    assert set(chosen["commit"].str[:8]) == {FULL}
+    text = _text(summary.summary(loaded.frame, loaded.machines, changes=NO_CHANGE))
+    assert f"newest full-protocol run: commit `{FULL}`" in text and "2100" not in text
+
+
+def test_a_corrupt_machine_json_keeps_its_machines_results_as_a_missing_one_does(tmp_path):
+    root = _results(tmp_path)
+    (root / MACHINE / "machine.json").write_text("{not json")
+    loaded = load_results(root)
+    assert any(
+        "machine.json: corrupt machine file" in p and "reported with their own machine" in p for p in loaded.problems
+    )
+    good = load_results(FIXTURE)
+    assert len(loaded.frame) == len(good.frame) > 0 and set(loaded.frame["machine"]) == {MACHINE}
+    assert (loaded.frame["status"] == "ok").sum() == (good.frame["status"] == "ok").sum()
+
+
+def test_the_same_asv_run_twice_is_counted_once_and_named(tmp_path):
+    root = _results(tmp_path)
+    copy = root / MACHINE / ("copy-" + NEWEST_FILE)
+    shutil.copy(root / MACHINE / NEWEST_FILE, copy)
+    loaded, good = load_results(root), load_results(FIXTURE)
+    assert len(loaded.frame) == len(good.frame)
+    assert any(
+        f"{copy}: the same asv run" in p or f"{root / MACHINE / NEWEST_FILE}: the same asv run" in p
+        for p in loaded.problems
+    ), loaded.problems
