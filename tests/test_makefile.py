@@ -70,3 +70,25 @@ def test_the_makefiles_own_variables_cannot_be_set_from_the_command_line(checkou
     proc = make(checkout, "bench-machine", "BIN=;touch INJECTED;", "ASVRUN=touch INJECTED;", "MACHINE=vm")
     assert not (checkout / "INJECTED").exists(), proc.stderr
     assert proc.returncode == 0 and argv(checkout, "python")[-1] == "vm", proc.stderr
+
+
+@pytest.mark.parametrize("value", HOSTILE)
+def test_compare_continuous_and_preview_take_their_values_as_data(checkout, value):
+    proc = make(checkout, "compare", *(f"{v}={value}" for v in ("A", "B", "FACTOR", "BENCH", "MACHINE")))
+    assert not (checkout / "INJECTED").exists() and proc.returncode == 0, proc.stderr
+    assert argv(checkout, "python")[3:] == [value, value, "--factor", value, "--bench", value, "--machine", value]
+    proc = make(checkout, "preview", f"PORT={value}")
+    assert not (checkout / "INJECTED").exists() and proc.returncode == 0, proc.stderr
+    assert argv(checkout, "python")[-1] == value
+    proc = make(checkout, "continuous", f"MACHINE={value}", f"FACTOR={value}")
+    assert not (checkout / "INJECTED").exists() and proc.returncode == 0, proc.stderr
+    asv = argv(checkout, "asv")
+    assert asv[asv.index("--machine") + 1] == value and asv[asv.index("--factor") + 1] == value
+
+
+def test_a_default_with_a_dollar_reaches_the_command_as_make_means_it(checkout):
+    proc = make(checkout, "compare", "A=1", "B=2")
+    assert proc.returncode == 0, proc.stderr
+    python = argv(checkout, "python")
+    assert python[python.index("--bench") + 1].endswith("track_ms_per_step)$")  # one $, as `$$` means in make
+    assert "--machine" not in python  # MACHINE's default: not passed
