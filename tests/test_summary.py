@@ -365,7 +365,7 @@ def test_the_floor_benchmark_has_its_section_per_machine(tmp_path):
     assert "at h = 2 spacings: missed, 2.25x (the newest run, `f100d00f`)." in section
 
 
-NEWEST_FILE = "352934ea-existing-py_work_main_.venv_bin_python.json"
+NEWEST_FILE = next(p.name for p in (FIXTURE / MACHINE).glob(f"{FULL}-*.json"))  # the full-protocol run
 
 
 def _future_run(root: Path, commit="f0f0f0f0f0f0", date_ms=4102444800000.0) -> Path:
@@ -373,7 +373,7 @@ def _future_run(root: Path, commit="f0f0f0f0f0f0", date_ms=4102444800000.0) -> P
     copied too, so its runs are complete and ok)."""
     mdir = root / MACHINE
     data = json.loads((mdir / NEWEST_FILE).read_text())
-    path = mdir / f"{commit[:8]}-existing-py_work_main_.venv_bin_python.json"
+    path = mdir / NEWEST_FILE.replace(FULL, commit[:8])
     path.write_text(json.dumps({**data, "commit_hash": commit, "date": date_ms}))
     for rec_path in list((mdir / "sphbench-records").glob(f"{FULL}*.record")):
         rec = json.loads(rec_path.read_text())
