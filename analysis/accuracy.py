@@ -15,6 +15,8 @@ from sph_core import safeio
 from sph_core.sim import model as _model
 from sph_core.sim import physics
 
+from . import records
+
 # Every tolerance a scene must meet: (scene, metric key in the record, tolerance, what)
 TOLERANCES = (
     (
@@ -206,12 +208,14 @@ def load_sweeps(
     why = safeio.folder_problem(folder)  # true of a folder that exists (a path too long, ...)
     if why:
         return pd.DataFrame(), [f"{folder}: {what} folder {why}; accuracy section empty" if what == "sweep" else empty]
+    parsed = []
     for path in sorted(folder.glob("*.json")):
         try:
-            r = json.loads(path.read_text())
+            parsed.append((path, json.loads(path.read_text())))
         except (OSError, ValueError, UnicodeDecodeError) as exc:
             problems.append(f"{path}: unreadable {what} record ({type(exc).__name__}: {exc}); skipped")
-            continue
+    valid = []
+    for path, r in parsed:
         try:
             row = _row(r)
         except KeyError as exc:
@@ -225,7 +229,13 @@ def load_sweeps(
             problems.append(f"{path}: {bad}; left out of the tables and charts")
             continue
         row["case"] = r["case"]
-        rows.append(row)
+        valid.append((path, r, row))
+    # of the well-formed, one that cannot be placed in time or code, or a second one of an
+    # id, never ranks (records.check): it cannot hide the others
+    ranked, unranked = records.check([(path, r) for path, r, _ in valid])
+    problems += unranked
+    keep = {str(path) for path, _ in ranked}
+    rows = [row for path, _, row in valid if str(path) in keep]
     df = pd.DataFrame(rows)
     if df.empty:
         return df, problems + [empty]

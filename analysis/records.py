@@ -63,7 +63,7 @@ def check(records, now: datetime.datetime | None = None) -> tuple[list, list[str
             continue
         rid = rec.get("id")
         if rid in first:
-            problems.append(f"{path}: the same id {rid!r} as {first[rid]}; counted once, from the latter")
+            problems.append(f"{path}: the same id {rid!r} as {first[rid]}; counted once, from that file")
             continue
         first[rid] = path
         keep.append((path, rec))

@@ -192,14 +192,14 @@ def test_accuracy_section_from_a_real_quick_sweep(tmp_path, quick_study):
     assert t2.loc[0, "ms/step"] == pytest.approx(rec["cost_ms_per_sim_s"] * rec["t_sim"] / rec["steps"])
     assert t2.loc[0, "fluid particle-steps/s"] == pytest.approx(rec["n"] * 1e3 / t2.loc[0, "ms/step"])
     # a peer's Test 2 run (here the same record relabelled) is a row of its own, its walls theirs
-    peer = df[df["scene"] == "spheric-test2"].assign(sweep="peers", driver="splishsplash-wcsph")
+    peer = df[df["scene"] == "spheric-test2"].assign(sweep="peers", driver="splishsplash-wcsph", n_wall=0)
     both = accuracy.spheric_table(df, peer)
     assert len(both) == 2 and both["case"].str.contains("splishsplash-wcsph (peer", regex=False).sum() == 1
     assert both["fluid + wall particles"].str.endswith("+ theirs").sum() == 1
     from analysis import summary
 
     (line,) = summary.spheric_line(df, peer)  # the first screen's Test 2 verdict
-    assert "0 of 2 finished runs meet all nine tolerances" in line and "splishsplash-wcsph at dx = 0.08 m" in line
+    assert "0 of 2 finished cases meet all 10 tolerances" in line and "splishsplash-wcsph at dx = 0.08 m" in line
     assert "ours closest" not in line  # too short to judge: no worst ratio of ours
     # the quick study's still tank (the ladder's foot, pinned by the sweep) is a
     # convergence row, with both still-tank metrics

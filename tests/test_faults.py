@@ -736,7 +736,7 @@ def test_the_report_keeps_the_checked_out_codes_records_beside_a_foreign_one(tmp
     sw = tmp_path / "sweeps"
     current = _copies(sw, "stability-*.json")
     foreign = json.loads(current[0].read_text())
-    foreign.update(id="stability-f0f0f0f0f0f0", code_version="f0f0f0f0f0f0", finished_utc="2099-01-01T00:00:00+00:00")
+    foreign.update(id="stability-f0f0f0f0f0f0", code_version="f0f0f0f0f0f0", finished_utc="2026-12-23T00:00:00+00:00")
     (sw / "stability-f0f0f0f0f0f0.json").write_text(json.dumps(foreign))  # the newest to finish
     df, problems = accuracy.load_sweeps(sw, study=False)
     assert len(df) == len(current) and "f0f0f0f0f0f0" not in set(df["code_version"])

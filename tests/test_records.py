@@ -3,8 +3,6 @@ duplicated id is named and kept out of the ranking, and never hides the valid on
 
 import datetime
 
-import pytest
-
 from analysis import records
 from sph_core.study import sweep
 
@@ -36,16 +34,13 @@ def test_a_duplicated_id_is_counted_once_and_named():
     a, b = ("a.json", rec(1)), ("b.json", rec(1))
     keep, problems = records.check([a, b, ("c.json", rec(2))], now=NOW)
     assert [p for p, _ in keep] == ["a.json", "c.json"]
-    assert problems == ["b.json: the same id 'case-1' as a.json; counted once, from the latter"]
+    assert problems == ["b.json: the same id 'case-1' as a.json; counted once, from that file"]
 
 
 def test_the_checked_out_codes_version_has_the_fingerprints_form():
     assert records.version_problem(sweep.code_version()) is None
 
 
-@pytest.mark.xfail(
-    strict=True, reason="issue 41: analysis/accuracy.py's load_sweeps does not call analysis.records.check yet"
-)
 def test_a_future_record_of_no_code_never_becomes_the_newest_version(tmp_path):
     import json
     from pathlib import Path
