@@ -166,30 +166,46 @@ def _impossible(row: dict) -> str | None:
 
 
 def _current(df: pd.DataFrame, folder, what: str, refresh: str) -> tuple[pd.DataFrame, list[str]]:
-    """The records of the checked-out code (``sweep.code_version()``), the others named and
-    left out; where none is of that code, the newest version's records, said to be of
-    other code (``refresh`` makes them again)."""
+    """Scene by scene, the records of the checked-out code (``sweep.code_version()``); a
+    scene with no record of that code shows its newest code version's records (by
+    ``finished_utc``), said to be of other code (``refresh`` makes them again); every other
+    record is named and left out.  So no scene's tables and charts mix code versions, and
+    a part of a study rerun on new code (one scene's cases) replaces that scene's records
+    without hiding the other scenes' older ones."""
     from sph_core.study import sweep
 
     current = sweep.code_version()
     versions = df["code_version"].map(str)
-    if (versions == current).any():
-        keep, problems = current, []
-    else:
-        keep = str(df.sort_values("finished_utc", na_position="first")["code_version"].iloc[-1])
-        problems = [
-            f"{folder}: no {what} record is of the checked-out code: the {int((versions == keep).sum())} "
-            f"shown were made by code version {keep} while the checked-out code is {current}; "
+    keep = pd.Series(False, index=df.index)
+    older = []  # (scene, its version shown, its records)
+    for scene, g in df.groupby("scene", sort=True):
+        v = versions[g.index]
+        shown = current
+        if not (v == current).any():
+            shown = str(g.sort_values("finished_utc", na_position="first")["code_version"].iloc[-1])
+            older.append((scene, shown, int((v == shown).sum())))
+        keep[g.index[v == shown]] = True
+    problems = []
+    if older and len(older) == df["scene"].nunique() and len({o[1] for o in older}) == 1:
+        problems.append(
+            f"{folder}: no {what} record is of the checked-out code: the {sum(o[2] for o in older)} "
+            f"shown were made by code version {older[0][1]} while the checked-out code is {current}; "
             f"`{refresh}` refreshes them"
-        ]
-    old = df[versions != keep]
+        )
+    elif older:
+        parts = ", ".join(f"{scene} ({n} of code version {shown})" for scene, shown, n in older)
+        problems.append(
+            f"{folder}: these scenes have no {what} record of the checked-out code {current}, so each shows "
+            f"its newest: {parts}; `{refresh}` refreshes them"
+        )
+    old = df[~keep]
     if len(old):
         problems.append(
             f"{folder}: {len(old)} {what} record(s) of other code left out "
             f"(versions {', '.join(sorted(set(old['code_version'].map(str))))}); "
             f"delete them or rerun `{refresh}`"
         )
-    return df[versions == keep].reset_index(drop=True), problems
+    return df[keep].reset_index(drop=True), problems
 
 
 def load_sweeps(

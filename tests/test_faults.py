@@ -764,6 +764,34 @@ def test_records_of_other_code_only_are_shown_and_said_to_be_of_other_code(tmp_p
     assert f"{sw}: 2 sweep record(s) of other code left out (versions 01de501de500)" in problems[1]
 
 
+def test_a_scene_rerun_on_new_code_replaces_its_own_records_and_hides_no_other_scene(tmp_path):
+    # the still tank's records of the checked-out code, the dam break's of an older one:
+    # each scene shows one code version, the dam break's said to be older
+    import pandas as pd
+
+    from analysis import accuracy
+    from sph_core.study import sweep
+
+    sw = tmp_path / "sweeps"
+    recs = _copies(sw, "stability-*.json")
+    scenes = pd.Series([json.loads(p.read_text())["case"]["scene"] for p in recs])
+    assert {"hydrostatic", "dam-break"} <= set(scenes)
+    stale = None
+    for p in recs:
+        rec = json.loads(p.read_text())
+        if rec["case"]["scene"] == "dam-break":
+            p.write_text(json.dumps({**rec, "code_version": "0ld0ld0ld0ld"}))
+        elif rec["case"]["scene"] == "hydrostatic" and stale is None:  # one stale tank record beside the rest
+            stale = p.with_name("stale-" + p.name)
+            stale.write_text(json.dumps({**rec, "id": "x", "code_version": "0ld0ld0ld0ld"}))
+    df, problems = accuracy.load_sweeps(sw, study=False)
+    by_scene = df.groupby("scene")["code_version"].agg(set).to_dict()
+    assert by_scene["hydrostatic"] == {sweep.code_version()} and by_scene["dam-break"] == {"0ld0ld0ld0ld"}
+    assert len(df) == len(recs)  # every record but the stale tank one
+    assert any("dam-break (" in p and "of code version 0ld0ld0ld0ld" in p for p in problems), problems
+    assert any("1 sweep record(s) of other code left out" in p for p in problems), problems
+
+
 def test_impossible_record_values_are_named_and_kept_out_of_the_tables(tmp_path):
     from analysis import accuracy
 
