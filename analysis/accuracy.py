@@ -1000,6 +1000,7 @@ def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.Dat
             "met": f"{m.get('met_count')} of {m.get('tolerance_count')}",
             "worst ratio": m.get("worst_ratio"),
             "not resolved at this dx": ", ".join(ens.get("unresolved") or []) if ens else "",
+            "not computed": ", ".join(k for k, v in (m.get("tolerance_ratios") or {}).items() if v != v),
             "arrival threshold [m]": m.get("arrival_threshold_m"),
         }
         for x, g in (m.get("gauges") or {}).items():
