@@ -37,6 +37,7 @@ import io
 import json
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tarfile
@@ -355,6 +356,8 @@ def main(argv=None) -> int:
             if not (args.port.isdigit() and 0 <= int(args.port) <= 65535):
                 raise DashboardError(f"--port {args.port!r}: not a port (0-65535; 0: a free one)")
             server = make_server(args.html_dir, int(args.port), quiet=False)
+            # Ctrl-C stops it even where it was started in a background job (SIGINT ignored there)
+            signal.signal(signal.SIGINT, signal.default_int_handler)
             print(f"serving {args.html_dir} at http://127.0.0.1:{server.server_address[1]}/ (Ctrl-C stops)", flush=True)
             with contextlib.suppress(KeyboardInterrupt):
                 server.serve_forever()

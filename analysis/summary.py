@@ -350,9 +350,10 @@ def spheric_line(sweeps: pd.DataFrame | None, study: pd.DataFrame | None = None)
     for _, r in tab[peer].iterrows():
         worst = r["worst ratio"]
         missing = r.get("not computed") or ""
-        verdict = f"worst ratio {worst:.3g}"
         if worst is None or worst != worst:
             verdict = f"not judged whole ({missing} could not be computed)" if missing else "not judged"
+        else:
+            verdict = f"worst ratio {worst:.3g}"
         parts.append(f"{accuracy.peer_name(r['case'])} at dx = {r['dx [m]']:g} m: {verdict}, {r['met']} met")
     for _, r in accuracy.spheric_failed(study).iterrows():
         parts.append(f"{r['driver']}: {r['status']} ({r['reason']})")

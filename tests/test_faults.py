@@ -951,7 +951,9 @@ def test_warnings_during_a_diverging_run_go_into_its_line_not_before_it(tmp_path
 )
 def test_sigterm_in_the_middle_of_a_run_acts_as_ctrl_c(tmp_path, sig, code, word):
     prelude = (
-        "import os, signal\nfrom sph_core.sim import diagnostics\nreal = diagnostics.divergence\n"
+        # Python's Ctrl-C handler even where the test runs in a background job (SIGINT ignored)
+        "import os, signal\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "from sph_core.sim import diagnostics\nreal = diagnostics.divergence\n"
         f"def divergence(*a):\n    os.kill(os.getpid(), signal.{sig})\n    return real(*a)\n"
         "diagnostics.divergence = divergence\n"
     )

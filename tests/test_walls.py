@@ -122,11 +122,11 @@ def test_an_obstacle_is_filled_solid(particle_boundary):
     assert len(obstacle_particles(twice, dx)) == 12 + 1
 
 
-def test_an_obstacle_between_two_sites_is_refused(particle_boundary):
+def test_an_obstacle_thinner_than_half_a_spacing_is_refused(particle_boundary):
     scene = thesis_cube(8, box_factor=4.0, boundary=particle_boundary).replace(
         obstacles=(((0.1, 0.0, 0.0), (0.4, 1.0, 1.0)),)
     )
-    with pytest.raises(ValueError, match=r"obstacles\[0\] .* holds no lattice site"):
+    with pytest.raises(ValueError, match=r"obstacles\[0\] .* thinner than half the spacing"):
         wall_particles(scene)
 
 

@@ -209,7 +209,7 @@ def run(
     the dx; nothing else of it is used) to ``t_end`` s on ``threads`` OpenMP threads, our
     probes every ``every_s`` s.  ``PeerUnavailable`` where it cannot run here;
     ``RuntimeError`` with the child's last lines where it fails."""
-    if scene.name not in SCENES:
+    if tuple(scene.box_max) != spheric.to_scene(spheric.TANK) or not scene.obstacles:  # its tank and box
         raise ValueError(f"{peer_name} runs its own SPHERIC Test 2 only, not {scene.name!r}")
     if method != "wcsph":
         raise ValueError(f"method must be 'wcsph', got {method!r}")
