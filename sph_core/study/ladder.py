@@ -26,13 +26,15 @@ SPHERIC_FOOT = {**THESIS, "density": "continuity", "boundary": "dbc", "spacing_f
 SPHERIC_WENDLAND = {**SPHERIC_FOOT, "kernel": "wendland-c2", "eos": "tait"}
 SPHERIC_ADAMI = {**SPHERIC_WENDLAND, "boundary": "adami"}
 SPHERIC_DX = 0.04  # m: the ladder's resolution on this 2-core machine (~11,000 fluid particles)
-# the finer resolution the best rungs also run at (~26,000 fluid particles), by their labels
+# the finer resolution the scene's default (DBC walls + artificial viscosity) and the rung
+# with the lowest worst ratio at dx = 0.04 (Adami's no-slip walls, 3.05 on code 509529a06919)
+# also run at (~26,000 fluid particles), by their labels
 SPHERIC_DX_FINE = 0.03
-SPHERIC_FINE_RUNGS = ("... + artificial viscosity", "Adami walls, Wendland C2, Tait EOS + Fourtakas diffusion")
+SPHERIC_FINE_RUNGS = ("... + artificial viscosity", "Adami no-slip walls, Wendland C2, Tait EOS + Fourtakas diffusion")
 # the test's own resolution (~85,000 fluid + 62,000 wall particles), for the scene's default
-# and the rung with the lowest worst ratio at dx = 0.04 (DBC, no artificial viscosity)
+# only: one run of it costs about 16 minutes on 2 cores, an Adami run about twice that
 SPHERIC_DX_FINEST = 0.02
-SPHERIC_FINEST_RUNGS = ("... + artificial viscosity", "Wendland C2, Tait EOS + Fourtakas diffusion")
+SPHERIC_FINEST_RUNGS = ("... + artificial viscosity",)
 # Test 2's chaotic metrics (P1's peak and its time above all) are judged over an ensemble:
 # runs per rung at each resolution, differing only by their initial positions, jittered by
 # this fraction of the spacing with seeds 1..K.  1e-4 and not less: in float32 a position
