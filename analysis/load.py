@@ -22,7 +22,6 @@ import pandas as pd
 
 from sph_core.bench.protocol import DEFAULT_STEPS, DEFAULT_WARMUP
 from sph_core.machine import loadcheck
-from sph_core.sim.drivers import DRIVERS
 
 ASV_RESULTS_VERSION = 2
 PREFIX = "bench_protocol.Protocol."
@@ -481,7 +480,7 @@ def _best_name(driver: str, info: dict, scene, default_hash: str) -> str:
 def _class_rows(machine, data, results, records, config, path, problems) -> list[dict]:
     """One row per parameter combination of a benchmark class: (driver, n), or for the
     Threads benchmark (config "threads") (threads, n) of ``THREADS_DRIVER``."""
-    from sph_core.bench.protocol import BEST_CONFIG, THREADS_DRIVER
+    from sph_core.bench.protocol import BEST_CONFIG, THREADS_DRIVER, driver_kind
 
     commit = data["commit_hash"]
     if not isinstance(commit, str):
@@ -529,7 +528,7 @@ def _class_rows(machine, data, results, records, config, path, problems) -> list
             date=pd.to_datetime(data.get("date"), unit="ms"),
             env=env,
             n=int(n),
-            kind=DRIVERS[driver].kind if driver in DRIVERS else "?",
+            kind=rec.get("kind") or driver_kind(driver),
             driver=(
                 _best_name(driver, info, rec.get("scene"), BEST_CONFIG[driver]["hash"])
                 if config in ("best", "threads") and driver in BEST_CONFIG

@@ -54,6 +54,18 @@ def _guard(problems: list, what: str, fn, *args, default=None):
 MISSING = "–"  # the cell of a value a row does not have (never "nan" or "None")
 
 
+def _sweep_table(title: str, table, csv, sweep: str, intro: str, note: str, figures=()) -> list[str]:
+    """A report section of one sweep's table: ``title``, then ``intro``, the table (written
+    to ``csv`` too; its missing cells explained by ``note``) and ``figures``; where the
+    table is empty, that the ``sweep`` sweep has no records and how to make them."""
+    lines = [f"### {title}", ""]
+    if table.empty:
+        return lines + [f"No {sweep} sweep records: run `make sweep`.", ""]
+    table.to_csv(csv, index=False)
+    lines += [intro, "", _md(table, ".3g", note=note), ""]
+    return lines + ([f"![{f.stem}]({f.name})" for f in figures] + [""] if len(figures) else [])
+
+
 def _md(df: pd.DataFrame, floatfmt=".2f", note: str | None = None) -> str:
     """A markdown table: a missing value (NaN, None) is a dash, with ``note`` (why the
     cells are empty) in a line below the table; a plain 0, 1, ... index is left out."""
@@ -173,39 +185,28 @@ def _accuracy_body(df, sweeps, out, problems, peer_study=None, results=None) -> 
     stiff_figs = _guard(problems, "the stiffness chart", accuracy.plot_stiffness, df, out, default=[])
     conv_figs = _guard(problems, "the convergence charts", accuracy.plot_convergence, df, out, default=[])
     st = _guard(problems, "the stability table", accuracy.stability_table, df, default=pd.DataFrame())
-    lines += ["### Stability boundary: found against predicted", ""]
-    if st.empty:
-        lines += ["No stability sweep records: run `make sweep`.", ""]
-    else:
-        st.to_csv(out / "stability.csv", index=False)
-        lines += [
-            "Predicted: the smallest of the CFL (0.25 h'/(c + v_max)), viscous (0.125 h'^2/nu) "
-            "and force (0.25 sqrt(h'/a_max), a_max = g) bounds of Monaghan (1992) and Morris et al. "
-            "(1997), with Müller's support radius h mapped to their smoothing length h' = h/2.",
-            "",
-            _md(
-                st.fillna({"detector that fired": "", "adaptive: status, mean dt": ""}),
-                ".3g",
-                note="none of the time steps swept there was stable (largest stable dt) or "
-                "unstable (smallest unstable dt)",
-            ),
-            "",
-        ]
+    lines += _sweep_table(
+        "Stability boundary: found against predicted",
+        st.fillna({"detector that fired": "", "adaptive: status, mean dt": ""}) if not st.empty else st,
+        out / "stability.csv",
+        "stability",
+        "Predicted: the smallest of the CFL (0.25 h'/(c + v_max)), viscous (0.125 h'^2/nu) "
+        "and force (0.25 sqrt(h'/a_max), a_max = g) bounds of Monaghan (1992) and Morris et al. "
+        "(1997), with Müller's support radius h mapped to their smoothing length h' = h/2.",
+        "none of the time steps swept there was stable (largest stable dt) or unstable (smallest unstable dt)",
+    )
     stiff = _guard(problems, "the stiffness table", accuracy.stiffness_table, df, default=pd.DataFrame())
-    lines += ["### Stiffness at the thesis's fixed time step", ""]
-    if stiff.empty:
-        lines += ["No stiffness sweep records: run `make sweep`.", ""]
-    else:
-        stiff.to_csv(out / "stiffness.csv", index=False)
-        lines += [
-            "With p = k (rho - rho0) the sound speed is c = sqrt(k): compression falls as "
-            "g H / k (still water) or (v/c)^2 (flow), so 1 % needs k ~ 100 g H or 100 v^2, "
-            "while the CFL bound at a fixed dt caps c. Measured at dt = 0.005 s:",
-            "",
-            _md(stiff, ".3g", note="the run diverged, so there is no compression to measure (the detector says why)"),
-            "",
-        ]
-        lines += [f"![{f.stem}]({f.name})" for f in stiff_figs] + [""]
+    lines += _sweep_table(
+        "Stiffness at the thesis's fixed time step",
+        stiff,
+        out / "stiffness.csv",
+        "stiffness",
+        "With p = k (rho - rho0) the sound speed is c = sqrt(k): compression falls as "
+        "g H / k (still water) or (v/c)^2 (flow), so 1 % needs k ~ 100 g H or 100 v^2, "
+        "while the CFL bound at a fixed dt caps c. Measured at dt = 0.005 s:",
+        "the run diverged, so there is no compression to measure (the detector says why)",
+        figures=stiff_figs,
+    )
     db = _guard(problems, "the dam-break convergence table", accuracy.dam_break_convergence, df, default=pd.DataFrame())
     hs = _guard(
         problems, "the hydrostatic convergence table", accuracy.hydrostatic_convergence, df, default=pd.DataFrame()

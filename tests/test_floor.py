@@ -93,7 +93,8 @@ def test_floor_numbers_are_positive_and_finite(falling):
     "kwargs, message",
     [
         (dict(steps=0), "steps must be an integer >= 1, got 0"),
-        (dict(warmup=-1), "warmup must be an integer >= 0, got -1"),
+        (dict(warmup=-1), "warmup must be in [0, steps), got -1"),
+        (dict(steps=1.5), "steps must be an integer, got 1.5"),
         (dict(every=0), "every must be an integer >= 1, got 0"),
         (dict(steps=12, warmup=5, every=10), "steps - warmup must be >= every"),
         (dict(check_every=0), "check_every must be >= 1, got 0"),

@@ -25,8 +25,8 @@ import time
 
 import numpy as np
 
+from sph_core.bench.protocol import TimedSteps, validate_counts
 from sph_core.machine import loadcheck
-from sph_core.sim.diagnostics import divergence
 from sph_core.sim.drivers import make_driver
 from sph_core.sim.drivers.base import in_particle_order
 from sph_core.sim.scene import Scene
@@ -81,16 +81,6 @@ def force_pass(drv) -> None:
     )
 
 
-def _validate(steps, warmup, every) -> None:
-    for name, value, least in (("steps", steps, 1), ("warmup", warmup, 0), ("every", every, 1)):
-        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < least:
-            raise ValueError(f"{name} must be an integer >= {least}, got {value!r}")
-    if steps - warmup < every:
-        raise ValueError(
-            f"steps - warmup must be >= every for one floor sample, got steps={steps}, warmup={warmup}, every={every}"
-        )
-
-
 def measure_floor(
     scene: Scene,
     steps: int = DEFAULT_STEPS,
@@ -119,30 +109,18 @@ def measure_floor(
     floor, one per pass; ``density_pairs_per_s``, ``forces_pairs_per_s``), ``diverged`` /
     ``divergence`` / ``diverged_at_step`` (no ratio then), and ``load``.
     """
-    _validate(steps, warmup, every)
-    if check_every < 1:
-        raise ValueError(f"check_every must be >= 1, got {check_every}")
+    validate_counts(steps, warmup, every)
     monitor = monitor if monitor is not None else loadcheck.Monitor()
     if monitor.load["before"] is None:
         monitor.before()
     drv = make_driver(DRIVER, scene)
+    timed = TimedSteps(drv, scene, steps, check_every, progress)
     drv.warm_up()
     floor_drv = prepare(scene)
     clock = time.perf_counter
-    step_s, dens, forc, pairs, blocks = [], [], [], [], []
-    reason, at = None, None
+    dens, forc, pairs, blocks = [], [], [], []
     monitor.start()
-    for s in range(1, steps + 1):
-        t0 = clock()
-        drv.step(1)
-        step_s.append(clock() - t0)
-        if progress is not None:
-            progress(s)
-        if s % check_every == 0 or s == steps:
-            reason = divergence(drv.state(), scene)
-            if reason is not None:
-                at = s
-                break
+    for s in timed:
         if s > warmup and (s - warmup) % every == 0:
             take_state(floor_drv, drv)
             t0 = clock()
@@ -153,7 +131,8 @@ def measure_floor(
             dens.append(t1 - t0)
             forc.append(t2 - t1)
             pairs.append(int(floor_drv.nbr_count.sum()))
-            blocks.append(float(np.mean(step_s[-every:])) / (t2 - t0))
+            blocks.append(float(np.mean(timed.samples[-every:])) / (t2 - t0))
+    step_s, reason, at = timed.samples, timed.reason, timed.at
     monitor.stop()
     monitor.after()
     out = dict(

@@ -19,7 +19,7 @@ import numpy as np
 
 from sph_core.machine import hardware, loadcheck
 from sph_core.sim.diagnostics import divergence, metrics
-from sph_core.sim.drivers import make_driver
+from sph_core.sim.drivers import DRIVERS, make_driver
 from sph_core.sim.scene import Scene
 from sph_core.sim.scenes import thesis_cube
 
@@ -77,6 +77,7 @@ class BenchResult:
     def to_dict(self, with_hardware: bool = True) -> dict:
         d = dict(
             driver=self.driver,
+            kind=driver_kind(self.driver),
             n=self.n,
             steps=self.steps,
             warmup=self.warmup,
@@ -103,11 +104,72 @@ class BenchResult:
         return d
 
 
-def validate_counts(steps: int, warmup: int) -> None:
+def driver_kind(name: str) -> str:
+    """Which thesis table a driver's runs belong to: "cpu" (Numba) or "gpu" (Taichi, on
+    whichever arch it ran); "?" for a name the registry does not know (a record of
+    another version)."""
+    return DRIVERS[name].kind if name in DRIVERS else "?"
+
+
+def validate_counts(steps: int, warmup: int, every: int | None = None) -> None:
+    """``ValueError`` naming the offending count: ``steps`` an integer >= 1, ``warmup`` an
+    integer in [0, steps), and, where given, ``every`` (kept steps per block) an integer
+    >= 1 with at least one block of kept steps (``steps - warmup >= every``)."""
+    counts = [("steps", steps), ("warmup", warmup)] + ([("every", every)] if every is not None else [])
+    for name, value in counts:
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
     if steps < 1:
-        raise ValueError(f"steps must be >= 1, got {steps}")
+        raise ValueError(f"steps must be an integer >= 1, got {steps}")
     if warmup < 0 or warmup >= steps:
         raise ValueError(f"warmup must be in [0, steps), got {warmup} with steps={steps}")
+    if every is None:
+        return
+    if every < 1:
+        raise ValueError(f"every must be an integer >= 1, got {every}")
+    if steps - warmup < every:
+        raise ValueError(
+            f"steps - warmup must be >= every for one block of kept steps, got steps={steps}, warmup={warmup}, "
+            f"every={every}"
+        )
+
+
+class TimedSteps:
+    """``steps`` steps of ``driver`` on ``scene``, each timed alone between two syncs (a
+    GPU's queued work lands in its own step), the state checked for divergence every
+    ``check_every`` steps and after the last: the timed loop of :func:`run_protocol` and
+    :func:`sph_core.bench.floor.measure_floor`.
+
+    Iterating steps the driver and yields each step's number once it is timed and
+    checked; a diverged step ends the iteration (``reason``: the divergence, ``at``: its
+    step).  ``samples``: the seconds of every step taken, the diverged one included;
+    ``progress``: optional ``progress(done_steps)`` after each step."""
+
+    def __init__(self, driver, scene: Scene, steps: int, check_every: int = 50, progress=None):
+        if check_every < 1:
+            raise ValueError(f"check_every must be >= 1, got {check_every}")
+        self.driver, self.scene, self.steps = driver, scene, steps
+        self.check_every, self.progress = check_every, progress
+        self.samples: list[float] = []
+        self.reason: str | None = None
+        self.at: int | None = None
+
+    def __iter__(self):
+        clock, drv = time.perf_counter, self.driver
+        for s in range(1, self.steps + 1):
+            drv.sync()
+            t0 = clock()
+            drv.step(1)
+            drv.sync()
+            self.samples.append(clock() - t0)
+            if self.progress is not None:
+                self.progress(s)
+            if s % self.check_every == 0 or s == self.steps:
+                self.reason = divergence(drv.state(), self.scene)
+                if self.reason is not None:
+                    self.at = s
+                    return
+            yield s
 
 
 def run_protocol(
@@ -134,34 +196,19 @@ def run_protocol(
     ``load``: the load before the run, during the timed steps and after it.
     """
     validate_counts(steps, warmup)
-    if check_every < 1:
-        raise ValueError(f"check_every must be >= 1, got {check_every}")
     monitor = monitor if monitor is not None else loadcheck.Monitor()
     if monitor.load["before"] is None:
         monitor.before()
     drv = driver if driver is not None else make_driver(driver_name, scene, **(options or {}))
+    timed = TimedSteps(drv, scene, steps, check_every, progress)
     drv.warm_up()  # JIT / kernel compilation outside the clock
-    samples = []
-    reason, at = None, None
-    clock = time.perf_counter
     monitor.start()
     t_kept = drv.time  # the simulated time when the kept steps start (after the warmup)
-    for s in range(1, steps + 1):
-        if s == warmup + 1:
+    for s in timed:
+        if s == warmup:
             t_kept = drv.time
-        drv.sync()
-        t0 = clock()
-        drv.step(1)
-        drv.sync()
-        samples.append(clock() - t0)
-        if progress is not None:
-            progress(s)
-        if s % check_every == 0 or s == steps:
-            reason = divergence(drv.state(), scene)
-            if reason is not None:
-                at = s
-                break
     monitor.stop()
+    samples, reason, at = timed.samples, timed.reason, timed.at
     sim_time = drv.time - t_kept
     stages: dict = {}
     if reason is None and stage_repeats > 0:

@@ -30,6 +30,7 @@ class Peer:
     module: object
     method: str
     description: str
+    worker: str  # the module its child process runs (part of its records' fingerprint)
     scenes: tuple = ()  # the scenes it runs (empty: every one); its own case where ``own_case``
     own_case: bool = False  # runs its own geometry and model of the scene, sampled by our probes
 
@@ -39,15 +40,22 @@ class Peer:
 
 PEERS: dict[str, Peer] = {
     "splishsplash-wcsph": Peer(
-        splishsplash, "wcsph", "SPlisHSPlasH (C++/OpenMP): weakly compressible SPH, Becker & Teschner 2007"
+        splishsplash,
+        "wcsph",
+        "SPlisHSPlasH (C++/OpenMP): weakly compressible SPH, Becker & Teschner 2007",
+        "sph_core.peers._splishsplash_worker",
     ),
     "splishsplash-dfsph": Peer(
-        splishsplash, "dfsph", "SPlisHSPlasH (C++/OpenMP): divergence-free SPH, Bender & Koschier 2017"
+        splishsplash,
+        "dfsph",
+        "SPlisHSPlasH (C++/OpenMP): divergence-free SPH, Bender & Koschier 2017",
+        "sph_core.peers._splishsplash_worker",
     ),
     "pysph-wcsph": Peer(
         pysph_peer,
         "wcsph",
         "PySPH (Cython/OpenMP): its own SPHERIC Test 2 (pysph.examples.dam_break_3d), WCSPH, Ramachandran et al. 2021",
+        "sph_core.peers._pysph_worker",
         scenes=pysph_peer.SCENES,
         own_case=True,
     ),

@@ -5,7 +5,7 @@ in its own process (OMP_NUM_THREADS set, a working folder of its own).
 ``python -m sph_core.peers._pysph_worker OUT_DIR DX T_END EVERY_S [PYSPH OPTION ...]``:
 the case as its authors wrote it but for ``--dx`` and ``--tf``; every ``EVERY_S`` of
 simulated time (at the first step at or after it) the fluid array, mapped into our
-frame (:func:`sph_core.peers.pysph_peer.to_our_frame`), goes through
+frame (:func:`sph_core.peers.pysph_peer.to_our_frame`, its bed our floor), goes through
 :class:`sph_core.sim.spheric.Probes` of our scene at the same dx, and through our
 divergence check (a diverged run stops there).  Writes ``OUT_DIR/probes.npz`` (the rows,
 the final fluid state in our frame) and ``OUT_DIR/run.json`` (steps, simulated time, the
@@ -50,15 +50,19 @@ def main(argv: list[str]) -> int:
         def initialize(self):
             super().initialize()
             self.probes = None
+            self.bed = 0.0
             self.sampling_s = 0.0
             self.steps = 0
             self.reason = None
             self.t_first = None
             self.t_last_step = None
 
+        def _array(self, name):
+            return next(pa for pa in self.particles if pa.name == name)
+
         def _state(self):
-            fluid = next(pa for pa in self.particles if pa.name == "fluid")
-            x = adapter.to_our_frame(np.column_stack([fluid.x, fluid.y, fluid.z]))
+            fluid = self._array("fluid")
+            x = adapter.to_our_frame(np.column_stack([fluid.x, fluid.y, fluid.z]), bed=self.bed)
             v = adapter.to_our_frame(np.column_stack([fluid.u, fluid.v, fluid.w]), vector=True)
             return State(x, v, np.asarray(fluid.rho, dtype=np.float64), np.asarray(fluid.p, dtype=np.float64))
 
@@ -66,9 +70,13 @@ def main(argv: list[str]) -> int:
             if self.t_first is None:
                 self.t_first = time.perf_counter()
             if self.probes is None:  # the state at rest, before the first step
-                self.probes = spheric.Probes(ours, every_s=every_s, positions=adapter.probe_positions(self.geom))
+                # our datum: its bed, half-way between its floor's wall layer and its fluid
+                self.bed = adapter.bed_height(self._array("fluid").z, self._array("boundary").z)
+                ob = self._array("obstacle")
+                box = adapter.box_as_seen(adapter.to_our_frame(np.column_stack([ob.x, ob.y, ob.z]), bed=self.bed), dx)
+                self.probes = spheric.Probes(ours, every_s=every_s, positions=adapter.probe_positions(box))
                 start = self._state()
-                self.geometry = adapter.geometry(self.geom, dx, start.x)
+                self.geometry = adapter.geometry(self.geom, dx, start.x, box=box, bed=self.bed)
                 self.probes.sample(0.0, start, no_walls)
                 self.t_first = time.perf_counter()
 

@@ -9,8 +9,11 @@ integrator (two evaluations a step) with an adaptive step.  Its geometry is its 
 x in (0, 1.228] of its frame, the box centred at x = 2.5 and y = 0, 0.16 long and 0.4
 wide), its particles on a lattice of dx from the walls' layer; in the experiment's frame
 its box face toward the water lies at x = 0.80 m, 2.45 cm upstream of the experiment's
-0.8245 m.  :func:`geometry` says how it differs; :func:`probe_positions` puts our pressure
-probes on its own face, where the sensors are mounted; the gauges stay where the
+0.8245 m at dx 0.04.  Its wall particles lie on the tank's planes and its fluid starts a
+spacing above them: its bed, half-way between (:func:`bed_height`, as for our walls), is
+our gauges' and probes' datum.  :func:`geometry` says how it differs;
+:func:`probe_positions` puts our pressure probes on its own face as its particles make it
+(:func:`box_as_seen`), where the sensors are mounted; the gauges stay where the
 experiment has them.
 
 :func:`run` runs the case as its authors wrote it, with our dx and end time, in a child
@@ -37,7 +40,7 @@ from importlib import metadata
 
 import numpy as np
 
-from sph_core.peers.splishsplash import PeerUnavailable, default_threads
+from sph_core.peers.splishsplash import PeerUnavailable, available_note, child_import, default_threads
 from sph_core.sim import spheric
 from sph_core.sim.drivers.base import State
 
@@ -66,35 +69,45 @@ def availability() -> tuple[bool, str]:
         return False, f'{PACKAGE} is not installed (pip install -e ".[peers]"; it builds from source: minutes)'
     if _compiler() is None:
         return False, "no C compiler on the PATH (PySPH compiles its equations with Cython)"
-    try:
-        probe = subprocess.run(
-            [sys.executable, "-c", "import pysph.examples.dam_break_3d"], capture_output=True, text=True, timeout=300
-        )
-    except (OSError, subprocess.SubprocessError) as exc:
-        return False, f"import pysph could not be probed: {exc}"
-    if probe.returncode != 0:
-        last = (probe.stderr.strip().splitlines() or ["no message"])[-1]
-        return False, f"import pysph.examples.dam_break_3d failed (exit {probe.returncode}): {last}"
-    v = version()
-    pinned = "" if v == PINNED else f"; the suite pins {PINNED}"
-    return True, f"available ({PACKAGE} {v}{pinned})"
+    failed = child_import(PACKAGE, "import pysph.examples.dam_break_3d")
+    if failed:
+        return False, failed
+    return True, available_note(PACKAGE, version(), PINNED)
 
 
-def to_our_frame(points, vector: bool = False) -> np.ndarray:
+def to_our_frame(points, vector: bool = False, bed: float = 0.0) -> np.ndarray:
     """Points (or, ``vector``, velocities) of PySPH's Test 2 frame (x from the far wall
     toward the box, y across from the tank's middle, z up) in our scene's y-up frame:
-    the experiment's (3.22 - x, y + 0.5, z), then :func:`sph_core.sim.spheric.to_scene`."""
+    the experiment's (3.22 - x, y + 0.5, z - ``bed``), then
+    :func:`sph_core.sim.spheric.to_scene`.  ``bed``: the height of its bed in its frame
+    (:func:`bed_height`), our gauges' and probes' datum."""
     p = np.asarray(points, dtype=np.float64)
     if vector:
         exp = np.column_stack([-p[:, 0], p[:, 1], p[:, 2]])
     else:
-        exp = np.column_stack([TANK_LENGTH - p[:, 0], p[:, 1] + 0.5 * spheric.TANK[1], p[:, 2]])
+        exp = np.column_stack([TANK_LENGTH - p[:, 0], p[:, 1] + 0.5 * spheric.TANK[1], p[:, 2] - bed])
     return exp[:, [0, 2, 1]]
 
 
+def bed_height(fluid_z, wall_z) -> float:
+    """Where PySPH's bed lies in its frame (m): half-way between its fluid's lowest layer
+    and the highest wall layer beneath it, the rule our own walls follow (their first
+    layer half a spacing below the floor, the fluid's half a spacing above).  Its walls'
+    particles lie on the tank's planes and its fluid starts a spacing above them, so its
+    bed is half a spacing above its floor's plane, z = dx / 2."""
+    fluid_z = np.asarray(fluid_z, dtype=np.float64)
+    wall_z = np.asarray(wall_z, dtype=np.float64)
+    lowest = fluid_z.min()
+    below = wall_z[wall_z < lowest]
+    if not len(below):
+        raise ValueError("no wall layer lies below PySPH's fluid")
+    return float(0.5 * (lowest + below.max()))
+
+
 def their_box(geom) -> tuple[tuple, tuple]:
-    """PySPH's box in the experiment's frame (x along the tank from the box's end, y
-    across, z up): ((x0, y0, z0), (x1, y1, z1)) from its geometry's centre and sizes."""
+    """PySPH's box as its geometry names it, in the experiment's frame (x along the tank
+    from the box's end, y across, z up): ((x0, y0, z0), (x1, y1, z1)) from its centre and
+    sizes.  Its particles fill it on the lattice: :func:`box_as_seen` is the box they make."""
     cx, cy = float(geom.obstacle_center_x), float(geom.obstacle_center_y)
     half_l, half_w = 0.5 * float(geom.obstacle_length), 0.5 * float(geom.obstacle_width)
     lo = (TANK_LENGTH - (cx + half_l), cy - half_w + 0.5, 0.0)
@@ -102,28 +115,43 @@ def their_box(geom) -> tuple[tuple, tuple]:
     return lo, hi
 
 
-def probe_positions(geom) -> dict:
-    """Our probes P1..P4 on PySPH's own box face toward the water (its x; the sensors'
-    y and heights as in the experiment)."""
-    face = their_box(geom)[1][0]
+def box_as_seen(obstacle, dx: float) -> tuple[tuple, tuple]:
+    """The box PySPH's obstacle particles ``obstacle`` (M, 3, our frame) make, as its fluid
+    sees it, in the experiment's frame: each face half a spacing beyond its outer layer
+    (the rule of :func:`bed_height`), its foot on the bed."""
+    exp = np.asarray(obstacle, dtype=np.float64)[:, [0, 2, 1]]
+    lo, hi = exp.min(axis=0) - 0.5 * dx, exp.max(axis=0) + 0.5 * dx
+    return (float(lo[0]), float(lo[1]), 0.0), (float(hi[0]), float(hi[1]), float(hi[2]))
+
+
+def probe_positions(box) -> dict:
+    """Our probes P1..P4 on PySPH's own box face toward the water (``box``:
+    :func:`box_as_seen` or :func:`their_box`; its x; the sensors' y and heights above the
+    bed as in the experiment)."""
+    face = box[1][0]
     return {name: (face, y, z) for name, (_, y, z) in spheric.PROBES.items()}
 
 
-def geometry(geom, dx: float, x0) -> dict:
+def geometry(geom, dx: float, x0, box=None, bed: float = 0.0) -> dict:
     """How PySPH's Test 2 is built at ``dx``, against the experiment (m, the experiment's
-    frame): its box and the offsets of its faces, and its initial fluid ``x0`` (our frame)
-    as the cells of dx around its particles: the column's faces, depth and volume."""
-    lo, hi = their_box(geom)
+    frame): its box as its particles make it (``box``, :func:`box_as_seen`; default the box
+    its geometry names) and the offsets of its faces, its bed's height above its floor's
+    plane, and its initial fluid ``x0`` (our frame) as the cells of dx around its
+    particles: the column's faces, depth and volume."""
+    lo, hi = their_box(geom) if box is None else box
     elo, ehi = spheric.BOX
     x0 = np.asarray(x0, dtype=np.float64)
     low, high = x0.min(axis=0) - 0.5 * dx, x0.max(axis=0) + 0.5 * dx  # our frame: x, y up, z across
     return {
         "box": [list(lo), list(hi)],
+        "box_named": [list(c) for c in their_box(geom)],
         "box_face_x": hi[0],
         "box_face_offset_m": hi[0] - ehi[0],  # negative: upstream of the experiment's face
         "box_back_offset_m": lo[0] - elo[0],
         "box_width_m": hi[1] - lo[1],
+        "box_height_m": hi[2],
         "experiment_box_width_m": ehi[1] - elo[1],
+        "bed_above_floor_plane_m": float(bed),
         "fluid_front_x": float(low[0]),
         "fluid_depth_m": float(high[1]),
         "fluid_width_m": float(high[2] - low[2]),

@@ -108,18 +108,33 @@ def availability() -> tuple[bool, str]:
             f"no system {_GL_DISPATCH} to preload (the wheel's own copy crashes "
             "its import on Linux): install libglvnd (e.g. apt-get install libglvnd0)"
         )
+    failed = child_import(PACKAGE, f"import {PACKAGE}", env=_env(1))
+    if failed:
+        return False, failed
+    return True, available_note(PACKAGE, version(), PINNED)
+
+
+def child_import(package: str, statement: str, env: dict | None = None, timeout_s: float = 300.0) -> str | None:
+    """Run ``statement`` (an import of ``package``) in a child Python process, so a crash
+    of a compiled extension cannot take this one down: None where it worked, else why
+    not, in one line."""
     try:
         probe = subprocess.run(
-            [sys.executable, "-c", f"import {PACKAGE}"], env=_env(1), capture_output=True, text=True, timeout=300
+            [sys.executable, "-c", statement], env=env, capture_output=True, text=True, timeout=timeout_s
         )
     except (OSError, subprocess.SubprocessError) as exc:
-        return False, f"import {PACKAGE} could not be probed: {exc}"
+        return f"import {package} could not be probed: {exc}"
     if probe.returncode != 0:
         last = (probe.stderr.strip().splitlines() or ["no message"])[-1]
-        return False, f"import {PACKAGE} failed (exit {probe.returncode}): {last}"
-    v = version()
-    pinned = "" if v == PINNED else f"; the suite pins {PINNED}"
-    return True, f"available ({PACKAGE} {v}{pinned})"
+        return f"{statement} failed (exit {probe.returncode}): {last}"
+    return None
+
+
+def available_note(package: str, installed: str | None, pinned: str) -> str:
+    """The reason :func:`availability` gives for an available peer: its version, and the
+    suite's pin where they differ."""
+    other = "" if installed == pinned else f"; the suite pins {pinned}"
+    return f"available ({package} {installed}{other})"
 
 
 def default_threads() -> int:

@@ -12,10 +12,12 @@ skips finished cases.  Without the peer installed it says why and writes nothing
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
 import traceback
+import types
 
 import numpy as np
 
@@ -96,12 +98,38 @@ class _Frames:
         return self.sampler.series() if self.sampler is not None else self.series
 
 
+def adapter_version(driver: str) -> str:
+    """Fingerprint of the code that computes a peer's record: its adapter module and its
+    worker's (:attr:`Peer.worker`) and this module's computing functions, as
+    :func:`sph_core.study.sweep.code_version` fingerprints ours."""
+    import importlib
+
+    from sph_core.study import fingerprint
+
+    p = peer(driver)
+    computing = types.ModuleType(__name__)
+    for f in _COMPUTING:
+        setattr(computing, f.__name__, f)
+    return fingerprint.modules_fingerprint([p.module, importlib.import_module(p.worker), computing])
+
+
+def case_id(case: dict) -> str:
+    """A peer case's id: :func:`sph_core.study.sweep.case_id` (the case, its scene, our
+    code's version) with the peer's :func:`adapter_version`, so a record made by another
+    adapter is never taken for a finished case."""
+    text = sweep.case_id(case) + adapter_version(case["driver"])
+    return f"{case['sweep']}-{hashlib.sha1(text.encode()).hexdigest()[:12]}"
+
+
 def compute_case(case: dict, threads: int | None = None) -> dict:
-    """Run one peer case; the record of ``sweep.compute_case``'s layout plus ``peer``."""
+    """Run one peer case; the record of ``sweep.compute_case``'s layout plus ``peer`` and
+    ``adapter_version``.  A peer that cannot run, or a run that fails, is recorded as
+    crashed with the reason, and the study goes on."""
     rec = {
         "case": case,
-        "id": sweep.case_id(case),
+        "id": case_id(case),
         "code_version": sweep.code_version(),
+        "adapter_version": adapter_version(case["driver"]),
         "status": "crashed",
         "worker": sweep.worker_info(),
     }
@@ -110,51 +138,8 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
         scene = make_scene(case["scene"], params.pop("n", None), **params)
         rec["scene"] = scene.to_dict()
         judge = judges.judge(scene)
-        if peer(case["driver"]).own_case:
-            return _own_case(rec, case, scene, judge, threads)
-        seen = _Frames(scene, judge, case["t_end"])
-        run = run_peer(
-            case["driver"],
-            scene,
-            t_end=case["t_end"],
-            export_fps=case["export_fps"],
-            threads=threads,
-            on_frame=seen,
-            **case.get("peer_options", {}),
-        )
-        rec["peer"] = run.record()
-        rec["driver_info"] = {
-            "driver": case["driver"],
-            "backend": f"SPlisHSPlasH {run.version}",
-            "arch": "cpu (OpenMP)",
-            "threads": run.threads,
-            "precision": "their build's",
-        }
-        no_pressure = not np.isfinite(run.final.p).any()  # DFSPH: splishsplash.to_state
-        reason = seen.reason
-        if reason:
-            rec.update(status="diverged", reason=reason, diverged_at_t=seen.t_diverged)
-        rec.update(
-            steps=run.steps,
-            t_sim=run.t_sim,
-            wall_s=run.step_total_ms / 1e3,
-            cost_ms_per_sim_s=run.step_total_ms / max(run.t_sim, 1e-300),
-            dt_mean=run.dt_mean,
-            neighbours_mean=run.neighbours_mean(),
-        )
-        if reason:
-            pass
-        elif no_pressure and judge.still:  # the still tank's metric is its pressure
-            rec.update(
-                status="ok",
-                error=None,
-                metrics={"note": "no pressure to judge: DFSPH's pressure needs a fixed step (splishsplash.to_state)"},
-            )
-        else:
-            err, extra = judge.metric(
-                scene, run.final, seen.metric_series(), seen.frames, seen.monitor.potential_energy
-            )
-            rec.update(status="ok", error=err, metrics=extra)
+        run = _own_case if peer(case["driver"]).own_case else _our_scene
+        run(rec, case, scene, judge, threads)
     except PeerUnavailable as exc:
         rec.update(status="crashed", error_message=f"unavailable: {exc}")
     except Exception as exc:  # a crashed case is recorded and the study goes on
@@ -166,49 +151,76 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
     return rec
 
 
-def _own_case(rec: dict, case: dict, scene, judge, threads: int | None) -> dict:
+def _our_scene(rec: dict, case: dict, scene, judge, threads: int | None) -> None:
+    """A peer on our scene (its model, our geometry): its frames read as they arrive
+    (:class:`_Frames`), judged by the scene's judge; fills ``rec``."""
+    seen = _Frames(scene, judge, case["t_end"])
+    run = run_peer(
+        case["driver"],
+        scene,
+        t_end=case["t_end"],
+        export_fps=case["export_fps"],
+        threads=threads,
+        on_frame=seen,
+        **case.get("peer_options", {}),
+    )
+    _record_run(rec, case, run, "SPlisHSPlasH", "their build's")
+    no_pressure = not np.isfinite(run.final.p).any()  # DFSPH: splishsplash.to_state
+    reason = seen.reason
+    if reason:
+        rec.update(status="diverged", reason=reason, diverged_at_t=seen.t_diverged)
+        return
+    if no_pressure and judge.still:  # the still tank's metric is its pressure
+        note = "no pressure to judge: DFSPH's pressure needs a fixed step (splishsplash.to_state)"
+        rec.update(status="ok", error=None, metrics={"note": note})
+        return
+    err, extra = judge.metric(scene, run.final, seen.metric_series(), seen.frames, seen.monitor.potential_energy)
+    rec.update(status="ok", error=err, metrics=extra)
+
+
+def _own_case(rec: dict, case: dict, scene, judge, threads: int | None) -> None:
     """A peer that runs its own case of ``scene`` (:attr:`Peer.own_case`), our probes
-    sampled in its run: the record of :func:`compute_case`, judged by the scene's judge on
-    those series; ``rec["scene"]`` is our scene at the same size, the instrument's (its
-    kernel and support radius read the gauges), and ``rec["peer"]`` says what ran."""
-    try:
-        load = loadcheck.Monitor()
-        load.before()
-        run = run_peer(case["driver"], scene, t_end=case["t_end"], threads=threads)
-        load.after()
-        rec["peer"] = run.record()
-        rec["driver_info"] = {
-            "driver": case["driver"],
-            "backend": f"PySPH {run.version}",
-            "arch": "cpu (OpenMP)",
-            "threads": run.threads,
-            "precision": "float64",
-            "n_fluid": run.n,
-            "n_wall": run.n_wall,
-        }
-        rec.update(
-            steps=run.steps,
-            t_sim=run.t_sim,
-            wall_s=run.steps_s,
-            cost_ms_per_sim_s=run.step_total_ms / max(run.t_sim, 1e-300),
-            dt_mean=run.dt_mean,
-            neighbours_mean=run.neighbours_mean(),
-            load=load.record(),
-        )
-        if run.reason:
-            rec.update(status="diverged", reason=run.reason)
-        else:
-            err, extra = judge.metric(scene, run.final, run.series(), [], 0.0)
-            rec.update(status="ok", error=err, metrics=extra)
-    except PeerUnavailable as exc:
-        rec.update(status="crashed", error_message=f"unavailable: {exc}")
-    except Exception as exc:  # a crashed case is recorded and the study goes on
-        rec.update(
-            status="crashed", error_message=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=5)
-        )
-    rec["hardware"] = hardware.record()
-    rec["finished_utc"] = sweep._now()
-    return rec
+    sampled in its run, judged by the scene's judge on those series; fills ``rec``:
+    ``rec["scene"]`` is our scene at the same size, the instrument's (its kernel and
+    support radius read the gauges), ``rec["peer"]`` says what ran."""
+    load = loadcheck.Monitor()
+    load.before()
+    run = run_peer(case["driver"], scene, t_end=case["t_end"], threads=threads)
+    load.after()
+    _record_run(rec, case, run, "PySPH", "float64", n_fluid=run.n, n_wall=run.n_wall)
+    rec["load"] = load.record()
+    if run.reason:
+        rec.update(status="diverged", reason=run.reason)
+    else:
+        err, extra = judge.metric(scene, run.final, run.series(), [], 0.0)
+        rec.update(status="ok", error=err, metrics=extra)
+
+
+def _record_run(rec: dict, case: dict, run, backend: str, precision: str, **info) -> None:
+    """What ran and what it cost, into ``rec``: the peer's own record, ``driver_info``
+    (``backend`` and its version, ``precision``, ``info``), and its steps, simulated time,
+    the wall time of its steps and their cost per simulated second."""
+    rec["peer"] = run.record()
+    rec["driver_info"] = {
+        "driver": case["driver"],
+        "backend": f"{backend} {run.version}",
+        "arch": "cpu (OpenMP)",
+        "threads": run.threads,
+        "precision": precision,
+        **info,
+    }
+    rec.update(
+        steps=run.steps,
+        t_sim=run.t_sim,
+        wall_s=run.step_total_ms / 1e3,
+        cost_ms_per_sim_s=run.step_total_ms / max(run.t_sim, 1e-300),
+        dt_mean=run.dt_mean,
+        neighbours_mean=run.neighbours_mean(),
+    )
+
+
+# the functions of this module that compute a record (their edits change the records' ids)
+_COMPUTING = (compute_case, _our_scene, _own_case, _record_run, _Frames)
 
 
 def main(argv=None) -> int:
@@ -225,7 +237,7 @@ def main(argv=None) -> int:
     todo = [c for c in todo if c["driver"] not in gone]
     os.makedirs(args.out, exist_ok=True)
     for i, case in enumerate(todo, 1):
-        path = os.path.join(args.out, f"{sweep.case_id(case)}.json")
+        path = os.path.join(args.out, f"{case_id(case)}.json")
         what = f"{case['driver']} {case['scene']} {case['params']}"
         if os.path.exists(path):
             print(f"[{i}/{len(todo)}] {what}: done before, skipped")
