@@ -275,6 +275,11 @@ def _members(df: pd.DataFrame) -> pd.Series:
     return pd.to_numeric(df["member"], errors="coerce").notna()
 
 
+def _text(v) -> str:
+    """A cell's text: "" for a missing value (None or NaN)."""
+    return v if isinstance(v, str) else ""
+
+
 def collapse_ensembles(df: pd.DataFrame) -> pd.DataFrame:
     """The frame with each ensemble's members (runs of one configuration differing only by
     a perturbation far below the resolution: :func:`sph_core.study.ladder.ladder_cases`)
@@ -283,7 +288,9 @@ def collapse_ensembles(df: pd.DataFrame) -> pd.DataFrame:
     itself under ``ensemble``, and the series of the member whose worst ratio is the
     median), the members' median cost, ``runs`` K (1 for every other row); where some
     member did not finish, the row is that member's failure, its reason saying how many
-    of the K failed.  Metric by metric: :func:`ensemble_table`."""
+    of the K failed.  Where fewer members than planned have records, ``ensemble_note``
+    says how many; one alone is judged as a single run, its spread "not measured".
+    Metric by metric: :func:`ensemble_table`."""
     from sph_core.sim import spheric
 
     if df.empty or not _members(df).any():
@@ -298,6 +305,14 @@ def collapse_ensembles(df: pd.DataFrame) -> pd.DataFrame:
             bad["reason"] = f"{len(g) - len(ok)} of {len(g)} runs did not finish; the first: {bad['reason']}"
             bad["runs"] = len(g)
             rows.append(bad)
+            continue
+        planned = pd.to_numeric(g["members"], errors="coerce").max() if "members" in g else math.nan
+        planned = int(planned) if planned == planned else len(g)
+        short = f"{len(ok)} of {planned} runs made" if len(ok) < planned else ""
+        if len(ok) == 1:  # one run has no spread: judged as a single run, and said so
+            rows.append(
+                {**ok.iloc[0].to_dict(), "runs": 1, "member": None, "ensemble_note": f"spread not measured ({short})"}
+            )
             continue
         ens = spheric.ensemble(list(ok["metrics"]))
         worst = pd.to_numeric(pd.Series([m.get("worst_ratio") for m in ok["metrics"]], index=ok.index))
@@ -325,6 +340,7 @@ def collapse_ensembles(df: pd.DataFrame) -> pd.DataFrame:
             "steps": float(ok["steps"].median()),
             "runs": len(ok),
             "member": None,
+            "ensemble_note": short,
         }
         rows.append(row)
     out = pd.concat([single, pd.DataFrame(rows)], ignore_index=True)
@@ -976,6 +992,74 @@ def spheric_failed(study: pd.DataFrame | None) -> pd.DataFrame:
     return study[(study["scene"] == SPHERIC) & (study["status"] != "ok")]
 
 
+def _num(v) -> float:
+    """A cell as a float: NaN for a missing or non-numeric value."""
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+P1_RISE_PA = 1000.0  # Pa: P1's rise, the first time its offset-free series reaches this
+
+
+def impact_window_table(df: pd.DataFrame) -> pd.DataFrame:
+    """SPHERIC Test 2's impact across dx, in the scene's default model: the ladder's
+    default rung at each of its resolutions (an ensemble's medians) and the large sweep's
+    impact window (:data:`sph_core.study.sweep.IMPACT_WINDOW`, 0 to 0.65 s), each with the
+    front's arrival errors at the run's gauge threshold, P1's rise (first at
+    :data:`P1_RISE_PA`, from the saved series: to its sampling step), its filtered peak
+    and its time error, its impulse over the impact window, and the run's cost (wall s
+    per simulated s)."""
+    from sph_core.sim import spheric
+    from sph_core.study import ladder
+    from sph_core.study.sweep import IMPACT_WINDOW
+
+    if df.empty or "scene" not in df:
+        return pd.DataFrame()
+    ok = df[(df["scene"] == SPHERIC) & (df["status"] == "ok")]
+    runs = ok[
+        ((ok["sweep"] == "ladder") & (ok["label"] == ladder.SPHERIC_DEFAULT_RUNG))
+        | ((ok["sweep"] == "large") & (ok["label"] == IMPACT_WINDOW["label"]))
+    ]
+    exp = spheric.experiment_pressures()
+    exp_rise = spheric.arrival_time(exp["t"], spheric.remove_offset(exp["t"], exp["P1"]), P1_RISE_PA)
+    rows = []
+    for _, r in runs.sort_values("p_dx", ascending=False).iterrows():
+        m = r["metrics"] if isinstance(r["metrics"], dict) else {}
+        gauges, p1 = m.get("gauges") or {}, (m.get("probes") or {}).get("P1") or {}
+        series = m.get("series") or {}
+        rise = math.nan
+        if series.get("t") and series.get("fluid@P1"):
+            t = np.asarray(series["t"], dtype=float)
+            p = np.nan_to_num(np.asarray(series["fluid@P1"], dtype=float), nan=0.0)
+            try:
+                rise = spheric.arrival_time(t, spheric.remove_offset(t, p), P1_RISE_PA) - exp_rise
+            except ValueError:
+                pass
+        runs_k = r.get("runs")
+        rows.append(
+            {
+                "dx [m]": r.get("p_dx"),
+                "run": "impact window" if r["sweep"] == "large" else "ladder",
+                "runs": int(runs_k) if isinstance(runs_k, (int, float)) and runs_k == runs_k else 1,
+                "fluid particles": int(r["n"]),
+                "simulated [s]": r.get("t_sim"),
+                "arrival threshold [m]": m.get("arrival_threshold_m"),
+                **{
+                    f"arrival x={x:g} [s]": (gauges.get(f"{x:g}") or {}).get("arrival_s")
+                    for x in spheric.ARRIVAL_GAUGES
+                },
+                "P1 rise [s]": rise,
+                "P1 peak ratio": p1.get("peak_ratio"),
+                "P1 peak time [s]": p1.get("peak_time_s"),
+                "P1 impulse ratio": p1.get("impulse_ratio"),
+                "wall s per simulated s": _num(r.get("cost_ms_per_sim_s")) / 1e3,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.DataFrame:
     """SPHERIC Test 2, case by case (ours and, with ``peers``, the peer study's): each of
     its ten metrics over its tolerance (<= 1: met), the metrics themselves (height RMS per
@@ -999,7 +1083,9 @@ def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.Dat
             "fluid + wall particles": f"{int(r['n']):,} + {walls}",
             "met": f"{m.get('met_count')} of {m.get('tolerance_count')}",
             "worst ratio": m.get("worst_ratio"),
-            "not resolved at this dx": ", ".join(ens.get("unresolved") or []) if ens else "",
+            "not resolved at this dx": "; ".join(
+                t for t in (", ".join(ens.get("unresolved") or []), _text(r.get("ensemble_note"))) if t
+            ),
             "not computed": ", ".join(k for k, v in (m.get("tolerance_ratios") or {}).items() if v != v),
             "arrival threshold [m]": m.get("arrival_threshold_m"),
         }

@@ -367,12 +367,41 @@ def _spheric(df, out, problems, peer_study=None, results=None) -> list[str]:
         _csv(out, "spheric_test2.csv"),
         "",
         *ensemble_lines,
+        *_guard(problems, "the Test 2 impact window across dx", _impact_window, df, out, default=[]),
         *_guard(problems, "the peers' own Test 2 geometry", _peer_geometry, peer_study, default=[]),
         *_guard(problems, "the SPHERIC Test 2 misses", _spheric_misses, tab, default=[]),
         *_guard(problems, "the SPHERIC Test 2 speed table", _spheric_speed, tab, peer_study, results, default=[]),
         *[f"![{f.stem}]({f.name})" for f in figs],
         "",
     ]
+
+
+def _impact_window(df: pd.DataFrame, out: Path) -> list[str]:
+    """Test 2's impact across dx in the scene's default model (:func:`accuracy.impact_window_table`)."""
+    tab = accuracy.impact_window_table(df)
+    if tab.empty:
+        return []
+    tab.to_csv(out / "spheric_test2_impact.csv", index=False)
+    return [
+        "The impact across dx, in the scene's default model: the ladder's default rung at each of its "
+        "resolutions (an ensemble's medians) and the impact window, 0 to 0.65 s, at the finest dx "
+        "(`make sweep-large`'s `impact window, default`, where it has run). Arrival and time errors are the "
+        "run's minus the experiment's (late is positive); P1's rise is the first time its offset-free "
+        f"series reaches {accuracy.P1_RISE_PA / 1e3:g} kPa (the experiment's at "
+        f"{_p1_rise_exp():.3f} s), read from the saved series; the ratios are to the experiment's.",
+        "",
+        _md(tab, ".3g", note="the run did not reach it, or its probe never read"),
+        "",
+        _csv(out, "spheric_test2_impact.csv"),
+        "",
+    ]
+
+
+def _p1_rise_exp() -> float:
+    from sph_core.sim import spheric
+
+    exp = spheric.experiment_pressures()
+    return spheric.arrival_time(exp["t"], spheric.remove_offset(exp["t"], exp["P1"]), accuracy.P1_RISE_PA)
 
 
 def _peer_geometry(peer_study: pd.DataFrame | None) -> list[str]:

@@ -306,6 +306,16 @@ def test_the_report_collapses_an_ensemble_into_one_case_judged_on_its_medians():
     bad = _frame(records)
     failed = bad[bad["label"] == "rung"].iloc[0]
     assert failed["status"] == "diverged" and failed["reason"].startswith("1 of 5 runs did not finish")
+    # members not run yet: the ensemble says how many were made; one alone has no spread
+    part = _frame(records[:1] + records[3:4] + [records[-1]])
+    two = accuracy.spheric_table(part)
+    two = two[two["case"] == "rung"].iloc[0]
+    assert two["runs"] == 2 and "2 of 5 runs made" in two["not resolved at this dx"]
+    one = accuracy.spheric_table(_frame(records[:1]))
+    assert (
+        one.iloc[0]["runs"] == 1 and one.iloc[0]["not resolved at this dx"] == "spread not measured (1 of 5 runs made)"
+    )
+    assert accuracy.ensemble_table(_frame(records[:1])).empty
 
 
 def test_the_misses_every_code_shares_are_told_apart_from_ours_alone():
@@ -323,3 +333,35 @@ def test_the_misses_every_code_shares_are_told_apart_from_ours_alone():
     assert misses["peers"] == ["splishsplash-wcsph at dx 0.04"]
     # no judged peer: nothing to tell apart
     assert accuracy.spheric_misses(ours, pd.DataFrame())["shared"] == []
+
+
+def test_the_impact_window_table_follows_the_default_across_dx():
+    from analysis import accuracy
+    from sph_core.study import ladder
+    from sph_core.study.sweep import IMPACT_WINDOW
+
+    def run(i, sweep, label, dx, shift, t_end):
+        s = _experiment_series(shift=shift)
+        keep = s["t"] <= t_end
+        s = {k: v[keep] for k, v in s.items()}
+        rec = _record(i, label, 1.0, sweep=sweep)
+        rec["case"].update(t_end=t_end, params={"dx": dx})
+        ev = spheric.evaluate(s, t_end=t_end, threshold=0.04)
+        rec["metrics"] = {**ev, "series": {k: v.tolist() for k, v in s.items()}}
+        return rec
+
+    records = [
+        run(0, "ladder", ladder.SPHERIC_DEFAULT_RUNG, 0.04, 0.03, 2.0),  # 30 ms late
+        run(1, "ladder", "another rung", 0.04, 0.0, 2.0),  # not the default: left out
+        run(2, "large", IMPACT_WINDOW["label"], 0.01, 0.01, 0.65),  # the window, 10 ms late
+        run(3, "large", "another large case", 0.02, 0.0, 0.65),
+    ]
+    tab = accuracy.impact_window_table(_frame(records))
+    assert list(tab["dx [m]"]) == [0.04, 0.01] and list(tab["run"]) == ["ladder", "impact window"]
+    for (_, row), late in zip(tab.iterrows(), (0.03, 0.01)):
+        for x in spheric.ARRIVAL_GAUGES:
+            assert row[f"arrival x={x:g} [s]"] == pytest.approx(late, abs=2e-3)
+        assert row["P1 rise [s]"] == pytest.approx(late, abs=2e-3)
+        assert row["P1 peak time [s]"] == pytest.approx(late, abs=2e-3)
+        assert row["P1 peak ratio"] == pytest.approx(1.0, abs=0.02)
+    assert accuracy.impact_window_table(_frame(records[1:2])).empty

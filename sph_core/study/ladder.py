@@ -25,16 +25,17 @@ DAM_FOOT = {**THESIS, "eos": "clamped", "boundary": "mirror"}
 SPHERIC_FOOT = {**THESIS, "density": "continuity", "boundary": "dbc", "spacing_factor": 0.5}
 SPHERIC_WENDLAND = {**SPHERIC_FOOT, "kernel": "wendland-c2", "eos": "tait"}
 SPHERIC_ADAMI = {**SPHERIC_WENDLAND, "boundary": "adami"}
+SPHERIC_DEFAULT_RUNG = "... + artificial viscosity"  # the rung that is the scene's default model
 SPHERIC_DX = 0.04  # m: the ladder's resolution on this 2-core machine (~11,000 fluid particles)
 # the finer resolution the scene's default (DBC walls + artificial viscosity) and the rung
 # with the lowest worst ratio at dx = 0.04 (Adami's no-slip walls, 3.05 on code 509529a06919)
 # also run at (~26,000 fluid particles), by their labels
 SPHERIC_DX_FINE = 0.03
-SPHERIC_FINE_RUNGS = ("... + artificial viscosity", "Adami no-slip walls, Wendland C2, Tait EOS + Fourtakas diffusion")
+SPHERIC_FINE_RUNGS = (SPHERIC_DEFAULT_RUNG, "Adami no-slip walls, Wendland C2, Tait EOS + Fourtakas diffusion")
 # the test's own resolution (~85,000 fluid + 62,000 wall particles), for the scene's default
 # only: one run of it costs about 16 minutes on 2 cores, an Adami run about twice that
 SPHERIC_DX_FINEST = 0.02
-SPHERIC_FINEST_RUNGS = ("... + artificial viscosity",)
+SPHERIC_FINEST_RUNGS = (SPHERIC_DEFAULT_RUNG,)
 # Test 2's chaotic metrics (P1's peak and its time above all) are judged over an ensemble:
 # runs per rung at each resolution, differing only by their initial positions, jittered by
 # this fraction of the spacing with seeds 1..K.  1e-4 and not less: in float32 a position
@@ -77,10 +78,7 @@ def ladder_rungs(quick: bool = False) -> list[tuple[str, str, dict, dict]]:
         ("DBC foot: continuity, Müller, linear EOS, no diffusion", SPHERIC_FOOT),
         ("Wendland C2, Tait EOS", SPHERIC_WENDLAND),
         ("Wendland C2, Tait EOS + Fourtakas diffusion", {**SPHERIC_WENDLAND, "diffusion": "fourtakas"}),
-        (
-            "... + artificial viscosity",
-            {**SPHERIC_WENDLAND, "diffusion": "fourtakas", "viscosity": "artificial"},
-        ),
+        (SPHERIC_DEFAULT_RUNG, {**SPHERIC_WENDLAND, "diffusion": "fourtakas", "viscosity": "artificial"}),
         (
             "... Molteni diffusion instead",
             {**SPHERIC_WENDLAND, "diffusion": "molteni", "viscosity": "artificial"},

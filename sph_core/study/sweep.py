@@ -278,14 +278,24 @@ LARGE_SIZES_QUICK = {
 }
 
 
+# SPHERIC Test 2's impact window, 0 to 0.65 s (the front's run to the box, P1's rise, peak
+# and impulse), in the scene's default at the finest dx: whether they converge toward the
+# experiment (the series 0.04, 0.03, 0.02 of the ladder); quick: the smoke-test variant
+IMPACT_WINDOW = {"label": "impact window, default", "t_end": 0.65, "dx": (0.01,)}
+IMPACT_WINDOW_QUICK = {**IMPACT_WINDOW, "t_end": 0.02, "dx": (0.08,)}
+
+
 def large_cases(quick: bool = False) -> list[dict]:
-    """Every candidate of ``LARGE_CANDIDATES`` at every size of its scene."""
+    """Every candidate of ``LARGE_CANDIDATES`` at every size of its scene, and Test 2's
+    :data:`IMPACT_WINDOW`."""
     sizes = LARGE_SIZES_QUICK if quick else LARGE_SIZES
     out = []
     for scene, driver, options in LARGE_CANDIDATES:
         param, values, t_end = sizes[scene]
         out += _pin_tank([_case("large", scene, driver, t_end, **{param: v}, **options) for v in values])
-    return out
+    w = IMPACT_WINDOW_QUICK if quick else IMPACT_WINDOW
+    window = [_case("large", "spheric-test2", "numba-parallel", w["t_end"], dx=dx) for dx in w["dx"]]
+    return out + [{**c, "label": w["label"]} for c in window]
 
 
 # the stiffness the foot-model tank cases keep at every depth (the thesis's k and dt)
