@@ -6,7 +6,8 @@ in its own process (OMP_NUM_THREADS set, a working folder of its own).
 the case as its authors wrote it but for ``--dx`` and ``--tf``; every ``EVERY_S`` of
 simulated time (at the first step at or after it) the fluid array, mapped into our
 frame (:func:`sph_core.peers.pysph_peer.to_our_frame`, its bed our floor), goes through
-:class:`sph_core.sim.spheric.Probes` of our scene at the same dx, and through our
+:class:`sph_core.sim.spheric.Probes` of our scene at the same dx (its wall and box particles
+as the walls the face probes read beside the fluid), and through our
 divergence check (a diverged run stops there).  Writes ``OUT_DIR/probes.npz`` (the rows,
 the final fluid state in our frame) and ``OUT_DIR/run.json`` (steps, simulated time, the
 wall time of the steps with our sampling taken off, the sampling's own time, the
@@ -42,7 +43,6 @@ def main(argv: list[str]) -> int:
         box_min=tuple(c - grow for c in ours.box_min),
         box_max=(ours.box_max[0] + grow, 10.0 * ours.box_max[1], ours.box_max[2] + grow),
     )
-    no_walls = State(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
 
     class Probed(DamBreak3D):
         """Their case, our instruments after every step."""
@@ -51,6 +51,7 @@ def main(argv: list[str]) -> int:
             super().initialize()
             self.probes = None
             self.bed = 0.0
+            self.wall_x = None
             self.sampling_s = 0.0
             self.steps = 0
             self.reason = None
@@ -66,6 +67,17 @@ def main(argv: list[str]) -> int:
             v = adapter.to_our_frame(np.column_stack([fluid.u, fluid.v, fluid.w]), vector=True)
             return State(x, v, np.asarray(fluid.rho, dtype=np.float64), np.asarray(fluid.p, dtype=np.float64))
 
+        def _walls(self):
+            # its wall and box particles (they never move) with their pressures now: the
+            # face probes read them beside its fluid, as they read our wall particles
+            arrays = [self._array(name) for name in ("boundary", "obstacle")]
+            if self.wall_x is None:
+                xyz = np.concatenate([np.column_stack([a.x, a.y, a.z]) for a in arrays])
+                self.wall_x = adapter.to_our_frame(xyz, bed=self.bed)
+            rho = np.concatenate([np.asarray(a.rho, dtype=np.float64) for a in arrays])
+            p = np.concatenate([np.asarray(a.p, dtype=np.float64) for a in arrays])
+            return State(self.wall_x, np.zeros_like(self.wall_x), rho, p)
+
         def pre_step(self, solver):
             if self.t_first is None:
                 self.t_first = time.perf_counter()
@@ -77,7 +89,7 @@ def main(argv: list[str]) -> int:
                 self.probes = spheric.Probes(ours, every_s=every_s, positions=adapter.probe_positions(box))
                 start = self._state()
                 self.geometry = adapter.geometry(self.geom, dx, start.x, box=box, bed=self.bed)
-                self.probes.sample(0.0, start, no_walls)
+                self.probes.sample(0.0, start, self._walls())
                 self.t_first = time.perf_counter()
 
         def post_step(self, solver):
@@ -89,7 +101,7 @@ def main(argv: list[str]) -> int:
                 state = self._state()
                 self.reason = diagnostics.divergence(state, roomy)
                 if self.reason is None:
-                    self.probes.sample(t, state, no_walls)
+                    self.probes.sample(t, state, self._walls())
                 else:
                     solver.tf = t  # the loop ends after this step
             self.t_last_step = time.perf_counter()
