@@ -153,7 +153,13 @@ def test_a_tiny_pysph_run_is_judged_by_our_probes_and_recorded():
     assert rec["steps"] > 1 and rec["t_sim"] == pytest.approx(0.01) and rec["cost_ms_per_sim_s"] > 0
     assert m["tolerance_count"] == len(spheric.judged_keys()) and m["arrival_threshold_m"] > 0
     geo = rec["peer"]["geometry"]
-    assert geo["box_face_offset_m"] == pytest.approx(-0.0245) and geo["bed_above_floor_plane_m"] == pytest.approx(0.04)
+    # the box its particles make at dx 0.08 (sites from x = 2.48 of its frame): its face 0.78 m
+    _, box, _ = _their_lattice(0.08)
+    face = 3.22 - (box[:, 0].min() - 0.04)
+    assert face == pytest.approx(0.78) and geo["box_face_x"] == pytest.approx(face)
+    assert geo["box_face_offset_m"] == pytest.approx(face - 0.8245) and geo["bed_above_floor_plane_m"] == pytest.approx(
+        0.04
+    )
     assert rec["id"] == study.case_id(case) and rec["adapter_version"] == study.adapter_version("pysph-wcsph")
     assert rec["peer"]["steps_s"] <= rec["peer"]["wall_s"]  # set-up and compilation left out
     assert rec["load"]["rule"]
