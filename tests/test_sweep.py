@@ -192,8 +192,11 @@ def test_the_large_sweep_covers_the_sizes_a_cluster_affords():
     large = sweep.cases("large")
     db = [c for c in large if c["scene"] == "dam-break"]
     hs = [c for c in large if c["scene"] == "hydrostatic"]
-    t2 = [c for c in large if c["scene"] == "spheric-test2"]
-    assert len(large) == len(db) + len(hs) + len(t2) == len({sweep.case_id(c) for c in large})
+    window = [c for c in large if c.get("label") == sweep.IMPACT_WINDOW["label"]]
+    t2 = [c for c in large if c["scene"] == "spheric-test2" and c not in window]
+    assert len(large) == len(db) + len(hs) + len(t2) + len(window) == len({sweep.case_id(c) for c in large})
+    # Test 2's impact window: the default at dx 0.01, 0 to 0.65 s
+    assert [(c["params"], c["t_end"]) for c in window] == [({"dx": 0.01}, 0.65)]
     assert max(c["params"]["resolution"] for c in db) >= 32
     assert max(c["params"]["n"] for c in hs) >= 27000
     # SPHERIC Test 2 at the test's own spacing and finer (the scene's default model), to 2.5 s
