@@ -1003,6 +1003,14 @@ def _num(v) -> float:
 P1_RISE_PA = 1000.0  # Pa: P1's rise, the first time its offset-free series reaches this
 
 
+def p1_rise(t, p) -> float:
+    """When a P1 series (s, Pa, sensor offset still in) first reaches :data:`P1_RISE_PA`
+    once its offset is removed (s; NaN if never)."""
+    from sph_core.sim import spheric
+
+    return spheric.arrival_time(t, spheric.remove_offset(t, p), P1_RISE_PA)
+
+
 def impact_window_table(df: pd.DataFrame) -> pd.DataFrame:
     """SPHERIC Test 2's impact across dx, in the scene's default model: the ladder's
     default rung at each of its resolutions (an ensemble's medians) and the large sweep's
@@ -1023,7 +1031,7 @@ def impact_window_table(df: pd.DataFrame) -> pd.DataFrame:
         | ((ok["sweep"] == "large") & (ok["label"] == IMPACT_WINDOW["label"]))
     ]
     exp = spheric.experiment_pressures()
-    exp_rise = spheric.arrival_time(exp["t"], spheric.remove_offset(exp["t"], exp["P1"]), P1_RISE_PA)
+    exp_rise = p1_rise(exp["t"], exp["P1"])
     rows = []
     for _, r in runs.sort_values("p_dx", ascending=False).iterrows():
         m = r["metrics"] if isinstance(r["metrics"], dict) else {}
@@ -1031,10 +1039,9 @@ def impact_window_table(df: pd.DataFrame) -> pd.DataFrame:
         series = m.get("series") or {}
         rise = math.nan
         if series.get("t") and series.get("fluid@P1"):
-            t = np.asarray(series["t"], dtype=float)
             p = np.nan_to_num(np.asarray(series["fluid@P1"], dtype=float), nan=0.0)
             try:
-                rise = spheric.arrival_time(t, spheric.remove_offset(t, p), P1_RISE_PA) - exp_rise
+                rise = p1_rise(np.asarray(series["t"], dtype=float), p) - exp_rise
             except ValueError:
                 pass
         runs_k = r.get("runs")

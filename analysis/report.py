@@ -388,7 +388,7 @@ def _impact_window(df: pd.DataFrame, out: Path) -> list[str]:
         "(`make sweep-large`'s `impact window, default`, where it has run). Arrival and time errors are the "
         "run's minus the experiment's (late is positive); P1's rise is the first time its offset-free "
         f"series reaches {accuracy.P1_RISE_PA / 1e3:g} kPa (the experiment's at "
-        f"{_p1_rise_exp():.3f} s), read from the saved series; the ratios are to the experiment's.",
+        f"{_p1_rise_experiment():.3f} s), read from the saved series; the ratios are to the experiment's.",
         "",
         _md(tab, ".3g", note="the run did not reach it, or its probe never read"),
         "",
@@ -397,11 +397,11 @@ def _impact_window(df: pd.DataFrame, out: Path) -> list[str]:
     ]
 
 
-def _p1_rise_exp() -> float:
+def _p1_rise_experiment() -> float:
     from sph_core.sim import spheric
 
     exp = spheric.experiment_pressures()
-    return spheric.arrival_time(exp["t"], spheric.remove_offset(exp["t"], exp["P1"]), accuracy.P1_RISE_PA)
+    return accuracy.p1_rise(exp["t"], exp["P1"])
 
 
 def _peer_geometry(peer_study: pd.DataFrame | None) -> list[str]:
