@@ -48,11 +48,11 @@ def test_asv_run_stores_samples_and_hardware_record(tmp_path):
         "default_benchmark_timeout": 600,
     }
     (tmp_path / "asv.conf.json").write_text(json.dumps(conf))
-    from sph_core.sim.drivers import numba_cpu
+    from sph_core.sim.drivers import numba_build
 
     # the temporary HOME would also move the project's Numba cache (~/.cache/sphbench):
     # the benchmark gets the session's, and loads the kernels other tests compiled
-    cache = os.path.dirname(numba_cpu._cache_dir())
+    cache = os.path.dirname(numba_build._cache_dir())
     env = {
         **os.environ,
         "HOME": str(tmp_path),

@@ -103,7 +103,7 @@ def test_coincident_particles_give_finite_forces():
 def test_crowded_coincident_particles_match_the_reference(precision):
     # ~60 neighbours each: numba-parallel's buffered force loop (its padding and the
     # coincident pair selected away) against the brute-force reference
-    from sph_core.sim.drivers.numba_cpu import FORCES_BUFFERED
+    from sph_core.sim.drivers.numba_lists import FORCES_BUFFERED
 
     scene = cloud_scene(n=400, box=(-1.5, 1.5), precision=precision)
     x, v = random_state(scene, seed=4)
@@ -167,12 +167,12 @@ def test_numba_cache_folder_follows_the_physics_source_and_the_model():
     import numba
 
     from sph_core.sim import model
-    from sph_core.sim.drivers import numba_cpu
+    from sph_core.sim.drivers import numba_build
 
-    folder = numba_cpu._cache_dir()
+    folder = numba_build._cache_dir()
     assert "numba-" in folder
-    thesis = numba_cpu.build(model.resolve(thesis_cube(100)))
-    other = numba_cpu.build(model.resolve(thesis_cube(100, kernel="wendland-c2")))
+    thesis = numba_build.build(model.resolve(thesis_cube(100)))
+    other = numba_build.build(model.resolve(thesis_cube(100, kernel="wendland-c2")))
     assert thesis.serial_density._cache._cache_path.startswith(folder)
     assert thesis.cache_dir != other.cache_dir
     assert numba.config.CACHE_DIR != folder  # the user's setting is left as it was

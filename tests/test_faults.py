@@ -314,9 +314,9 @@ def test_outputs_get_the_usual_umask_mode(tmp_path, umask, mode):
 
 
 def test_a_corrupt_numba_cache_is_rebuilt_not_fatal(tmp_path):
-    from sph_core.sim.drivers import numba_cpu
+    from sph_core.sim.drivers import numba_build
 
-    warm = Path(numba_cpu._cache_dir())
+    warm = Path(numba_build._cache_dir())
     cache = tmp_path / "cache"
     if warm.is_dir():  # start from the warm cache: only the corrupted kernel recompiles
         shutil.copytree(warm, cache / warm.name)
@@ -324,7 +324,7 @@ def test_a_corrupt_numba_cache_is_rebuilt_not_fatal(tmp_path):
     out = tmp_path / "o.npz"
     code, _, err = run(RUN + ["--out", str(out)], env=env)
     assert code == 0, err
-    victims = list(cache.rglob("numba_cpu.serial_integrate-*.nbc"))
+    victims = list(cache.rglob("numba_walk.serial_integrate-*.nbc"))
     assert victims, "the run left no cache entry to corrupt"
     for v in victims:
         v.write_bytes(v.read_bytes()[:100])  # truncated, as by a kill mid-write

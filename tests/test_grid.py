@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from sph_core.sim import grid, reference
-from sph_core.sim.drivers import make_driver, numba_cpu
+from sph_core.sim.drivers import make_driver, numba_lists
 
 from helpers import cloud_scene, random_state
 
@@ -77,7 +77,7 @@ def test_the_cell_by_cell_search_matches_brute_force_in_crowded_and_sparse_cells
     rng = np.random.default_rng(12)
     x[:1100] = rng.uniform(0.3, 0.7, size=(1100, 3))
     x = x.astype(scene.dtype).astype(np.float64)  # the positions the driver holds
-    assert 1100 > numba_cpu.SEARCH_CAP
+    assert 1100 > numba_lists.SEARCH_CAP
     par = make_driver("numba-parallel", scene)
     assert par.by_cell
     par.set_state(x, v)
@@ -88,7 +88,7 @@ def test_the_cell_by_cell_search_matches_brute_force_in_crowded_and_sparse_cells
     rho, _ = reference.density(x, scene)
     np.testing.assert_allclose(s.rho, rho, rtol=1e-12 if precision == "f64" else 1e-5)  # f32: ~1,100 terms
     counts = np.bincount(np.unique(par.cells, return_counts=True)[1])
-    assert counts[1 : numba_cpu.SEARCH_SHARED].sum() > 0 and counts[numba_cpu.SEARCH_SHARED :].sum() > 1
+    assert counts[1 : numba_lists.SEARCH_SHARED].sum() > 0 and counts[numba_lists.SEARCH_SHARED :].sum() > 1
 
 
 @pytest.mark.parametrize("beyond", [False, True])
@@ -115,9 +115,9 @@ def test_the_search_vector_helpers_copy_mask_and_number_lanes():
 
     @numba.njit
     def helpers(src, dst, idx, limit):
-        numba_cpu._copy8(src, np.uint64(3), dst, np.uint64(5))
-        numba_cpu._iota8(np.int64(40), idx, np.uint64(2))
-        return numba_cpu._below64(src, np.uint64(1), limit)
+        numba_lists._copy8(src, np.uint64(3), dst, np.uint64(5))
+        numba_lists._iota8(np.int64(40), idx, np.uint64(2))
+        return numba_lists._below64(src, np.uint64(1), limit)
 
     src = np.arange(80, dtype=np.float32)[::-1].copy()
     dst, idx = np.zeros(16, np.float32), np.zeros(12, np.int32)
@@ -130,7 +130,7 @@ def test_the_search_vector_helpers_copy_mask_and_number_lanes():
 
     @numba.njit
     def mixed(src, dst):
-        numba_cpu._copy8(src, np.uint64(0), dst, np.uint64(0))
+        numba_lists._copy8(src, np.uint64(0), dst, np.uint64(0))
 
     with pytest.raises(numba.core.errors.TypingError, match="_copy8 copies between arrays of one dtype"):
         mixed(src, np.zeros(8, np.float64))

@@ -134,7 +134,7 @@ def test_the_list_built_cell_by_cell_holds_the_pairs_within_the_reach(precision)
 def test_a_skin_widens_the_key_table_to_the_lists_grid_within_a_bound():
     # linear keys with a skin: the table becomes the Verlet list's grid (a power of 2) where
     # the scene's is smaller, up to LIST_TABLE_PER_PARTICLE cells per particle
-    from sph_core.sim.drivers.numba_cpu import LIST_TABLE_PER_PARTICLE
+    from sph_core.sim.drivers.numba_lists import LIST_TABLE_PER_PARTICLE
 
     scene = thesis_cube(10000, hash="linear")
     plain = make_driver("numba-parallel", scene)
