@@ -142,3 +142,47 @@ def test_a_call_to_another_function_or_a_changed_constant_changes_the_fingerprin
     assert _fingerprint(tmp_path, RENAMES.replace("SCALE = 2.0", "SCALE = 2.000001"), "b") != base
     assert _fingerprint(tmp_path, RENAMES.replace("return SCALE * y", "return abs(y)"), "c") != base
     assert _fingerprint(tmp_path, RENAMES.replace("+ 1.0", "- 1.0"), "d") != base
+
+
+DECORATED = """
+import functools
+
+from numba import njit
+from numba.extending import intrinsic
+
+
+@functools.cache
+def build(n):
+    return n * 2
+
+
+@intrinsic
+def _twice(typingctx, x):
+    sig = x(x)
+
+    def codegen(context, builder, signature, args):
+        return builder.add(args[0], args[0])
+
+    return sig, codegen
+
+
+@njit
+def kernel(x):
+    return x + 1
+"""
+
+
+@pytest.mark.parametrize(
+    "edit",
+    [
+        ("return n * 2", "return n * 3"),  # inside functools.cache
+        ("builder.add(args[0], args[0])", "builder.mul(args[0], args[0])"),  # an intrinsic's codegen
+        ("return x + 1", "return x - 1"),  # a Numba dispatcher
+    ],
+)
+def test_an_edit_inside_a_decorated_function_changes_the_fingerprint(tmp_path, edit):
+    # a cached builder, a Numba intrinsic or dispatcher is hashed by the Python function
+    # it wraps, not by its wrapper's type alone
+    base = _fingerprint(tmp_path, DECORATED, "a")
+    assert _fingerprint(tmp_path, DECORATED.replace("return n * 2", "return n * 2  # doubled"), "b") == base
+    assert _fingerprint(tmp_path, DECORATED.replace(*edit), "c") != base

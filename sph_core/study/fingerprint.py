@@ -112,8 +112,24 @@ def _value(v, out, seen, own: tuple = ()) -> None:
         for name in v.__dataclass_fields__:
             out.update(name.encode())
             _value(getattr(v, name), out, seen, own)
-    else:  # other objects (compiled kernels, modules' handles): their type only, never an id
+    elif isinstance(_source_function(v), types.FunctionType):
+        # a decorated function (functools.cache's wrapper, a Numba intrinsic): what it
+        # computes is the Python function it wraps
         out.update(type(v).__name__.encode())
+        _value(_source_function(v), out, seen, own)
+    else:  # other objects (modules' handles, runtime state): their type only, never an id
+        out.update(type(v).__name__.encode())
+
+
+def _source_function(v):
+    """The Python function behind a wrapper: ``__wrapped__`` (functools' decorators),
+    ``_defn`` (a Numba ``@intrinsic``) or ``py_func`` (a Numba dispatcher); None for any
+    other object."""
+    for attr in ("__wrapped__", "_defn", "py_func"):
+        f = getattr(v, attr, None)
+        if isinstance(f, types.FunctionType):
+            return f
+    return None
 
 
 def _defined_here(v, mod) -> bool:
