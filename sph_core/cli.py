@@ -546,9 +546,13 @@ def cmd_bench(args) -> int:
                     f"one after every {f['every']} kept steps of a second run, whose step mean is {f['step_ms']:.3f}"
                 )
                 lo, hi = f["ratio_range"]
+                # a continuity step's density pair pass is in its integrate stage
+                continuity = f.get("density_pass") == "continuity"
+                dens = st["density"] + (st["integrate"] if continuity else 0.0)
                 print(
                     f"ms per step = {d['floor_ratio']:.2f} times its floor (per block {lo:.2f} to {hi:.2f}; "
-                    f"this run's density stage {st['density'] / f['density_ms']:.2f}x, "
+                    f"this run's density{' + integrate stages' if continuity else ' stage'} "
+                    f"{dens / f['density_ms']:.2f}x, "
                     f"forces stage {st['forces'] / f['forces_ms']:.2f}x the floor's passes)"
                 )
             elif "floor" in d:

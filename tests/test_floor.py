@@ -32,6 +32,27 @@ def test_floor_density_pass_gives_the_drivers_densities(scene):
     assert rel_err(drv.p, p_own) < 1e-3  # p = k (rho - rho0) cancels digits
 
 
+def test_a_continuity_models_floor_holds_its_continuity_pass():
+    # continuity density: the floor's density pass is the continuity equation's pair
+    # pass (the step's, in its integrate stage), checked against a brute-force sum of
+    # m v_ab . grad W_ab with the Wendland C2 gradient written out here
+    sc = thesis_cube(1000, spacing_factor=0.6, density="continuity", kernel="wendland-c2")
+    drv = floor.prepare(sc)
+    rng = np.random.default_rng(3)
+    drv.v[:] = rng.normal(0.0, 1.0, drv.v.shape).astype(drv.v.dtype)
+    drv.drho[:] = 0
+    floor.density_pass(drv)
+    x, v = drv.x.astype(np.float64), drv.v.astype(np.float64)
+    r = x[:, None, :] - x[None, :, :]
+    d = np.sqrt((r * r).sum(-1))
+    q = d / sc.h
+    g = np.where((d > 0) & (q < 1), -210.0 / (np.pi * sc.h**5) * (1 - q) ** 3, 0.0)
+    vr = ((v[:, None, :] - v[None, :, :]) * r).sum(-1)
+    want = sc.mass * (g * vr).sum(1)
+    assert rel_err(drv.drho, want) < 1e-4
+    assert floor.measure_floor(sc, steps=12, warmup=2, every=10)["density_pass"] == "continuity"
+
+
 @pytest.fixture(scope="module")
 def falling():
     # the Peers scene's h = 2 spacings at dt 2.5 ms: the cube gathers neighbours as it falls

@@ -70,8 +70,15 @@ def take_state(floor_drv, drv) -> None:
 
 
 def density_pass(drv) -> None:
-    """The floor's density pass: summation density and pressure over the driver's list."""
-    drv.kern.parallel_list_density(drv.x, drv.rho, drv.p, drv.P, drv.nbr, drv.nbr_count, drv.nbr, drv.nbr_count, False)
+    """The floor's density pass, the model's density equation over the driver's list:
+    summation density and pressure; or, for continuity density, the pressure of the
+    carried density and the continuity equation's pair pass (``parallel_continuity``,
+    which the step runs in its integrate stage, after the kick), so that a continuity
+    model's floor holds its pair arithmetic too."""
+    k = drv.kern
+    k.parallel_list_density(drv.x, drv.rho, drv.p, drv.P, drv.nbr, drv.nbr_count, drv.nbr, drv.nbr_count, False)
+    if drv.continuity:  # the rate it adds to is scratch: the force pass overwrites it
+        k.parallel_continuity(drv.x, drv.v, drv.drho, drv.P, drv.nbr, drv.nbr_count)
 
 
 def force_pass(drv) -> None:
@@ -99,15 +106,16 @@ def measure_floor(
     ``monitor``: a :class:`loadcheck.Monitor` whose window before the run may already be
     taken; ``progress``: optional ``progress(done_steps)``.
 
-    Returns, in ms: ``step_ms`` (mean of the kept steps: a Verlet list's rebuilds
-    included) and ``step_median_ms``; ``floor_ms`` (mean of the floor samples: density
-    + forces), ``floor_median_ms``, ``density_ms``, ``forces_ms`` (means per pass);
-    ``ratio`` = ``step_ms / floor_ms`` and ``ratio_range`` (the smallest and largest of
-    each block's mean step over the floor that follows it); ``samples`` (floor samples),
-    ``pairs`` (their mean count of ordered pairs (i, j), i != j, r < h),
-    ``neighbours_mean``, the pair interactions per second (``pairs_per_s``: 2 pairs per
-    floor, one per pass; ``density_pairs_per_s``, ``forces_pairs_per_s``), ``diverged`` /
-    ``divergence`` / ``diverged_at_step`` (no ratio then), and ``load``.
+    Returns ``density_pass`` ("summation", or "continuity": the floor's density pass is
+    the continuity pair pass, :func:`density_pass`) and, in ms: ``step_ms`` (mean of the
+    kept steps: a Verlet list's rebuilds included) and ``step_median_ms``; ``floor_ms``
+    (mean of the floor samples: density + forces), ``floor_median_ms``, ``density_ms``,
+    ``forces_ms`` (means per pass); ``ratio`` = ``step_ms / floor_ms`` and ``ratio_range``
+    (the smallest and largest of each block's mean step over the floor that follows it);
+    ``samples`` (floor samples), ``pairs`` (their mean count of ordered pairs (i, j), i !=
+    j, r < h), ``neighbours_mean``, the pair interactions per second (``pairs_per_s``: 2
+    pairs per floor, one per pass; ``density_pairs_per_s``, ``forces_pairs_per_s``),
+    ``diverged`` / ``divergence`` / ``diverged_at_step`` (no ratio then), and ``load``.
     """
     validate_counts(steps, warmup, every)
     monitor = monitor if monitor is not None else loadcheck.Monitor()
@@ -150,6 +158,7 @@ def measure_floor(
         diverged_at_step=at,
         load=monitor.record(),
         samples=len(dens),
+        density_pass="continuity" if drv.continuity else "summation",
     )
     if reason is not None or not dens:
         return out

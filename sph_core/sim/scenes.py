@@ -227,6 +227,10 @@ SPHERIC_DX = 0.02  # m: the test's usual resolution (about 80,000 fluid particle
 # when a particle has moved 0.1 h, every few tens of adaptive steps (the same pairs within h
 # as a search every step; docs/drivers.md has the measured saving)
 SPHERIC_SKIN = 0.2
+# its cell keys: linear (cells in row order, the particle data sorted along x, y, z, the
+# Verlet list built cell by cell), not the thesis's prime hash, which scatters neighbouring
+# cells through memory (docs/drivers.md has the measured step of each)
+SPHERIC_HASH = "linear"
 
 
 def spheric_column(dx: float) -> tuple[tuple[int, int, int], tuple[float, float, float]]:
@@ -256,14 +260,15 @@ def spheric_test2(n: int | None = None, dx: float = SPHERIC_DX, **overrides) -> 
     the box obstacle x in [0.6635, 0.8245], y up to 0.161, z in [0.2955, 0.6985] m,
     filled with wall particles aligned with its own faces (:mod:`sph_core.sim.walls`).
     h = dx / spacing_factor; the sound speed c0 = 10 sqrt(2 g H) with H = 0.55 m (ten
-    times the fastest free-fall speed of the column: density changes of about 1 %), so
-    k = c0^2; water's viscosity mu = 1e-3 Pa s and rho0 = 1000 kg/m^3; the adaptive time
-    step under dt = 1 ms; numba-parallel's Verlet-list skin :data:`SPHERIC_SKIN` h (the
-    other drivers search every step).  Each particle carries rho0 times its lattice
-    cell's volume, so the fluid is the experiment's 675.4 kg of water (the box needs
-    wall particles, and they need continuity density, which starts from the hydrostatic
-    density: no kernel-calibrated mass is needed to start at rest).  The model defaults
-    to :data:`SPHERIC_MODEL`; any of it can be overridden.  ``n`` follows from ``dx`` and may not be given.
+    times the fastest free-fall speed of the column: density changes of about 1 %), so k =
+    c0^2; water's viscosity mu = 1e-3 Pa s and rho0 = 1000 kg/m^3; the adaptive time step
+    under dt = 1 ms; numba-parallel's Verlet-list skin :data:`SPHERIC_SKIN` h (the other
+    drivers search every step); linear cell keys (:data:`SPHERIC_HASH`).  Each particle
+    carries rho0 times its lattice cell's volume, so the fluid is the experiment's 675.4
+    kg of water (the box needs wall particles, and they need continuity density, which
+    starts from the hydrostatic density: no kernel-calibrated mass is needed to start at
+    rest).  The model defaults to :data:`SPHERIC_MODEL`; any of it can be overridden.
+    ``n`` follows from ``dx`` and may not be given.
     """
     from sph_core.sim import spheric
 
@@ -276,7 +281,16 @@ def spheric_test2(n: int | None = None, dx: float = SPHERIC_DX, **overrides) -> 
     p.pop("box_factor")
     depth_nominal = spheric.COLUMN[1][2]
     c0 = 10.0 * math.sqrt(2.0 * spheric.G * depth_nominal)
-    p.update(SPHERIC_MODEL, k=c0 * c0, mu=1.0e-3, dt=1.0e-3, dt_mode="adaptive", jitter=0.0, rho0=spheric.RHO0)
+    p.update(
+        SPHERIC_MODEL,
+        k=c0 * c0,
+        mu=1.0e-3,
+        dt=1.0e-3,
+        dt_mode="adaptive",
+        jitter=0.0,
+        rho0=spheric.RHO0,
+        hash=SPHERIC_HASH,
+    )
     unknown = sorted(set(overrides) - set(p) - TUNABLE)
     if unknown:
         raise ValueError(f"unknown spheric-test2 parameter(s): {unknown}")

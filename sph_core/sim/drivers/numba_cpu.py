@@ -48,6 +48,7 @@ from sph_core.sim.drivers.numba_lists import (
     LIST_TABLE_PER_PARTICLE,
     SEARCH_SHARED,
     SEARCH_SPARE,
+    TASKS,
 )
 from sph_core.sim.drivers.numba_walk import CONTINUITY_RATE, DENSITY, PRESSURE, VISCOSITY, Table
 
@@ -240,7 +241,9 @@ class NumbaParallel(_NumbaDriver):
         self.exact_nz = nz if fits else 0
         crowded = (scene.h / scene.spacing) ** 3 >= CELL_SEARCH_PER_CELL
         self.by_cell = fits and crowded and scene.skin <= 0
-        self.chunks = max(1, min(n, 256))  # its tasks: contiguous runs of sorted particles
+        # the search's grid with its third cell count (0: no exact rows)
+        self.cells_layout = np.append(self.layout, self.exact_nz)
+        self.chunks = max(1, min(n, TASKS))  # its tasks: contiguous runs of sorted particles
         self._spare = (
             np.empty_like(self.x),
             np.empty_like(self.v),
@@ -270,6 +273,7 @@ class NumbaParallel(_NumbaDriver):
             self.C = self.P._replace(h=self.list_cell, h2=self.list_cell * self.list_cell)
             *layout, _mask = _grid.grid_params(*_walls.grid_box(scene), reach / self.split, scene.table_size)
             self.list_layout = np.array(layout, dtype=np.int64)
+            self.list_cells_layout = np.append(self.list_layout, self.list_nz)
             *_fit, self.list_keys_used = self._grid_fit(reach / self.split)
             self.x_built = np.zeros_like(self.x)
             # the Verlet list's pairs within h at the current positions (the density pass's)
@@ -351,7 +355,6 @@ class NumbaParallel(_NumbaDriver):
             ids2,
             cells2,
             self.xs,
-            self._by_axis(),
         )
         if self.continuity:  # else the summation density is recomputed: nothing to carry
             self.rho, rho2 = rho2, self.rho
@@ -361,21 +364,12 @@ class NumbaParallel(_NumbaDriver):
     def _build_list(self):
         """The Verlet list (pairs within h + skin) of the sorted data, and where they were."""
         k = self.kern
-        grid = (self.hash_id, self.list_layout)
+        grid = (self.hash_id, self.list_cells_layout if self.list_by_cell else self.list_layout)
         while True:
             table = (self.mask, self.start, self.cells, self.nbr, self.nbr_count)
             if self.list_by_cell:  # its density at the reach is scratch: the density pass sums h's
                 k.parallel_density_cells(
-                    self.x,
-                    self.xs,
-                    self._list_rho,
-                    self._list_p,
-                    self.R,
-                    *grid,
-                    self.list_nz,
-                    *table,
-                    self.chunks,
-                    LIST_SHARED,
+                    self.x, self.xs, self._list_rho, self._list_p, self.R, *grid, *table[1:], LIST_SHARED
                 )
             else:
                 k.parallel_list(self.x, self.R, self.list_cell, self.split, *grid, *table)
@@ -412,7 +406,15 @@ class NumbaParallel(_NumbaDriver):
             table = (self.mask, self.start, self.cells, self.nbr, self.nbr_count)
             if self.by_cell:
                 k.parallel_density_cells(
-                    self.x, self.xs, self.rho, self.p, self.P, *grid, self.exact_nz, *table, self.chunks, SEARCH_SHARED
+                    self.x,
+                    self.xs,
+                    self.rho,
+                    self.p,
+                    self.P,
+                    self.hash_id,
+                    self.cells_layout,
+                    *table[1:],
+                    SEARCH_SHARED,
                 )
             else:
                 k.parallel_density(self.x, self.rho, self.p, self.P, *grid, *table)

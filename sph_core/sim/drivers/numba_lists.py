@@ -78,10 +78,11 @@ def counting_sort(keys, start, perm, fill, used):
 
 
 @_compiled(**_PARALLEL)
-def parallel_gather(perm, x, v, rho, ids, cells, x_out, v_out, rho_out, ids_out, cells_out, xs_out, axes):
+def parallel_gather(perm, x, v, rho, ids, cells, x_out, v_out, rho_out, ids_out, cells_out, xs_out):
     """Particle data into key order (the density too where it is carried: continuity);
-    with ``axes``, the positions also by axis into ``xs_out`` (3, n + spare columns), what the search
-    cell by cell loads (:func:`parallel_density_cells`)."""
+    where ``xs_out`` has columns (3, n + spare), the positions also by axis into it, what
+    the search cell by cell loads (:func:`parallel_density_cells`)."""
+    axes = xs_out.shape[1] > 0
     for s in prange(perm.shape[0]):
         i = perm[s]
         for d in range(3):
@@ -274,9 +275,12 @@ def parallel_density(x, rho, p, P, hash_id, layout, mask, start, cells, nbr, nbr
 
 
 @_compiled(**_PARALLEL)
-def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, cells, nbr, nbr_count, chunks, shared):
+def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, start, cells, nbr, nbr_count, shared):
     """Density (summation) + pressure, recording the neighbour list (pairs 0 < r < h);
     x is sorted by key, ``xs`` holds the same positions by axis (3, n + ``SEARCH_SPARE``).
+    ``layout``: the grid's (ox, oy, oz, nx, ny, nz), its third cell count last (0: no
+    exact rows); the key table's mask is its size less one (``start`` holds size + 1
+    bucket starts).
     With P = the Verlet list's reach (h + skin, cells of that size) it builds that list
     (its density and pressure at the reach are then scratch).
 
@@ -295,6 +299,9 @@ def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, nz, mask, start, c
     values.
     """
     n = x.shape[0]
+    nz = layout[5]
+    mask = start.shape[0] - 2
+    chunks = max(1, min(n, TASKS))
     last = np.uint64(nbr.shape[1] - 1)
     nx = layout[3]
     ny = layout[4]
@@ -550,6 +557,9 @@ def _pair_accel(P, rho_i, p_i, rho_j, p_j, rx, ry, rz, r2, wx, wy, wz):
     return fp * rx + fv * wx, fp * ry + fv * wy, fp * rz + fv * wz, drj
 
 
+# the tasks of a pass in chunks (parallel_density_cells, parallel_forces): contiguous
+# runs of sorted particles, more than the cores so that uneven runs balance
+TASKS = 256
 FORCES_BLOCK = 8  # the lanes of the buffered force loop (f32 in 256-bit registers)
 FORCES_BUFFERED = 12  # the fewest neighbours for which a particle's force loop is buffered
 

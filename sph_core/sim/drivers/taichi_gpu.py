@@ -134,6 +134,12 @@ Walk = collections.namedtuple("Walk", "hash_id counting terms skip_walls")
 # layout vector (ox, oy, oz, nx, ny, mask), the key function and the bucket kind)
 Particles = collections.namedtuple("Particles", "x v rho p ids nf")
 Cells = collections.namedtuple("Cells", "order cells start end layout hash_id counting")
+# The grid's arrays as one kernel argument (a Taichi argument pack of ndarrays, i32): the
+# slots in key order, each slot's cell id, the buckets' starts and ends (the host sort's
+# cell table; the counting sort's starts alone, ``end`` then unread) and the layout
+# vector (ox, oy, oz, nx, ny, mask)
+_I32 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+GridPack = ti.types.argpack(order=_I32, cells=_I32, start=_I32, end=_I32, g=_I32)
 
 
 # ----------------------------------------------------------------------------
@@ -393,20 +399,16 @@ def k_density(
     rho: ti.types.ndarray(),
     p: ti.types.ndarray(),
     nb: ti.types.ndarray(),
-    order: ti.types.ndarray(),
-    cells: ti.types.ndarray(),
-    start: ti.types.ndarray(),
-    end: ti.types.ndarray(),
-    g: ti.types.ndarray(),
+    grid: GridPack,
     P: StepStruct,
     how: ti.template(),
 ):
     """Summation density (self term included) over the 27 cells around the particle
     and, for mirror walls, around its images; then the pressure (EOS).  Continuity
     density: the neighbour counts and the carried density's pressure."""
-    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
+    gg = ti.Vector([grid.g[0], grid.g[1], grid.g[2], grid.g[3], grid.g[4], grid.g[5]])
     D = ti.static(Particles(x, x, rho, p, nb, 0))
-    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
+    T = ti.static(Cells(grid.order, grid.cells, grid.start, grid.end, gg, how.hash_id, how.counting))
     for i in x:
         w = _sum_images(i, D, T, P, DENSITY)
         if ti.static(not CONTINUITY):
@@ -425,11 +427,7 @@ def k_forces(
     drho: ti.types.ndarray(),
     ids: ti.types.ndarray(),
     nf: ti.i32,
-    order: ti.types.ndarray(),
-    cells: ti.types.ndarray(),
-    start: ti.types.ndarray(),
-    end: ti.types.ndarray(),
-    g: ti.types.ndarray(),
+    grid: GridPack,
     P: StepStruct,
     how: ti.template(),
 ):
@@ -439,9 +437,9 @@ def k_forces(
     (``PARTICLE_WALLS``, ids >= nf) gets its density diffusion alone (none for
     extrapolated walls, whose density follows from the fluid's): its pressure and viscous
     sums would move nothing."""
-    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
+    gg = ti.Vector([grid.g[0], grid.g[1], grid.g[2], grid.g[3], grid.g[4], grid.g[5]])
     D = ti.static(Particles(x, v, rho, p, ids, nf))
-    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
+    T = ti.static(Cells(grid.order, grid.cells, grid.start, grid.end, gg, how.hash_id, how.counting))
     for i in x:
         wall = 0
         if ti.static(how.skip_walls and PARTICLE_WALLS):
@@ -465,19 +463,15 @@ def k_continuity(
     rho: ti.types.ndarray(),
     p: ti.types.ndarray(),
     drho: ti.types.ndarray(),
-    order: ti.types.ndarray(),
-    cells: ti.types.ndarray(),
-    start: ti.types.ndarray(),
-    end: ti.types.ndarray(),
-    g: ti.types.ndarray(),
+    grid: GridPack,
     P: StepStruct,
     how: ti.template(),
 ):
     """Continuity density: adds sum_b m_b v_ab . grad W (the velocities after the kick)
     to drho, the mirror ghosts' share included."""
-    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
+    gg = ti.Vector([grid.g[0], grid.g[1], grid.g[2], grid.g[3], grid.g[4], grid.g[5]])
     D = ti.static(Particles(x, v, rho, p, x, 0))
-    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
+    T = ti.static(Cells(grid.order, grid.cells, grid.start, grid.end, gg, how.hash_id, how.counting))
     for i in x:
         drho[i] += _sum_images(i, D, T, P, CONTINUITY_RATE)[3]
 
@@ -490,11 +484,7 @@ def k_walls(
     p: ti.types.ndarray(),
     ids: ti.types.ndarray(),
     nf: ti.i32,
-    order: ti.types.ndarray(),
-    cells: ti.types.ndarray(),
-    start: ti.types.ndarray(),
-    end: ti.types.ndarray(),
-    g: ti.types.ndarray(),
+    grid: GridPack,
     P: StepStruct,
     how: ti.template(),
 ):
@@ -503,9 +493,9 @@ def k_walls(
     (physics.wall_state); for WALL_VELOCITY (no slip, ``NO_SLIP``) its ghost velocity
     (physics.wall_velocity) into its velocity slot for the force pass, which the kick puts
     back at rest.  A wall slot reads only fluid slots, which nothing writes here."""
-    gg = ti.Vector([g[0], g[1], g[2], g[3], g[4], g[5]])
+    gg = ti.Vector([grid.g[0], grid.g[1], grid.g[2], grid.g[3], grid.g[4], grid.g[5]])
     D = ti.static(Particles(x, v, rho, p, ids, nf))
-    T = ti.static(Cells(order, cells, start, end, gg, how.hash_id, how.counting))
+    T = ti.static(Cells(grid.order, grid.cells, grid.start, grid.end, gg, how.hash_id, how.counting))
     for i in x:
         if ids[i] >= nf:
             w = _sum_images(i, D, T, P, how.terms)
@@ -780,18 +770,19 @@ class _TaichiDriver(Driver):
         return self.kern.params(**self.P._replace(gx=t(gx), gy=t(gy), gz=t(gz))._asdict())
 
     def _table(self):
-        """The grid arrays a walk kernel reads (after the particle arrays)."""
-        return self.order, self.cells, self.start, self.end, self.g
+        """The grid arrays a walk kernel reads (after the particle arrays), as one
+        :data:`GridPack` (made per call: the reorder swaps the cell arrays)."""
+        return GridPack(order=self.order, cells=self.cells, start=self.start, end=self.end, g=self.g)
 
     def _density(self):
-        self.kern.k_density(self.x, self.rho, self.p, self.nb, *self._table(), self.params, self._how(DENSITY))
+        self.kern.k_density(self.x, self.rho, self.p, self.nb, self._table(), self.params, self._how(DENSITY))
         if self.extrapolated:  # the walls' pressures from the fluid's, before the forces
             self._walls(WALL_STATE)
 
     def _walls(self, what):
         """The extrapolated walls' pass ``what`` (k_walls: WALL_STATE or WALL_VELOCITY)."""
         arrays = (self.x, self.v, self.rho, self.p, self.ids_dev, self.n_fluid)
-        self.kern.k_walls(*arrays, *self._table(), self._params(), self._how(what))
+        self.kern.k_walls(*arrays, self._table(), self._params(), self._how(what))
 
     def _integrate(self):
         P = self.P
@@ -809,7 +800,7 @@ class _TaichiDriver(Driver):
                 self.rho,
                 self.p,
                 self.drho,
-                *self._table(),
+                self._table(),
                 self.params,
                 self._how(CONTINUITY_RATE),
             )
@@ -831,7 +822,7 @@ class _TaichiDriver(Driver):
     def _add_forces(self, terms):
         """acc += the ``terms`` (PRESSURE, VISCOSITY or both) of every particle."""
         arrays = (self.x, self.v, self.rho, self.p, self.acc, self.drho, self.ids_dev, self.n_fluid)
-        self.kern.k_forces(*arrays, *self._table(), self._params(), self._how(terms))
+        self.kern.k_forces(*arrays, self._table(), self._params(), self._how(terms))
 
     def step(self, n: int = 1) -> None:
         self._check_runtime()
