@@ -229,43 +229,11 @@ def collide_axis(x, v, lo, hi, v_box, damping, offset):
 # --------------------------------------------------------------------------
 
 
-# The fields every model has (scene geometry and base constants); the options add theirs
-# (``Option.coefficients``, e.g. a kernel's w_c and grad_c), so an option's new constant
-# is written in its own module only.
-BASE_FIELDS = (
-    "h",
-    "h2",
-    "mass",
-    "rho0",
-    "k",
-    "dt",
-    "gx",
-    "gy",
-    "gz",
-    "lo_x",
-    "lo_y",
-    "lo_z",
-    "hi_x",
-    "hi_y",
-    "hi_z",
-    "vb_x",
-    "vb_y",
-    "vb_z",
-    "damping",
-    "offset",
-    "eta2",
-)  # (0.1 h')^2, regularises the 1/r^2 terms
+# The fields every model has and the options' coefficients (the registry's,
+# :func:`sph_core.sim.model.step_fields`)
+BASE_FIELDS = _model.BASE_FIELDS
 
-
-def _coefficient_fields() -> tuple:
-    names = []
-    for concept in _model.CONCEPTS.values():
-        for option in concept.options.values():
-            names += [f for f in option.coefficients if f not in names and f not in BASE_FIELDS]
-    return tuple(names)
-
-
-StepParams = NamedTuple("StepParams", [(f, float) for f in BASE_FIELDS + _coefficient_fields()])
+StepParams = NamedTuple("StepParams", [(f, float) for f in _model.step_fields()])
 StepParams.__doc__ = """Every number the step needs, already cast to the driver's float type:
 the :data:`BASE_FIELDS` and every coefficient the registry's options give.
 

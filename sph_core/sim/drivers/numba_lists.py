@@ -375,36 +375,16 @@ def parallel_density_cells(x, xs, rho, p, P, hash_id, layout, start, cells, nbr,
             i = i1
 
 
-@inline
-def _scan_list(x, P, cells, i, j0, j1, id_lo, id_hi, nbr, count):
-    """:func:`_scan` without the density: sorted particles j0..j1-1 whose cell id is in
-    [id_lo, id_hi] and within P.h of particle i (P: the Verlet list's reach, h + skin)
-    go into i's list."""
-    xi0 = x[i, 0]
-    xi1 = x[i, 1]
-    xi2 = x[i, 2]
-    last = nbr.shape[1] - 1
-    for j in range(j0, j1):
-        c = cells[j]
-        if c < id_lo or c > id_hi:
-            continue
-        rx = xi0 - x[j, 0]
-        ry = xi1 - x[j, 1]
-        rz = xi2 - x[j, 2]
-        r2 = rx * rx + ry * ry + rz * rz
-        nbr[i, min(count, last)] = j
-        count += (r2 < P.h2) & (j != i)
-    return count
-
-
 @_compiled(**_PARALLEL)
 def parallel_list(x, R, cell, split, hash_id, layout, mask, start, cells, nbr, nbr_count):
     """The Verlet list: every pair within R.h (h + skin), x sorted by the keys of cells of
-    size ``cell`` = R.h / ``split``.  Of the (2 split + 1)^3 cells around a particle only
+    size ``cell`` = R.h / ``split``, each cell's candidates walked by :func:`_scan` (its
+    density left unused).  Of the (2 split + 1)^3 cells around a particle only
     the rows (y, z) whose nearest point lies within R.h are walked, each over its
     2 split + 1 x cells (one key range with the linear key): smaller cells, fewer
     candidates."""
     reach2 = R.h2
+    zero = R.h2 - R.h2  # the density _scan sums on the way is not used: LLVM drops it
     for i in prange(x.shape[0]):
         yi = x[i, 1]
         zi = x[i, 2]
@@ -426,12 +406,13 @@ def parallel_list(x, R, cell, split, hash_id, layout, mask, start, cells, nbr, n
                 last = first + (x_hi - x_lo)
                 k0 = first & mask
                 if hash_id == LINEAR and k0 + (x_hi - x_lo) <= mask:
-                    count = _scan_list(x, R, cells, i, start[k0], start[k0 + x_hi - x_lo + 1], first, last, nbr, count)
+                    j0, j1 = start[k0], start[k0 + x_hi - x_lo + 1]
+                    count, _ = _scan(x, R, cells, i, j0, j1, first, last, nbr, count, zero)
                 else:
                     for cxx in range(x_lo, x_hi + 1):
                         k = _key(cxx, cy + dy, cz + dz, hash_id, layout, mask)
                         target = first + cxx - x_lo
-                        count = _scan_list(x, R, cells, i, start[k], start[k + 1], target, target, nbr, count)
+                        count, _ = _scan(x, R, cells, i, start[k], start[k + 1], target, target, nbr, count, zero)
         nbr_count[i] = count
 
 

@@ -383,14 +383,50 @@ def _branches(f: Callable) -> list[str]:
     return [i.opname for i in dis.get_instructions(f) if "JUMP" in i.opname]
 
 
+# The fields every model has (scene geometry and base constants); the options add theirs
+# (``Option.coefficients``, e.g. a kernel's w_c and grad_c), so an option's new constant
+# is written in its own module only.
+BASE_FIELDS = (
+    "h",
+    "h2",
+    "mass",
+    "rho0",
+    "k",
+    "dt",
+    "gx",
+    "gy",
+    "gz",
+    "lo_x",
+    "lo_y",
+    "lo_z",
+    "hi_x",
+    "hi_y",
+    "hi_z",
+    "vb_x",
+    "vb_y",
+    "vb_z",
+    "damping",
+    "offset",
+    "eta2",
+)  # (0.1 h')^2, regularises the 1/r^2 terms
+
+
+def step_fields() -> tuple:
+    """The fields of :class:`~sph_core.sim.physics.StepParams`: :data:`BASE_FIELDS`, then
+    every coefficient the options give, in the registry's order."""
+    names = []
+    for concept in CONCEPTS.values():
+        for option in concept.options.values():
+            names += [f for f in option.coefficients if f not in names and f not in BASE_FIELDS]
+    return BASE_FIELDS + tuple(names)
+
+
 def self_check() -> list[str]:
     """The rules every option follows (see the module docstring); returns the breaches
     in words (empty when all hold).  Run by the test suite."""
     import math
 
-    from sph_core.sim.physics import StepParams
-
-    fields = set(StepParams._fields)
+    fields = set(step_fields())
     out = []
     for cname, concept in CONCEPTS.items():
         opts = concept.options
