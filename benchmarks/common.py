@@ -267,7 +267,8 @@ def _measured(driver: str, make_scene, settings: Settings, path: str | None, ann
 
 
 # SPHERIC Test 2 (sph_core.sim.scenes.spheric_test2) in the protocol: the first steps of the
-# collapse from rest, at these spacings (m), with the settings' hash
+# collapse from rest, at these spacings (m), in the scene's own configuration (its linear
+# keys: SPHBENCH_HASH sets the thesis cube's)
 SPHERIC_DX = (0.04, 0.02)
 SPHERIC_STEPS, SPHERIC_WARMUP = 200, 20
 
@@ -281,11 +282,12 @@ def spheric_run(driver: str, dx: float, settings: Settings | None = None) -> dic
     i.e. their wall time over the simulated time they covered (the thesis's "real time"
     question: 1 is real time; the mean, as a Verlet list's rebuilds are a few slow steps
     that a median would leave out), and ``fluid_particle_steps_per_s`` the fluid
-    particles advanced per wall second (n_fluid over the mean step)."""
+    particles advanced per wall second (n_fluid over the mean step).  The scene runs as
+    its users run it, its own keys included (``scenes.SPHERIC_HASH``)."""
     from sph_core.sim.scenes import spheric_test2
 
     settings = replace(settings or Settings.from_env(), steps=SPHERIC_STEPS, warmup=SPHERIC_WARMUP)
-    scene = spheric_test2(dx=dx, hash=settings.hash)
+    scene = spheric_test2(dx=dx)  # the scene's own keys, not the cube's settings.hash
 
     def real_time(out):
         out["config"] = "spheric-test2"

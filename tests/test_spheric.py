@@ -308,6 +308,7 @@ def test_the_asv_benchmark_times_every_particle_and_converts_to_wall_per_simulat
     assert run["wall_s_per_sim_s"] == pytest.approx(mean_s / run["sim_dt_mean_s"])
     assert run["fluid_particle_steps_per_s"] == pytest.approx(info["n_fluid"] / mean_s)
     assert info["skin"] > 0 and info["list_rebuilds"] >= 1  # Test 2's own Verlet list
+    assert info["hash"] == "linear"  # and its own keys, not the cube's SPHBENCH_HASH
     assert 0 < run["sim_dt_mean_s"] <= 1e-3  # the adaptive step under the scene's 1 ms
 
 
