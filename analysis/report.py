@@ -525,8 +525,9 @@ def _spheric_speed(tab: pd.DataFrame, peer_study: pd.DataFrame | None = None, re
         "#### SPHERIC Test 2: speed",
         "",
         "Wall time per step (every particle stepped, walls included) and per simulated second "
-        "(1 would be real time), from the runs above: ours as the sweeps ran them (one case per "
-        "core, two at once), the peers alone on the machine with every core.",
+        "(1 would be real time), from the runs above, as their sweeps ran them: each case's load is in "
+        "its record and the tables above say quiet or loaded (a local sweep now runs one case at a "
+        "time on every core); the peers alone on the machine with every core.",
         "",
     ]
     failed = accuracy.spheric_failed(peer_study)
