@@ -992,12 +992,37 @@ def spheric_failed(study: pd.DataFrame | None) -> pd.DataFrame:
     return study[(study["scene"] == SPHERIC) & (study["status"] != "ok")]
 
 
+def spheric_elsewhere(df: pd.DataFrame | None, tab: pd.DataFrame, case: str, dx: float) -> list[str]:
+    """Our Test 2 ``case`` at its other spacings, coarsest first: its worst ratio where
+    :func:`spheric_table` (``tab``) judged it, how it ended where it did not finish (a
+    sweep record of ``df`` with that label, diverged or crashed, once per spacing)."""
+    seen: dict = {}
+    mine = tab[(tab["case"] == case) & (tab["dx [m]"] != dx) & ~peer_rows(tab)]
+    for _, r in mine.iterrows():
+        w = _num(r["worst ratio"])
+        seen[float(r["dx [m]"])] = f"worst ratio {w:.3g}, {r['met']} met" if w == w else "not judged"
+    if df is not None and not df.empty and {"scene", "status", "sweep"} <= set(df.columns):
+        bad = df[(df["scene"] == SPHERIC) & (df["status"] != "ok") & df["sweep"].isin(STUDY_SWEEPS)]
+        for _, r in bad.iterrows():
+            d = _num(r.get("p_dx"))
+            if d == d and d != dx and _case_label(r) == case and d not in seen:
+                why = _text(r.get("reason")) or _text(r.get("error_message"))
+                seen[d] = f"{r['status']}" + (f" ({why})" if why else "")
+    return [f"at dx = {d:g} m {what}" for d, what in sorted(seen.items(), reverse=True)]
+
+
 def _num(v) -> float:
     """A cell as a float: NaN for a missing or non-numeric value."""
     try:
         return float(v)
     except (TypeError, ValueError):
         return math.nan
+
+
+def _runs(r) -> int:
+    """How many runs a row stands for (an ensemble's members): 1 where it does not say."""
+    k = _num(r.get("runs"))
+    return int(k) if k == k else 1
 
 
 P1_RISE_PA = 1000.0  # Pa: P1's rise, the first time its offset-free series reaches this
@@ -1044,12 +1069,11 @@ def impact_window_table(df: pd.DataFrame) -> pd.DataFrame:
                 rise = p1_rise(np.asarray(series["t"], dtype=float), p) - exp_rise
             except ValueError:
                 pass
-        runs_k = r.get("runs")
         rows.append(
             {
                 "dx [m]": r.get("p_dx"),
                 "run": "impact window" if r["sweep"] == "large" else "ladder",
-                "runs": int(runs_k) if isinstance(runs_k, (int, float)) and runs_k == runs_k else 1,
+                "runs": _runs(r),
                 "fluid particles": int(r["n"]),
                 "simulated [s]": r.get("t_sim"),
                 "arrival threshold [m]": m.get("arrival_threshold_m"),
@@ -1082,11 +1106,10 @@ def spheric_table(df: pd.DataFrame, peers: pd.DataFrame | None = None) -> pd.Dat
         if r.get("sweep") == "peers":  # SPlisHSPlasH's walls are volume maps; PySPH's, its own particles
             walls = f"{walls} (theirs)" if r.get("n_wall") else "theirs"
         ens = m.get("ensemble") or {}
-        runs = r.get("runs")
         row = {
             "case": _case_label(r),
             "dx [m]": r.get("p_dx"),
-            "runs": int(runs) if isinstance(runs, (int, float)) and runs == runs else 1,
+            "runs": _runs(r),
             "fluid + wall particles": f"{int(r['n']):,} + {walls}",
             "met": f"{m.get('met_count')} of {m.get('tolerance_count')}",
             "worst ratio": m.get("worst_ratio"),

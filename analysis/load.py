@@ -41,9 +41,13 @@ FLOOR_TRACKS = {
 }
 PROTOCOL_CLASSES = ((PREFIX, "thesis"), (BEST_PREFIX, "best"))  # (prefix, config): the frame's rows
 PEERS_PREFIX = "bench_peers.Peers."
+# the peers' timed SPHERIC Test 2 (benchmarks.common.peer_spheric_run): its results and the
+# config of its peers' records
+PEERS_T2_PREFIX = "bench_peers.PeersSphericTest2."
+PEERS_T2_CONFIG = "peers-spheric-test2"
 # the suite's benchmarks with sections of their own (a results file of only these, e.g. from
 # `make bench-peers` or `make bench-spheric`, is not a broken protocol file)
-OTHER_PREFIXES = (PEERS_PREFIX, "bench_protocol.SphericTest2.")
+OTHER_PREFIXES = (PEERS_PREFIX, PEERS_T2_PREFIX, "bench_protocol.SphericTest2.")
 RECORD_DIR = "sphbench-records"
 
 
@@ -76,8 +80,11 @@ def _records(machine_dir: Path, problems: list) -> dict:
             config = "peers" if "code" in rec else str(rec.get("config", "thesis"))
             if config == "threads":
                 config = f"threads-{int(rec['threads_requested'])}"
+            if config == "peers" and "dx" in rec:  # a peer's timed Test 2: its fluid particles for N
+                config = PEERS_T2_CONFIG
             name = str(rec["code"] if "code" in rec else rec["driver"])
-            key = str(rec.get("commit") or "")[:8], name, int(rec["n"]), config
+            n = rec["n_fluid"] if config == PEERS_T2_CONFIG else rec["n"]
+            key = str(rec.get("commit") or "")[:8], name, int(n), config
             for name in ("driver_info", "hardware"):
                 if not isinstance(rec.get(name, {}), dict):
                     raise TypeError(f"{name} is not an object")

@@ -696,6 +696,7 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
                 f"(its newest run at each thread count): {'; '.join(verdicts)}.",
                 "",
             ]
+    lines += _guard(problems, "the peers' Test 2 timing", _peers_spheric, results, out, problems, default=[])
     lines += ["### Peers on the validation scenes, judged by our metrics", ""]
     if study.empty:
         lines += ["No peer study records: `make peers-study`.", ""]
@@ -711,6 +712,31 @@ def peers_section(results: Path, sweeps: Path | None, study: pd.DataFrame, out: 
         problems,
         default=['_(left out: see "Problems found")_', ""],
     )
+
+
+def _peers_spheric(results, out, problems) -> list[str]:
+    """The PeersSphericTest2 benchmark's table (``make bench-peers``): the first steps of Test 2,
+    every code at its own time step, priced per simulated second beside ours."""
+    runs, bad = peers.load_spheric_benchmarks(results)
+    problems.extend(bad)
+    table = peers.spheric_table(runs)
+    lines = ["### Peers on SPHERIC Test 2, timed", ""]
+    if table.empty:
+        return lines + ["No PeersSphericTest2 results: `make bench-peers` runs it.", ""]
+    table.to_csv(out / "peers_spheric_test2.csv", index=False)
+    return lines + [
+        "The first 50 ms of the collapse (`benchmarks/bench_peers.py` PeersSphericTest2, per machine its "
+        "newest run): each code at its own time step and on its own geometry's particles (PySPH: its own "
+        "case), so the comparable cost is the wall time per simulated second; ms per step is the code's own "
+        "step timer (ours: the protocol's mean after its warm-up). `load`: the machine's load around the run "
+        "(`sph_core.machine.loadcheck`); a run whose check counted its own child process as other load says "
+        "so.",
+        "",
+        _md(table, ".3g", note="no timing (the run diverged, failed or was skipped), or no run of ours to divide by"),
+        "",
+        _csv(out, "peers_spheric_test2.csv"),
+        "",
+    ]
 
 
 def _peer_study(sweeps, study, out, problems) -> list[str]:

@@ -347,6 +347,9 @@ def spheric_line(sweeps: pd.DataFrame | None, study: pd.DataFrame | None = None)
             + (f"; not resolved at this dx: {unresolved}" if unresolved else "")
             + ")"
         )
+        elsewhere = accuracy.spheric_elsewhere(sweeps, tab, b["case"], b["dx [m]"])
+        if elsewhere:
+            parts[-1] += f", the same model {', '.join(elsewhere)}"
     for _, r in tab[peer].iterrows():
         worst = r["worst ratio"]
         missing = r.get("not computed") or ""

@@ -484,3 +484,103 @@ def test_peers_table_from_a_peers_benchmark_file(tmp_path):
     assert len(lines) == 2 and "1 thread each" in lines[0] + lines[1] and "2 threads each" in lines[0] + lines[1]
     # and the main loader does not take the peers file for a broken protocol file
     assert not any("track_step_time" in p for p in load_results(tmp_path / "results").problems)
+
+
+def test_peers_spheric_table_from_a_peers_benchmark_file(tmp_path):
+    """PeersSphericTest2's results and records (a peer's keyed by its fluid particles, ours the
+    SphericTest2 record it reuses) read without problems; cost per simulated s over ours."""
+    from analysis import peers
+
+    mdir = tmp_path / "results" / "m1"
+    (mdir / "sphbench-records").mkdir(parents=True)
+    (mdir / "machine.json").write_text(json.dumps({"machine": "m1", "version": 1}))
+    commit = "abcdef0123456789"
+    codes = ["numba-parallel-linear", "splishsplash-wcsph", "pysph-wcsph"]
+    wall = {"numba-parallel-linear": 12.0, "splishsplash-wcsph": 33.0, "pysph-wcsph": None}
+    params = [[repr(c) for c in codes], ["0.04"]]
+    results = {
+        f"bench_peers.PeersSphericTest2.track_{k}": [[f(c) for c in codes], params]
+        for k, f in (
+            ("ms_per_step", lambda c: wall[c] and wall[c] / 4),
+            ("wall_s_per_sim_s", lambda c: wall[c]),
+            ("fluid_particle_steps_per_s", lambda c: wall[c] and 1e6 / wall[c]),
+            ("threads", lambda c: 2),
+        )
+    }
+    write_asv_results(mdir / f"{commit[:8]}-existing.json", commit, 1.7e12, results)
+    quiet = {"before": {"others": 0.0, "steal": 0.0}, "during": {"others": 0.01, "steal": 0.0, "wall_s": 5.0}}
+    recs = {
+        "numba-parallel-spheric-test2-dx0.04-10850": {
+            "driver": "numba-parallel",
+            "config": "spheric-test2",
+            "n": 10850,
+            "steps": 200,
+            "scene": {"h": 0.052, "spacing_factor": 0.04 / 0.052},
+            "driver_info": {"n_fluid": 9000},
+            "load": quiet,
+        },
+        "peers-t2-splishsplash-wcsph-dx0.04-0": {
+            "code": "splishsplash-wcsph",
+            "driver": "splishsplash-wcsph",
+            "dx": 0.04,
+            "n_fluid": 9100,
+            "steps": 130,
+            "peer": {"version": "2.13.0"},
+            "load": {**quiet, "own": "this process and its children"},
+        },
+        "peers-t2-pysph-wcsph-dx0.04-0": {  # an older check: the peer's own process counted as others'
+            "code": "pysph-wcsph",
+            "driver": "pysph-wcsph",
+            "dx": 0.04,
+            "n_fluid": 9360,
+            "steps": 0,
+            "diverged": True,
+            "divergence": "NaN",
+            "peer": {"version": "1.0b2"},
+            "load": {**quiet, "during": {"others": 0.95, "steal": 0.0, "wall_s": 5.0}},
+        },
+    }
+    for name, rec in recs.items():
+        rec.update(commit=commit, env_name=None)
+        (mdir / "sphbench-records" / f"{commit[:8]}-env-{name}.record").write_text(json.dumps(rec))
+    df, problems = peers.load_spheric_benchmarks(tmp_path / "results")
+    assert not problems and len(df) == 3
+    t = peers.spheric_table(df).set_index("code")
+    assert t.loc["splishsplash-wcsph", "wall per sim s / ours"] == pytest.approx(33.0 / 12.0)
+    assert t.loc["numba-parallel-linear", "fluid particles"] == 9000  # from the SphericTest2 record
+    assert t.loc["splishsplash-wcsph", "fluid particles"] == 9100 and t.loc["splishsplash-wcsph", "version"] == "2.13.0"
+    assert t.loc["numba-parallel-linear", "load"] == "quiet" and t.loc["splishsplash-wcsph", "load"] == "quiet"
+    assert t.loc["pysph-wcsph", "load"].startswith("not comparable")
+    assert t.loc["pysph-wcsph", "status"] == "diverged: NaN" and np.isnan(t.loc["pysph-wcsph", "wall per sim s / ours"])
+    # the protocol's loader names none of these records unreadable
+    assert not any("sphbench-records" in p for p in load_results(tmp_path / "results").problems)
+
+
+def test_spheric_elsewhere_names_the_closest_models_other_spacings():
+    """The first screen's closest Test 2 model says how it did at its other spacings:
+    judged there (worst ratio), or failed (a diverged record of the same label)."""
+    from analysis import accuracy
+
+    tab = pd.DataFrame(
+        {
+            "case": ["Adami no-slip", "Adami no-slip", "DBC", "splishsplash-dfsph" + accuracy.PEER_MARK],
+            "dx [m]": [0.04, 0.02, 0.03, 0.03],
+            "worst ratio": [2.5, 7.0, 4.0, 9.0],
+            "met": ["6 of 10", "3 of 10", "5 of 10", "0 of 10"],
+        }
+    )
+    df = pd.DataFrame(
+        {
+            "scene": ["spheric-test2", "spheric-test2", "spheric-test2", "dam-break"],
+            "status": ["diverged", "diverged", "ok", "diverged"],
+            "sweep": ["ladder", "ladder", "ladder", "ladder"],
+            "label": ["Adami no-slip", "Adami no-slip", "Adami no-slip", "Adami no-slip"],
+            "p_dx": [0.03, 0.03, 0.04, 0.05],
+            "reason": ["NaN in the state", "NaN in the state", None, "left the box"],
+        }
+    )
+    got = accuracy.spheric_elsewhere(df, tab, "Adami no-slip", 0.04)
+    assert got == ["at dx = 0.03 m diverged (NaN in the state)", "at dx = 0.02 m worst ratio 7, 3 of 10 met"]
+    assert accuracy.spheric_elsewhere(None, tab, "DBC", 0.03) == []
+    # the peer's row is never taken for ours
+    assert accuracy.spheric_elsewhere(None, tab, "splishsplash-dfsph" + accuracy.PEER_MARK, 0.04) == []

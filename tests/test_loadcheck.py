@@ -2,6 +2,8 @@
 run loaded, what the monitor records, and ``sphbench bench`` warning beside a CPU hog."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -59,7 +61,7 @@ def test_the_monitor_records_before_during_and_after():
     m.stop()
     m.after()
     load = json.loads(json.dumps(m.record()))  # it goes into JSON records as it is
-    assert load["cores"] >= 1 and load["rule"] == loadcheck.RULE
+    assert load["cores"] >= 1 and load["rule"] == loadcheck.RULE and load["own"] == loadcheck.OWN
     for part in ("before", "during", "after"):
         for key in ("steal", "others"):
             v = load[part][key]
@@ -73,20 +75,53 @@ def test_the_monitor_records_before_during_and_after():
     assert m.record()["during"]["others"] is None
 
 
+BUSY_CHILD = (
+    "import time\nt = time.process_time()\nwhile time.process_time() - t < {s}: pass\nprint('done', flush=True)\n"
+)
+
+
+def test_a_child_process_is_the_runs_own_work():
+    """A peer runs in a child process: its CPU time counts as this process's (``own``), live
+    or waited for, so the rule never calls a peer's own run loaded."""
+    a = loadcheck._counters()
+    subprocess.run([sys.executable, "-c", BUSY_CHILD.format(s=0.6)], check=True)  # waited for
+    b = loadcheck._counters()
+    assert b["own"] - a["own"] >= 0.55, (a, b)
+    child = subprocess.Popen([sys.executable, "-c", BUSY_CHILD.format(s=30)], stdout=subprocess.PIPE)
+    try:
+        time.sleep(0.8)  # the child is running: its CPU so far is read from it
+        c = loadcheck._counters()
+        assert c["own"] - b["own"] >= 0.3, (b, c)
+    finally:
+        child.kill()
+        child.wait()
+    d = loadcheck._counters()  # once it is reaped its time moves to children_*: never counted twice
+    assert c["own"] - 0.05 <= d["own"] <= c["own"] + 0.25, (c, d)
+
+
 @pytest.mark.skipif(loadcheck.logical_cores() > 16, reason="would take too many CPU hogs")
 def test_bench_warns_beside_a_cpu_hog_and_records_the_run_as_loaded(capsys):
+    # over half the machine, each started by a shell that exits at once: not our children
+    # (a child's CPU is the run's own), as another user's processes would be
     hogs = [
-        subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(loadcheck.logical_cores() // 2 + 1)
-    ]  # over half the machine
+        int(
+            subprocess.run(
+                ["sh", "-c", f"'{sys.executable}' -c 'while True: pass' >/dev/null 2>&1 & echo $!"],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
+        )
+        for _ in range(loadcheck.logical_cores() // 2 + 1)
+    ]
     try:
         time.sleep(0.5)
         code = main(
             ["bench", "--driver", "numba-serial", "--n", "300", "--steps", "12", "--warmup", "2", "--json", "--compact"]
         )
     finally:
-        for p in hogs:
-            p.kill()
-            p.wait()
+        for pid in hogs:
+            os.kill(pid, signal.SIGKILL)
     out, err = capsys.readouterr()
     assert code == 0, err
     warnings = [line for line in err.splitlines() if line.startswith("sphbench: warning:")]

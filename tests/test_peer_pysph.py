@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from sph_core import peers
+from sph_core.machine import loadcheck
 from sph_core.peers import pysph_peer as pp
 from sph_core.peers import study
 from sph_core.sim import physics, spheric
@@ -162,7 +163,8 @@ def test_a_tiny_pysph_run_is_judged_by_our_probes_and_recorded():
     )
     assert rec["id"] == study.case_id(case) and rec["adapter_version"] == study.adapter_version("pysph-wcsph")
     assert rec["peer"]["steps_s"] <= rec["peer"]["wall_s"]  # set-up and compilation left out
-    assert rec["load"]["rule"]
+    # the load around its whole run, its child process counted as the run's own
+    assert rec["load"]["rule"] and rec["load"]["own"] == loadcheck.OWN and rec["load"]["during"]["wall_s"] > 0
 
 
 def test_a_peer_records_id_follows_its_adapters_code(monkeypatch):

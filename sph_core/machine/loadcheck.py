@@ -2,14 +2,15 @@
 
 :class:`Monitor` records, around one protocol run, the ``load`` field of its record::
 
-    {"cores": 2, "rule": RULE,
+    {"cores": 2, "rule": RULE, "own": OWN,
      "before": {"load1": 0.4, "steal": 0.0, "others": 0.02, "window_s": 0.2},
      "during": {"steal": 0.0, "others": 0.01, "wall_s": 3.1},
      "after":  {"load1": 1.1, "steal": 0.0, "others": 0.02, "window_s": 0.2}}
 
 ``load1``: the 1-minute load average (``os.getloadavg``); ``steal``: the share of all CPU
 time the hypervisor took (``/proc/stat`` through psutil); ``others``: the share of all
-CPU time (every logical core) that processes other than this one used.  ``before`` and
+CPU time (every logical core) that processes other than this one and its children used (a
+peer code run in a child process is the run's own work, not another's load).  ``before`` and
 ``after`` are short windows just before and after the run; ``during`` is the timed steps.
 A value that cannot be read here is ``None``.
 
@@ -40,6 +41,10 @@ LOADAVG_MAX_PER_CORE = 0.5  # 1-minute load average per logical core (fallback o
 WINDOW_S = 0.2  # the windows before and after a run
 MIN_TIMED_S = 0.5  # timed steps shorter than this: too few clock ticks for shares
 
+# what the shares take as the run's own CPU time (a record without "own" is older: it counted
+# child processes, a peer's run among them, as other processes)
+OWN = "this process and its children"
+
 RULE = (
     f"loaded: other processes used > {OTHERS_MAX:.0%} of the machine's CPU time during the "
     f"timed steps (timed steps under {MIN_TIMED_S:g} s: in the {WINDOW_S:g} s before them), or "
@@ -57,18 +62,40 @@ def _loadavg() -> float | None:
 
 
 def _counters() -> dict | None:
-    """Machine-wide busy and steal CPU seconds (all cores), this process's CPU seconds."""
+    """Machine-wide busy and steal CPU seconds (all cores), and the CPU seconds of this
+    process and its children (:func:`_own_cpu`)."""
     try:
         import psutil
 
         t = psutil.cpu_times()
-        own = psutil.Process().cpu_times()
+        own = _own_cpu(psutil.Process())
     except Exception:  # noqa: BLE001 - no psutil, or no /proc: the shares are not recorded
         return None
     busy = sum(getattr(t, k, 0.0) for k in ("user", "nice", "system", "irq", "softirq"))
     steal = getattr(t, "steal", None)
     idle = t.idle + getattr(t, "iowait", 0.0)
-    return {"busy": busy, "steal": steal, "total": busy + idle + (steal or 0.0), "own": own.user + own.system}
+    return {"busy": busy, "steal": steal, "total": busy + idle + (steal or 0.0), "own": own}
+
+
+def _own_cpu(proc) -> float:
+    """CPU seconds (user + system) of ``proc`` and of every process it started: its live
+    descendants' own, and the waited-for children's of each (``children_user`` /
+    ``children_system``), so a child's time is counted once whether it is running or done."""
+    import psutil
+
+    procs = [proc]
+    try:
+        procs += proc.children(recursive=True)
+    except psutil.Error:
+        pass
+    total = 0.0
+    for p in procs:
+        try:
+            t = p.cpu_times()
+        except psutil.Error:  # it ended between the listing and the reading
+            continue
+        total += t.user + t.system + getattr(t, "children_user", 0.0) + getattr(t, "children_system", 0.0)
+    return total
 
 
 def _shares(a: dict | None, b: dict | None) -> dict:
@@ -105,7 +132,7 @@ class Monitor:
 
     def __init__(self, seconds: float = WINDOW_S):
         self.seconds = seconds
-        self.load = {"cores": logical_cores(), "rule": RULE, "before": None, "during": None, "after": None}
+        self.load = {"cores": logical_cores(), "rule": RULE, "own": OWN, "before": None, "during": None, "after": None}
         self._t0 = self._c0 = None
 
     def before(self) -> dict:

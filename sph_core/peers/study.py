@@ -139,7 +139,15 @@ def compute_case(case: dict, threads: int | None = None) -> dict:
         rec["scene"] = scene.to_dict()
         judge = judges.judge(scene)
         run = _own_case if peer(case["driver"]).own_case else _our_scene
-        run(rec, case, scene, judge, threads)
+        load = loadcheck.Monitor()  # the machine's load around the run (the peer's process is its own)
+        load.before()
+        load.start()
+        try:
+            run(rec, case, scene, judge, threads)
+        finally:
+            load.stop()
+            load.after()
+            rec["load"] = load.record()
     except PeerUnavailable as exc:
         rec.update(status="crashed", error_message=f"unavailable: {exc}")
     except Exception as exc:  # a crashed case is recorded and the study goes on
@@ -183,12 +191,8 @@ def _own_case(rec: dict, case: dict, scene, judge, threads: int | None) -> None:
     sampled in its run, judged by the scene's judge on those series; fills ``rec``:
     ``rec["scene"]`` is our scene at the same size, the instrument's (its kernel and
     support radius read the gauges), ``rec["peer"]`` says what ran."""
-    load = loadcheck.Monitor()
-    load.before()
     run = run_peer(case["driver"], scene, t_end=case["t_end"], threads=threads)
-    load.after()
     _record_run(rec, case, run, "PySPH", "float64", n_fluid=run.n, n_wall=run.n_wall)
-    rec["load"] = load.record()
     if run.reason:
         rec.update(status="diverged", reason=run.reason)
     else:
