@@ -215,6 +215,44 @@ def test_the_probes_of_the_column_at_rest_read_its_depth_and_no_impact():
     assert all(math.isnan(s[f"face@{k}"][0]) or abs(s[f"face@{k}"][0]) < 1e-6 for k in spheric.PROBES)
 
 
+@pytest.mark.parametrize("precision", ["f32", "f64"])
+def test_a_sample_is_the_kernel_sums_of_its_definition_at_every_gauge_and_probe(precision):
+    """Probes.sample (compiled, one pass over the particles) against the reference
+    measurements (gauge_height's and probe_pressure's tree-based kernel_sums) on a state
+    whose water reaches every gauge and probe: scattered particles with random densities
+    and pressures, walls included."""
+    from sph_core.sim.drivers.base import State
+    from sph_core.sim.scenes import spheric_test2
+    from sph_core.sim.walls import of_scene
+
+    scene = spheric_test2(dx=0.04)
+    rng = np.random.default_rng(3)
+    dt = np.float32 if precision == "f32" else np.float64
+    n = 40_000
+    x = (rng.random((n, 3)) * [3.22, 0.4, 1.0]).astype(dt)  # the scene's frame: y up
+    rho = (scene.rho0 * (0.98 + 0.04 * rng.random(n))).astype(dt)
+    p = (3000.0 * rng.random(n)).astype(dt)
+    w = of_scene(scene)
+    rho_w = (scene.rho0 * (1.0 + 0.02 * rng.random(len(w)))).astype(dt)
+    p_w = (2000.0 * rng.random(len(w))).astype(dt)
+    fluid, walls = State(x, np.zeros_like(x), rho, p), State(w.astype(dt), np.zeros_like(w, dt), rho_w, p_w)
+    probes = spheric.Probes(scene)
+    probes.sample(0.0, fluid, walls)
+    row = dict(zip(probes.columns(), probes.rows[0]))
+    m = scene.mass
+    for g, gx in enumerate(spheric.GAUGES_X):
+        s, _ = spheric.kernel_sums(probes.lines[g], x, rho, m, scene)
+        want = spheric.surface_height(probes.zs, s)
+        assert want > 0.1 and row[spheric.column("height", gx)] == pytest.approx(want, rel=1e-9)
+    both = (np.concatenate([x, walls.x]), np.concatenate([rho, rho_w]), np.concatenate([p, p_w]))
+    face = spheric.shepard(*spheric.kernel_sums(probes.face, *both[:2], m, scene, p=both[2]))
+    inside = spheric.probe_pressure(probes.face, x, rho, p, m, scene, normal=(1.0, 0.0, 0.0))
+    for k, name in enumerate(spheric.PROBES):
+        assert np.isfinite(inside[k]) and np.isfinite(face[k])
+        assert row[spheric.column("fluid", name)] == pytest.approx(inside[k], rel=1e-9)
+        assert row[spheric.column("face", name)] == pytest.approx(face[k], rel=1e-9)
+
+
 def test_evaluate_judges_the_experiment_against_itself_as_met_and_a_late_copy_as_late():
     h = spheric.experiment_heights()
     p = spheric.experiment_pressures()

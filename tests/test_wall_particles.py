@@ -242,3 +242,38 @@ def test_adami_no_slip_walls_double_the_wall_drag_on_a_uniform_flow(driver):
     assert near.sum() > 50
     assert np.all(drag_free[near] @ u < 0)  # a drag: against the flow
     assert rel_err(drag_slip, 2.0 * drag_free) < 1e-9
+
+
+@pytest.mark.parametrize(("name", "skin"), [("numba-serial", 0.0), ("numba-parallel", 0.0), ("numba-parallel", 0.2)])
+@pytest.mark.parametrize("boundary", PARTICLE_WALLS)
+def test_reading_the_state_between_steps_changes_no_bit_of_the_run(name, skin, boundary):
+    """A state read between steps (the probes' every millisecond) evaluates only what it
+    returns (a carried density: its pressure alone): a run read every few steps ends bit
+    for bit where an unread one does, and each pressure read is the one the step's own
+    grid and density pass give at that state."""
+    from sph_core.sim.drivers.base import in_particle_order
+
+    scene = small_dbc_tank(dt=0.002, boundary=boundary, precision="f32")
+    scene = scene.replace(skin=skin * scene.h)
+
+    def run(read: bool):
+        d = make_driver(name, scene)
+        x, v = scene.initial_state()
+        d.set_state(x + np.array([0.0, 0.5, 0.0]), v)  # dropped: the walls are hit
+        for k in range(60):
+            d.step(1)
+            if read and k % 3 == 0:
+                fluid, walls = d.states()
+                p_read = np.concatenate([fluid.p, walls.p])
+                if k in (30, 57):  # what the step's own passes give there
+                    d._grid()
+                    d._density()
+                    (p_pass,) = in_particle_order(d.ids, d.p)
+                    np.testing.assert_array_equal(p_read, p_pass)
+        return d.states()
+
+    read, unread = run(True), run(False)
+    for a, b in zip(read, unread):
+        for field in ("x", "v", "rho", "p"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    assert np.abs(read[1].p).max() > 0  # the walls were pushed

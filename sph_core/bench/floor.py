@@ -78,7 +78,7 @@ def density_pass(drv) -> None:
     k = drv.kern
     k.parallel_list_density(drv.x, drv.rho, drv.p, drv.P, drv.nbr, drv.nbr_count, drv.nbr, drv.nbr_count, False)
     if drv.continuity:  # the rate it adds to is scratch: the force pass overwrites it
-        k.parallel_continuity(drv.x, drv.v, drv.drho, drv.P, drv.nbr, drv.nbr_count)
+        k.parallel_continuity(drv.x, drv.v, drv.drho, drv.P, drv.nbr, drv.nbr_count, drv.ids, drv.n_fluid)
 
 
 def force_pass(drv) -> None:

@@ -26,10 +26,13 @@ The measurements follow the established codes (DualSPHysics' gauges and probes):
 
 from __future__ import annotations
 
+import functools
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 from importlib import resources
 
+import numba
 import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
@@ -148,6 +151,63 @@ def kernel_sums(points, x, rho, mass, scene, p=None, tree=None):
     return s, sp
 
 
+@functools.cache
+def _compiled_sums(kernel: str):
+    """``add_sums(points, starts, lo, hi, x, rho, p, mass, P, s, sp)``, compiled for the
+    kernel ``kernel``: the shares of the particles ``x`` (N, 3; densities ``rho``,
+    pressures ``p``) in :func:`kernel_sums`'s S and Sp at ``points`` (M, 3), added to
+    ``s`` and ``sp``.  The points come in sites, site k being ``points[starts[k] :
+    starts[k + 1]]`` and reached only by particles inside its box ``lo[k] .. hi[k]``
+    (its points' bounding box grown by the support radius): one pass over the particles,
+    a few box tests each, where :func:`kernel_sums` builds a tree.  Float64 throughout,
+    as :func:`kernel_sums`; only the order of the sums differs.  ``P``:
+    :func:`kernel_args`."""
+    w = numba.njit(inline="always")(physics._numpy_kernel(kernel)[0])
+
+    @numba.njit(nogil=True, error_model="numpy")
+    def add_sums(points, starts, lo, hi, x, rho, p, mass, P, s, sp):
+        for i in range(x.shape[0]):
+            xi0 = np.float64(x[i, 0])
+            xi1 = np.float64(x[i, 1])
+            xi2 = np.float64(x[i, 2])
+            for k in range(lo.shape[0]):
+                if not (lo[k, 0] <= xi0 <= hi[k, 0] and lo[k, 1] <= xi1 <= hi[k, 1] and lo[k, 2] <= xi2 <= hi[k, 2]):
+                    continue
+                vol = mass / np.float64(rho[i])
+                pi = np.float64(p[i])
+                for m in range(starts[k], starts[k + 1]):
+                    d0 = points[m, 0] - xi0
+                    d1 = points[m, 1] - xi1
+                    d2 = points[m, 2] - xi2
+                    r2 = d0 * d0 + d1 * d1 + d2 * d2
+                    if r2 < P.h2:
+                        vw = vol * w(r2, P)
+                        s[m] += vw
+                        sp[m] += vw * pi
+
+    return add_sums
+
+
+def kernel_args(kernel: str, h: float) -> tuple:
+    """:func:`physics.kernel_params` as a named tuple, the form compiled code reads."""
+    kp = vars(physics.kernel_params(kernel, h))
+    return namedtuple("KernelParams", list(kp))(**{k: float(v) for k, v in kp.items()})
+
+
+def _boxes(sites, h: float) -> tuple:
+    """The sites' layout as :func:`_compiled_sums` reads it: where each site's points
+    start (and the last ends), and each site's bounding box grown by ``h`` (lo, hi)."""
+    starts = np.cumsum([0] + [len(pts) for pts in sites]).astype(np.int64)
+    lo = np.array([np.min(pts, axis=0) - h for pts in sites], dtype=np.float64)
+    hi = np.array([np.max(pts, axis=0) + h for pts in sites], dtype=np.float64)
+    return starts, lo, hi
+
+
+def _arrays(state) -> tuple:
+    """A state's x, rho, p as C-contiguous arrays, the form compiled code reads."""
+    return tuple(np.ascontiguousarray(a) for a in (state.x, state.rho, state.p))
+
+
 def gauge_height(x, rho, mass, scene, gauge, floor=0.0, top=None, dz=None, z_start=None):
     """Water height (m) above ``floor`` at a gauge, from a state in the scene's y-up frame.
 
@@ -181,6 +241,13 @@ def surface_height(zs, s, level: float = 0.5) -> float:
     return float(zs[j - 1] + f * (zs[j] - zs[j - 1]))
 
 
+def shepard(s, sp):
+    """The Shepard-normalised value sp / s from kernel sums (:func:`kernel_sums`), NaN
+    where the kernel sum is below 0.5."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(s >= 0.5, sp / np.where(s > 0, s, 1.0), np.nan)
+
+
 def probe_pressure(points, x, rho, p, mass, scene, normal=None, offset=None):
     """Shepard-normalised pressure (Pa) at ``points`` (M, 3, scene frame), NaN where the
     kernel sum is below 0.5.  With ``normal`` (unit, into the fluid) each point is first
@@ -189,9 +256,7 @@ def probe_pressure(points, x, rho, p, mass, scene, normal=None, offset=None):
     if normal is not None:
         shift = 1.5 * physics.smoothing_length(scene.h) if offset is None else offset
         points = points + shift * np.asarray(normal, dtype=np.float64)
-    s, sp = kernel_sums(points, x, rho, mass, scene, p=p)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(s >= 0.5, sp / np.where(s > 0, s, 1.0), np.nan)
+    return shepard(*kernel_sums(points, x, rho, mass, scene, p=p))
 
 
 class Probes:
@@ -228,12 +293,15 @@ class Probes:
         self.face = np.asarray([to_scene(positions[k]) for k in PROBES], dtype=np.float64)
         self.inside = self.face + 1.5 * physics.smoothing_length(h) * normal
         self.rows: list[list[float]] = []
-        self._walls = None
-        # where a fluid particle can touch a sample point: each gauge's line and the probes'
-        # points, their bounding boxes grown by the support radius (a sample reads only the
-        # particles inside them, so it does not build a tree of the whole fluid)
+        # the sample points in sites (each gauge's line; the probes' points inside the
+        # fluid and on the face), each reached only by the particles in its bounding box
+        # grown by the support radius (_compiled_sums); the walls reach the face alone
         sites = [*self.lines, np.concatenate([self.inside, self.face])]
-        self._reach = np.array([[pts.min(axis=0) - h, pts.max(axis=0) + h] for pts in sites])
+        self._points = np.ascontiguousarray(np.concatenate(sites))
+        self._boxes = _boxes(sites, h)
+        self._face_boxes = _boxes([self.face], h)
+        self._sums = _compiled_sums(scene.kernel)
+        self._kp = kernel_args(scene.kernel, h)
         self.snapshots: dict = {}  # SNAPSHOT_TIMES -> side_view of the first sample at or after it
 
     def due(self, t: float) -> bool:
@@ -241,29 +309,21 @@ class Probes:
         return t >= self.next_t - 1e-9 * self.every_s
 
     def sample(self, t: float, fluid, walls) -> None:
-        """One row at time ``t`` from the fluid's state and the walls' (x, rho, p)."""
+        """One row at time ``t`` from the fluid's state and the walls' (x, rho, p): the sums
+        of :func:`kernel_sums` in compiled code, one pass over the particles."""
         sc = self.scene
-        m = sc.mass
-        x = np.asarray(fluid.x, dtype=np.float64)
-        near = np.zeros(len(x), dtype=bool)
-        for lo, hi in self._reach:
-            near |= np.all((x >= lo) & (x <= hi), axis=1)
-        x, rho, p = x[near], np.asarray(fluid.rho)[near], np.asarray(fluid.p)[near]
-        tree = cKDTree(x)
-        pts = np.concatenate([self.lines.reshape(-1, 3), self.inside])
-        s, sp = kernel_sums(pts, x, rho, m, sc, p=p, tree=tree)
+        m = float(sc.mass)
+        s = np.zeros(len(self._points))
+        sp = np.zeros(len(self._points))
+        self._sums(self._points, *self._boxes, *_arrays(fluid), m, self._kp, s, sp)
         ng = self.lines.shape[0] * self.lines.shape[1]
+        ni = len(self.inside)
         heights = [surface_height(self.zs, row) for row in s[:ng].reshape(self.lines.shape[:2])]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            inside = np.where(s[ng:] >= 0.5, sp[ng:] / np.where(s[ng:] > 0, s[ng:], 1.0), np.nan)
-        sf, spf = kernel_sums(self.face, x, rho, m, sc, p=p, tree=tree)
+        inside = shepard(s[ng : ng + ni], sp[ng : ng + ni])
+        sf, spf = s[ng + ni :], sp[ng + ni :]  # views: the walls' shares are added to them
         if len(walls.x):
-            if self._walls is None:
-                self._walls = cKDTree(np.asarray(walls.x, dtype=np.float64))
-            sw, spw = kernel_sums(self.face, walls.x, walls.rho, m, sc, p=walls.p, tree=self._walls)
-            sf, spf = sf + sw, spf + spw
-        with np.errstate(invalid="ignore", divide="ignore"):
-            face = np.where(sf >= 0.5, spf / np.where(sf > 0, sf, 1.0), np.nan)
+            self._sums(self.face, *self._face_boxes, *_arrays(walls), m, self._kp, sf, spf)
+        face = shepard(sf, spf)
         self.rows.append([float(t), *heights, *inside.tolist(), *face.tolist()])
         for ts in SNAPSHOT_TIMES:
             if ts not in self.snapshots and t >= ts - 1e-9:

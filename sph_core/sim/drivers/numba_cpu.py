@@ -112,6 +112,21 @@ class _NumbaDriver(Driver):
         gx, gy, gz = self.gravity_now()
         return self.P._replace(gx=t(gx), gy=t(gy), gz=t(gz))
 
+    def _evaluate(self) -> None:
+        """Density and pressure at the current positions, for a state read between steps.
+        A carried density (continuity) with walls that do not follow from the fluid needs
+        only its pressure, the EOS (:meth:`_eos`): the grid and the density pass would be redone
+        on the same positions by the next step, whose results they do not change.  Else
+        the grid and the density pass."""
+        if self.continuity and not self.extrapolated:
+            self._eos()
+        else:
+            self._grid()
+            self._density()
+
+    def _eos(self) -> None:
+        self.kern.serial_eos(self.rho, self.p, self.P)
+
     def _integrate_params(self):
         """Step parameters with this step's dt (adaptive mode); advances the clock."""
         P, dt = self.P, self.scene.dt
@@ -185,8 +200,7 @@ class NumbaSerial(_NumbaDriver):
         k.serial_drift(self.x, self.v, self.rho, self.drho, self.ids, self.n_fluid, P)
 
     def _state_all(self) -> State:
-        self._grid()
-        self._density()
+        self._evaluate()
         return State(self.x.copy(), self.v.copy(), self.rho.copy(), self.p.copy())
 
     def neighbours_mean(self) -> float:
@@ -479,14 +493,16 @@ class NumbaParallel(_NumbaDriver):
             k.parallel_integrate(self.x, self.v, self.acc, self.ids, self.n_fluid, P)
             return
         k.parallel_kick(self.v, self.acc, self.ids, self.n_fluid, P)
-        k.parallel_continuity(self.x, self.v, self.drho, P, *self._pairs())
+        k.parallel_continuity(self.x, self.v, self.drho, P, *self._pairs(), self.ids, self.n_fluid)
         if self.mirror:
             self._add_ghosts(P, CONTINUITY_RATE)
         k.parallel_drift(self.x, self.v, self.rho, self.drho, self.ids, self.n_fluid, P)
 
+    def _eos(self) -> None:
+        self.kern.parallel_eos(self.rho, self.p, self.P)
+
     def _state_all(self) -> State:
-        self._grid()
-        self._density()
+        self._evaluate()
         return State(*in_particle_order(self.ids, self.x, self.v, self.rho, self.p))
 
     def neighbours_mean(self) -> float:

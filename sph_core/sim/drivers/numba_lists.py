@@ -657,12 +657,22 @@ def parallel_forces(x, v, rho, p, acc, drho, P, nbr, nbr_count, ids, nf, chunks)
 
 
 @_compiled(**_PARALLEL)
-def parallel_continuity(x, v, drho, P, nbr, nbr_count):
-    """Continuity density: adds sum_b m_b v_ab . grad W (after the kick) to drho."""
+def parallel_continuity(x, v, drho, P, nbr, nbr_count, ids, nf):
+    """Continuity density: adds sum_b m_b v_ab . grad W (after the kick) to drho.  A
+    fixed wall particle sums over its fluid neighbours only: the kick has put every fixed
+    particle at rest, so a pair of two has v_ab = 0 and adds exactly nothing (skipping it
+    changes no bit of the sum, and most wall particles have no fluid in reach); under
+    ``EXTRAPOLATED_WALLS`` it adds nothing, its density following from the fluid's
+    before it is read (``parallel_wall_state``)."""
     for i in prange(x.shape[0]):
         dr = P.h2 - P.h2
+        wall = _fixed(ids, i, nf)
+        if wall and EXTRAPOLATED_WALLS:
+            continue
         for q in range(nbr_count[i]):
             j = np.uint64(nbr[i, q])
+            if wall and _fixed(ids, j, nf):
+                continue
             rx, ry, rz, r2 = _pair(x, i, j)
             if r2 == 0:
                 continue

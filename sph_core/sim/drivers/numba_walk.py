@@ -172,6 +172,14 @@ def drift(x, v, rho, drho, ids, nf, P):
             rho[i] += P.dt * drho[i]
 
 
+@_both
+def eos(rho, p, P):
+    """p = EOS(rho) for every particle: the pressure of a carried (continuity) density,
+    as the density pass computes it."""
+    for i in prange(rho.shape[0]):
+        p[i] = pressure(rho[i], P)
+
+
 # ============================================================================
 # The neighbour walk around a point and the ghosts' share, shared by both drivers
 # ============================================================================
