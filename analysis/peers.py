@@ -143,15 +143,16 @@ def _t2_record(records: dict, commit: str, code: str, dx: float) -> dict:
 
 
 def peer_load(load, ours: bool = False) -> str:
-    """The load around a timed run (:func:`sph_core.machine.loadcheck.status`). A peer runs in
-    a child process: its record's check must take children as the run's own (``load["own"]``);
-    an older one counted the peer's process, the run itself, as other processes: not
-    comparable.  Ours (``ours``) runs in the process itself, so its older records stand."""
+    """The load around a timed run (:func:`sph_core.machine.loadcheck.status`); a peer's
+    runs in a child process (``children``), ours (``ours``) in the process itself."""
     from sph_core.machine import loadcheck
 
-    if not ours and isinstance(load, dict) and "own" not in load:
-        return "not comparable (the run's own child process was counted as other load)"
-    return loadcheck.status(load)
+    return loadcheck.status(load, children=not ours)
+
+
+def _newest_commit(g: pd.DataFrame) -> pd.DataFrame:
+    """The rows of ``g``'s newest commit by date (a missing date is never the newest)."""
+    return g[g["commit"] == g.sort_values("date", na_position="first")["commit"].iloc[-1]]
 
 
 def spheric_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -162,7 +163,7 @@ def spheric_table(df: pd.DataFrame) -> pd.DataFrame:
         return df
     rows = []
     for machine, g in df.groupby("machine", sort=True):
-        g = g[g["commit"] == g.sort_values("date", na_position="first")["commit"].iloc[-1]]
+        g = _newest_commit(g)
         for dx, d in g.groupby("dx"):
             ours = d[(d["code"] == OURS) & d["wall_s_per_sim_s"].notna()]
             ref = float(ours["wall_s_per_sim_s"].iloc[0]) if len(ours) else np.nan
@@ -199,7 +200,7 @@ def peers_table(df: pd.DataFrame) -> pd.DataFrame:
     df = df.assign(_threads=most.fillna(-1))
     keep = []
     for _, g in df.groupby(["machine", "_threads"]):
-        keep.append(g[g["commit"] == g.sort_values("date", na_position="first")["commit"].iloc[-1]])
+        keep.append(_newest_commit(g))
     df = pd.concat(keep)
     rows = []
     for (machine, _, _, n), g in df.groupby(["machine", "_threads", "commit", "n"]):

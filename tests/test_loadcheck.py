@@ -49,6 +49,11 @@ def test_the_rule():
     assert not loadcheck.is_loaded({**unknown, "before": {**unknown["before"], "load1": 0.9}})
     # a record from before the load was recorded: not loaded, "load not recorded"
     assert not loadcheck.is_loaded(None) and loadcheck.status(None) == "load not recorded"
+    # a run done in child processes (a peer's): a check that took only its own process's
+    # CPU as the run's (no "own": older records) saw the run as other load
+    assert loadcheck.status(QUIET, children=True) == loadcheck.NOT_COMPARABLE
+    assert loadcheck.status({**QUIET, "own": loadcheck.OWN}, children=True) == "quiet"
+    assert loadcheck.status(None, children=True) == "load not recorded"
 
 
 def test_the_monitor_records_before_during_and_after():

@@ -200,10 +200,18 @@ def is_loaded(load: dict | None, cores: int | None = None) -> bool:
     return bool(load_reasons(load, cores))
 
 
-def status(load) -> str:
-    """ "loaded", "quiet" or "load not recorded"."""
+NOT_COMPARABLE = "not comparable (the run's own child process was counted as other load)"
+
+
+def status(load, children: bool = False) -> str:
+    """ "loaded", "quiet" or "load not recorded".  ``children``: the run did its work in
+    child processes (a peer's); a record whose check took only its own process's CPU as
+    the run's (no ``own`` entry, the older records) counted that work as other load, and
+    reads :data:`NOT_COMPARABLE`."""
     if not isinstance(load, dict):
         return "load not recorded"
+    if children and "own" not in load:
+        return NOT_COMPARABLE
     return "loaded" if is_loaded(load) else "quiet"
 
 
