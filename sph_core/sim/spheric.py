@@ -267,8 +267,10 @@ class Probes:
     each gauge (:func:`gauge_height`'s kernel-sum crossing, fluid only) and, at each
     front probe, the pressure by both definitions: ``fluid`` (fluid only, 1.5 h' into
     the water along the face's normal, Shepard-normalised; the metric's) and ``face``
-    (on the face, over fluid and wall particles with their own pressures).  The wall
-    particles never move, so their tree is built once.  At each of :data:`SNAPSHOT_TIMES`
+    (on the face, over fluid and wall particles with their own pressures).  The sums are
+    :func:`kernel_sums`'s, taken in compiled code in one pass over the particles (each
+    tested against the boxes of the points it could reach), on the state in whatever
+    order the driver keeps it.  At each of :data:`SNAPSHOT_TIMES`
     it also keeps a :func:`side_view` of the fluid.  :meth:`series` returns the columns,
     named as :func:`column`, and the side views.  ``positions``: the probes' points on
     the face in the experiment's frame (default :data:`PROBES`; a peer whose box face lies
