@@ -269,8 +269,8 @@ class Probes:
     the water along the face's normal, Shepard-normalised; the metric's) and ``face``
     (on the face, over fluid and wall particles with their own pressures).  The sums are
     :func:`kernel_sums`'s, taken in compiled code in one pass over the particles (each
-    tested against the boxes of the points it could reach), on the state in whatever
-    order the driver keeps it.  At each of :data:`SNAPSHOT_TIMES`
+    tested against the boxes of the points it could reach); the sums do not depend on
+    the particles' order.  At each of :data:`SNAPSHOT_TIMES`
     it also keeps a :func:`side_view` of the fluid.  :meth:`series` returns the columns,
     named as :func:`column`, and the side views.  ``positions``: the probes' points on
     the face in the experiment's frame (default :data:`PROBES`; a peer whose box face lies
